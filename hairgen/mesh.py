@@ -19,9 +19,12 @@ CAP, BACK = 0, 1  # values of Mesh.part
 
 
 def _frozen(a, dtype, shape, name):
+    """`a` as a read-only C-contiguous array of `dtype`: the caller's array itself where it
+    already is one, else a converted copy. Not a defensive copy: copying every array of the
+    full-resolution mesh cost ~0.1 s of the weld (issue 5)."""
     if a is None:
         return None
-    arr = np.array(a, dtype=dtype, copy=True, order="C")
+    arr = np.asarray(a, dtype=dtype, order="C")
     if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape)):
         raise ValueError(f"Mesh.{name}: expected shape {shape}, got {arr.shape}")
     arr.setflags(write=False)
@@ -42,6 +45,9 @@ class Mesh:
     uv        (T, 2) float64 texture coordinates in [0, 1]^2, or None
     uv_faces  (F, 3) int64 indices into uv, one per face corner (UV seams split here, never in
               the vertices), or None
+
+    A Mesh takes the arrays it is given (copying only to convert dtype or layout) and makes them
+    read-only: hand them over and do not write to them, or to what they view, afterwards.
     """
 
     vertices: np.ndarray
