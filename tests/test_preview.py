@@ -201,6 +201,9 @@ def test_worker_gives_the_in_process_image_and_survives_a_crash(shell):
         png = worker.render(shell, BROWN, cfg)
         blue = worker.render(shell, plastic(Material(color=(0.1, 0.2, 0.8))), cfg)
         assert worker.info["platform"] in ("egl", "osmesa")
+        # The worker renders without scipy (refused: trimesh, imported by pyrender, would take
+        # ~0.55 s importing it), and the image is the in-process one all the same (below).
+        assert worker.info["scipy_loaded"] is False
         worker._process.kill()  # a driver crash, as the parent sees it
         with pytest.raises(preview.PreviewUnavailable, match="worker was killed by SIGKILL"):
             worker.render(shell, BROWN, cfg)
