@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -208,6 +209,149 @@ def test_round_trip(tmp_path, shell, mat, fmt):
     assert geo.GetDoubleSidedAttr().Get() is True
 
 
+def bits(values) -> np.ndarray:
+    """float32 values as their bit patterns (uint32), for exact comparisons."""
+    return np.ascontiguousarray(values, dtype=np.float32).view(np.uint32)
+
+
+def float32_of(values) -> np.ndarray:
+    """What the exporter stores: float32, with -0.0 made 0.0."""
+    return np.asarray(values, dtype=np.float32) + np.float32(0)
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_values_exact(tmp_path, shell, mat, fmt):
+    """Every stored number reads back as exactly the float32 (or int32) given: points, normals,
+    st and its indices, extent, the material inputs. For usda this is the text kernel's round
+    trip through pxr's parser; the fixture has tiny coordinates (cos(pi/2) ~ 6e-17, which take
+    the 9-digit path) and zeros of both signs."""
+    assert np.any((np.abs(shell.vertices) < 1e-15) & (shell.vertices != 0))
+    stage = Usd.Stage.Open(str(write(tmp_path, usd.encode(shell, mat, "hair", fmt))))
+    geo = mesh_prim(stage)
+    points = float32_of(shell.vertices)
+    np.testing.assert_array_equal(bits(geo.GetPointsAttr().Get()), bits(points))
+    np.testing.assert_array_equal(bits(geo.GetNormalsAttr().Get()), bits(float32_of(shell.normals)))
+    np.testing.assert_array_equal(bits(geo.GetExtentAttr().Get()),
+                                  bits([points.min(0), points.max(0)]))
+    np.testing.assert_array_equal(np.asarray(geo.GetFaceVertexCountsAttr().Get()),
+                                  np.full(len(shell.faces), 3))
+    np.testing.assert_array_equal(np.asarray(geo.GetFaceVertexIndicesAttr().Get()),
+                                  shell.faces.ravel())
+    st = UsdGeom.PrimvarsAPI(geo).GetPrimvar("st")
+    np.testing.assert_array_equal(bits(st.Get()), bits(float32_of(shell.uv)))
+    np.testing.assert_array_equal(np.asarray(st.GetIndices()), shell.uv_faces.ravel())
+
+    material, _ = UsdShade.MaterialBindingAPI(geo.GetPrim()).ComputeBoundMaterial()
+    inputs = {i.GetBaseName(): i.Get() for i in material.ComputeSurfaceSource()[0].GetInputs()}
+    np.testing.assert_array_equal(bits(inputs["diffuseColor"]), bits(mat.color))
+    assert bits(inputs["roughness"]) == bits(mat.pbr_roughness)
+    assert bits(inputs["ior"]) == bits(mat.ior)
+
+
+def test_usda_is_the_layer_pxr_writes(tmp_path, shell, mat):
+    """The usda text is laid out exactly as pxr serialises the same layer (metadata, property
+    order, nesting, blank lines), numbers aside: pxr's shortest digits differ only where ours
+    need more to be checked exactly (tiny values). The usdc holds the same layer."""
+    text = usd.encode(shell, mat, "hair")["hair.usda"].decode()
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    assert layer.ImportFromString(text)
+    number = re.compile(r"-?\b\d+(?:\.\d+)?(?:e-?\d+)?\b")
+
+    def as_float32(t):  # every number token by its float32 value
+        return number.sub(lambda m: f"<{bits(float(m.group()))}>", t)
+
+    assert as_float32(layer.ExportToString()) == as_float32(text)
+    crate = Sdf.Layer.FindOrOpen(str(write(tmp_path, usd.encode(shell, mat, "hair", "usdc"))))
+    assert crate.ExportToString() == layer.ExportToString()
+
+
+def float_text_round_trip(values: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """values (N,) float32 written by the usda text kernel into a float[] attribute, read with
+    pxr: (the N tokens, the N float32 values pxr parsed)."""
+    text = usd._floats(values[:, None]).decode()
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    assert layer.ImportFromString(f'#usda 1.0\ndef "p"\n{{\n    float[] f = [{text}]\n}}\n')
+    parsed = np.asarray(layer.GetAttributeAtPath("/p.f").default, dtype=np.float32)
+    return text.split(", "), parsed
+
+
+def pxr_float_tokens(values: np.ndarray) -> list[str]:
+    """pxr's own text for values (N,) float32 in a float[] attribute."""
+    from pxr import Vt
+
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    attr = Sdf.AttributeSpec(Sdf.PrimSpec(layer, "p", Sdf.SpecifierDef), "f",
+                             Sdf.ValueTypeNames.FloatArray)
+    attr.default = Vt.FloatArray.FromNumpy(values)
+    (line,) = [ln for ln in layer.ExportToString().splitlines() if "float[] f" in ln]
+    return line.split("= [", 1)[1].rstrip("]").split(", ")
+
+
+def test_float_text_round_trips_exactly():
+    """The float formatter: every finite float32 (random bits over all exponents, subnormals,
+    the edges) is read back by pxr with the same bits; within 1e-6 <= |x| < 1e10 its digits
+    are pxr's own shortest ones; zeros, integers and tiny/huge values look as USD writes them."""
+    rng = np.random.default_rng(5)
+    random_bits = rng.integers(0, 2**32, 100_000, dtype=np.uint64).astype(np.uint32)
+    subnormal_bits = rng.integers(1, 2**23, 2_000, dtype=np.uint32) | (
+        rng.integers(0, 2, 2_000, dtype=np.uint32) << 31)
+    tiny, huge = np.float32(2**-149), np.finfo(np.float32).max
+    edges = [0.0, 1.0, 0.1, 0.5, 3.0, 100.0, 1e-6, 1e-7, 16777216.0, 16777217.0, 2**-126,
+             tiny, 2 * tiny, huge, 1e9, 1e10, 123456789.0, 0.6389431, 1.5, 6.123234e-17]
+    # next to every power of ten and of two that float32 reaches, on both sides
+    near = [np.float32(10.0**k) for k in range(-45, 39)] + \
+           [np.float32(2.0**k) for k in range(-149, 128)]
+    near = np.array([v for v in near if 0 < v < np.inf], np.float32)
+    near = np.concatenate([near, np.nextafter(near, np.float32(0)),
+                           np.nextafter(near, np.float32(np.inf))])
+    values = np.concatenate([random_bits.view(np.float32), subnormal_bits.view(np.float32),
+                             np.array(edges, np.float32), near])
+    values = values[np.isfinite(values)]
+    values = np.concatenate([values, -values])
+    tokens, parsed = float_text_round_trip(values)
+    assert len(tokens) == len(values)
+    np.testing.assert_array_equal(bits(parsed), bits(values))
+
+    # Shortest: in the range where every candidate is checked exactly, the same decimal as
+    # pxr's writer (which prints float32's shortest round-trip digits).
+    ordinary = (np.abs(values) >= 1e-6) & (np.abs(values) < 1e10)
+    theirs = pxr_float_tokens(values)
+    for mine, pxr_token in zip(np.array(tokens)[ordinary], np.array(theirs)[ordinary]):
+        assert float(mine) == float(pxr_token), (mine, pxr_token)
+
+    # -0.0 keeps its sign here (the exporter itself writes only +0.0) and so do the rest.
+    head, _ = float_text_round_trip(np.array(
+        [0.0, -0.0, 1.0, -1.0, 0.1, 0.000001, 1e-7, 1234.5, 1e9, 1e10, -4.6586812e-20,
+         2.5e12, 16777216.0, tiny, huge, np.inf, -np.inf, np.nan], np.float32))
+    assert head == ["0", "-0", "1", "-1", "0.1", "0.000001", "1e-7", "1234.5", "1000000000",
+                    "1e10", "-4.65868121e-20", "2.5e12", "16777216", "1.40129846e-45",
+                    "3.40282347e38", "inf", "-inf", "nan"]
+
+
+def fresh_python(script: str, **env) -> str:
+    """The stdout of `script` run by a fresh interpreter in the repository (env added)."""
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    return subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1])\n"
+                           + script, repo], env=dict(os.environ, **env), cwd=repo,
+                          capture_output=True, text=True, check=True).stdout
+
+
+def test_usda_does_not_import_pxr():
+    """The default export (usda) writes its text without pxr (~0.2 s of imports, issue 5)."""
+    out = fresh_python(
+        "import numpy as np\n"
+        "from hairgen.config import Material\n"
+        "from hairgen.exporters import usd\n"
+        "from hairgen.material import plastic\n"
+        "from hairgen.mesh import Mesh\n"
+        "m = Mesh(vertices=np.eye(3), faces=np.array([[0, 1, 2]]), uv=np.eye(3)[:, :2],\n"
+        "         uv_faces=np.array([[0, 1, 2]]))\n"
+        "text = usd.encode(m, plastic(Material()), 'a', 'usda')['a.usda']\n"
+        "assert text.startswith(b'#usda 1.0')\n"
+        "print('pxr' in sys.modules)\n")
+    assert out.strip() == "False"
+
+
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_stage_metadata_and_material(tmp_path, shell, mat, fmt):
     """upAxis Y, metersPerUnit 1, defaultPrim an Xform of kind component; the bound material is
@@ -261,18 +405,14 @@ def test_byte_identical(shell, mat):
 
 def test_byte_identical_across_processes(shell, mat):
     """Also in a fresh interpreter with another hash seed (nothing depends on process state)."""
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    script = (
-        "import hashlib, sys; sys.path.insert(0, sys.argv[1])\n"
+    out = fresh_python(
+        "import hashlib\n"
         "import tests.test_usd as t\n"
         "from hairgen.exporters import usd\n"
         "m = t.plastic(t.Material(color=(0.42, 0.21, 0.07), roughness=0.2, specular=0.6))\n"
         "for f in t.FORMATS:\n"
         "    print(hashlib.sha256(usd.encode(t.hair_shell(), m, 'hair', f)['hair.' + f])"
-        ".hexdigest())\n")
-    env = dict(os.environ, PYTHONHASHSEED="12345")
-    out = subprocess.run([sys.executable, "-c", script, repo], env=env, cwd=repo,
-                         capture_output=True, text=True, check=True).stdout.split()
+        ".hexdigest())\n", PYTHONHASHSEED="12345").split()
     here_hashes = [hashlib.sha256(usd.encode(shell, mat, "hair", f)[f"hair.{f}"]).hexdigest()
                    for f in FORMATS]
     assert out == here_hashes
@@ -349,3 +489,12 @@ def test_errors(shell, mat):
         usd.encode(shell, mat, "../hair")
     with pytest.raises(ExportError, match="non-finite"):
         usd.encode(shell.replace(vertices=np.full_like(shell.vertices, np.nan)), mat, "hair")
+    with pytest.raises(ExportError, match="non-finite normals"):
+        usd.encode(shell.replace(normals=np.full_like(shell.normals, np.inf)), mat, "hair")
+    with pytest.raises(ExportError, match="non-finite uv"):
+        usd.encode(shell.replace(uv=np.full_like(shell.uv, np.nan)), mat, "hair")
+    with pytest.raises(ExportError, match="no vertices"):
+        usd.encode(Mesh(vertices=np.zeros((0, 3)), faces=np.zeros((1, 3))), mat, "hair")
+    for bad in ("", ".", "..", "a/b", "a\\b", "a\0b"):
+        with pytest.raises(ExportError):
+            usd.encode(shell, mat, bad)

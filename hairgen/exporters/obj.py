@@ -14,25 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgen.exporters.text import put_int
 from hairgen.jit import Kernel
 
 _SPACE, _NL, _SLASH, _DOT, _MINUS, _ZERO = 32, 10, 47, 46, 45, 48
-
-
-def _put_int(buf, pos, n):
-    """Write the decimal digits of n >= 0 at buf[pos]; return the next position."""
-    if n == 0:
-        buf[pos] = _ZERO
-        return pos + 1
-    digits = 0
-    m = n
-    while m > 0:
-        digits += 1
-        m //= 10
-    for k in range(digits - 1, -1, -1):
-        buf[pos + k] = _ZERO + n % 10
-        n //= 10
-    return pos + digits
 
 
 def _put_fixed6(buf, pos, x):
@@ -41,7 +26,7 @@ def _put_fixed6(buf, pos, x):
     if x < 0 and q != 0:
         buf[pos] = _MINUS
         pos += 1
-    pos = _put_int(buf, pos, q // 1000000)
+    pos = put_int(buf, pos, q // 1000000)
     buf[pos] = _DOT
     frac = q % 1000000
     for k in range(6, 0, -1):
@@ -80,14 +65,14 @@ def _faces_kernel(buf, pos, corners, per_corner, skip_middle):
                     if skip_middle and j == 1:
                         buf[pos] = _SLASH
                         pos += 1
-                pos = _put_int(buf, pos, corners[i, k * per_corner + j])
+                pos = put_int(buf, pos, corners[i, k * per_corner + j])
         buf[pos] = _NL
         pos += 1
     return pos
 
 
-_rows = Kernel(_rows_kernel, helpers=(_put_int, _put_fixed6), nogil=True)
-_faces = Kernel(_faces_kernel, helpers=(_put_int,), nogil=True)
+_rows = Kernel(_rows_kernel, helpers=(put_int, _put_fixed6), nogil=True)
+_faces = Kernel(_faces_kernel, helpers=(put_int,), nogil=True)
 
 
 def _text(prefix: str, values: np.ndarray) -> bytes:
