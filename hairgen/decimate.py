@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hairgen.errors import BuildError
+from hairgen.jit import Kernel
 from hairgen.mesh import BACK, CAP, Mesh, face_normals, is_disk, topology, vertex_normals
 
 # Removing a boundary vertex may cut the loop by at most this fraction of the new edge's length
@@ -1326,39 +1327,109 @@ def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 # Closest points
 
 
-def _closest_on_triangles(p, a, b, c) -> np.ndarray:
-    """(n, 3) barycentric coordinates of the point of triangle (a, b, c) closest to p, all (n, 3).
+def _closest_on_triangle(px, py, pz, X, a, b, c):
+    """Barycentric coordinates (wa, wb, wc) of the point of triangle X[a], X[b], X[c] closest
+    to (px, py, pz): the Voronoi-region walk of Ericson, Real-Time Collision Detection §5.1.5.
+    A coordinate is exactly 0 when the point lies on the opposite edge; a degenerate triangle's
+    0/0 gives 1/3 (compiled: a helper of _closest_kernel)."""
+    ax, ay, az = X[a, 0], X[a, 1], X[a, 2]
+    abx, aby, abz = X[b, 0] - ax, X[b, 1] - ay, X[b, 2] - az
+    acx, acy, acz = X[c, 0] - ax, X[c, 1] - ay, X[c, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return 1.0, 0.0, 0.0
+    bpx, bpy, bpz = px - X[b, 0], py - X[b, 1], pz - X[b, 2]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return 0.0, 1.0, 0.0
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        t = d1 / (d1 - d3) if d1 != d3 else 1.0 / 3.0
+        return 1.0 - t, t, 0.0
+    cpx, cpy, cpz = px - X[c, 0], py - X[c, 1], pz - X[c, 2]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return 0.0, 0.0, 1.0
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        t = d2 / (d2 - d6) if d2 != d6 else 1.0 / 3.0
+        return 1.0 - t, 0.0, t
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
+        den = (d4 - d3) + (d5 - d6)
+        t = (d4 - d3) / den if den != 0.0 else 1.0 / 3.0
+        return 0.0, 1.0 - t, t
+    den = va + vb + vc
+    if den == 0.0:
+        return 1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0
+    v, w = vb / den, vc / den
+    return 1.0 - v - w, v, w
 
-    The Voronoi-region walk of Ericson, Real-Time Collision Detection §5.1.5, vectorized; a
-    coordinate is exactly 0 when the point lies on the opposite edge.
-    """
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v_in, w_in = vb / denom, vc / denom
-        t_ab = d1 / (d1 - d3)
-        t_ac = d2 / (d2 - d6)
-        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-    bary = np.stack([1.0 - v_in - w_in, v_in, w_in], axis=1)
-    zero = np.zeros_like(d1)
-    one = np.ones_like(d1)
-    # Regions from last to first priority, so the first that applies wins.
-    for mask, value in (
-        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), (zero, 1.0 - t_bc, t_bc)),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), (1.0 - t_ac, zero, t_ac)),
-        ((d6 >= 0) & (d5 <= d6), (zero, zero, one)),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), (1.0 - t_ab, t_ab, zero)),
-        ((d3 >= 0) & (d4 <= d3), (zero, one, zero)),
-        ((d1 <= 0) & (d2 <= 0), (one, zero, zero)),
-    ):
-        bary = np.where(mask[:, None], np.stack(value, axis=1), bary)
-    return np.nan_to_num(bary, nan=1.0 / 3.0)
+
+def _vertex_faces_kernel(F, start, faces_of):
+    """The faces round every vertex as CSR, by a counting sort: start (V + 1,) zeros in, the
+    runs' starts out; faces_of (3F,) the face ids, ascending within each vertex's run."""
+    for i in range(F.shape[0]):
+        for k in range(3):
+            start[F[i, k] + 1] += 1
+    for v in range(start.shape[0] - 1):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    for i in range(F.shape[0]):
+        for k in range(3):
+            v = F[i, k]
+            faces_of[fill[v]] = i
+            fill[v] += 1
+
+
+def _closest_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2):
+    """The local search of `_closest`, one query at a time: face (n,), bary (n, 3) and dist2
+    (n,) are filled in (left as given where the search found no face)."""
+    search = np.empty(3, np.int64)
+    for q in range(queries.shape[0]):
+        px, py, pz = queries[q, 0], queries[q, 1], queries[q, 2]
+        search[0] = seeds[q]
+        searched = 1
+        for _ in range(rounds):
+            best, found = np.inf, -1
+            b0 = b1 = b2 = 0.0
+            for s in range(searched):
+                v = search[s]
+                for j in range(start[v], start[v + 1]):
+                    f = faces_of[j]
+                    a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                    w0, w1, w2 = _closest_on_triangle(px, py, pz, X, a, b, c)
+                    dx = w0 * X[a, 0] + w1 * X[b, 0] + w2 * X[c, 0] - px
+                    dy = w0 * X[a, 1] + w1 * X[b, 1] + w2 * X[c, 1] - py
+                    dz = w0 * X[a, 2] + w1 * X[b, 2] + w2 * X[c, 2] - pz
+                    d = dx * dx + dy * dy + dz * dz
+                    if d < best:  # ties: the first face seen
+                        best, found, b0, b1, b2 = d, f, w0, w1, w2
+            if found < 0 or not best < dist2[q]:
+                break
+            dist2[q], face[q] = best, found
+            bary[q, 0], bary[q, 1], bary[q, 2] = b0, b1, b2
+            # Done where the point has weight at a search vertex (inside the face, or on an
+            # edge or vertex whose faces were all seen: a local minimum); else go round the
+            # best face's corners.
+            weight = 0.0
+            for k, w in ((0, b0), (1, b1), (2, b2)):
+                for s in range(searched):
+                    if F[found, k] == search[s] and w > weight:
+                        weight = w
+            if weight > 0.0:
+                break
+            for k in range(3):
+                search[k] = F[found, k]
+            searched = 3
+
+
+_vertex_faces = Kernel(_vertex_faces_kernel)
+_closest_search = Kernel(_closest_kernel, helpers=(_closest_on_triangle,))
 
 
 @dataclass
@@ -1371,46 +1442,24 @@ class _Projection:
 
 
 class _Surface:
-    """A mesh closest points are searched on: X (V, 3), F (F, 3) and F's columns, contiguous
-    (the scans below read them a million at a time)."""
+    """A mesh closest points are searched on: X (V, 3), F (F, 3), F's columns (contiguous), and
+    the faces round each vertex (CSR, made on first use)."""
 
     def __init__(self, X: np.ndarray, F: np.ndarray):
-        self.X, self.F = X, F
-        self.cols = [np.ascontiguousarray(F[:, k]) for k in range(3)]
-        self.everything = len(F) <= 200_000  # small enough to index once, whole
+        self.X = np.ascontiguousarray(X, np.float64)
+        self.F = np.ascontiguousarray(F, np.int64)
+        self.cols = [np.ascontiguousarray(self.F[:, k]) for k in range(3)]
+        self._round = None
 
-    def faces_around(self, verts: np.ndarray) -> "_FaceLookup":
-        if self.everything:
-            if not hasattr(self, "_all"):
-                self._all = _FaceLookup(self, np.arange(len(self.X)))
-            return self._all
-        return _FaceLookup(self, verts)
-
-
-class _FaceLookup:
-    """The faces around given vertices, as CSR, built only for the vertices asked: a whole
-    vertex -> face table of a million faces costs a sort of three million keys."""
-
-    def __init__(self, surface: _Surface, verts: np.ndarray):
-        want = np.zeros(len(surface.X), bool)
-        want[verts] = True
-        a, b, c = surface.cols
-        rows = np.flatnonzero(want[a] | want[b] | want[c])
-        corner = surface.F[rows].ravel()
-        ok = want[corner]
-        owner = corner[ok]
-        face = np.repeat(rows, 3)[ok]
-        order = np.argsort(owner, kind="stable")
-        self.owner, self.face = owner[order], face[order]
-
-    def pairs(self, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(query index, face) pairs for every face around verts[query]."""
-        lo = np.searchsorted(self.owner, verts, side="left")
-        hi = np.searchsorted(self.owner, verts, side="right")
-        count = hi - lo
-        q = np.repeat(np.arange(len(verts)), count)
-        offs = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-        return q, self.face[np.repeat(lo, count) + offs]
+    def faces_round(self) -> tuple[np.ndarray, np.ndarray]:
+        """(start (V + 1,), faces (3F,)): the faces round vertex i are faces[start[i]:start[i+1]],
+        ascending."""
+        if self._round is None:
+            start = np.zeros(len(self.X) + 1, np.int64)
+            faces = np.empty(3 * len(self.F), np.int64)
+            _vertex_faces(self.F, start, faces)
+            self._round = start, faces
+        return self._round
 
 
 def _closest(surface: _Surface, queries: np.ndarray, start: np.ndarray,
@@ -1420,43 +1469,15 @@ def _closest(surface: _Surface, queries: np.ndarray, start: np.ndarray,
     a non-zero coordinate at one of them (it is then inside the face, or on an edge or vertex
     all of whose faces were seen: a local minimum of the distance); else search again around
     the best face's corners. At most `rounds` rounds (a few queries at a million-face mesh's
-    needle-thin crown need them)."""
-    X, F = surface.X, surface.F
+    needle-thin crown need them), and only while the distance falls."""
     n = len(queries)
     face = np.zeros(n, np.int64)
     bary = np.zeros((n, 3))
     dist2 = np.full(n, np.inf)
-    # Queries in the order of their start vertex: the gathers below then walk the mesh's arrays
-    # in order instead of at random (several times faster at a million faces).
-    active = np.argsort(start, kind="stable")
-    search = np.asarray(start, np.int64)[active, None]  # search vertices of the active queries
-    for _ in range(rounds):
-        if not len(active):
-            break
-        verts = search.ravel()
-        vi, fi = surface.faces_around(verts).pairs(verts)
-        qi = vi // search.shape[1]  # index into active
-        tri = F[fi]
-        A, B, C = X[tri[:, 0]], X[tri[:, 1]], X[tri[:, 2]]
-        q = queries[active[qi]]
-        w = _closest_on_triangles(q, A, B, C)
-        diff = w[:, :1] * A + w[:, 1:2] * B + w[:, 2:] * C - q
-        d2 = np.einsum("ij,ij->i", diff, diff)
-        # The best pair of each query (ties: the first); pairs come grouped by query.
-        starts = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])
-        best = np.minimum.reduceat(d2, starts)
-        hit = np.flatnonzero(d2 == np.repeat(best, np.diff(np.r_[starts, len(qi)])))
-        first = hit[np.r_[True, qi[hit][1:] != qi[hit][:-1]]]
-        sel = active[qi[first]]
-        better = d2[first] < dist2[sel]
-        first, sel = first[better], sel[better]
-        dist2[sel], face[sel], bary[sel] = d2[first], fi[first], w[first]
-        # Done where the point has weight at a search vertex; else go round the best face.
-        corners = tri[first]
-        seen = (corners[:, :, None] == search[qi[first]][:, None, :]).any(axis=2)
-        move = np.where(seen, w[first], 0.0).max(axis=1) <= 0
-        search = corners[move]
-        active = sel[move]
+    first, faces = surface.faces_round()
+    _closest_search(surface.X, surface.F, first, faces,
+                    np.ascontiguousarray(queries, np.float64),
+                    np.ascontiguousarray(start, np.int64), int(rounds), face, bary, dist2)
     return _Projection(face, bary, np.sqrt(dist2))
 
 
