@@ -36,6 +36,7 @@ full-resolution surface (`_closest`, a local search started from a nearby origin
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -67,11 +68,16 @@ _TWO_CORES_FACES = 300_000
 _PART_SHARE = 1.03
 
 
-def decimate(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, dict]:
+def decimate(mesh: Mesh, cfg, rng: np.random.Generator,
+             ready: Callable[[Mesh], None] | None = None) -> tuple[Mesh, dict]:
     """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces.
 
     cfg is `config.Decimate` (method "fast-simplification" or "pymeshlab"); rng breaks ties in
-    the boundary pass and draws the deviation samples. Returns the decimated Mesh -- vertices
+    the boundary pass and draws the deviation samples. ready, if given, is called with a Mesh of
+    the result's vertices, faces and normals as soon as those are final, before the transfer of
+    (part, u, v) and the deviation report (the pipeline starts the preview there); not where
+    the mesh is already within the budget.
+    Returns the decimated Mesh -- vertices
     (V', 3) m, faces (F', 3), smooth normals, part/u/v transferred from the full mesh (None
     where the input has none) -- and the report: method, target_faces, faces, vertices, the
     deviation from the full-resolution surface (deviation_max_m / _rms_m / _max_fraction /
@@ -124,15 +130,16 @@ def decimate(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, dict]:
             dec = run(_prepare(full, crown), target + boundary_budget)
     try:
         return _finish(full, dec, dropped, target, boundary_budget, run, cfg.method, helper,
-                       report, rng)
+                       report, rng, ready)
     finally:
         if helper is not None:
             helper.close()
 
 
-def _finish(full, dec, dropped, target, boundary_budget, run, method, helper, report, rng):
+def _finish(full, dec, dropped, target, boundary_budget, run, method, helper, report, rng,
+            ready=None):
     """The rest of `decimate` after the first library pass: the boundary pass, more library
-    passes if short of the budget, the transfer, the checks and the report."""
+    passes if short of the budget, `ready`, the transfer, the checks and the report."""
     _require_boundary_kept(dec, full.X, full.loop, method)
     removed = _coarsen_boundary(dec, full, boundary_budget, rng)
     dec = dec.compact()
@@ -151,6 +158,9 @@ def _finish(full, dec, dropped, target, boundary_budget, run, method, helper, re
 
     pole = _keep_pole(dec, full)
     P, G = dec.points, dec.faces
+    normals = vertex_normals(P, G)
+    if ready is not None:
+        ready(Mesh(vertices=P, faces=G, normals=normals))
     # The sampled deviation runs on the helper's core while this one does the transfer.
     seed = int(rng.integers(2**63))
     if helper is None:
@@ -162,7 +172,7 @@ def _finish(full, dec, dropped, target, boundary_budget, run, method, helper, re
     proj = _closest(full.surface, P, dec.nearest_original(full.X, members))
     part, u, v = _transfer(full, proj)
     inverted = int(np.count_nonzero(_inverted(P, G, dec.owner, full.reference_normals)))
-    out = Mesh(vertices=P, faces=G, normals=vertex_normals(P, G), part=part, u=u, v=v)
+    out = Mesh(vertices=P, faces=G, normals=normals, part=part, u=u, v=v)
     stats = topology(out)
     if not is_disk(stats) or inverted:
         bad = {k: stats[k] for k in ("components", "boundary_loops", "euler", "manifold",

@@ -113,26 +113,21 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
     timer.check("weld", mesh)
     full_size = {"vertices": len(mesh.vertices), "faces": len(mesh.faces)}
 
+    plastic = plastic_of(cfg.material)
+    preview = _Preview(worker, plastic, cfg.preview)
+
     decimate_report = {"method": "none"}
     if cfg.decimate.method != "none":
         from hairgen import decimate
 
-        mesh, decimate_report = timer.run("decimate", decimate.decimate, mesh, cfg.decimate,
-                                          stage_rng(seed, "decimate"))
+        # The preview needs only positions, faces and normals: decimate hands them over as
+        # soon as they are final, and the render runs beside the rest of the decimation (the
+        # transfer and the deviation report), the UV and the exports.
+        mesh, decimate_report = timer.run(
+            "decimate", decimate.decimate, mesh, cfg.decimate, stage_rng(seed, "decimate"),
+            lambda geometry: preview.submit(geometry, during="decimate"))
         timer.check("decimate", mesh)
-
-    plastic = plastic_of(cfg.material)
-    preview_report = {"status": "disabled"}
-    if worker is not None:
-        # The preview needs only positions and normals: render it beside the UV and exports.
-        preview_started = time.perf_counter()
-        from hairgen.preview import PreviewUnavailable
-
-        try:
-            worker.submit(to_export_frame(mesh), plastic, cfg.preview)
-        except PreviewUnavailable as exc:
-            preview_report = {"status": "skipped", "reason": str(exc)}
-            worker = None
+    preview.submit(mesh)  # where decimation did not
 
     uv_report = {"method": "none"}
     if cfg.uv.method != "none":
@@ -151,16 +146,9 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         return files
 
     files = timer.run("export", encode_all)
-
-    if worker is not None:
-        try:
-            files["preview.png"] = timer.run("preview", worker.result)
-            timer.stages["preview"]["seconds"] = round(time.perf_counter() - preview_started, 4)
-            timer.stages["preview"]["overlapped"] = ["uv", "export"]
-            preview_report = {"status": "written", "file": "preview.png",
-                              "platform": worker.info.get("platform", "in-process")}
-        except PreviewUnavailable as exc:
-            preview_report = {"status": "skipped", "reason": str(exc)}
+    png = preview.collect(timer)
+    if png is not None:
+        files["preview.png"] = png
 
     doc = {
         "hairgen": __version__,
@@ -173,7 +161,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         "weld": weld_report,
         "decimate": decimate_report,
         "uv": uv_report,
-        "preview": preview_report,
+        "preview": preview.report,
         "full_resolution": full_size,
         "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
     }
@@ -196,6 +184,52 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         raise
     files["manifest.json"] = manifest_bytes
     return Result(folder=folder, manifest=doc, files=files, mesh=mesh)
+
+
+class _Preview:
+    """The preview job of one build (SPEC §7): submitted to the worker once, as soon as the final
+    geometry exists, collected after the exports. Its manifest entry says whether preview.png was
+    written or skipped (and why); its stage's seconds are the render's own, in the worker, with
+    `waited` the time the build then still had to wait for it."""
+
+    def __init__(self, worker, plastic, preview_cfg):
+        self.worker, self.plastic, self.cfg = worker, plastic, preview_cfg
+        self.report = {"status": "disabled"}
+        self.during = None  # the stage the render was started in
+
+    def submit(self, mesh: Mesh, during: str = "uv") -> None:
+        """Start the render of `mesh` (design frame) unless it was started already."""
+        if self.worker is None or self.during is not None:
+            return
+        from hairgen.preview import PreviewUnavailable
+
+        self.during = during
+        try:
+            self.worker.submit(to_export_frame(mesh), self.plastic, self.cfg)
+        except PreviewUnavailable as exc:
+            self.report = {"status": "skipped", "reason": str(exc)}
+            self.worker = None
+
+    def collect(self, timer: "_Timer") -> bytes | None:
+        """The PNG, or None where the preview is disabled or was skipped."""
+        if self.worker is None:
+            return None
+        from hairgen.preview import PreviewUnavailable
+
+        try:
+            png = timer.run("preview", self.worker.result)
+        except PreviewUnavailable as exc:
+            self.report = {"status": "skipped", "reason": str(exc)}
+            return None
+        stage = timer.stages["preview"]
+        stage["waited"] = stage["seconds"]
+        stage["seconds"] = round(self.worker.render_seconds, 4)
+        order = ("decimate", "uv", "export")
+        stage["overlapped"] = [name for name in order[order.index(self.during):]
+                               if name in timer.stages]
+        self.report = {"status": "written", "file": "preview.png",
+                       "platform": self.worker.info.get("platform", "in-process")}
+        return png
 
 
 def _library_versions() -> dict[str, str]:

@@ -423,7 +423,9 @@ def encode_png(rgb: np.ndarray) -> bytes:
     """PNG bytes of a (H, W, 3) uint8 image: 8-bit RGB, sRGB intent, no time or text chunks.
 
     Deterministic for the same pixels: every row uses the Up filter (row minus the row above,
-    mod 256; cheap in numpy and good for smooth shading), zlib level 6.
+    mod 256; cheap in numpy and good for smooth shading), deflated with zlib's run-length
+    strategy: the filtered rows are mostly runs of zeros, and at 1024² it takes 0.012 s for a
+    file 3 % larger than level 6's 0.06 s (issue 5).
     """
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     height, width, _ = rgb.shape
@@ -440,8 +442,14 @@ def encode_png(rgb: np.ndarray) -> bytes:
     return (b"\x89PNG\r\n\x1a\n"
             + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
             + chunk(b"sRGB", b"\x00")
-            + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
+            + chunk(b"IDAT", _deflate(rows.tobytes()))
             + chunk(b"IEND", b""))
+
+
+def _deflate(data: bytes) -> bytes:
+    """One zlib stream of data, run-length strategy (see encode_png)."""
+    packer = zlib.compressobj(6, zlib.DEFLATED, 15, 9, zlib.Z_RLE)
+    return packer.compress(data) + packer.flush()
 
 
 def _arrays(mesh: Mesh):
@@ -489,7 +497,8 @@ class _WithoutScipy:
 def _worker_main(conn, warm_size) -> None:
     """The worker's loop: make the GL state, say ("ready", info) or ("unavailable", reason), then
     answer each ("render", vertices, faces, normals, plastic, width, height, view) with
-    ("png", bytes) | ("unavailable", reason) | ("error", message) until None or EOF.
+    ("png", (bytes, seconds it took)) | ("unavailable", reason) | ("error", message) until None
+    or EOF.
     """
     import signal
 
@@ -523,10 +532,11 @@ def _worker_main(conn, warm_size) -> None:
         if job is None:
             return
         try:
+            started = time.perf_counter()
             _, vertices, faces, normals, plastic, width, height, view = job
             gl = _GL.get()
-            conn.send(("png", encode_png(gl.rgb(vertices, faces, normals, plastic, width,
-                                                height, view))))
+            png = encode_png(gl.rgb(vertices, faces, normals, plastic, width, height, view))
+            conn.send(("png", (png, time.perf_counter() - started)))
         except PreviewUnavailable as exc:
             conn.send(("unavailable", exc.reason))
         except Exception as exc:
@@ -563,6 +573,9 @@ class PreviewWorker:
         self.inline: str | None = None  # why it renders in this process, where it does
         self.info: dict = {}  # the worker's ready message: platform, import and warm-up seconds
         self._pending = None  # what `result()` collects after `submit()`
+        # How long the last render took where it ran, from its job to its PNG (the preview's
+        # own cost; `result()` may wait less, or longer, for it).
+        self.render_seconds: float | None = None
 
     def start(self) -> "PreviewWorker":
         """Spawn the worker (returns at once; the import runs in the background)."""
@@ -672,7 +685,10 @@ class PreviewWorker:
         if pending is None:
             raise BuildError("preview: result() without submit()")
         if self.inline:
-            return render(*pending)
+            started = time.perf_counter()
+            png = render(*pending)
+            self.render_seconds = time.perf_counter() - started
+            return png
         if not self.info:
             self.info = self._check(self._receive(self.start_timeout, "while importing pyrender"))
         sender, failed = pending
@@ -682,7 +698,9 @@ class PreviewWorker:
                 f"the preview worker took no job within {self.render_timeout:g} s"))
         if failed:
             raise self._died("before rendering")
-        return self._check(self._receive(self.render_timeout, "while rendering"))
+        png, self.render_seconds = self._check(self._receive(self.render_timeout,
+                                                             "while rendering"))
+        return png
 
     def _kill(self) -> None:
         process, self._process = self._process, None

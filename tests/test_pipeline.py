@@ -66,6 +66,22 @@ def test_folder_holds_every_file_and_the_manifest_hashes_them(built):
     assert {"numpy", "numba", "usd-core", "pyrender2"} <= set(manifest["libraries"])
 
 
+def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
+    """Decimation hands the preview its final vertices, faces and normals before the transfer
+    and the deviation report (issue 5); the PNG is the one rendered from the built mesh."""
+    from hairgen import preview
+    from hairgen.material import plastic
+    from hairgen.mesh import to_export_frame
+
+    cfg, result, folder = built
+    stage = result.manifest["stages"]["preview"]
+    assert stage["overlapped"] == ["decimate", "uv", "export"]
+    assert stage["seconds"] > 0 and stage["waited"] >= 0
+    here = preview.render(to_export_frame(result.mesh), plastic(cfg.material), cfg.preview)
+    if result.manifest["preview"]["platform"] == preview._GL.get().platform:
+        assert (folder / "preview.png").read_bytes() == here
+
+
 def test_final_mesh_is_a_disk_near_the_target(built):
     _, result, _ = built
     stats = topology(result.mesh)
