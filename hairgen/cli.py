@@ -66,13 +66,15 @@ def run() -> None:
     a second after every file is written and closed; a command-line process has nothing left
     to do then, so it flushes its streams and exits without it.
     """
-    code = main()
+    code = main(own_process=True)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, own_process: bool = False) -> int:
+    """Run one command; the exit status. own_process: this process is the command's alone (the
+    console entry point), so process-wide settings may be made for speed (`_build`)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = _parser().parse_args(argv)
@@ -98,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "validate":
             print(f"{args.config}: valid ({cfg.name})")
             return 0
-        return _build(cfg, args)
+        return _build(cfg, args, own_process)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
         return 2
@@ -116,8 +118,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
-def _build(cfg, args) -> int:
+def _build(cfg, args, own_process: bool = False) -> int:
     from hairgen.pipeline import build
+
+    if own_process:
+        from hairgen.jit import without_blas
+
+        without_blas()
 
     tty = sys.stderr.isatty() and not args.quiet
 

@@ -10,9 +10,40 @@
 
 from __future__ import annotations
 
+import importlib
+import sys
 import threading
 
 _lock = threading.Lock()
+
+
+class _Refused:
+    """A meta path finder refusing one package and everything under it."""
+
+    def __init__(self, package: str):
+        self.package = package
+
+    def find_spec(self, name, path=None, target=None):
+        if name == self.package or name.startswith(self.package + "."):
+            raise ModuleNotFoundError(f"No module named {name!r} (refused)", name=name)
+        return None
+
+
+def without_blas() -> None:
+    """Import numba for a process that is hairgen's own (the command line), skipping numba's
+    BLAS probe: its first compile or cache load imports scipy.linalg to find BLAS (~0.12 s,
+    a twentieth of a default build, issue 5), and no hairgen kernel calls BLAS (np.dot,
+    np.linalg). Kernels compiled in this process afterwards cannot either, so a library user's
+    process is left alone; scipy.linalg itself stays importable as usual."""
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return  # probed already, or nothing to save
+    refused = _Refused("scipy.linalg")
+    sys.meta_path.insert(0, refused)
+    try:
+        numba()
+        importlib.import_module("numba.np.arraymath")  # the module that probes, once
+    finally:
+        sys.meta_path.remove(refused)
 
 
 def numba():
@@ -40,7 +71,8 @@ class Kernel:
     """A function compiled on its first call, once per process (thread-safe).
 
     helpers are plain functions the kernel calls: they are compiled first and rebound in the
-    kernel's module, since numba resolves a kernel's globals when it compiles it.
+    kernel's module, since numba resolves a kernel's globals when it compiles it (a helper
+    imported from another module may already be rebound there; its plain function is used).
     """
 
     def __init__(self, fn, signature=None, helpers=(), **options):
@@ -54,7 +86,9 @@ class Kernel:
             with self._lock:
                 if self._compiled is None:
                     for helper in self._helpers:
-                        self._fn.__globals__[helper.__name__] = jit(helper)
+                        # (a helper another module's kernel shares may be compiled already)
+                        plain = getattr(helper, "py_func", helper)
+                        self._fn.__globals__[plain.__name__] = jit(plain)
                     signature = self._signature() if callable(self._signature) else self._signature
                     self._compiled = jit(self._fn, signature, **self._options)
         return self._compiled(*args)

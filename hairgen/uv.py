@@ -67,7 +67,8 @@ import tempfile
 import numpy as np
 
 from hairgen.errors import BuildError
-from hairgen.mesh import CAP, Mesh, edges_with_counts, face_normals, vertex_normals
+from hairgen.jit import Kernel
+from hairgen.mesh import CAP, Mesh, _find, edges_with_counts, face_normals, vertex_normals
 from hairgen.surfaces import back as back_surface
 from hairgen.surfaces import cap as cap_surface
 from hairgen.surfaces import strand_coordinate
@@ -312,7 +313,7 @@ class _Chart:
     def __init__(self, xy, faces, free, points, corners, period=0.0, pole=-1):
         self.xy, self.faces, self.free, self.points = xy, faces, free, points
         self.corners, self.period, self.pole = corners, period, pole
-        self.incidence = None  # (n, F) vertex -> face, made when first needed
+        self.round = None  # the faces round each vertex (`_faces_round`), made when needed
 
     def bad(self, xy: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """(k,) bool: faces[rows] (all faces if None) flipped, degenerate or not chartable."""
@@ -381,14 +382,22 @@ def _repair(chart: _Chart, bad: np.ndarray) -> tuple[np.ndarray, dict]:
     return out, report
 
 
-def _incidence(faces: np.ndarray, n: int, dtype=np.int8):
-    """(n, F) CSC vertex -> face incidence of faces (F, 3), ones of dtype. Stored by columns
-    (one column per face, its 3 corners), it needs no sorting to build."""
-    from scipy.sparse import csc_matrix
+def _faces_round(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The faces round each of n vertices as CSR: (start (n + 1,), face (3F,)), the faces round
+    vertex i being face[start[i]:start[i + 1]], ascending."""
+    corners = faces.ravel()
+    start = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(corners, minlength=n), out=start[1:])
+    return start, np.argsort(corners, kind="stable") // 3
 
-    f = len(faces)
-    return csc_matrix((np.ones(3 * f, dtype), faces.ravel(), np.arange(0, 3 * f + 1, 3)),
-                      shape=(n, f))
+
+def _faces_round_some(round_: tuple[np.ndarray, np.ndarray], verts: np.ndarray) -> np.ndarray:
+    """The sorted distinct faces round the vertices `verts` (k,), from `_faces_round`."""
+    start, face = round_
+    lo, count = start[verts], start[verts + 1] - start[verts]
+    total = int(count.sum())
+    at = np.arange(total) - np.repeat(np.cumsum(count) - count - lo, count)
+    return np.unique(face[at])
 
 
 def _project(chart: _Chart, xy: np.ndarray, bad: np.ndarray, margin: float = 1e-3,
@@ -407,9 +416,8 @@ def _project(chart: _Chart, xy: np.ndarray, bad: np.ndarray, margin: float = 1e-
     """
     faces = chart.faces
     n = len(xy)
-    if chart.incidence is None:
-        chart.incidence = _incidence(faces, n).tocsr()  # by rows: the faces round vertices
-    inc = chart.incidence
+    if chart.round is None:
+        chart.round = _faces_round(faces, n)
     out = xy.copy()
     start = np.flatnonzero(bad)
     movable = np.zeros(n, bool)
@@ -418,7 +426,7 @@ def _project(chart: _Chart, xy: np.ndarray, bad: np.ndarray, margin: float = 1e-
     bound = np.full(len(faces), np.nan)
     best, since = np.inf, 0
     for _ in range(iterations):
-        rows = np.unique(inc[np.flatnonzero(movable)].indices)
+        rows = _faces_round_some(chart.round, np.flatnonzero(movable))
         fresh = rows[np.isnan(bound[rows])]
         if len(fresh):
             p0, invalid0 = chart.corners(xy, fresh)
@@ -652,9 +660,10 @@ class _Faces:
 
 
 def _to_vertices(faces: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
-    """(n, k) sums over each vertex's faces of per-face values (F, k): the face -> vertex
-    incidence matrix times values."""
-    return np.asarray(_incidence(faces, n, np.float64) @ values)
+    """(n, k) sums over each vertex's faces of per-face values (F, k), in face order."""
+    corners = faces.ravel()
+    return np.stack([np.bincount(corners, weights=np.repeat(values[:, k], 3), minlength=n)
+                     for k in range(values.shape[1])], axis=1)
 
 
 def _orthogonalise(t: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -914,15 +923,36 @@ def _area_stats(uv: np.ndarray, uvf: np.ndarray, geo: _Faces, resolution: int,
     return stats
 
 
-def _uv_charts(uv_faces: np.ndarray, n_uv: int) -> tuple[np.ndarray, int]:
-    """Chart label per UV vertex (n_uv,) and the number of charts."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def _charts_kernel(uv_faces, labels):
+    """Union-find over the edges of uv_faces (F, 3); labels (n,) out, numbered by each chart's
+    smallest vertex (the root: unions keep the smaller one). Returns the number of charts."""
+    parent = np.arange(labels.shape[0])
+    for i in range(uv_faces.shape[0]):
+        for k in range(1, 3):
+            ra, rb = _find(parent, uv_faces[i, 0]), _find(parent, uv_faces[i, k])
+            if ra < rb:
+                parent[rb] = ra
+            elif rb < ra:
+                parent[ra] = rb
+    charts = 0
+    for v in range(labels.shape[0]):
+        root = _find(parent, v)
+        if root == v:
+            labels[v] = charts
+            charts += 1
+        else:
+            labels[v] = labels[root]
+    return charts
 
-    a = uv_faces[:, 0].repeat(2)
-    b = uv_faces[:, 1:].ravel()
-    graph = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(n_uv, n_uv))
-    charts, labels = connected_components(graph, directed=False)
+
+_charts = Kernel(_charts_kernel, helpers=(_find,))
+
+
+def _uv_charts(uv_faces: np.ndarray, n_uv: int) -> tuple[np.ndarray, int]:
+    """Chart label per UV vertex (n_uv,) and the number of charts (the connected components of
+    the UV vertices joined by the faces' edges)."""
+    labels = np.empty(n_uv, np.int64)
+    charts = _charts(np.ascontiguousarray(uv_faces, np.int64), labels)
     return labels, int(charts)
 
 

@@ -137,3 +137,28 @@ def test_progress_is_shown_on_a_terminal(small_yaml, tmp_path):
     assert done.returncode == 0
     for stage in ("sample", "displace", "weld", "export"):
         assert re.search(rf"{stage}\s+\d+\.\d{{3}} s", text), text
+
+
+FLOW = SMALL.replace("decimate: {method: none}", "decimate: {method: fast-simplification, "
+                     "target_faces: 150}").replace("uv: {method: none}", "uv: {method: flow}")
+
+
+def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):
+    """The process `hairgen build` runs in loads no scipy.linalg (numba's BLAS probe is
+    skipped, the flow UV needs no scipy.sparse) and no pxr (usda is hairgen's own text): imports
+    the default build does not use cost ~0.3 s (issue 5). A library caller's process keeps
+    numba's BLAS (`own_process` is the entry point's alone)."""
+    config = tmp_path / "flow.yaml"
+    config.write_text(FLOW.replace("formats: [obj]", "formats: [obj, glb, usd]"))
+    probe = ("import sys\nfrom hairgen import cli\n"
+             f"code = cli.main(['build', {str(config)!r}, '--out', {str(tmp_path)!r}, '-q'], "
+             "own_process=True)\n"
+             "print(code, sorted(m for m in ('scipy.linalg', 'scipy.sparse', 'pxr') "
+             "if m in sys.modules))\n"
+             "import scipy.linalg\nprint('importable', scipy.linalg.norm([3.0, 4.0]))\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["0 []", "importable 5.0"], done.stdout + done.stderr
+    assert sorted(p.name for p in (tmp_path / "cli-hair").iterdir()) == [
+        "cli-hair.glb", "cli-hair.mtl", "cli-hair.obj", "cli-hair.usda", "manifest.json"]
