@@ -66,6 +66,10 @@ _MAX_PASSES = 4
 # resolution strip to decimate (two faces per cut edge a side, about 2 % at 1M -> 50k).
 _TWO_CORES_FACES = 300_000
 _PART_SHARE = 1.03
+# The crown's part also thins and stitches the crown before its library run (~0.08 s at 1M
+# faces), so it gives this fraction of all faces to the other part and both finish together
+# (at 0 this process waited a median 0.014-0.022 s for the helper, at 0.015 0.003-0.006 s).
+_CROWN_PART_HANDICAP = 0.015
 
 
 def decimate(mesh: Mesh, cfg, rng: np.random.Generator,
@@ -649,10 +653,11 @@ def _on_two_cores(full: "_Full", budget: int, target: int, run,
     a, b, c = full.surface.cols
     if full.part is not None:
         # Along the strands, root to tip (v on the cap, 1 + v on the back), the part with the
-        # crown taking what its thinning will remove on top of half the faces.
+        # crown taking what its thinning will remove on top of half the faces, less its
+        # handicap.
         along = np.where(full.part == CAP, full.v, 1.0 + full.v)
         key = along[a] + along[b] + along[c]
-        split = (len(key) + _crown_estimate(full)) // 2
+        split = (len(key) + _crown_estimate(full)) // 2 - round(_CROWN_PART_HANDICAP * len(key))
         first = key <= np.partition(key, split)[split]
     else:
         axis = int(np.argmax(_extent(X)))
