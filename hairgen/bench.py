@@ -332,14 +332,21 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
         cfg = load_config(config_path, overrides=sets)
     report = {"hairgen_bench": 1, "machine": machine(), "repeat": repeat}
 
-    # In-process: the warm-up pays numba's compile (or cache load) and the imports.
+    # In-process: the warm-up pays numba's compile (or cache load) and the imports, the
+    # preview worker's too: the builds share one worker (as a batch would), so that no stage
+    # is timed beside a pyrender import, which only a cold process pays (end-to-end, below).
     say(f"warm-up build of {cfg.name}")
-    warm = build(cfg, out / "warm-up").manifest
-    manifests = []
-    for i in range(repeat):
-        gc.collect()
-        say(f"in-process build {i + 1}/{repeat}")
-        manifests.append(build(cfg, out / "in-process").manifest)
+    worker = _preview_worker(cfg)
+    try:
+        warm = build(cfg, out / "warm-up", worker=worker).manifest
+        manifests = []
+        for i in range(repeat):
+            gc.collect()
+            say(f"in-process build {i + 1}/{repeat}")
+            manifests.append(build(cfg, out / "in-process", worker=worker).manifest)
+    finally:
+        if worker is not None:
+            worker.close()
     full = warm["full_resolution"]
     final_faces = [s["mesh"]["faces"] for s in warm["stages"].values() if "mesh" in s][-1]
     report["config"] = {
@@ -405,6 +412,15 @@ def _stage_table(manifests: list[dict], counts: dict) -> dict:
     return table
 
 
+def _preview_worker(cfg):
+    """A started preview worker for in-process builds of cfg, or None without a preview."""
+    if not cfg.preview.enabled:
+        return None
+    from hairgen.preview import PreviewWorker
+
+    return PreviewWorker(cfg.preview).start()
+
+
 def scale_overrides(cfg, k: float) -> list[str]:
     """The `--set` arguments that scale config `cfg`'s sampling to ~k times the vertices, with
     its decimation target fixed at what it is for the unscaled sampling (a ratio would scale it)."""
@@ -417,44 +433,51 @@ def scale_overrides(cfg, k: float) -> list[str]:
 
 def _scales(cfg, config_path, sets, scales, out: Path, say) -> list[dict]:
     """Per scale factor k: one build process (wall time, memory) and one in-process build (stage
-    times free of the process's start-up and numba's compile or cache load, which are fixed costs
-    that would flatten the growth), at ~k times the vertices and the same decimation target."""
+    times free of the process's start-up, numba's compile or cache load and the preview
+    worker's import, which are fixed costs that would flatten the growth), at ~k times the
+    vertices and the same decimation target."""
+    worker = _preview_worker(cfg)
+    try:
+        return [_scale_row(cfg, config_path, sets, k, out, say, worker) for k in scales]
+    finally:
+        if worker is not None:
+            worker.close()
+
+
+def _scale_row(cfg, config_path, sets, k: float, out: Path, say, worker) -> dict:
+    """One row of `_scales`, for scale factor k; the in-process build renders with `worker`."""
     from hairgen.config import estimate_vertices, load_config
     from hairgen.pipeline import build
 
-    rows = []
-    for k in scales:
-        sampling = scaled_sampling(cfg.sampling, k)
-        scaled = cfg.model_copy(update={"sampling": cfg.sampling.model_copy(update=sampling)})
-        # estimates from the sampling; a finished build's manifest replaces them
-        row = {"factor": k, "sampling": sampling, "vertices": estimate_vertices(scaled),
-               "faces": sampled_faces(sampling)}
-        say(f"scale {k:g}: build process of {row['vertices']} vertices")
-        folder = out / f"scale-{k:g}"
-        scale_sets = sets + scale_overrides(cfg, k)
-        r = timed_process(_build_argv(config_path, folder, scale_sets))
-        row.update({key: r[key] for key in ("seconds", "cpu_seconds", "peak_rss_bytes",
-                                             "tree_rss_bytes", "returncode")})
-        if r["returncode"] != 0:
-            row["error"] = r["stderr"]
-            rows.append(row)
-            continue
-        doc = json.loads((folder / cfg.name / "manifest.json").read_text())
-        row.update(faces=doc["full_resolution"]["faces"], vertices=doc["full_resolution"]["vertices"],
-                   build_seconds=doc["seconds"],
-                   stages={name: st["seconds"] for name, st in doc["stages"].items()})
-        say(f"scale {k:g}: in-process build")
-        gc.collect()
-        try:
-            doc = build(load_config(config_path, overrides=scale_sets),
-                        out / f"scale-{k:g}-in-process").manifest
-        except ConfigError as exc:  # the process passed the same check; keep the row anyway
-            row["error"] = str(exc)
-        else:
-            row.update(in_process_seconds=doc["seconds"],
-                       in_process_stages={n: st["seconds"] for n, st in doc["stages"].items()})
-        rows.append(row)
-    return rows
+    sampling = scaled_sampling(cfg.sampling, k)
+    scaled = cfg.model_copy(update={"sampling": cfg.sampling.model_copy(update=sampling)})
+    # estimates from the sampling; a finished build's manifest replaces them
+    row = {"factor": k, "sampling": sampling, "vertices": estimate_vertices(scaled),
+           "faces": sampled_faces(sampling)}
+    say(f"scale {k:g}: build process of {row['vertices']} vertices")
+    folder = out / f"scale-{k:g}"
+    scale_sets = sets + scale_overrides(cfg, k)
+    r = timed_process(_build_argv(config_path, folder, scale_sets))
+    row.update({key: r[key] for key in ("seconds", "cpu_seconds", "peak_rss_bytes",
+                                         "tree_rss_bytes", "returncode")})
+    if r["returncode"] != 0:
+        row["error"] = r["stderr"]
+        return row
+    doc = json.loads((folder / cfg.name / "manifest.json").read_text())
+    row.update(faces=doc["full_resolution"]["faces"], vertices=doc["full_resolution"]["vertices"],
+               build_seconds=doc["seconds"],
+               stages={name: st["seconds"] for name, st in doc["stages"].items()})
+    say(f"scale {k:g}: in-process build")
+    gc.collect()
+    try:
+        doc = build(load_config(config_path, overrides=scale_sets),
+                    out / f"scale-{k:g}-in-process", worker=worker).manifest
+    except ConfigError as exc:  # the process passed the same check; keep the row anyway
+        row["error"] = str(exc)
+    else:
+        row.update(in_process_seconds=doc["seconds"],
+                   in_process_stages={n: st["seconds"] for n, st in doc["stages"].items()})
+    return row
 
 
 # The stages whose work grows with the sampling; the later ones see the fixed decimation target.

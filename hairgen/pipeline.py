@@ -75,26 +75,32 @@ class _Timer:
 
 
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
-          progress: Callable[[str, float | None], None] | None = None) -> Result:
+          progress: Callable[[str, float | None], None] | None = None,
+          worker=None) -> Result:
     """Build one asset from a validated `config.Config` into `<out>/<cfg.name>/`.
 
     progress(stage, seconds) is called when a stage starts (seconds None) and ends.
+    worker: a started `preview.PreviewWorker` to render with, kept open for the caller's next
+    builds (one pyrender import and GL context for many assets); else one is started for
+    this build and closed after it.
     Raises BuildError (or ExportError) with nothing left behind on failure.
     """
     started = time.perf_counter()
     timer = _Timer(progress)
-    worker = None
-    if preview and cfg.preview.enabled:
+    own = None
+    if not (preview and cfg.preview.enabled):
+        worker = None
+    elif worker is None:
         from hairgen.preview import PreviewWorker
 
-        # pyrender's import (~1 s) and its GL context happen in this worker, on the second
+        # pyrender's import (~0.5 s) and its GL context happen in this worker, on the second
         # core, while the geometry is built here.
-        worker = PreviewWorker(cfg.preview).start()
+        worker = own = PreviewWorker(cfg.preview).start()
     try:
         return _build(cfg, Path(out), timer, worker, started)
     finally:
-        if worker is not None:
-            worker.close()
+        if own is not None:
+            own.close()
 
 
 def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:

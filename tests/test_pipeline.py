@@ -82,6 +82,22 @@ def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
         assert (folder / "preview.png").read_bytes() == here
 
 
+def test_builds_can_share_one_preview_worker(built, tmp_path):
+    """A caller's worker renders every build and stays open for the next (one pyrender import
+    for many assets); the PNGs are those of a build with its own worker."""
+    from hairgen.preview import PreviewWorker
+
+    cfg, result, _ = built
+    with PreviewWorker(cfg.preview) as worker:
+        first = build(cfg, tmp_path / "a", worker=worker)
+        process = worker._process
+        second = build(cfg, tmp_path / "b", worker=worker)
+        assert worker._process is process and process.is_alive()
+    assert not process.is_alive()
+    assert first.files["preview.png"] == second.files["preview.png"] == result.files["preview.png"]
+    assert first.manifest["preview"]["status"] == "written"
+
+
 def test_final_mesh_is_a_disk_near_the_target(built):
     _, result, _ = built
     stats = topology(result.mesh)
