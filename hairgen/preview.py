@@ -11,8 +11,9 @@ files' materials, not the preview.
 OpenGL is chosen before PyOpenGL is imported, because PyOpenGL binds its platform once per
 process: a few ctypes calls check that EGL can really make an OpenGL 4.1 core context (pyrender's
 request), else that OSMesa can; where neither can, `PreviewUnavailable` says in one line which
-library is missing. pyrender is imported only then (it costs about a second), so the pipeline
-can hide that second in a `PreviewWorker` process started at launch (issue 5).
+library is missing. pyrender is imported only then (about a second, half of it without scipy
+in the worker), so the pipeline can hide it in a `PreviewWorker` process started at launch
+(issue 5).
 
 Needs (Debian 12): libegl1 libegl-mesa0 libgl1-mesa-dri for EGL, libosmesa6 for OSMesa, and
 libgl1 for both (pyrender imports pyglet, which loads libGL.so.1); pip: pyrender2 (pyrender
@@ -651,8 +652,9 @@ class PreviewWorker:
     def submit(self, mesh: Mesh, plastic, preview_cfg) -> None:
         """Send a render to the worker and return at once; `result()` collects the PNG.
 
-        The pipeline submits as soon as the final geometry exists and collects after the
-        exports, so the render runs on the second core beside the UV and export stages.
+        The pipeline submits as soon as the final geometry exists (from inside the decimation)
+        and collects after the exports, so the render runs on the second core beside the end
+        of the decimation, the UV and the exports.
         """
         if self._failure is not None:
             raise self._failure
