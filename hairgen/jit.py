@@ -17,8 +17,9 @@ import threading
 _lock = threading.Lock()
 
 
-class _Refused:
-    """A meta path finder refusing one package and everything under it."""
+class Refused:
+    """A meta path finder refusing one package and everything under it (for `sys.meta_path`):
+    an import of it raises ModuleNotFoundError, as if it were not installed."""
 
     def __init__(self, package: str):
         self.package = package
@@ -33,11 +34,12 @@ def without_blas() -> None:
     """Import numba for a process that is hairgen's own (the command line), skipping numba's
     BLAS probe: its first compile or cache load imports scipy.linalg to find BLAS (~0.12 s,
     a twentieth of a default build, issue 5), and no hairgen kernel calls BLAS (np.dot,
-    np.linalg). Kernels compiled in this process afterwards cannot either, so a library user's
-    process is left alone; scipy.linalg itself stays importable as usual."""
+    np.linalg). No kernel compiled later in the same process can, which is why only the
+    command line does this: a library caller's numba keeps its BLAS. scipy.linalg itself stays
+    importable as usual."""
     if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
         return  # probed already, or nothing to save
-    refused = _Refused("scipy.linalg")
+    refused = Refused("scipy.linalg")
     sys.meta_path.insert(0, refused)
     try:
         numba()

@@ -482,19 +482,6 @@ def render(mesh: Mesh, plastic, preview_cfg) -> bytes:
 
 # --- a worker process that imports pyrender while the geometry is built (issue 5) -------------
 
-class _WithoutScipy:
-    """A meta path finder refusing scipy, for the worker only: pyrender imports trimesh, which
-    imports scipy.spatial and scipy.optimize (~0.55 s of the worker's ~1.05 s pyrender import)
-    but treats scipy as optional, guarding each import. A preview needs none of what that
-    switches off: the scene is built from arrays, never from a trimesh object."""
-
-    def find_spec(self, name, path=None, target=None):
-        if name == "scipy" or name.startswith("scipy."):
-            raise ModuleNotFoundError(f"No module named {name!r} (refused in the preview worker)",
-                                      name=name)
-        return None
-
-
 def _worker_main(conn, warm_size) -> None:
     """The worker's loop: make the GL state, say ("ready", info) or ("unavailable", reason), then
     answer each ("render", vertices, faces, normals, plastic, width, height, view) with
@@ -511,7 +498,12 @@ def _worker_main(conn, warm_size) -> None:
     except OSError:
         pass
     if "scipy" not in sys.modules:
-        sys.meta_path.insert(0, _WithoutScipy())
+        # pyrender imports trimesh, which imports scipy.spatial and scipy.optimize (~0.55 s of
+        # the ~1.05 s pyrender import) but treats scipy as optional, guarding each import. A
+        # preview needs none of what that switches off: its scene is built from arrays.
+        from hairgen.jit import Refused
+
+        sys.meta_path.insert(0, Refused("scipy"))
     start = time.perf_counter()
     try:
         gl = _GL.get()
