@@ -42,7 +42,8 @@ import numpy as np
 
 from hairgen.errors import BuildError
 from hairgen.jit import Kernel
-from hairgen.mesh import BACK, CAP, Mesh, face_normals, is_disk, topology, vertex_normals
+from hairgen.mesh import (BACK, CAP, Mesh, face_normals, faces_round, is_disk, topology,
+                          vertex_normals)
 
 # Removing a boundary vertex may cut the loop by at most this fraction of the new edge's length
 # (a 0.1 m rim is cut by 0.3 % at 50k faces; 0.05 is an arc turning 23° per edge). Where that
@@ -1385,22 +1386,6 @@ def _closest_on_triangle(px, py, pz, X, a, b, c):
     return 1.0 - v - w, v, w
 
 
-def _vertex_faces_kernel(F, start, faces_of):
-    """The faces round every vertex as CSR, by a counting sort: start (V + 1,) zeros in, the
-    runs' starts out; faces_of (3F,) the face ids, ascending within each vertex's run."""
-    for i in range(F.shape[0]):
-        for k in range(3):
-            start[F[i, k] + 1] += 1
-    for v in range(start.shape[0] - 1):
-        start[v + 1] += start[v]
-    fill = start[:-1].copy()
-    for i in range(F.shape[0]):
-        for k in range(3):
-            v = F[i, k]
-            faces_of[fill[v]] = i
-            fill[v] += 1
-
-
 def _closest_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2):
     """The local search of `_closest`, one query at a time: face (n,), bary (n, 3) and dist2
     (n,) are filled in (left as given where the search found no face)."""
@@ -1443,7 +1428,6 @@ def _closest_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, d
             searched = 3
 
 
-_vertex_faces = Kernel(_vertex_faces_kernel)
 _closest_search = Kernel(_closest_kernel, helpers=(_closest_on_triangle,))
 
 
@@ -1467,13 +1451,9 @@ class _Surface:
         self._round = None
 
     def faces_round(self) -> tuple[np.ndarray, np.ndarray]:
-        """(start (V + 1,), faces (3F,)): the faces round vertex i are faces[start[i]:start[i+1]],
-        ascending."""
+        """`mesh.faces_round` of this surface, made once."""
         if self._round is None:
-            start = np.zeros(len(self.X) + 1, np.int64)
-            faces = np.empty(3 * len(self.F), np.int64)
-            _vertex_faces(self.F, start, faces)
-            self._round = start, faces
+            self._round = faces_round(self.F, len(self.X))
         return self._round
 
 

@@ -148,6 +148,34 @@ def to_export_frame(mesh: Mesh) -> Mesh:
                         tangents=rot(mesh.tangents))
 
 
+def _faces_round_kernel(F, start, faces_of):
+    """The faces round every vertex as CSR, by a counting sort: start (V + 1,) zeros in, the
+    runs' starts out; faces_of (3F,) the face ids, ascending within each vertex's run."""
+    for i in range(F.shape[0]):
+        for k in range(3):
+            start[F[i, k] + 1] += 1
+    for v in range(start.shape[0] - 1):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    for i in range(F.shape[0]):
+        for k in range(3):
+            v = F[i, k]
+            faces_of[fill[v]] = i
+            fill[v] += 1
+
+
+_faces_round = Kernel(_faces_round_kernel)
+
+
+def faces_round(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The faces round each of n vertices as CSR: (start (n + 1,), face (3F,)), the faces round
+    vertex i being face[start[i]:start[i + 1]], ascending (a face listed once per corner)."""
+    start = np.zeros(n + 1, np.int64)
+    face = np.empty(3 * len(faces), np.int64)
+    _faces_round(np.ascontiguousarray(faces, np.int64), start, face)
+    return start, face
+
+
 def edges_with_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique undirected edges (E, 2) (sorted pairs) and how many faces use each (E,)."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])

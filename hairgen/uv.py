@@ -68,7 +68,8 @@ import numpy as np
 
 from hairgen.errors import BuildError
 from hairgen.jit import Kernel
-from hairgen.mesh import CAP, Mesh, _find, edges_with_counts, face_normals, vertex_normals
+from hairgen.mesh import (CAP, Mesh, _find, edges_with_counts, face_normals, faces_round,
+                          vertex_normals)
 from hairgen.surfaces import back as back_surface
 from hairgen.surfaces import cap as cap_surface
 from hairgen.surfaces import strand_coordinate
@@ -313,7 +314,7 @@ class _Chart:
     def __init__(self, xy, faces, free, points, corners, period=0.0, pole=-1):
         self.xy, self.faces, self.free, self.points = xy, faces, free, points
         self.corners, self.period, self.pole = corners, period, pole
-        self.round = None  # the faces round each vertex (`_faces_round`), made when needed
+        self.round = None  # the faces round each vertex (`mesh.faces_round`), when needed
 
     def bad(self, xy: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """(k,) bool: faces[rows] (all faces if None) flipped, degenerate or not chartable."""
@@ -382,17 +383,8 @@ def _repair(chart: _Chart, bad: np.ndarray) -> tuple[np.ndarray, dict]:
     return out, report
 
 
-def _faces_round(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The faces round each of n vertices as CSR: (start (n + 1,), face (3F,)), the faces round
-    vertex i being face[start[i]:start[i + 1]], ascending."""
-    corners = faces.ravel()
-    start = np.zeros(n + 1, np.int64)
-    np.cumsum(np.bincount(corners, minlength=n), out=start[1:])
-    return start, np.argsort(corners, kind="stable") // 3
-
-
 def _faces_round_some(round_: tuple[np.ndarray, np.ndarray], verts: np.ndarray) -> np.ndarray:
-    """The sorted distinct faces round the vertices `verts` (k,), from `_faces_round`."""
+    """The sorted distinct faces round the vertices `verts` (k,), from `mesh.faces_round`."""
     start, face = round_
     lo, count = start[verts], start[verts + 1] - start[verts]
     total = int(count.sum())
@@ -417,7 +409,7 @@ def _project(chart: _Chart, xy: np.ndarray, bad: np.ndarray, margin: float = 1e-
     faces = chart.faces
     n = len(xy)
     if chart.round is None:
-        chart.round = _faces_round(faces, n)
+        chart.round = faces_round(faces, n)
     out = xy.copy()
     start = np.flatnonzero(bad)
     movable = np.zeros(n, bool)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hairgen.mesh import Mesh, is_disk, to_export_frame, topology, vertex_normals
+from hairgen.mesh import Mesh, faces_round, is_disk, to_export_frame, topology, vertex_normals
 
 
 def _grid(n=4, m=3):
@@ -129,3 +129,14 @@ def test_topology_matches_a_reference_on_punched_meshes(seed):
     edges, components, loops = _reference(mesh.vertices, f)
     assert (stats["edges"], stats["components"], stats["boundary_loops"]) == \
         (edges, components, loops)
+
+
+def test_faces_round_lists_each_vertexs_faces_in_order():
+    rng = np.random.default_rng(3)
+    faces = rng.integers(0, 40, size=(200, 3))
+    faces[7] = (5, 5, 9)  # a degenerate face is listed once per corner
+    start, face = faces_round(faces, 45)  # vertices 40..44 have no face
+    assert start[0] == 0 and start[-1] == face.size == 600
+    for v in range(45):
+        expected = [f for f in range(len(faces)) for c in faces[f] if c == v]
+        assert face[start[v]:start[v + 1]].tolist() == expected
