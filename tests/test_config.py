@@ -13,7 +13,7 @@ from pathlib import Path
 import pydantic
 import pytest
 import yaml
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hairgen.config import (Config, Material, config_schema, config_sha256, estimate_vertices,
@@ -511,6 +511,7 @@ _PATHS = sorted(p for p in _key_paths(config_schema(), config_schema()))
 
 @settings(max_examples=150, deadline=None)
 @given(path=st.sampled_from(_PATHS), value=_VALUES)
+@example(path="decimate", value="pydantic")  # found by Hypothesis in CI: the value is echoed
 def test_any_value_gives_a_config_or_one_clean_line(path, value):
     data: dict = {}
     *parents, leaf = path.split(".")
@@ -525,4 +526,7 @@ def test_any_value_gives_a_config_or_one_clean_line(path, value):
         message = str(exc)
         assert "\n" not in message and message.startswith("any.yaml: ")
         assert "expected" in message or "unknown key" in message
-        assert "Input should" not in message and "pydantic" not in message
+        # pydantic's own wording never shows (unless the value itself holds it: Hypothesis
+        # tries the test's own string literals as values, e.g. the string 'pydantic')
+        for word in ("Input should", "pydantic"):
+            assert word not in message or word in text
