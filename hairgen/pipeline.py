@@ -46,7 +46,9 @@ class _Timer:
         self.stages: dict[str, dict] = {}
         self.progress = progress
 
-    def run(self, name: str, fn, *args):
+    def run(self, name: str, fn, *args, seconds: Callable[[], float] | None = None):
+        """fn(*args) as stage `name`, timed; seconds(), if given, says afterwards what the stage
+        took where that is not the time spent here (the preview, rendered in its worker)."""
         start = time.perf_counter()
         if self.progress:
             self.progress(name, None)
@@ -56,10 +58,12 @@ class _Timer:
             raise
         except Exception as exc:  # a dependency failed: say which stage, keep the cause
             raise BuildError(f"{name} failed: {type(exc).__name__}: {exc}") from exc
-        seconds = time.perf_counter() - start
-        self.stages[name] = {"seconds": round(seconds, 4)}
+        here = time.perf_counter() - start
+        self.stages[name] = {"seconds": round(here, 4)}
+        if seconds is not None:
+            self.stages[name] = {"seconds": round(seconds(), 4), "waited": round(here, 4)}
         if self.progress:
-            self.progress(name, seconds)
+            self.progress(name, self.stages[name]["seconds"])
         return out
 
     def check(self, name: str, mesh: Mesh) -> dict:
@@ -223,13 +227,12 @@ class _Preview:
         from hairgen.preview import PreviewUnavailable
 
         try:
-            png = timer.run("preview", self.worker.result)
+            png = timer.run("preview", self.worker.result,
+                            seconds=lambda: self.worker.render_seconds)
         except PreviewUnavailable as exc:
             self.report = {"status": "skipped", "reason": str(exc)}
             return None
         stage = timer.stages["preview"]
-        stage["waited"] = stage["seconds"]
-        stage["seconds"] = round(self.worker.render_seconds, 4)
         order = ("decimate", "uv", "export")
         stage["overlapped"] = [name for name in order[order.index(self.during):]
                                if name in timer.stages]
