@@ -1,6 +1,8 @@
 """SPEC §9: the command line's exit codes, its one-line errors and its all-or-nothing folders."""
 
+import hashlib
 import json
+import os
 import re
 import subprocess
 import sys
@@ -23,6 +25,10 @@ uv: {method: none}
 export: {formats: [obj]}
 preview: {enabled: false}
 """
+
+
+FLOW = SMALL.replace("decimate: {method: none}", "decimate: {method: fast-simplification, "
+                     "target_faces: 150}").replace("uv: {method: none}", "uv: {method: flow}")
 
 
 @pytest.fixture
@@ -94,6 +100,42 @@ def test_validate_and_schema(small_yaml, capsys):
     assert code == 0 and "sampling" in schema["properties"]
 
 
+def test_validate_refuses_a_bad_config_with_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sampling:\n  segments: 9\n")
+    code, out, err = _run(["validate", bad], capsys)
+    assert (code, out) == (2, "")
+    assert err == (f"hairgen: {bad}: sampling.segments (line 2): expected an even integer >= 8, "
+                   "found 9\n")
+
+
+def test_builds_in_fresh_processes_are_byte_identical(tmp_path):
+    """SPEC §6: the same config gives the same OBJ, GLB and USDA bytes in any process, whatever
+    its hash seed or numba's thread count; `--no-preview` writes no preview.png although the
+    config enables it, and the output root defaults to ./out."""
+    config = tmp_path / "flow.yaml"
+    config.write_text(FLOW.replace("formats: [obj]", "formats: [obj, glb, usd]")
+                      .replace("preview: {enabled: false}", "preview: {enabled: true}"))
+    digests = []
+    for run, env in enumerate(({"PYTHONHASHSEED": "1", "NUMBA_NUM_THREADS": "1"},
+                               {"PYTHONHASHSEED": "2", "NUMBA_NUM_THREADS": "2"})):
+        here = tmp_path / f"run{run}"
+        here.mkdir()
+        subprocess.run([sys.executable, "-m", "hairgen", "build", str(config), "--no-preview",
+                        "-q"], cwd=here, env=dict(os.environ, **env), check=True, timeout=300)
+        folder = here / "out" / "cli-hair"
+        assert sorted(p.name for p in folder.iterdir()) == [
+            "cli-hair.glb", "cli-hair.mtl", "cli-hair.obj", "cli-hair.usda", "manifest.json"]
+        digests.append({p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+                        for p in folder.iterdir() if p.name != "manifest.json"})
+    assert digests[0] == digests[1]
+
+
+def test_quiet_shows_nothing_on_a_terminal(small_yaml, tmp_path):
+    assert _on_a_terminal(["build", str(small_yaml), "--out", str(tmp_path), "--quiet"]) == \
+        (0, "")
+
+
 def test_failure_while_writing_exits_1_and_leaves_nothing(small_yaml, tmp_path, capsys):
     blocker = tmp_path / "file-not-dir"
     blocker.write_text("")
@@ -114,14 +156,13 @@ def test_rebuild_is_byte_identical(small_yaml, tmp_path, capsys):
     assert ma["files"] == mb["files"] and ma["config_sha256"] == mb["config_sha256"]
 
 
-def test_progress_is_shown_on_a_terminal(small_yaml, tmp_path):
-    import os
+def _on_a_terminal(argv) -> tuple[int, str]:
+    """(exit status, what stderr showed) of `python -m hairgen *argv` with stderr a terminal."""
     import pty
 
     leader, follower = pty.openpty()
-    done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(small_yaml), "--out",
-                           str(tmp_path)], stderr=follower, stdout=subprocess.DEVNULL,
-                          timeout=120, check=False)
+    done = subprocess.run([sys.executable, "-m", "hairgen", *argv], stderr=follower,
+                          stdout=subprocess.DEVNULL, timeout=120, check=False)
     os.close(follower)
     shown = b""
     while True:
@@ -133,14 +174,14 @@ def test_progress_is_shown_on_a_terminal(small_yaml, tmp_path):
             break
         shown += chunk
     os.close(leader)
-    text = shown.decode()
-    assert done.returncode == 0
+    return done.returncode, shown.decode()
+
+
+def test_progress_is_shown_on_a_terminal(small_yaml, tmp_path):
+    code, text = _on_a_terminal(["build", str(small_yaml), "--out", str(tmp_path)])
+    assert code == 0
     for stage in ("sample", "displace", "weld", "export"):
         assert re.search(rf"{stage}\s+\d+\.\d{{3}} s", text), text
-
-
-FLOW = SMALL.replace("decimate: {method: none}", "decimate: {method: fast-simplification, "
-                     "target_faces: 150}").replace("uv: {method: none}", "uv: {method: flow}")
 
 
 def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):

@@ -2,6 +2,7 @@
 and validators, rebuilt byte for byte; the no-OpenGL path; the manifest's promises."""
 
 import hashlib
+import io
 import json
 import os
 import subprocess
@@ -11,8 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from PIL import Image
 
-from hairgen.config import parse_config
+from hairgen import __version__
+from hairgen.config import config_sha256, parse_config, resolved_dict
 from hairgen.mesh import is_disk, topology
 from hairgen.pipeline import build
 from tests.gltf_validator import summary, validate_glb
@@ -54,7 +57,21 @@ def test_folder_holds_every_file_and_the_manifest_hashes_them(built):
         data = (folder / name).read_bytes()
         assert entry == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
     assert manifest["preview"]["status"] == "written"
-    assert manifest["config"]["name"] == "pipe-hair" and len(manifest["config_sha256"]) == 64
+    cfg = built[0]
+    assert manifest["hairgen"] == __version__ and manifest["seed"] == cfg.seed == 5
+    assert manifest["config"] == resolved_dict(cfg) and manifest["config"]["name"] == "pipe-hair"
+    assert manifest["config_sha256"] == config_sha256(cfg)
+    final = result.manifest["stages"]["uv"]["mesh"]
+    assert (final["vertices"], final["faces"]) == (len(result.mesh.vertices), len(result.mesh.faces))
+    assert manifest["full_resolution"] == {"vertices": 1 + 16 * 64 + 32 * 33,
+                                           "faces": 64 * 31 + 32 * 64}
+    assert manifest["decimate"]["deviation_rms_m"] <= manifest["decimate"]["deviation_max_m"]
+    assert manifest["decimate"]["deviation_max_fraction"] == pytest.approx(
+        manifest["decimate"]["deviation_max_m"] / manifest["decimate"]["bbox_diagonal_m"])
+    assert manifest["uv"]["uv_area_stretch"]["l2"] >= 1 and manifest["uv"]["texel_density"] > 0
+    # written last: no asset is newer than the manifest
+    assert all((folder / name).stat().st_mtime_ns <= (folder / "manifest.json").stat().st_mtime_ns
+               for name in ASSETS)
     for stage in ("sample", "displace", "weld", "decimate", "uv", "export", "preview"):
         assert manifest["stages"][stage]["seconds"] >= 0
     for stage in ("weld", "decimate", "uv"):
@@ -77,9 +94,15 @@ def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
     stage = result.manifest["stages"]["preview"]
     assert stage["overlapped"] == ["decimate", "uv", "export"]
     assert stage["seconds"] > 0 and stage["waited"] >= 0
+    written = (folder / "preview.png").read_bytes()
+    assert Image.open(io.BytesIO(written)).size == (cfg.preview.width, cfg.preview.height)
     here = preview.render(to_export_frame(result.mesh), plastic(cfg.material), cfg.preview)
     if result.manifest["preview"]["platform"] == preview._GL.get().platform:
-        assert (folder / "preview.png").read_bytes() == here
+        assert written == here
+    else:  # another rasteriser: near-identical pixels
+        diff = np.abs(np.asarray(Image.open(io.BytesIO(written)), float)
+                      - np.asarray(Image.open(io.BytesIO(here)), float))
+        assert diff.mean() < 1
 
 
 def test_builds_can_share_one_preview_worker(built, tmp_path):
