@@ -142,7 +142,7 @@ def decimate(mesh: Mesh, cfg, rng: np.random.Generator,
 
 
 def _finish(full, dec, dropped, target, boundary_budget, run, method, helper, report, rng,
-            ready=None):
+            ready):
     """The rest of `decimate` after the first library pass: the boundary pass, more library
     passes if short of the budget, `ready`, the transfer, the checks and the report."""
     _require_boundary_kept(dec, full.X, full.loop, method)
@@ -173,8 +173,7 @@ def _finish(full, dec, dropped, target, boundary_budget, run, method, helper, re
                          parallel=False)
     else:
         helper.submit(_sampled_deviation, P, G, dec.owner, seed)
-    members = dec._members(full.X)
-    proj = _closest(full.surface, P, dec.nearest_original(full.X, members))
+    proj = _closest(full.surface, P, dec.nearest_original(full.X))
     part, u, v = _transfer(full, proj)
     inverted = int(np.count_nonzero(_inverted(P, G, dec.owner, full.reference_normals)))
     out = Mesh(vertices=P, faces=G, normals=normals, part=part, u=u, v=v)
@@ -245,9 +244,7 @@ def _keep_pole(dec: "_Decimated", full: "_Full") -> str:
         old = np.array([f, int(other[0])])
     grown = np.concatenate([P, at[None]])
     before = np.repeat(face_normals(P, G[old]), len(new_faces) // len(old), axis=0)
-    after = face_normals(grown, new_faces)
-    if not (np.all(_cos(before, after) > 0.5)
-            and not np.any(_cos(after, _outward(grown[new_faces].mean(axis=1))) < _INWARD_COS)):
+    if not _normals_fine(before, face_normals(grown, new_faces), grown[new_faces].mean(axis=1)):
         return "none"
     keep = np.ones(len(G), bool)
     keep[old] = False
@@ -261,9 +258,15 @@ def _keep_pole(dec: "_Decimated", full: "_Full") -> str:
 
 def _turns_fine(before_points: np.ndarray, after_points: np.ndarray, faces: np.ndarray) -> bool:
     """No face turns by more than 60° or (SPEC §1's outward) inward between the two positions."""
-    before, after = face_normals(before_points, faces), face_normals(after_points, faces)
-    return bool(np.all(_cos(before, after) > 0.5) and not np.any(
-        _cos(after, _outward(after_points[faces].mean(axis=1))) < _INWARD_COS))
+    return _normals_fine(face_normals(before_points, faces), face_normals(after_points, faces),
+                         after_points[faces].mean(axis=1))
+
+
+def _normals_fine(before: np.ndarray, after: np.ndarray, centres: np.ndarray) -> bool:
+    """Faces with normals before -> after (k, 3) and centres (k, 3) m: none turned by more than
+    60°, none leaning inward past _INWARD_COS."""
+    return bool(np.all(_cos(before, after) > 0.5)
+                and not np.any(_cos(after, _outward(centres)) < _INWARD_COS))
 
 
 def _rows(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -443,10 +446,9 @@ def _thin_crown(full: "_Full", budget: int) -> _Crown | None:
 
 
 def _prepare(full: "_Full", crown: _Crown | None, rest: np.ndarray | None = None,
-             new: np.ndarray | None = None, whole: bool = True) -> _Prepared:
+             whole: bool = True) -> _Prepared:
     """The library's input: the full mesh's faces selected by `rest` (F,) (all if None) that
-    the crown does not replace, and the crown's new faces selected by `new`, over the vertices
-    they use. whole: the whole mesh (to_prep maps every original vertex, through the crown's
+    the crown does not replace, and the crown's new faces, over the vertices they use. whole: the whole mesh (to_prep maps every original vertex, through the crown's
     stand-ins); else a part (to_prep is the identity of its own vertices)."""
     F = full.F
     if crown is None and rest is None:
@@ -456,7 +458,7 @@ def _prepare(full: "_Full", crown: _Crown | None, rest: np.ndarray | None = None
     added = np.zeros((0, 3), np.int64)
     if crown is not None:
         keep_rows &= ~crown.touch
-        added = crown.new if new is None else crown.new[new]
+        added = crown.new
     f = np.concatenate([_rows(F, keep_rows), added])
     used = np.zeros(len(full.X), bool)
     used[f.ravel()] = True
@@ -594,9 +596,9 @@ class _Decimated:
         start = np.concatenate([[0], np.cumsum(np.bincount(self.owner, minlength=n))])
         return order, X[order], start
 
-    def nearest_original(self, X: np.ndarray, members=None) -> np.ndarray:
+    def nearest_original(self, X: np.ndarray) -> np.ndarray:
         """(n,) for each point the nearest original vertex (of X) among those merged into it."""
-        order, grouped, start = members or self._members(X)
+        order, grouped, start = self._members(X)
         n = len(self.points)
         diff = grouped - np.repeat(self.points, np.diff(start), axis=0)
         d = np.einsum("ij,ij->i", diff, diff)
@@ -606,11 +608,10 @@ class _Decimated:
         guess[np.searchsorted(start, hit, side="right") - 1] = order[hit]
         return guess
 
-    def nearest_member(self, X: np.ndarray, pts: np.ndarray, points: np.ndarray,
-                       members=None) -> np.ndarray:
+    def nearest_member(self, X: np.ndarray, pts: np.ndarray, points: np.ndarray) -> np.ndarray:
         """(q,) for each of pts (q, 3) the nearest original vertex (of X) among those merged
         into any of its decimated points (q, k)."""
-        order, grouped, start = members or self._members(X)
+        order, grouped, start = self._members(X)
         count = (start[points + 1] - start[points]).ravel()
         q = np.repeat(np.repeat(np.arange(len(pts)), points.shape[1]), count)
         at = np.arange(int(count.sum())) + np.repeat(start[points].ravel() - np.cumsum(count)
@@ -626,12 +627,17 @@ class _Decimated:
 
 
 def _edge_length_scale(X: np.ndarray, F: np.ndarray, target: int) -> float:
-    """1 / (the edge length of `target` equilateral triangles covering the surface), the area
-    estimated from every k-th face."""
-    k = max(1, len(F) // 20000)
-    f = F[::k]
-    area = 0.5 * np.linalg.norm(face_normals(X, f), axis=1).sum() * len(F) / len(f)
+    """1 / (the edge length of `target` equilateral triangles covering the surface)."""
+    area = 0.5 * _sampled_area2(X, F)
     return 1.0 / np.sqrt(4.0 * area / (np.sqrt(3.0) * target))
+
+
+def _sampled_area2(X: np.ndarray, F: np.ndarray, rows: np.ndarray | None = None) -> float:
+    """Twice the area (m²) of the faces F (F, 3) selected by `rows` (F,) bool (all if None),
+    estimated from every k-th face, about 20,000 of them."""
+    k = max(1, len(F) // 20000)
+    f = F[::k] if rows is None else F[::k][rows[::k]]
+    return float(np.linalg.norm(face_normals(X, f), axis=1).sum()) * len(F) / len(F[::k])
 
 
 def _on_two_cores(full: "_Full", budget: int, target: int, run,
@@ -664,7 +670,7 @@ def _on_two_cores(full: "_Full", budget: int, target: int, run,
         axis = int(np.argmax(_extent(X)))
         centre = X[a, axis] + X[b, axis] + X[c, axis]
         first = centre > np.median(centre)
-    shares = [_area(full, first), _area(full, ~first)]
+    shares = [_sampled_area2(full.X, full.F, first), _sampled_area2(full.X, full.F, ~first)]
     targets = [max(1, round(_PART_SHARE * target * s / sum(shares))) for s in shares]
     helper = _Helper(_decimate_part, (run, full, first, budget, targets[0]), full, parallel)
     try:
@@ -720,14 +726,6 @@ def _crown_estimate(full: "_Full") -> int:
     step = np.minimum.accumulate(np.minimum(2.0 ** np.floor(np.log2(np.maximum(ratio, 1.0))),
                                             max(1, s & -s)))
     return int(2 * s * np.sum(1.0 - 1.0 / step))
-
-
-def _area(full: "_Full", rows: np.ndarray) -> float:
-    """Twice the area (m²) of the faces selected by `rows` (F,) bool, estimated from every k-th
-    face (the cross products' lengths, not halved: only ratios of it are used)."""
-    k = max(1, len(rows) // 20000)
-    f = full.F[::k][rows[::k]]
-    return float(np.linalg.norm(face_normals(full.X, f), axis=1).sum()) * k
 
 
 def _decimate_part(run, full: "_Full", rows: np.ndarray, crown_budget: int | None,
