@@ -142,7 +142,7 @@ def _check(value, limit, at_most=True):
 
 def machine() -> dict:
     """CPU count and model, memory, load average, Python and library versions."""
-    from importlib.metadata import PackageNotFoundError, version
+    from hairgen.pipeline import library_versions
 
     model = None
     try:
@@ -156,12 +156,8 @@ def machine() -> dict:
         memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (AttributeError, ValueError, OSError):
         memory = None
-    libs = {}
-    for dist in ("numpy", "numba"):
-        try:
-            libs[dist] = version(dist)
-        except PackageNotFoundError:
-            libs[dist] = None
+    found = library_versions(("numpy", "numba"))
+    libs = {dist: found.get(dist) for dist in ("numpy", "numba")}
     affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     return {"cpu_count": os.cpu_count(), "cpus_usable": affinity, "cpu_model": model,
             "memory_bytes": memory, "load_average": _load(), "platform": platform.platform(),

@@ -8,6 +8,7 @@ end: an asset folder is complete or absent.
 
 from __future__ import annotations
 
+import functools
 import shutil
 import time
 import zlib
@@ -66,7 +67,7 @@ class _Timer:
             self.progress(name, self.stages[name]["seconds"])
         return out
 
-    def check(self, name: str, mesh: Mesh) -> dict:
+    def check(self, name: str, mesh: Mesh) -> None:
         """Record the mesh statistics after a stage; a stage that breaks the disk fails the build."""
         stats = topology(mesh)
         self.stages[name]["mesh"] = stats
@@ -75,7 +76,6 @@ class _Timer:
                                           "consistent_winding", "duplicate_vertices",
                                           "degenerate_faces", "finite")}
             raise BuildError(f"{name}: the mesh is no longer a disk (SPEC §3): {bad}")
-        return stats
 
 
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
@@ -166,7 +166,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         "seed": seed,
         "config": resolved_dict(cfg),
         "config_sha256": config_sha256(cfg),
-        "libraries": _library_versions(),
+        "libraries": library_versions(),
         "stages": timer.stages,
         "weld": weld_report,
         "decimate": decimate_report,
@@ -241,13 +241,17 @@ class _Preview:
         return png
 
 
-def _library_versions() -> dict[str, str]:
+def library_versions(dists=_LIBRARIES) -> dict[str, str]:
+    """{distribution: version} of the installed ones among `dists` (the manifest's list by
+    default), looked up once per process."""
+    return {dist: v for dist in dists if (v := _version(dist)) is not None}
+
+
+@functools.cache
+def _version(dist: str) -> str | None:
     from importlib.metadata import PackageNotFoundError, version
 
-    found = {}
-    for dist in _LIBRARIES:
-        try:
-            found[dist] = version(dist)
-        except PackageNotFoundError:
-            pass
-    return found
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return None

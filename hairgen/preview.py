@@ -349,7 +349,6 @@ class _GL:
     _state: "_GL | PreviewUnavailable | None" = None
 
     def __init__(self):
-        start = time.perf_counter()
         self.platform, self.skipped = choose_platform()
         try:
             import pyrender
@@ -362,7 +361,6 @@ class _GL:
                     why += " (libGL.so.1: install libgl1)"
             raise PreviewUnavailable(NO_GL + "; ".join([*self.skipped, why])) from exc
         self.pyrender = pyrender
-        self.import_seconds = time.perf_counter() - start
         self.renderer = None
         self.size = None
 

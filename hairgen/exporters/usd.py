@@ -397,12 +397,11 @@ def _array_text(values: np.ndarray) -> bytes:
     return _ints(values) if values.dtype == np.int32 else _floats(values)
 
 
-def _floats(values: np.ndarray, tuples: bool | None = None) -> bytes:
-    """(N, W) float32 values as USDA text: tuples `(a, b, c), ...` where W > 1 (unless told),
-    else `a, b, ...`."""
+def _floats(values: np.ndarray) -> bytes:
+    """(N, W) float32 values as USDA text: tuples `(a, b, c), ...` where W > 1, else
+    `a, b, ...`."""
     values = np.ascontiguousarray(values, dtype=np.float32).reshape(len(values), -1)
-    if tuples is None:
-        tuples = values.shape[1] > 1
+    tuples = values.shape[1] > 1
     buf = np.empty(values.size * 19 + len(values) * 4 + 1, np.uint8)
     return buf[: _float_text(buf, 0, values, tuples)].tobytes()
 
