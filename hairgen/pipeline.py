@@ -9,7 +9,6 @@ end: an asset folder is complete or absent.
 from __future__ import annotations
 
 import functools
-import shutil
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -110,7 +109,7 @@ def build(cfg, out: str | Path = "out", *, preview: bool = True,
 def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
     from hairgen import displace, surfaces, weld
     from hairgen.config import config_sha256, resolved_dict
-    from hairgen.exporters import encode, manifest, publish, staging_folder, write_files
+    from hairgen.exporters import encode, manifest, write_folder
     from hairgen.material import plastic as plastic_of
 
     seed = cfg.seed
@@ -176,23 +175,12 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
     }
     folder = out / cfg.name
-    try:
-        staging = staging_folder(folder)
-    except OSError as exc:
-        raise BuildError(f"cannot write into {folder.parent}: {exc.strerror or exc}") from exc
-    try:
-        write_files(staging, files)
+
+    def manifest_file():
         doc["seconds"] = round(time.perf_counter() - started, 4)
-        manifest_bytes = manifest.encode(doc)
-        write_files(staging, {"manifest.json": manifest_bytes})
-        publish(staging, folder)
-    except OSError as exc:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise BuildError(f"writing {folder}: {exc}") from exc
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    files["manifest.json"] = manifest_bytes
+        return {"manifest.json": manifest.encode(doc)}
+
+    files = write_folder(folder, files, manifest_file)
     return Result(folder=folder, manifest=doc, files=files, mesh=mesh)
 
 
