@@ -334,7 +334,8 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
     say(f"warm-up build of {cfg.name}")
     worker = _preview_worker(cfg)
     try:
-        warm = build(cfg, out / "warm-up", worker=worker).manifest
+        warmed = build(cfg, out / "warm-up", worker=worker)
+        warm = warmed.manifest
         manifests = []
         for i in range(repeat):
             gc.collect()
@@ -344,7 +345,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
         if worker is not None:
             worker.close()
     full = warm["full_resolution"]
-    final_faces = [s["mesh"]["faces"] for s in warm["stages"].values() if "mesh" in s][-1]
+    final_faces = len(warmed.mesh.faces)
     report["config"] = {
         "path": config_path, "name": cfg.name, "overrides": sets, "disabled_stages": disabled,
         "sampling": cfg.sampling.model_dump(), "estimated_vertices": estimate_vertices(cfg),

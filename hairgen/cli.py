@@ -139,9 +139,7 @@ def _build(cfg, args, own_process: bool = False) -> int:
     if preview["status"] == "skipped":
         print(f"hairgen: preview skipped: {preview['reason']}", file=sys.stderr)
     if not args.quiet:
-        stats = result.manifest["stages"]
-        faces = [s["mesh"]["faces"] for s in stats.values() if "mesh" in s][-1]
-        print(f"{result.folder}: {len(result.files)} files, {faces} faces, "
+        print(f"{result.folder}: {len(result.files)} files, {len(result.mesh.faces)} faces, "
               f"{result.manifest['seconds']:.2f} s")
     return 0
 

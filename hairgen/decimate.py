@@ -42,8 +42,8 @@ import numpy as np
 
 from hairgen.errors import BuildError
 from hairgen.jit import Kernel
-from hairgen.mesh import (BACK, CAP, Mesh, face_normals, faces_round, is_disk, topology,
-                          vertex_normals)
+from hairgen.mesh import (BACK, CAP, Mesh, face_normals, faces_round, is_disk, scatter_sum,
+                          topology, vertex_normals)
 
 # Removing a boundary vertex may cut the loop by at most this fraction of the new edge's length
 # (a 0.1 m rim is cut by 0.3 % at 50k faces; 0.05 is an arc turning 23° per edge). Where that
@@ -577,7 +577,7 @@ class _Decimated:
         """This mesh as the input of another library pass (its own numbering); normals (V, 3)
         of the vertices `owner` maps."""
         n = len(self.points)
-        normals = _summed_normals(self.owner, normals, n)
+        normals = scatter_sum(self.owner, normals, n)
         normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
         ids = np.arange(n)
         return _Prepared(self.points, normals, self.faces, ids, ids, shell)
@@ -946,13 +946,6 @@ def _outward(c: np.ndarray) -> np.ndarray:
     return np.where((c[:, 2] > 0)[:, None], c, c * np.array([1.0, 1.0, 0.0]))
 
 
-def _summed_normals(owner: np.ndarray, normals: np.ndarray, n: int) -> np.ndarray:
-    """(n, 3) for each decimated point the sum of the normals (V, 3) of the original vertices
-    `owner` (V,) maps to it."""
-    return np.stack([np.bincount(owner, weights=normals[:, k], minlength=n) for k in range(3)],
-                    axis=1)
-
-
 def _inverted(points: np.ndarray, faces: np.ndarray, owner: np.ndarray,
               normals: np.ndarray | None) -> np.ndarray:
     """(m,) faces turned inward (SPEC §3: normals face outward).
@@ -967,7 +960,7 @@ def _inverted(points: np.ndarray, faces: np.ndarray, owner: np.ndarray,
     fn = face_normals(points, faces)
     if normals is None:
         return _cos(fn, _outward(points[faces].mean(axis=1))) < _INWARD_COS
-    ref = _summed_normals(owner, normals, len(points))
+    ref = scatter_sum(owner, normals, len(points))
     return np.einsum("ij,ij->i", fn, ref[faces].sum(axis=1)) <= 0
 
 

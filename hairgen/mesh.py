@@ -176,6 +176,12 @@ def faces_round(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return start, face
 
 
+def scatter_sum(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n, k): row i the sum of the rows of values (m, k) whose index (m,) is i, in order."""
+    return np.stack([np.bincount(index, weights=values[:, k], minlength=n)
+                     for k in range(values.shape[1])], axis=1)
+
+
 def edges_with_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique undirected edges (E, 2) (sorted pairs) and how many faces use each (E,)."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])

@@ -69,7 +69,7 @@ import numpy as np
 from hairgen.errors import BuildError
 from hairgen.jit import Kernel
 from hairgen.mesh import (CAP, Mesh, _find, edges_with_counts, face_normals, faces_round,
-                          vertex_normals)
+                          scatter_sum, vertex_normals)
 from hairgen.surfaces import back as back_surface
 from hairgen.surfaces import cap as cap_surface
 from hairgen.surfaces import strand_coordinate
@@ -618,7 +618,9 @@ def _strand_tangents(mesh: Mesh, normals: np.ndarray, flow: _FlowChart, geo: "_F
     a *= weight
     b *= weight
     along = geo.e2 * a[:, None] + geo.e1 * b[:, None]
-    sums = _to_vertices(faces, len(mesh.vertices), np.column_stack([along, geo.area2]))
+    # per vertex, the sums over its faces
+    sums = scatter_sum(faces.ravel(), np.repeat(np.column_stack([along, geo.area2]), 3, axis=0),
+                       len(mesh.vertices))
     acc, total = sums[:, :3], sums[:, 3]
     t = _orthogonalise(acc, normals)
     weak = np.einsum("ij,ij->i", t, t) <= (1e-3 * total) ** 2
@@ -649,13 +651,6 @@ class _Faces:
         self.F = np.einsum("ij,ij->i", self.e1, self.e2)
         self.G = np.einsum("ij,ij->i", self.e2, self.e2)
         self.area2 = np.sqrt(np.maximum(self.E * self.G - self.F * self.F, 0.0))
-
-
-def _to_vertices(faces: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
-    """(n, k) sums over each vertex's faces of per-face values (F, k), in face order."""
-    corners = faces.ravel()
-    return np.stack([np.bincount(corners, weights=np.repeat(values[:, k], 3), minlength=n)
-                     for k in range(values.shape[1])], axis=1)
 
 
 def _orthogonalise(t: np.ndarray, n: np.ndarray) -> np.ndarray:
