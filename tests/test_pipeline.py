@@ -200,7 +200,7 @@ def test_no_opengl_still_writes_every_asset_and_says_why(tmp_path):
 
 
 def test_a_failing_stage_leaves_nothing(tmp_path, monkeypatch):
-    # xatlas crashing in its worker (uv.py's documented test hook makes the child segfault)
+    # xatlas crashing in its child (hairgen/uv/atlas.py's documented test hook makes it segfault)
     # fails the build with one clear error, and no folder or staging folder is left behind
     from hairgen.errors import BuildError
 

@@ -1,4 +1,4 @@
-"""hairgen/uv.py against SPEC §5: flow and xatlas UVs, strand tangents, the report, and the
+"""hairgen/uv/ against SPEC §5: flow and xatlas UVs, strand tangents, the report, and the
 isolation of the xatlas worker.
 
 Meshes are built by the real stages (surfaces.sample -> displace.displace -> weld.weld) at a few
@@ -21,6 +21,7 @@ from hairgen.config import UV, Config, load_config
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, is_disk, topology
 from hairgen.pipeline import stage_rng
+from hairgen.uv import atlas
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -673,7 +674,7 @@ def test_atlas_repair_keeps_outlines(wavy):
     before = signed_areas(uvs, out.uv_faces)
     assert (before <= 0).any()
     spoilt = Mesh(vertices=mesh.vertices, faces=mesh.faces, uv=uvs, uv_faces=out.uv_faces)
-    fixed, repair = uv._repair_uv(spoilt.uv, spoilt.uv_faces, spoilt, cfg.uv.resolution)
+    fixed, repair = atlas._repair_uv(spoilt.uv, spoilt.uv_faces, spoilt, cfg.uv.resolution)
     assert np.all(signed_areas(fixed, out.uv_faces) > 0)
     assert max_coverage(fixed, out.uv_faces)[0] == 1
     assert repair["folded_faces"] == int((before <= 0).sum()) and repair["unresolved"] == 0
@@ -754,10 +755,10 @@ def test_xatlas_is_deterministic(noisy_xatlas):
 def test_xatlas_crash_is_a_build_error(wavy, monkeypatch):
     """The worker really dies of SIGSEGV (the documented test hook); this interpreter lives on."""
     cfg, mesh, _, _ = wavy
-    monkeypatch.setenv(uv.XATLAS_FAULT_ENV, "segv")
+    monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "segv")
     with pytest.raises(BuildError, match=r"uv: xatlas crashed \(signal 11, SIGSEGV\)"):
         uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, None)
-    monkeypatch.delenv(uv.XATLAS_FAULT_ENV)
+    monkeypatch.delenv(atlas.XATLAS_FAULT_ENV)
     # (reaching here is the "lives on": the same interpreter then runs xatlas normally)
     out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, None)
     assert report["uv_in_range"]
@@ -765,6 +766,6 @@ def test_xatlas_crash_is_a_build_error(wavy, monkeypatch):
 
 def test_xatlas_hang_is_a_build_error(wavy, monkeypatch):
     cfg, mesh, _, _ = wavy
-    monkeypatch.setenv(uv.XATLAS_FAULT_ENV, "hang")
+    monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "hang")
     with pytest.raises(BuildError, match=r"uv: xatlas timed out after 1.5 s"):
         uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, None, timeout_s=1.5)

@@ -1,0 +1,95 @@
+"""The UV stage (SPEC §5): texture coordinates and strand tangents, by `flow` or `xatlas`.
+
+`unwrap` is the stage. Beside it:
+
+    flow.py          the flow chart: azimuth across, strand coordinate along, cut and pole,
+                     packed by one scale and offset (`flow_layout`, `flow_extent`)
+    repair.py        fold repair of a chart: least motion, then Tutte's barycentric map
+    tangents.py      strand tangents, root -> tip
+    atlas.py         xatlas's charts of the undisplaced shell, computed in a child process
+    atlas_worker.py  that child (`python -m hairgen.uv.atlas_worker`)
+    stats.py         the manifest's UV statistics (`uv_report`)
+
+Conventions (both methods):
+
+- `Mesh.uv` is in the OBJ / USD / Blender convention: origin at the image's lower-left corner,
+  V up. (glTF's TEXCOORD_0 has its origin top-left; its writer stores 1 − V.)
+- UV seams split only the face-varying `uv` / `uv_faces`; vertices, faces, normals, part, u, v
+  are returned untouched.
+- Every UV triangle winds counter-clockwise, like its face seen from outside (SPEC §1), so the
+  tangent frame has one handedness over the whole asset.
+- `tangents` (V, 3) are unit, orthogonal to `normals`, and point along the strands root -> tip
+  (see `tangents`), whatever the method: they come from the flow chart in both.
+- The final flip check stays whatever the repair did: a triangle it could not unfold is a
+  BuildError, never an overlapping UV.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairgen.errors import BuildError
+from hairgen.mesh import Mesh, vertex_normals
+from hairgen.uv.atlas import _base_positions, _repair_uv, _xatlas_uv
+from hairgen.uv.flow import _flow_chart, _pack_flow, flow_extent, flow_layout
+from hairgen.uv.stats import _Faces, uv_report
+from hairgen.uv.tangents import _strand_tangents
+
+__all__ = ["flow_extent", "flow_layout", "unwrap", "uv_report"]
+
+
+def unwrap(mesh: Mesh, cfg, shape, rng: np.random.Generator, *,
+           timeout_s: float | None = None) -> tuple[Mesh, dict]:
+    """UVs and strand tangents for a disk mesh in the design frame (SPEC §5).
+
+    mesh: vertices (V, 3) metres, faces (F, 3), part/u/v (V,) (SPEC §1; the output of the weld
+    or of decimation, whose vertices carry interpolated part/u/v); normals (V, 3) (computed if
+    None). cfg: `config.UV`; shape: `config.Shape`. rng is unused: both methods are
+    deterministic. timeout_s bounds the xatlas child (default: `atlas.XATLAS_TIMEOUT_BASE_S` +
+    `atlas.XATLAS_TIMEOUT_PER_FACE_S` per face).
+
+    Returns the mesh with uv (T, 2) in [0, 1]², uv_faces (F, 3) and tangents (V, 3), and the
+    report (see `uv_report`).
+    """
+    del rng
+    if mesh.part is None or mesh.u is None or mesh.v is None:
+        raise BuildError("uv: the mesh carries no part/u/v surface parameters (SPEC §1)")
+    if cfg.method not in ("flow", "xatlas"):
+        raise BuildError(f"uv: unknown method {cfg.method!r}")
+    normals = mesh.normals if mesh.normals is not None else vertex_normals(mesh.vertices,
+                                                                          mesh.faces)
+    flow = _flow_chart(mesh, shape)
+    if cfg.method == "flow":
+        if flow.repair["faces_round_the_crown"]:
+            # several faces enclose the crown (a fold there): one pole vertex cannot be in all
+            raise BuildError(f"uv: flow needs one vertex at the crown (part CAP, v = 0, or a "
+                             f"corner of the face round it): "
+                             f"{flow.repair['faces_round_the_crown']} faces wrap around it")
+        uv, uv_faces, layout = _pack_flow(flow, shape, cfg)
+        repair = dict(flow.repair)
+        # metres of chart -> texels: the layout's one scale (UV units per metre)
+        repair["max_move_texels"] = round(repair.pop("max_move_m") * layout[0] * cfg.resolution,
+                                          4)
+        repair["crown_vertex_v"] = float(mesh.v[flow.pole]) if flow.pole >= 0 else None
+    else:
+        uv, uv_faces = _xatlas_uv(_base_positions(mesh, shape), mesh.faces, cfg, timeout_s)
+        uv, repair = _repair_uv(uv, uv_faces, mesh, cfg.resolution)
+    geo = _Faces(mesh.vertices, mesh.faces)
+    tangents = _strand_tangents(mesh, normals, flow, geo, shape)
+    out = mesh.replace(normals=normals, uv=uv, uv_faces=uv_faces, tangents=tangents)
+    strand = flow.s.mean(axis=1) if cfg.method == "flow" else None
+    report = uv_report(out, cfg.resolution, cfg.method, strand=strand, geo=geo)
+    report["repair"] = repair
+    if cfg.method == "flow":
+        k, x0, y0 = layout
+        width, length = flow_extent(shape)
+        # where the strands start and end in V, and U = 0 and 1, for shader authors
+        report["layout"] = {"root_v": y0 + k * length, "tip_v": y0,
+                            "u_min": x0, "u_max": x0 + k * width}
+    if not report["uv_in_range"]:
+        raise BuildError("uv: texture coordinates left [0, 1]² (SPEC §5)")
+    if report["flipped_faces"]:
+        raise BuildError(f"uv: {report['flipped_faces']} UV triangles are flipped or degenerate "
+                         f"(SPEC §5: charts do not overlap; {repair['folded_faces']} came "
+                         f"folded, the repair left {repair['unresolved']})")
+    return out, report

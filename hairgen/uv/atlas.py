@@ -1,0 +1,135 @@
+"""The `xatlas` method (SPEC §5): xatlas computes and packs its own charts.
+
+xatlas segments and parameterizes the **undisplaced** base shape (each vertex projected onto
+its part's sphere or cylinder, same faces), so charts follow the smooth shell, not the noise;
+its face-varying result is used for our welded vertices. xatlas runs in a child process
+(`atlas_worker`), since it can crash or hang on some inputs: a crash or a hang is a
+BuildError, never a dead interpreter. What the child leaves flipped, `_repair_uv` unfolds.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+import hairgen
+from hairgen.errors import BuildError
+from hairgen.mesh import CAP, Mesh, face_normals
+from hairgen.uv.repair import _Chart, _inside, _repair
+
+# The child process's module (run with `python -m`).
+WORKER = "hairgen.uv.atlas_worker"
+
+# Test hook (tests/test_uv.py only): when this environment variable is "segv" the xatlas child
+# kills itself with SIGSEGV, when "hang" it sleeps past any timeout, before doing any work. It
+# exists so the crash isolation can be tested against a real dying process; nothing else sets it.
+XATLAS_FAULT_ENV = "HAIRGEN_UV_XATLAS_FAULT"
+
+# xatlas's time grows faster than linearly with the faces; the limit only has to tell a hang
+# from slow work.
+XATLAS_TIMEOUT_BASE_S = 120.0
+XATLAS_TIMEOUT_PER_FACE_S = 2e-3
+
+
+def _base_positions(mesh: Mesh, shape) -> np.ndarray:
+    """(V, 3) metres: each vertex moved to the closest point of the undisplaced shell of its part
+    (SPEC §1) -- radially onto the sphere of radius R (cap) or the cylinder of radius R about z
+    (back). This is the smooth shape xatlas segments.
+
+    The closest point rather than cap(u, v) / back(u, v): a decimated vertex carries u, v
+    transferred from the full mesh, and where the displacement moves points along the surface
+    (the flow and sway terms) a thin decimated triangle can come out folded in (u, v), and
+    xatlas cuts the shell into many more charts around such folds. The projection removes the
+    displacement along the normal (waves, locks, noise) and keeps the smooth tangential part,
+    so it cannot fold a triangle that was not folded.
+    """
+    x = mesh.vertices
+    r = shape.radius
+    on_cap = r * x / np.maximum(np.linalg.norm(x, axis=1), 1e-300)[:, None]
+    rho = np.maximum(np.hypot(x[:, 0], x[:, 1]), 1e-300)
+    on_back = np.column_stack([r * x[:, 0] / rho, r * x[:, 1] / rho, x[:, 2]])
+    return np.where((mesh.part == CAP)[:, None], on_cap, on_back)
+
+
+def _xatlas_uv(positions: np.ndarray, faces: np.ndarray, cfg, timeout_s: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """uv (T, 2), uv_faces (F, 3) from xatlas run on (positions, faces) in a child process, which
+    gets timeout_s seconds (default: XATLAS_TIMEOUT_BASE_S + XATLAS_TIMEOUT_PER_FACE_S a face).
+
+    The shell is scaled to a mean face area of 1 first: xatlas's tolerances are absolute, and on
+    a hair-sized shell (faces of a few mm²) they break smooth regions into hundreds of charts.
+    The atlas is then scaled uniformly into [p, 1 − p]², p = padding/resolution; it was packed
+    at resolution − 2·padding texels, so the gaps between charts keep at least `padding` texels.
+    """
+    if timeout_s is None:
+        timeout_s = XATLAS_TIMEOUT_BASE_S + XATLAS_TIMEOUT_PER_FACE_S * len(faces)
+    area = 0.5 * np.linalg.norm(face_normals(positions, faces), axis=1)
+    scale = 1.0 / np.sqrt(max(float(area.mean()), 1e-300))
+    centred = (positions - positions.mean(axis=0)) * scale
+    inner = cfg.resolution - 2 * cfg.padding
+    with tempfile.TemporaryDirectory(prefix="hairgen-xatlas-") as folder:
+        np.savez(os.path.join(folder, "in.npz"), positions=centred.astype(np.float32),
+                 faces=faces.astype(np.uint32), inner=inner, padding=cfg.padding)
+        try:
+            # -P: the working directory stays off the child's sys.path (a stray numpy.py there
+            # must not shadow numpy); the environment is the parent's with this hairgen first
+            # on PYTHONPATH, so it finds the same hairgen, numpy, scipy and xatlas
+            done = subprocess.run([sys.executable, "-P", "-m", WORKER, folder, XATLAS_FAULT_ENV],
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, env=_child_env(), timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            raise BuildError(f"uv: xatlas timed out after {timeout_s:g} s "
+                             f"({len(faces)} faces)") from None
+        if done.returncode < 0:
+            try:
+                name = signal.Signals(-done.returncode).name
+            except ValueError:
+                name = "unknown"
+            raise BuildError(f"uv: xatlas crashed (signal {-done.returncode}, {name}) on "
+                             f"{len(faces)} faces")
+        if done.returncode != 0:
+            tail = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["?"]
+            raise BuildError(f"uv: xatlas failed (exit status {done.returncode}): {tail[0]}")
+        with np.load(os.path.join(folder, "out.npz")) as out:
+            vmapping, indices = out["vmapping"].astype(np.int64), out["indices"].astype(np.int64)
+            raw, size = out["raw"], out["size"]
+    if indices.shape != faces.shape or not np.array_equal(vmapping[indices], faces):
+        raise BuildError("uv: xatlas changed the faces (dropped or reordered some)")
+    fit = inner / float(max(size.max(), 1))
+    uv = (cfg.padding + raw * fit) / cfg.resolution
+    np.clip(uv, 0.0, 1.0, out=uv)
+    return uv, indices
+
+
+def _child_env() -> dict:
+    """The parent's environment, with the folder holding this hairgen first on PYTHONPATH: the
+    child runs the hairgen the parent runs, even where the parent found it through its working
+    directory (which stays off the child's path) rather than an install."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(hairgen.__file__)))
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return env
+
+
+def _repair_uv(uv: np.ndarray, uv_faces: np.ndarray, mesh: Mesh, resolution: int
+               ) -> tuple[np.ndarray, dict]:
+    """Unfold flipped triangles of a face-varying atlas (xatlas's) by `_repair` on its UV
+    vertices, the charts' outlines fixed (so packing and padding stay); (uv, counts)."""
+    where = np.empty(len(uv), np.int64)
+    where[uv_faces.ravel()] = mesh.faces.ravel()  # each UV vertex's mesh vertex
+
+    def corners(xy, rows):
+        return xy[uv_faces[rows]], np.zeros(len(rows), bool)
+
+    chart = _Chart(uv, uv_faces, None, mesh.vertices[where], corners)
+    bad = chart.bad(uv)
+    if bad.any():
+        chart.free = _inside(uv_faces, len(uv))
+    out, report = _repair(chart, bad)
+    report["max_move_texels"] = round(report.pop("max_move") * resolution, 4)
+    return out, report

@@ -1,0 +1,259 @@
+"""Fold repair of a 2-D chart (SPEC §5: charts do not overlap).
+
+A decimated vertex's (u, v) come from closest-point projection onto the full-resolution
+displaced mesh: where the displacement is steep a thin triangle can come out folded in (u, v),
+and round the crown a thin triangle spanning a wide angle of azimuth folds in the (U, s) chart
+although it does not on the surface; xatlas can leave a flipped triangle too. `_repair` moves
+the chart's vertices -- never the outline: the mesh boundary, or a chart's outline in an atlas,
+stays where it is -- by the least motion that unfolds every triangle (`_project`), falling back
+to re-deriving a growing region from its ring by Tutte's barycentric map (`_Tutte`). Its counts
+go to the report's `repair`: how many triangles came folded, how many vertices moved and how
+far at most. The chart itself is the caller's (`flow._repair_flow`, `atlas._repair_uv`), given
+as a `_Chart`; the caller's final flip check stays the judge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairgen.mesh import edges_with_counts, faces_round
+
+# A chart triangle whose doubled area is at most this times its longest edge squared (the sine
+# of its smallest angle, about) counts as degenerate: rounding in the packing could turn it.
+_DEGENERATE = 1e-12
+# Rounds of `_repair`'s re-derivation, each a ring wider than the last; iterations without
+# progress after which `_project` gives up.
+_RELAX_ROUNDS = 12
+_PROJECT_PATIENCE = 30
+
+
+class _Chart:
+    """A 2-D chart to repair: xy (n, 2) positions of its n vertices (UV-oriented: every valid
+    triangle is counter-clockwise), faces (F, 3) into them, free (n,) the vertices that may
+    move, points (n, 3) the vertices in space (metres, for the weights); corners(xy, rows) ->
+    ((k, 3, 2) corner positions of faces[rows], (k,) bool faces no straight triangle holds);
+    period > 0: x is an azimuth of that period; pole >= 0: the vertex standing for the line
+    y = 0 (the crown), never moved."""
+
+    def __init__(self, xy, faces, free, points, corners, period=0.0, pole=-1):
+        self.xy, self.faces, self.free, self.points = xy, faces, free, points
+        self.corners, self.period, self.pole = corners, period, pole
+        self.round = None  # the faces round each vertex (`mesh.faces_round`), when needed
+
+    def bad(self, xy: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(k,) bool: faces[rows] (all faces if None) flipped, degenerate or not chartable."""
+        if rows is None:
+            rows = np.arange(len(self.faces))
+        p, invalid = self.corners(xy, rows)
+        a2, big = _area2_and_span(p)
+        # degenerate: the sine of its smallest angle is at rounding level (a packing's scale
+        # and offset could turn it over)
+        return invalid | (a2 <= _DEGENERATE * big)
+
+
+def _area2_and_span(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Twice the signed area (k,) of triangles p (k, 3, 2) and their longest edge squared."""
+    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    a2 = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    d3 = d2 - d1
+    big = np.maximum(np.maximum(np.einsum("ij,ij->i", d1, d1), np.einsum("ij,ij->i", d2, d2)),
+                     np.einsum("ij,ij->i", d3, d3))
+    return a2, big
+
+
+def _repair(chart: _Chart, bad: np.ndarray) -> tuple[np.ndarray, dict]:
+    """Unfold what is folded in a chart, moving as little as it can; (xy repaired, counts).
+
+    First the least motion (`_project`): the free vertices of the folded triangles, and of any
+    triangle that moving them folds, are pushed apart until every triangle is positive again
+    with a small margin. That is what a thin triangle round the crown needs, where the straight
+    edges of the (azimuth, strand) chart are far from the surface's (a shift of a texel or two
+    along the strand), and what a vertex the transfer put a little past its neighbours needs.
+    Where that does not settle (a vertex carried several faces away, a wider tangle), a region
+    round what is still folded is re-derived from its ring (`_Tutte`) and projected again; the
+    region grows by a ring each round until the result is whole. The caller's final check
+    stays the judge. bad (F,): the faces `chart.bad` finds folded.
+    """
+    xy = chart.xy
+    report = {"folded_faces": int(np.count_nonzero(bad)), "vertices_moved": 0,
+              "max_move": 0.0, "relax_rounds": 0, "unresolved": 0}
+    if not bad.any():
+        return xy, report
+    out, settled = _project(chart, xy, bad)
+    tutte = None
+    region = np.zeros(len(xy), bool)
+    rounds = 0
+    while not settled and rounds < _RELAX_ROUNDS:
+        rounds += 1
+        if tutte is None:
+            tutte = _Tutte(chart)
+        grow = region.copy()
+        grow[chart.faces[bad | chart.bad(out)].ravel()] = True
+        if rounds > 1:
+            grow = tutte.ring(grow)
+        grow &= chart.free
+        if not (grow & ~region).any():
+            break  # nothing more can move
+        region = grow
+        relaxed = tutte.solve(region)
+        bad = chart.bad(relaxed)
+        out, settled = _project(chart, relaxed, bad) if bad.any() else (relaxed, True)
+    d = out - xy
+    if chart.period > 0:
+        d[:, 0] -= chart.period * np.rint(d[:, 0] / chart.period)
+    step = np.hypot(d[:, 0], d[:, 1])
+    report.update(vertices_moved=int(np.count_nonzero(step > 0)), max_move=float(step.max()),
+                  relax_rounds=rounds, unresolved=0 if settled else int(chart.bad(out).sum()))
+    return out, report
+
+
+def _faces_round_some(round_: tuple[np.ndarray, np.ndarray], verts: np.ndarray) -> np.ndarray:
+    """The sorted distinct faces round the vertices `verts` (k,), from `mesh.faces_round`."""
+    start, face = round_
+    lo, count = start[verts], start[verts + 1] - start[verts]
+    total = int(count.sum())
+    at = np.arange(total) - np.repeat(np.cumsum(count) - count - lo, count)
+    return np.unique(face[at])
+
+
+def _project(chart: _Chart, xy: np.ndarray, bad: np.ndarray, margin: float = 1e-3,
+             iterations: int = 300, most: int = 4000) -> tuple[np.ndarray, bool]:
+    """Least-motion unfolding: (xy, settled).
+
+    Every triangle round a vertex that may move must keep twice its area at least c: margin x
+    its longest edge squared (as given) for a folded one, for the others that or what it had,
+    whichever is less (nothing gets worse than it was, down to the margin). Each iteration
+    moves the corners of every triangle below its bound along the gradient of its area, by the
+    step a linear model says reaches 1.5 c, averaged per vertex over its triangles (Jacobi,
+    as in position-based dynamics); the vertices of a triangle below its bound become movable,
+    so the moving set grows only where it must. Fixed vertices and the pole do not move. It
+    stops when the summed shortfall (1 − area/bound over the triangles below their bound) has
+    not fallen by 1 % in `_PROJECT_PATIENCE` iterations.
+    """
+    faces = chart.faces
+    n = len(xy)
+    if chart.round is None:
+        chart.round = faces_round(faces, n)
+    out = xy.copy()
+    start = np.flatnonzero(bad)
+    movable = np.zeros(n, bool)
+    movable[faces[bad].ravel()] = True
+    movable &= chart.free
+    bound = np.full(len(faces), np.nan)
+    best, since = np.inf, 0
+    for _ in range(iterations):
+        rows = _faces_round_some(chart.round, np.flatnonzero(movable))
+        fresh = rows[np.isnan(bound[rows])]
+        if len(fresh):
+            p0, invalid0 = chart.corners(xy, fresh)
+            a0, big0 = _area2_and_span(p0)
+            want = margin * big0
+            folded = invalid0 | (a0 <= _DEGENERATE * big0)
+            bound[fresh] = np.where(folded, want, np.minimum(want, a0))
+        p, invalid = chart.corners(out, rows)
+        a2, _ = _area2_and_span(p)
+        low = invalid | (a2 < bound[rows])
+        if not low.any():
+            # (a folded face with no free corner is not round any movable vertex)
+            return out, not chart.bad(out, start).any()
+        hit = rows[low]
+        # stalled (a tangle the linear steps only shuffle round): leave it to `_Tutte`
+        short = float(np.sum(np.where(invalid[low], 1.0,
+                                      1.0 - a2[low] / np.maximum(bound[hit], 1e-300))))
+        best, since = (short, 0) if short < 0.99 * best else (best, since + 1)
+        if since > _PROJECT_PATIENCE:
+            break
+        movable[faces[hit].ravel()] = True
+        movable &= chart.free
+        if np.count_nonzero(movable) > most:
+            break
+        q = p[low]
+        x, y = q[:, :, 0], q[:, :, 1]
+        # d(2A)/d corner k = perp of the opposite edge: (y_{k+1} − y_{k+2}, x_{k+2} − x_{k+1})
+        g = np.stack([np.roll(y, -1, axis=1) - np.roll(y, -2, axis=1),
+                      np.roll(x, -2, axis=1) - np.roll(x, -1, axis=1)], axis=2)
+        w = chart.free[faces[hit]].astype(float)
+        denom = np.einsum("fk,fkc,fkc->f", w, g, g)
+        lam = np.where(denom > 0, (1.5 * bound[hit] - a2[low]) / np.maximum(denom, 1e-300), 0.0)
+        lam[invalid[low]] = 0.0  # no area to follow: its corners move with their neighbours
+        step = (w * lam[:, None])[:, :, None] * g
+        idx = faces[hit].ravel()
+        count = np.bincount(idx, weights=w.ravel(), minlength=n)
+        for c in (0, 1):
+            acc = np.bincount(idx, weights=step[:, :, c].ravel(), minlength=n)
+            out[:, c] += np.divide(acc, count, out=np.zeros(n), where=count > 0)
+    return out, False
+
+
+class _Tutte:
+    """Re-derive a region of a chart from its ring: `solve(region)` puts every region vertex
+    at the convex combination of its neighbours with Floater's mean-value weights (tan(θ/2) of
+    the corner angles in space over the edge length: positive, and nearly reproducing any chart
+    that is smooth on the surface), the ring held at the chart's original positions, so the
+    result depends on the region alone. That is Tutte's barycentric map of the region, an
+    embedding when its ring is convex; a decimated shell's ring is only roughly so, hence the
+    projection after it and the re-check of every face. The pole pulls its neighbours toward
+    its line y = 0, not sideways (it is the whole line above them). With a period, each edge
+    spans the short way round, as the chart has it."""
+
+    def __init__(self, chart: _Chart):
+        faces, points = chart.faces, chart.points
+        self.chart = chart
+        hi, hj, hw = [], [], []
+        for c in range(3):  # half-edges i -> j, j' of corner i; tan(θ/2) = |e×e'|/(|e||e'|+e·e')
+            i, j, k = faces[:, c], faces[:, (c + 1) % 3], faces[:, (c + 2) % 3]
+            e, e2 = points[j] - points[i], points[k] - points[i]
+            le, le2 = np.linalg.norm(e, axis=1), np.linalg.norm(e2, axis=1)
+            half = (np.linalg.norm(np.cross(e, e2), axis=1)
+                    / np.maximum(le * le2 + np.einsum("ij,ij->i", e, e2), 1e-300))
+            hi += [i, i]
+            hj += [j, k]
+            hw += [half / np.maximum(le, 1e-300), half / np.maximum(le2, 1e-300)]
+        self.hi, self.hj, self.hw = np.concatenate(hi), np.concatenate(hj), np.concatenate(hw)
+        xy = chart.xy
+        self.shift = np.zeros(len(self.hi))
+        if chart.period > 0:  # x offset of j's copy nearest i
+            p = chart.period
+            self.shift = -p * np.rint((xy[self.hj, 0] - xy[self.hi, 0]) / p)
+
+    def ring(self, region: np.ndarray) -> np.ndarray:
+        """region (n,) bool and its neighbours."""
+        out = region.copy()
+        out[self.hj[region[self.hi]]] = True
+        return out
+
+    def solve(self, region: np.ndarray) -> np.ndarray:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.linalg import spsolve
+
+        xy, pole = self.chart.xy, self.chart.pole
+        out = xy.copy()
+        rows = np.flatnonzero(region)
+        index = np.full(len(xy), -1)
+        index[rows] = np.arange(len(rows))
+        take = region[self.hi]
+        i, j, w, off = index[self.hi[take]], self.hj[take], self.hw[take], self.shift[take]
+        inside = index[j] >= 0
+        k = len(rows)
+        sx = j != pole
+        ax = coo_matrix((np.concatenate([w[sx], -w[sx & inside]]),
+                         (np.concatenate([i[sx], i[sx & inside]]),
+                          np.concatenate([i[sx], index[j[sx & inside]]]))), shape=(k, k))
+        bx = np.bincount(i[sx], weights=w[sx] * off[sx], minlength=k)
+        out_x = sx & ~inside
+        bx += np.bincount(i[out_x], weights=w[out_x] * xy[j[out_x], 0], minlength=k)
+        ay = coo_matrix((np.concatenate([w, -w[inside]]),
+                         (np.concatenate([i, i[inside]]),
+                          np.concatenate([i, index[j[inside]]]))), shape=(k, k))
+        by = np.bincount(i[~inside], weights=w[~inside] * xy[j[~inside], 1], minlength=k)
+        out[rows, 0] = spsolve(ax.tocsc(), bx)
+        out[rows, 1] = spsolve(ay.tocsc(), by)
+        return out
+
+
+def _inside(faces: np.ndarray, n: int) -> np.ndarray:
+    """(n,) bool: the vertices of faces (F, 3) off their boundary (edges used once)."""
+    out = np.ones(n, bool)
+    edges, counts = edges_with_counts(faces)
+    out[edges[counts == 1].ravel()] = False
+    return out
