@@ -142,8 +142,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
     if cfg.uv.method != "none":
         from hairgen import uv
 
-        mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape,
-                                    stage_rng(seed, "uv"))
+        mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape)
         timer.check("uv", mesh)
 
     exported = to_export_frame(mesh)

@@ -553,4 +553,4 @@ def test_a_pole_decimation_moved_away_is_put_back_and_flow_uvs_unwrap():
     assert report["pole"] in ("moved", "inserted")
     assert is_disk(topology(out)) and abs(len(out.faces) - 2000) <= 40
     assert ((out.part == CAP) & (out.v == 0)).sum() == 1
-    uv.unwrap(out, cfg.uv, cfg.shape, np.random.default_rng(0))
+    uv.unwrap(out, cfg.uv, cfg.shape)

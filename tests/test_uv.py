@@ -50,7 +50,7 @@ def build(segments=32, cap_rings=8, back_rings=12, displacement=None, shape=None
 @pytest.fixture(scope="module")
 def wavy():
     cfg, mesh = build()
-    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape, stage_rng(cfg.seed, "uv"))
+    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
     return cfg, mesh, out, report
 
 
@@ -58,14 +58,14 @@ def wavy():
 def smooth():
     """No displacement at all (alpha 0): the mesh is the sampled base shell."""
     cfg, mesh = build(displacement={"alpha": 0.0})
-    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape, stage_rng(cfg.seed, "uv"))
+    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
     return cfg, mesh, out, report
 
 
 @pytest.fixture(scope="module")
 def noisy_xatlas():
     cfg, mesh = build(64, 16, 32, displacement={**WAVY, "noise": {"amp": 0.5, "freq": 8.0}})
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, stage_rng(cfg.seed, "uv"))
+    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
     return cfg, mesh, out, report
 
 
@@ -373,7 +373,7 @@ def test_l2_stretch_is_one_for_an_isometry():
 
 def test_flow_is_deterministic(wavy):
     cfg, mesh, out, report = wavy
-    again, report2 = uv.unwrap(mesh, cfg.uv, cfg.shape, stage_rng(cfg.seed + 1, "uv"))
+    again, report2 = uv.unwrap(mesh, cfg.uv, cfg.shape)
     assert np.array_equal(again.uv, out.uv) and np.array_equal(again.uv_faces, out.uv_faces)
     assert np.array_equal(again.tangents, out.tangents)
     assert report2 == report
@@ -388,7 +388,7 @@ def test_flow_properties_over_configs(segments, cap_rings, back_rings, radius, h
     cfg, mesh = build(segments, cap_rings, back_rings, displacement={"waves": WAVY["waves"]},
                       shape={"radius": radius, "height": height})
     settings_ = UV(resolution=resolution, padding=padding)
-    out, report = uv.unwrap(mesh, settings_, cfg.shape, None)
+    out, report = uv.unwrap(mesh, settings_, cfg.shape)
     assert report["charts"] == 1 and report["flipped_faces"] == 0
     assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
     margin = padding / resolution
@@ -408,7 +408,7 @@ def test_flow_cut_between_vertex_columns(smooth):
     cfg, mesh, _, _ = smooth
     shift = 0.3 / cfg.sampling.segments
     moved = mesh.replace(u=np.where(mesh.part == CAP, (mesh.u + shift) % 1.0, mesh.u + shift))
-    out, report = uv.unwrap(moved, cfg.uv, cfg.shape, None)
+    out, report = uv.unwrap(moved, cfg.uv, cfg.shape)
     margin = cfg.uv.padding / cfg.uv.resolution
     assert out.uv.min() >= margin - 1e-12 and out.uv.max() <= 1 - margin + 1e-12
     assert report["charts"] == 1 and report["flipped_faces"] == 0
@@ -483,7 +483,7 @@ def test_flow_repairs_a_bad_transfer(wavy, kind):
     spoilt = mesh.replace(u=u, v=v)
     folded = folded_in_parameters(spoilt, cfg)
     assert folded >= 1  # the case is honest: the transferred parameters do fold
-    out, report = uv.unwrap(spoilt, cfg.uv, cfg.shape, None)
+    out, report = uv.unwrap(spoilt, cfg.uv, cfg.shape)
     assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
     assert chart_of_face(out.uv_faces, len(out.uv)).max() == 0
     assert max_coverage(out.uv, out.uv_faces)[0] == 1
@@ -543,7 +543,7 @@ def test_flow_pole_moved_by_decimation(wavy):
     cfg, mesh, _, _ = wavy
     u, v = mesh.u.copy(), mesh.v.copy()
     u[0], v[0] = 0.2, 3e-4
-    out, report = uv.unwrap(mesh.replace(u=u, v=v), cfg.uv, cfg.shape, None)
+    out, report = uv.unwrap(mesh.replace(u=u, v=v), cfg.uv, cfg.shape)
     assert report["charts"] == 1 and report["flipped_faces"] == 0
     assert max_coverage(out.uv, out.uv_faces)[0] == 1
     fan = np.flatnonzero(np.any(mesh.faces == 0, axis=1))
@@ -566,7 +566,7 @@ def test_flow_crown_without_a_pole_vertex(smooth):
            + [(b, j, (j + 1) % s) for j in range(b + 1, s)] + [(0, a, b)])
     crownless = without_pole(mesh, lid, nearest=1)
     assert np.argmin(crownless.v[crownless.part == CAP]) == 1
-    out, report = uv.unwrap(crownless, cfg.uv, cfg.shape, None)
+    out, report = uv.unwrap(crownless, cfg.uv, cfg.shape)
     assert report["flipped_faces"] == 0 and report["charts"] == 1
     assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
     assert chart_of_face(out.uv_faces, len(out.uv)).max() == 0
@@ -600,7 +600,7 @@ def test_flow_azimuths_winding_round_the_crown_are_repaired_or_refused(smooth):
             u = mesh.u.copy()
             u[mesh.faces[face]] = spread
             try:
-                out, report = uv.unwrap(mesh.replace(u=u), cfg.uv, cfg.shape, None)
+                out, report = uv.unwrap(mesh.replace(u=u), cfg.uv, cfg.shape)
             except BuildError as exc:
                 assert "faces wrap around it" in str(exc)
                 outcomes.add("refused")
@@ -632,7 +632,7 @@ def test_flow_on_decimated_shells(look, seed):
     field = displace.displace(grid, cfg.displacement, stage_rng(seed, "displace"))
     mesh, _ = weld.weld(grid, field, cfg.seam)
     mesh, _ = decimate.decimate(mesh, cfg.decimate, stage_rng(seed, "decimate"))
-    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape, stage_rng(seed, "uv"))
+    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
     assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
     assert chart_of_face(out.uv_faces, len(out.uv)).max() == 0
     assert max_coverage(out.uv, out.uv_faces)[0] == 1
@@ -688,7 +688,7 @@ def test_atlas_repair_keeps_outlines(wavy):
 def test_needs_surface_parameters(wavy):
     cfg, mesh, _, _ = wavy
     with pytest.raises(BuildError, match="part/u/v"):
-        uv.unwrap(mesh.replace(u=None), cfg.uv, cfg.shape, None)
+        uv.unwrap(mesh.replace(u=None), cfg.uv, cfg.shape)
 
 
 # --- xatlas ---------------------------------------------------------------------------------
@@ -742,13 +742,13 @@ def test_xatlas_tangents_are_the_strands(noisy_xatlas):
     _, mesh, out, _ = noisy_xatlas
     assert np.all(np.isfinite(out.tangents))
     assert np.abs(np.sum(out.tangents * out.normals, axis=1)).max() < 1e-12
-    flow, _ = uv.unwrap(mesh, UV(), Config().shape, None)
+    flow, _ = uv.unwrap(mesh, UV(), Config().shape)
     assert np.array_equal(flow.tangents, out.tangents)  # the same strands whatever the UVs
 
 
 def test_xatlas_is_deterministic(noisy_xatlas):
     cfg, mesh, out, _ = noisy_xatlas
-    again, _ = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, None)
+    again, _ = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
     assert np.array_equal(again.uv, out.uv) and np.array_equal(again.uv_faces, out.uv_faces)
 
 
@@ -757,10 +757,10 @@ def test_xatlas_crash_is_a_build_error(wavy, monkeypatch):
     cfg, mesh, _, _ = wavy
     monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "segv")
     with pytest.raises(BuildError, match=r"uv: xatlas crashed \(signal 11, SIGSEGV\)"):
-        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, None)
+        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
     monkeypatch.delenv(atlas.XATLAS_FAULT_ENV)
     # (reaching here is the "lives on": the same interpreter then runs xatlas normally)
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, None)
+    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
     assert report["uv_in_range"]
 
 
@@ -768,4 +768,4 @@ def test_xatlas_hang_is_a_build_error(wavy, monkeypatch):
     cfg, mesh, _, _ = wavy
     monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "hang")
     with pytest.raises(BuildError, match=r"uv: xatlas timed out after 1.5 s"):
-        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, None, timeout_s=1.5)
+        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, timeout_s=1.5)

@@ -26,8 +26,6 @@ Conventions (both methods):
 
 from __future__ import annotations
 
-import numpy as np
-
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh, vertex_normals
 from hairgen.uv.atlas import _base_positions, _repair_uv, _xatlas_uv
@@ -38,20 +36,18 @@ from hairgen.uv.tangents import _strand_tangents
 __all__ = ["flow_extent", "flow_layout", "unwrap", "uv_report"]
 
 
-def unwrap(mesh: Mesh, cfg, shape, rng: np.random.Generator, *,
-           timeout_s: float | None = None) -> tuple[Mesh, dict]:
+def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[Mesh, dict]:
     """UVs and strand tangents for a disk mesh in the design frame (SPEC §5).
 
     mesh: vertices (V, 3) metres, faces (F, 3), part/u/v (V,) (SPEC §1; the output of the weld
     or of decimation, whose vertices carry interpolated part/u/v); normals (V, 3) (computed if
-    None). cfg: `config.UV`; shape: `config.Shape`. rng is unused: both methods are
-    deterministic. timeout_s bounds the xatlas child (default: `atlas.XATLAS_TIMEOUT_BASE_S` +
+    None). cfg: `config.UV`; shape: `config.Shape`. Both methods are deterministic: no random
+    draws. timeout_s bounds the xatlas child (default: `atlas.XATLAS_TIMEOUT_BASE_S` +
     `atlas.XATLAS_TIMEOUT_PER_FACE_S` per face).
 
     Returns the mesh with uv (T, 2) in [0, 1]², uv_faces (F, 3) and tangents (V, 3), and the
     report (see `uv_report`).
     """
-    del rng
     if mesh.part is None or mesh.u is None or mesh.v is None:
         raise BuildError("uv: the mesh carries no part/u/v surface parameters (SPEC §1)")
     if cfg.method not in ("flow", "xatlas"):
