@@ -14,6 +14,12 @@ seed: 7                   # every random draw (noise offsets) comes from it
 shape:                    # SPEC §1, metres
   radius: 0.1             # R = Rs = Rc: the cap's and the back's radius
   height: 0.3             # H = Hc: length of the back, joint to tips
+  cap:                    # half-ellipsoid, semi-axes in units of R (1: the paper's hemisphere)
+    width: 1.0            # side to side (x)
+    depth: 1.0            # front to back (y, toward the back)
+    height: 1.0           # up to the crown (z)
+  back:                   # the back follows the rim's ellipse
+    tip_scale: 1.0        # width at the tips relative to the rim: > 1 flares, < 1 narrows
 
 sampling:                 # SPEC §1: intervals of the (u, v) grid
   segments: 1024          # around the full turn of the cap (even; the back gets segments/2)

@@ -62,11 +62,30 @@ Unit = Annotated[float, Field(ge=0, le=1)]
 _List = Field(strict=False)  # a YAML list (or a tuple) where the model holds a tuple
 
 
+class Cap(_Model):
+    """SPEC §1: the cap is the half-ellipsoid with semi-axes width·R, depth·R, height·R."""
+
+    width: float = Field(1.0, gt=0, le=10, description="semi-axis side to side (x), in R")
+    depth: float = Field(1.0, gt=0, le=10, description="semi-axis toward the back (y), in R")
+    height: float = Field(1.0, gt=0, le=10, description="semi-axis up to the crown (z), in R")
+
+
+class Back(_Model):
+    """SPEC §1: the back follows the rim's ellipse, scaled by r(v) = 1 + (tip_scale − 1)·(3v² −
+    2v³) from the joint (1) to the tips (tip_scale)."""
+
+    tip_scale: float = Field(1.0, gt=0, le=10, description=(
+        "width at the tips relative to the rim: > 1 widens, < 1 narrows"))
+
+
 class Shape(_Model):
-    """SPEC §1: one radius R = Rs = Rc and one height H = Hc, metres."""
+    """SPEC §1: one radius R = Rs = Rc and one height H = Hc, metres; the cap's and the back's
+    shape factors (all 1: the paper's hemisphere and half-cylinder)."""
 
     radius: float = Field(0.1, gt=0, le=100, description="R: radius of the cap and the back, m")
     height: float = Field(0.3, gt=0, le=1000, description="H: length of the back, metres")
+    cap: Cap = Cap()
+    back: Back = Back()
 
 
 class Sampling(_Model):
@@ -331,6 +350,7 @@ def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] 
         issues.sort(key=lambda i: i.order)
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more)
+    _check_folds(cfg, where)
     _check_size(cfg, where)
     return cfg
 
@@ -903,3 +923,134 @@ def _check_size(cfg: Config, where: dict) -> None:
             f"expected a mesh that fits in this machine's {_gib(memory)} of memory, found an "
             f"estimated {n} vertices needing ~{_gib(n * BYTES_PER_VERTEX)} "
             f"(~{BYTES_PER_VERTEX} bytes each)")).text)
+
+
+# --------------------------------------------------------------------------------------------
+# Fold check (SPEC §1's shapes, SPEC §3: the shell stays a disk with outward normals)
+
+
+def _check_folds(cfg: Config, where: dict) -> None:
+    """Refuse a shape that the config's displacement folds, naming the key and its limit.
+
+    The undisplaced shell never folds. The half-ellipsoid is convex and regular but at the pole,
+    whose normal is +z for every factor (the gradient (x/A², y/B², z/C²) is (0, 0, 1/C) there):
+    no flat cap flips its crown. The back is a stack of ellipses r(v)·(A cos, B sin) at heights
+    −Hv with r between 1 and tip_scale, so r > 0 (no tip crosses the axis), and dPdv × dPdu has
+    the horizontal part 2πrH·(B cos 2πu, A sin 2πu) ≠ 0; at the joint r′ = 0 and its normal is
+    the rim's. A grid of it is a convex polyhedron (cap) or a stack of convex rings: a coarse one
+    is faceted, not folded. What folds is the displacement; each of its terms is checked alone,
+    to first order (A, B, C = width·R, depth·R, height·R):
+
+    - Along N (waves, locks, noise), by at most D = |α|·(Σ|b_i| + Σ|d_j| + |amp|·(2 − 2^(1−o)))
+      whatever their phase (noise and |2·noise − 1| are at most 1; octave k weighs 2^−k).
+      P + d·N is regular while 1 − d·κ ≠ 0 for both principal curvatures κ: the shell folds
+      where |d| reaches its smallest radius of curvature. The half-ellipsoid's is min²/max of
+      A, B, C (at the end of the longest axis, across the shortest: the rim of a flat cap). The
+      back's second fundamental form is diagonal in (u, v), and at its ends, where r′ = 0, so is
+      its first: there its curvatures are the ellipse's, at most max(A, B)/min(A, B)² over r
+      (sharpest at the tips of a narrowing back; at the joint the cap's rim, which the cap's
+      bound covers), and the generator's, 6·|tip_scale − 1|·max(A, B)/H² (|r″| is largest at
+      both ends) — and there they peak (the tests sample the whole back). A cap pushed inward
+      at its rim folds at this limit to within a few per cent (the tests build both sides of it);
+      one whose waves push outward there folds later than it says.
+    - Along dPdv (flow), a shift by α in v: regular along a meridian while 1 + α·(ln|dPdv|)′ > 0.
+      On the cap (ln|dPdv|)′ = (π/2)(C² − ρ²)·sin θ cos θ/(ρ²cos²θ + C²sin²θ), θ = πv/2, ρ the
+      meridian's radius at the rim (between A and B). Where ρ > C (a cap flatter than wide) the
+      meridian slows toward the rim, down to −(π/2)(1 − q²)/(2q), q = C/max(A, B), and α > 0
+      folds it for q <= q*(4/(π·α)). (α < 0 pulls the points near the crown across the pole on
+      every shape, the paper's too: no shape limit cures that. A flared back's generator changes
+      speed by at most 3·|tip_scale − 1|·max(A, B)/H: a back that short fails its bend above
+      unless nothing displaces along N.)
+    - Along dPdu (sway), a shift by τ(v), |τ| <= |α|·Σ|f_k|, in u: regular while
+      1 + τ·(ln|dPdu|)′ > 0, (ln|dPdu|)′ = 2π(A² − B²)·sin cos/(A²sin² + B²cos²) of 2πu on every
+      ring and row, with extremes ±π(1 − q²)/q, q = min(A, B)/max(A, B): folds for
+      q <= q*(1/(π|τ|)).
+
+    q*(β) = (√(β² + 4) − β)/2 solves (1 − q²)/q = β.
+    """
+    problem = _fold(cfg)
+    if problem is not None:
+        path, text = problem
+        raise ConfigError(_issue_text(path, _lookup(where, path), text).text)
+
+
+def _fold(cfg: Config) -> tuple[_Path, str] | None:
+    """The first fold `_check_folds` finds, as (key path, 'expected ..., found ...'), or None."""
+    shape, d = cfg.shape, cfg.displacement
+    r, h = shape.radius, shape.height
+    cap, tip = shape.cap, shape.back.tip_scale
+    factors = {"width": cap.width, "depth": cap.depth, "height": cap.height}
+    side, wide = min(cap.width, cap.depth), max(cap.width, cap.depth)
+    noise = abs(d.noise.amp) * (2.0 - 2.0 ** (1 - d.noise.octaves))
+    reach = abs(d.alpha) * (sum(abs(t.amp) for t in d.waves) + sum(abs(t.amp) for t in d.locks)
+                            + noise)
+
+    def along_n(limit: str, bend: str, radius: float, found: float) -> str:
+        return (f"expected {limit} for this shape and displacement, as {bend} = {_mm(radius)} "
+                f"must be wider than the displacement's reach along N, |α|·(Σ|amp| of waves and "
+                f"locks + noise) = {_mm(reach)}, or the shell folds there, found {_num(found)}")
+
+    # the cap's sharpest bend, R·min²/max: raising the smallest factor (height first) cures it
+    low = min(factors, key=lambda k: (factors[k], ("height", "width", "depth").index(k)))
+    high = max(factors, key=factors.get)
+    m, big = factors[low], factors[high]
+    if r * m * m / big <= reach:
+        bend = (f"the cap's sharpest bend R·{low}²/{high}" if m < big
+                else f"the cap's radius of curvature R·{low}")
+        if r * big <= reach:  # no factor alone can: the radius must grow
+            return ("shape", "radius"), along_n(
+                f"at least {_round(reach * big / (m * m), up=True)}", bend, r * m * m / big, r)
+        return ("shape", "cap", low), along_n(
+            f"at least {_round(math.sqrt(reach * big / r), up=True)}", bend, r * m * m / big, m)
+    if tip < 1.0 and r * tip * side * side / wide <= reach:
+        return ("shape", "back", "tip_scale"), along_n(
+            f"at least {_round(reach * wide / (r * side * side), up=True)}",
+            "the tips' sharpest bend R·tip_scale·min(width, depth)²/max(width, depth)",
+            r * tip * side * side / wide, tip)
+    profile = h * h / (6.0 * abs(tip - 1.0) * r * wide) if tip != 1.0 else math.inf
+    if profile <= reach:
+        room = h * h / (6.0 * r * wide * reach)  # |tip_scale − 1| must stay below it
+        limit = (f"at most {_round(1.0 + room, up=False)}" if tip > 1.0
+                 else f"at least {_round(1.0 - room, up=True)}")
+        return ("shape", "back", "tip_scale"), along_n(
+            limit, "the back's bend at the joint and the tips H²/(6·|tip_scale − 1|·R·"
+            "max(width, depth))", profile, tip)
+
+    def overtaking(limit: str, term: str, found: float) -> str:
+        return (f"expected {limit} for this displacement, as its {term}, points overtake "
+                f"those ahead and the shell folds, found {_num(found)}")
+
+    if d.flow and d.alpha > 0.0:
+        q = _overtaking(4.0 / (math.pi * d.alpha))
+        if cap.height / wide <= q:
+            return ("shape", "cap", "height"), overtaking(
+                f"at least {_round(q * wide, up=True)}", "flow term shifts points by α in v "
+                "and the meridian slows toward the rim of a cap this flat", cap.height)
+    sway = abs(d.alpha) * sum(abs(t.amp) for t in d.sway)
+    q = _overtaking(1.0 / (math.pi * sway)) if sway > 0.0 else 0.0
+    if side / wide <= q:
+        narrow = "width" if cap.width <= cap.depth else "depth"
+        return ("shape", "cap", narrow), overtaking(
+            f"at least {_round(q * wide, up=True)}", f"sway shifts points by up to "
+            f"|α|·Σ|sway amp| = {sway:.3g} in u and the rim's ellipse is this narrow",
+            factors[narrow])
+    return None
+
+
+def _overtaking(beta: float) -> float:
+    """q in (0, 1) with (1 − q²)/q = beta: the ratio at which a shift overtakes (see
+    `_check_folds`)."""
+    return (math.sqrt(beta * beta + 4.0) - beta) / 2.0
+
+
+def _round(x: float, up: bool) -> str:
+    """x to 3 significant digits, rounded away from the refused side (up for a lower bound)."""
+    if x <= 0 or not math.isfinite(x):
+        return _num(x)
+    scale = 10.0 ** (math.floor(math.log10(x)) - 2)
+    rounded = (math.ceil if up else math.floor)(x / scale - (1e-9 if up else -1e-9)) * scale
+    return f"{rounded:.3g}"
+
+
+def _mm(metres: float) -> str:
+    return f"{metres * 1000:.3g} mm"

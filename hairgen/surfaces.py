@@ -1,18 +1,35 @@
-"""The paper's two base surfaces (§2) with hairgen's conventions (SPEC §1), sampled on the
-uniform (u, v) grid.
+"""The base surfaces (SPEC §1) sampled on the uniform (u, v) grid, and their arc lengths.
 
-Design frame: z up, the cap (hemisphere) centred at the origin, the back (half-cylinder) hanging
-below its rim on the y >= 0 side. One parameterization runs root -> tip: v = 0 is the crown on
-the cap and the joint on the back; u is in the cap's units on both (a full turn is 1).
+The paper's hemisphere and half-cylinder, widened as SPEC §1 allows (`shape.cap`, `shape.back`):
+the cap is the half-ellipsoid with semi-axes A = width·R (x), B = depth·R (y), C = height·R (z),
+and the back follows the rim's ellipse, scaled by r(v) = 1 + (tip_scale − 1)·(3v² − 2v³) toward
+the tips. With every factor 1 they are the paper's surfaces, computed by the very float
+operations of the paper's formulas, so the paper's shapes give the same bytes as ever.
+
+Design frame: z up, the cap centred at the origin, the back hanging below its rim on the y >= 0
+side. One parameterization runs root -> tip: v = 0 is the crown on the cap and the joint on the
+back; u is in the cap's units on both (a full turn is 1).
+
+Arc lengths (for the flow chart, SPEC §5): a meridian of the cap is a quarter of the ellipse with
+semi-axes ρ(u) = √(A²cos²2πu + B²sin²2πu) and C, the rim the ellipse (A cos 2πu, B sin 2πu):
+incomplete elliptic integrals of the second kind (scipy's `ellipeinc`, exact to rounding). The
+flared back's generator, of speed √((ρ(u)·r′(v))² + H²), is integrated by Gauss–Legendre.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 TAU = 2.0 * np.pi
+
+# Gauss-Legendre nodes per panel of the back's arc length, and the most panels it is split into
+GAUSS_NODES = 16
+MAX_PANELS = 64
+# Vertices integrated at once (bounds the (n, nodes) temporaries to a few MB)
+CHUNK = 1 << 15
 
 
 @dataclass(frozen=True)
@@ -36,37 +53,87 @@ def _vectors(shape, *components) -> np.ndarray:
     return out
 
 
-def cap(u, v, radius: float) -> Frame:
-    """Hemisphere R·(sin(πv/2)cos(2πu), sin(πv/2)sin(2πu), cos(πv/2)); u, v broadcastable.
+def _unit(a: np.ndarray) -> np.ndarray:
+    return a / np.sqrt(np.einsum("...k,...k->...", a, a))[..., None]
 
+
+def cap(u, v, radius: float, *, width: float = 1.0, depth: float = 1.0,
+        height: float = 1.0) -> Frame:
+    """Half-ellipsoid (A·sin(πv/2)cos(2πu), B·sin(πv/2)sin(2πu), C·cos(πv/2)), (A, B, C) =
+    (width, depth, height)·R; u, v broadcastable.
+
+    N is dPdv × dPdu normalized: that cross product is (π²/2)·ABC·sin(πv/2) times
+    (sin(πv/2)cos(2πu)/A, sin(πv/2)sin(2πu)/B, cos(πv/2)/C), the ellipsoid's gradient, whose
+    direction stays defined at the pole. On a sphere (equal factors) it is the unit point itself.
     The trigonometry is evaluated on u and v as given and broadcast only in the products, so
     a grid passed as u (1, S), v (C, 1) costs S + C sines, not S·C.
     """
     u, v = np.asarray(u, float), np.asarray(v, float)
     shape = np.broadcast_shapes(u.shape, v.shape)
+    a, b, c = width * radius, depth * radius, height * radius
     su, cu = np.sin(TAU * u), np.cos(TAU * u)
     sv, cv = np.sin(0.5 * np.pi * v), np.cos(0.5 * np.pi * v)
     n = _vectors(shape, sv * cu, sv * su, cv)
+    if width == depth == height:
+        normal = n
+    else:
+        normal = _unit(_vectors(shape, sv * cu / width, sv * su / depth, cv / height))
     return Frame(
-        P=radius * n,
-        dPdu=_vectors(shape, (-TAU * radius) * sv * su, (TAU * radius) * sv * cu, 0.0),
-        dPdv=_vectors(shape, (0.5 * np.pi * radius) * cv * cu, (0.5 * np.pi * radius) * cv * su,
-                      (-0.5 * np.pi * radius) * sv),
-        N=n,
+        P=n * np.array([a, b, c]),
+        dPdu=_vectors(shape, (-TAU * a) * sv * su, (TAU * b) * sv * cu, 0.0),
+        dPdv=_vectors(shape, (0.5 * np.pi * a) * cv * cu, (0.5 * np.pi * b) * cv * su,
+                      (-0.5 * np.pi * c) * sv),
+        N=normal,
     )
 
 
-def back(u, v, radius: float, height: float) -> Frame:
-    """Half-cylinder (R·cos(2πu), R·sin(2πu), −H·v), u in [0, ½], v = 0 at the joint."""
+def back_scale(v, tip_scale: float):
+    """r(v) = 1 + (tip_scale − 1)·(3v² − 2v³) and r′(v) = 6·(tip_scale − 1)·v(1 − v): the back's
+    width relative to the rim, 1 at the joint (with r′(0) = 0: no crease) and tip_scale at the
+    tips. Between 1 and tip_scale, so positive for tip_scale > 0."""
+    v = np.asarray(v, float)
+    k = tip_scale - 1.0
+    return 1.0 + k * (v * v * (3.0 - 2.0 * v)), (6.0 * k) * v * (1.0 - v)
+
+
+def back(u, v, radius: float, height: float, *, width: float = 1.0, depth: float = 1.0,
+         tip_scale: float = 1.0) -> Frame:
+    """(A·r(v)·cos(2πu), B·r(v)·sin(2πu), −H·v), u in [0, ½], v = 0 at the joint (`back_scale`).
+
+    N is dPdv × dPdu normalized: 2π·r·ABH times (cos(2πu)/A, sin(2πu)/B, r′(v)/H), away from
+    the axis; on a circular cylinder (width = depth, tip_scale 1) the unit (cos 2πu, sin 2πu, 0).
+    """
     u, v = np.asarray(u, float), np.asarray(v, float)
     shape = np.broadcast_shapes(u.shape, v.shape)
+    a, b = width * radius, depth * radius
     su, cu = np.sin(TAU * u), np.cos(TAU * u)
+    if tip_scale == 1.0:  # the paper's cylinder, elliptic or not: r ≡ 1, r′ ≡ 0
+        return Frame(
+            P=_vectors(shape, a * cu, b * su, -height * v),
+            dPdu=_vectors(shape, (-TAU * a) * su, (TAU * b) * cu, 0.0),
+            dPdv=_vectors(shape, 0.0, 0.0, -height),
+            N=(_vectors(shape, cu, su, 0.0) if width == depth
+               else _unit(_vectors(shape, cu / width, su / depth, 0.0))),
+        )
+    r, dr = back_scale(v, tip_scale)
     return Frame(
-        P=_vectors(shape, radius * cu, radius * su, -height * v),
-        dPdu=_vectors(shape, (-TAU * radius) * su, (TAU * radius) * cu, 0.0),
-        dPdv=_vectors(shape, 0.0, 0.0, -height),
-        N=_vectors(shape, cu, su, 0.0),
+        P=_vectors(shape, a * r * cu, b * r * su, -height * v),
+        dPdu=_vectors(shape, (-TAU * a) * r * su, (TAU * b) * r * cu, 0.0),
+        dPdv=_vectors(shape, a * dr * cu, b * dr * su, -height),
+        N=_unit(_vectors(shape, cu / width, su / depth, radius * dr / height)),
     )
+
+
+def cap_of(shape, u, v) -> Frame:
+    """`cap` of a `config.Shape`."""
+    c = shape.cap
+    return cap(u, v, shape.radius, width=c.width, depth=c.depth, height=c.height)
+
+
+def back_of(shape, u, v) -> Frame:
+    """`back` of a `config.Shape`."""
+    return back(u, v, shape.radius, shape.height, width=shape.cap.width, depth=shape.cap.depth,
+                tip_scale=shape.back.tip_scale)
 
 
 @dataclass(frozen=True)
@@ -76,7 +143,8 @@ class Grid:
     cap_u (S,) = j/S, j < S (u = 1 is u = 0); cap_v (C,) = i/C for rings i = 1..C (the pole,
     v = 0, is one vertex and kept apart); back_u (S/2 + 1,) = j/S, j <= S/2; back_v (B + 1,)
     = k/B, k = 0..B, row 0 being the joint. cap and back are Frames of shape (C, S, 3) and
-    (B + 1, S/2 + 1, 3); crown is the cap's limit ring at v = 0, shape (S, 3).
+    (B + 1, S/2 + 1, 3); crown is the cap's limit ring at v = 0, shape (S, 3), every point of it
+    the pole.
     """
 
     radius: float
@@ -97,20 +165,135 @@ def sample(shape, sampling) -> Grid:
     cap_v = np.arange(1, c + 1) / c
     back_u = np.arange(s // 2 + 1) / s
     back_v = np.arange(b + 1) / b
-    r, h = shape.radius, shape.height
     return Grid(
-        radius=r, height=h, cap_u=cap_u, cap_v=cap_v, back_u=back_u, back_v=back_v,
-        cap=cap(cap_u[None, :], cap_v[:, None], r),
-        back=back(back_u[None, :], back_v[:, None], r, h),
-        crown=cap(cap_u, np.zeros(s), r),
+        radius=shape.radius, height=shape.height, cap_u=cap_u, cap_v=cap_v, back_u=back_u,
+        back_v=back_v,
+        cap=cap_of(shape, cap_u[None, :], cap_v[:, None]),
+        back=back_of(shape, back_u[None, :], back_v[:, None]),
+        crown=cap_of(shape, cap_u, np.zeros(s)),
     )
 
 
-def strand_coordinate(part: np.ndarray, v: np.ndarray, radius: float, height: float) -> np.ndarray:
+# --- arc lengths ---------------------------------------------------------------------------
+
+
+def _axes(shape) -> tuple[float, float, float]:
+    c = shape.cap
+    return c.width * shape.radius, c.depth * shape.radius, c.height * shape.radius
+
+
+def _ellipse_arc(a, b, phi):
+    """∫_0^φ √(a²cos²t + b²sin²t) dt, the arc of the ellipse (a sin t, b cos t) from t = 0,
+    elementwise (broadcastable); a·E(φ | 1 − b²/a²)."""
+    from scipy.special import ellipeinc
+
+    a = np.asarray(a, float)
+    return a * ellipeinc(phi, 1.0 - (b / a) ** 2)
+
+
+def _meridian_radius(shape, u) -> np.ndarray:
+    """ρ(u) = √(A²cos²2πu + B²sin²2πu): the cap's rim, and the back's top, at azimuth u (m)."""
+    a, b, _ = _axes(shape)
+    return np.hypot(a * np.cos(TAU * u), b * np.sin(TAU * u))
+
+
+def cap_arc(shape, u, v) -> np.ndarray:
+    """Arc length (m) of the cap's meridian at azimuth u from the crown to v, ∫_0^v |dPdv| dv:
+    v·πR/2 on the paper's hemisphere."""
+    a, b, c = _axes(shape)
+    v = np.asarray(v, float)
+    if a == b == c:
+        return v * (0.5 * np.pi * c)
+    return _ellipse_arc(_meridian_radius(shape, u), c, 0.5 * np.pi * v)
+
+
+def back_arc(shape, u, v) -> np.ndarray:
+    """Arc length (m) of the back's generator at azimuth u from the joint to v, ∫_0^v |dPdv| dv,
+    |dPdv| = √((ρ(u)·r′(v))² + H²): v·H on a cylinder, else Gauss–Legendre.
+
+    The integrand is analytic but for the complex roots of ρr′ = ±iH, t(1 − t) = ±iε with
+    ε = H/(6|tip_scale − 1|·ρ): at |Im t| = |Im √(1 − 4iε)|/2. Panels no wider than twice that
+    distance keep the 16-point rule's error near rounding (its convergence factor is then at
+    least 1 + √2 per node pair).
+    """
+    u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+    h, k = shape.height, shape.back.tip_scale - 1.0
+    if k == 0.0:
+        return v * h
+    a, b, _ = _axes(shape)
+    eps = h / (6.0 * abs(k) * max(a, b))
+    reach = abs((complex(1.0, -4.0 * eps) ** 0.5).imag) / 2.0
+    panels = min(MAX_PANELS, max(1, math.ceil(0.5 / reach)))
+    x, w = np.polynomial.legendre.leggauss(GAUSS_NODES)
+    x = ((np.arange(panels)[:, None] + 0.5 * (x[None, :] + 1.0)) / panels).ravel()  # on [0, 1]
+    w = np.tile(w / (2.0 * panels), panels)
+    rho, v = _meridian_radius(shape, u).ravel(), v.ravel()
+    out = np.empty(v.shape)
+    for lo in range(0, len(v), CHUNK):
+        t = v[lo:lo + CHUNK, None] * x[None, :]
+        slope = (6.0 * k) * rho[lo:lo + CHUNK, None] * t * (1.0 - t)
+        out[lo:lo + CHUNK] = v[lo:lo + CHUNK] * (np.sqrt(slope * slope + h * h) @ w)
+    return out.reshape(u.shape)
+
+
+def strand_coordinate(part: np.ndarray, u: np.ndarray, v: np.ndarray, shape) -> np.ndarray:
     """Arc length along a strand from the crown, as a fraction of the whole strand, (n,) in [0, 1].
 
-    The cap's meridian is πR/2 long and the back H; a strand runs crown -> joint -> tips.
+    The strand at azimuth u runs crown -> joint (the cap's meridian, `cap_arc`) -> tips (the back's
+    generator, `back_arc`); on the open front (u in (½, 1)), which has no back, the fraction is
+    of the same length as at u − ½ (the shell is symmetric under u -> u + ½ but for the back), so
+    the chart runs on continuously across u = ½ and u = 0. On the paper's shapes a meridian is
+    πR/2 long and the back H. part (n,) is 0 on the cap (`mesh.CAP`).
     """
-    cap_len = 0.5 * np.pi * radius
-    total = cap_len + height
-    return np.where(part == 0, v * cap_len, cap_len + v * height) / total
+    part, u, v = np.asarray(part), np.asarray(u, float), np.asarray(v, float)
+    a, b, c = _axes(shape)
+    h, flared = shape.height, shape.back.tip_scale != 1.0
+    on_cap = part == 0
+    if a == b == c and not flared:  # both arcs are linear in v
+        cap_len = 0.5 * np.pi * c
+        return np.where(on_cap, v * cap_len, cap_len + v * h) / (cap_len + h)
+    cap_len = np.broadcast_to(cap_arc(shape, u, np.ones_like(u)), u.shape)
+    back_len = back_arc(shape, u, np.ones_like(u)) if flared else h
+    arc = np.empty(u.shape)
+    arc[on_cap] = cap_arc(shape, u[on_cap], v[on_cap])
+    arc[~on_cap] = cap_len[~on_cap] + back_arc(shape, u[~on_cap], v[~on_cap])
+    return arc / (cap_len + back_len)
+
+
+def rim_coordinate(u: np.ndarray, shape) -> np.ndarray:
+    """U: the arc length round the rim from u = 0 as a fraction of its perimeter, (n,) — u
+    itself on a circular rim. Strictly increasing, U(u + ½) = U(u) + ½ (the ellipse's symmetry),
+    so U(0) = 0, U(½) = ½ and U(1) = 1 as for u."""
+    a, b, _ = _axes(shape)
+    u = np.asarray(u, float)
+    if a == b:
+        return u
+    # the rim (a cos φ, b sin φ) has speed √(a²sin²φ + b²cos²φ) = the arc of (b, a) in _ellipse_arc
+    return _ellipse_arc(b, a, TAU * u) / rim_length(shape)
+
+
+def rim_length(shape) -> float:
+    """The rim ellipse's perimeter (m): 2πR on the paper's hemisphere."""
+    a, b, _ = _axes(shape)
+    if a == b:
+        return 2.0 * np.pi * a
+    return float(_ellipse_arc(b, a, TAU))
+
+
+def mean_strand_length(shape, nodes: int = 256) -> float:
+    """The mean length (m) of the strands that reach the tips (cap meridian + back generator),
+    averaged over `rim_coordinate` (the chart's U): πR/2 + H on the paper's shapes.
+
+    The length is a smooth function of u of period ½ (`strand_coordinate`), and so is the weight
+    dU/du: the midpoint rule on [0, ½) converges geometrically; `nodes` gives rounding.
+    """
+    a, b, c = _axes(shape)
+    if a == b:  # every strand has the same length
+        cap_len = 0.5 * np.pi * c if a == c else float(cap_arc(shape, 0.0, 1.0))
+        back_len = shape.height if shape.back.tip_scale == 1.0 else float(back_arc(shape, 0.0,
+                                                                                   1.0))
+        return cap_len + back_len
+    u = (np.arange(nodes) + 0.5) / (2 * nodes)
+    length = cap_arc(shape, u, np.ones(nodes)) + back_arc(shape, u, np.ones(nodes))
+    weight = np.hypot(a * np.sin(TAU * u), b * np.cos(TAU * u))
+    return float(np.sum(length * weight) / np.sum(weight))

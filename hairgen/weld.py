@@ -80,7 +80,7 @@ def weld(grid: Grid, field: Field, seam) -> tuple[Mesh, dict]:
         back_points[k] += w_back[k] * (joint - d_back[k + 1])
 
     vertices = np.concatenate([
-        (np.array([0.0, 0.0, grid.radius]) + pole)[None],
+        (grid.crown.P[0] + pole)[None],  # the crown (0, 0, C) of SPEC §1
         cap_points.reshape(-1, 3),
         back_points.reshape(-1, 3),
     ])

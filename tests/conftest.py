@@ -51,6 +51,18 @@ def rng() -> np.random.Generator:
 
 
 def vector_points():
-    """(case, point) pairs of tests/vectors/displacement.json, a copy of shared/vectors/."""
+    """(case, point) pairs of tests/vectors/displacement.json: a copy of shared/vectors/, then
+    the widened shapes' cases of tests/vectors/make_shape_vectors.py."""
     cases = json.loads((Path(__file__).parent / "vectors" / "displacement.json").read_text())
     return [(c, p) for c in cases["cases"] for p in c["points"]]
+
+
+def vector_frame(case, point):
+    """(Frame, config.Shape) of a reference point by hairgen.surfaces, on its case's shape (shape
+    factors left out are 1: the paper's shapes)."""
+    from hairgen import surfaces
+    from hairgen.config import Shape
+
+    shape = Shape.model_validate(case["shape"], strict=False)
+    at = surfaces.cap_of if point["part"] == "cap" else surfaces.back_of
+    return at(shape, point["u"], point["v"]), shape

@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pydantic
 import pytest
 import yaml
@@ -96,7 +97,8 @@ BAD = [
      "bad.yaml: preview.enabled (line 2): expected true or false, found 1"),
     ("number_as_name", "name: 42\n", f"bad.yaml: name (line 1): expected {NAME}, found 42"),
     ("null_section", "shape:\n",
-     "bad.yaml: shape (line 1): expected a mapping with keys radius, height, found null"),
+     "bad.yaml: shape (line 1): expected a mapping with keys radius, height, cap, back, found "
+     "null"),
     ("section_as_number", "sampling: 64\n",
      "bad.yaml: sampling (line 1): expected a mapping with keys segments, cap_rings, "
      "back_rings, found 64"),
@@ -132,6 +134,63 @@ BAD = [
      "bad.yaml: displacement.locks[1].freq (line 4): expected a whole number, found 7.5"),
     ("too_many_octaves", "displacement:\n  noise:\n    octaves: 17\n",
      "bad.yaml: displacement.noise.octaves (line 3): expected an integer >= 1 and <= 16, found 17"),
+    ("zero_cap_width", "shape:\n  cap: {width: 0}\n",
+     "bad.yaml: shape.cap.width (line 2): expected a number > 0 and <= 10, found 0"),
+    ("negative_cap_depth", "shape:\n  cap:\n    depth: -1.1\n",
+     "bad.yaml: shape.cap.depth (line 3): expected a number > 0 and <= 10, found -1.1"),
+    ("nan_cap_height", "shape:\n  cap:\n    height: .nan\n",
+     "bad.yaml: shape.cap.height (line 3): expected a finite number > 0 and <= 10, found .nan"),
+    ("zero_tip_scale", "shape: {back: {tip_scale: 0}}\n",
+     "bad.yaml: shape.back.tip_scale (line 1): expected a number > 0 and <= 10, found 0"),
+    ("inf_tip_scale", "shape:\n  back:\n    tip_scale: .inf\n",
+     "bad.yaml: shape.back.tip_scale (line 3): expected a finite number > 0 and <= 10, found "
+     ".inf"),
+    ("tip_scale_as_string", "shape: {back: {tip_scale: wide}}\n",
+     "bad.yaml: shape.back.tip_scale (line 1): expected a number > 0 and <= 10, found the "
+     "string 'wide'"),
+    ("cap_as_number", "shape: {cap: 1.2}\n",
+     "bad.yaml: shape.cap (line 1): expected a mapping with keys width, depth, height, "
+     "found 1.2"),
+    # shapes the default displacement (reach along N 0.02·(0.25 + 0.145 + 0.1·1.9375) = 11.8 mm)
+    # or the given one folds (config._check_folds): the key, its limit and why
+    ("cap_too_flat", "shape:\n  cap:\n    height: 0.3\n",  # R·h² = 9 mm; h > √(11.775/100)
+     "bad.yaml: shape.cap.height (line 3): expected at least 0.344 for this shape and "
+     "displacement, as the cap's sharpest bend R·height²/width = 9 mm must be wider than the "
+     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the "
+     "shell folds there, found 0.3"),
+    ("cap_too_narrow", "shape:\n  cap: {width: 0.2, height: 1.2}\n",  # R·0.2²/1.2 = 3.33 mm
+     "bad.yaml: shape.cap.width (line 2): expected at least 0.376 for this shape and "
+     "displacement, as the cap's sharpest bend R·width²/height = 3.33 mm must be wider than the "
+     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the "
+     "shell folds there, found 0.2"),
+    ("radius_within_reach", "shape: {radius: 0.01}\n",  # the paper's sphere, 10 mm < 11.8 mm
+     "bad.yaml: shape.radius (line 1): expected at least 0.0118 for this shape and "
+     "displacement, as the cap's radius of curvature R·height = 10 mm must be wider than the "
+     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the "
+     "shell folds there, found 0.01"),
+    ("tips_too_narrow", "shape:\n  back: {tip_scale: 0.1}\n",  # R·0.1 = 10 mm
+     "bad.yaml: shape.back.tip_scale (line 2): expected at least 0.118 for this shape and "
+     "displacement, as the tips' sharpest bend R·tip_scale·min(width, depth)²/max(width, depth) "
+     "= 10 mm must be wider than the displacement's reach along N, |α|·(Σ|amp| of waves and "
+     "locks + noise) = 11.8 mm, or the shell folds there, found 0.1"),
+    ("back_flares_too_fast", "shape:\n  height: 0.05\n  back: {tip_scale: 2.5}\n",
+     # H²/(6·1.5·R) = 2.78 mm; |t − 1| < H²/(6·R·11.775 mm) = 0.354
+     "bad.yaml: shape.back.tip_scale (line 3): expected at most 1.35 for this shape and "
+     "displacement, as the back's bend at the joint and the tips H²/(6·|tip_scale − 1|·R·"
+     "max(width, depth)) = 2.78 mm must be wider than the displacement's reach along N, "
+     "|α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the shell folds there, found 2.5"),
+    ("flow_folds_a_flat_cap",  # q* = (√(β² + 4) − β)/2 = 0.3459, β = 4/(0.5π)
+     "displacement: {alpha: 0.5, waves: [], locks: [], sway: [], noise: {amp: 0}}\n"
+     "shape: {cap: {height: 0.1}}\n",
+     "bad.yaml: shape.cap.height (line 2): expected at least 0.346 for this displacement, as its "
+     "flow term shifts points by α in v and the meridian slows toward the rim of a cap this "
+     "flat, points overtake those ahead and the shell folds, found 0.1"),
+    ("sway_folds_a_narrow_rim",  # q* = 0.28809 for β = 1/(0.1π)
+     "displacement:\n  alpha: 0.1\n  flow: false\n  waves: []\n  locks: []\n"
+     "  sway: [{freq: 0.25, amp: 1}]\n  noise: {amp: 0}\nshape: {cap: {depth: 0.25, height: 0.5}}\n",
+     "bad.yaml: shape.cap.depth (line 8): expected at least 0.289 for this displacement, as its "
+     "sway shifts points by up to |α|·Σ|sway amp| = 0.1 in u and the rim's ellipse is this "
+     "narrow, points overtake those ahead and the shell folds, found 0.25"),
     ("blend_too_wide", "seam: {blend: 0.6}\n",
      "bad.yaml: seam.blend (line 1): expected a number >= 0 and <= 0.5, found 0.6"),
     ("negative_seed", "seed: -1\n",
@@ -545,3 +604,77 @@ def test_any_value_gives_a_config_or_one_clean_line(path, value):
         # tries the test's own string literals as values, e.g. the string 'pydantic')
         for word in ("Input should", "pydantic"):
             assert word not in message or word in text
+
+
+# --- the fold check: its limits and the geometry they rest on -------------------------------
+
+FOLDS = [(i, t, m) for i, t, m in BAD if "the shell folds" in m]
+
+
+@pytest.mark.parametrize("text, message", [pytest.param(t, m, id=i) for i, t, m in FOLDS])
+def test_a_fold_limit_is_the_boundary_it_names(text, message):
+    """The key set to the printed limit is accepted, 1 % beyond it refused on the same key."""
+    key = re.match(r"bad\.yaml: ([\w.]+) ", message).group(1)
+    side, limit = re.search(r"expected (at least|at most) ([0-9.]+)", message).groups()
+    parse_config(text, "bad.yaml", overrides=[f"{key}={limit}"])
+    beyond = float(limit) * (0.99 if side == "at least" else 1.01)
+    assert error_of(text, overrides=[f"{key}={beyond}"]).startswith(f"--set: {key}: expected")
+
+
+def test_the_shipped_configs_and_moderate_shapes_do_not_fold():
+    for factors in ({"width": 0.85, "depth": 1.1, "height": 1.15}, {"width": 1.2, "height": 0.6}):
+        for tip in (0.5, 1.4, 2.0):
+            parse_config(yaml.safe_dump({"shape": {"cap": factors, "back": {"tip_scale": tip}}}),
+                         "x.yaml")
+
+
+def _principal_radius(P_u, P_v, P_uu, P_uv, P_vv) -> np.ndarray:
+    """Smallest principal radius of curvature |1/κ| from the two fundamental forms, (...)."""
+    n = np.cross(P_v, P_u)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
+    E, F, G = dot(P_u, P_u), dot(P_u, P_v), dot(P_v, P_v)
+    L, M, N = dot(P_uu, n), dot(P_uv, n), dot(P_vv, n)
+    det = E * G - F * F
+    mean, gauss = (L * G - 2 * M * F + N * E) / (2 * det), (L * N - M * M) / det
+    root = np.sqrt(np.maximum(mean * mean - gauss, 0))
+    return 1 / np.maximum(np.abs(mean + root), np.abs(mean - root))
+
+
+@pytest.mark.parametrize("w, d, h, t, height", [(0.9, 1.15, 1.1, 1.4, 0.3),
+                                                (1.3, 0.7, 0.5, 0.6, 0.25),
+                                                (0.6, 1.4, 2.0, 2.5, 0.08),
+                                                (1.5, 0.5, 0.3, 0.2, 0.4)])
+def test_the_sharpest_bends_the_fold_check_uses(w, d, h, t, height):
+    """_check_folds' closed forms are the smallest radii of curvature of SPEC §1's surfaces,
+    sampled on a 601 x 601 (u, v) grid, with their second partials written out here: the cap's
+    min²/max of its semi-axes, the back's min(A, B)²/max(A, B)·min(1, t) and
+    H²/(6|t − 1|·max(A, B))."""
+    r = 0.1
+    A, B, C = w * r, d * r, h * r
+    u = np.linspace(0, 1, 601)[None, :]
+    v = np.linspace(0, 1, 601)[:, None]
+    cu, su, tau = np.cos(2 * np.pi * u), np.sin(2 * np.pi * u), 2 * np.pi
+
+    def vec(x, y, z):
+        return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
+
+    w_ = v[1:]  # off the pole, where P_u vanishes
+    sv, cv, q = np.sin(np.pi * w_ / 2), np.cos(np.pi * w_ / 2), np.pi / 2
+    cap = _principal_radius(vec(-tau * A * sv * su, tau * B * sv * cu, 0 * w_),
+                            vec(q * A * cv * cu, q * B * cv * su, -q * C * sv),
+                            vec(-tau**2 * A * sv * cu, -tau**2 * B * sv * su, 0 * w_),
+                            vec(-tau * q * A * cv * su, tau * q * B * cv * cu, 0 * w_),
+                            vec(-q**2 * A * sv * cu, -q**2 * B * sv * su, -q**2 * C * cv))
+    # attained on the grid but for a tall cap, whose sharpest point is the crown itself
+    closed = min(A, B, C) ** 2 / max(A, B, C)
+    assert closed * (1 - 1e-12) <= cap.min() <= closed * (1 + 1e-4)
+    k = t - 1
+    rv, dr, ddr = 1 + k * v * v * (3 - 2 * v), 6 * k * v * (1 - v), 6 * k * (1 - 2 * v)
+    back = _principal_radius(vec(-tau * A * rv * su, tau * B * rv * cu, 0 * v),
+                             vec(A * dr * cu, B * dr * su, -height + 0 * u),
+                             vec(-tau**2 * A * rv * cu, -tau**2 * B * rv * su, 0 * v),
+                             vec(-tau * A * dr * su, tau * B * dr * cu, 0 * v),
+                             vec(A * ddr * cu, B * ddr * su, 0 * v))
+    closed = min(min(A, B) ** 2 / max(A, B) * min(1, t), height**2 / (6 * abs(k) * max(A, B)))
+    assert closed * (1 - 1e-12) <= back.min() <= closed * (1 + 1e-9)

@@ -5,7 +5,7 @@ import pytest
 
 from hairgen import displace, noise, surfaces
 from hairgen.config import Displacement
-from tests.conftest import vector_points
+from tests.conftest import vector_frame, vector_points
 
 NO_NOISE = np.zeros((5, 3))
 # The built-in defaults are default.yaml's look; these cases name every term they use.
@@ -20,10 +20,8 @@ def bare(**terms) -> Displacement:
 @pytest.mark.parametrize("case,point", vector_points())
 def test_matches_reference_vectors(case, point):
     cfg = bare(**case["displacement"])
-    r, h = case["shape"]["radius"], case["shape"]["height"]
-    f = (surfaces.cap(point["u"], point["v"], r) if point["part"] == "cap"
-         else surfaces.back(point["u"], point["v"], r, h))
-    d = displace.displacement(f, point["u"], point["v"], cfg, r, NO_NOISE)
+    f, shape = vector_frame(case, point)
+    d = displace.displacement(f, point["u"], point["v"], cfg, shape.radius, NO_NOISE)
     np.testing.assert_allclose(f.P + d, point["P_v"], rtol=0, atol=1e-12)
 
 

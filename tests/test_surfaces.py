@@ -7,16 +7,19 @@ from hairgen import surfaces
 from hairgen.config import Sampling, Shape
 
 
-from tests.conftest import vector_points
+from tests.conftest import vector_frame, vector_points
+
+# SPEC §1's widened shapes: an elliptic cap over a flared back, and a narrowed one
+FLARED = Shape.model_validate({"radius": 0.1, "height": 0.3, "cap": {
+    "width": 0.9, "depth": 1.15, "height": 1.1}, "back": {"tip_scale": 1.4}})
+NARROWED = Shape.model_validate({"radius": 0.12, "height": 0.25, "cap": {
+    "width": 1.2, "depth": 0.8, "height": 0.7}, "back": {"tip_scale": 0.6}})
+SHAPES = {"paper": Shape(), "flared": FLARED, "narrowed": NARROWED}
 
 
 @pytest.mark.parametrize("case,point", vector_points())
 def test_frames_match_reference_vectors(case, point):
-    r, h = case["shape"]["radius"], case["shape"]["height"]
-    if point["part"] == "cap":
-        f = surfaces.cap(point["u"], point["v"], r)
-    else:
-        f = surfaces.back(point["u"], point["v"], r, h)
+    f, _ = vector_frame(case, point)
     for key in ("P", "dPdu", "dPdv", "N"):
         np.testing.assert_allclose(getattr(f, key), point[key], rtol=0, atol=1e-12)
 
@@ -41,11 +44,17 @@ def test_back_by_hand():
     np.testing.assert_allclose(f.N, [0, 1, 0], atol=1e-15)
 
 
-def test_partials_are_the_derivatives_and_normal_is_unit_outward(rng):
+@pytest.mark.parametrize("factors", [{}, {"cap": {"width": 0.9, "depth": 1.15, "height": 1.1},
+                                             "back": {"tip_scale": 1.4}},
+                                     {"cap": {"width": 1.3, "depth": 0.7, "height": 0.5},
+                                      "back": {"tip_scale": 0.6}}], ids=["paper", "flared",
+                                                                          "narrowed"])
+def test_partials_are_the_derivatives_and_normal_is_unit_outward(rng, factors):
     u, v, r, h, eps = rng.random(200), rng.random(200) * 0.98 + 0.01, 0.13, 0.4, 1e-6
+    shape = Shape.model_validate({"radius": r, "height": h, **factors})
     for part in ("cap", "back"):
-        fn = (lambda a, b: surfaces.cap(a, b, r)) if part == "cap" else \
-            (lambda a, b: surfaces.back(a * 0.5, b, r, h))
+        fn = (lambda a, b: surfaces.cap_of(shape, a, b)) if part == "cap" else \
+            (lambda a, b: surfaces.back_of(shape, a * 0.5, b))
         f = fn(u, v)
         du = (fn(u + eps, v).P - fn(u - eps, v).P) / (2 * eps)
         if part == "back":
@@ -58,8 +67,10 @@ def test_partials_are_the_derivatives_and_normal_is_unit_outward(rng):
         assert np.allclose(np.einsum("ij,ij->i", f.N, f.dPdv), 0, atol=1e-12)
         radial = f.P if part == "cap" else f.P * [1, 1, 0]
         assert np.all(np.einsum("ij,ij->i", f.N, radial) > 0)
-        # outward is dPdv x dPdu, the winding the weld's faces follow
-        assert np.all(np.einsum("ij,ij->i", np.cross(f.dPdv, f.dPdu), f.N) > 0)
+        # outward is dPdv x dPdu, the winding the weld's faces follow: N is it, normalized
+        cross = np.cross(f.dPdv, f.dPdu)
+        np.testing.assert_allclose(cross / np.linalg.norm(cross, axis=1, keepdims=True), f.N,
+                                   atol=1e-12)
 
 
 def test_partial_lengths():
@@ -93,5 +104,135 @@ def test_grid_sizes_and_joint_rings_match():
 def test_strand_coordinate_is_arc_length_fraction():
     r, h = 0.1, 0.3
     total = np.pi * r / 2 + h
-    s = surfaces.strand_coordinate(np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1]), r, h)
+    s = surfaces.strand_coordinate(np.array([0, 0, 1, 1]), np.array([0.1, 0.2, 0.3, 0.4]),
+                                   np.array([0, 1, 0, 1]), Shape(radius=r, height=h))
     np.testing.assert_allclose(s, [0, np.pi * r / 2 / total, np.pi * r / 2 / total, 1])
+
+
+# --- the widened shapes (SPEC §1, "Beyond the paper's two shapes"), by hand ------------------
+
+
+def test_elliptic_cap_by_hand():
+    # FLARED: A, B, C = 0.09, 0.115, 0.11 m
+    a, b, c = 0.09, 0.115, 0.11
+    crown = surfaces.cap_of(FLARED, 0.3, 0.0)  # any u: the pole
+    np.testing.assert_allclose(crown.P, [0, 0, c], atol=1e-17)
+    np.testing.assert_allclose(crown.N, [0, 0, 1], atol=1e-16)
+    np.testing.assert_allclose(crown.dPdu, [0, 0, 0], atol=1e-17)
+    np.testing.assert_allclose(crown.dPdv, np.pi / 2 * np.array(
+        [a * np.cos(0.6 * np.pi), b * np.sin(0.6 * np.pi), 0]), atol=1e-16)
+    # the rim at u = 0 (+x) and u = 1/4 (+y): on the ellipse's axes, N along them
+    rim = surfaces.cap_of(FLARED, np.array([0.0, 0.25]), 1.0)
+    np.testing.assert_allclose(rim.P, [[a, 0, 0], [0, b, 0]], atol=1e-16)
+    np.testing.assert_allclose(rim.N, [[1, 0, 0], [0, 1, 0]], atol=1e-15)
+    np.testing.assert_allclose(rim.dPdu, [[0, 2 * np.pi * b, 0], [-2 * np.pi * a, 0, 0]],
+                               atol=1e-15)
+    np.testing.assert_allclose(rim.dPdv, [[0, 0, -np.pi * c / 2]] * 2, atol=1e-16)
+    # u = 1/8, v = 1/3: sin(πv/2) = 1/2, cos(πv/2) = √3/2, cos(2πu) = sin(2πu) = √2/2; N along
+    # the ellipsoid's gradient (x/A², y/B², z/C²)
+    f = surfaces.cap_of(FLARED, 0.125, 1 / 3)
+    s2, s3 = np.sqrt(2) / 2, np.sqrt(3) / 2
+    P = np.array([a * 0.5 * s2, b * 0.5 * s2, c * s3])
+    np.testing.assert_allclose(f.P, P, atol=1e-16)
+    grad = P / np.array([a, b, c]) ** 2
+    np.testing.assert_allclose(f.N, grad / np.linalg.norm(grad), atol=1e-15)
+    np.testing.assert_allclose(f.dPdu, 2 * np.pi * 0.5 * np.array([-a * s2, b * s2, 0]),
+                               atol=1e-15)
+    np.testing.assert_allclose(f.dPdv, np.pi / 2 * np.array([a * s3 * s2, b * s3 * s2,
+                                                             -c * 0.5]), atol=1e-15)
+
+
+def test_flared_and_narrowed_back_by_hand():
+    # r(1/2) = 1 + (t − 1)/2 = (1 + t)/2 and r′(1/2) = 3(t − 1)/2; r(1) = t, r′(1) = 0
+    for shape in (FLARED, NARROWED):
+        rr, h, t = shape.radius, shape.height, shape.back.tip_scale
+        a, b = shape.cap.width * rr, shape.cap.depth * rr
+        f = surfaces.back_of(shape, 0.25, 0.5)  # straight behind, half way down
+        np.testing.assert_allclose(f.P, [0, b * (1 + t) / 2, -h / 2], atol=1e-16)
+        np.testing.assert_allclose(f.dPdu, [-2 * np.pi * a * (1 + t) / 2, 0, 0], atol=1e-15)
+        np.testing.assert_allclose(f.dPdv, [0, b * 1.5 * (t - 1), -h], atol=1e-15)
+        # dPdv × dPdu = (0, 2π·a·r·h, 2π·a·r·b·r′): N ∝ (0, h, b·r′)
+        n = np.array([0, h, b * 1.5 * (t - 1)])
+        np.testing.assert_allclose(f.N, n / np.linalg.norm(n), atol=1e-15)
+        tips = surfaces.back_of(shape, np.array([0.0, 0.25]), 1.0)
+        np.testing.assert_allclose(tips.P, [[a * t, 0, -h], [0, b * t, -h]], atol=1e-16)
+        np.testing.assert_allclose(tips.N, [[1, 0, 0], [0, 1, 0]], atol=1e-15)
+        np.testing.assert_allclose(tips.dPdv, [[0, 0, -h]] * 2, atol=1e-16)
+        # r stays between 1 and tip_scale, so positive: no tip crosses the axis
+        r, _ = surfaces.back_scale(np.linspace(0, 1, 101), t)
+        assert np.all((r - 1) * (t - 1) >= 0) and np.all((r - t) * (t - 1) <= 0)
+
+
+@pytest.mark.parametrize("name", SHAPES)
+def test_joint_rings_coincide_with_one_normal(name):
+    """The cap's rim (A cos 2πu, B sin 2πu, 0) is the back's top (r(0) = 1), with the same
+    normal (r′(0) = 0) and the same strand direction: the joint is smooth before any weld."""
+    shape = SHAPES[name]
+    u = np.linspace(0, 0.5, 41)
+    rim, top = surfaces.cap_of(shape, u, 1.0), surfaces.back_of(shape, u, 0.0)
+    a, b = shape.cap.width * shape.radius, shape.cap.depth * shape.radius
+    expected = np.column_stack([a * np.cos(2 * np.pi * u), b * np.sin(2 * np.pi * u), 0 * u])
+    np.testing.assert_allclose(top.P, expected, atol=1e-17)
+    np.testing.assert_allclose(rim.P, top.P, atol=1e-16)
+    np.testing.assert_allclose(rim.N, top.N, atol=1e-15)
+    np.testing.assert_allclose(rim.dPdu, top.dPdu, atol=1e-15)
+    down = rim.dPdv / np.linalg.norm(rim.dPdv, axis=1, keepdims=True)
+    np.testing.assert_allclose(down, top.dPdv / np.linalg.norm(top.dPdv, axis=1, keepdims=True),
+                               atol=1e-15)
+    g = surfaces.sample(shape, Sampling(segments=16, cap_rings=4, back_rings=6))
+    np.testing.assert_allclose(g.cap.P[-1, :9], g.back.P[0], atol=1e-16)
+    np.testing.assert_allclose(g.crown.P, np.tile([0, 0, shape.cap.height * shape.radius],
+                                                  (16, 1)), atol=1e-17)
+
+
+def _speed(frame_of, shape, u, v, key):
+    return float(np.linalg.norm(getattr(frame_of(shape, u, v), key)))
+
+
+@pytest.mark.parametrize("name", ["flared", "narrowed"])
+def test_arc_lengths_against_quadrature(name):
+    """cap_arc, back_arc, the rim and the strand fraction against scipy's adaptive quad of the
+    partials' lengths (|dPdv| along a strand, |dPdu| round the rim)."""
+    from scipy.integrate import quad
+
+    shape = SHAPES[name]
+    for u, v in ((0.05, 0.3), (0.19, 1.0), (0.4, 0.77), (0.83, 0.5)):
+        cap = quad(lambda t: _speed(surfaces.cap_of, shape, u, t, "dPdv"), 0, v,
+                   epsabs=1e-14, epsrel=1e-13)[0]
+        back = quad(lambda t: _speed(surfaces.back_of, shape, u, t, "dPdv"), 0, v,
+                    epsabs=1e-14, epsrel=1e-13)[0]
+        assert surfaces.cap_arc(shape, u, v) == pytest.approx(cap, rel=1e-12)
+        assert float(surfaces.back_arc(shape, u, v)) == pytest.approx(back, rel=1e-12)
+        rim = quad(lambda t: _speed(surfaces.cap_of, shape, t, 1.0, "dPdu"), 0, u,
+                   epsabs=1e-14, epsrel=1e-13, limit=200)[0]
+        assert float(surfaces.rim_coordinate(u, shape)) * surfaces.rim_length(shape) == \
+            pytest.approx(rim, rel=1e-12)
+        whole = [quad(lambda t: _speed(at, shape, u, t, "dPdv"), 0, 1, epsabs=1e-14,
+                      epsrel=1e-13)[0] for at in (surfaces.cap_of, surfaces.back_of)]
+        s = surfaces.strand_coordinate(np.array([0, 1]), np.array([u, u]), np.array([v, v]),
+                                       shape)
+        np.testing.assert_allclose(s, [cap / sum(whole), (whole[0] + back) / sum(whole)],
+                                   rtol=1e-12)
+    perimeter = quad(lambda t: _speed(surfaces.cap_of, shape, t, 1.0, "dPdu"), 0, 1,
+                     epsabs=1e-14, epsrel=1e-13, limit=200)[0]
+    assert surfaces.rim_length(shape) == pytest.approx(perimeter, rel=1e-12)
+
+
+def test_rim_coordinate_runs_round_like_u():
+    u = np.linspace(0, 1, 201)
+    U = surfaces.rim_coordinate(u, FLARED)
+    assert U[0] == 0 and U[-1] == pytest.approx(1, abs=1e-15) and np.all(np.diff(U) > 0)
+    np.testing.assert_allclose(surfaces.rim_coordinate(u[:101] + 0.5, FLARED), U[:101] + 0.5,
+                               atol=1e-15)
+    assert float(surfaces.rim_coordinate(0.5, FLARED)) == pytest.approx(0.5, abs=1e-15)
+    np.testing.assert_array_equal(surfaces.rim_coordinate(u, Shape()), u)  # a round rim: u
+
+
+def test_mean_strand_length_is_the_mean_over_the_rim():
+    u = (np.arange(4000) + 0.5) / 8000  # midpoints of [0, 1/2)
+    length = [float(surfaces.cap_arc(FLARED, x, 1.0) + surfaces.back_arc(FLARED, x, 1.0))
+              for x in u[::40]]
+    weight = [_speed(surfaces.cap_of, FLARED, x, 1.0, "dPdu") for x in u[::40]]
+    assert surfaces.mean_strand_length(FLARED) == pytest.approx(
+        np.dot(length, weight) / np.sum(weight), rel=1e-9)
+    assert surfaces.mean_strand_length(Shape()) == np.pi * 0.1 / 2 + 0.3

@@ -132,7 +132,7 @@ def segment_distance(p, a, b):
 
 
 def strand(mesh, cfg):
-    return surfaces.strand_coordinate(mesh.part, mesh.v, cfg.shape.radius, cfg.shape.height)
+    return surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, cfg.shape)
 
 
 def vertex_uv(out):

@@ -117,7 +117,7 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
     n = len(mesh.vertices)
     pole = _pole_vertex(mesh)
     u = mesh.u
-    s = strand_coordinate(mesh.part, mesh.v, shape.radius, shape.height)
+    s = strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
     if pole >= 0:
         s = s.copy()
         s[pole] = 0.0  # the crown is the root of every strand

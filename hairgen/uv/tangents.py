@@ -13,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from hairgen.mesh import CAP, Mesh, scatter_sum
-from hairgen.surfaces import back as back_surface
-from hairgen.surfaces import cap as cap_surface
+from hairgen.surfaces import back_of, cap_of
 from hairgen.uv.flow import _FlowChart
 from hairgen.uv.stats import _Faces
 
@@ -70,8 +69,8 @@ def _base_strand(mesh: Mesh, which: np.ndarray, pole: np.ndarray, shape) -> np.n
     u = np.where(pole, 0.0, mesh.u)[which]
     v = np.where(pole, 0.0, mesh.v)[which]
     part = mesh.part[which]
-    on_cap = cap_surface(u, v, shape.radius).dPdv
-    on_back = back_surface(u, v, shape.radius, shape.height).dPdv
+    on_cap = cap_of(shape, u, v).dPdv
+    on_back = back_of(shape, u, v).dPdv
     return np.where((part == CAP)[:, None], on_cap, on_back)
 
 
