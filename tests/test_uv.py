@@ -769,3 +769,139 @@ def test_xatlas_hang_is_a_build_error(wavy, monkeypatch):
     monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "hang")
     with pytest.raises(BuildError, match=r"uv: xatlas timed out after 1.5 s"):
         uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, timeout_s=1.5)
+
+
+# --- SPEC §1's widened shapes: the flow chart on an ellipsoid over a flared or narrowed back ---
+
+ELLIPTIC = {
+    "flared": {"cap": {"width": 0.85, "depth": 1.1, "height": 1.15}, "back": {"tip_scale": 1.4}},
+    "narrowed": {"cap": {"width": 1.2, "depth": 0.8, "height": 0.7}, "back": {"tip_scale": 0.6}},
+}
+
+
+@pytest.fixture(scope="module", params=list(ELLIPTIC))
+def elliptic(request):
+    """The undisplaced widened shell (alpha 0) and its flow chart."""
+    cfg, mesh = build(32, 12, 16, displacement={"alpha": 0.0}, shape=ELLIPTIC[request.param])
+    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
+    return cfg, mesh, out, report
+
+
+def _speed(cfg, part, u, v, key):
+    at = surfaces.cap_of if part == CAP else surfaces.back_of
+    return float(np.linalg.norm(getattr(at(cfg.shape, u, v), key)))
+
+
+def _strand_arc(cfg, part, u, v0, v1):
+    """Metres along the strand at azimuth u between v0 and v1 of one part, by adaptive quad."""
+    from scipy.integrate import quad
+
+    return quad(lambda t: _speed(cfg, part, u, t, "dPdv"), v0, v1, epsabs=1e-15,
+                epsrel=1e-13)[0]
+
+
+def _columns(cfg, mesh):
+    """{u: vertex ids root -> tip} for every grid column (the pole first; the back below the
+    cap's rim for u <= 1/2)."""
+    out = {}
+    for u in np.unique(mesh.u[mesh.part == CAP]):
+        ids = np.flatnonzero(mesh.u == u)
+        ids = ids[np.lexsort((mesh.v[ids], mesh.part[ids]))]
+        out[float(u)] = np.r_[0, ids[(ids != 0)]]
+    return out
+
+
+def test_flow_on_an_ellipsoid_is_one_clean_chart(elliptic):
+    cfg, mesh, out, report = elliptic
+    assert report["charts"] == 1 and report["flipped_faces"] == 0
+    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
+    margin = cfg.uv.padding / cfg.uv.resolution
+    assert out.uv.min() >= margin - 1e-12 and out.uv.max() <= 1 - margin + 1e-12
+    assert max_coverage(out.uv, out.uv_faces)[0] == 1
+    # the strands' roots and tips on one V each, U = 0 and 1 on the cut (SPEC §5 layout)
+    table, lay = vertex_uv(out), report["layout"]
+    tips = np.flatnonzero((mesh.part == 1) & (mesh.v == 1))
+    assert table[tips, 1] == pytest.approx(np.full(len(tips), lay["tip_v"]), abs=1e-12)
+    assert out.uv[out.uv_faces[mesh.faces == 0], 1] == pytest.approx(lay["root_v"], abs=1e-12)
+
+
+def test_flow_density_even_along_every_strand_on_an_ellipsoid(elliptic):
+    """V falls by k·L̄·(arc / L(u)) between neighbours along the strand at azimuth u (L(u) its
+    length, L̄ the chart's, k its scale): even along every strand to rounding; across strands it
+    follows their lengths, which an elliptic cap spreads (measured: 4.4 % flared, 8.7 %
+    narrowed)."""
+    cfg, mesh, out, report = elliptic
+    table, lay = vertex_uv(out), report["layout"]
+    k_len = lay["root_v"] - lay["tip_v"]  # k·L̄
+    spread = []
+    for u, ids in _columns(cfg, mesh).items():
+        arcs = np.array([_strand_arc(cfg, mesh.part[b], u, mesh.v[a] if mesh.part[a] ==
+                                     mesh.part[b] else 0.0, mesh.v[b])
+                         for a, b in zip(ids[:-1], ids[1:])])
+        u_back = u if u <= 0.5 else u - 0.5  # a front strand ends at the rim: of u − ½'s length
+        length = _strand_arc(cfg, CAP, u_back, 0, 1) + _strand_arc(cfg, 1, u_back, 0, 1)
+        density = -np.diff(table[ids, 1]) / arcs
+        assert density == pytest.approx(np.full_like(density, k_len / length), rel=1e-9)
+        spread.append(density[0])
+    assert 1.0 < max(spread) / min(spread) < 1.1
+
+
+def test_flow_texels_square_at_the_joint_on_average(elliptic):
+    """U is the rim's arc-length fraction and the chart W = its perimeter wide: across the
+    strands the joint row has k texel units per metre at every azimuth; along them k·L̄/L(u).
+    Their ratio averages 1 over the chart's width (L̄ is the strands' mean length over U)."""
+    from scipy.integrate import quad
+
+    cfg, mesh, out, report = elliptic
+    table, lay = vertex_uv(out), report["layout"]
+    perimeter = quad(lambda t: _speed(cfg, CAP, t, 1.0, "dPdu"), 0, 1, epsabs=1e-15,
+                     epsrel=1e-13, limit=200)[0]
+    k = (lay["u_max"] - lay["u_min"]) / perimeter
+    joint = np.flatnonzero((mesh.part == CAP) & (mesh.v == 1) & (mesh.u <= 0.5))
+    joint = joint[np.argsort(mesh.u[joint])]
+    rim = np.array([quad(lambda t: _speed(cfg, CAP, t, 1.0, "dPdu"), a, b, epsabs=1e-15,
+                         epsrel=1e-13)[0] for a, b in zip(mesh.u[joint][:-1], mesh.u[joint][1:])])
+    across = np.diff(table[joint, 0]) / rim
+    assert across == pytest.approx(np.full_like(across, k), rel=1e-9)
+    middle = 0.5 * (mesh.u[joint][:-1] + mesh.u[joint][1:])
+    lengths = np.array([_strand_arc(cfg, CAP, u, 0, 1) + _strand_arc(cfg, 1, u, 0, 1)
+                        for u in middle])
+    along = (lay["root_v"] - lay["tip_v"]) / lengths
+    # the midpoint rule over the rim's arc, U's measure: the mean of across / along is 1
+    # (measured 1 + 9e-6 and 1 + 3e-5 with 16 columns); each strand's texels are as far from
+    # square as its length is from the mean (measured up to 2.2 % flared, 4.3 % narrowed)
+    assert np.sum(rim * across / along) / np.sum(rim) == pytest.approx(1.0, rel=1e-4)
+    assert np.abs(across / along - 1).max() < 0.05
+
+
+@pytest.mark.parametrize("name", ELLIPTIC)
+def test_xatlas_base_shape_is_the_widened_shell(name):
+    """xatlas sees the undisplaced shell of SPEC §1's widened shapes: its points stay where
+    they are, a displaced mesh's land on the ellipsoid (x/A)² + (y/B)² + (z/C)² = 1 and on the
+    back's ellipse of their height, at the closest point, and the atlas has few charts,
+    unflipped and not overlapping (the rays from the centre and the axis are off the normal
+    there: projected along them, the narrowed shell's atlas overlapped)."""
+    cfg, flat = build(64, 16, 32, displacement={"alpha": 0.0}, shape=ELLIPTIC[name])
+    np.testing.assert_allclose(atlas._base_positions(flat, cfg.shape), flat.vertices, atol=1e-15)
+    cfg, mesh = build(64, 16, 32, displacement={**WAVY, "noise": {"amp": 0.5, "freq": 8.0}},
+                      shape=ELLIPTIC[name])
+    base = atlas._base_positions(mesh, cfg.shape)
+    s = cfg.shape
+    a, b, c = (np.array([s.cap.width, s.cap.depth, s.cap.height]) * s.radius)
+    on_cap = mesh.part == CAP
+    np.testing.assert_allclose(np.sum((base[on_cap] / [a, b, c]) ** 2, axis=1), 1, atol=1e-12)
+    z = np.clip(-base[~on_cap, 2] / s.height, 0, 1)
+    r = 1 + (s.back.tip_scale - 1) * (3 * z**2 - 2 * z**3)
+    np.testing.assert_allclose(np.hypot(base[~on_cap, 0] / (a * r), base[~on_cap, 1] / (b * r)),
+                               1, atol=1e-12)
+    # the closest points: the displacement left is along the shell's normal there
+    u = np.arctan2(base[:, 1] / b, base[:, 0] / a) / (2 * np.pi)
+    height = np.arccos(np.clip(base[:, 2] / c, -1, 1)) * 2 / np.pi  # the cap's v
+    normal = np.where(on_cap[:, None], surfaces.cap_of(s, u, height).N,
+                      surfaces.back_of(s, u, np.clip(-base[:, 2] / s.height, 0, 1)).N)
+    off = mesh.vertices - base
+    assert np.abs(np.cross(off, normal)).max() < 1e-8 * s.radius
+    assert np.abs(off).max() > 1e-3  # the mesh was displaced
+    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
+    assert 1 <= report["charts"] <= 20 and report["flipped_faces"] == 0
+    assert max_coverage(out.uv, out.uv_faces)[0] == 1

@@ -1,7 +1,7 @@
 """The `xatlas` method (SPEC §5): xatlas computes and packs its own charts.
 
 xatlas segments and parameterizes the **undisplaced** base shape (each vertex projected onto
-its part's sphere or cylinder, same faces), so charts follow the smooth shell, not the noise;
+its part's ellipsoid or back, same faces), so charts follow the smooth shell, not the noise;
 its face-varying result is used for our welded vertices. xatlas runs in a child process
 (`atlas_worker`), since it can crash or hang on some inputs: a crash or a hang is a
 BuildError, never a dead interpreter. What the child leaves flipped, `_repair_uv` unfolds.
@@ -20,6 +20,7 @@ import numpy as np
 import hairgen
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh, face_normals
+from hairgen.surfaces import back_of, back_scale
 from hairgen.uv.repair import _Chart, _inside, _repair
 
 # The child process's module (run with `python -m`).
@@ -38,8 +39,8 @@ XATLAS_TIMEOUT_PER_FACE_S = 2e-3
 
 def _base_positions(mesh: Mesh, shape) -> np.ndarray:
     """(V, 3) metres: each vertex moved to the closest point of the undisplaced shell of its part
-    (SPEC §1) -- radially onto the sphere of radius R (cap) or the cylinder of radius R about z
-    (back). This is the smooth shape xatlas segments.
+    (SPEC §1): on the paper's sphere and cylinder radially (from the centre, from the axis); on
+    the widened shapes by `_closest_points`. This is the smooth shape xatlas segments.
 
     The closest point rather than cap(u, v) / back(u, v): a decimated vertex carries u, v
     transferred from the full mesh, and where the displacement moves points along the surface
@@ -50,10 +51,60 @@ def _base_positions(mesh: Mesh, shape) -> np.ndarray:
     """
     x = mesh.vertices
     r = shape.radius
+    c = shape.cap
+    if not (c.width == c.depth == c.height == 1.0 and shape.back.tip_scale == 1.0):
+        return _closest_points(x, mesh.part == CAP, shape)
     on_cap = r * x / np.maximum(np.linalg.norm(x, axis=1), 1e-300)[:, None]
     rho = np.maximum(np.hypot(x[:, 0], x[:, 1]), 1e-300)
     on_back = np.column_stack([r * x[:, 0] / rho, r * x[:, 1] / rho, x[:, 2]])
     return np.where((mesh.part == CAP)[:, None], on_cap, on_back)
+
+
+def _closest_points(x: np.ndarray, on_cap: np.ndarray, shape, rounds: int = 60) -> np.ndarray:
+    """(V, 3) closest points of the widened shell to x (V, 3): the cap's half-ellipsoid where
+    on_cap (V,) holds, the flared back elsewhere.
+
+    A point moved along a ray onto the shell (`_onto_shell`: from the centre on the cap, from
+    the axis at its own height on the back) is not the closest one where the normal is off the
+    ray, by up to half a centimetre on an elliptic cap displaced by centimetres: enough to fold
+    xatlas's charts. The closest point p has x − p along N(p), so p = onto(x − ((x − p)·N(p))·N(p))
+    is iterated from the ray's point; it contracts (by ~0.2-0.3 a round on SPEC §1's shapes
+    within the fold check's limits) to 1e-9·R.
+    """
+    p = _onto_shell(x, on_cap, shape)
+    for _ in range(rounds):
+        n = _shell_normals(p, on_cap, shape)
+        along = np.einsum("ij,ij->i", x - p, n)
+        q = _onto_shell(x - along[:, None] * n, on_cap, shape)
+        moved = float(np.abs(q - p).max(initial=0.0))
+        p = q
+        if moved <= 1e-9 * shape.radius:
+            break
+    return p
+
+
+def _onto_shell(x: np.ndarray, on_cap: np.ndarray, shape) -> np.ndarray:
+    """x moved onto the ellipsoid along the ray from its centre (cap), or onto the back's
+    ellipse of its height along the ray from the axis (back; the height clipped to the back)."""
+    c, r = shape.cap, shape.radius
+    axes = np.array([c.width, c.depth, c.height]) * r
+    cap = x / np.maximum(np.linalg.norm(x / axes, axis=1), 1e-300)[:, None]
+    scale, _ = back_scale(np.clip(-x[:, 2] / shape.height, 0.0, 1.0), shape.back.tip_scale)
+    rho = np.maximum(np.hypot(x[:, 0] / axes[0], x[:, 1] / axes[1]) / scale, 1e-300)
+    back = np.column_stack([x[:, 0] / rho, x[:, 1] / rho, x[:, 2]])
+    return np.where(on_cap[:, None], cap, back)
+
+
+def _shell_normals(p: np.ndarray, on_cap: np.ndarray, shape) -> np.ndarray:
+    """(V, 3) unit outward normals of the shell at its points p: the ellipsoid's gradient on the
+    cap, the back's N (SPEC §1) at the azimuth and height of p."""
+    c, r = shape.cap, shape.radius
+    axes = np.array([c.width, c.depth, c.height]) * r
+    grad = p / axes**2
+    cap = grad / np.linalg.norm(grad, axis=1, keepdims=True)
+    u = np.arctan2(p[:, 1] / axes[1], p[:, 0] / axes[0]) / (2.0 * np.pi)
+    back = back_of(shape, u, np.clip(-p[:, 2] / shape.height, 0.0, 1.0)).N
+    return np.where(on_cap[:, None], cap, back)
 
 
 def _xatlas_uv(positions: np.ndarray, faces: np.ndarray, cfg, timeout_s: float | None = None

@@ -1,13 +1,17 @@
 """The `flow` chart (SPEC §5): one chart for the whole shell, cut along the u = 0 meridian.
 
-- U = x across the strands = the azimuth u (cap u in [0, 1], back u in [0, 1/2]).
+- U = x across the strands = the azimuth measured round the rim, `surfaces.rim_coordinate`:
+  the arc length from u = 0 as a fraction of the rim's perimeter (u itself on the paper's round
+  rim; cap U in [0, 1], back U in [0, 1/2]).
 - V = y along the strands = 1 − s, s = `surfaces.strand_coordinate` (arc length from the crown
   as a fraction of the strand): the **roots are at the top of the image** and the tips at the
-  bottom, as hair hangs, and texel density is even along the strands.
-- The natural chart is W = 2πR wide (the rim's and the back's circumference per unit u) and
-  L = πR/2 + H tall (a strand's length), in metres. It is scaled uniformly (square texels where
-  the surface is developable: the whole back) to fit [p, 1 − p]², p = padding/resolution, and
-  centred (`flow_layout`). On a grid mesh the layout depends only on the shape (R, H): the same
+  bottom, as hair hangs, and texel density is even along every strand.
+- The natural chart is W wide, the rim's perimeter (2πR on the paper's hemisphere: the rim's
+  and the back's length per unit U), and L tall, the strands' mean length over U (πR/2 + H),
+  in metres. It is scaled uniformly to fit [p, 1 − p]², p = padding/resolution, and centred
+  (`flow_layout`): texels are square where the surface is developable and its strand is of the
+  mean length (the whole back of the paper's shapes; the back of an elliptic cap but for the
+  strands' spread of length). On a grid mesh the layout depends only on the shape: the same
   texel maps to the same (u, s) for every sampling and resolution, so one painted strand
   texture fits every variant of a shape; a decimated mesh, whose cut zig-zags between vertices
   near u = 0, widens the box by the faces straddling the cut.
@@ -22,7 +26,7 @@
 A decimated vertex's (u, v) come from closest-point projection onto the full-resolution
 displaced mesh, which can fold thin triangles of the chart; `_repair_flow` unfolds them with
 `repair`, moving as few vertices as it can: never the mesh boundary, the cut and the pole's row
-only as they follow their vertices. Everywhere else U = azimuth, V = 1 − s exactly.
+only as they follow their vertices. Everywhere else U = `rim_coordinate`(u), V = 1 − s exactly.
 """
 
 from __future__ import annotations
@@ -30,7 +34,8 @@ from __future__ import annotations
 import numpy as np
 
 from hairgen.mesh import CAP, Mesh
-from hairgen.surfaces import strand_coordinate
+from hairgen.surfaces import (mean_strand_length, rim_coordinate, rim_length,
+                              strand_coordinate)
 from hairgen.uv.repair import _Chart, _inside, _repair
 
 # A vertex of the cap with v at or below this is the pole: its azimuth u means nothing.
@@ -116,7 +121,7 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
     faces = mesh.faces
     n = len(mesh.vertices)
     pole = _pole_vertex(mesh)
-    u = mesh.u
+    u = rim_coordinate(mesh.u, shape)
     s = strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
     if pole >= 0:
         s = s.copy()
@@ -131,9 +136,10 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
 
 
 def flow_extent(shape) -> tuple[float, float]:
-    """(W, L) metres: the flow chart's natural width (2πR, a full turn of u at the rim) and
-    height (πR/2 + H, a strand's length), the aspect the packing keeps."""
-    return 2.0 * np.pi * shape.radius, 0.5 * np.pi * shape.radius + shape.height
+    """(W, L) metres: the flow chart's natural width (the rim's perimeter, 2πR on the paper's
+    hemisphere) and height (the strands' mean length over U, πR/2 + H on the paper's shapes),
+    the aspect the packing keeps."""
+    return rim_length(shape), mean_strand_length(shape)
 
 
 def flow_layout(shape, resolution: int, padding: int, U_range=(0.0, 1.0), s_range=(0.0, 1.0)
