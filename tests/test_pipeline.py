@@ -161,6 +161,34 @@ def test_obj_reads_back_welded(built):
     assert len(loaded.faces) == len(result.mesh.faces)
 
 
+@pytest.mark.parametrize("shape", [
+    "{cap: {width: 0.85, depth: 1.1, height: 1.15}, back: {tip_scale: 1.4}}",
+    "{cap: {width: 1.15, depth: 0.9, height: 0.8}, back: {tip_scale: 0.6}}"],
+    ids=["flared", "narrowed"])
+def test_widened_shapes_build_through_every_stage(shape, tmp_path):
+    """SPEC §1's widened shapes through decimation (fast-simplification and pymeshlab), the
+    flow chart and every format: a disk after every stage (the build checks it), one chart
+    in range, a clean glTF, a USD that validates, and the bytes again on a rebuild."""
+    from hairgen.exporters import usd
+
+    for method in ("fast-simplification", "pymeshlab"):
+        cfg = parse_config(SMALL, "small.yaml", overrides=[
+            f"shape={shape}", f"decimate.method={method}", "preview.enabled=false"])
+        result = build(cfg, tmp_path / method)
+        stages = result.manifest["stages"]
+        assert all(is_disk(stages[name]["mesh"]) for name in ("weld", "decimate", "uv"))
+        assert result.manifest["uv"]["charts"] == 1 and result.manifest["uv"]["uv_in_range"]
+        folder = tmp_path / method / "pipe-hair"
+        report = validate_glb(folder / "pipe-hair.glb")
+        assert report["issues"]["numErrors"] == 0 == report["issues"]["numWarnings"], \
+            summary(report)
+        assert usd.validate(str(folder / "pipe-hair.usda")) == []
+    again = build(cfg, tmp_path / "again")
+    for name, data in result.files.items():
+        if name != "manifest.json":
+            assert again.files[name] == data, name
+
+
 def test_rebuild_is_byte_identical_in_every_format(built, tmp_path):
     cfg, _, folder = built
     cfg = cfg.model_copy(update={"export": cfg.export.model_copy(update={"usd_format": "usda"})})

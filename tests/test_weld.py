@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hairgen import displace, surfaces, weld
-from hairgen.mesh import BACK, CAP, is_disk, topology
+from hairgen.mesh import BACK, CAP, face_normals, is_disk, topology
 from tests.conftest import WAVY, small_config, welded
 
 CONFIGS = {
@@ -15,6 +15,15 @@ CONFIGS = {
     "coarse": {"displacement": WAVY, "sampling": {"segments": 8, "cap_rings": 2, "back_rings": 1}},
     "turbulent": {"displacement": {**WAVY, "noise": {"amp": 0.5, "turbulence": True}}},
 }
+# SPEC §1's widened shapes: an elliptic cap over a flared back and over a narrowed one
+ELLIPTIC = {"width": 0.9, "depth": 1.15, "height": 1.1}
+SHAPES = {
+    "flared": {"cap": ELLIPTIC, "back": {"tip_scale": 1.5}},
+    "narrowed": {"cap": ELLIPTIC, "back": {"tip_scale": 0.6}},
+    "flat-wide-cap": {"cap": {"width": 1.2, "depth": 0.8, "height": 0.6}},
+}
+CONFIGS.update({f"shape-{name}": {"displacement": WAVY, "shape": shape}
+                for name, shape in SHAPES.items()})
 
 
 @pytest.mark.parametrize("name", CONFIGS)
@@ -98,11 +107,11 @@ def test_ease_is_c1():
     assert weld.ease(b * 2, b) == 0 and weld.ease(0.0, 0.0) == 1 and weld.ease(0.01, 0.0) == 0
 
 
-def _kink_across_joint(blend):
+def _kink_across_joint(blend, shape=None):
     """Largest turn of the displaced meridian polylines where they cross the joint (radians)."""
     cfg = small_config(displacement={**WAVY, "noise": {"amp": 0.0}},
                        sampling={"segments": 16, "cap_rings": 64, "back_rings": 96},
-                       seam={"blend": blend})
+                       seam={"blend": blend}, **({"shape": shape} if shape else {}))
     mesh, _, grid, _ = welded(cfg)
     s, c = 16, 64
     h = s // 2
@@ -122,3 +131,66 @@ def test_blend_removes_the_crease_at_the_joint():
     sharp, smooth = _kink_across_joint(0.0), _kink_across_joint(0.1)
     assert sharp > 0.5  # the plain C⁰ weld bends visibly at the joint
     assert smooth < 0.1 and smooth < sharp / 5  # the C¹ blend carries the meridian through it
+
+
+def _base_normals(cfg, mesh) -> np.ndarray:
+    """SPEC §1's N of the undisplaced shell at every vertex's (part, u, v)."""
+    return np.where((mesh.part == CAP)[:, None], surfaces.cap_of(cfg.shape, mesh.u, mesh.v).N,
+                    surfaces.back_of(cfg.shape, mesh.u, mesh.v).N)
+
+
+@pytest.mark.parametrize("name", SHAPES)
+def test_widened_shells_face_outward_and_close_the_joint(name):
+    """On the widened shapes the welded normals stay within a few tens of degrees of SPEC §1's
+    outward N, the joint ring is still one set of shared vertices on the shell's joint, and the
+    pole is the crown (0, 0, C) moved by the mean of its ring's limit."""
+    cfg = small_config(displacement=WAVY, shape=SHAPES[name])
+    mesh, report, grid, field = welded(cfg)
+    assert np.einsum("ij,ij->i", mesh.normals, _base_normals(cfg, mesh)).min() > 0.5
+    s, c = cfg.sampling.segments, cfg.sampling.cap_rings
+    h = s // 2
+    a, b = cfg.shape.cap.width * cfg.shape.radius, cfg.shape.cap.depth * cfg.shape.radius
+    u = np.arange(h + 1) / s
+    rim = np.column_stack([a * np.cos(2 * np.pi * u), b * np.sin(2 * np.pi * u), 0 * u])
+    joint_ids = 1 + (c - 1) * s + np.arange(h + 1)
+    mean = 0.5 * (field.cap[-1, : h + 1] + field.back[0])
+    np.testing.assert_allclose(mesh.vertices[joint_ids], rim + mean, atol=1e-15)
+    crown = [0, 0, cfg.shape.cap.height * cfg.shape.radius]
+    np.testing.assert_allclose(mesh.vertices[0], crown + field.crown.mean(axis=0), atol=1e-15)
+    assert report["gap_m"] == pytest.approx(
+        np.linalg.norm(field.cap[-1, : h + 1] - field.back[0], axis=1).max(), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["flared", "narrowed"])
+def test_blend_removes_the_crease_on_a_widened_shell(name):
+    """The flared and narrowed back meet the elliptic cap without a crease, as the paper's do:
+    the joint's G¹ (r′(0) = 0) survives the weld's C¹ blend."""
+    shape = SHAPES[name]
+    assert _kink_across_joint(0.1, shape) < 0.1 < 0.5 < _kink_across_joint(0.0, shape)
+
+
+@pytest.mark.parametrize("key, limit", [("height", 0.2449), ("width", 0.2792)])
+def test_the_fold_check_limits_are_where_the_shell_folds(key, limit):
+    """A cap whose rim the displacement pushes inward by 6 mm (waves 0.3·sin(πv/2) against N,
+    α = 0.02): 25 % inside the config check's limit (R·min²/max > 6 mm: height > √0.06 = 0.245
+    under width 1; width > √(0.06·1.3) = 0.279 under height 1.3) the welded shell has folded
+    faces, facing into the head; 10 % outside it none."""
+    from hairgen.config import _fold
+
+    extra = {"height": 1.3} if key == "width" else {}
+    disp = {"alpha": 0.02, "flow": False, "waves": [{"freq": 0.25, "amp": -0.3}], "locks": [],
+            "sway": [], "noise": {"amp": 0.0}}
+    sampling = {"segments": 256, "cap_rings": 128, "back_rings": 32}
+
+    def folded(value):
+        cfg = small_config(displacement=disp, sampling=sampling,
+                           shape={"cap": {key: value, **extra}})
+        mesh, *_ = welded(cfg)
+        normals = face_normals(mesh.vertices, mesh.faces)
+        base = _base_normals(cfg, mesh)[mesh.faces[:, 1]]  # corner 1: never the pole
+        return _fold(cfg) is not None, int(np.sum(np.einsum("ij,ij->i", normals, base) < 0))
+
+    refused, flipped = folded(0.75 * limit)
+    assert refused and flipped > 100
+    refused, flipped = folded(1.1 * limit)
+    assert not refused and flipped == 0
