@@ -252,8 +252,10 @@ def strand_coordinate(part: np.ndarray, u: np.ndarray, v: np.ndarray, shape) -> 
     if a == b == c and not flared:  # both arcs are linear in v
         cap_len = 0.5 * np.pi * c
         return np.where(on_cap, v * cap_len, cap_len + v * h) / (cap_len + h)
-    cap_len = np.broadcast_to(cap_arc(shape, u, np.ones_like(u)), u.shape)
-    back_len = back_arc(shape, u, np.ones_like(u)) if flared else h
+    # the strands' lengths depend on u alone: once per distinct u (a grid has S of them)
+    column, which = np.unique(u, return_inverse=True)
+    cap_len = np.broadcast_to(cap_arc(shape, column, np.ones_like(column)), column.shape)[which]
+    back_len = back_arc(shape, column, np.ones_like(column))[which] if flared else h
     arc = np.empty(u.shape)
     arc[on_cap] = cap_arc(shape, u[on_cap], v[on_cap])
     arc[~on_cap] = cap_len[~on_cap] + back_arc(shape, u[~on_cap], v[~on_cap])
