@@ -951,8 +951,8 @@ def _check_folds(cfg: Config, where: dict) -> None:
       (sharpest at the tips of a narrowing back; at the joint the cap's rim, which the cap's
       bound covers), and the generator's, 6·|tip_scale − 1|·max(A, B)/H² (|r″| is largest at
       both ends) — and there they peak (the tests sample the whole back). A cap pushed inward
-      at its rim folds at this limit to within a few per cent (the tests build both sides of it);
-      one whose waves push outward there folds later than it says.
+      by 6 mm at its rim folds right at this limit (measured: height 0.24 folds, 0.245 not,
+      limit 0.2449); one whose waves push outward there folds later than it says.
     - Along dPdv (flow), a shift by α in v: regular along a meridian while 1 + α·(ln|dPdv|)′ > 0.
       On the cap (ln|dPdv|)′ = (π/2)(C² − ρ²)·sin θ cos θ/(ρ²cos²θ + C²sin²θ), θ = πv/2, ρ the
       meridian's radius at the rim (between A and B). Where ρ > C (a cap flatter than wide) the

@@ -214,7 +214,8 @@ def back_arc(shape, u, v) -> np.ndarray:
     The integrand is analytic but for the complex roots of ρr′ = ±iH, t(1 − t) = ±iε with
     ε = H/(6|tip_scale − 1|·ρ): at |Im t| = |Im √(1 − 4iε)|/2. Panels no wider than twice that
     distance keep the 16-point rule's error near rounding (its convergence factor is then at
-    least 1 + √2 per node pair).
+    least 1 + √2 per node pair), up to MAX_PANELS: a back shorter than ~5 % of its flare's
+    width, which folds under any displacement along N (`config._check_folds`), gets less.
     """
     u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
     h, k = shape.height, shape.back.tip_scale - 1.0
