@@ -9,6 +9,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 from hairgen import __version__
 
@@ -41,6 +42,19 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="out", help="output root (default: out)")
     b.add_argument("--no-preview", action="store_true", help="skip preview.png")
     b.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
+
+    bt = sub.add_parser("batch", help="build every variant of a config's variants: section "
+                        "into OUT/<name>/")
+    config_options(bt)
+    bt.add_argument("--out", default="out", help="output root (default: out)")
+    bt.add_argument("--workers", type=_positive, default=None, metavar="N",
+                    help="local worker processes (default: the number of cores)")
+    bt.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="build on the Dask cluster of this scheduler, e.g. tcp://host:8786")
+    bt.add_argument("--force", action="store_true", help="rebuild variants already complete")
+    bt.add_argument("--dry-run", action="store_true", help="list the variants, build nothing")
+    bt.add_argument("--no-preview", action="store_true", help="skip the previews")
+    bt.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
 
     v = sub.add_parser("validate", help="check a config and exit (0 valid, 2 invalid)")
     config_options(v)
@@ -100,6 +114,8 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
         if args.command == "validate":
             print(f"{args.config}: valid ({cfg.name})")
             return 0
+        if args.command == "batch":
+            return _batch(cfg, args, own_process)
         return _build(cfg, args, own_process)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
@@ -142,6 +158,77 @@ def _build(cfg, args, own_process: bool = False) -> int:
         print(f"{result.folder}: {len(result.files)} files, {len(result.mesh.faces)} faces, "
               f"{result.manifest['seconds']:.2f} s")
     return 0
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, found {text!r}")
+    return n
+
+
+def _batch(cfg, args, own_process: bool = False) -> int:
+    from hairgen.batch import batch, plan, variants as variant_words
+
+    if args.dry_run:
+        found, reusable = plan(cfg, args.config, args.force, args.out)
+        keys = variant_words.varied_keys(cfg)
+        rows = [["id", "seed", *keys, "status"]]
+        rows += [[v.id, str(v.seed), *(variant_words.format_value(v.values[k]) for k in keys),
+                  "complete" if m is not None else "to build"] for v, m in zip(found, reusable)]
+        widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+        for r in rows:
+            print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+        print(f"{len(found)} variants, {sum(m is None for m in reusable)} to build "
+              f"(dry run: nothing built)")
+        return 0
+    if own_process:
+        from hairgen.jit import without_blas
+
+        without_blas()
+    bar = _progress_bar(cfg, args) if sys.stderr.isatty() and not args.quiet else None
+    try:
+        records = batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
+                        force=args.force, preview=not args.no_preview,
+                        progress=bar.update if bar else None, source=args.config)
+    finally:
+        if bar:
+            bar.close()
+    failed = [r for r in records if r["status"] == "failed"]
+    for r in failed:
+        print(f"hairgen: variant {r['id']} failed: {r['error']}", file=sys.stderr)
+    if not args.quiet:
+        built = sum(r["status"] == "built" for r in records)
+        reused = sum(r["status"] == "reused" for r in records)
+        print(f"{Path(args.out) / cfg.name}: {len(records)} variants, {built} built, "
+              f"{reused} reused, {len(failed)} failed")
+    return 1 if failed else 0
+
+
+class _progress_bar:
+    """The batch's progress bar on a terminal (tqdm): done, failed and remaining, rate, ETA."""
+
+    def __init__(self, cfg, args):
+        from tqdm import tqdm
+
+        self.done = self.failed = 0
+        self.bar = tqdm(total=0, unit="variant", file=sys.stderr, dynamic_ncols=True,
+                        desc=cfg.name, leave=True)
+
+    def update(self, record: dict, total: int) -> None:
+        if self.bar.total != total:
+            self.bar.total = total
+        self.done += 1
+        self.failed += record["status"] == "failed"
+        self.bar.set_postfix_str(f"failed {self.failed}, remaining {total - self.done}",
+                                 refresh=False)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def _bench(args) -> int:

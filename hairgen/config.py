@@ -903,3 +903,77 @@ def _check_size(cfg: Config, where: dict) -> None:
             f"expected a mesh that fits in this machine's {_gib(memory)} of memory, found an "
             f"estimated {n} vertices needing ~{_gib(n * BYTES_PER_VERTEX)} "
             f"(~{BYTES_PER_VERTEX} bytes each)")).text)
+
+
+# --------------------------------------------------------------------------------------------
+# Batch variants (SPEC §9)
+
+
+def config_schema_at(key: str) -> dict | None:
+    """The JSON Schema node of a dotted config key (list items by `.0.` or `[0]`), or None."""
+    parts = _split_path(key)
+    if parts is None:
+        return None
+    node = _schema_at(tuple(0 if isinstance(p, str) and p.isdigit() else p for p in parts))
+    return None if node is None else _nonnull(node)
+
+
+def variant_config(base: Config, values: dict[str, Any], source: str, label: str) -> Config:
+    """`base` with each dotted key of `values` set to its value, validated and size-checked like
+    a config. ConfigError messages name the variant: `<source>: variant <label>: <key>: ...`."""
+    data = resolved_dict(base)
+    here = _Where(f"{source}: variant {label}", None)
+    for key, value in values.items():
+        parts = _split_path(key)
+        if parts is None:
+            raise ConfigError(_issue_text((), here, f"expected a dotted key path, found {key!r}")
+                              .text)
+        node, path = data, ()
+        for i, part in enumerate(parts):
+            if isinstance(node, list) and isinstance(part, str) and part.isdigit():
+                part = int(part)
+            last = i == len(parts) - 1
+            if isinstance(node, list) and isinstance(part, int):
+                if part >= len(node):
+                    raise ConfigError(_issue_text(path + (part,), here, (
+                        f"expected an existing item (the list has {len(node)}), found index "
+                        f"{part}")).text)
+            elif not isinstance(node, dict):
+                raise ConfigError(_issue_text(path, here, f"expected a mapping, found "
+                                              f"{_show(node)}").text)
+            path += (part,)
+            if last:
+                node[part] = value
+            else:
+                if isinstance(node, dict) and node.get(part) is None:
+                    node[part] = {}
+                node = node[part]
+    return validate_data(data, here.source)
+
+
+def validate_data(data: Any, source: str) -> Config:
+    """A config from plain data (a parsed YAML mapping), validated and size-checked like a
+    file; ConfigError messages start with `source` and name the key path."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping of config keys, found "
+                          f"{_show(data, strings=False)}")
+    where = {(): _Where(source, None)}
+    try:
+        cfg = Config.model_validate(data)
+    except ValidationError as exc:
+        issues = [i for err in exc.errors(include_url=False) if (i := _issue(err, where, set()))]
+        issues.sort(key=lambda i: i.order)
+        more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
+        raise ConfigError(issues[0].text + more) from None
+    _check_size(cfg, where)
+    return cfg
+
+
+def as_config(cfg: Any, source: str | None = None) -> tuple[Config, str]:
+    """(Config, how messages name it) of a Config, a config file's path, or a config's parsed
+    YAML (a dict): what the public `build` and `batch` accept."""
+    if isinstance(cfg, Config):
+        return cfg, source or "config"
+    if isinstance(cfg, (str, os.PathLike)):
+        return load_config(cfg), source or str(cfg)
+    return validate_data(cfg, source or "config"), source or "config"

@@ -39,6 +39,18 @@ class Result:
     mesh: Mesh = field(repr=False)
 
 
+@dataclass
+class Made:
+    """A built asset in memory, not yet written: its files but the manifest, and the manifest's
+    content (whose `seconds` is set when it is written, to time the writing too)."""
+
+    name: str
+    manifest: dict
+    files: dict[str, bytes] = field(repr=False)
+    mesh: Mesh = field(repr=False)
+    started: float = field(repr=False)
+
+
 class _Timer:
     """Times stages, records mesh statistics after each and tells the progress callback."""
 
@@ -80,15 +92,41 @@ class _Timer:
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
           progress: Callable[[str, float | None], None] | None = None,
           worker=None) -> Result:
-    """Build one asset from a validated `config.Config` into `<out>/<cfg.name>/`.
+    """Build one asset into `<out>/<name>/`, from a `config.Config`, a config file's path or a
+    config's parsed YAML (a dict: validated like a file).
 
     progress(stage, seconds) is called when a stage starts (seconds None) and ends.
     worker: a started `preview.PreviewWorker` to render with, kept open for the caller's next
     builds (one pyrender import and GL context for many assets); else one is started for
     this build and closed after it.
-    Raises BuildError (or ExportError) with nothing left behind on failure.
+    Raises ConfigError for an invalid config, BuildError (or ExportError) with nothing left
+    behind on failure.
     """
+    return write(make(cfg, preview=preview, progress=progress, worker=worker), out)
+
+
+def write(made: Made, out: str | Path = "out") -> Result:
+    """Write a built asset as the folder `<out>/<name>/`, all or nothing, manifest last."""
+    from hairgen.exporters import manifest, write_folder
+
+    folder = Path(out) / made.name
+
+    def manifest_file():
+        made.manifest["seconds"] = round(time.perf_counter() - made.started, 4)
+        return {"manifest.json": manifest.encode(made.manifest)}
+
+    files = write_folder(folder, made.files, manifest_file)
+    return Result(folder=folder, manifest=made.manifest, files=files, mesh=made.mesh)
+
+
+def make(cfg, *, preview: bool = True,
+         progress: Callable[[str, float | None], None] | None = None, worker=None) -> Made:
+    """Build one asset in memory (`build` without the writing): what a process that does not
+    write it returns (a Dask worker, SPEC §9). Its manifest's `seconds` is the build's so far."""
+    from hairgen.config import as_config
+
     started = time.perf_counter()
+    cfg, _ = as_config(cfg)
     timer = _Timer(progress)
     own = None
     if not (preview and cfg.preview.enabled):
@@ -100,16 +138,16 @@ def build(cfg, out: str | Path = "out", *, preview: bool = True,
         # core, while the geometry is built here.
         worker = own = PreviewWorker(cfg.preview).start()
     try:
-        return _build(cfg, Path(out), timer, worker, started)
+        return _make(cfg, timer, worker, started)
     finally:
         if own is not None:
             own.close()
 
 
-def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
+def _make(cfg, timer: "_Timer", worker, started: float) -> Made:
     from hairgen import displace, surfaces, weld
     from hairgen.config import config_sha256, resolved_dict
-    from hairgen.exporters import encode, manifest, write_folder
+    from hairgen.exporters import encode, manifest
     from hairgen.material import plastic as plastic_of
 
     seed = cfg.seed
@@ -173,15 +211,9 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         "preview": preview.report,
         "full_resolution": full_size,
         "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
+        "seconds": round(time.perf_counter() - started, 4),
     }
-    folder = out / cfg.name
-
-    def manifest_file():
-        doc["seconds"] = round(time.perf_counter() - started, 4)
-        return {"manifest.json": manifest.encode(doc)}
-
-    files = write_folder(folder, files, manifest_file)
-    return Result(folder=folder, manifest=doc, files=files, mesh=mesh)
+    return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started)
 
 
 class _Preview:

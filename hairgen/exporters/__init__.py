@@ -7,9 +7,12 @@ asset folder appears complete, manifest last, or not at all.
 
 from __future__ import annotations
 
+import errno
 import importlib
 import os
+import re
 import shutil
+import socket
 import tempfile
 from pathlib import Path
 from typing import Callable
@@ -33,11 +36,13 @@ def write_folder(folder: Path, files: dict[str, bytes],
     """Write `files`, then the files `last()` returns (the manifest, which is written last and
     times the writing too), as the asset folder `folder`, all or nothing (SPEC §6): into a fresh
     staging folder beside it (same file system), renamed into place when complete. On any
-    failure the staging folder is removed and an older asset folder stays as it was. Returns
-    every file written; raises BuildError on OSError."""
+    failure the staging folder is removed and an older asset folder stays as it was. Staging
+    folders that a killed build left beside it are removed first. Returns every file written;
+    raises BuildError on OSError."""
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".partial",
+        remove_stale_staging(folder.parent, folder.name)
+        staging = Path(tempfile.mkdtemp(prefix=_prefix(folder.name), suffix=".partial",
                                         dir=folder.parent))
     except OSError as exc:
         raise BuildError(f"cannot write into {folder.parent}: {exc.strerror or exc}") from exc
@@ -59,17 +64,68 @@ def _write(staging: Path, files: dict[str, bytes]) -> None:
         (staging / filename).write_bytes(data)
 
 
+# Staging and replaced folders are named `.<asset>.<pid>@<host>.<random>.partial|.old`, so that
+# a later build can tell those of a build that was killed (its process gone from this host)
+# from those of one still running beside it (SPEC §9: builds and batches run at once).
+_HOST = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname().split(".")[0]) or "host"
+_TEMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>[0-9]+)@(?P<host>[A-Za-z0-9-]+)\.[^.]+"
+                   r"\.(?:partial|old)$")
+
+
+def _prefix(name: str) -> str:
+    return f".{name}.{os.getpid()}@{_HOST}."
+
+
+def remove_stale_staging(parent: Path, name: str | None = None) -> None:
+    """Remove the staging and replaced folders in `parent` (of asset `name`, or of any) whose
+    build's process is gone from this host."""
+    try:
+        entries = list(os.scandir(parent))
+    except OSError:
+        return
+    for entry in entries:
+        m = _TEMP.match(entry.name)
+        if not m or (name is not None and m["name"] != name) or m["host"] != _HOST:
+            continue
+        if not _alive(int(m["pid"])):
+            shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+_REPLACE_ATTEMPTS = 64
+
+
 def _publish(staging: Path, folder: Path) -> None:
     """Move a complete staging folder into place, replacing an older asset folder if any.
 
-    The asset folder is complete or absent at every moment a reader could look, except between
-    the two renames when an older folder is being replaced.
+    The asset folder is complete or absent at every moment a reader could look (absent only
+    between moving an older one aside and renaming the new one in). Builds publishing the same
+    folder at once each rename a whole folder in, so the last one wins and nothing is mixed.
     """
     os.chmod(staging, 0o755)
-    if folder.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".old", dir=folder.parent))
-        os.rename(folder, old / folder.name)
-        os.rename(staging, folder)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.rename(staging, folder)
+    for _ in range(_REPLACE_ATTEMPTS):
+        try:
+            os.rename(staging, folder)
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR, errno.EISDIR):
+                raise
+        old = Path(tempfile.mkdtemp(prefix=_prefix(folder.name), suffix=".old",
+                                    dir=folder.parent))
+        try:
+            os.rename(folder, old / folder.name)
+        except FileNotFoundError:
+            pass  # another build moved it aside first
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+    raise BuildError(f"writing {folder}: other builds kept replacing it; "
+                     f"{_REPLACE_ATTEMPTS} attempts to publish failed")

@@ -1,0 +1,126 @@
+"""`hairgen batch` (SPEC §9): a family of variants of one config, built in parallel.
+
+    variants.py   the `variants:` section expanded into validated configs, with their seeds and ids
+    jobs.py       one variant's build and the record the batch keeps of it
+    local.py      the local process pool (the default) ...
+    worker.py     ... and its worker program
+    cluster.py    an existing Dask cluster (`scheduler=`)
+    summary.py    batch.json, batch.csv
+    sheet.py      contact_sheet.png
+    page.py       index.html, the review page
+
+A batch writes into `<out>/<name>/`: one complete asset folder `<name>-<id>/` per variant, then
+batch.json, batch.csv, contact_sheet.png and index.html. Variants whose folder is complete for
+the same resolved config are reused (not rebuilt) unless `force`; a failing variant is recorded
+and the rest go on; an interrupted batch (Ctrl-C) leaves complete variant folders only, and the
+next run resumes.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import types
+from contextlib import closing
+from pathlib import Path
+from typing import Callable
+
+from hairgen.batch.variants import Variant, expand, varied_keys
+
+__all__ = ["Variant", "batch", "expand", "plan", "varied_keys"]
+
+
+def plan(cfg, source: str = "config", force: bool = False, out: str | Path = "out"
+         ) -> tuple[list[Variant], list[dict | None]]:
+    """The variants of a batch config and, for each, the manifest of its complete folder under
+    `out` (reused, not rebuilt) or None (to build). `force`: build every one."""
+    from hairgen.batch.jobs import complete
+
+    variants = expand(cfg, source)
+    batch_dir = Path(out) / cfg.name
+    return variants, [None if force else complete(batch_dir / v.name, v) for v in variants]
+
+
+def batch(cfg, out: str | Path = "out", *, workers: int | None = None,
+          scheduler: str | None = None, force: bool = False, preview: bool = True,
+          progress: Callable[[dict, int], None] | None = None, source: str | None = None
+          ) -> list[dict]:
+    """Build every variant of `cfg` (a `Config`, a config file's path, or a config's parsed
+    YAML as a dict) into `<out>/<cfg.name>/`; the per-variant records, in batch order.
+
+    workers: local worker processes (default: the cores of this machine); scheduler: the
+    address of a Dask scheduler (`tcp://host:port`) to build on instead. progress(record, total)
+    is called as each variant ends (reused ones first), total the number of variants. Raises ConfigError (before anything runs)
+    where a variant is invalid, BuildError where the batch cannot run at all; a variant's own
+    failure is its record's status and error."""
+    from hairgen.batch import cluster, local
+    from hairgen.batch.jobs import record
+    from hairgen.config import as_config
+    from hairgen.errors import ConfigError
+
+    cfg, source = as_config(cfg, source)
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ConfigError(f"batch: workers: expected an integer >= 1, found {workers!r}")
+    variants, reusable = plan(cfg, source, force, out)
+    batch_dir = Path(out) / cfg.name
+    records: list[dict | None] = [None] * len(variants)
+    todo = []
+    for i, (variant, manifest) in enumerate(zip(variants, reusable)):
+        if manifest is None:
+            todo.append(variant)
+            continue
+        records[i] = record(variant, "reused", manifest=manifest)
+        if progress:
+            progress(records[i], len(variants))
+    position = {v.id: i for i, v in enumerate(variants)}
+    if todo:
+        batch_dir.mkdir(parents=True, exist_ok=True)
+        if scheduler:
+            results = cluster.run(todo, batch_dir, scheduler, preview)
+        else:
+            results = local.run(todo, batch_dir, workers or local.cores(), preview)
+        with closing(results):
+            for rec in results:
+                records[position[rec["id"]]] = rec
+                if progress:
+                    progress(rec, len(variants))
+    _summarise(batch_dir, cfg, source, variants, records)
+    return records
+
+
+def _summarise(batch_dir: Path, cfg, source: str, variants: list, records: list[dict]) -> None:
+    """batch.json, batch.csv, contact_sheet.png and index.html, each written whole."""
+    from hairgen.batch import page, sheet, summary
+
+    keys = varied_keys(cfg)
+    batch_dir.mkdir(parents=True, exist_ok=True)
+    _write(batch_dir / "batch.json",
+           summary.batch_json(cfg.name, source, cfg.seed, keys, variants, records))
+    _write(batch_dir / "batch.csv", summary.batch_csv(keys, records))
+    _write(batch_dir / "contact_sheet.png", sheet.contact_sheet(batch_dir, records, keys))
+    _write(batch_dir / "index.html", page.index_html(cfg.name, keys, records))
+
+
+def _write(path: Path, data: bytes) -> None:
+    """Write a file whole: a reader sees the old one or the new one."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class _Module(types.ModuleType):
+    """`hairgen.batch(...)` is the function even once this package is imported (an import of
+    `hairgen.batch.x` binds the package itself as the attribute `batch` of `hairgen`)."""
+
+    def __call__(self, *args, **kwargs):
+        return batch(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _Module

@@ -1,0 +1,151 @@
+"""The local process pool (SPEC §9, `--workers N`): N `hairgen.batch.worker` programs.
+
+Each worker builds one variant at a time and writes its asset folder itself (all or nothing,
+`exporters.write_folder`); the pool hands out variants as workers come free and yields each
+record as it arrives. A worker that dies takes its variant with it: the variant is retried once
+on a fresh worker, then recorded as failed, never dropped. On Ctrl-C (or any exception in the
+caller) every worker is killed at once and the staging folders they leave are removed, so only
+complete variant folders remain.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from collections import deque
+from multiprocessing.connection import Connection, wait
+from pathlib import Path
+from typing import Iterator
+
+from hairgen.batch.jobs import failure_text, record
+from hairgen.errors import BuildError
+from hairgen.exporters import remove_stale_staging
+
+RETRIES = 1  # a variant whose worker died is built once more, on a fresh worker
+
+
+def cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+class _Worker:
+    """One worker program and its pipes."""
+
+    def __init__(self, env: dict[str, str], log_dir: Path, number: int):
+        self.log = open(log_dir / f"worker-{number}.log", "w+b")
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "hairgen.batch.worker"], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=self.log, env=env, close_fds=True,
+            start_new_session=True)  # its own group: killed with its children, not by Ctrl-C
+        self.jobs = Connection(os.dup(self.process.stdin.fileno()), readable=False)
+        self.answers = Connection(os.dup(self.process.stdout.fileno()), writable=False)
+        self.process.stdin.close()
+        self.process.stdout.close()
+        self.variant = None  # the variant it is building
+
+    def give(self, variant, batch_dir: Path, preview: bool) -> None:
+        """Send a variant. A worker that is gone is noticed when its answer pipe ends."""
+        self.variant = variant
+        try:
+            self.jobs.send(("build", variant, str(batch_dir), preview))
+        except OSError:
+            pass
+
+    def death(self) -> str:
+        """Why the worker ended, in words, with the last line it wrote."""
+        try:
+            code = self.process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            code = None
+        self.kill()  # whatever it left running too
+        code = self.process.returncode if code is None else code
+        how = (f"was killed by {signal.Signals(-code).name}" if code is not None and code < 0
+               else f"exited with status {code}")
+        self.log.seek(0)
+        lines = [line for line in self.log.read().decode("utf-8", "replace").splitlines()
+                 if line.strip()]
+        return f"the worker process {how}" + (f" ({lines[-1].strip()})" if lines else "")
+
+    def kill(self) -> None:
+        """Kill the worker and what it started (its preview worker, decimation's helper)."""
+        try:
+            os.killpg(self.process.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        self.process.wait()
+
+    def close(self) -> None:
+        for conn in (self.jobs, self.answers):
+            conn.close()
+        self.log.close()
+
+
+def _env(workers: int) -> dict[str, str]:
+    """A worker's environment: this hairgen first on its path; numba's threads shared out."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in [env.get("PYTHONPATH")] if p])
+    env.setdefault("NUMBA_NUM_THREADS", str(max(1, cores() // workers)))
+    return env
+
+
+def run(variants: list, batch_dir: Path, workers: int, preview: bool) -> Iterator[dict]:
+    """Build `variants` into `batch_dir` on `workers` local processes; yields each record as
+    its variant ends (in the order they end)."""
+    todo = deque(variants)
+    tries = {v.id: 0 for v in variants}
+    workers = max(1, min(workers, len(variants)))
+    env = _env(workers)
+    with tempfile.TemporaryDirectory(prefix="hairgen-batch-") as logs:
+        pool: list[_Worker] = []
+        try:
+            try:
+                pool = [_Worker(env, Path(logs), i) for i in range(workers)]
+            except OSError as exc:
+                raise BuildError(f"batch: cannot start a worker process: {exc}") from exc
+            idle = list(pool)
+            busy: dict[Connection, _Worker] = {}
+            spawned = workers
+            while todo or busy:
+                while todo and idle:
+                    worker = idle.pop()
+                    variant = todo.popleft()
+                    worker.give(variant, batch_dir, preview)
+                    busy[worker.answers] = worker
+                for conn in wait(list(busy)):
+                    worker = busy.pop(conn)
+                    try:
+                        _, rec = conn.recv()
+                    except (EOFError, OSError):
+                        variant, why = worker.variant, worker.death()
+                        worker.close()
+                        pool.remove(worker)
+                        tries[variant.id] += 1
+                        if tries[variant.id] > RETRIES:
+                            remove_stale_staging(batch_dir, variant.name)
+                            yield record(variant, "failed", error=failure_text(BuildError(
+                                f"{why} while building it ({tries[variant.id]} tries)")))
+                        else:
+                            todo.appendleft(variant)
+                        if todo:
+                            replacement = _Worker(env, Path(logs), spawned)
+                            spawned += 1
+                            pool.append(replacement)
+                            idle.append(replacement)
+                        continue
+                    worker.variant = None
+                    idle.append(worker)
+                    yield rec
+        finally:
+            for worker in pool:
+                worker.kill()
+            for worker in pool:
+                worker.close()
+            remove_stale_staging(batch_dir)

@@ -1,0 +1,149 @@
+"""index.html (SPEC §9): a static review page of the batch, written by hairgen itself.
+
+One file beside the variant folders, opened from `file://` with no server and no network: its
+style and its script are inline, its images and links are relative paths into the variant
+folders. A card per variant shows its preview, id, varied values, status (a failed one its
+error), faces and links to its GLB, USD and OBJ. The cards are in the page itself (readable with
+the script off); the script only sorts them, by any varied value, id, status, faces or seconds.
+"""
+
+from __future__ import annotations
+
+import html
+
+from hairgen.batch.sheet import short_key
+from hairgen.batch.variants import format_value
+
+_STYLE = """
+body { font: 14px/1.4 system-ui, sans-serif; margin: 16px; background: #1e1e1e; color: #e6e6e6; }
+h1 { font-size: 18px; margin: 0 0 4px; }
+.bar { margin: 8px 0 16px; display: flex; gap: 8px; align-items: center; flex-wrap: wrap; }
+select, button { font: inherit; padding: 2px 6px; }
+#cards { display: grid; grid-template-columns: repeat(auto-fill, minmax(260px, 1fr)); gap: 12px; }
+.card { background: #2b2b2b; border-radius: 6px; padding: 8px; }
+.card.failed { outline: 2px solid #d9534f; }
+.card img { width: 100%; aspect-ratio: 1; object-fit: contain; background: #7f7f7f; display: block; }
+.card .none { width: 100%; aspect-ratio: 1; display: flex; align-items: center;
+  justify-content: center; background: #3a3a3a; color: #bbb; }
+.id { font-family: ui-monospace, monospace; font-weight: bold; }
+table { border-collapse: collapse; margin: 4px 0; }
+td { padding: 0 8px 0 0; vertical-align: top; word-break: break-all; }
+td.key { color: #aaa; }
+.status-failed { color: #ff7b72; }
+.error { color: #ff7b72; font-size: 12px; white-space: pre-wrap; word-break: break-word; }
+a { color: #8ab4f8; margin-right: 8px; }
+"""
+
+# Sorting: numbers by value, everything else as text; a missing value sorts last.
+_SCRIPT = """
+(function () {
+  const cards = document.getElementById("cards");
+  const key = document.getElementById("sort-key");
+  const order = document.getElementById("sort-order");
+  function value(card, k) {
+    const raw = card.dataset["s" + k];
+    if (raw === undefined || raw === "") return null;
+    const x = Number(raw);
+    return Number.isFinite(x) && raw.trim() !== "" ? x : raw;
+  }
+  function sort() {
+    const k = key.value, sign = order.dataset.dir === "desc" ? -1 : 1;
+    const list = Array.from(cards.children);
+    list.sort(function (a, b) {
+      const x = value(a, k), y = value(b, k);
+      if (x === null || y === null) return (x === null) - (y === null);
+      if (typeof x === "number" && typeof y === "number") return sign * (x - y) ||
+        Number(a.dataset.n) - Number(b.dataset.n);
+      return sign * String(x).localeCompare(String(y)) || Number(a.dataset.n) - Number(b.dataset.n);
+    });
+    list.forEach(function (card) { cards.appendChild(card); });
+  }
+  key.addEventListener("change", sort);
+  order.addEventListener("click", function () {
+    order.dataset.dir = order.dataset.dir === "desc" ? "asc" : "desc";
+    order.textContent = order.dataset.dir === "desc" ? "descending" : "ascending";
+    sort();
+  });
+})();
+"""
+
+
+def _e(text) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _links(record: dict) -> list[tuple[str, str]]:
+    """(label, file) of the asset's GLB, USD and OBJ, where it has them."""
+    out = []
+    for label, suffixes in (("GLB", (".glb",)), ("USD", (".usda", ".usdc", ".usdz")),
+                            ("OBJ", (".obj",))):
+        for name in sorted(record["files"]):
+            if name.endswith(suffixes) and "_LOD" not in name:
+                out.append((label, name))
+                break
+    return out
+
+
+def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
+    """The page's bytes for `records` (in batch order) varied over `keys`."""
+    sort_keys = [("id", "id")] + [(f"k{i}", k) for i, k in enumerate(keys)] + [
+        ("status", "status"), ("faces", "faces"), ("seconds", "seconds")]
+    options = "".join(f'<option value="{_e(v)}">{_e(label)}</option>' for v, label in sort_keys)
+    failed = sum(r["status"] == "failed" for r in records)
+    cards = []
+    for n, rec in enumerate(records):
+        data = {"n": n, "sid": rec["id"], "sstatus": rec["status"],
+                "sfaces": "" if rec["faces"] is None else rec["faces"],
+                "sseconds": "" if rec["seconds"] is None else rec["seconds"]}
+        for i, k in enumerate(keys):
+            value = rec["values"].get(k)
+            data[f"sk{i}"] = (value if isinstance(value, (int, float)) and
+                              not isinstance(value, bool) else format_value(value))
+        attrs = " ".join(f'data-{k}="{_e(v)}"' for k, v in data.items())
+        folder = rec["name"]
+        picture = (f'<img src="{_e(folder)}/preview.png" alt="preview of {_e(rec["id"])}">'
+                   if "preview.png" in rec["files"] else
+                   f'<div class="none">{"failed" if rec["status"] == "failed" else "no preview"}'
+                   "</div>")
+        rows = "".join(f'<tr><td class="key" title="{_e(k)}">{_e(short_key(k))}</td>'
+                       f'<td>{_e(format_value(rec["values"][k]))}</td></tr>'
+                       for k in keys if k in rec["values"])
+        rows += (f'<tr><td class="key">seed</td><td>{_e(rec["seed"])}</td></tr>'
+                 f'<tr><td class="key">status</td><td class="status-{_e(rec["status"])}">'
+                 f'{_e(rec["status"])}</td></tr>')
+        if rec["faces"] is not None:
+            rows += f'<tr><td class="key">faces</td><td>{_e(rec["faces"])}</td></tr>'
+        error = f'<div class="error">{_e(rec["error"])}</div>' if rec["error"] else ""
+        links = "".join(f'<a href="{_e(folder)}/{_e(f)}">{_e(label)}</a>'
+                        for label, f in _links(rec))
+        cls = "card failed" if rec["status"] == "failed" else "card"
+        cards.append(f'<div class="{cls}" id="v-{_e(rec["id"])}" {attrs}>{picture}'
+                     f'<div class="id">{_e(rec["id"])}</div><table>{rows}</table>{error}'
+                     f'<div class="links">{links}</div></div>')
+    summary = f"{len(records)} variants" + (f", {failed} failed" if failed else "")
+    page = f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{_e(name)}: hairgen batch</title>
+<style>{_STYLE}</style>
+</head>
+<body>
+<h1>{_e(name)}</h1>
+<div id="summary">{_e(summary)}; varied: {_e(", ".join(keys) or "seed only")}</div>
+<div class="bar">
+<label for="sort-key">sort by</label>
+<select id="sort-key">{options}</select>
+<button id="sort-order" type="button" data-dir="asc">ascending</button>
+<a href="batch.json">batch.json</a><a href="batch.csv">batch.csv</a>
+<a href="contact_sheet.png">contact sheet</a>
+</div>
+<div id="cards">
+{chr(10).join(cards)}
+</div>
+<script>{_SCRIPT}</script>
+</body>
+</html>
+"""
+    return page.encode("utf-8")

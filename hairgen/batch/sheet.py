@@ -1,0 +1,91 @@
+"""contact_sheet.png (SPEC §9): every variant's preview in a grid, each labelled with its id and
+varied values, drawn with Pillow (its ImageDraw and its bundled default font).
+
+Tiles are as large as a sheet of at most MAX_SIDE pixels across allows (between MIN_TILE and
+MAX_TILE), so a long batch gives a sheet of bounded width, read one preview at a time."""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+from hairgen.batch.variants import format_value
+
+MAX_SIDE = 4096
+MIN_TILE, MAX_TILE = 128, 320
+GAP = 8
+BACKGROUND = (40, 40, 40)
+TEXT = (235, 235, 235)
+FAILED = (230, 90, 80)
+
+
+def short_key(key: str) -> str:
+    """A varied key without its section: 'displacement.waves.0.freq' -> 'waves.0.freq'."""
+    head, dot, rest = key.partition(".")
+    return rest if dot else key
+
+
+def labels(record: dict, keys: list[str]) -> list[str]:
+    lines = [record["id"]]
+    lines += [f"{short_key(k)}={format_value(record['values'][k])}" for k in keys
+              if k in record["values"]]
+    if record["status"] == "failed":
+        lines.append("FAILED")
+    return lines
+
+
+def contact_sheet(batch_dir: Path, records: list[dict], keys: list[str]) -> bytes:
+    """PNG bytes of the sheet of `records` (their previews read from `batch_dir/<name>/`)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    n = max(1, len(records))
+    cols = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / cols)
+    tile = max(MIN_TILE, min(MAX_TILE, (MAX_SIDE - GAP) // cols - GAP))
+    size = max(10, tile // 16)
+    font = ImageFont.load_default(size=size)
+    line = size + 3
+    text_lines = max((len(labels(r, keys)) for r in records), default=1)
+    cell_h = tile + GAP + line * text_lines
+    sheet = Image.new("RGB", (GAP + cols * (tile + GAP), GAP + rows * (cell_h + GAP)), BACKGROUND)
+    draw = ImageDraw.Draw(sheet)
+    for i, rec in enumerate(records):
+        x = GAP + (i % cols) * (tile + GAP)
+        y = GAP + (i // cols) * (cell_h + GAP)
+        thumb = _thumbnail(batch_dir / rec["name"] / "preview.png", tile)
+        if thumb is not None:
+            sheet.paste(thumb, (x + (tile - thumb.width) // 2, y + (tile - thumb.height) // 2))
+        else:
+            draw.rectangle([x, y, x + tile - 1, y + tile - 1], outline=(90, 90, 90))
+            why = "failed" if rec["status"] == "failed" else "no preview"
+            draw.text((x + tile // 2, y + tile // 2), why, font=font, anchor="mm",
+                      fill=FAILED if rec["status"] == "failed" else TEXT)
+        for k, text in enumerate(labels(rec, keys)):
+            colour = FAILED if text == "FAILED" else TEXT
+            draw.text((x, y + tile + GAP // 2 + k * line), _fit(draw, text, font, tile),
+                      font=font, fill=colour)
+    out = io.BytesIO()
+    sheet.save(out, format="PNG", optimize=False)
+    return out.getvalue()
+
+
+def _thumbnail(path: Path, tile: int):
+    """The preview at `path` scaled to fit a tile (up or down), or None where there is none."""
+    from PIL import Image, ImageOps
+
+    try:
+        with Image.open(path) as image:
+            image = image.convert("RGB")
+    except (OSError, ValueError):
+        return None
+    return ImageOps.contain(image, (tile, tile), Image.Resampling.LANCZOS)
+
+
+def _fit(draw, text: str, font, width: int) -> str:
+    """`text`, shortened with an ellipsis to fit `width` pixels."""
+    if draw.textlength(text, font=font) <= width:
+        return text
+    while text and draw.textlength(text + "…", font=font) > width:
+        text = text[:-1]
+    return text + "…"

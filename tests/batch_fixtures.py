@@ -1,0 +1,110 @@
+"""Small batch configs and helpers shared by the batch tests (local pool, Dask, review page)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+BASE = """\
+name: fam
+seed: 9
+sampling: {segments: 32, cap_rings: 8, back_rings: 12}
+displacement:
+  waves: [{freq: 3.0, amp: 0.3}]
+  locks: [{freq: 6, amp: 0.1}]
+  sway: [{freq: 1.0, amp: 0.05}]
+  noise: {amp: 0.1, freq: 3.0, octaves: 2}
+decimate: {target_faces: 300}
+uv: {resolution: 256, padding: 2}
+preview: {width: 64, height: 64}
+"""
+
+GRID = BASE + """\
+variants:
+  grid:
+    shape.height: [0.2, 0.35]
+    displacement.waves[0].freq: [2.0, 4.5]
+"""
+
+RANDOM = BASE.replace("name: fam", "name: crowd") + """\
+variants:
+  count: 20
+  random:
+    displacement.noise.amp: {uniform: [0.0, 0.3]}
+    displacement.locks[0].freq: {uniform: [3, 12]}
+    material.color: {choice: [[0.2, 0.1, 0.04], [0.55, 0.45, 0.3], [0.05, 0.04, 0.03]]}
+"""
+
+
+def write_config(folder: Path, text: str, name: str = "batch.yaml") -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def env(**extra) -> dict[str, str]:
+    """The environment of a hairgen child process: this checkout first on its path."""
+    out = dict(os.environ)
+    out["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [out.get("PYTHONPATH")] if p])
+    out.update(extra)
+    return out
+
+
+def hairgen(*args, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hairgen", *map(str, args)],
+                          capture_output=True, text=True, env=kwargs.pop("env", env()), **kwargs)
+
+
+def asset_hashes(batch_dir: Path) -> dict[str, dict[str, str]]:
+    """{variant folder: {file: sha256}} of every variant folder's files but manifest.json."""
+    out = {}
+    for folder in sorted(p for p in batch_dir.iterdir() if p.is_dir()):
+        out[folder.name] = {f.name: hashlib.sha256(f.read_bytes()).hexdigest()
+                            for f in sorted(folder.iterdir()) if f.name != "manifest.json"}
+    return out
+
+
+def batch_doc(batch_dir: Path) -> dict:
+    return json.loads((batch_dir / "batch.json").read_text())
+
+
+def complete_folders(batch_dir: Path) -> list[Path]:
+    return sorted(p for p in batch_dir.iterdir() if p.is_dir() and not p.name.startswith(".")
+                  and (p / "manifest.json").exists())
+
+
+def temporary_folders(batch_dir: Path) -> list[str]:
+    return sorted(p.name for p in batch_dir.iterdir() if p.name.endswith((".partial", ".old")))
+
+
+def processes_marked(mark: str) -> list[int]:
+    """Processes whose environment holds HAIRGEN_TEST_MARK=mark (a test's batch and all it
+    started: workers, preview workers, decimation helpers)."""
+    found = []
+    needle = f"HAIRGEN_TEST_MARK={mark}".encode()
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            if needle in Path(f"/proc/{entry}/environ").read_bytes().split(b"\0"):
+                state = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()[0]
+                if state != "Z":
+                    found.append(int(entry))
+        except OSError:
+            continue
+    return found
+
+
+def wait_for(predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.05)

@@ -1,0 +1,287 @@
+"""`hairgen batch` on the local pool (SPEC §9): every output, failures, resume, Ctrl-C, a kill."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image, ImageOps
+
+import hairgen
+from hairgen.batch import expand, sheet
+from hairgen.cli import main
+from hairgen.config import load_config, resolved_dict
+from tests.batch_fixtures import (GRID, RANDOM, asset_hashes, batch_doc, complete_folders, env,
+                                  hairgen as run_hairgen, processes_marked, temporary_folders,
+                                  wait_for, write_config)
+
+ASSET_SUFFIXES = (".obj", ".mtl", ".glb", ".usda")
+
+
+@pytest.fixture(scope="session")
+def grid_batch(tmp_path_factory):
+    """The 2×2 grid built locally on 2 workers: (config path, batch folder)."""
+    root = tmp_path_factory.mktemp("grid")
+    path = write_config(root, GRID)
+    assert main(["batch", str(path), "--out", str(root / "out"), "--workers", "2",
+                 "--quiet"]) == 0
+    return path, root / "out" / "fam"
+
+
+@pytest.fixture(scope="session")
+def random_batch(tmp_path_factory):
+    """The 20-variant random batch built locally on 2 workers."""
+    root = tmp_path_factory.mktemp("random")
+    path = write_config(root, RANDOM)
+    assert main(["batch", str(path), "--out", str(root / "out"), "--workers", "2",
+                 "--quiet"]) == 0
+    return path, root / "out" / "crowd"
+
+
+def test_each_variant_is_a_complete_asset_folder_named_by_its_id(grid_batch):
+    path, batch_dir = grid_batch
+    variants = expand(load_config(path))
+    assert len(variants) == 4
+    assert [p.name for p in complete_folders(batch_dir)] == sorted(v.name for v in variants)
+    for v in variants:
+        folder = batch_dir / v.name
+        names = sorted(p.name for p in folder.iterdir())
+        assert names == sorted([f"{v.name}{s}" for s in ASSET_SUFFIXES]
+                               + ["manifest.json", "preview.png"])
+        manifest = json.loads((folder / "manifest.json").read_text())
+        assert manifest["config"] == resolved_dict(v.config)
+        assert manifest["seed"] == v.seed
+        assert f"o {v.name}\n" in (folder / f"{v.name}.obj").read_text()
+    assert temporary_folders(batch_dir) == []
+
+
+def test_a_variant_is_the_build_of_its_resolved_config_in_batch_json(grid_batch, tmp_path):
+    """The loop from the review to one asset: batch.json's config builds the same bytes."""
+    _, batch_dir = grid_batch
+    record = batch_doc(batch_dir)["variants"][2]
+    result = hairgen.build(record["config"], tmp_path, preview=False)
+    for name in (f"{record['name']}{s}" for s in ASSET_SUFFIXES):
+        assert (result.folder / name).read_bytes() == (batch_dir / record["name"] / name)\
+            .read_bytes(), name
+
+
+def test_batch_json_and_csv_list_every_variant_in_batch_order(grid_batch):
+    path, batch_dir = grid_batch
+    variants = expand(load_config(path))
+    doc = batch_doc(batch_dir)
+    keys = ["shape.height", "displacement.waves[0].freq"]
+    assert doc["name"] == "fam" and doc["keys"] == keys and doc["seed"] == 9
+    assert doc["counts"] == {"variants": 4, "built": 4, "reused": 0, "failed": 0}
+    assert [r["id"] for r in doc["variants"]] == [v.id for v in variants]
+    for v, r in zip(variants, doc["variants"]):
+        assert (r["seed"], r["values"], r["status"], r["error"]) == (v.seed, v.values, "built",
+                                                                     None)
+        assert r["config"] == resolved_dict(v.config)
+        manifest = json.loads((batch_dir / v.name / "manifest.json").read_text())
+        assert r["faces"] == manifest["stages"]["uv"]["mesh"]["faces"]
+        assert r["seconds"] == manifest["seconds"]
+        for name, entry in r["files"].items():
+            data = (batch_dir / v.name / name).read_bytes()
+            assert entry == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+        assert set(r["files"]) == {p.name for p in (batch_dir / v.name).iterdir()} - {
+            "manifest.json"}
+
+    rows = list(csv.DictReader(io.StringIO((batch_dir / "batch.csv").read_text())))
+    assert [row["id"] for row in rows] == [v.id for v in variants]
+    for v, row, r in zip(variants, rows, doc["variants"]):
+        assert float(row["shape.height"]) == v.values["shape.height"]
+        assert float(row["displacement.waves[0].freq"]) == v.values["displacement.waves[0].freq"]
+        assert (int(row["seed"]), row["status"], row["error"]) == (v.seed, "built", "")
+        assert int(row["faces"]) == r["faces"]
+        assert row["sha256:glb"] == r["files"][f"{v.name}.glb"]["sha256"]
+        assert row["sha256:preview.png"] == r["files"]["preview.png"]["sha256"]
+
+
+def test_the_contact_sheet_holds_every_preview_with_its_label(grid_batch):
+    _, batch_dir = grid_batch
+    doc = batch_doc(batch_dir)
+    image = Image.open(batch_dir / "contact_sheet.png").convert("RGB")
+    cols = 2
+    tile = sheet.MAX_TILE
+    assert image.width == sheet.GAP + cols * (tile + sheet.GAP)
+    lines = 1 + len(doc["keys"])
+    font = tile // 16
+    cell_h = tile + sheet.GAP + (font + 3) * lines
+    for i, r in enumerate(doc["variants"]):
+        x = sheet.GAP + (i % cols) * (tile + sheet.GAP)
+        y = sheet.GAP + (i // cols) * (cell_h + sheet.GAP)
+        preview = Image.open(batch_dir / r["name"] / "preview.png").convert("RGB")
+        expected = ImageOps.contain(preview, (tile, tile), Image.Resampling.LANCZOS)
+        assert image.crop((x, y, x + tile, y + tile)).tobytes() == expected.tobytes()
+        label = image.crop((x, y + tile, x + tile, y + cell_h))
+        assert (np.asarray(label) != sheet.BACKGROUND).any()  # the text is drawn
+    assert sheet.labels(doc["variants"][0], doc["keys"]) == [
+        doc["variants"][0]["id"], "height=0.2", "waves[0].freq=2"]
+
+
+def test_twenty_random_variants_are_built_with_distinct_ids(random_batch):
+    path, batch_dir = random_batch
+    doc = batch_doc(batch_dir)
+    assert doc["counts"] == {"variants": 20, "built": 20, "reused": 0, "failed": 0}
+    assert len({r["id"] for r in doc["variants"]}) == 20
+    assert len(complete_folders(batch_dir)) == 20
+    for r in doc["variants"]:
+        assert 0.0 <= r["values"]["displacement.noise.amp"] <= 0.3
+        assert r["config"]["displacement"]["noise"]["amp"] == r["values"]["displacement.noise.amp"]
+    glbs = {r["files"][f"{r['name']}.glb"]["sha256"] for r in doc["variants"]}
+    assert len(glbs) == 20  # every draw is its own asset
+
+
+def test_a_rerun_reuses_complete_variants_and_force_rebuilds(tmp_path):
+    path = write_config(tmp_path, GRID)
+    out = tmp_path / "out"
+    assert main(["batch", str(path), "--out", str(out), "--workers", "1", "--quiet",
+                 "--no-preview"]) == 0
+    batch_dir = out / "fam"
+    first = asset_hashes(batch_dir)
+    stamps = {p.name: (p / "manifest.json").stat().st_mtime_ns for p in complete_folders(batch_dir)}
+    records = hairgen.batch(path, out, workers=1, preview=False)
+    assert [r["status"] for r in records] == ["reused"] * 4
+    assert {p.name: (p / "manifest.json").stat().st_mtime_ns
+            for p in complete_folders(batch_dir)} == stamps
+    # a folder that is not complete for the same config is built again
+    victim = complete_folders(batch_dir)[1]
+    (victim / f"{victim.name}.glb").write_bytes(b"truncated")
+    records = hairgen.batch(path, out, workers=1, preview=False)
+    assert sorted(r["status"] for r in records) == ["built", "reused", "reused", "reused"]
+    assert asset_hashes(batch_dir) == first
+    records = hairgen.batch(path, out, workers=2, force=True, preview=False)
+    assert [r["status"] for r in records] == ["built"] * 4
+    assert asset_hashes(batch_dir) == first
+
+
+def test_a_failing_variant_is_recorded_and_the_others_finish(tmp_path, monkeypatch, capsys):
+    text = GRID.replace("    displacement.waves[0].freq: [2.0, 4.5]\n",
+                        "    uv.method: [flow, xatlas]\n")
+    path = write_config(tmp_path, text)
+    monkeypatch.setenv("HAIRGEN_UV_XATLAS_FAULT", "segv")  # xatlas's child crashes
+    code = main(["batch", str(path), "--out", str(tmp_path / "out"), "--workers", "2",
+                 "--quiet"])
+    assert code == 1
+    err = capsys.readouterr().err.splitlines()
+    doc = batch_doc(tmp_path / "out" / "fam")
+    failed = [r for r in doc["variants"] if r["status"] == "failed"]
+    built = [r for r in doc["variants"] if r["status"] == "built"]
+    assert [r["values"]["uv.method"] for r in failed] == ["xatlas", "xatlas"]
+    assert [r["values"]["uv.method"] for r in built] == ["flow", "flow"]
+    for r in failed:
+        assert r["error"].startswith("uv: xatlas crashed") and "\n" not in r["error"]
+        assert r["files"] == {} and r["faces"] is None
+        assert not (tmp_path / "out" / "fam" / r["name"]).exists()
+        assert f"hairgen: variant {r['id']} failed: {r['error']}" in err
+    assert len(err) == 2
+    assert temporary_folders(tmp_path / "out" / "fam") == []
+
+
+def test_an_invalid_variant_exits_2_before_anything_is_written(tmp_path, capsys):
+    path = write_config(tmp_path, GRID.replace("[0.2, 0.35]", "[0.2, -1]"))
+    assert main(["batch", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"hairgen: {path}: variant {{shape.height: -1, displacement.waves[0].freq: 2}}"
+                   ": shape.height: expected a number > 0 and <= 1000, found -1\n")
+    assert not (tmp_path / "out").exists()
+
+
+def test_dry_run_lists_the_variants_and_builds_nothing(tmp_path, capsys):
+    path = write_config(tmp_path, GRID)
+    assert main(["batch", str(path), "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    variants = expand(load_config(path))
+    assert lines[0].split() == ["id", "seed", "shape.height", "displacement.waves[0].freq",
+                                "status"]
+    for v, line in zip(variants, lines[1:]):
+        assert line.split() == [v.id, str(v.seed), f"{v.values['shape.height']:g}",
+                                f"{v.values['displacement.waves[0].freq']:g}", "to", "build"]
+    assert lines[-1] == "4 variants, 4 to build (dry run: nothing built)"
+    assert not (tmp_path / "out").exists()
+
+
+def _start_batch(path: Path, out: Path, mark: str, workers: int = 1) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hairgen", "batch", str(path), "--out",
+                             str(out), "--workers", str(workers), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env(HAIRGEN_TEST_MARK=mark))
+
+
+def _slow_grid() -> str:
+    """A grid of 6 variants at a sampling that takes a while, so a batch can be stopped mid-way."""
+    return GRID.replace("segments: 32, cap_rings: 8, back_rings: 12",
+                        "segments: 192, cap_rings: 48, back_rings: 96").replace(
+        "[2.0, 4.5]", "[2.0, 3.0, 4.5]").replace("target_faces: 300", "target_faces: 3000")
+
+
+def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path):
+    path = write_config(tmp_path, _slow_grid())
+    out = tmp_path / "out"
+    mark = uuid.uuid4().hex
+    batch = _start_batch(path, out, mark, workers=2)
+    batch_dir = out / "fam"
+    wait_for(lambda: batch_dir.is_dir() and len(complete_folders(batch_dir)) >= 1, 240,
+             "the first variant")
+    sent = time.monotonic()
+    batch.send_signal(signal.SIGINT)
+    _, err = batch.communicate(timeout=30)
+    stopped = time.monotonic() - sent
+    assert batch.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "hairgen: interrupted"
+    print(f"Ctrl-C to exit: {stopped:.2f} s")
+    wait_for(lambda: processes_marked(mark) == [], 10, "the workers to be gone")
+    done = complete_folders(batch_dir)
+    assert 1 <= len(done) < 6
+    assert temporary_folders(batch_dir) == []
+    assert not (batch_dir / "batch.json").exists()
+    for folder in done:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        for name, entry in manifest["files"].items():
+            assert hashlib.sha256((folder / name).read_bytes()).hexdigest() == entry["sha256"]
+    records = hairgen.batch(path, out, workers=2)
+    statuses = {r["name"]: r["status"] for r in records}
+    assert sorted(n for n, s in statuses.items() if s == "reused") == [f.name for f in done]
+    assert list(statuses.values()).count("built") == 6 - len(done)
+
+
+def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
+    path = write_config(tmp_path, _slow_grid())
+    out = tmp_path / "out"
+    mark = uuid.uuid4().hex
+    batch = _start_batch(path, out, mark, workers=2)
+    batch_dir = out / "fam"
+    wait_for(lambda: batch_dir.is_dir() and len(complete_folders(batch_dir)) >= 2, 240,
+             "two variants")
+    batch.kill()  # SIGKILL: no clean-up of its own
+    batch.wait(timeout=10)
+    wait_for(lambda: processes_marked(mark) == [], 10, "the workers to die with the batch")
+    done = [f.name for f in complete_folders(batch_dir)]
+    records = hairgen.batch(path, out, workers=2)
+    assert sorted(r["name"] for r in records if r["status"] == "reused") == done
+    assert temporary_folders(batch_dir) == []  # a killed worker's staging folder is gone
+    resumed = asset_hashes(batch_dir)
+    fresh = tmp_path / "fresh"
+    hairgen.batch(path, fresh, workers=2)
+    assert resumed == asset_hashes(fresh / "fam")
+
+
+def test_the_python_api_takes_a_parsed_dict_and_returns_the_records(tmp_path):
+    import yaml
+
+    records = hairgen.batch(yaml.safe_load(GRID), tmp_path, workers=1, preview=False)
+    assert [r["status"] for r in records] == ["built"] * 4
+    assert [r["values"] for r in records] == [v.values for v in expand(
+        hairgen.load_config(write_config(tmp_path, GRID)))]
+    assert (tmp_path / "fam" / "index.html").exists()

@@ -1,0 +1,172 @@
+"""SPEC §9 variants: expansion, seeds and ids that do not move, validation of every variant."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import pytest
+
+from hairgen.batch.variants import expand, variant_seed, varied_keys
+from hairgen.config import parse_config, resolved_dict
+from hairgen.errors import ConfigError
+
+BASE = """
+name: fam
+seed: 21
+sampling: {segments: 32, cap_rings: 8, back_rings: 12}
+"""
+
+
+def batch_config(variants: str, base: str = BASE):
+    return parse_config(base + "variants:\n" + variants, "fam.yaml")
+
+
+GRID = """
+  grid:
+    shape.height: [0.2, 0.3, 0.4]
+    displacement.waves[0].freq: [2.0, 3.5]
+"""
+RANDOM = """
+  count: 5
+  random:
+    displacement.noise.amp: {uniform: [0.0, 0.3]}
+    displacement.locks[0].freq: {uniform: [3, 12]}
+    material.color: {choice: [[0.2, 0.1, 0.04], [0.6, 0.5, 0.3]]}
+"""
+
+
+def by_values(variants):
+    return {json.dumps(v.values, sort_keys=True): v for v in variants}
+
+
+def test_a_grid_is_the_cartesian_product_in_key_order():
+    variants = expand(batch_config(GRID))
+    assert len(variants) == 6
+    assert [(v.values["shape.height"], v.values["displacement.waves[0].freq"])
+            for v in variants] == [(0.2, 2.0), (0.2, 3.5), (0.3, 2.0), (0.3, 3.5), (0.4, 2.0),
+                                   (0.4, 3.5)]
+    for v in variants:
+        assert v.config.shape.height == v.values["shape.height"]
+        assert v.config.displacement.waves[0].freq == v.values["displacement.waves[0].freq"]
+        assert v.draw is None
+
+
+def test_random_draws_stay_in_their_ranges_and_choices():
+    variants = expand(batch_config(RANDOM))
+    assert len(variants) == 5 and [v.draw for v in variants] == [0, 1, 2, 3, 4]
+    amps = [v.values["displacement.noise.amp"] for v in variants]
+    freqs = [v.values["displacement.locks[0].freq"] for v in variants]
+    assert all(0.0 <= a <= 0.3 for a in amps) and len(set(amps)) == 5
+    # locks' freq takes whole numbers: a uniform draw gives integers, both ends included
+    assert all(isinstance(f, int) and 3 <= f <= 12 for f in freqs)
+    for v in variants:
+        assert v.values["material.color"] in ([0.2, 0.1, 0.04], [0.6, 0.5, 0.3])
+        assert v.config.displacement.noise.amp == v.values["displacement.noise.amp"]
+        assert tuple(v.config.material.color) == tuple(v.values["material.color"])
+        # a uniform draw is kept to 6 significant digits, so batch.csv shows the value used
+        assert float(f"{v.values['displacement.noise.amp']:.6g}") == \
+            v.values["displacement.noise.amp"]
+
+
+def test_grid_times_draws():
+    variants = expand(batch_config(GRID + RANDOM.replace("\n  count: 5", "\n  count: 3")))
+    assert len(variants) == 18
+    assert len({v.id for v in variants}) == 18
+    # the same draw number gives the same random values at every grid point
+    for draw in range(3):
+        amps = {v.values["displacement.noise.amp"] for v in variants if v.draw == draw}
+        assert len(amps) == 1
+
+
+def test_expansion_is_deterministic():
+    a, b = expand(batch_config(GRID + RANDOM)), expand(batch_config(GRID + RANDOM))
+    assert [(v.id, v.seed, v.values) for v in a] == [(v.id, v.seed, v.values) for v in b]
+
+
+def test_adding_grid_values_and_draws_keeps_every_existing_variant():
+    small = expand(batch_config(GRID + RANDOM))
+    bigger = expand(batch_config(
+        GRID.replace("[0.2, 0.3, 0.4]", "[0.25, 0.2, 0.3, 0.4]").replace("[2.0, 3.5]",
+                                                                          "[2.0, 3.5, 5.0]")
+        + RANDOM.replace("count: 5", "count: 9")))
+    assert len(bigger) == 4 * 3 * 9
+    old, new = by_values(small), by_values(bigger)
+    for values, v in old.items():
+        assert values in new
+        w = new[values]
+        assert (w.id, w.seed, w.draw) == (v.id, v.seed, v.draw)
+        assert resolved_dict(w.config) == resolved_dict(v.config)
+
+
+def test_adding_a_random_key_keeps_the_other_keys_draws():
+    a = expand(batch_config(RANDOM))
+    b = expand(batch_config(RANDOM + "    shape.radius: {uniform: [0.08, 0.12]}\n"))
+    for v, w in zip(a, b):
+        for key in v.values:
+            assert w.values[key] == v.values[key]
+
+
+def test_seed_comes_from_the_batch_seed_grid_point_and_draw():
+    variants = expand(batch_config(GRID + RANDOM))
+    for v in variants:
+        point = {k: v.values[k] for k in ("shape.height", "displacement.waves[0].freq")}
+        text = json.dumps({"seed": 21, "grid": point, "draw": v.draw}, sort_keys=True,
+                          separators=(",", ":"))
+        expected = int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") & (2**63 - 1)
+        assert v.seed == expected == v.config.seed == variant_seed(21, point, v.draw)
+    other = expand(parse_config(BASE.replace("seed: 21", "seed: 22") + "variants:\n" + GRID,
+                                "fam.yaml"))
+    assert {v.seed for v in other}.isdisjoint({v.seed for v in variants})
+
+
+def test_a_varied_seed_is_the_seed():
+    variants = expand(batch_config("  grid:\n    seed: [1, 2, 3]\n"))
+    assert [v.seed for v in variants] == [1, 2, 3]
+    assert [v.config.seed for v in variants] == [1, 2, 3]
+
+
+def test_the_id_is_a_short_hash_of_the_resolved_config():
+    for v in expand(batch_config(GRID)):
+        data = resolved_dict(v.config)
+        data["name"] = "fam"  # the id hashes the config as the batch names it
+        canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
+        assert v.id == hashlib.sha256(canonical.encode()).hexdigest()[:10]
+        assert v.config.name == f"fam-{v.id}" and v.config.variants is None
+
+
+def test_count_alone_varies_the_seed_only():
+    variants = expand(batch_config("  count: 4\n"))
+    assert len(variants) == 4 and len({v.seed for v in variants}) == 4
+    assert varied_keys(batch_config("  count: 4\n")) == []
+
+
+BAD = [
+    ("invalid_value", "  grid:\n    shape.height: [0.3, -0.1]\n",
+     "fam.yaml: variant {shape.height: -0.1}: shape.height: expected a number > 0 and <= 1000, "
+     "found -0.1"),
+    ("missing_item", "  grid:\n    displacement.waves[3].freq: [1.0]\n",
+     "fam.yaml: variant {displacement.waves[3].freq: 1}: displacement.waves[3]: expected an "
+     "existing item (the list has 1), found index 3"),
+    ("fractional_locks", "  count: 2\n  random:\n    displacement.locks[0].freq: "
+     "{choice: [3, 4.5]}\n",
+     "fam.yaml: variant {displacement.locks[0].freq: 4.5} (draw 1): displacement.locks[0].freq: "
+     "expected a whole number, found 4.5"),
+    ("too_big", "  grid:\n    sampling.cap_rings: [8, 10000000]\n",
+     "fam.yaml: variant {sampling.cap_rings: 10000000}: sampling: expected at most 40000000 "
+     "vertices (limits.max_vertices), found an estimated 320000205 (1 + cap_rings*segments + "
+     "back_rings*(segments/2 + 1))"),
+    ("nothing_to_vary", "  grid: {}\n",
+     "fam.yaml: variants: expected a grid and/or a count of random draws for a batch, found none"),
+    ("random_without_count", "  random:\n    shape.radius: {uniform: [0.1, 0.2]}\n",
+     "fam.yaml: variants.count: expected a number of draws >= 1 for the random keys, found 0"),
+    ("same_twice", "  grid:\n    seed: [4, 4]\n",
+     "fam.yaml: variants: expected distinct variants, found {seed: 4} the same as {seed: 4}"),
+]
+
+
+@pytest.mark.parametrize("case, variants, message", BAD, ids=[b[0] for b in BAD])
+def test_an_invalid_variant_is_one_line_naming_it_and_the_key(case, variants, message):
+    with pytest.raises(ConfigError) as err:
+        expand(batch_config(variants), "fam.yaml")
+    assert str(err.value) == message
