@@ -54,3 +54,52 @@ def vector_points():
     """(case, point) pairs of tests/vectors/displacement.json, a copy of shared/vectors/."""
     cases = json.loads((Path(__file__).parent / "vectors" / "displacement.json").read_text())
     return [(c, p) for c in cases["cases"] for p in c["points"]]
+
+
+# --- batches (SPEC §9), shared by the local, Dask and review-page tests ------------------------
+
+
+@pytest.fixture(scope="session")
+def grid_batch(tmp_path_factory):
+    """The 2×2 grid of tests/batch_fixtures.py built locally on 2 workers: (config, folder)."""
+    from hairgen.cli import main
+    from tests.batch_fixtures import GRID, write_config
+
+    root = tmp_path_factory.mktemp("grid")
+    path = write_config(root, GRID)
+    assert main(["batch", str(path), "--out", str(root / "out"), "--workers", "2",
+                 "--quiet"]) == 0
+    return path, root / "out" / "fam"
+
+
+@pytest.fixture(scope="session")
+def random_batch(tmp_path_factory):
+    """The 20-variant random batch built locally on 2 workers: (config, folder)."""
+    from hairgen.cli import main
+    from tests.batch_fixtures import RANDOM, write_config
+
+    root = tmp_path_factory.mktemp("random")
+    path = write_config(root, RANDOM)
+    assert main(["batch", str(path), "--out", str(root / "out"), "--workers", "2",
+                 "--quiet"]) == 0
+    return path, root / "out" / "crowd"
+
+
+@pytest.fixture(scope="session")
+def failing_batch(tmp_path_factory):
+    """A 2×2 grid over uv.method whose xatlas variants fail (xatlas's child made to crash):
+    (exit status, stderr lines, folder)."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.batch_fixtures import GRID, env, write_config
+
+    root = tmp_path_factory.mktemp("failing")
+    text = GRID.replace("    displacement.waves[0].freq: [2.0, 4.5]\n",
+                        "    uv.method: [flow, xatlas]\n")
+    path = write_config(root, text)
+    done = subprocess.run([sys.executable, "-m", "hairgen", "batch", str(path), "--out",
+                           str(root / "out"), "--workers", "2", "--quiet"], capture_output=True,
+                          text=True, env=env(HAIRGEN_UV_XATLAS_FAULT="segv"))
+    return done.returncode, done.stderr.splitlines(), root / "out" / "fam"

@@ -29,26 +29,6 @@ from tests.batch_fixtures import (GRID, RANDOM, asset_hashes, batch_doc, complet
 ASSET_SUFFIXES = (".obj", ".mtl", ".glb", ".usda")
 
 
-@pytest.fixture(scope="session")
-def grid_batch(tmp_path_factory):
-    """The 2×2 grid built locally on 2 workers: (config path, batch folder)."""
-    root = tmp_path_factory.mktemp("grid")
-    path = write_config(root, GRID)
-    assert main(["batch", str(path), "--out", str(root / "out"), "--workers", "2",
-                 "--quiet"]) == 0
-    return path, root / "out" / "fam"
-
-
-@pytest.fixture(scope="session")
-def random_batch(tmp_path_factory):
-    """The 20-variant random batch built locally on 2 workers."""
-    root = tmp_path_factory.mktemp("random")
-    path = write_config(root, RANDOM)
-    assert main(["batch", str(path), "--out", str(root / "out"), "--workers", "2",
-                 "--quiet"]) == 0
-    return path, root / "out" / "crowd"
-
-
 def test_each_variant_is_a_complete_asset_folder_named_by_its_id(grid_batch):
     path, batch_dir = grid_batch
     variants = expand(load_config(path))
@@ -166,16 +146,10 @@ def test_a_rerun_reuses_complete_variants_and_force_rebuilds(tmp_path):
     assert asset_hashes(batch_dir) == first
 
 
-def test_a_failing_variant_is_recorded_and_the_others_finish(tmp_path, monkeypatch, capsys):
-    text = GRID.replace("    displacement.waves[0].freq: [2.0, 4.5]\n",
-                        "    uv.method: [flow, xatlas]\n")
-    path = write_config(tmp_path, text)
-    monkeypatch.setenv("HAIRGEN_UV_XATLAS_FAULT", "segv")  # xatlas's child crashes
-    code = main(["batch", str(path), "--out", str(tmp_path / "out"), "--workers", "2",
-                 "--quiet"])
+def test_a_failing_variant_is_recorded_and_the_others_finish(failing_batch):
+    code, err, batch_dir = failing_batch
     assert code == 1
-    err = capsys.readouterr().err.splitlines()
-    doc = batch_doc(tmp_path / "out" / "fam")
+    doc = batch_doc(batch_dir)
     failed = [r for r in doc["variants"] if r["status"] == "failed"]
     built = [r for r in doc["variants"] if r["status"] == "built"]
     assert [r["values"]["uv.method"] for r in failed] == ["xatlas", "xatlas"]
@@ -183,10 +157,11 @@ def test_a_failing_variant_is_recorded_and_the_others_finish(tmp_path, monkeypat
     for r in failed:
         assert r["error"].startswith("uv: xatlas crashed") and "\n" not in r["error"]
         assert r["files"] == {} and r["faces"] is None
-        assert not (tmp_path / "out" / "fam" / r["name"]).exists()
+        assert not (batch_dir / r["name"]).exists()
         assert f"hairgen: variant {r['id']} failed: {r['error']}" in err
     assert len(err) == 2
-    assert temporary_folders(tmp_path / "out" / "fam") == []
+    assert doc["counts"] == {"variants": 4, "built": 2, "reused": 0, "failed": 2}
+    assert temporary_folders(batch_dir) == []
 
 
 def test_an_invalid_variant_exits_2_before_anything_is_written(tmp_path, capsys):

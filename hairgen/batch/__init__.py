@@ -74,8 +74,7 @@ def batch(cfg, out: str | Path = "out", *, workers: int | None = None,
         if progress:
             progress(records[i], len(variants))
     position = {v.id: i for i, v in enumerate(variants)}
-    if todo:
-        batch_dir.mkdir(parents=True, exist_ok=True)
+    if todo:  # (write_folder makes batch_dir with the first variant: nothing is written before)
         if scheduler:
             results = cluster.run(todo, batch_dir, scheduler, preview)
         else:

@@ -1,0 +1,89 @@
+"""index.html (SPEC §9) in a real browser: headless Chromium (Debian's `chromium`) driven by
+Playwright, from file:// with the network off: every card, every image loaded, sorting."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from playwright.sync_api import sync_playwright
+
+from tests.batch_fixtures import batch_doc
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+# As root in a container, with nothing reaching out to the network (the page needs none).
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        yield browser
+        browser.close()
+
+
+def open_page(browser, batch_dir):
+    context = browser.new_context(offline=True)
+    page = context.new_page()
+    requests = []
+    page.on("request", lambda r: requests.append(r.url))
+    page.goto((batch_dir / "index.html").as_uri())
+    page.wait_for_load_state("load")
+    return page, requests
+
+
+def card_ids(page) -> list[str]:
+    return page.eval_on_selector_all("#cards .card", "cards => cards.map(c => c.id.slice(2))")
+
+
+def test_every_variant_has_a_card_with_its_preview_loaded(browser, grid_batch):
+    _, batch_dir = grid_batch
+    doc = batch_doc(batch_dir)
+    page, requests = open_page(browser, batch_dir)
+    assert card_ids(page) == [r["id"] for r in doc["variants"]]
+    loaded = page.eval_on_selector_all(
+        "#cards .card img", "imgs => imgs.map(i => i.complete && i.naturalWidth > 0)")
+    assert loaded == [True] * 4
+    assert all(url.startswith("file://") for url in requests)  # no server, no network
+    for r in doc["variants"]:
+        card = page.locator(f"#v-{r['id']}")
+        text = card.inner_text()
+        assert r["id"] in text and str(r["faces"]) in text and "built" in text
+        for key in doc["keys"]:
+            assert f"{r['values'][key]:g}" in text
+        links = card.locator("a").evaluate_all("as => as.map(a => [a.textContent, a.href])")
+        assert [label for label, _ in links] == ["GLB", "USD", "OBJ"]
+        for _, href in links:
+            assert (batch_dir / r["name"] / href.rsplit("/", 1)[1]).is_file()
+
+
+def test_sorting_by_a_varied_value_reorders_the_cards(browser, grid_batch):
+    _, batch_dir = grid_batch
+    doc = batch_doc(batch_dir)
+    page, _ = open_page(browser, batch_dir)
+    ids = [r["id"] for r in doc["variants"]]
+    freq = {r["id"]: r["values"]["displacement.waves[0].freq"] for r in doc["variants"]}
+    page.select_option("#sort-key", label="displacement.waves[0].freq")
+    expected = sorted(ids, key=lambda i: (freq[i], ids.index(i)))
+    assert card_ids(page) == expected != ids
+    page.click("#sort-order")  # descending
+    assert card_ids(page) == sorted(ids, key=lambda i: (-freq[i], ids.index(i)))
+    page.select_option("#sort-key", label="id")
+    assert card_ids(page) == sorted(ids, reverse=True)
+
+
+def test_a_failed_variant_shows_its_error(browser, failing_batch):
+    _, _, batch_dir = failing_batch
+    doc = batch_doc(batch_dir)
+    page, _ = open_page(browser, batch_dir)
+    for r in doc["variants"]:
+        card = page.locator(f"#v-{r['id']}")
+        if r["status"] == "failed":
+            assert "failed" in card.get_attribute("class")
+            assert card.locator(".error").inner_text() == r["error"]
+            assert card.locator("img").count() == 0
+        else:
+            assert card.locator(".error").count() == 0
+            assert card.locator("img").evaluate("i => i.naturalWidth > 0")
