@@ -693,3 +693,75 @@ def _gib(n):
 
 def _loadstr(load):
     return "-" if not load else " ".join(f"{x:.2f}" for x in load)
+
+
+# --------------------------------------------------------------------------------------------
+# Batches (SPEC §9): variants per minute
+
+BATCH_TARGET_PER_MINUTE = 24.0  # locally, default size, this 2-core machine
+DASK_TOLERANCE = 0.15  # a Dask run within 15 % of the local one
+
+
+def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
+                progress: Callable[[str], None] | None = None) -> dict:
+    """Variants per minute of a batch of `count` seed variants of the config: on the local pool
+    with 1 and with 2 workers, and on a 2-worker local Dask cluster (processes, one thread
+    each). Each run starts its workers cold, as a batch does; the Dask cluster is started before
+    its run is timed (an existing cluster, SPEC §9), its workers importing hairgen on their first
+    variant as the local ones do."""
+    from hairgen.batch import batch
+    from hairgen.config import load_config, resolved_dict, validate_data
+
+    say = progress or (lambda message: None)
+    base = load_config(config_path, overrides=list(overrides))
+    data = resolved_dict(base)
+    data["variants"] = {"count": count}
+    cfg = validate_data(data, str(config_path))
+    with tempfile.TemporaryDirectory(prefix="hairgen-bench-batch-") as tmp:
+        out = Path(out_dir or tmp)
+        runs = {}
+
+        def timed(label, **how):
+            say(f"batch of {count} variants: {label}")
+            start = time.perf_counter()
+            records = batch(cfg, out / label.replace(" ", "-"), force=True, **how)
+            seconds = time.perf_counter() - start
+            failed = [r for r in records if r["status"] != "built"]
+            if failed:
+                raise BuildError(f"bench: batch ({label}): {failed[0]['error']}")
+            runs[label] = {"variants": count, "seconds": round(seconds, 3),
+                           "per_minute": round(60.0 * count / seconds, 2),
+                           "build_seconds": _median([r["seconds"] for r in records])}
+
+        timed("local 1 worker", workers=1)
+        timed("local 2 workers", workers=2)
+        from distributed import LocalCluster
+
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster:
+            timed("dask 2 workers", scheduler=cluster.scheduler_address)
+    best_local = max(runs["local 1 worker"]["per_minute"], runs["local 2 workers"]["per_minute"])
+    dask = runs["dask 2 workers"]["per_minute"]
+    return {"config": str(config_path), "count": count, "runs": runs,
+            "targets": [
+                {"name": "batch, local", "measured": best_local,
+                 "target": BATCH_TARGET_PER_MINUTE, "unit": "variants/min", "at_most": False,
+                 "ok": best_local >= BATCH_TARGET_PER_MINUTE, "note": None},
+                {"name": "batch, Dask within 15 % of local", "measured": dask,
+                 "target": round(best_local * (1 - DASK_TOLERANCE), 2), "unit": "variants/min",
+                 "at_most": False, "ok": dask >= best_local * (1 - DASK_TOLERANCE),
+                 "note": None}]}
+
+
+def format_batch_text(report: dict) -> str:
+    lines = [f"hairgen bench --batch {report['count']}: {report['config']}",
+             f"  {'run':<18} {'variants':>8} {'wall s':>8} {'per minute':>11} "
+             f"{'median build s':>15}"]
+    for label, r in report["runs"].items():
+        lines.append(f"  {label:<18} {r['variants']:8d} {r['seconds']:8.2f} {r['per_minute']:11.2f}"
+                     f" {r['build_seconds']:15.3f}")
+    lines.append("targets:")
+    for t in report["targets"]:
+        lines.append(f"  {_ok(t['ok']):<4} {t['name']:<36} {t['measured']:10.2f} variants/min"
+                     f"  >= {t['target']:g}")
+    return "\n".join(lines) + "\n"

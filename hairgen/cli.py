@@ -68,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     bn.add_argument("--scale", default="", metavar="K,K,...",
                     help="also build at about K times the vertices, e.g. 0.25,1,4")
     bn.add_argument("--json", action="store_true", help="print the report as JSON")
+    bn.add_argument("--batch", type=_positive, default=None, metavar="N",
+                    help="instead: variants per minute of a batch of N variants (local pool "
+                    "with 1 and 2 workers, a 2-worker local Dask cluster)")
     bn.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                     help="override one config key")
     return p
@@ -243,10 +246,15 @@ def _bench(args) -> int:
     if sys.stderr.isatty():
         def say(message):
             print(f"  {message} ...", file=sys.stderr, flush=True)
-    report = bench.run(args.config, repeat=args.repeat, scales=scales, overrides=args.overrides,
-                       progress=say)
+    if args.batch:
+        report = bench.batch_rates(args.config, args.batch, args.overrides, progress=say)
+        text = bench.format_batch_text
+    else:
+        report = bench.run(args.config, repeat=args.repeat, scales=scales,
+                           overrides=args.overrides, progress=say)
+        text = bench.format_text
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))
     else:
-        print(bench.format_text(report), end="")
+        print(text(report), end="")
     return 0
