@@ -30,7 +30,7 @@ another library pass takes the rest from the interior. The pole stays a vertex (
 Both libraries are single-threaded: from `_TWO_CORES_FACES` on, the cap and the back are
 decimated at once, one in a forked process (`_on_two_cores`), which then also samples the
 deviation while this process carries (part, u, v) over by closest-point projection onto the
-full-resolution surface (`_closest`, a local search started from a nearby original vertex).
+full-resolution surface (`hairgen.closest`, a local search from a nearby original vertex).
 """
 
 from __future__ import annotations
@@ -40,10 +40,10 @@ from typing import Callable
 
 import numpy as np
 
+from hairgen.closest import Projection, Surface, closest
 from hairgen.errors import BuildError
-from hairgen.jit import Kernel
-from hairgen.mesh import (BACK, CAP, Mesh, face_normals, faces_round, is_disk, scatter_sum,
-                          topology, vertex_normals)
+from hairgen.mesh import (BACK, CAP, Mesh, face_normals, is_disk, scatter_sum, topology,
+                          vertex_normals)
 
 # Removing a boundary vertex may cut the loop by at most this fraction of the new edge's length
 # (a 0.1 m rim is cut by 0.3 % at 50k faces; 0.05 is an arc turning 23° per edge). Where that
@@ -173,7 +173,7 @@ def _finish(full, dec, dropped, target, boundary_budget, run, method, helper, re
                          parallel=False)
     else:
         helper.submit(_sampled_deviation, P, G, dec.owner, seed)
-    proj = _closest(full.surface, P, dec.nearest_original(full.X))
+    proj = closest(full.surface, P, dec.nearest_original(full.X))
     part, u, v = _transfer(full, proj)
     inverted = int(np.count_nonzero(_inverted(P, G, dec.owner, full.reference_normals)))
     out = Mesh(vertices=P, faces=G, normals=normals, part=part, u=u, v=v)
@@ -224,7 +224,7 @@ def _keep_pole(dec: "_Decimated", full: "_Full") -> str:
         dec.orig[k] = pole
         return "moved"
     # Insert: the pole's closest point on the decimated surface says which face (or edge).
-    proj = _closest(_Surface(P, G), at[None], np.array([k]))
+    proj = closest(Surface(P, G), at[None], np.array([k]))
     f, w = int(proj.face[0]), proj.bary[0]
     tri = G[f]
     n = len(P)
@@ -288,7 +288,8 @@ def _extent(X: np.ndarray) -> np.ndarray:
 class _Full:
     """The full-resolution reference: X (V, 3) m, F (F, 3), normals (V, 3), part/u/v or None,
     loop (L,) its boundary vertices in order, loop_pos (V,) each vertex's place in loop (-1 off
-    the boundary), surface for closest points."""
+    the boundary), surface for closest points, cols F's three columns, contiguous
+    (per-corner lookups over a million faces are faster on them)."""
 
     X: np.ndarray
     F: np.ndarray
@@ -298,7 +299,8 @@ class _Full:
     v: np.ndarray | None
     loop: np.ndarray
     loop_pos: np.ndarray
-    surface: "_Surface"
+    surface: Surface
+    cols: list[np.ndarray]
 
     @staticmethod
     def of(mesh: Mesh) -> "_Full":
@@ -308,8 +310,10 @@ class _Full:
         loop = _boundary_loop(F, len(X))
         pos = np.full(len(X), -1, np.int64)
         pos[loop] = np.arange(len(loop))
+        surface = Surface(X, F)
+        cols = [np.ascontiguousarray(surface.F[:, k]) for k in range(3)]
         return _Full(X, F, normals, mesh.part if has_uv else None, mesh.u if has_uv else None,
-                     mesh.v if has_uv else None, loop, pos, _Surface(X, F))
+                     mesh.v if has_uv else None, loop, pos, surface, cols)
 
     @property
     def reference_normals(self) -> np.ndarray | None:
@@ -420,7 +424,7 @@ def _thin_crown(full: "_Full", budget: int) -> _Crown | None:
     inner = np.zeros(len(X), bool)
     inner[pole] = True
     inner[rings[:k].ravel()] = True
-    a, b, c = full.surface.cols
+    a, b, c = full.cols
     touch = inner[a] | inner[b] | inner[c]
     allowed = inner.copy()
     allowed[rings[k]] = True
@@ -520,7 +524,7 @@ def _crown_rings(full: "_Full"):
     if k == 0:
         return None
     # Orientation of the grid's pole fan: does (pole, a, b) run with increasing u?
-    at, col = next((k, c) for k, c in enumerate(full.surface.cols) if np.any(c == pole))
+    at, col = next((k, c) for k, c in enumerate(full.cols) if np.any(c == pole))
     fan = F[int(np.argmax(col == pole))]
     a, b = fan[(at + 1) % 3], fan[(at + 2) % 3]
     increasing = bool((u[b] - u[a]) % 1.0 < 0.5)
@@ -657,7 +661,7 @@ def _on_two_cores(full: "_Full", budget: int, target: int, run,
     the caller closes it) and the number of crown vertices dropped.
     """
     X = full.X
-    a, b, c = full.surface.cols
+    a, b, c = full.cols
     if full.part is not None:
         # Along the strands, root to tip (v on the cap, 1 + v on the back), the part with the
         # crown taking what its thinning will remove on top of half the faces, less its
@@ -1330,143 +1334,6 @@ def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p - (a + s[:, None] * ab), axis=1)
 
 
-# --------------------------------------------------------------------------------------------
-# Closest points
-
-
-def _closest_on_triangle(px, py, pz, X, a, b, c):
-    """Barycentric coordinates (wa, wb, wc) of the point of triangle X[a], X[b], X[c] closest
-    to (px, py, pz): the Voronoi-region walk of Ericson, Real-Time Collision Detection §5.1.5.
-    A coordinate is exactly 0 when the point lies on the opposite edge; a degenerate triangle's
-    0/0 gives 1/3 (compiled: a helper of _closest_kernel)."""
-    ax, ay, az = X[a, 0], X[a, 1], X[a, 2]
-    abx, aby, abz = X[b, 0] - ax, X[b, 1] - ay, X[b, 2] - az
-    acx, acy, acz = X[c, 0] - ax, X[c, 1] - ay, X[c, 2] - az
-    apx, apy, apz = px - ax, py - ay, pz - az
-    d1 = abx * apx + aby * apy + abz * apz
-    d2 = acx * apx + acy * apy + acz * apz
-    if d1 <= 0.0 and d2 <= 0.0:
-        return 1.0, 0.0, 0.0
-    bpx, bpy, bpz = px - X[b, 0], py - X[b, 1], pz - X[b, 2]
-    d3 = abx * bpx + aby * bpy + abz * bpz
-    d4 = acx * bpx + acy * bpy + acz * bpz
-    if d3 >= 0.0 and d4 <= d3:
-        return 0.0, 1.0, 0.0
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        t = d1 / (d1 - d3) if d1 != d3 else 1.0 / 3.0
-        return 1.0 - t, t, 0.0
-    cpx, cpy, cpz = px - X[c, 0], py - X[c, 1], pz - X[c, 2]
-    d5 = abx * cpx + aby * cpy + abz * cpz
-    d6 = acx * cpx + acy * cpy + acz * cpz
-    if d6 >= 0.0 and d5 <= d6:
-        return 0.0, 0.0, 1.0
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        t = d2 / (d2 - d6) if d2 != d6 else 1.0 / 3.0
-        return 1.0 - t, 0.0, t
-    va = d3 * d6 - d5 * d4
-    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
-        den = (d4 - d3) + (d5 - d6)
-        t = (d4 - d3) / den if den != 0.0 else 1.0 / 3.0
-        return 0.0, 1.0 - t, t
-    den = va + vb + vc
-    if den == 0.0:
-        return 1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0
-    v, w = vb / den, vc / den
-    return 1.0 - v - w, v, w
-
-
-def _closest_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2):
-    """The local search of `_closest`, one query at a time: face (n,), bary (n, 3) and dist2
-    (n,) are filled in (left as given where the search found no face)."""
-    search = np.empty(3, np.int64)
-    for q in range(queries.shape[0]):
-        px, py, pz = queries[q, 0], queries[q, 1], queries[q, 2]
-        search[0] = seeds[q]
-        searched = 1
-        for _ in range(rounds):
-            best, found = np.inf, -1
-            b0 = b1 = b2 = 0.0
-            for s in range(searched):
-                v = search[s]
-                for j in range(start[v], start[v + 1]):
-                    f = faces_of[j]
-                    a, b, c = F[f, 0], F[f, 1], F[f, 2]
-                    w0, w1, w2 = _closest_on_triangle(px, py, pz, X, a, b, c)
-                    dx = w0 * X[a, 0] + w1 * X[b, 0] + w2 * X[c, 0] - px
-                    dy = w0 * X[a, 1] + w1 * X[b, 1] + w2 * X[c, 1] - py
-                    dz = w0 * X[a, 2] + w1 * X[b, 2] + w2 * X[c, 2] - pz
-                    d = dx * dx + dy * dy + dz * dz
-                    if d < best:  # ties: the first face seen
-                        best, found, b0, b1, b2 = d, f, w0, w1, w2
-            if found < 0 or not best < dist2[q]:
-                break
-            dist2[q], face[q] = best, found
-            bary[q, 0], bary[q, 1], bary[q, 2] = b0, b1, b2
-            # Done where the point has weight at a search vertex (inside the face, or on an
-            # edge or vertex whose faces were all seen: a local minimum); else go round the
-            # best face's corners.
-            weight = 0.0
-            for k, w in ((0, b0), (1, b1), (2, b2)):
-                for s in range(searched):
-                    if F[found, k] == search[s] and w > weight:
-                        weight = w
-            if weight > 0.0:
-                break
-            for k in range(3):
-                search[k] = F[found, k]
-            searched = 3
-
-
-_closest_search = Kernel(_closest_kernel, helpers=(_closest_on_triangle,))
-
-
-@dataclass
-class _Projection:
-    """Closest points of queries (n, 3) on a reference mesh: face (n,), bary (n, 3), dist (n,) m."""
-
-    face: np.ndarray
-    bary: np.ndarray
-    dist: np.ndarray
-
-
-class _Surface:
-    """A mesh closest points are searched on: X (V, 3), F (F, 3), F's columns (contiguous), and
-    the faces round each vertex (CSR, made on first use)."""
-
-    def __init__(self, X: np.ndarray, F: np.ndarray):
-        self.X = np.ascontiguousarray(X, np.float64)
-        self.F = np.ascontiguousarray(F, np.int64)
-        self.cols = [np.ascontiguousarray(self.F[:, k]) for k in range(3)]
-        self._round = None
-
-    def faces_round(self) -> tuple[np.ndarray, np.ndarray]:
-        """`mesh.faces_round` of this surface, made once."""
-        if self._round is None:
-            self._round = faces_round(self.F, len(self.X))
-        return self._round
-
-
-def _closest(surface: _Surface, queries: np.ndarray, start: np.ndarray,
-             rounds: int = 8) -> _Projection:
-    """Closest points of `queries` (n, 3) on the surface, searched locally from `start` (n,)
-    vertex ids: the best face around the search vertices; done if the closest point on it has
-    a non-zero coordinate at one of them (it is then inside the face, or on an edge or vertex
-    all of whose faces were seen: a local minimum of the distance); else search again around
-    the best face's corners. At most `rounds` rounds (a few queries at a million-face mesh's
-    needle-thin crown need them), and only while the distance falls."""
-    n = len(queries)
-    face = np.zeros(n, np.int64)
-    bary = np.zeros((n, 3))
-    dist2 = np.full(n, np.inf)
-    first, faces = surface.faces_round()
-    _closest_search(surface.X, surface.F, first, faces,
-                    np.ascontiguousarray(queries, np.float64),
-                    np.ascontiguousarray(start, np.int64), int(rounds), face, bary, dist2)
-    return _Projection(face, bary, np.sqrt(dist2))
-
-
 def _kdtree_nearest(X: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Nearest vertex of X to each query (for methods that do not say which vertices merged)."""
     from scipy.spatial import cKDTree
@@ -1474,7 +1341,7 @@ def _kdtree_nearest(X: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return cKDTree(X).query(Q)[1].astype(np.int64)
 
 
-def _transfer(full: _Full, proj: _Projection):
+def _transfer(full: _Full, proj: Projection):
     """part (n,) int8, u (n,), v (n,) at each closest point (None where the mesh has none).
 
     Conventions of mesh.py: joint vertices are CAP with v = 1, the pole's u is 0. u is
@@ -1515,7 +1382,7 @@ def _transfer(full: _Full, proj: _Projection):
 def _zero_deviation(full: _Full) -> dict:
     """The deviation report of a mesh left as it was."""
     zero = np.zeros(1)
-    return _deviation(full, _Projection(np.zeros(1, np.int64), np.zeros((1, 3)), zero),
+    return _deviation(full, Projection(np.zeros(1, np.int64), np.zeros((1, 3)), zero),
                       {"d_dec": zero, "area_d": np.ones(1), "d_full": zero,
                        "area_f": np.ones(1)}) | {"deviation_samples": 0}
 
@@ -1544,15 +1411,15 @@ def _sampled_deviation(full: _Full, P: np.ndarray, G: np.ndarray, owner: np.ndar
     # decimated -> full, started from the nearest original vertex merged into the face's corners
     # (the corners' own closest points can be many needle-thin crown triangles away).
     f, bary, pts, area_d = _sample_faces(P, G, n, rng)
-    d_dec = _closest(full.surface, pts, dec.nearest_member(full.X, pts, G[f])).dist
+    d_dec = closest(full.surface, pts, dec.nearest_member(full.X, pts, G[f])).dist
     # full -> decimated, started from the decimated vertex the original one merged into.
     f, bary, pts, area_f = _sample_faces(full.X, full.F, n, rng)
     start = owner[full.F[f, np.argmax(bary, axis=1)]]
-    d_full = _closest(_Surface(P, G), pts, start, rounds=16).dist
+    d_full = closest(Surface(P, G), pts, start, rounds=16).dist
     return {"d_dec": d_dec, "area_d": area_d, "d_full": d_full, "area_f": area_f}
 
 
-def _deviation(full: _Full, proj: _Projection, sampled: dict) -> dict:
+def _deviation(full: _Full, proj: Projection, sampled: dict) -> dict:
     """The report of SPEC §4: max and RMS of the sampled distances in both directions (plus
     every decimated vertex's distance, proj) in metres and as a fraction of the full mesh's
     bounding-box diagonal."""

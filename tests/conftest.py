@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from hairgen.config import Config
+from hairgen.mesh import face_normals
 
 
 def small_config(**sections) -> Config:
@@ -54,3 +55,13 @@ def vector_points():
     """(case, point) pairs of tests/vectors/displacement.json, a copy of shared/vectors/."""
     cases = json.loads((Path(__file__).parent / "vectors" / "displacement.json").read_text())
     return [(c, p) for c in cases["cases"] for p in c["points"]]
+
+
+def surface_samples(mesh, n: int, rng) -> np.ndarray:
+    """(n, 3) points drawn uniformly over the surface of a Mesh (faces by area)."""
+    area = np.linalg.norm(face_normals(mesh.vertices, mesh.faces), axis=1)
+    f = rng.choice(len(mesh.faces), n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    w = np.stack([1 - s, s * (1 - r2), s * r2], axis=1)
+    return np.einsum("ij,ijk->ik", w, mesh.vertices[mesh.faces[f]])

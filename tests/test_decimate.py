@@ -13,7 +13,7 @@ from hairgen import surfaces
 from hairgen.config import Decimate
 from hairgen.errors import BuildError
 from hairgen.mesh import BACK, CAP, Mesh, edges_with_counts, face_normals, is_disk, topology
-from tests.conftest import WAVY, small_config, welded
+from tests.conftest import WAVY, small_config, surface_samples, welded
 
 METHODS = ["fast-simplification", "pymeshlab"]
 FLAT = {"alpha": 0.0}
@@ -194,40 +194,6 @@ def independent_distances(points: np.ndarray, mesh: Mesh) -> np.ndarray:
         q = closest_point(tri, np.repeat(p[None], len(tri), axis=0))
         out[i] = np.linalg.norm(q - p, axis=1).min()
     return out
-
-
-def surface_samples(mesh: Mesh, n: int, rng) -> np.ndarray:
-    area = np.linalg.norm(face_normals(mesh.vertices, mesh.faces), axis=1)
-    f = rng.choice(len(mesh.faces), n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    s = np.sqrt(r1)
-    w = np.stack([1 - s, s * (1 - r2), s * r2], axis=1)
-    return np.einsum("ij,ijk->ik", w, mesh.vertices[mesh.faces[f]])
-
-
-def test_the_closest_point_search_finds_what_brute_force_finds():
-    """dec._closest, a compiled local search, against trimesh's point-triangle closest point
-    over every face: points near the wavy shell (on it, a little off it either way, and on
-    the crown's thin triangles), started from a vertex of a face near each."""
-    from trimesh.triangles import closest_point
-
-    full = full_mesh("wavy")
-    X, F = full.vertices, full.faces
-    rng = np.random.default_rng(5)
-    on = surface_samples(full, 300, rng)
-    normal = rng.normal(size=on.shape)
-    queries = on + 0.002 * rng.uniform(-1, 1, (len(on), 1)) * normal / np.linalg.norm(
-        normal, axis=1, keepdims=True)
-    start = np.argmin(((X[None, :, :] - queries[:, None, :]) ** 2).sum(axis=2), axis=1)
-    proj = dec._closest(dec._Surface(X, F), queries, start)
-    tri = X[F]
-    brute = np.array([np.linalg.norm(closest_point(tri, np.repeat(q[None], len(F), 0)) - q,
-                                     axis=1).min() for q in queries])
-    assert np.allclose(proj.dist, brute, rtol=0, atol=1e-12)
-    # The face and barycentric coordinates found give that point.
-    at = np.einsum("ij,ijk->ik", proj.bary, tri[proj.face])
-    assert np.allclose(np.linalg.norm(at - queries, axis=1), proj.dist, rtol=0, atol=1e-12)
-    assert np.all(proj.bary >= 0) and np.allclose(proj.bary.sum(axis=1), 1.0)
 
 
 @pytest.mark.parametrize("method", METHODS)
