@@ -11,6 +11,11 @@ from hypothesis import strategies as st
 from hairgen import decimate as dec
 from hairgen import surfaces
 from hairgen.config import Decimate
+from hairgen.decimate import deviation, libraries, two_cores
+from hairgen.decimate.boundary import CHORD_TOLERANCE, require_boundary_kept
+from hairgen.decimate.crown import thin_crown
+from hairgen.decimate.meshes import Decimated, Full, boundary_loop, prepare
+from hairgen.decimate.orientation import INWARD_COS
 from hairgen.errors import BuildError
 from hairgen.mesh import BACK, CAP, Mesh, edges_with_counts, face_normals, is_disk, topology
 from tests.conftest import WAVY, small_config, surface_samples, welded
@@ -43,7 +48,7 @@ def decimated(shape: str, method: str, target: int | None = None, ratio: float |
 
 
 def boundary_vertices(mesh: Mesh) -> np.ndarray:
-    """Independently of decimate.py: the vertices of edges used by one face."""
+    """Independently of hairgen.decimate: the vertices of edges used by one face."""
     edges, counts = edges_with_counts(mesh.faces)
     return np.unique(edges[counts == 1])
 
@@ -116,7 +121,7 @@ def test_the_boundary_loop_does_not_creep(method):
     d = np.linalg.norm(loop_full[:, None] - (a + s[..., None] * ab), axis=2).min(axis=1)
     assert d.max() == pytest.approx(report["boundary_chord_m"], rel=1e-9, abs=1e-15)
     edge = np.linalg.norm(ab, axis=1).max()
-    assert d.max() <= dec._CHORD_TOLERANCE * edge
+    assert d.max() <= CHORD_TOLERANCE * edge
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -126,7 +131,7 @@ def test_faces_face_outward(method):
     c = out.vertices[out.faces].mean(axis=1)
     cos = np.einsum("ij,ij->i", n, outward(c)) / np.linalg.norm(n, axis=1) / np.linalg.norm(
         outward(c), axis=1)
-    assert np.all(cos > dec._INWARD_COS)
+    assert np.all(cos > INWARD_COS)
     assert np.median(cos) > 0.9
     np.testing.assert_allclose(np.linalg.norm(out.normals, axis=1), 1, atol=1e-12)
     assert np.all(np.einsum("ij,ij->i", out.normals, outward(out.vertices)) > 0)
@@ -154,6 +159,29 @@ def test_same_input_and_seed_give_the_same_mesh():
     for field in ("vertices", "faces", "normals", "part", "u", "v"):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field
     assert ra == rb
+
+
+@pytest.mark.parametrize("two_cores_from", [10**9, 1000])
+def test_simplify_gives_the_final_geometry_and_finish_the_rest(monkeypatch, two_cores_from):
+    """The pipeline renders the preview from simplify's geometry while finish runs: it is the
+    decimated mesh's own vertices, faces and normals, and the two calls make what decimate
+    makes (also with the helper process open between them)."""
+    monkeypatch.setattr(two_cores, "FROM_FACES", two_cores_from)
+    full, cfg = full_mesh("wavy"), Decimate(target_faces=700)
+    rng = np.random.default_rng(5)
+    geometry, simplified = dec.simplify(full, cfg, rng)
+    assert (simplified.helper is not None and simplified.helper.child is not None) == (
+        two_cores_from == 1000)
+    out, report = dec.finish(simplified, rng)
+    for field in ("vertices", "faces", "normals"):
+        assert np.array_equal(getattr(geometry, field), getattr(out, field)), field
+    assert geometry.part is None and out.part is not None
+    if simplified.helper is not None:
+        assert not simplified.helper.child.is_alive()  # finish closed it
+    same, same_report = dec.decimate(full, cfg, np.random.default_rng(5))
+    for field in ("vertices", "faces", "normals", "part", "u", "v"):
+        assert np.array_equal(getattr(out, field), getattr(same, field)), field
+    assert report == same_report
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -185,7 +213,7 @@ def test_any_small_grid_stays_a_disk(segments, cap_rings, back_rings, fraction, 
 
 def independent_distances(points: np.ndarray, mesh: Mesh) -> np.ndarray:
     """Brute force (every point against every triangle) with trimesh's point-triangle closest
-    point, an implementation independent of decimate.py."""
+    point, an implementation independent of hairgen.closest."""
     from trimesh.triangles import closest_point
 
     tri = mesh.vertices[mesh.faces]
@@ -212,7 +240,7 @@ def test_deviation_agrees_with_an_independent_measurement(method):
     assert report["bbox_diagonal_m"] == pytest.approx(diag, rel=1e-12)
     assert report["deviation_max_fraction"] == pytest.approx(report["deviation_max_m"] / diag)
     assert report["deviation_rms_fraction"] == pytest.approx(report["deviation_rms_m"] / diag)
-    assert report["deviation_samples"] > 2 * dec._DEVIATION_SAMPLES
+    assert report["deviation_samples"] > 2 * deviation.SAMPLES
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -327,8 +355,8 @@ def test_part_comes_from_the_triangle_and_the_pole_has_u_zero():
 
 def test_the_crown_is_thinned_with_original_vertices_only():
     full = full_mesh("crown-heavy")
-    crown = dec._thin_crown(dec._Full.of(full), 0)
-    prep = dec._prepare(dec._Full.of(full), crown)
+    crown = thin_crown(Full.of(full), 0)
+    prep = prepare(Full.of(full), crown)
     assert crown.removed > 0 and len(prep.faces) == crown.faces < len(full.faces)
     thinned = Mesh(vertices=prep.X, faces=prep.faces)
     assert is_disk(topology(thinned))
@@ -343,7 +371,7 @@ def test_the_crown_is_thinned_with_original_vertices_only():
     counts = [np.count_nonzero(v == r) for r in rings[:6]]
     assert counts == sorted(counts) and counts[0] < counts[-1]
     # It is skipped where it would undercut the budget.
-    assert dec._thin_crown(dec._Full.of(full), len(full.faces)) is None
+    assert thin_crown(Full.of(full), len(full.faces)) is None
 
 
 FOLDING = small_config(sampling={"segments": 8, "cap_rings": 20, "back_rings": 20},
@@ -352,8 +380,8 @@ FOLDING = small_config(sampling={"segments": 8, "cap_rings": 20, "back_rings": 2
 
 def prepared(full: Mesh, budget: int):
     """The library's input as decimate makes it (the crown thinned)."""
-    structure = dec._Full.of(full)
-    return dec._prepare(structure, dec._thin_crown(structure, budget))
+    structure = Full.of(full)
+    return prepare(structure, thin_crown(structure, budget))
 
 
 def test_folds_fast_simplification_makes_are_undone():
@@ -364,12 +392,12 @@ def test_folds_fast_simplification_makes_are_undone():
 
     full = welded(FOLDING)[0]
     prep = prepared(full, 100)
-    scale = dec._edge_length_scale(prep.X, prep.faces, 100)
+    scale = libraries._edge_length_scale(prep.X, prep.faces, 100)
     points, faces = fast_simplification.simplify(
         np.ascontiguousarray(prep.X * scale), prep.faces.astype(np.int32), target_count=100,
         preserve_border=True)
     assert not is_disk(topology(Mesh(vertices=points, faces=np.asarray(faces, np.int64))))
-    mended = dec._fast_simplification(prep, 100)
+    mended = libraries.fast_simplification_pass(prep, 100)
     assert mended.undone > 0
     assert is_disk(topology(Mesh(vertices=mended.points, faces=mended.faces)))
     out, report = dec.decimate(full, Decimate(target_faces=100), np.random.default_rng(0))
@@ -379,23 +407,23 @@ def test_folds_fast_simplification_makes_are_undone():
 def test_when_folds_cannot_be_mended_the_build_fails(monkeypatch):
     full = welded(FOLDING)[0]
     prep = prepared(full, 100)
-    original = dec._undo_folds
+    original = libraries._undo_folds
     # The same mending, allowed no rounds.
-    monkeypatch.setattr(dec, "_undo_folds", lambda *args: original(*args, rounds=0))
+    monkeypatch.setattr(libraries, "_undo_folds", lambda *args: original(*args, rounds=0))
     with pytest.raises(BuildError, match="fast-simplification folded"):
-        dec._fast_simplification(prep, 100)
+        libraries.fast_simplification_pass(prep, 100)
 
 
 def test_a_boundary_the_method_moved_is_a_build_error():
     full = full_mesh("wavy")
     moved = full.vertices.copy()
-    loop = dec._boundary_loop(full.faces, len(moved))
+    loop = boundary_loop(full.faces, len(moved))
     moved[loop[3]] += 1e-9
-    result = dec._Decimated(moved, full.faces.copy(), np.arange(len(moved)),
+    result = Decimated(moved, full.faces.copy(), np.arange(len(moved)),
                             np.arange(len(moved)))
     with pytest.raises(BuildError, match="moved the boundary"):
-        dec._require_boundary_kept(result, full.vertices, loop, "pymeshlab")
-    dec._require_boundary_kept(result.__class__(full.vertices.copy(), full.faces.copy(),
+        require_boundary_kept(result, full.vertices, loop, "pymeshlab")
+    require_boundary_kept(result.__class__(full.vertices.copy(), full.faces.copy(),
                                                 np.arange(len(moved)), np.arange(len(moved))),
                                full.vertices, loop, "pymeshlab")
 
@@ -418,11 +446,12 @@ def test_a_mesh_that_is_not_a_disk_is_refused():
 @pytest.mark.parametrize("method", METHODS)
 def test_parts_on_two_cores_join_into_the_same_disk_as_one_after_the_other(method):
     full = full_mesh("crown-heavy")
-    structure = dec._Full.of(full)
-    run = dec._fast_simplification if method == "fast-simplification" else dec._pymeshlab
+    structure = Full.of(full)
+    run = (libraries.fast_simplification_pass if method == "fast-simplification"
+           else libraries.pymeshlab_pass)
     results = []
     for parallel in (True, False):
-        joined, helper, dropped = dec._on_two_cores(structure, 1300, 1300, run, parallel)
+        joined, helper, dropped = two_cores.decimate_in_parts(structure, 1300, 1300, run, parallel)
         assert (helper.child is not None) == parallel  # a forked process, or none
         helper.close()
         results.append((joined, dropped))
@@ -433,23 +462,23 @@ def test_parts_on_two_cores_join_into_the_same_disk_as_one_after_the_other(metho
     out = Mesh(vertices=a.points, faces=a.faces)
     assert is_disk(topology(out))
     assert len(a.faces) == pytest.approx(1300, abs=2)
-    dec._require_boundary_kept(a, structure.X, structure.loop, method)
+    require_boundary_kept(a, structure.X, structure.loop, method)
     # Every original vertex belongs to a decimated point.
     assert a.owner.min() >= 0 and a.owner.max() < len(a.points)
 
 
 def test_decimate_uses_two_cores_for_big_meshes(monkeypatch):
-    # Count the calls of the real _on_two_cores: the threshold decides the path.
+    # Count the calls of the real decimate_in_parts: the threshold decides the path.
     calls = []
-    on_two_cores = dec._on_two_cores
-    monkeypatch.setattr(dec, "_on_two_cores", lambda *a: calls.append(1) or on_two_cores(*a))
-    monkeypatch.setattr(dec, "_TWO_CORES_FACES", 1000)
+    in_parts = two_cores.decimate_in_parts
+    monkeypatch.setattr(two_cores, "decimate_in_parts", lambda *a: calls.append(1) or in_parts(*a))
+    monkeypatch.setattr(two_cores, "FROM_FACES", 1000)
     full = full_mesh("wavy")
     out, report = dec.decimate(full, Decimate(target_faces=600), np.random.default_rng(0))
     assert len(calls) == 1
     assert is_disk(topology(out)) and abs(len(out.faces) - 600) <= 12
     assert report["boundary_drift_m"] == 0.0
-    monkeypatch.setattr(dec, "_TWO_CORES_FACES", 10**9)
+    monkeypatch.setattr(two_cores, "FROM_FACES", 10**9)
     alone, _ = dec.decimate(full, Decimate(target_faces=600), np.random.default_rng(0))
     assert len(calls) == 1
     assert abs(len(alone.faces) - len(out.faces)) <= 12
@@ -461,7 +490,7 @@ def failing_task(*args):
 
 @pytest.mark.parametrize("parallel", [True, False])
 def test_a_failure_on_the_second_core_is_a_build_error(parallel):
-    helper = dec._Helper(failing_task, (), None, parallel)
+    helper = two_cores.Helper(failing_task, (), None, parallel)
     try:
         with pytest.raises(BuildError, match="ValueError: boom"):
             helper.result()

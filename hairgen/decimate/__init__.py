@@ -1,0 +1,212 @@
+"""Decimate the welded full-resolution disk to a face budget (SPEC §4).
+
+The boundary loop keeps its place and the mesh stays a disk; the report gives the deviation from
+the full-resolution surface. The stage, in order:
+
+- the crown's rings, too fine around for the library, are thinned first (`crown`);
+- a library pass, fast-simplification or pymeshlab, both quadric edge collapse keeping every
+  boundary vertex (`libraries`); from `two_cores.FROM_FACES` faces on, on two parts at once
+  (`two_cores`);
+- the boundary loop is thinned by collapses along itself, so that the vertices left on it are
+  original ones, on the original polyline; where that falls short of the budget, another library
+  pass takes the rest from the interior (`boundary`);
+- the pole stays a vertex (`crown`);
+- (part, u, v) are carried over from the closest points of the full-resolution surface
+  (`transfer`, `hairgen.closest`), the disk is checked, and the deviation is sampled on the
+  second core meanwhile (`deviation`).
+
+`simplify` makes the final geometry and `finish` does the rest, so that a caller can start work
+on the geometry (the pipeline: the preview render) in between; `decimate` is both in one call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from hairgen.closest import closest
+from hairgen.decimate import deviation, two_cores
+from hairgen.decimate.boundary import boundary_report, coarsen_boundary, require_boundary_kept
+from hairgen.decimate.crown import keep_pole, thin_crown
+from hairgen.decimate.libraries import fast_simplification_pass, pymeshlab_pass
+from hairgen.decimate.meshes import Decimated, Full, boundary_loop, prepare
+from hairgen.decimate.orientation import inverted
+from hairgen.decimate.transfer import surface_parameters
+from hairgen.errors import BuildError
+from hairgen.mesh import Mesh, is_disk, topology, vertex_normals
+
+# Above target by more than this after the boundary pass: a second library pass.
+_FACE_TOLERANCE = 0.01
+_MAX_PASSES = 4
+
+
+def decimate(mesh: Mesh, cfg, rng: np.random.Generator,
+             ready: Callable[[Mesh], None] | None = None) -> tuple[Mesh, dict]:
+    """`simplify` then `finish`; ready, if given, is called with simplify's geometry in
+    between, where the mesh was decimated."""
+    geometry, simplified = simplify(mesh, cfg, rng)
+    if ready is not None and simplified.done is None:
+        ready(geometry)
+    return finish(simplified, rng)
+
+
+@dataclass
+class Simplified:
+    """What `simplify` leaves to `finish`: the full-resolution reference, the decimated mesh and
+    its smooth normals, the report so far and what the work-arounds did, and the helper process
+    (open until `finish` closes it). `done` instead where the full mesh fitted the budget."""
+
+    full: Full
+    method: str
+    report: dict
+    done: Mesh | None = None
+    dec: Decimated | None = None
+    normals: np.ndarray | None = None
+    helper: two_cores.Helper | None = None
+    passes: int = 0
+    pole: str = "none"
+    crown_removed: int = 0
+    boundary_removed: int = 0
+
+
+def simplify(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, Simplified]:
+    """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces,
+    up to the final geometry.
+
+    cfg is `config.Decimate` (method "fast-simplification" or "pymeshlab"); rng breaks ties in
+    the boundary pass, and `finish` goes on drawing from it. Returns a Mesh of the result's
+    vertices (V', 3) m, faces (F', 3) and smooth normals (what a preview renders; final), and the
+    work in progress to hand to `finish`.
+    Raises BuildError if the method cannot keep the disk.
+    """
+    if cfg.method not in ("fast-simplification", "pymeshlab"):
+        raise BuildError(f"decimate: unknown method {cfg.method!r}")
+    full = Full.of(mesh)
+    target = cfg.faces_for(len(mesh.faces))
+    report = {"method": cfg.method, "target_faces": int(target)}
+    if target >= len(mesh.faces):
+        # Nothing to remove: the full mesh already fits the budget.
+        out = mesh.replace(normals=vertex_normals(mesh.vertices, mesh.faces))
+        report.update(faces=len(mesh.faces), vertices=len(mesh.vertices), library_passes=0,
+                      pole="kept" if full.part is not None else "none",
+                      crown_vertices_removed=0,
+                      boundary_vertices_removed=0, collapses_undone=0,
+                      boundary_vertices=len(full.loop), boundary_vertices_full=len(full.loop),
+                      boundary_drift_m=0.0, boundary_chord_m=0.0, **deviation.unchanged(full))
+        return out, Simplified(full, cfg.method, report, done=out)
+
+    # Boundary vertices to remove afterwards: as many as a uniform density at the target would
+    # drop (the boundary keeps the same share of vertices); each such collapse removes one face.
+    n_loop = len(full.loop)
+    keep_boundary = max(min(n_loop, 8), round(n_loop * np.sqrt(target / len(mesh.faces))))
+    boundary_budget = n_loop - keep_boundary
+
+    run = fast_simplification_pass if cfg.method == "fast-simplification" else pymeshlab_pass
+    if cfg.method == "fast-simplification":
+        import fast_simplification  # noqa: F401 -- here, not in a forked helper (two_cores.Helper)
+    else:
+        import pymeshlab  # noqa: F401
+    helper = None
+    if len(mesh.faces) >= two_cores.FROM_FACES:
+        dec, helper, dropped = two_cores.decimate_in_parts(full, target + boundary_budget,
+                                                           target + boundary_budget, run)
+    else:
+        crown = thin_crown(full, target + boundary_budget)
+        dropped = 0 if crown is None else crown.removed
+        n_faces = len(mesh.faces) if crown is None else crown.faces
+        boundary_budget = min(boundary_budget, max(0, n_faces - target))
+        if target + boundary_budget >= n_faces:
+            dec = Decimated.identity(prepare(full, crown))
+        else:
+            dec = run(prepare(full, crown), target + boundary_budget)
+    try:
+        dec, removed, passes = _to_budget(full, dec, target, boundary_budget, run, cfg.method,
+                                          rng)
+        pole = keep_pole(dec, full)
+        normals = vertex_normals(dec.points, dec.faces)
+        geometry = Mesh(vertices=dec.points, faces=dec.faces, normals=normals)
+    except BaseException:
+        if helper is not None:
+            helper.close()
+        raise
+    return geometry, Simplified(full, cfg.method, report, dec=dec, normals=normals,
+                                helper=helper, passes=passes, pole=pole, crown_removed=dropped,
+                                boundary_removed=removed)
+
+
+def _to_budget(full: Full, dec: Decimated, target: int, boundary_budget: int, run, method: str,
+               rng: np.random.Generator) -> tuple[Decimated, int, int]:
+    """After the first library pass: the boundary pass, then more library passes while above
+    the budget. Returns the mesh, the boundary vertices removed and the library passes made."""
+    require_boundary_kept(dec, full.X, full.loop, method)
+    removed = coarsen_boundary(dec, full, boundary_budget, rng)
+    dec = dec.compact()
+    passes = 1
+    while len(dec.faces) > target * (1.0 + _FACE_TOLERANCE) and passes < _MAX_PASSES:
+        # The boundary could not give up all it was meant to (a sliver or a corner in the
+        # way), or mending folds put faces back: take the rest from the interior with another
+        # pass over the decimated mesh, its boundary kept.
+        again = run(dec.prepared(full.normals, full.part is not None), target)
+        require_boundary_kept(again, dec.points, boundary_loop(dec.faces, len(dec.points)),
+                              method)
+        passes += 1
+        if len(again.faces) >= len(dec.faces):
+            break
+        dec = dec.then(again)
+    return dec, removed, passes
+
+
+def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict]:
+    """The rest of the stage after `simplify`: (part, u, v) carried over, the disk checked and
+    the deviation measured; the helper process closed.
+
+    rng is the generator `simplify` drew from (the deviation samples come next in its stream).
+    Returns the decimated Mesh -- simplify's vertices (V', 3) m, faces (F', 3) and smooth
+    normals, part/u/v transferred from the full mesh (None where the input has none) -- and the
+    report: method, target_faces, faces, vertices, the deviation from the full-resolution
+    surface (deviation_max_m / _rms_m / _max_fraction / _rms_fraction: max and RMS of distances
+    sampled both ways, metres and fraction of the bounding-box diagonal, and each direction
+    apart), boundary_drift_m (farthest decimated boundary vertex from the original boundary
+    polyline), boundary_chord_m (farthest original boundary vertex from the decimated boundary
+    polyline) and what the work-arounds did (library_passes, pole, crown_vertices_removed,
+    boundary_vertices_removed, collapses_undone).
+    Raises BuildError if the method could not keep the disk.
+    """
+    s = simplified
+    if s.done is not None:
+        return s.done, s.report
+    full, dec, helper = s.full, s.dec, s.helper
+    try:
+        P, G = dec.points, dec.faces
+        # The sampled deviation runs on the helper's core while this one does the transfer.
+        seed = int(rng.integers(2**63))
+        if helper is None:
+            helper = two_cores.Helper(deviation.sampled_distances,
+                                      (full, P, G, dec.owner, seed), None, parallel=False)
+        else:
+            helper.submit(deviation.sampled_distances, P, G, dec.owner, seed)
+        proj = closest(full.surface, P, dec.nearest_original(full.X))
+        part, u, v = surface_parameters(full, proj)
+        inward = int(np.count_nonzero(inverted(P, G, dec.owner, full.reference_normals)))
+        out = Mesh(vertices=P, faces=G, normals=s.normals, part=part, u=u, v=v)
+        stats = topology(out)
+        if not is_disk(stats) or inward:
+            bad = {k: stats[k] for k in ("components", "boundary_loops", "euler", "manifold",
+                                         "consistent_winding", "unused_vertices",
+                                         "duplicate_vertices", "degenerate_faces")}
+            raise BuildError(f"decimate: {s.method} could not keep the disk (SPEC §4): {bad}, "
+                             f"{inward} faces turned inward")
+
+        report = dict(s.report)
+        report.update(faces=len(G), vertices=len(P), library_passes=s.passes, pole=s.pole,
+                      crown_vertices_removed=int(s.crown_removed),
+                      boundary_vertices_removed=s.boundary_removed, collapses_undone=dec.undone,
+                      boundary_vertices_full=len(full.loop))
+        report.update(boundary_report(full, dec))
+        report.update(deviation.report(full, proj, helper.result()))
+        return out, report
+    finally:
+        if helper is not None:
+            helper.close()
