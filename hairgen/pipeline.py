@@ -129,12 +129,16 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
     if cfg.decimate.method != "none":
         from hairgen import decimate
 
-        # The preview needs only positions, faces and normals: decimate hands them over as
-        # soon as they are final, and the render runs beside the rest of the decimation (the
-        # transfer and the deviation report), the UV and the exports.
-        mesh, decimate_report = timer.run(
-            "decimate", decimate.decimate, mesh, cfg.decimate, stage_rng(seed, "decimate"),
-            lambda geometry: preview.submit(geometry, during="decimate"))
+        def decimate_stage(mesh, rng):
+            # The preview needs only the final positions, faces and normals: it renders them
+            # beside the rest of the decimation (the transfer and the deviation report), the
+            # UV and the exports.
+            geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng)
+            preview.submit(geometry, during="decimate")
+            return decimate.finish(simplified, rng)
+
+        mesh, decimate_report = timer.run("decimate", decimate_stage, mesh,
+                                          stage_rng(seed, "decimate"))
         timer.check("decimate", mesh)
     preview.submit(mesh)  # where decimation did not
 

@@ -12,8 +12,8 @@ the full-resolution surface. The stage, in order:
   pass takes the rest from the interior (`boundary`);
 - the pole stays a vertex (`crown`);
 - (part, u, v) are carried over from the closest points of the full-resolution surface
-  (`transfer`, `hairgen.closest`), the disk is checked, and the deviation is sampled on the
-  second core meanwhile (`deviation`).
+  (`transfer`, `hairgen.closest`), the disk is checked, and the deviation is sampled
+  (`deviation`; on the helper's core, beside the transfer, where the mesh was split in two).
 
 `simplify` makes the final geometry and `finish` does the rest, so that a caller can start work
 on the geometry (the pipeline: the preview render) in between; `decimate` is both in one call.
@@ -22,7 +22,6 @@ on the geometry (the pipeline: the preview render) in between; `decimate` is bot
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -42,13 +41,9 @@ _FACE_TOLERANCE = 0.01
 _MAX_PASSES = 4
 
 
-def decimate(mesh: Mesh, cfg, rng: np.random.Generator,
-             ready: Callable[[Mesh], None] | None = None) -> tuple[Mesh, dict]:
-    """`simplify` then `finish`; ready, if given, is called with simplify's geometry in
-    between, where the mesh was decimated."""
-    geometry, simplified = simplify(mesh, cfg, rng)
-    if ready is not None and simplified.done is None:
-        ready(geometry)
+def decimate(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, dict]:
+    """`simplify` then `finish`, for a caller with nothing to start between them."""
+    _, simplified = simplify(mesh, cfg, rng)
     return finish(simplified, rng)
 
 
@@ -56,7 +51,8 @@ def decimate(mesh: Mesh, cfg, rng: np.random.Generator,
 class Simplified:
     """What `simplify` leaves to `finish`: the full-resolution reference, the decimated mesh and
     its smooth normals, the report so far and what the work-arounds did, and the helper process
-    (open until `finish` closes it). `done` instead where the full mesh fitted the budget."""
+    (open until `finish` closes it). Where the full mesh already fitted the budget, `done` is
+    the stage's result and the rest is unused."""
 
     full: Full
     method: str
