@@ -1,4 +1,4 @@
-"""hairgen/config.py: YAML -> Config, and its one-line error messages (SPEC §8, STYLE "Config
+"""hairgen/config/: YAML -> Config, and its one-line error messages (SPEC §8, STYLE "Config
 and errors"). One small bad config per failure, each pinned to its exact message."""
 
 from __future__ import annotations
@@ -205,6 +205,15 @@ BAD = [
     ("variant_draw_kind", "variants:\n  random:\n    shape.radius: {unifrom: [0.1, 0.2]}\n",
      "bad.yaml: variants.random['shape.radius'].unifrom (line 3): unknown key; did you mean "
      "'uniform'?"),
+    ("variant_dotted_index_typo", "variants:\n  grid:\n    displacement.waves.0.frq: [1, 2]\n",
+     "bad.yaml: variants.grid['displacement.waves.0.frq'] (line 3): unknown key; did you mean "
+     "'displacement.waves.0.freq'?"),
+    ("variant_bracket_index_typo", "variants:\n  grid:\n    displacement.waves[0].frq: [1]\n",
+     "bad.yaml: variants.grid['displacement.waves[0].frq'] (line 3): unknown key; did you mean "
+     "'displacement.waves[0].freq'?"),
+    ("variant_index_on_mapping", "variants:\n  random:\n    shape.0: {choice: [1]}\n",
+     "bad.yaml: variants.random['shape.0'] (line 3): unknown key; expected one of radius, "
+     "height"),
     # size (SPEC §8)
     ("over_max_vertices", "sampling: {segments: 64, cap_rings: 8}\nlimits: {max_vertices: 100}\n",
      "bad.yaml: sampling (line 1): expected at most 100 vertices (limits.max_vertices), found an "
@@ -270,6 +279,46 @@ def test_set_items_by_index_in_the_file_and_in_defaults():
     assert cfg.material.color == (0.20, 0.5, 0.04)  # default.yaml's colour, one item replaced
 
 
+# A list item by either spelling: `[0]` (--set) or `.0` (SPEC §9's variant keys).
+SAME_ITEM = [
+    ("wave_freq", "displacement.waves[0].freq=3", "displacement.waves.0.freq=3"),
+    ("lock_amp", "displacement.locks[2].amp=0.5", "displacement.locks.2.amp=0.5"),
+    ("color_item", "material.color[1]=0.5", "material.color.1=0.5"),
+    ("whole_item", "displacement.sway[0]={freq: 2, amp: 1}",
+     "displacement.sway.0={freq: 2, amp: 1}"),
+]
+
+
+@pytest.mark.parametrize("bracketed, dotted", [pytest.param(b, d, id=i) for i, b, d in SAME_ITEM])
+def test_set_list_items_by_dotted_index(bracketed, dotted):
+    by_bracket = parse_config("name: x\n", "x.yaml", overrides=[bracketed])
+    by_dot = parse_config("name: x\n", "x.yaml", overrides=[dotted])
+    assert by_bracket == by_dot != parse_config("name: x\n", "x.yaml")
+
+
+def test_variant_keys_name_list_items_either_way():
+    text = ("variants:\n  grid:\n    displacement.waves.0.freq: [2, 3]\n"
+            "    displacement.locks[1].amp: [0.1]\n"
+            "  count: 2\n  random:\n    material.color.0: {uniform: [0.1, 0.3]}\n")
+    variants = parse_config(text, "x.yaml").variants
+    assert variants.grid == {"displacement.waves.0.freq": (2, 3),
+                             "displacement.locks[1].amp": (0.1,)}  # kept as written
+    assert list(variants.random) == ["material.color.0"]
+
+
+def test_overrides_of_python_values_written_as_json():
+    # parse_config's recipe for applying values held in memory (a batch variant's)
+    values = {"displacement.waves.0.freq": 1e-05, "name": "v-1", "preview.enabled": False,
+              "material.color": [0.1, 0.2, 0.3], "decimate.ratio": None,
+              "decimate.method": "none", "sampling.segments": 64}
+    cfg = parse_config("decimate: {ratio: 0.5}\n", "x.yaml",
+                       overrides=[f"{key}={json.dumps(value)}" for key, value in values.items()])
+    assert cfg.displacement.waves[0].freq == 1e-05 and cfg.name == "v-1"
+    assert cfg.preview.enabled is False and cfg.material.color == (0.1, 0.2, 0.3)
+    assert cfg.decimate.ratio is None and cfg.decimate.method == "none"
+    assert cfg.sampling.segments == 64
+
+
 def test_set_into_variants_grid_takes_the_rest_as_one_key():
     cfg = parse_config("{}", "x.yaml", overrides=["variants.grid.sampling.segments=[32, 64]"])
     assert cfg.variants.grid == {"sampling.segments": (32, 64)}
@@ -298,6 +347,14 @@ BAD_SET = [
      "--set: displacement.locks[3]: expected an existing item (the list has 3), found index 3"),
     ("index_on_mapping", ["shape[0]=1"],
      "--set: shape[0]: expected a key name, found the index [0]"),
+    ("dotted_index_out_of_range", ["displacement.locks.3.amp=1"],
+     "--set: displacement.locks[3]: expected an existing item (the list has 3), found index 3"),
+    ("dotted_index_on_mapping", ["shape.0=1"],
+     "--set: shape.0: unknown key; expected one of radius, height"),
+    ("dotted_index_then_typo", ["displacement.waves.0.frq=1"],
+     "--set: displacement.waves[0].frq: unknown key; did you mean 'freq'?"),
+    ("dotted_index_bad_value", ["material.color.2=2"],
+     "--set: material.color[2]: expected a number >= 0 and <= 1, found 2"),
     ("below_a_value", ["seed.x=1"],
      "--set: seed.x: expected nothing below seed, found the key 'x'"),
     ("key_on_list", ["displacement.waves.amp=1"],

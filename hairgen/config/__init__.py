@@ -1,0 +1,120 @@
+"""YAML -> validated, frozen config objects (SPEC §8).
+
+    models.py     the keys: one frozen pydantic model per section, defaults of default.yaml
+    loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
+    overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
+    schema.py     the JSON Schema for editors, and the "expected ..." words of every message
+    messages.py   the one-line messages, "did you mean"
+    limits.py     the size check: a config too big for the machine is refused up front
+
+Loading (`load_config` / `parse_config`) is YAML safe-loading with duplicate keys rejected and the
+line of every key kept, then `--set` overrides and `--seed`, then the models, then the size check.
+Every failure is one `ConfigError` line:
+
+    <file>: <dotted.key.path> (line N): expected <what>, found <what was found>
+
+The first problem in file order is reported, followed by ` (and N more)` when there are others.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
+from hairgen.config.loader import EMPTY, Loader
+from hairgen.config.messages import Where, show, validation_issue
+from hairgen.config.models import (NAME_PATTERN, UV, Config, Decimate, Displacement, Export,
+                                   Limits, Lock, Material, Noise, Preview, Sampling, Seam, Shape,
+                                   Term, Variants)
+from hairgen.config.overrides import apply_override, replace
+from hairgen.config.schema import config_schema
+from hairgen.errors import ConfigError
+
+__all__ = [
+    "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Config", "Decimate", "Displacement", "Export",
+    "Limits", "Lock", "Material", "Noise", "Preview", "Sampling", "Seam", "Shape", "Term",
+    "Variants", "config_schema", "config_sha256", "estimate_vertices", "load_config",
+    "parse_config", "resolved_dict",
+]
+
+
+def load_config(path: str | os.PathLike, overrides: list[str] | tuple[str, ...] = (),
+                seed: int | None = None) -> Config:
+    """Read, validate and size-check the config file at `path` (SPEC §8).
+
+    `overrides` are `--set` arguments `KEY.PATH=VALUE` (VALUE a YAML scalar or flow value),
+    applied in order; `seed`, when given, replaces the file's seed (`--seed`). Raises ConfigError
+    with a one-line message naming the file, key path and line."""
+    source = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: expected a config file, found no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{source}: expected a config file, found a directory") from None
+    except OSError as exc:
+        raise ConfigError(f"{source}: expected a readable config file, "
+                          f"found {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{source}: expected UTF-8 text, found the byte "
+                          f"0x{raw[exc.start]:02x} at offset {exc.start}") from None
+    return parse_config(text, source, overrides, seed)
+
+
+def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] = (),
+                 seed: int | None = None) -> Config:
+    """Like `load_config` on YAML `text`; `source` names it in messages (e.g. the file path).
+
+    This is also how to apply overrides to a config held in memory (a batch variant, SPEC §9):
+    `parse_config(text, source, overrides=[f"{key}={json.dumps(value)}", ...])`, each key a
+    key path as `variants` and `--set` write them (`displacement.waves.0.freq` or
+    `displacement.waves[0].freq`), each value YAML (JSON is YAML). Later overrides win; the
+    result is validated and size-checked as a whole, and a bad override is reported as
+    `--set: <key path>: ...`."""
+    loader = Loader(text, source, rank=0)
+    data = loader.load()
+    if data is EMPTY:
+        raise ConfigError(f"{source}: expected a mapping of config keys, found an empty file")
+    if not isinstance(data, dict):
+        found = "a list" if isinstance(data, list) else show(data, strings=False)
+        raise ConfigError(f"{source}: line {loader.where[()].line}: expected a mapping of config "
+                          f"keys, found {found}")
+    issues, where, bad = loader.issues, loader.where, loader.bad
+    for rank, arg in enumerate(overrides, start=1):
+        apply_override(data, where, issues, bad, arg, rank)
+    if seed is not None:
+        replace(where, ("seed",), Where("--seed", None, len(overrides) + 1))
+        data["seed"] = seed
+    try:
+        cfg = Config.model_validate(data)
+    except ValidationError as exc:
+        cfg = None
+        issues += [i for err in exc.errors(include_url=False)
+                   if (i := validation_issue(err, where, bad))]
+    if issues:
+        issues.sort(key=lambda i: i.order)
+        more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
+        raise ConfigError(issues[0].text + more)
+    check_size(cfg, where)
+    return cfg
+
+
+def resolved_dict(cfg: Config) -> dict:
+    """The fully resolved config as JSON-ready plain data (tuples as lists), for the manifest.
+    `Config.model_validate(resolved_dict(cfg)) == cfg`."""
+    return cfg.model_dump(mode="json")
+
+
+def config_sha256(cfg: Config) -> str:
+    """SHA-256 (hex) of the canonical JSON of `resolved_dict(cfg)`: sorted keys, compact
+    separators, ASCII. The same resolved config gives the same digest however it was written."""
+    canonical = json.dumps(resolved_dict(cfg), sort_keys=True, separators=(",", ":"),
+                           allow_nan=False)
+    return hashlib.sha256(canonical.encode("ascii")).hexdigest()

@@ -1,0 +1,254 @@
+"""The config's keys (SPEC §8): frozen pydantic models, one per section, read top to bottom as
+the list of keys with their types, ranges and defaults.
+
+The models are the contract: every key SPEC §8 names keeps its name and meaning. Their defaults
+are the values of configs/default.yaml (SPEC §8: "defaults in configs/default.yaml"), which spells
+every key out, so a config that leaves a key out gets default.yaml's value. Unknown keys are
+refused, numbers are strict (a bool is not a number, the string "0.1" is not a float), and every
+string option is a `Literal`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo,
+                      WithJsonSchema, field_validator)
+from pydantic_core import PydanticCustomError
+
+NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
+NAME_WORDS = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
+
+
+def _invalid(expected: str, **ctx: Any) -> PydanticCustomError:
+    """A validation error in our own words: the formatter prints ctx['expected'] as is."""
+    return PydanticCustomError("hairgen", "expected {expected}", {"expected": expected, **ctx})
+
+
+class _Model(BaseModel):
+    # strict: a bool is not a number and the string "0.1" is not a float; the tuple fields below
+    # relax only the container (a YAML list is fine), never their items.
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Unit = Annotated[float, Field(ge=0, le=1)]
+_List = Field(strict=False)  # a YAML list (or a tuple) where the model holds a tuple
+
+
+class Shape(_Model):
+    """SPEC §1: one radius R = Rs = Rc and one height H = Hc, metres."""
+
+    radius: float = Field(0.1, gt=0, le=100, description="R: radius of the cap and the back, m")
+    height: float = Field(0.3, gt=0, le=1000, description="H: length of the back, metres")
+
+
+class Sampling(_Model):
+    """SPEC §1: intervals of the uniform (u, v) grid. No upper bounds here: the size check
+    (SPEC §8, `limits`) is what refuses a grid too big."""
+
+    segments: int = Field(1024, ge=8, multiple_of=2, description=(
+        "intervals around a full turn of the cap; even, the back gets segments/2"))
+    cap_rings: int = Field(256, ge=2, description="intervals in v on the cap, crown to rim")
+    back_rings: int = Field(512, ge=1, description="intervals in v on the back, joint to tips")
+
+
+class Term(_Model):
+    """One sine term of V_w: sin(2π·freq·t)·amp (waves: a_i, b_i; sway: e_k, f_k)."""
+
+    freq: Finite = Field(description="cycles over v = 0..1 (a_i or e_k)")
+    amp: Finite = Field(description="b_i of α·N (waves) or f_k of α·dPdu (sway)")
+
+
+class Lock(_Model):
+    """A lock groove N·sin(2πu·c_j)·d_j: freq is whole so the grooves close at u = 0 = 1."""
+
+    freq: Finite = Field(multiple_of=1, description="c_j: grooves around a full turn, whole")
+    amp: Finite = Field(description="d_j: depth of the grooves, of α·N")
+
+
+class Noise(_Model):
+    """SPEC §2: noise_1/f = amp · Σ_o noise(freq·2^o·P/R + offset_o) / 2^o."""
+
+    amp: Finite = Field(0.1, description="amplitude of the 1/f noise")
+    freq: float = Field(2.0, gt=0, le=1e4, description="base frequency, cycles per R")
+    octaves: int = Field(5, ge=1, le=16, description="number of octaves o")
+    signed: bool = Field(True, description="use 2·noise − 1 (zero mean) instead of noise")
+    turbulence: bool = Field(False, description="use |2·noise − 1| (RenderMan's dented look)")
+
+
+class Displacement(_Model):
+    """SPEC §2: P_v = P + α·(dPdv + V_w + N·noise_1/f(P))."""
+
+    alpha: Finite = Field(0.02, description="α: scale of the whole displacement")
+    flow: bool = Field(True, description="keep the α·dPdv term of the paper")
+    waves: tuple[Term, ...] = Field((Term(freq=2.75, amp=-0.25),), strict=False, description=(
+        "a_i, b_i: N·sin(2πv·a_i)·b_i, crests across the strands"))
+    locks: tuple[Lock, ...] = Field(
+        (Lock(freq=7.0, amp=0.1), Lock(freq=20.0, amp=0.035), Lock(freq=64.0, amp=0.01)),
+        strict=False, description="c_j, d_j: N·sin(2πu·c_j)·d_j, grooves along the strands")
+    sway: tuple[Term, ...] = Field((Term(freq=1.0, amp=1.3),), strict=False, description=(
+        "e_k, f_k: dPdu·sin(2πv·e_k)·f_k, strands swung sideways"))
+    noise: Noise = Noise()
+
+
+class Seam(_Model):
+    """SPEC §3: width of the C¹ blend band on each side of the joint, as a fraction of v."""
+
+    blend: float = Field(0.15, ge=0, le=0.5, description="0 gives a plain C0 weld")
+
+
+class Decimate(_Model):
+    """SPEC §4: target_faces or ratio (of the welded mesh's faces), not both."""
+
+    model_config = ConfigDict(json_schema_extra={"not": {
+        "required": ["target_faces", "ratio"],
+        "properties": {"target_faces": {"type": "integer"}, "ratio": {"type": "number"}}}})
+
+    method: Literal["fast-simplification", "pymeshlab", "none"] = "fast-simplification"
+    target_faces: Annotated[int, Field(ge=100)] | None = Field(
+        None, description="faces to keep (null and no ratio: 50000)")
+    ratio: Annotated[float, Field(gt=0, le=1)] | None = Field(
+        None, description="fraction of the welded mesh's faces to keep")
+
+    @field_validator("ratio")
+    @classmethod
+    def _one_target(cls, ratio: float | None, info: ValidationInfo) -> float | None:
+        # On ratio rather than the model, so that the message cites ratio's line.
+        if ratio is not None and info.data.get("target_faces") is not None:
+            raise _invalid("target_faces or ratio, not both", found="both")
+        return ratio
+
+    def faces_for(self, full_faces: int) -> int:
+        """The face count to decimate to, from a full-resolution face count."""
+        if self.ratio is not None:
+            return max(100, round(full_faces * self.ratio))
+        return self.target_faces if self.target_faces is not None else 50_000
+
+
+class UV(_Model):
+    """SPEC §5."""
+
+    method: Literal["flow", "xatlas", "none"] = "flow"
+    resolution: int = Field(2048, ge=64, le=16384, description="texels along a side")
+    padding: int = Field(4, ge=0, le=64, description="texels between charts")
+
+
+# "An array of 3 numbers" rather than pydantic's prefixItems, which editors on draft 7 ignore.
+_COLOR_SCHEMA = {"type": "array", "items": {"type": "number", "minimum": 0, "maximum": 1},
+                 "minItems": 3, "maxItems": 3,
+                 "description": "Cs: linear RGB of the hair, each in 0..1"}
+
+
+class Material(_Model):
+    """The paper's RenderMan plastic (§4): Ka, Kd, Ks, roughness and the hair colour Cs."""
+
+    color: Annotated[tuple[Unit, Unit, Unit], WithJsonSchema(_COLOR_SCHEMA)] = Field(
+        (0.20, 0.10, 0.04), strict=False)
+    roughness: float = Field(0.1, gt=0, le=1, description="RenderMan roughness")
+    specular: Unit = Field(0.5, description="Ks")
+    diffuse: Unit = Field(0.5, description="Kd")
+    ambient: Unit = Field(1.0, description="Ka")
+
+
+class Export(_Model):
+    """SPEC §6."""
+
+    formats: tuple[Literal["obj", "glb", "usd"], ...] = Field(
+        ("obj", "glb", "usd"), strict=False, json_schema_extra={"uniqueItems": True})
+    usd_format: Literal["usda", "usdc", "usdz"] = "usda"
+
+    @field_validator("formats")
+    @classmethod
+    def _unique(cls, formats: tuple[str, ...]) -> tuple[str, ...]:
+        if len(set(formats)) != len(formats):
+            raise _invalid("a list of obj, glb, usd, each at most once")
+        return formats
+
+
+class Preview(_Model):
+    """SPEC §7."""
+
+    enabled: bool = True
+    width: int = Field(1024, ge=16, le=8192, description="pixels")
+    height: int = Field(1024, ge=16, le=8192, description="pixels")
+    view: Literal["three-quarter-back", "back", "side", "front"] = "three-quarter-back"
+
+
+class Limits(_Model):
+    """SPEC §8: refuse configs whose estimated size exceeds the machine, up front."""
+
+    max_vertices: int = Field(40_000_000, ge=1, description=(
+        "refuse a config whose full-resolution mesh would have more vertices"))
+
+
+def _variant_key(key: str) -> str:
+    """A variants key names a config value by the --set syntax (SPEC §9)."""
+    # Imported here: key paths are checked against the JSON Schema of the models of this module.
+    from hairgen.config.overrides import split_path, walk_path
+
+    parts = split_path(key)
+    if parts is None:
+        raise _invalid("a dotted key path like sampling.segments")
+    if parts[0] == "variants":
+        raise _invalid("a config key path outside variants")
+    problem = walk_path(parts, full=True)[1]
+    if problem is not None:
+        raise PydanticCustomError("hairgen_path", "unknown key path", {"problem": problem[1]})
+    return key
+
+
+def _one_draw(draw: dict[str, tuple]) -> dict[str, tuple]:
+    """{uniform: [lo, hi]} (finite numbers, lo <= hi) or {choice: [value, ...]} (SPEC §9)."""
+    (kind, values), = draw.items() if len(draw) == 1 else [(None, ())]
+    if kind == "choice" and values:
+        return draw
+    if kind == "uniform" and len(values) == 2 and values[0] <= values[1] and all(
+            type(x) in (int, float) and math.isfinite(x) for x in values):
+        return draw
+    raise _invalid("{uniform: [lo, hi]} with lo <= hi, or {choice: [value, ...]}")
+
+
+VariantKey = Annotated[str, AfterValidator(_variant_key)]
+Draw = Annotated[dict[Literal["uniform", "choice"], Annotated[tuple, _List]],
+                 AfterValidator(_one_draw),
+                 Field(json_schema_extra={"minProperties": 1, "maxProperties": 1})]
+
+
+class Variants(_Model):
+    """SPEC §9 (batch only): a grid and/or random draws over dotted config keys."""
+
+    grid: dict[VariantKey, Annotated[tuple, _List, Field(min_length=1)]] = Field(
+        {}, description="dotted.key: [values]; every combination is a variant")
+    count: int = Field(0, ge=0, description="number of random draws")
+    random: dict[VariantKey, Draw] = Field(
+        {}, description="dotted.key: {uniform: [lo, hi]} or {choice: [values]}")
+
+
+def _name(name: str) -> str:
+    if name.strip(".") == "":
+        raise _invalid(NAME_WORDS)  # "." and ".." would name the output folder's parents
+    return name
+
+
+class Config(_Model):
+    """A hairgen config (SPEC §8): one wave-hair asset, the paper's displaced hemisphere and
+    half-cylinder. Keys left out take the defaults shown here, the values of
+    configs/default.yaml."""
+
+    name: Annotated[str, AfterValidator(_name)] = Field(
+        "wavy-hair", pattern=NAME_PATTERN, json_schema_extra={"not": {"pattern": r"^\.+$"}},
+        description="asset name, also the output folder and file names")
+    seed: int = Field(7, ge=0, lt=2**63, description="seed of every random draw")
+    shape: Shape = Shape()
+    sampling: Sampling = Sampling()
+    displacement: Displacement = Displacement()
+    seam: Seam = Seam()
+    decimate: Decimate = Decimate()
+    uv: UV = UV()
+    material: Material = Material()
+    export: Export = Export()
+    preview: Preview = Preview()
+    limits: Limits = Limits()
+    variants: Variants | None = Field(None, description="batch only (SPEC §9)")
