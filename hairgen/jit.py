@@ -1,11 +1,16 @@
-"""numba on first use, with one policy for every compiled kernel of hairgen.
+"""numba on first use, and one way to compile every kernel of hairgen: `Kernel`.
 
-- numba is imported only when a kernel is first needed (`hairgen --help` never pays for it).
+- numba is imported only when a kernel is first called (`hairgen --help` never pays for it).
+- A kernel and its helpers are compiled from copies of their modules' globals in which each
+  helper, and `prange`, is replaced by its compiled form. No module is changed: the plain
+  functions stay plain Python everywhere else (readable, testable without numba), and kernels
+  that share a helper do not depend on which one compiled first.
 - Kernels are cached on disk (numba's chain: $NUMBA_CACHE_DIR, else the package's __pycache__
-  when writable, else the user's cache dir); where nothing is writable they compile in memory.
+  when writable, else the user's cache dir); where nothing is writable they compile in memory,
+  slower to start, with the same results.
 - numba's default threading layer here (GNU OpenMP) kills a child forked after a parallel
   region, and the batch runs a process pool (SPEC §9): unless the user chose a layer, the
-  fork-safe one is selected before the first parallel kernel runs.
+  fork-safe one is selected before the first kernel compiles.
 """
 
 from __future__ import annotations
@@ -13,8 +18,15 @@ from __future__ import annotations
 import importlib
 import sys
 import threading
+import types
 
 _lock = threading.Lock()
+
+
+def prange(*args):
+    """`range` in plain Python; `numba.prange` in a compiled kernel, whose loop over it then runs
+    in parallel when the Kernel has parallel=True."""
+    return range(*args)
 
 
 class Refused:
@@ -32,11 +44,10 @@ class Refused:
 
 def without_blas() -> None:
     """Import numba for a process that is hairgen's own (the command line), skipping numba's
-    BLAS probe: its first compile or cache load imports scipy.linalg to find BLAS (~0.12 s,
-    a twentieth of a default build, issue 5), and no hairgen kernel calls BLAS (np.dot,
-    np.linalg). No kernel compiled later in the same process can, which is why only the
-    command line does this: a library caller's numba keeps its BLAS. scipy.linalg itself stays
-    importable as usual."""
+    BLAS probe: its first compile or cache load imports scipy.linalg to find BLAS (~0.12 s),
+    and no hairgen kernel calls BLAS (np.dot, np.linalg). No kernel compiled later in the same
+    process can, which is why only the command line does this: a library caller's numba keeps
+    its BLAS. scipy.linalg itself stays importable."""
     if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
         return  # probed already, or nothing to save
     refused = Refused("scipy.linalg")
@@ -58,39 +69,78 @@ def numba():
     return nb
 
 
-def jit(fn, signature=None, **options):
-    """`numba.njit(signature, cache=True, **options)(fn)`, compiled in memory where no cache
-    location is writable ("no locator available")."""
-    nb = numba()
-    args = () if signature is None else (signature,)
-    try:
-        return nb.njit(*args, cache=True, **options)(fn)
-    except RuntimeError:
-        return nb.njit(*args, cache=False, **options)(fn)
-
-
 class Kernel:
-    """A function compiled on its first call, once per process (thread-safe).
+    """A plain function compiled by numba on its first call, once per process (thread-safe).
 
-    helpers are plain functions the kernel calls: they are compiled first and rebound in the
-    kernel's module, since numba resolves a kernel's globals when it compiles it (a helper
-    imported from another module may already be rebound there; its plain function is used).
+    fn         the kernel; a `prange` loop in it (this module's prange) becomes numba.prange
+    signature  a numba signature (compiled at once, for exactly those types), a callable that
+               returns one given `numba.types`, or None (compiled per argument types on use)
+    helpers    every plain function the kernel calls, directly or through another helper. They
+               are called by a global name of their module (`put_int(...)`, not
+               `text.put_int(...)`), and are compiled with the same substitution, so a helper
+               may call another.
+    options    numba.njit options (parallel, nogil, fastmath, ...); cache=True always. numba's
+               cache does not key on them, so a function is compiled with one set of options.
     """
 
     def __init__(self, fn, signature=None, helpers=(), **options):
         self._fn, self._signature, self._options = fn, signature, options
-        self._helpers = helpers
+        self._helpers = tuple(helpers)
         self._compiled = None
         self._lock = threading.Lock()
 
     def __call__(self, *args):
+        return self.compiled()(*args)
+
+    def compiled(self):
+        """The numba dispatcher, compiled (or loaded from the on-disk cache) on first use."""
         if self._compiled is None:
             with self._lock:
                 if self._compiled is None:
-                    for helper in self._helpers:
-                        # (a helper another module's kernel shares may be compiled already)
-                        plain = getattr(helper, "py_func", helper)
-                        self._fn.__globals__[plain.__name__] = jit(plain)
-                    signature = self._signature() if callable(self._signature) else self._signature
-                    self._compiled = jit(self._fn, signature, **self._options)
-        return self._compiled(*args)
+                    self._compiled = self._compile()
+        return self._compiled
+
+    def _compile(self):
+        nb = numba()
+        # By identity, not by name: a helper may be imported under another name, and two
+        # modules may each have their own function of one name.
+        compiled = {id(prange): nb.prange}
+        namespaces = []
+        for helper in self._helpers:
+            namespace = dict(helper.__globals__)
+            # No signature: numba compiles a helper when the kernel's typing first calls it,
+            # after every namespace below has been filled in.
+            compiled[id(helper)] = _njit(_bound_to(helper, namespace))
+            namespaces.append(namespace)
+        kernel_namespace = dict(self._fn.__globals__)
+        for namespace in [*namespaces, kernel_namespace]:
+            namespace.update({name: compiled[id(value)] for name, value in namespace.items()
+                              if id(value) in compiled})
+        signature = self._signature
+        if callable(signature):
+            signature = signature(nb.types)
+        return _njit(_bound_to(self._fn, kernel_namespace), signature, **self._options)
+
+
+def _bound_to(fn, namespace: dict):
+    """fn with `namespace` as its globals: the same code, name and qualified name, so numba's
+    cache (keyed by file, qualified name, line and bytecode) treats it as fn."""
+    bound = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__,
+                               fn.__closure__)
+    bound.__qualname__ = fn.__qualname__
+    bound.__kwdefaults__ = fn.__kwdefaults__
+    bound.__doc__ = fn.__doc__
+    return bound
+
+
+def _njit(fn, signature=None, **options):
+    """`numba.njit(signature, cache=True, **options)(fn)`, compiled in memory where no cache
+    location is writable (numba's "no locator available")."""
+    nb = numba()
+    args = () if signature is None else (signature,)
+    try:
+        return nb.njit(*args, cache=True, **options)(fn)
+    except RuntimeError as exc:
+        if "locator" not in str(exc):
+            raise
+        return nb.njit(*args, cache=False, **options)(fn)

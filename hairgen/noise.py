@@ -12,9 +12,9 @@ Two implementations that must agree (tests/test_noise.py holds them to 1e-9; the
 same IEEE operations in the same order, so in practice they agree bit for bit):
 
 - ``noise_reference``: plain numpy, written to be read against the formula.
-- ``noise`` / ``fractal``: one numba kernel, parallel over points, all octaves fused in one
-  pass per point. numba is imported on first use only, so ``import hairgen.noise`` costs numpy
-  alone (the CLI's start-up budget); the compiled kernel is cached on disk (numba cache=True).
+- ``noise`` / ``fractal``: one numba kernel (a ``hairgen.jit.Kernel``), parallel over points,
+  all octaves fused in one pass per point. numba is imported on first use only, so
+  ``import hairgen.noise`` costs numpy alone; the compiled kernel is cached on disk.
 
 Determinism: every output element depends on its own point only (no reduction across points or
 threads), so results are bit-identical for any thread count.
@@ -28,6 +28,7 @@ import threading
 import numpy as np
 
 from hairgen.errors import BuildError
+from hairgen.jit import Kernel, prange
 
 # The permutation: numpy.random.Generator(numpy.random.PCG64(1999)).permutation(256), generated
 # once with numpy 2.4 and frozen here, because numpy does not promise that Generator streams stay
@@ -134,24 +135,19 @@ def noise_reference(p) -> np.ndarray:
     return out
 
 
-# numba reads a kernel's globals when it compiles it: _kernel() rebinds this to numba.prange
-# first, so that the loop runs in parallel. As plain Python it is range and the kernel still runs.
-_prange = range
-
-
 def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, half_over_bound,
                     out):
     """out[i] = amp · Σ_o weights[o]·g(noise(scales[o]·p[i] + offsets[o])); see fractal().
 
     The body of noise_reference, inlined per octave, in the same operation order. Indices are
-    uint64 so that numba emits no negative-index wraparound tests (≈15% faster); the
+    uint64 so that numba emits no negative-index wraparound tests (a hot loop); the
     constants `one` and `m` are uint64 because numba, like numpy, turns uint64 + int64 into
     float64.
     """
     one = np.uint64(1)
     m = np.uint64(15)
     n_octaves = scales.shape[0]
-    for i in _prange(p.shape[0]):
+    for i in prange(p.shape[0]):  # parallel over points once compiled
         total = 0.0
         for o in range(n_octaves):
             x = p[i, 0] * scales[o] + offsets[o, 0]
@@ -213,50 +209,27 @@ def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, ha
         out[i] = amp * total
 
 
-_compiled = None
-_compile_lock = threading.Lock()
-# numba's workqueue threading layer (what 'forksafe' selects without TBB, see _kernel) aborts
-# the process if two Python threads launch parallel kernels at once (a Dask worker runs tasks in
-# threads, SPEC §9): kernel launches are serialised.
+def _signature(t):
+    """One explicit signature with read-only inputs: writable arrays convert to it, so the
+    read-only arrays of a Mesh (hairgen.mesh) do not trigger a second multi-second compile, and
+    the kernel compiles (or loads from the cache) when first needed, not mid-call."""
+    points = t.Array(t.float64, 2, "C", readonly=True)
+    f8 = t.Array(t.float64, 1, "C", readonly=True)
+    return t.void(points, f8, f8, points, t.int64, t.float64,
+                  t.Array(t.uint8, 1, "C", readonly=True), f8, f8, f8, t.float64,
+                  t.Array(t.float64, 1, "C"))
+
+
+_fractal = Kernel(_fractal_kernel, _signature, parallel=True, fastmath=False, nogil=True)
+# jit.numba() selects the fork-safe threading layer (the batch forks a process pool, SPEC §9):
+# TBB if installed, else workqueue, which aborts the process if two Python threads launch
+# parallel kernels at once (a Dask worker runs tasks in threads): launches are serialised.
 _run_lock = threading.Lock()
-
-
-def _kernel():
-    """The compiled kernel, compiled (or loaded from numba's on-disk cache) on first use.
-
-    Cache location: numba's own chain, i.e. $NUMBA_CACHE_DIR if the user set it, else
-    hairgen/__pycache__ when the package dir is writable, else the per-user cache dir
-    (~/.cache/numba). Where no location is writable numba refuses cache=True; then the kernel
-    is compiled in memory each process (slower start, same results) instead of failing.
-    """
-    global _compiled, _prange
-    if _compiled is None:
-        with _compile_lock:
-            if _compiled is None:
-                from hairgen import jit
-
-                # jit.numba() selects the fork-safe threading layer (the batch forks a process
-                # pool, SPEC §9): TBB if installed, else workqueue, whose lack of thread safety
-                # _run_lock covers.
-                numba = jit.numba()
-                _prange = numba.prange
-                # One explicit signature with read-only inputs: writable arrays convert to it,
-                # and the read-only arrays of a Mesh (hairgen.mesh) do not trigger a second
-                # multi-second compile. Explicit signatures also compile here, not mid-call.
-                t = numba.types
-                f8 = t.Array(t.float64, 1, "C", readonly=True)
-                signature = t.void(t.Array(t.float64, 2, "C", readonly=True), f8, f8,
-                                   t.Array(t.float64, 2, "C", readonly=True), t.int64, t.float64,
-                                   t.Array(t.uint8, 1, "C", readonly=True), f8, f8, f8,
-                                   t.float64, t.Array(t.float64, 1, "C"))
-                _compiled = jit.jit(_fractal_kernel, signature, parallel=True, fastmath=False,
-                                    nogil=True)
-    return _compiled
 
 
 def _run(p, scales, weights, offsets, mode, amp) -> np.ndarray:
     out = np.empty(p.shape[0], dtype=np.float64)
-    kernel = _kernel()
+    kernel = _fractal.compiled()
     with _run_lock:
         kernel(p, scales, weights, offsets, mode, float(amp), _P, _GX, _GY, _GZ, _HALF_OVER_BOUND,
                out)

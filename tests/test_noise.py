@@ -381,4 +381,4 @@ def test_read_only_points_use_the_same_compiled_kernel():
     want = hn.noise(p)
     p.flags.writeable = False
     assert np.array_equal(hn.noise(p), want)
-    assert len(hn._kernel().signatures) == 1
+    assert len(hn._fractal.compiled().signatures) == 1
