@@ -143,10 +143,10 @@ def test_glb_passes_the_khronos_validator_and_reads_back(built):
 def test_usd_validates_and_reads_back(built):
     from pxr import Usd, UsdGeom
 
-    from hairgen.exporters import usd
+    from tests.usd_validator import validate
 
     _, result, folder = built
-    assert usd.validate(str(folder / "pipe-hair.usda")) == []
+    assert validate(str(folder / "pipe-hair.usda")) == []
     stage = Usd.Stage.Open(str(folder / "pipe-hair.usda"))
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/pipe_hair/hair"))
     assert len(mesh.GetPointsAttr().Get()) == len(result.mesh.vertices)

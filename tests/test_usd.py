@@ -27,6 +27,8 @@ from hairgen.material import plastic
 from hairgen.mesh import Mesh, face_normals, to_export_frame, vertex_normals
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
+from tests import usd_validator
+
 FORMATS = ("usda", "usdc", "usdz")
 R, H = 0.1, 0.3
 
@@ -127,7 +129,7 @@ def test_every_validator_passes(tmp_path, shell, mat, fmt):
     from pxr import UsdValidation
 
     assert len(UsdValidation.ValidationRegistry().GetOrLoadAllValidators()) >= 20
-    found = usd.findings(write(tmp_path, usd.encode(shell, mat, "hair", fmt)))
+    found = usd_validator.findings(write(tmp_path, usd.encode(shell, mat, "hair", fmt)))
     assert found == {"errors": [], "warnings": []}
 
 
@@ -146,7 +148,7 @@ def test_validator_catches_broken_files(tmp_path, shell, mat):
     prim.attributes["normals"].default = [(0.0, 1.0, 0.0)]
     broken = tmp_path / "broken.usda"
     layer.Export(str(broken))
-    errors = usd.validate(broken)
+    errors = usd_validator.validate(broken)
     ids = " ".join(errors)
     for expected in ("usdValidation:StageMetadataChecker.MissingDefaultPrim",
                      "usdGeomValidators:StageMetadataChecker", "hairgen:metersPerUnit",
@@ -158,8 +160,8 @@ def test_validator_catches_broken_files(tmp_path, shell, mat):
     unaligned = tmp_path / "unaligned.usdz"
     with zipfile.ZipFile(unaligned, "w", zipfile.ZIP_STORED) as zf:
         zf.writestr("hair.usdc", crate)
-    assert any("ByteMisalignment" in e for e in usd.validate(unaligned))
-    assert usd.validate(tmp_path / "missing.usda")[0].startswith("hairgen:open")
+    assert any("ByteMisalignment" in e for e in usd_validator.validate(unaligned))
+    assert usd_validator.validate(tmp_path / "missing.usda")[0].startswith("hairgen:open")
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
@@ -337,7 +339,7 @@ def fresh_python(script: str, **env) -> str:
 
 
 def test_usda_does_not_import_pxr():
-    """The default export (usda) writes its text without pxr (~0.2 s of imports, issue 5)."""
+    """The default export (usda) writes its text without pxr (~0.2 s of imports)."""
     out = fresh_python(
         "import numpy as np\n"
         "from hairgen.config import Material\n"
@@ -394,7 +396,7 @@ def test_names(tmp_path, shell, mat, name, ident):
         stage = Usd.Stage.Open(str(path))
         assert stage.GetDefaultPrim().GetPath() == Sdf.Path(f"/{ident}")
         assert stage.GetRootLayer().defaultPrim == ident
-        assert usd.validate(path) == []
+        assert usd_validator.validate(path) == []
 
 
 def test_byte_identical(shell, mat):
@@ -470,7 +472,7 @@ def test_without_uv_or_normals(tmp_path, shell, mat):
     """uv.method none: no st (a warning, not an error); normals None: smooth ones computed."""
     bare = shell.replace(uv=None, uv_faces=None, normals=None)
     path = write(tmp_path, usd.encode(bare, mat, "hair"))
-    found = usd.findings(path)
+    found = usd_validator.findings(path)
     assert found["errors"] == []
     assert [w.split(":")[:2] for w in found["warnings"]] == [["hairgen", "st"]]
     stage = Usd.Stage.Open(str(path))

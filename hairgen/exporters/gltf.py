@@ -188,8 +188,7 @@ def _split_by_uv(faces, uv_faces, n_vertices: int, n_uv: int):
     vertex, and corners (F, 3) int64, the split vertex of each face corner. Split vertices are
     ordered by the key uv_index·V + vertex, i.e. exactly as np.unique on that key would order
     them; but an unwrapper gives each uv index one vertex, and then the pairs are the used uv
-    indices themselves, found in O(F) without sorting (np.unique on the 3M keys of a 1M-face
-    mesh took 0.9 s on the 2-core development machine).
+    indices themselves, found in O(F) without sorting the 3F keys.
     """
     f, t = faces.ravel(), uv_faces.ravel()
     owner = np.full(n_uv, -1, dtype=np.int64)

@@ -4,35 +4,20 @@ Positions stay welded: only `vt` splits at UV seams (face corners index uv separ
 carries the paper's plastic as Phong terms (Ka, Kd, Ks, Ns), plus the common PBR extension
 lines (Pr, Pm) that Blender's importer reads.
 
-The text is written by a compiled kernel straight into a byte buffer (Python's % formatting
-costs ~0.15 s for a 50k-face asset, most of the export budget). Numbers are fixed-point with six
-decimals, rounded half-to-even on the scaled value, and a value that rounds to zero is written
-without a sign, so the same mesh always gives the same bytes.
+The text is written by compiled kernels straight into a byte buffer (Python's % formatting
+would take most of the export's time). Numbers are fixed-point with six decimals
+(`text.put_fixed6`), rounded half-to-even on the scaled value, and a value that rounds to zero is
+written without a sign, so the same mesh always gives the same bytes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from hairgen.exporters.text import put_int
+from hairgen.exporters.text import put_fixed6, put_int
 from hairgen.jit import Kernel
 
-_SPACE, _NL, _SLASH, _DOT, _MINUS, _ZERO = 32, 10, 47, 46, 45, 48
-
-
-def _put_fixed6(buf, pos, x):
-    """Write x with six decimals (e.g. -0.012500) at buf[pos]; return the next position."""
-    q = np.int64(np.rint(abs(x) * 1e6))
-    if x < 0 and q != 0:
-        buf[pos] = _MINUS
-        pos += 1
-    pos = put_int(buf, pos, q // 1000000)
-    buf[pos] = _DOT
-    frac = q % 1000000
-    for k in range(6, 0, -1):
-        buf[pos + k] = _ZERO + frac % 10
-        frac //= 10
-    return pos + 7
+_SPACE, _NL, _SLASH = 32, 10, 47
 
 
 def _rows_kernel(buf, pos, prefix, values):
@@ -43,7 +28,7 @@ def _rows_kernel(buf, pos, prefix, values):
             pos += 1
         for j in range(values.shape[1]):
             buf[pos] = _SPACE
-            pos = _put_fixed6(buf, pos + 1, values[i, j])
+            pos = put_fixed6(buf, pos + 1, values[i, j])
         buf[pos] = _NL
         pos += 1
     return pos
@@ -71,7 +56,7 @@ def _faces_kernel(buf, pos, corners, per_corner, skip_middle):
     return pos
 
 
-_rows = Kernel(_rows_kernel, helpers=(put_int, _put_fixed6), nogil=True)
+_rows = Kernel(_rows_kernel, helpers=(put_int, put_fixed6), nogil=True)
 _faces = Kernel(_faces_kernel, helpers=(put_int,), nogil=True)
 
 
