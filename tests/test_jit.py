@@ -1,0 +1,138 @@
+"""hairgen.jit: one way to compile every kernel. Kernels compile from copies of their modules'
+globals (no module is changed), helpers may call helpers, compiled code is cached on disk and
+loaded by the next process, and numba is imported only when a kernel is first called."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hairgen import jit, mesh, noise
+from hairgen.exporters import obj, text
+from hairgen.exporters.text import put_int as write_digits  # a helper under another name
+from hairgen.jit import Kernel, prange
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _twice_digits(buf, pos, n):
+    """Calls a helper (put_int) by the name this module gave it."""
+    return write_digits(buf, write_digits(buf, pos, n), n)
+
+
+def _digits_kernel(buf, values):
+    pos = 0
+    for i in range(values.shape[0]):
+        pos = _twice_digits(buf, pos, values[i])
+    return pos
+
+
+def _squares_kernel(x, out):
+    for i in prange(x.shape[0]):
+        out[i] = x[i] * x[i]
+
+
+def test_a_helper_calling_a_helper_compiles_and_matches_plain_python():
+    kernel = Kernel(_digits_kernel, helpers=(_twice_digits, text.put_int))
+    values = np.array([0, 7, 42, 1234567890123], dtype=np.int64)
+    compiled, plain = np.zeros(64, np.uint8), np.zeros(64, np.uint8)
+    end = kernel(compiled, values)
+    assert end == _digits_kernel(plain, values) == 2 * (1 + 1 + 2 + 13)
+    want = b"00" b"77" b"4242" b"1234567890123" b"1234567890123"
+    assert compiled[:end].tobytes() == plain[:end].tobytes() == want
+
+
+def test_compiling_changes_no_module():
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=np.float64)
+    mesh.vertex_normals(vertices, np.array([[0, 1, 2]]))
+    obj._text("v", vertices)
+    noise.noise(np.zeros((4, 3)))
+    Kernel(_digits_kernel, helpers=(_twice_digits, text.put_int))(np.zeros(8, np.uint8),
+                                                                 np.array([5]))
+    for module, name in ((mesh, "_face_normal"), (text, "put_int"), (text, "put_fixed6"),
+                         (obj, "put_int"), (sys.modules[__name__], "write_digits"),
+                         (sys.modules[__name__], "_twice_digits")):
+        assert type(getattr(module, name)) is types.FunctionType, (module.__name__, name)
+    assert noise.prange is jit.prange and sys.modules[__name__].prange is jit.prange
+
+
+def test_prange_is_range_in_python_and_a_parallel_loop_compiled():
+    x = np.arange(1000, dtype=np.float64)
+    plain, compiled = np.empty_like(x), np.empty_like(x)
+    _squares_kernel(x, plain)
+    # numba cannot call a plain Python function: it compiles only with numba.prange put in
+    Kernel(_squares_kernel, parallel=True)(x, compiled)
+    assert np.array_equal(plain, x * x) and np.array_equal(compiled, plain)
+
+
+def _doubles_kernel(x, out):
+    for i in range(x.shape[0]):
+        out[i] = 2.0 * x[i]
+
+
+def test_first_calls_from_many_threads_compile_once():
+    kernel = Kernel(_doubles_kernel)
+    x = np.arange(50, dtype=np.float64)
+    outs = [np.zeros_like(x) for _ in range(4)]
+    seen = []
+    threads = [threading.Thread(target=lambda o=o: (kernel(x, o), seen.append(kernel.compiled())))
+               for o in outs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(np.array_equal(o, 2 * x) for o in outs)
+    assert len({id(d) for d in seen}) == 1
+
+
+def test_compiles_in_memory_where_no_cache_location_is_writable():
+    # A function with no source file has nowhere to cache: numba refuses cache=True for it.
+    namespace = {"prange": prange}
+    exec(compile("def cube(x, out):\n    for i in prange(x.shape[0]):\n"
+                 "        out[i] = x[i] ** 3\n", "<no file>", "exec"), namespace)
+    with pytest.raises(RuntimeError, match="no locator available"):
+        jit.numba().njit(cache=True)(namespace["cube"])
+    x = np.arange(5, dtype=np.float64)
+    out = np.zeros_like(x)
+    Kernel(namespace["cube"])(x, out)
+    assert np.array_equal(out, x**3)
+
+
+_PROBE = """
+import json, sys
+import numpy as np
+from hairgen.exporters import obj
+assert obj._face_text(np.array([[1, 2, 3]]), 1, False) == b"f 1 2 3\\n"
+stats = obj._faces.compiled().stats
+print(json.dumps([sum(stats.cache_hits.values()), sum(stats.cache_misses.values())]))
+"""
+
+
+def test_the_next_process_loads_kernels_from_the_disk_cache(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=str(ROOT))
+
+    def run() -> list[int]:
+        out = subprocess.run([sys.executable, "-c", _PROBE], cwd=ROOT, env=env, check=True,
+                             capture_output=True, text=True).stdout
+        return json.loads(out)
+
+    assert run() == [0, 1]  # compiled, and written to the cache
+    assert list(tmp_path.rglob("obj._faces_kernel-*.nbi")) and \
+        list(tmp_path.rglob("text.put_int-*.nbi"))
+    assert run() == [1, 0]  # loaded
+
+
+def test_importing_kernel_modules_does_not_import_numba():
+    code = ("import sys, hairgen.jit, hairgen.mesh, hairgen.noise, hairgen.exporters.obj, "
+            "hairgen.exporters.usd; print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "False"
