@@ -1,4 +1,4 @@
-"""`hairgen bench`: the one place speed is measured (issue 5; SPEC §9 "per-stage timings").
+"""`hairgen bench`: the one place speed is measured (SPEC §9 "per-stage timings").
 
 run() builds a config in-process after a warm-up and takes the median of each stage's seconds
 from the manifest (SPEC §6 records per-stage timings); it then times whole `hairgen build`
@@ -7,13 +7,12 @@ and, for each scale factor k, one build process whose sampling has ~k times the 
 how time and memory grow with the vertex count. The report is plain JSON-ready data; format_text()
 renders it as a table. Nothing here prints: the CLI does.
 
-Tests never assert on time (CONTRACT); they run this on a tiny config and check the report's shape.
+Tests never assert on time; they run this on a tiny config and check the report's shape.
 """
 
 from __future__ import annotations
 
 import gc
-import importlib.util
 import json
 import math
 import os
@@ -32,22 +31,16 @@ from hairgen.errors import BuildError, ConfigError
 DEFAULT_CONFIG = "configs/default.yaml"
 
 # Pipeline stages in build order (hairgen/pipeline.py); a stage absent from a manifest (its
-# method is none, its module is not there, the preview was skipped) is reported as absent.
+# method is none, the preview was skipped) is reported as absent.
 STAGES = ("sample", "displace", "weld", "decimate", "uv", "export", "preview")
 
-# What each stage's throughput counts (issue 5): the full-resolution mesh's vertices for the
+# What each stage's throughput counts: the full-resolution mesh's vertices for the
 # stages that make it, the decimator's input faces, the final mesh's faces after that.
 THROUGHPUT_BASIS = {"sample": "vertices", "displace": "vertices", "sample+displace": "vertices",
                     "weld": "vertices", "decimate": "input faces", "uv": "faces",
                     "export": "faces", "preview": "faces"}
 
-# Stage modules that may be missing from a checkout (written by others); the bench switches the
-# stage off with a --set rather than failing, and says so in the report.
-_OPTIONAL_STAGES = {"decimate": ("hairgen.decimate", "decimate.method=none"),
-                    "uv": ("hairgen.uv", "uv.method=none"),
-                    "preview": ("hairgen.preview", "preview.enabled=false")}
-
-# Issue 5's targets for configs/default.yaml on a 2-core machine.
+# The speed targets for configs/default.yaml on a 2-core machine.
 TARGETS = {
     "end_to_end_seconds": 3.0,        # a whole `hairgen build` process, median wall time
     "help_seconds": 0.3,              # `hairgen --help` process, median wall time
@@ -317,15 +310,6 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
     config_path = str(Path(config_path).resolve())
     sets = list(overrides)
     cfg = load_config(config_path, overrides=sets)
-    wanted = {"decimate": cfg.decimate.method != "none", "uv": cfg.uv.method != "none",
-              "preview": cfg.preview.enabled}
-    disabled = {}
-    for stage, (module, switch_off) in _OPTIONAL_STAGES.items():
-        if wanted[stage] and importlib.util.find_spec(module) is None:
-            disabled[stage] = f"{module} is not there yet; ran with --set {switch_off}"
-            sets.append(switch_off)
-    if disabled:
-        cfg = load_config(config_path, overrides=sets)
     report = {"hairgen_bench": 1, "machine": machine(), "repeat": repeat}
 
     # In-process: the warm-up pays numba's compile (or cache load) and the imports, the
@@ -347,7 +331,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
     full = warm["full_resolution"]
     final_faces = len(warmed.mesh.faces)
     report["config"] = {
-        "path": config_path, "name": cfg.name, "overrides": sets, "disabled_stages": disabled,
+        "path": config_path, "name": cfg.name, "overrides": sets,
         "sampling": cfg.sampling.model_dump(), "estimated_vertices": estimate_vertices(cfg),
         "vertices": full["vertices"], "faces": full["faces"], "final_faces": final_faces,
         "noise_octaves": cfg.displacement.noise.octaves, "noise_amp": cfg.displacement.noise.amp,
@@ -517,7 +501,7 @@ def _growth(rows: list[dict]) -> dict:
 
 
 def _targets(report: dict) -> list[dict]:
-    """Issue 5's targets, each with its measured value and whether it is met (None: not measured)."""
+    """The targets, each with its measured value and whether it is met (None: not measured)."""
     stages, growth, cfg = report["stages"], report["growth"], report["config"]
 
     def stage_seconds(name):
@@ -624,8 +608,6 @@ def format_text(report: dict) -> str:
     ]
     if c["overrides"]:
         lines.append("overrides: " + " ".join(f"--set {s}" for s in c["overrides"]))
-    for stage, why in c["disabled_stages"].items():
-        lines.append(f"note: {stage} switched off: {why}")
     lines += ["", f"in-process, median of {report['repeat']} after a warm-up:",
               f"  {'stage':<16} {'median s':>9} {'throughput':>22}  {'target':<12} ok"]
     targets = {t["name"]: t for t in report["targets"]}
@@ -671,7 +653,7 @@ def format_text(report: dict) -> str:
             lines.append("  growth exponent p (value ~ vertices^p, least squares over the scales):")
             lines += [f"    {k:<40} {_exp(v)}" for k, v in growth.items()]
             lines.append(f"  marginal memory: {per_vertex:.0f} bytes per vertex")
-    lines += ["", "targets (issue 5):"]
+    lines += ["", "targets:"]
     for t in report["targets"]:
         note = f"  ({t['note']})" if t["note"] else ""
         lines.append(f"  {_ok(t['ok']):<4} {t['name']:<44} {_measured(t):>16}  "

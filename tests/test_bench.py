@@ -1,6 +1,6 @@
-"""hairgen.bench (issue 5): the report's shape, the growth fit, the scaled samplings, the text.
+"""hairgen.bench: the report's shape, the growth fit, the scaled samplings, the text.
 
-No timed assertions (CONTRACT): times are only checked to be measured (positive), never bounded.
+No timed assertions: times are only checked to be measured (positive), never bounded.
 One bench of a tiny config is run for the whole module (a few build processes, ~10 s).
 """
 
@@ -79,7 +79,7 @@ def test_sampled_faces_is_the_welded_mesh_face_count():
                      {"segments": 10, "cap_rings": 2, "back_rings": 1}):
         mesh = welded(small_config(sampling=sampling))[0]
         assert bench.sampled_faces(sampling) == len(mesh.faces)
-    assert bench.sampled_faces(Config().sampling.model_dump()) == 1_047_552  # ~1M (issue 5)
+    assert bench.sampled_faces(Config().sampling.model_dump()) == 1_047_552  # ~1M
 
 
 @pytest.mark.parametrize("k", [0.25, 4, 16, 2, 0.5])
@@ -136,7 +136,6 @@ def test_report_describes_the_machine_and_config(tiny):
     assert c["name"] == "bench-tiny" and c["path"] == str(folder / "tiny.yaml")
     assert c["vertices"] == c["estimated_vertices"] == 1 + 8 * 32 + 16 * 17
     assert c["faces"] == c["final_faces"] == bench.sampled_faces(c["sampling"])
-    assert c["disabled_stages"] == {}  # the config itself switches them off
     assert report["repeat"] == 1 and messages[0].startswith("warm-up")
 
 
