@@ -167,12 +167,16 @@ def _make(cfg, timer: "_Timer", worker, started: float) -> Made:
     if cfg.decimate.method != "none":
         from hairgen import decimate
 
-        # The preview needs only positions, faces and normals: decimate hands them over as
-        # soon as they are final, and the render runs beside the rest of the decimation (the
-        # transfer and the deviation report), the UV and the exports.
-        mesh, decimate_report = timer.run(
-            "decimate", decimate.decimate, mesh, cfg.decimate, stage_rng(seed, "decimate"),
-            lambda geometry: preview.submit(geometry, during="decimate"))
+        def decimate_stage(mesh, rng):
+            # The preview needs only the final positions, faces and normals: it renders them
+            # beside the rest of the decimation (the transfer and the deviation report), the
+            # UV and the exports.
+            geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng)
+            preview.submit(geometry, during="decimate")
+            return decimate.finish(simplified, rng)
+
+        mesh, decimate_report = timer.run("decimate", decimate_stage, mesh,
+                                          stage_rng(seed, "decimate"))
         timer.check("decimate", mesh)
     preview.submit(mesh)  # where decimation did not
 
@@ -180,8 +184,7 @@ def _make(cfg, timer: "_Timer", worker, started: float) -> Made:
     if cfg.uv.method != "none":
         from hairgen import uv
 
-        mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape,
-                                    stage_rng(seed, "uv"))
+        mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape)
         timer.check("uv", mesh)
 
     exported = to_export_frame(mesh)

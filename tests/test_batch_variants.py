@@ -170,3 +170,11 @@ def test_an_invalid_variant_is_one_line_naming_it_and_the_key(case, variants, me
     with pytest.raises(ConfigError) as err:
         expand(batch_config(variants), "fam.yaml")
     assert str(err.value) == message
+
+
+def test_list_items_are_named_by_index_either_way():
+    dots = expand(batch_config("  grid:\n    displacement.waves.0.freq: [2.0, 3.5]\n"))
+    brackets = expand(batch_config("  grid:\n    displacement.waves[0].freq: [2.0, 3.5]\n"))
+    assert [v.config.displacement.waves[0].freq for v in dots] == [2.0, 3.5]
+    # the key is kept as written (it names the column), the asset is the same
+    assert [resolved_dict(v.config) for v in dots] == [resolved_dict(v.config) for v in brackets]

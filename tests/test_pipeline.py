@@ -143,10 +143,10 @@ def test_glb_passes_the_khronos_validator_and_reads_back(built):
 def test_usd_validates_and_reads_back(built):
     from pxr import Usd, UsdGeom
 
-    from hairgen.exporters import usd
+    from tests.usd_validator import validate
 
     _, result, folder = built
-    assert usd.validate(str(folder / "pipe-hair.usda")) == []
+    assert validate(str(folder / "pipe-hair.usda")) == []
     stage = Usd.Stage.Open(str(folder / "pipe-hair.usda"))
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/pipe_hair/hair"))
     assert len(mesh.GetPointsAttr().Get()) == len(result.mesh.vertices)
@@ -200,7 +200,7 @@ def test_no_opengl_still_writes_every_asset_and_says_why(tmp_path):
 
 
 def test_a_failing_stage_leaves_nothing(tmp_path, monkeypatch):
-    # xatlas crashing in its worker (uv.py's documented test hook makes the child segfault)
+    # xatlas crashing in its child (hairgen/uv/atlas.py's documented test hook makes it segfault)
     # fails the build with one clear error, and no folder or staging folder is left behind
     from hairgen.errors import BuildError
 

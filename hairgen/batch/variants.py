@@ -9,7 +9,8 @@ number; its seed and its random values come from those and the batch seed alone,
 position in the list, so adding a grid value, a grid key's value or a draw leaves every existing
 variant's seed, values, id and bytes as they were:
 
-- a random value of key k in draw n is the batch seed, k and n hashed (SHA-256) to a fraction
+- a random value of key k in draw n is the batch seed, k (in one spelling, list items in
+  brackets) and n hashed (SHA-256) to a fraction
   t in [0, 1): `uniform` gives lo + t·(hi − lo) rounded to 6 significant digits (whole numbers
   where the key takes integers or whole numbers: lo + ⌊t·(hi − lo + 1)⌋), `choice` the item at
   ⌊t·len⌋. It does not depend on the grid point, so the same draw is compared across a grid;
@@ -32,7 +33,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from hairgen.config import Config, config_schema_at, config_sha256, variant_config
+from hairgen.config import Config, config_sha256
+from hairgen.config.variants import canonical_key, schema_of, variant_config
 from hairgen.errors import ConfigError
 
 ID_DIGITS = 10  # 40 bits: a collision among 10,000 variants has odds of about 1 in 20 million
@@ -103,13 +105,15 @@ def expand(cfg: Config, source: str = "config") -> list[Variant]:
 
 def variant_seed(batch_seed: int, point: dict[str, Any], draw: int | None) -> int:
     """The seed of the variant at grid point `point` and draw number `draw` (None: no draws)."""
+    point = {canonical_key(k): v for k, v in point.items()}
     text = _canonical({"seed": batch_seed, "grid": point, "draw": draw})
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") & (2**63 - 1)
 
 
 def _fraction(batch_seed: int, key: str, draw: int) -> float:
     """A fraction in [0, 1) from the batch seed, the key and the draw number."""
-    digest = hashlib.sha256(_canonical({"seed": batch_seed, "key": key, "draw": draw}).encode())
+    digest = hashlib.sha256(_canonical({"seed": batch_seed, "key": canonical_key(key),
+                                        "draw": draw}).encode())
     return int.from_bytes(digest.digest()[:8], "big") / 2.0**64
 
 
@@ -127,7 +131,7 @@ def _draw(batch_seed: int, key: str, draw: int, how: dict, whole: bool) -> Any:
 
 def _takes_whole_numbers(key: str) -> bool:
     """Whether the config key takes integers or whole numbers (a uniform draw then gives them)."""
-    node = config_schema_at(key) or {}
+    node = schema_of(key) or {}
     return node.get("type") == "integer" or node.get("multipleOf") == 1
 
 
