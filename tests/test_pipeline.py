@@ -89,6 +89,7 @@ def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
     from hairgen import preview
     from hairgen.material import plastic
     from hairgen.mesh import to_export_frame
+    from hairgen.preview.renderer import Renderer
 
     cfg, result, folder = built
     stage = result.manifest["stages"]["preview"]
@@ -97,7 +98,7 @@ def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
     written = (folder / "preview.png").read_bytes()
     assert Image.open(io.BytesIO(written)).size == (cfg.preview.width, cfg.preview.height)
     here = preview.render(to_export_frame(result.mesh), plastic(cfg.material), cfg.preview)
-    if result.manifest["preview"]["platform"] == preview._GL.get().platform:
+    if result.manifest["preview"]["platform"] == Renderer.get().platform:
         assert written == here
     else:  # another rasteriser: near-identical pixels
         diff = np.abs(np.asarray(Image.open(io.BytesIO(written)), float)
@@ -115,8 +116,8 @@ def test_builds_can_share_one_preview_worker(built, tmp_path):
         first = build(cfg, tmp_path / "a", worker=worker)
         process = worker._process
         second = build(cfg, tmp_path / "b", worker=worker)
-        assert worker._process is process and process.is_alive()
-    assert not process.is_alive()
+        assert worker._process is process and process.poll() is None
+    assert process.poll() is not None
     assert first.files["preview.png"] == second.files["preview.png"] == result.files["preview.png"]
     assert first.manifest["preview"]["status"] == "written"
 

@@ -8,6 +8,7 @@ pyrender) is the independent PNG reader.
 from __future__ import annotations
 
 import io
+import json
 import math
 import os
 import subprocess
@@ -23,6 +24,8 @@ from hairgen.config import Material, Preview
 from hairgen.errors import BuildError
 from hairgen.material import plastic
 from hairgen.mesh import Mesh, face_normals, vertex_normals
+from hairgen.preview import gl, scene
+from hairgen.preview.renderer import Renderer
 
 R, H = 0.1, 0.25  # metres: the cap's radius and the back's length
 ROOT = Path(__file__).resolve().parents[1]
@@ -82,7 +85,7 @@ def pixels(png: bytes) -> np.ndarray:
 
 def hair_mask(img: np.ndarray) -> np.ndarray:
     """Pixels that differ from the mid-grey background (SPEC §7 preview: neutral background)."""
-    background = np.array(preview.BACKGROUND) * 255
+    background = np.array(scene.BACKGROUND) * 255
     assert np.allclose(img[0, 0], background, atol=1)
     return np.abs(img - background).max(axis=2) > 3
 
@@ -99,7 +102,7 @@ def test_png_has_the_requested_size_and_is_deterministic(shell):
     assert preview.render(shell, BROWN, cfg) == png
 
 
-@pytest.mark.parametrize("view", sorted(preview.VIEWS))
+@pytest.mark.parametrize("view", sorted(scene.VIEWS))
 def test_every_view_frames_the_whole_shell(shell, view):
     img = pixels(preview.render(shell, BROWN, Preview(width=192, height=160, view=view)))
     hair = hair_mask(img)
@@ -114,7 +117,7 @@ def test_every_view_frames_the_whole_shell(shell, view):
 
 def test_the_views_differ(shell):
     images = [pixels(preview.render(shell, BROWN, Preview(width=96, height=96, view=v)))
-              for v in preview.VIEWS]
+              for v in scene.VIEWS]
     for i in range(len(images)):
         for j in range(i):
             assert np.abs(images[i] - images[j]).mean() > 2
@@ -169,16 +172,16 @@ def test_camera_pose_fits_the_vertices_with_the_margin():
     """The closed-form fit: every vertex inside, the binding axis at exactly 1/MARGIN, centred."""
     rng = np.random.default_rng(1)
     points = rng.normal(size=(500, 3)) * [0.1, 0.2, 0.05] + [0.3, -0.1, 0.2]
-    for view in preview.VIEWS:
+    for view in scene.VIEWS:
         for aspect in (1.0, 1.6, 0.5):
-            pose, znear, zfar = preview.camera_pose(points, view, aspect)
+            pose, znear, zfar = scene.camera_pose(points, view, aspect)
             local = (points - pose[:3, 3]) @ pose[:3, :3]  # camera axes; looks down -z
             depth = -local[:, 2]
             assert znear < depth.min() and depth.max() < zfar
-            ndc = np.stack([local[:, 0] / (depth * math.tan(preview.YFOV / 2) * aspect),
-                            local[:, 1] / (depth * math.tan(preview.YFOV / 2))], 1)
+            ndc = np.stack([local[:, 0] / (depth * math.tan(scene.YFOV / 2) * aspect),
+                            local[:, 1] / (depth * math.tan(scene.YFOV / 2))], 1)
             extent = np.abs(ndc).max(axis=0)
-            assert extent.max() == pytest.approx(1 / preview.MARGIN, rel=1e-9)
+            assert extent.max() == pytest.approx(1 / scene.MARGIN, rel=1e-9)
             assert np.allclose(ndc.max(axis=0), -ndc.min(axis=0), atol=1e-9)
             assert pose[:3, :3] @ [0, 0, 1] @ [0, 1, 0] > 0  # looking down on it or level
 
@@ -187,11 +190,76 @@ def test_the_default_view_is_three_quarter_from_behind_and_above(shell):
     """SPEC §7: a three-quarter view from behind. The open face looks down +Z (SPEC §6), so the
     camera stands on the -Z side, turned 20..60 degrees toward a side, and above the centre."""
     assert Preview().view == "three-quarter-back"
-    pose, _, _ = preview.camera_pose(shell.vertices, Preview().view, 1.0)
+    pose, _, _ = scene.camera_pose(shell.vertices, Preview().view, 1.0)
     centre = 0.5 * (shell.vertices.min(axis=0) + shell.vertices.max(axis=0))
     x, y, z = pose[:3, 3] - centre
     assert z < 0 and y > 0
     assert 20 <= math.degrees(math.atan2(abs(x), -z)) <= 60
+
+
+@pytest.mark.parametrize("view, side", [("back", (0, -1)), ("side", (1, 0)), ("front", (0, 1))])
+def test_each_view_looks_from_its_side_through_a_proper_camera(shell, view, side):
+    """back from -Z, side from +X, front from +Z (SPEC §6's frame), each a little from above;
+    the pose is a rotation (orthonormal, no mirror) looking down its -Z at the asset."""
+    pose, znear, zfar = scene.camera_pose(shell.vertices, view, 1.3)
+    rot = pose[:3, :3]
+    assert np.allclose(rot.T @ rot, np.eye(3), atol=1e-12) and np.linalg.det(rot) > 0
+    assert abs(rot[1, 0]) < 1e-12  # no roll: the image's x axis stays horizontal
+    centre = 0.5 * (shell.vertices.min(axis=0) + shell.vertices.max(axis=0))
+    x, y, z = (pose[:3, 3] - centre) / np.linalg.norm(pose[:3, 3] - centre)
+    assert 0 < y < 0.5  # above the centre, not looking down steeply
+    assert np.dot((x, z), side) > 0.9  # from that side of the asset
+    to_centre = (centre - pose[:3, 3]) @ rot  # in camera axes: ahead is -Z
+    assert to_centre[2] < 0 and np.hypot(to_centre[0], to_centre[1]) < 0.1 * -to_centre[2]
+    assert 0 < znear < zfar
+
+
+def test_the_lights_are_placed_as_the_scene_says(shell):
+    """Without OpenGL: key, fill and rim turn with the camera, stand LIGHT_DISTANCE radii away
+    aimed at the asset, give its centre LIGHTS' irradiance, and the spot covers the asset."""
+    vertices = shell.vertices
+    shot = scene.shot(vertices, "three-quarter-back", 200, 100)
+    assert shot.aspect == 2.0
+    assert [light.kind for light in shot.lights] == ["directional", "point", "spot"]
+    centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    radius = np.linalg.norm(vertices - centre, axis=1).max()
+    distance = scene.LIGHT_DISTANCE * radius
+    rot = shot.camera[:3, :3]
+    for light, (kind, toward, irradiance) in zip(shot.lights, scene.LIGHTS):
+        axes, position = light.pose[:3, :3], light.pose[:3, 3]
+        assert np.allclose(axes.T @ axes, np.eye(3), atol=1e-12)
+        # turned with the camera: its direction from the centre, in camera axes, is LIGHTS'
+        from_centre = (position - centre) @ rot
+        assert np.allclose(from_centre / np.linalg.norm(from_centre),
+                           np.asarray(toward) / np.linalg.norm(toward), atol=1e-12)
+        assert np.linalg.norm(position - centre) == pytest.approx(distance, rel=1e-12)
+        assert np.allclose(-axes[:, 2], (centre - position) / distance, atol=1e-12)  # aimed
+        falloff = 1.0 if kind == "directional" else distance ** 2
+        assert light.intensity / falloff == pytest.approx(irradiance, rel=1e-12)
+    key, _, rim = (np.asarray(t) for _, t, _ in scene.LIGHTS)
+    assert key[0] < 0 < key[1]  # the key from the upper left (the shading test's premise)
+    assert rim[2] < 0  # the rim from behind the asset
+    spot = shot.lights[2].pose
+    off_axis = np.arccos(np.clip(((vertices - spot[:3, 3]) @ -spot[:3, 2])
+                                 / np.linalg.norm(vertices - spot[:3, 3], axis=1), -1, 1))
+    assert off_axis.max() < scene.SPOT_CONE[0] < scene.SPOT_CONE[1]
+
+
+def test_the_scene_needs_no_opengl():
+    """The camera and lights are plain numpy: computing them loads neither pyrender nor
+    PyOpenGL (so they are testable, and the pipeline importable, without GL)."""
+    code = textwrap.dedent("""
+        import sys
+        import numpy as np
+        from hairgen.preview import scene
+        shot = scene.shot(np.random.default_rng(0).normal(size=(50, 3)), "side", 64, 64)
+        print(len(shot.lights), sorted({m.split(".")[0] for m in sys.modules}
+                                       & {"pyrender", "OpenGL", "pyglet", "trimesh"}))
+    """)
+    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["3", "[]"]
 
 
 def test_worker_gives_the_in_process_image_and_survives_a_crash(shell):
@@ -213,7 +281,7 @@ def test_worker_gives_the_in_process_image_and_survives_a_crash(shell):
         worker.close()
         worker.close()
     here = preview.render(shell, BROWN, cfg)
-    if worker.info["platform"] == preview._GL.get().platform:
+    if worker.info["platform"] == Renderer.get().platform:
         assert png == here
     else:  # a different rasteriser: near-identical
         assert np.abs(pixels(png) - pixels(here)).mean() < 1
@@ -228,27 +296,117 @@ def test_a_stalled_worker_is_given_up(shell):
         assert worker._process is None  # killed, not left running
 
 
-def _render_in_a_daemon(conn):
-    """Runs in a daemonic child, which may not start processes of its own."""
+def _render_in_a_pool_worker():
+    """Runs in a multiprocessing pool's worker, which is daemonic (a batch runs builds so)."""
+    import multiprocessing
+
     from hairgen.material import plastic as plastic_of
 
     tri = Mesh(vertices=[[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], faces=[[0, 1, 2]])
     with preview.PreviewWorker() as worker:
         png = worker.render(tri, plastic_of(Material()), Preview(width=40, height=30))
-        conn.send((worker.inline, len(pixels(png))))
+        return (multiprocessing.current_process().daemon, worker.inline, worker.info["platform"],
+                png)
 
 
-def test_a_daemonic_process_renders_inline():
+def test_a_daemonic_process_renders_in_a_preview_worker():
     import multiprocessing
 
-    ctx = multiprocessing.get_context("spawn")
-    here, there = ctx.Pipe()
-    child = ctx.Process(target=_render_in_a_daemon, args=(there,), daemon=True)
-    child.start()
-    assert here.poll(60)
-    inline, rows = here.recv()
-    child.join(10)
-    assert inline == "a daemonic process cannot start the preview worker" and rows == 30
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        daemon, inline, platform, png = pool.apply_async(_render_in_a_pool_worker).get(120)
+    assert daemon is True and inline is None and platform in ("egl", "osmesa")
+    tri = Mesh(vertices=[[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], faces=[[0, 1, 2]])
+    here = preview.render(tri, BROWN, Preview(width=40, height=30))
+    if platform == Renderer.get().platform:
+        assert png == here
+    else:
+        assert np.abs(pixels(png) - pixels(here)).mean() < 1
+
+
+NO_GUARD = textwrap.dedent("""
+    import hairgen
+
+    cfg = hairgen.load_config({config!r})
+    result = hairgen.build(cfg, {out!r})
+    print(result.manifest["preview"]["status"])
+""")
+SMALL = """\
+name: no-guard
+seed: 2
+sampling: {segments: 32, cap_rings: 8, back_rings: 12}
+decimate: {method: none}
+uv: {method: none}
+export: {formats: [obj]}
+preview: {enabled: true, width: 64, height: 48}
+"""
+
+
+def test_a_script_without_a_main_guard_gets_its_preview(tmp_path):
+    """A script that calls hairgen.build at its top level (no `if __name__ == "__main__":`), as
+    a notebook cell or a host application's Python does: the worker must not run it again."""
+    (tmp_path / "small.yaml").write_text(SMALL)
+    script = tmp_path / "make_hair.py"
+    script.write_text(NO_GUARD.format(config=str(tmp_path / "small.yaml"),
+                                      out=str(tmp_path / "out")))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "Error" not in done.stderr, done.stderr
+    assert done.stdout.split() == ["written"]
+    folder = tmp_path / "out" / "no-guard"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["preview"]["status"] == "written"
+    assert pixels((folder / "preview.png").read_bytes()).shape == (48, 64, 3)
+
+
+def test_submit_never_waits_for_the_worker(shell):
+    """A job far larger than a pipe's buffer, submitted before the worker has imported pyrender:
+    submit returns while the worker is still busy importing, and the PNG is the right one."""
+    cfg = Preview(width=96, height=96)
+    segments = 600  # ~0.7M faces, ~30 MB of arrays
+    u, v = np.meshgrid(np.linspace(0, 1, segments + 1), np.linspace(0, 1, segments // 2 + 1),
+                       indexing="ij")
+    sphere = np.stack([np.sin(np.pi * v) * np.cos(2 * np.pi * u), np.cos(np.pi * v),
+                       np.sin(np.pi * v) * np.sin(2 * np.pi * u)], -1).reshape(-1, 3) * R
+    faces = _grid_faces(segments, segments // 2, 0)
+    big = Mesh(vertices=sphere, faces=faces, normals=sphere / R)
+    with preview.PreviewWorker(cfg) as worker:
+        worker.submit(big, BROWN, cfg)
+        assert not worker.info and worker._answers.empty()  # nothing heard from it yet
+        png = worker.result()
+    here = preview.render(big, BROWN, cfg)
+    if worker.info["platform"] == Renderer.get().platform:
+        assert png == here
+    else:
+        assert np.abs(pixels(png) - pixels(here)).mean() < 1
+
+
+def test_where_no_process_can_be_started_it_renders_here(shell, tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "no-such-python"))
+    cfg = Preview(width=64, height=48)
+    with preview.PreviewWorker(cfg) as worker:
+        png = worker.render(shell, BROWN, cfg)
+        assert worker.inline.startswith("cannot start the preview worker: [Errno 2]")
+    assert png == preview.render(shell, BROWN, cfg)
+    assert worker.render_seconds > 0
+
+
+def test_a_dying_worker_gives_its_last_words_not_the_terminal(shell, tmp_path, monkeypatch,
+                                                              capfd):
+    """Its stderr is captured: the last line goes into the reason, nothing reaches ours."""
+    fake = tmp_path / "python"
+    fake.write_text("#!/bin/sh\necho 'a warning on the way' >&2\n"
+                    "echo 'RuntimeError: the driver went away' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(fake))
+    cfg = Preview(width=64, height=48)
+    with preview.PreviewWorker(cfg) as worker:
+        with pytest.raises(preview.PreviewUnavailable) as caught:
+            worker.render(shell, BROWN, cfg)
+    assert caught.value.reason == ("the preview worker exited with status 3 while importing "
+                                   "pyrender: RuntimeError: the driver went away")
+    assert "warning on the way" not in capfd.readouterr().err
 
 
 def test_a_mesh_without_faces_is_a_build_error():
@@ -262,6 +420,7 @@ def test_a_mesh_without_faces_is_a_build_error():
 SCRIPT = textwrap.dedent("""
     import numpy as np
     from hairgen import preview
+    from hairgen.preview.renderer import Renderer
     from hairgen.config import Material, Preview
     from hairgen.material import plastic
     from hairgen.mesh import Mesh
@@ -269,7 +428,7 @@ SCRIPT = textwrap.dedent("""
                normals=[[0, 0, 1]] * 3)
     try:
         png = preview.render(tri, plastic(Material()), Preview(width=64, height=48))
-        print("PNG", preview._GL.get().platform, len(png))
+        print("PNG", Renderer.get().platform, len(png))
     except preview.PreviewUnavailable as exc:
         print("UNAVAILABLE", exc)
 """)
@@ -291,7 +450,7 @@ def run_isolated(tmp_path: Path, unloadable: list[str], **env) -> str:
 
 
 def test_no_opengl_says_which_libraries_are_missing(tmp_path):
-    out = run_isolated(tmp_path, ["libEGL.so.1", *preview.OSMESA_NAMES])
+    out = run_isolated(tmp_path, ["libEGL.so.1", *gl.OSMESA_NAMES])
     assert out.startswith("UNAVAILABLE no OpenGL")
     assert len(out.splitlines()) == 1
     assert "libEGL.so.1" in out and "install libegl1 libegl-mesa0" in out
@@ -318,7 +477,7 @@ def test_osmesa_is_the_fallback_without_egl(tmp_path):
 def test_the_worker_reports_missing_opengl(shell, tmp_path, monkeypatch):
     libs = tmp_path / "libs"
     libs.mkdir()
-    for name in ["libEGL.so.1", *preview.OSMESA_NAMES]:
+    for name in ["libEGL.so.1", *gl.OSMESA_NAMES]:
         (libs / name).write_bytes(b"")
     monkeypatch.setenv("LD_LIBRARY_PATH", str(libs))  # read by the spawned child's loader
     monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)

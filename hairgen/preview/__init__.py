@@ -1,0 +1,21 @@
+"""preview.png (SPEC §7): the asset rendered offscreen with pyrender, EGL else OSMesa.
+
+    gl.py        which offscreen OpenGL this process can have; PreviewUnavailable where none
+    scene.py     the camera and lights as plain numpy values (no OpenGL)
+    renderer.py  pyrender in this process: the image of one mesh
+    png.py       the image as PNG bytes, the same bytes for the same pixels
+    worker.py    PreviewWorker: the renderer in a child process, started at launch
+    child.py     the program that child runs (python -m hairgen.preview.child)
+    pipe.py      the messages between them
+
+The pipeline starts a `PreviewWorker` when the build starts, so that pyrender's import and the
+GL context happen on the second core while the geometry is built, and submits the final mesh to
+it as soon as it exists.
+"""
+
+from hairgen.preview.gl import PreviewUnavailable
+from hairgen.preview.png import encode_png
+from hairgen.preview.renderer import render
+from hairgen.preview.worker import PreviewWorker
+
+__all__ = ["PreviewUnavailable", "PreviewWorker", "encode_png", "render"]

@@ -1,0 +1,157 @@
+"""pyrender in this process: the offscreen renderer and the image of one mesh (SPEC §7).
+
+The shell gets the plastic material of `material.plastic` (base colour Cs, metallic 0, its
+pbr_roughness, double-sided), the camera and lights of `scene`, and an ambient term scaled by Ka.
+pyrender's shader fixes the dielectric F0 at 0.04, plastic's value at Ks = 0.5: another Ks
+changes the files' materials, not the preview.
+
+pyrender is imported only once `gl.choose_platform` has set PyOpenGL's platform, and it takes
+about a second to import, which is why the pipeline renders in a `PreviewWorker` started at launch.
+Needs pip: pyrender2 (pyrender 0.1.45 with the numpy 2 fixes, imported as `pyrender`) and
+PyOpenGL >= 3.1.9 (3.1.0, which pyrender 0.1.45 pins, has no OSMesaCreateContextAttribs); and
+libgl1 (pyrender imports pyglet, which loads libGL.so.1).
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from hairgen.errors import BuildError
+from hairgen.mesh import Mesh, vertex_normals
+from hairgen.preview import scene
+from hairgen.preview.gl import LABEL, NO_GL, PreviewUnavailable, choose_platform
+from hairgen.preview.png import encode_png
+
+
+def render(mesh: Mesh, plastic, preview_cfg) -> bytes:
+    """preview.png of a mesh in the export frame (SPEC §7), as PNG bytes.
+
+    mesh: vertices (V, 3) metres, Y up, +Z forward; normals (V, 3) used as the smooth shading
+    normals (made from the faces if None). plastic: `material.Plastic`. preview_cfg:
+    `config.Preview` (width, height, view). Raises PreviewUnavailable where no OpenGL context can
+    be made, BuildError where rendering itself fails.
+    """
+    width, height, view = size_view(preview_cfg)
+    return encode_png(Renderer.get().rgb(*mesh_arrays(mesh), plastic, width, height, view))
+
+
+def mesh_arrays(mesh: Mesh):
+    """(vertices (V,3), faces (F,3), normals (V,3)) of the mesh; smooth normals made if absent."""
+    if len(mesh.faces) == 0:
+        raise BuildError("preview: the mesh has no faces")
+    normals = mesh.normals
+    if normals is None:
+        normals = vertex_normals(mesh.vertices, mesh.faces)
+    return mesh.vertices, mesh.faces, normals
+
+
+def size_view(preview_cfg) -> tuple[int, int, str]:
+    """(width, height, view) of a `config.Preview`."""
+    return int(preview_cfg.width), int(preview_cfg.height), str(preview_cfg.view)
+
+
+class Renderer:
+    """pyrender and one offscreen renderer in this process, made on first use and kept."""
+
+    _lock = threading.Lock()
+    _state: "Renderer | PreviewUnavailable | None" = None
+
+    def __init__(self):
+        self.platform, self.skipped = choose_platform()
+        try:
+            import pyrender
+        except Exception as exc:  # ImportError, or pyglet's own error loading libGL
+            if isinstance(exc, ModuleNotFoundError) and exc.name in ("pyrender", "OpenGL"):
+                why = "pyrender is not installed (pip install pyrender2 'PyOpenGL>=3.1.9')"
+            else:
+                why = f"cannot import pyrender: {exc}".splitlines()[0]
+                if '"GL"' in why:  # pyglet, imported by pyrender, loads libGL.so.1
+                    why += " (libGL.so.1: install libgl1)"
+            raise PreviewUnavailable(NO_GL + "; ".join([*self.skipped, why])) from exc
+        self.pyrender = pyrender
+        self._offscreen = None
+        self._size = None
+
+    @classmethod
+    def get(cls) -> "Renderer":
+        """This process's renderer; PreviewUnavailable (the same each time) where there is none."""
+        with cls._lock:
+            if cls._state is None:
+                try:
+                    cls._state = cls()
+                except PreviewUnavailable as exc:
+                    cls._state = exc
+            if isinstance(cls._state, PreviewUnavailable):
+                raise cls._state
+            return cls._state
+
+    def _renderer(self, width: int, height: int):
+        # One renderer per size: OSMesa's colour buffer is allocated with the context.
+        if self._size != (width, height):
+            if self._offscreen is not None:
+                self._offscreen.delete()
+                self._offscreen = None
+            try:
+                self._offscreen = self.pyrender.OffscreenRenderer(width, height)
+            except Exception as exc:  # the probe passed, so this is rare: a binding or driver
+                why = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                if "OSMesaCreateContextAttribs" in why:  # PyOpenGL 3.1.0, pinned by pyrender 0.1.45
+                    why = "PyOpenGL has no OSMesaCreateContextAttribs (needs PyOpenGL>=3.1.9)"
+                raise PreviewUnavailable(NO_GL + "; ".join(
+                    [*self.skipped, f"{LABEL[self.platform]}: pyrender: {why}"])) from exc
+            self._size = (width, height)
+        return self._offscreen
+
+    def rgb(self, vertices, faces, normals, plastic, width, height, view) -> np.ndarray:
+        """(height, width, 3) uint8 image of the shell (arrays as `mesh_arrays` gives them)."""
+        renderer = self._renderer(width, height)
+        shot = scene.shot(vertices, view, width, height)
+        pyrender_scene = _pyrender_scene(self.pyrender, vertices, faces, normals, plastic, shot)
+        try:
+            color, _depth = renderer.render(pyrender_scene)
+        except Exception as exc:
+            raise BuildError(f"preview: pyrender failed: {type(exc).__name__}: {exc}") from exc
+        return np.ascontiguousarray(color[:, :, :3])
+
+    def warm_up(self, width: int, height: int) -> None:
+        """Make the renderer of this size and compile the shader the preview uses."""
+        from types import SimpleNamespace
+
+        from hairgen.material import plastic
+
+        tri = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]])
+        normals = np.tile([0.0, 0.0, 1.0], (3, 1))
+        # The paper's plastic defaults through the one mapping (hairgen.material); a plain
+        # namespace rather than config.Material, whose pydantic import would slow the worker.
+        grey = plastic(SimpleNamespace(color=(0.5, 0.5, 0.5), roughness=0.1, specular=0.5,
+                                       diffuse=0.5, ambient=1.0))
+        self.rgb(tri, np.array([[0, 1, 2]]), normals, grey, width, height, "back")
+
+
+def _pyrender_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot):
+    """The pyrender Scene of the preview: the plastic shell, the camera and lights of `shot`."""
+    material = pyrender.MetallicRoughnessMaterial(
+        baseColorFactor=(*plastic.color, 1.0), metallicFactor=0.0,
+        roughnessFactor=plastic.pbr_roughness, doubleSided=True)
+    primitive = pyrender.Primitive(positions=vertices.astype(np.float32),
+                                   normals=normals.astype(np.float32),
+                                   indices=faces.astype(np.uint32), material=material)
+    ambient = scene.AMBIENT_SCALE * plastic.ka
+    out = pyrender.Scene(bg_color=(*scene.BACKGROUND, 1.0), ambient_light=(ambient,) * 3)
+    out.add(pyrender.Mesh([primitive]))
+    out.add(pyrender.PerspectiveCamera(yfov=scene.YFOV, znear=shot.znear, zfar=shot.zfar,
+                                       aspectRatio=shot.aspect), pose=shot.camera)
+    white = (1.0, 1.0, 1.0)
+    for light in shot.lights:
+        if light.kind == "directional":
+            made = pyrender.DirectionalLight(color=white, intensity=light.intensity)
+        elif light.kind == "point":
+            made = pyrender.PointLight(color=white, intensity=light.intensity)
+        else:
+            inner, outer = scene.SPOT_CONE
+            made = pyrender.SpotLight(color=white, intensity=light.intensity,
+                                      innerConeAngle=inner, outerConeAngle=outer)
+        out.add(made, pose=light.pose)
+    return out

@@ -1,0 +1,266 @@
+"""`PreviewWorker`: pyrender in a child process of its own, imported while the geometry is built.
+
+The child is a program (`python -m hairgen.preview.child`) run by this process's own Python and
+talking over its stdin and stdout, not a multiprocessing child: spawn re-imports the caller's
+main module (a script without a `__main__` guard would run again in the worker), a daemonic
+pool worker may not start multiprocessing children, and a host application's embedded Python or
+a notebook has no main script to re-import at all.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from hairgen.errors import BuildError, HairgenError
+from hairgen.mesh import Mesh
+from hairgen.preview import pipe
+from hairgen.preview.gl import PreviewUnavailable
+from hairgen.preview.renderer import mesh_arrays, render, size_view
+
+_STDERR_TAIL = 4096  # bytes of the worker's stderr kept for the reason it failed
+
+
+class PreviewWorker:
+    """A child process that imports pyrender and makes its GL context at once, then renders.
+
+    Start it when the build starts; `render` blocks only for what is left of the import, the
+    render and the PNG encoding. The child runs at nice 10 and its stderr is captured (the last
+    line of it goes into the reason it failed), so it never writes to the user's terminal.
+
+    Never hangs the build: waiting for the worker is bounded by `start_timeout` (import and
+    context) and `render_timeout`; a worker that dies, stalls or cannot make a context gives
+    PreviewUnavailable with the reason; an exception inside rendering gives BuildError. Where no
+    child process can be started at all it renders in this process instead, as `render` does.
+
+        with PreviewWorker(preview_cfg) as worker:  # at launch
+            ...  # build the geometry
+            png = worker.render(mesh, plastic, preview_cfg)
+    """
+
+    def __init__(self, preview_cfg=None, *, start_timeout: float = 60.0,
+                 render_timeout: float = 120.0):
+        self._warm = None if preview_cfg is None else size_view(preview_cfg)[:2]
+        self.start_timeout = start_timeout
+        self.render_timeout = render_timeout
+        self._process: subprocess.Popen | None = None
+        self._answers: queue.Queue | None = None  # the child's messages; None once it has gone
+        self._stderr: _Tail | None = None
+        self._failure: HairgenError | None = None
+        self.inline: str | None = None  # why it renders in this process, where it does
+        self.info: dict = {}  # the worker's ready message: platform, import and warm-up seconds
+        self._pending = None  # what `result()` collects after `submit()`
+        # How long the last render took where it ran, from its job to its PNG (the preview's
+        # own cost; `result()` may wait less, or longer, for it).
+        self.render_seconds: float | None = None
+
+    def start(self) -> "PreviewWorker":
+        """Start the worker (returns at once; the import runs in the background)."""
+        if self._process is not None or self._failure is not None or self.inline:
+            return self
+        self.info = {}
+        if not sys.executable:  # an embedded Python that does not know its interpreter
+            self.inline = "no Python executable to start the preview worker with"
+            return self
+        argv = [sys.executable, "-P", "-m", "hairgen.preview.child"]  # -P: cwd not on sys.path
+        if self._warm:
+            argv += [str(n) for n in self._warm]
+        try:
+            process = subprocess.Popen(argv, bufsize=0, stdin=subprocess.PIPE,
+                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                       env=_child_environment())
+        except OSError as exc:  # no process to be had (limits, no executable): render here
+            self.inline = f"cannot start the preview worker: {exc}"
+            return self
+        self._process = process
+        self._answers = queue.Queue()
+        self._stderr = _Tail(process.stderr)
+        threading.Thread(target=_read_answers, args=(process.stdout, self._answers),
+                         name="hairgen-preview-read", daemon=True).start()
+        return self
+
+    def _died(self, when: str) -> PreviewUnavailable:
+        """The worker's end as a reason; the worker is gone afterwards."""
+        try:
+            code = self._process.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            code = None
+        if code is None:
+            how = "stopped answering"
+        elif code < 0:
+            import signal
+
+            how = f"was killed by {signal.Signals(-code).name}"
+        else:
+            how = f"exited with status {code}"
+        last = self._stderr.last_line() if code is not None else ""
+        return self._fail(PreviewUnavailable(
+            f"the preview worker {how} {when}" + (f": {last}" if last else "")))
+
+    def _fail(self, exc: HairgenError) -> HairgenError:
+        """Remember why the worker is unusable (later calls raise the same), and stop it."""
+        self._failure = exc
+        self._kill()
+        return exc
+
+    def _receive(self, timeout: float, when: str):
+        """The worker's next answer, waiting at most `timeout` seconds."""
+        try:
+            answer = self._answers.get(timeout=timeout)
+        except queue.Empty:
+            raise self._fail(PreviewUnavailable(
+                f"the preview worker gave no answer within {timeout:g} s {when}")) from None
+        if answer is None:
+            raise self._died(when)
+        return answer
+
+    def _check(self, answer) -> object:
+        """The payload of an answer; the errors it carries raised."""
+        kind, payload = answer
+        if kind == "unavailable":
+            raise self._fail(PreviewUnavailable(payload))
+        if kind == "error":
+            raise self._fail(BuildError(f"preview failed in the worker: {payload}"))
+        return payload
+
+    def render(self, mesh: Mesh, plastic, preview_cfg) -> bytes:
+        """PNG bytes as `render(mesh, plastic, preview_cfg)` gives them, made in the worker."""
+        self.submit(mesh, plastic, preview_cfg)
+        return self.result()
+
+    def submit(self, mesh: Mesh, plastic, preview_cfg) -> None:
+        """Send a render to the worker and return at once; `result()` collects the PNG.
+
+        The pipeline submits as soon as the final geometry exists and collects after the
+        exports, so the render runs on the second core beside the rest of the build.
+        """
+        if self._failure is not None:
+            raise self._failure
+        if self._process is None:
+            self.start()
+        if self.inline:
+            self._pending = (mesh, plastic, preview_cfg)
+            return
+        width, height, view = size_view(preview_cfg)
+        vertices, faces, normals = mesh_arrays(mesh)
+        job = ("render", np.asarray(vertices), np.asarray(faces), np.asarray(normals), plastic,
+               width, height, view)
+        # A job larger than the pipe's buffer blocks its write until the worker reads it, which
+        # it does only once pyrender is imported: write from a thread so that submit never waits.
+        stdin, failed = self._process.stdin, []
+
+        def send():
+            try:
+                pipe.send(stdin, job)
+            except (OSError, ValueError) as exc:  # ValueError: closed under us (killed)
+                failed.append(exc)
+
+        sender = threading.Thread(target=send, name="hairgen-preview-send", daemon=True)
+        sender.start()
+        self._pending = (sender, failed)
+
+    def result(self) -> bytes:
+        """The PNG of the last `submit`, waiting for it within the timeouts."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            raise BuildError("preview: result() without submit()")
+        if self.inline:
+            started = time.perf_counter()
+            png = render(*pending)
+            self.render_seconds = time.perf_counter() - started
+            return png
+        if not self.info:
+            self.info = self._check(self._receive(self.start_timeout, "while importing pyrender"))
+        sender, failed = pending
+        sender.join(self.render_timeout)
+        if sender.is_alive():
+            raise self._fail(PreviewUnavailable(
+                f"the preview worker took no job within {self.render_timeout:g} s"))
+        if failed:
+            raise self._died("before rendering")
+        png, self.render_seconds = self._check(self._receive(self.render_timeout,
+                                                             "while rendering"))
+        return png
+
+    def _kill(self) -> None:
+        process, self._process = self._process, None
+        if process is None:
+            return
+        if process.poll() is None:
+            process.kill()
+            try:
+                process.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                pass
+        try:
+            process.stdin.close()  # a sender still writing gets BrokenPipeError, not a hang
+        except OSError:
+            pass
+        # stdout and stderr are closed by the threads reading them, at their end.
+
+    def close(self) -> None:
+        """Stop the worker at once; safe to call twice.
+
+        It holds nothing worth a graceful exit (the PNG is already here), and tearing down
+        pyrender and the GL context politely would cost the build a noticeable fraction of a
+        second.
+        """
+        self._kill()
+
+    def __enter__(self) -> "PreviewWorker":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _child_environment() -> dict[str, str]:
+    """This environment with PYTHONPATH set to this process's sys.path (and hairgen's folder),
+    so that the child imports the same hairgen and libraries from a worktree, an editable or a
+    plain install, or a host application's own paths."""
+    import hairgen
+
+    paths = [os.path.abspath(p) for p in sys.path if isinstance(p, str)]  # '' is the cwd
+    paths.append(os.path.dirname(os.path.dirname(os.path.abspath(hairgen.__file__))))
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
+
+
+def _read_answers(stdout, answers: queue.Queue) -> None:
+    """Put each message of the worker's stdout on `answers`, then None at its end."""
+    try:
+        while True:
+            answers.put(pipe.receive(stdout))
+    except Exception:  # EOFError at its end; anything else is as bad: the worker is unusable
+        answers.put(None)
+    finally:
+        stdout.close()
+
+
+class _Tail:
+    """The last bytes a stream says, read by a thread of its own to its end (so that the writer
+    never blocks on a full pipe)."""
+
+    def __init__(self, stream):
+        self._data = b""
+        self._thread = threading.Thread(target=self._read, args=(stream,),
+                                        name="hairgen-preview-stderr", daemon=True)
+        self._thread.start()
+
+    def _read(self, stream) -> None:
+        try:
+            while chunk := stream.read(65536):
+                self._data = (self._data + chunk)[-_STDERR_TAIL:]
+        finally:
+            stream.close()
+
+    def last_line(self, timeout: float = 1.0) -> str:
+        """The last non-empty line said, once the stream has ended (or `timeout` has passed)."""
+        self._thread.join(timeout)
+        lines = self._data.decode("utf-8", "replace").strip().splitlines()
+        return lines[-1].strip() if lines else ""
