@@ -45,11 +45,15 @@ class _Timer:
     def __init__(self, progress):
         self.stages: dict[str, dict] = {}
         self.progress = progress
+        self.order: list[str] = []  # the stages in the order they started
+        self.running: str | None = None
 
     def run(self, name: str, fn, *args, seconds: Callable[[], float] | None = None):
         """fn(*args) as stage `name`, timed; seconds(), if given, says afterwards what the stage
         took where that is not the time spent here (the preview, rendered in its worker)."""
         start = time.perf_counter()
+        self.order.append(name)
+        self.running = name
         if self.progress:
             self.progress(name, None)
         try:
@@ -58,6 +62,8 @@ class _Timer:
             raise
         except Exception as exc:  # a dependency failed: say which stage, keep the cause
             raise BuildError(f"{name} failed: {type(exc).__name__}: {exc}") from exc
+        finally:
+            self.running = None
         here = time.perf_counter() - start
         self.stages[name] = {"seconds": round(here, 4)}
         if seconds is not None:
@@ -65,6 +71,11 @@ class _Timer:
         if self.progress:
             self.progress(name, self.stages[name]["seconds"])
         return out
+
+    def mark(self) -> int:
+        """Where in `order` the stage running now stands, else the next one to start: the
+        stages from there on run beside whatever was started now."""
+        return len(self.order) - (self.running is not None)
 
     def check(self, name: str, mesh: Mesh) -> None:
         """Record the mesh statistics after a stage; a stage that breaks the disk fails the build."""
@@ -123,7 +134,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
     full_size = {"vertices": len(mesh.vertices), "faces": len(mesh.faces)}
 
     plastic = plastic_of(cfg.material)
-    preview = _Preview(worker, plastic, cfg.preview)
+    preview = _Preview(worker, plastic, cfg.preview, timer)
 
     decimate_report = {"method": "none"}
     if cfg.decimate.method != "none":
@@ -134,7 +145,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         # transfer and the deviation report), the UV and the exports.
         mesh, decimate_report = timer.run(
             "decimate", decimate.decimate, mesh, cfg.decimate, stage_rng(seed, "decimate"),
-            lambda geometry: preview.submit(geometry, during="decimate"))
+            preview.submit)
         timer.check("decimate", mesh)
     preview.submit(mesh)  # where decimation did not
 
@@ -155,7 +166,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         return files
 
     files = timer.run("export", encode_all)
-    png = preview.collect(timer)
+    png = preview.collect()
     if png is not None:
         files["preview.png"] = png
 
@@ -188,42 +199,41 @@ class _Preview:
     """The preview job of one build (SPEC §7): submitted to the worker once, as soon as the final
     geometry exists, collected after the exports. Its manifest entry says whether preview.png was
     written or skipped (and why); its stage's seconds are the render's own, in the worker, with
-    `waited` the time the build then still had to wait for it."""
+    `waited` the time the build then still had to wait for it and `overlapped` the stages that
+    ran beside it."""
 
-    def __init__(self, worker, plastic, preview_cfg):
-        self.worker, self.plastic, self.cfg = worker, plastic, preview_cfg
+    def __init__(self, worker, plastic, preview_cfg, timer: _Timer):
+        self.worker, self.plastic, self.cfg, self.timer = worker, plastic, preview_cfg, timer
         self.report = {"status": "disabled"}
-        self.during = None  # the stage the render was started in
+        self.submitted: int | None = None  # the timer's mark when the render was started
 
-    def submit(self, mesh: Mesh, during: str = "uv") -> None:
+    def submit(self, mesh: Mesh) -> None:
         """Start the render of `mesh` (design frame) unless it was started already."""
-        if self.worker is None or self.during is not None:
+        if self.worker is None or self.submitted is not None:
             return
         from hairgen.preview import PreviewUnavailable
 
-        self.during = during
+        self.submitted = self.timer.mark()
         try:
             self.worker.submit(to_export_frame(mesh), self.plastic, self.cfg)
         except PreviewUnavailable as exc:
             self.report = {"status": "skipped", "reason": str(exc)}
             self.worker = None
 
-    def collect(self, timer: "_Timer") -> bytes | None:
+    def collect(self) -> bytes | None:
         """The PNG, or None where the preview is disabled or was skipped."""
         if self.worker is None:
             return None
         from hairgen.preview import PreviewUnavailable
 
+        overlapped = self.timer.order[self.submitted:]
         try:
-            png = timer.run("preview", self.worker.result,
-                            seconds=lambda: self.worker.render_seconds)
+            png = self.timer.run("preview", self.worker.result,
+                                 seconds=lambda: self.worker.render_seconds)
         except PreviewUnavailable as exc:
             self.report = {"status": "skipped", "reason": str(exc)}
             return None
-        stage = timer.stages["preview"]
-        order = ("decimate", "uv", "export")
-        stage["overlapped"] = [name for name in order[order.index(self.during):]
-                               if name in timer.stages]
+        self.timer.stages["preview"]["overlapped"] = overlapped
         self.report = {"status": "written", "file": "preview.png",
                        "platform": self.worker.info.get("platform", "in-process")}
         return png

@@ -122,6 +122,16 @@ def test_builds_can_share_one_preview_worker(built, tmp_path):
     assert first.manifest["preview"]["status"] == "written"
 
 
+def test_without_decimation_the_preview_overlaps_the_stages_after_it(tmp_path):
+    """Submitted between stages (no decimation to hand it over early), the render runs beside
+    the stages that start after the submit, and only those."""
+    cfg = parse_config(SMALL.replace("method: fast-simplification, target_faces: 2000",
+                                     "method: none"), "small.yaml")
+    stages = build(cfg, tmp_path).manifest["stages"]
+    assert "decimate" not in stages
+    assert stages["preview"]["overlapped"] == ["uv", "export"]
+
+
 def test_final_mesh_is_a_disk_near_the_target(built):
     _, result, _ = built
     stats = topology(result.mesh)
