@@ -288,6 +288,24 @@ def test_worker_gives_the_in_process_image_and_survives_a_crash(shell):
     assert pixels(blue)[hair_mask(pixels(blue))].mean(axis=0).argmax() == 2
 
 
+def test_a_job_never_collected_does_not_answer_for_the_next(shell):
+    """A build that fails after its submit leaves its job in a worker the caller reuses: the
+    next build's result is its own image, not the abandoned one's, and the two jobs (each
+    larger than a pipe's buffer, both sent before the worker reads) do not mix on the pipe."""
+    cfg = Preview(width=96, height=96)
+    red, blue = plastic(Material(color=(0.8, 0.1, 0.1))), plastic(Material(color=(0.1, 0.2, 0.8)))
+    with preview.PreviewWorker(cfg) as worker:
+        worker.submit(shell, red, cfg)  # abandoned
+        worker.submit(shell, blue, cfg)
+        png = worker.result()
+        again = worker.render(shell, red, cfg)
+    if worker.info["platform"] == Renderer.get().platform:
+        assert png == preview.render(shell, blue, cfg)
+        assert again == preview.render(shell, red, cfg)
+    img = pixels(png)
+    assert img[hair_mask(img)].mean(axis=0).argmax() == 2
+
+
 def test_a_stalled_worker_is_given_up(shell):
     cfg = Preview(width=64, height=64)
     with preview.PreviewWorker(cfg, start_timeout=0.01) as worker:

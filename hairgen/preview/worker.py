@@ -56,6 +56,8 @@ class PreviewWorker:
         self.inline: str | None = None  # why it renders in this process, where it does
         self.info: dict = {}  # the worker's ready message: platform, import and warm-up seconds
         self._pending = None  # what `result()` collects after `submit()`
+        self._unanswered = 0  # jobs sent whose answers have not been read
+        self._sender: threading.Thread | None = None  # the thread writing the last job
         # How long the last render took where it ran, from its job to its PNG (the preview's
         # own cost; `result()` may wait less, or longer, for it).
         self.render_seconds: float | None = None
@@ -80,6 +82,7 @@ class PreviewWorker:
             return self
         self._process = process
         self._answers = queue.Queue()
+        self._unanswered, self._sender = 0, None
         self._stderr = _Tail(process.stderr)
         threading.Thread(target=_read_answers, args=(process.stdout, self._answers),
                          name="hairgen-preview-read", daemon=True).start()
@@ -153,17 +156,20 @@ class PreviewWorker:
                width, height, view)
         # A job larger than the pipe's buffer blocks its write until the worker reads it, which
         # it does only once pyrender is imported: write from a thread so that submit never waits.
-        stdin, failed = self._process.stdin, []
+        stdin, failed, previous = self._process.stdin, [], self._sender
 
         def send():
+            if previous is not None:
+                previous.join()  # the job before, never collected, may still be on its way
             try:
                 pipe.send(stdin, job)
             except (OSError, ValueError) as exc:  # ValueError: closed under us (killed)
                 failed.append(exc)
 
-        sender = threading.Thread(target=send, name="hairgen-preview-send", daemon=True)
-        sender.start()
-        self._pending = (sender, failed)
+        self._sender = threading.Thread(target=send, name="hairgen-preview-send", daemon=True)
+        self._sender.start()
+        self._pending = (self._sender, failed)
+        self._unanswered += 1
 
     def result(self) -> bytes:
         """The PNG of the last `submit`, waiting for it within the timeouts."""
@@ -184,8 +190,14 @@ class PreviewWorker:
                 f"the preview worker took no job within {self.render_timeout:g} s"))
         if failed:
             raise self._died("before rendering")
-        png, self.render_seconds = self._check(self._receive(self.render_timeout,
-                                                             "while rendering"))
+        # Answers come in the order of the jobs: those of jobs never collected (a build that
+        # failed after its submit) come first and are not this job's.
+        while self._unanswered > 1:
+            self._receive(self.render_timeout, "while rendering")
+            self._unanswered -= 1
+        answer = self._receive(self.render_timeout, "while rendering")
+        self._unanswered -= 1
+        png, self.render_seconds = self._check(answer)
         return png
 
     def _kill(self) -> None:
