@@ -1,10 +1,11 @@
 """`PreviewWorker`: pyrender in a child process of its own, imported while the geometry is built.
 
-The child is a program (`python -m hairgen.preview.child`) run by this process's own Python and
-talking over its stdin and stdout, not a multiprocessing child: spawn re-imports the caller's
-main module (a script without a `__main__` guard would run again in the worker), a daemonic
-pool worker may not start multiprocessing children, and a host application's embedded Python or
-a notebook has no main script to re-import at all.
+The child is a program (`python -m hairgen.preview.child`) run by this process's own Python,
+talking over its stdin and stdout, and not a multiprocessing child: 'spawn' re-imports the
+caller's main module, so a script without a `__main__` guard would run again in the worker (and
+code read from stdin cannot be re-imported at all), and a daemonic pool worker may not start
+multiprocessing children. A fresh program also inherits none of this process's threads (numba's
+pool) or GL state, which is why the worker was never forked.
 """
 
 from __future__ import annotations
