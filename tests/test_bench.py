@@ -245,3 +245,26 @@ def test_bad_repeat_or_scale_is_a_usage_error_before_any_build(tmp_path, kwargs)
     with pytest.raises(ConfigError, match="bench: --(repeat|scale)"):
         bench.run(str(path), out_dir=tmp_path / "out", **kwargs)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_batch_rates_time_the_local_pool_and_a_dask_cluster(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    messages = []
+    report = bench.batch_rates(str(path), 3, out_dir=tmp_path / "out", progress=messages.append)
+    assert list(report["runs"]) == ["local 1 worker", "local 2 workers", "dask 2 workers"]
+    for label, run in report["runs"].items():
+        assert run["variants"] == 3
+        assert run["per_minute"] == pytest.approx(60 * 3 / run["seconds"], rel=1e-2)
+        folder = tmp_path / "out" / label.replace(" ", "-") / "bench-tiny"
+        doc = json.loads((folder / "batch.json").read_text())
+        assert doc["counts"] == {"variants": 3, "built": 3, "reused": 0, "failed": 0}
+    assert messages == [f"batch of 3 variants: {label}" for label in report["runs"]]
+    local, dask = report["targets"]
+    best = max(report["runs"]["local 1 worker"]["per_minute"],
+               report["runs"]["local 2 workers"]["per_minute"])
+    assert local["measured"] == best and local["target"] == 24.0
+    assert dask["measured"] == report["runs"]["dask 2 workers"]["per_minute"]
+    assert dask["ok"] == (dask["measured"] >= 0.85 * best)
+    text = bench.format_batch_text(report)
+    assert "local 2 workers" in text and "dask 2 workers" in text

@@ -1,0 +1,27 @@
+"""`hairgen bench`: the one place speed is measured (SPEC §9 "per-stage timings").
+
+    builds.py     run(): in-process builds after a warm-up (median seconds per stage), whole
+                  `hairgen build` processes, `hairgen --help`, the scales
+    processes.py  the machine, and a whole process's wall, CPU and memory
+    scales.py     scaled samplings and the growth exponents of time and memory
+    batch.py      batch_rates(): variants per minute of a batch, local and on Dask
+    targets.py    what is measured and the targets it is held to
+    text.py       the reports as plain-text tables
+
+Every report is plain JSON-ready data. Nothing here prints: the CLI does. Tests never assert on
+time; they run this on a tiny config and check the report's shape.
+"""
+
+from __future__ import annotations
+
+from hairgen.bench.batch import batch_rates
+from hairgen.bench.builds import DEFAULT_CONFIG, run
+from hairgen.bench.processes import machine, timed_process
+from hairgen.bench.scales import (growth_exponent, parse_scales, sampled_faces, scale_overrides,
+                                  scaled_sampling)
+from hairgen.bench.targets import STAGES, TARGETS
+from hairgen.bench.text import format_batch_text, format_text
+
+__all__ = ["DEFAULT_CONFIG", "STAGES", "TARGETS", "batch_rates", "format_batch_text",
+           "format_text", "growth_exponent", "machine", "parse_scales", "run", "sampled_faces",
+           "scale_overrides", "scaled_sampling", "timed_process"]

@@ -1,0 +1,166 @@
+"""The machine and whole processes: what a cold `hairgen build` costs, wall, CPU and memory.
+
+A measured process is started through a bare launcher interpreter (so its peak RSS starts near
+zero) and reaped with wait4; the memory of its whole tree (the build, the decimation helper, the
+preview worker) is sampled from /proc as summed Pss.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from hairgen.errors import BuildError
+
+def machine() -> dict:
+    """CPU count and model, memory, load average, Python and library versions."""
+    from hairgen.pipeline import library_versions
+
+    model = None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        memory = None
+    found = library_versions(("numpy", "numba"))
+    libs = {dist: found.get(dist) for dist in ("numpy", "numba")}
+    affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    return {"cpu_count": os.cpu_count(), "cpus_usable": affinity, "cpu_model": model,
+            "memory_bytes": memory, "load_average": load_average(), "platform": platform.platform(),
+            "python": platform.python_version(), **libs}
+
+
+def load_average():
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
+
+
+def _maxrss_bytes(ru_maxrss: int) -> int:
+    # getrusage reports KiB on Linux, bytes on macOS.
+    return ru_maxrss if sys.platform == "darwin" else ru_maxrss * 1024
+
+
+def child_env() -> dict[str, str]:
+    """The environment of a child `python -m hairgen`: this hairgen first on its path (the
+    package need not be installed)."""
+    root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in [env.get("PYTHONPATH")] if p])
+    return env
+
+# A launcher between the bench and the measured process. A process's ru_maxrss starts at the
+# high-water mark of the address space it replaced at exec, and a child of the bench replaces a
+# copy of the bench itself (its in-process builds: over a GB); the launcher is a bare interpreter
+# (-I -S, a few MB), so the process it starts is measured from nearly zero. It times the process,
+# reaps it with wait4 and writes "exit-status wall-seconds ru_maxrss user-seconds sys-seconds".
+_LAUNCHER = """\
+import os, sys, time
+start = time.perf_counter()
+pid = os.posix_spawn(sys.argv[2], sys.argv[2:], os.environ)
+_, status, ru = os.wait4(pid, 0)
+wall = time.perf_counter() - start
+code = os.waitstatus_to_exitcode(status)
+code = code if code >= 0 else 128 - code
+with open(sys.argv[1], "w") as f:
+    f.write(f"{code} {wall} {ru.ru_maxrss} {ru.ru_utime} {ru.ru_stime}")
+"""
+
+_POLL_SECONDS = 0.05
+
+
+def _descendants(pid: int) -> list[int]:
+    """pid's descendant processes now (Linux /proc: the children of each of its threads)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            tasks = os.listdir(f"/proc/{p}/task")
+        except OSError:
+            continue
+        for tid in tasks:
+            try:
+                kids = Path(f"/proc/{p}/task/{tid}/children").read_text().split()
+            except OSError:
+                continue
+            out += map(int, kids)
+            todo += map(int, kids)
+    return out
+
+
+def _resident_bytes(pids) -> int:
+    """The tree's memory as the sum of proportional set sizes (Pss): a page shared by a forked
+    child and its parent (copy-on-write) counts once, not once per process as RSS would."""
+    total = 0
+    for p in pids:
+        try:
+            for line in Path(f"/proc/{p}/smaps_rollup").read_text().splitlines():
+                if line.startswith("Pss:"):
+                    total += int(line.split()[1]) * 1024
+                    break
+        except (OSError, IndexError, ValueError):
+            pass  # it has just exited
+    return total
+
+
+def timed_process(argv: list[str], sample_memory: bool = True) -> dict:
+    """Run argv (argv[0] a path) to completion and measure it: wall and CPU seconds, exit status,
+    the tail of stderr, and its memory two ways:
+
+    - peak_rss_bytes: the exact peak resident size of the largest single process of its tree
+      (ru_maxrss from wait4: the process, or the largest of the children it waited for);
+    - tree_rss_bytes: the largest sum of proportional set sizes (Pss) over the whole tree (the
+      build and any worker process running beside it), sampled every 50 ms from /proc; None
+      where there is no /proc (or sample_memory is False). Pages shared between processes (a
+      fork's copy-on-write) are split between them, so each counts once. Reading Pss walks the
+      processes' page tables, which takes CPU from the measured build: time it unsampled."""
+    with tempfile.TemporaryDirectory(prefix="hairgen-bench-") as tmp:
+        result = Path(tmp) / "rusage"
+        with open(Path(tmp) / "stderr", "w+b") as err:
+            proc = subprocess.Popen([sys.executable, "-I", "-S", "-c", _LAUNCHER, str(result),
+                                     *argv], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                    stderr=err, env=child_env())
+            tree = 0 if sample_memory and Path(f"/proc/{proc.pid}/task").is_dir() else None
+            while proc.poll() is None:
+                if tree is not None:
+                    tree = max(tree, _resident_bytes(_descendants(proc.pid)))
+                time.sleep(_POLL_SECONDS)
+            err.seek(0)
+            stderr = err.read()[-2000:].decode("utf-8", "replace").strip()
+        try:
+            code, wall, maxrss, utime, stime = result.read_text().split()
+        except (OSError, ValueError):
+            raise BuildError(f"bench: could not measure {' '.join(argv[:4])} ...: launcher exited "
+                             f"{proc.returncode}: {stderr}") from None
+    peak = _maxrss_bytes(int(maxrss))
+    return {"seconds": float(wall), "cpu_seconds": float(utime) + float(stime),
+            "peak_rss_bytes": peak, "tree_rss_bytes": None if tree is None else max(tree, peak),
+            "returncode": int(code), "stderr": stderr}
+
+
+def build_argv(config_path: str, out: Path, sets: list[str]) -> list[str]:
+    argv = [sys.executable, "-m", "hairgen", "build", config_path, "--out", str(out), "--quiet"]
+    for s in sets:
+        argv += ["--set", s]
+    return argv
+
+
+def preview_worker(cfg):
+    """A started preview worker for in-process builds of cfg, or None without a preview."""
+    if not cfg.preview.enabled:
+        return None
+    from hairgen.preview import PreviewWorker
+
+    return PreviewWorker(cfg.preview).start()

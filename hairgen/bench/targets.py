@@ -1,0 +1,108 @@
+"""What `hairgen bench` measures and the targets it holds each measure to.
+
+STAGES and THROUGHPUT_BASIS say what a stage's throughput counts; TARGETS are the per-build
+targets on a 2-core machine for configs/default.yaml, BATCH_TARGET_PER_MINUTE and DASK_TOLERANCE
+the batch's (SPEC §9); `targets_of(report)` judges a report against them.
+"""
+
+from __future__ import annotations
+
+import statistics
+
+# Pipeline stages in build order (hairgen/pipeline.py); a stage absent from a manifest (its
+# method is none, the preview was skipped) is reported as absent.
+STAGES = ("sample", "displace", "weld", "decimate", "uv", "export", "preview")
+
+# What each stage's throughput counts: the full-resolution mesh's vertices for the
+# stages that make it, the decimator's input faces, the final mesh's faces after that.
+THROUGHPUT_BASIS = {"sample": "vertices", "displace": "vertices", "sample+displace": "vertices",
+                    "weld": "vertices", "decimate": "input faces", "uv": "faces",
+                    "export": "faces", "preview": "faces"}
+
+# The speed targets for configs/default.yaml on a 2-core machine.
+TARGETS = {
+    "end_to_end_seconds": 3.0,        # a whole `hairgen build` process, median wall time
+    "help_seconds": 0.3,              # `hairgen --help` process, median wall time
+    "sample_displace_vertices_per_second": 5e6,   # with 5-octave noise
+    "weld_seconds": 0.1,
+    "decimate_seconds": 1.2,          # 1M -> 50k faces
+    "uv_seconds": 0.2,
+    "export_seconds": 0.4,            # every format together
+    "preview_seconds": 0.7,
+    "peak_rss_bytes": 1e9,            # 1 GB, of the build process
+    "time_growth_exponent": 1.0,      # time ~ vertices^p with p <= 1 (at most linear)
+    "memory_growth_exponent": 1.0,
+}
+
+# A fit over a few noisy points is not exact: an exponent up to this much above 1 still counts
+# as linear growth. The measured exponent is always reported as is.
+GROWTH_TOLERANCE = 0.05
+
+# "a 16M-triangle sampling finishes on this machine"
+LARGE_FACES = 16_000_000
+
+BATCH_TARGET_PER_MINUTE = 24.0  # locally, default size, this 2-core machine
+
+DASK_TOLERANCE = 0.15  # a Dask run within 15 % of the local one
+
+
+def median(xs):
+    return statistics.median(xs) if xs else None
+
+
+def per_second(count, seconds):
+    return count / seconds if count and seconds else None
+
+
+def check(value, limit, at_most=True):
+    if value is None:
+        return None
+    return bool(value <= limit) if at_most else bool(value >= limit)
+
+
+def targets_of(report: dict) -> list[dict]:
+    """The targets, each with its measured value and whether it is met (None: not measured)."""
+    stages, growth, cfg = report["stages"], report["growth"], report["config"]
+
+    def stage_seconds(name):
+        return stages[name]["seconds"] if stages[name]["present"] else None
+
+    rows = []
+
+    def add(name, measured, limit, unit, at_most=True, note=None):
+        rows.append({"name": name, "measured": measured, "target": limit, "unit": unit,
+                     "at_most": at_most, "ok": check(measured, limit, at_most), "note": note})
+
+    add("end-to-end build process", report["end_to_end"]["seconds"],
+        TARGETS["end_to_end_seconds"], "s")
+    add("hairgen --help", report["help"]["seconds"], TARGETS["help_seconds"], "s")
+    noise = None if cfg["noise_octaves"] == 5 and cfg["noise_amp"] else (
+        f"the target is for 5-octave noise; this config has {cfg['noise_octaves']} "
+        f"octaves, amp {cfg['noise_amp']}")
+    add("sample + displace", stages["sample+displace"].get("per_second"),
+        TARGETS["sample_displace_vertices_per_second"], "vertices/s", at_most=False, note=noise)
+    for name in ("weld", "decimate", "uv", "export", "preview"):
+        note = None if stages[name]["present"] else "stage not run"
+        add(name, stage_seconds(name), TARGETS[f"{name}_seconds"], "s", note=note)
+    e = report["end_to_end"]
+    add("peak memory of a build process", max(e["peak_rss_bytes"], e["tree_rss_bytes"] or 0),
+        TARGETS["peak_rss_bytes"], "bytes", note="the larger of the largest process's peak and "
+        "the process tree's sampled sum")
+    linear = TARGETS["time_growth_exponent"] + GROWTH_TOLERANCE
+    memory_key = "tree_rss_bytes" if "tree_rss_bytes" in growth else "peak_rss_bytes"
+    for key, label, target_key in (
+            ("in_process_scaling_stages_seconds", "time growth exponent (sample..decimate)",
+             "time_growth_exponent"),
+            (memory_key, "memory growth exponent", "memory_growth_exponent")):
+        p = growth.get(key)
+        add(label, p, TARGETS[target_key], "", note=None if p is None else
+            f"{key}; a fit over noisy points: up to {linear:g} counts as linear")
+        if p is not None:
+            rows[-1]["ok"] = bool(p <= linear)
+    large = [r for r in report["scales"] if r["faces"] >= LARGE_FACES]
+    if large:
+        r = max(large, key=lambda r: r["vertices"])
+        rows.append({"name": f"a {r['faces'] / 1e6:.1f}M-triangle sampling finishes",
+                     "measured": r["returncode"], "target": 0, "unit": "exit status",
+                     "at_most": True, "ok": r["returncode"] == 0, "note": r.get("error")})
+    return rows

@@ -1,0 +1,143 @@
+"""The bench's reports as plain-text tables (the CLI prints them; `--json` prints the data)."""
+
+from __future__ import annotations
+
+from hairgen.bench.targets import STAGES
+
+def _si(x: float | None, unit: str) -> str:
+    if x is None:
+        return "-"
+    for scale, prefix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if abs(x) >= scale:
+            return f"{x / scale:.2f} {prefix}{unit}"
+    return f"{x:.0f} {unit}"
+
+
+def _mib(n: float | None) -> str:
+    return "-" if n is None else f"{n / 2**20:.0f} MiB"
+
+
+def ok_word(flag) -> str:
+    return {True: "ok", False: "FAIL", None: "-"}[flag]
+
+
+def _measured(t: dict) -> str:
+    m = t["measured"]
+    if m is None:
+        return "-"
+    if t["unit"] == "bytes":
+        return _mib(m)
+    if t["unit"] == "vertices/s":
+        return _si(m, "vert/s")
+    if t["unit"] == "s":
+        return f"{m:.3f} s"
+    if t["unit"] == "":
+        return f"{m:.3f}"
+    return f"exit {m}"
+
+
+def _target(t: dict) -> str:
+    op = "==" if t["unit"] == "exit status" else "<=" if t["at_most"] else ">="
+    limit = {"bytes": lambda v: f"{v / 1e9:g} GB", "vertices/s": lambda v: _si(v, "vert/s"),
+             "s": lambda v: f"{v:g} s", "exit status": lambda v: f"exit {v}"}.get(
+                 t["unit"], lambda v: f"{v:g}")(t["target"])
+    return f"{op} {limit}"
+
+
+def format_text(report: dict) -> str:
+    """The report as a plain-text table: stages (median s, throughput, target, ok), the processes,
+    the targets and the growth over the scales."""
+    m, c = report["machine"], report["config"]
+    lines = [
+        f"hairgen bench: {c['name']} ({c['path']})",
+        f"machine: {m['cpu_count']} CPUs ({m['cpu_model']}), {_gib(m['memory_bytes'])}, "
+        f"Python {m['python']}, numpy {m['numpy']}, numba {m['numba']}, load average "
+        f"{_loadstr(m['load_average'])} before, {_loadstr(m.get('load_average_after'))} after",
+        f"sampled: {c['vertices']} vertices, {c['faces']} faces (segments "
+        f"{c['sampling']['segments']}, cap_rings {c['sampling']['cap_rings']}, back_rings "
+        f"{c['sampling']['back_rings']}); final mesh {c['final_faces']} faces; decimate "
+        f"{c['decimate']}, uv {c['uv']}, formats {', '.join(c['formats'])}, preview {c['preview']}",
+    ]
+    if c["overrides"]:
+        lines.append("overrides: " + " ".join(f"--set {s}" for s in c["overrides"]))
+    lines += ["", f"in-process, median of {report['repeat']} after a warm-up:",
+              f"  {'stage':<16} {'median s':>9} {'throughput':>22}  {'target':<12} ok"]
+    targets = {t["name"]: t for t in report["targets"]}
+    target_of = {"sample+displace": "sample + displace"}
+    for name in (*STAGES[:2], "sample+displace", *STAGES[2:]):
+        s = report["stages"][name]
+        if not s["present"]:
+            lines.append(f"  {name:<16} {'absent':>9}")
+            continue
+        t = targets.get(target_of.get(name, name))
+        rate = f"{_si(s['per_second'], '')}{_basis_unit(s['basis'])}"
+        beside = f"  (beside {', '.join(s['overlapped'])})" if s.get("overlapped") else ""
+        lines.append(f"  {name:<16} {s['seconds']:9.4f} {rate:>22}  "
+                     f"{_target(t) if t else '':<12} {ok_word(t['ok']) if t else ''}".rstrip() + beside)
+    lines.append(f"  {'build (total)':<16} {report['in_process_seconds']:9.4f}")
+    e = report["end_to_end"]
+    lines += ["", "processes, median of {}:".format(report["repeat"]),
+              f"  hairgen build     {e['seconds']:7.3f} s wall, {e['cpu_seconds']:.3f} s CPU, "
+              f"peak RSS {_mib(e['peak_rss_bytes'])} (largest process), "
+              f"{_mib(e['tree_rss_bytes'])} (process tree)",
+              f"  hairgen --help    {report['help']['seconds']:7.3f} s wall"]
+    if report["scales"]:
+        lines += ["", "scales (a build process, then an in-process build, each; decimation target "
+                  "fixed):",
+                  f"  {'k':>6} {'vertices':>10} {'faces':>10} {'wall s':>8} {'build s':>8} "
+                  f"{'in-proc s':>9} {'peak RSS':>10} {'tree RSS':>10}  in-process stages s"]
+        for r in report["scales"]:
+            head = (f"  {r['factor']:6g} {r['vertices']:10d} {r['faces']:10d} {r['seconds']:8.2f}")
+            if r["returncode"] != 0:
+                lines.append(f"{head} {'-':>8} {'-':>9} {_mib(r['peak_rss_bytes']):>10} "
+                             f"{_mib(r['tree_rss_bytes']):>10}  FAILED (exit {r['returncode']}): "
+                             f"{r.get('error', '')[-200:]}")
+                continue
+            inproc = r.get("in_process_seconds")
+            stages = " ".join(f"{n} {v:.3f}" for n, v in r.get("in_process_stages", {}).items())
+            lines.append(f"{head} {r['build_seconds']:8.2f} "
+                         f"{'-' if inproc is None else f'{inproc:.2f}':>9} "
+                         f"{_mib(r['peak_rss_bytes']):>10} {_mib(r['tree_rss_bytes']):>10}  "
+                         f"{stages or r.get('error', '')}")
+        growth = dict(report["growth"])
+        if growth:
+            per_vertex = growth.pop("bytes_per_vertex")
+            lines.append("  growth exponent p (value ~ vertices^p, least squares over the scales):")
+            lines += [f"    {k:<40} {_exp(v)}" for k, v in growth.items()]
+            lines.append(f"  marginal memory: {per_vertex:.0f} bytes per vertex")
+    lines += ["", "targets:"]
+    for t in report["targets"]:
+        note = f"  ({t['note']})" if t["note"] else ""
+        lines.append(f"  {ok_word(t['ok']):<4} {t['name']:<44} {_measured(t):>16}  "
+                     f"{_target(t)}{note}")
+    return "\n".join(lines) + "\n"
+
+
+def _basis_unit(basis: str) -> str:
+    return {"vertices": "vert/s", "input faces": "faces in/s", "faces": "faces/s"}[basis]
+
+
+def _exp(p):
+    return "-" if p is None else f"{p:.3f}"
+
+
+def _gib(n):
+    return "? GiB" if n is None else f"{n / 2**30:.1f} GiB"
+
+
+def _loadstr(load):
+    return "-" if not load else " ".join(f"{x:.2f}" for x in load)
+
+
+def format_batch_text(report: dict) -> str:
+    lines = [f"hairgen bench --batch {report['count']}: {report['config']}",
+             f"  {'run':<18} {'variants':>8} {'wall s':>8} {'per minute':>11} "
+             f"{'median build s':>15}"]
+    for label, r in report["runs"].items():
+        lines.append(f"  {label:<18} {r['variants']:8d} {r['seconds']:8.2f} {r['per_minute']:11.2f}"
+                     f" {r['build_seconds']:15.3f}")
+    lines.append("targets:")
+    for t in report["targets"]:
+        lines.append(f"  {ok_word(t['ok']):<4} {t['name']:<36} {t['measured']:10.2f} variants/min"
+                     f"  >= {t['target']:g}")
+    return "\n".join(lines) + "\n"
