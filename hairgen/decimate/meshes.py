@@ -214,11 +214,14 @@ class Decimated:
         n = len(self.points)
         diff = grouped - np.repeat(self.points, np.diff(start), axis=0)
         d = np.einsum("ij,ij->i", diff, diff)
-        best = np.minimum.reduceat(d, start[:-1])  # every point has a member: itself
-        hit = np.flatnonzero(d == np.repeat(best, np.diff(start)))
-        guess = np.empty(n, np.int64)
+        counts = np.diff(start)
+        best = np.full(n, np.inf)
+        # Runs are non-empty but where pymeshlab's nearest-point owners passed a point by.
+        best[counts > 0] = np.minimum.reduceat(d, start[:-1][counts > 0])
+        hit = np.flatnonzero(d == np.repeat(best, counts))
+        guess = np.full(n, -1, np.int64)
         guess[np.searchsorted(start, hit, side="right") - 1] = order[hit]
-        return guess
+        return _nearest_where_none(guess, X, self.points)
 
     def nearest_member(self, X: np.ndarray, pts: np.ndarray, points: np.ndarray) -> np.ndarray:
         """(q,) for each of pts (q, 3) the nearest original vertex (of X) among those merged
@@ -232,7 +235,19 @@ class Decimated:
         d = np.einsum("ij,ij->i", diff, diff)
         best = np.full(len(pts), np.inf)
         np.minimum.at(best, q, d)
-        guess = np.empty(len(pts), np.int64)
+        guess = np.full(len(pts), -1, np.int64)
         hit = d == best[q]
         guess[q[hit]] = order[at[hit]]
-        return guess
+        return _nearest_where_none(guess, X, pts)
+
+
+def _nearest_where_none(guess: np.ndarray, X: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """guess (q,) original vertex ids, with the nearest vertex of X (V, 3) to pts (q, 3) where
+    guess is -1: a decimated point no original vertex merged into (pymeshlab's owners are
+    nearest points, which can pass a point by) still needs a search start inside X."""
+    none = guess < 0
+    if none.any():
+        from scipy.spatial import cKDTree
+
+        guess[none] = cKDTree(X).query(pts[none])[1]
+    return guess
