@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from hairgen.config import Config
 from hairgen.mesh import face_normals
+
+# Hypothesis draws the same examples on every run unless asked otherwise, so a CI failure
+# reproduces anywhere (.ci/run names "ci" explicitly). HYPOTHESIS_PROFILE=explore draws fresh
+# examples each run and keeps failures in the local example database.
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 def small_config(**sections) -> Config:

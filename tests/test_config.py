@@ -497,7 +497,7 @@ def test_schema_is_titled_and_described():
 
 
 def test_schema_accepts_the_configs_and_rejects_what_the_models_reject():
-    jsonschema = pytest.importorskip("jsonschema")
+    import jsonschema  # a declared test dependency: missing is a failure, not a skip
     schema = config_schema()
     jsonschema.Draft202012Validator.check_schema(schema)
     validator = jsonschema.Draft202012Validator(schema)

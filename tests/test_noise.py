@@ -262,7 +262,7 @@ def test_non_finite_points_give_nan_and_leave_the_others_alone():
 
 
 def test_same_bits_for_any_thread_count():
-    numba = pytest.importorskip("numba")
+    import numba  # a declared dependency: missing is a failure, not a skip
     p = rng(9).uniform(-5, 5, (200_001, 3))
     offs = hn.octave_offsets(rng(10), 5)
     before = numba.get_num_threads()
