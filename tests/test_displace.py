@@ -93,3 +93,65 @@ def test_seed_changes_the_noise_pattern_not_its_statistics():
     assert not np.allclose(a, b)
     na, nb = np.linalg.norm(a, axis=-1), np.linalg.norm(b, axis=-1)
     assert abs(na.std() - nb.std()) < 0.25 * na.std()
+
+
+def _stage_field(cfg):
+    """(grid, field, offsets) as the pipeline makes them for a Config: the sampled grid, the
+    displace stage's field and the noise offsets drawn from that stage's stream."""
+    from hairgen.pipeline import stage_rng
+
+    grid = surfaces.sample(cfg.shape, cfg.sampling)
+    field = displace.displace(grid, cfg.displacement, stage_rng(cfg.seed, "displace"))
+    offsets = noise.octave_offsets(stage_rng(cfg.seed, "displace"), cfg.displacement.noise.octaves)
+    return grid, field, offsets
+
+
+@pytest.mark.parametrize("noisy", [False, True], ids=["noise-off", "noise-on"])
+def test_field_at_random_grid_points_is_the_spec_formula(noisy, rng):
+    """SPEC §1-§2 recomputed in tests/spec.py at random samples of the SPEC's uniform grid
+    (cap ring i = 1..C at v = i/C, u = j/S; back row k = 0..B at v = k/B, u = j/S, j <= S/2)."""
+    from tests import spec
+    from tests.conftest import WAVY, small_config
+
+    terms = WAVY if noisy else {**WAVY, "noise": {"amp": 0.0}}
+    cfg = small_config(displacement={**terms, "sway": [{"freq": 2, "amp": 0.02},
+                                                        {"freq": 0.5, "amp": 0.1}]})
+    grid, field, offsets = _stage_field(cfg)
+    s, c, b = cfg.sampling.segments, cfg.sampling.cap_rings, cfg.sampling.back_rings
+    r, h = cfg.shape.radius, cfg.shape.height
+    i, j = rng.integers(1, c + 1, 40), rng.integers(0, s, 40)
+    expected = spec.displacement("cap", j / s, i / c, cfg.displacement, r, h, offsets)
+    np.testing.assert_allclose(field.cap[i - 1, j], expected, rtol=0, atol=1e-12)
+    k, j = rng.integers(0, b + 1, 40), rng.integers(0, s // 2 + 1, 40)
+    expected = spec.displacement("back", j / s, k / b, cfg.displacement, r, h, offsets)
+    np.testing.assert_allclose(field.back[k, j], expected, rtol=0, atol=1e-12)
+    # The crown ring: the cap's limit at v = 0 for every u = j/S.
+    j = np.arange(s)
+    expected = spec.displacement("cap", j / s, np.zeros(s), cfg.displacement, r, h, offsets)
+    np.testing.assert_allclose(field.crown, expected, rtol=0, atol=1e-12)
+
+
+def test_noise_term_is_the_same_on_the_caps_rim_and_the_backs_top_row():
+    """The rim (cap v = 1, u <= 1/2) and the back's top row (v = 0) are the same undisplaced
+    points with the same N: before the weld their noise terms agree, whatever the other terms
+    (which differ there, SPEC §3)."""
+    from tests import spec
+    from tests.conftest import WAVY, small_config
+
+    cfg = small_config(displacement=WAVY)
+    grid, field, offsets = _stage_field(cfg)
+    s, r, h = cfg.sampling.segments, cfg.shape.radius, cfg.shape.height
+    u = np.arange(s // 2 + 1) / s
+    bare = cfg.displacement.model_copy(update={"noise": cfg.displacement.noise.model_copy(
+        update={"amp": 0.0})})
+    # The noise term: the field less the SPEC's noise-free terms, on each side of the joint.
+    rim = field.cap[-1, : s // 2 + 1] - spec.displacement("cap", u, np.ones_like(u), bare, r, h,
+                                                          offsets)
+    top = field.back[0] - spec.displacement("back", u, np.zeros_like(u), bare, r, h, offsets)
+    np.testing.assert_allclose(rim, top, rtol=0, atol=1e-15)
+    # ... and it is the 1/f noise of the rim's points along their (horizontal) normal.
+    P, _, _, N = spec.back(u, np.zeros_like(u), r, h)
+    value = spec.noise_1f(P / r, cfg.displacement.noise, offsets)
+    np.testing.assert_allclose(top, cfg.displacement.alpha * value[:, None] * N, rtol=0,
+                               atol=1e-15)
+    assert np.ptp(value) > 0.05  # a real pattern along the joint, not a constant

@@ -27,7 +27,19 @@ def test_welded_mesh_is_a_disk(name):
     assert stats["vertices"] == 1 + c * s + b * (s // 2 + 1)
     assert stats["faces"] == s + 2 * s * (c - 1) + s * b
     assert (stats["components"], stats["boundary_loops"], stats["euler"]) == (1, 1, 1)
-    assert report["gap_m"] >= 0
+    assert report["gap_m"] == pytest.approx(rim_mismatch(cfg), rel=1e-9)
+
+
+def rim_mismatch(cfg) -> float:
+    """The raw gap of SPEC §3 by hand: at the joint (cap v = 1, back v = 0, same u) the points,
+    N, the locks and the noise agree; what differs is α·(dPdv_cap − dPdv_back) = α·(0, 0, H − πR/2)
+    (with flow), α·N·Σ b·sin(2π·a) (the waves; sin 0 on the back) and α·dPdu·Σ f·sin(2π·e)
+    (the sway, |dPdu| = 2πR): three orthogonal directions, the same length at every u."""
+    d, r, h = cfg.displacement, cfg.shape.radius, cfg.shape.height
+    flow = (h - np.pi * r / 2) if d.flow else 0.0
+    waves = sum(t.amp * np.sin(2 * np.pi * t.freq) for t in d.waves)
+    sway = 2 * np.pi * r * sum(t.amp * np.sin(2 * np.pi * t.freq) for t in d.sway)
+    return d.alpha * float(np.sqrt(flow**2 + waves**2 + sway**2))
 
 
 def test_normals_face_outward_and_are_unit(wavy_config):
@@ -122,3 +134,47 @@ def test_blend_removes_the_crease_at_the_joint():
     sharp, smooth = _kink_across_joint(0.0), _kink_across_joint(0.1)
     assert sharp > 0.5  # the plain C⁰ weld bends visibly at the joint
     assert smooth < 0.1 and smooth < sharp / 5  # the C¹ blend carries the meridian through it
+
+
+@pytest.mark.parametrize("blend", [0.25, 0.5])
+def test_inside_the_blend_bands_each_side_eases_into_the_shared_value(blend):
+    """SPEC §3 from tests/spec.py: a joint vertex is P + the mean of both sides' raw
+    displacements; within `blend` (a fraction of each part's v) a vertex is P + D + w·(J − D)
+    with the C¹ weight w of its distance from the joint, and likewise toward the pole's mean
+    of its ring's limit; beyond the bands, P + D. (The cap's open front, u > 1/2, is left out:
+    its rim carries the joint's end corrections instead.)"""
+    from hairgen import noise
+    from hairgen.pipeline import stage_rng
+    from tests import spec
+
+    cfg = small_config(displacement=WAVY, seam={"blend": blend},
+                       sampling={"segments": 16, "cap_rings": 20, "back_rings": 20})
+    mesh = welded(cfg)[0]
+    d, r, h = cfg.displacement, cfg.shape.radius, cfg.shape.height
+    offsets = noise.octave_offsets(stage_rng(cfg.seed, "displace"), d.noise.octaves)
+    u, v = mesh.u, mesh.v
+
+    def raw(part, u, v):
+        return spec.displacement(part, u, v, d, r, h, offsets)
+
+    joint = 0.5 * (raw("cap", u, np.ones_like(u)) + raw("back", u, np.zeros_like(u)))
+    s = cfg.sampling.segments
+    pole = raw("cap", np.arange(s) / s, np.zeros(s)).mean(axis=0)
+
+    cap = (mesh.part == CAP) & (u <= 0.5) & (v > 0)
+    D = raw("cap", u[cap], v[cap])
+    w_joint = spec.ease((1 - v[cap]) / blend)[:, None]
+    w_pole = spec.ease(v[cap] / blend)[:, None]
+    expected = spec.cap(u[cap], v[cap], r)[0] + D + w_joint * (joint[cap] - D) \
+        + w_pole * (pole - D)
+    np.testing.assert_allclose(mesh.vertices[cap], expected, rtol=0, atol=1e-12)
+    back = mesh.part == BACK
+    D = raw("back", u[back], v[back])
+    w = spec.ease(v[back] / blend)[:, None]
+    expected = spec.back(u[back], v[back], r, h)[0] + D + w * (joint[back] - D)
+    np.testing.assert_allclose(mesh.vertices[back], expected, rtol=0, atol=1e-12)
+    # The bands are really exercised: several rings on each side, the joint displacement
+    # visibly different from either side's own.
+    assert np.count_nonzero((w_joint > 0) & (w_joint < 1)) >= 3 * (s // 2 + 1)
+    assert np.count_nonzero((w > 0) & (w < 1)) >= 3 * (s // 2 + 1)
+    assert np.abs(raw("cap", u, np.ones_like(u)) - joint).max() > 1e-3
