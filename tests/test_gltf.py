@@ -2,8 +2,9 @@
 a trimesh round trip, and the tangent frame on a hand-built shell with known strand directions.
 
 The shell is built here (not by the pipeline): the SPEC §1 cap and back on a coarse (u, v) grid,
-one pole vertex, the u = 0 ≡ 1 meridian welded in positions and cut in UV, flow-like UVs
-(U = u, V = arc length root -> tip), mapped to the export frame.
+one pole vertex, the u = 0 ≡ 1 meridian welded in positions and cut in UV, UVs laid out as
+hairgen's flow chart is (U = u, V = 1 − arc length from the root: the roots at the top of the
+image, the tips at the bottom), mapped to the export frame.
 """
 
 from __future__ import annotations
@@ -99,7 +100,8 @@ def shell(segments=48, cap_rings=16, back_rings=12):
     tv = np.concatenate([np.repeat(np.arange(1, cap_rings + 1) / cap_rings, s + 1), np.zeros(s),
                          np.repeat(np.arange(1, back_rings + 1) / back_rings, half + 1)])
     tback = np.arange(len(tu)) >= back_uv
-    uv = np.stack([tu, np.where(tback, cap_share + (1 - cap_share) * tv, cap_share * tv)], axis=1)
+    strand_s = np.where(tback, cap_share + (1 - cap_share) * tv, cap_share * tv)
+    uv = np.stack([tu, 1 - strand_s], axis=1)  # the flow chart's V: roots at the top
     strand = np.where(tback[:, None], [0.0, 0.0, -1.0], _cap_strand(tu, tv))
 
     design = Mesh(vertices=points, faces=np.array(faces), normals=normals, tangents=tangents,
@@ -346,19 +348,20 @@ def test_tangent_is_unit_orthogonal_and_along_the_strands(asset, given):
 
 def test_handedness_marks_mirrored_charts(asset):
     mesh, facts = asset
-    # SPEC §1's parameterization has dPdu x dPdv pointing inward: flow UVs (U = u, V root ->
-    # tip) show a texture mirrored from outside, so w = -1 everywhere; U -> 1 - U un-mirrors.
+    # SPEC §1's parameterization has dPdu x dPdv pointing inward, so the flow chart (U = u, V
+    # falling root -> tip) shows a texture unmirrored from outside: w = +1 everywhere;
+    # U -> 1 - U mirrors it (w = -1).
     n, t, w, strand, dpdu, pole = _frame(mesh, facts)
-    assert np.all(w == -1)
+    assert np.all(w == 1)
     bitangent = np.cross(n, t) * w[:, None]
-    # With T along +V the bitangent is the texture frame turned by +90°: toward decreasing U.
-    assert np.max(np.einsum("ij,ij->i", bitangent, dpdu)[~pole]) < -0.99
+    # With T along -V the bitangent is the texture frame turned by -90°: toward increasing U.
+    assert np.min(np.einsum("ij,ij->i", bitangent, dpdu)[~pole]) > 0.99
 
     flipped = mirrored(mesh)
     n, t, w, strand, dpdu, pole = _frame(flipped, facts)
-    assert np.all(w == 1)
+    assert np.all(w == -1)
     dpdU = -dpdu  # U = 1 - u
-    assert np.max(np.einsum("ij,ij->i", np.cross(n, t) * w[:, None], dpdU)[~pole]) < -0.99
+    assert np.min(np.einsum("ij,ij->i", np.cross(n, t) * w[:, None], dpdU)[~pole]) > 0.99
 
 
 def test_degenerate_tangents_fall_back_to_uv_then_to_a_fixed_direction(asset):

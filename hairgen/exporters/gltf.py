@@ -13,13 +13,14 @@ smooth across UV seams (SPEC §6: "UV seams split vertices in the files, not in 
 Tangent convention (glTF 2.0 §3.7.2.1: bitangent = cross(normal, tangent.xyz) · tangent.w):
 
 - tangent.xyz is the unit strand direction, root -> tip (`Mesh.tangents`, else the direction of
-  increasing V of the UVs), made orthogonal to the normal.
+  decreasing V of the UVs: hairgen's flow chart has the roots at the top of the image, SPEC §5),
+  made orthogonal to the normal.
 - tangent.w is the handedness of the UV chart, exactly as MikkTSpace defines it: +1 where the
   (U, V) frame (V up, OBJ/hairgen convention) keeps the surface's orientation seen from outside
   (the texture is not mirrored), -1 where it is mirrored. It does not depend on tangent.xyz.
 - Hence (T, B = cross(N, T)·w) is always the texture frame (+U, +V) *rotated* about N, never
-  mirrored: with the strands along +V (flow UVs) B points toward decreasing U, the texture frame
-  turned by +90°. A tangent-space map authored with x along the strands therefore reads right,
+  mirrored: with the strands along −V (flow UVs) B points toward increasing U, the texture frame
+  turned by −90°. A tangent-space map authored with x along the strands therefore reads right,
   and w still marks mirrored charts the way engines expect. Note that glTF's own normal-map
   basis has the tangent along +U; an ordinary (U-aligned) normal map would be read rotated by
   90° with these tangents, which is the price of the strand-aligned tangents SPEC §6 asks for.
@@ -254,11 +255,12 @@ def _tangents(mesh: Mesh, points, normals, src_vertex, corners) -> np.ndarray:
     w = np.where(_gather_sum(corner, det, s) < 0, -1.0, 1.0)
 
     def uv_direction():
-        # dP/dV·|det| per face (UV-area weighted), summed at each split vertex. From
+        # −dP/dV·|det| per face (UV-area weighted; root -> tip on the flow chart, whose V falls
+        # from the roots to the tips), summed at each split vertex. From
         # [e1; e2] = [du1 dv1; du2 dv2]·[dP/dU; dP/dV]: dP/dV = (du1·e2 − du2·e1) / det.
         p = [np.take(points, mesh.faces[:, k], axis=1) for k in range(3)]
         e1, e2 = p[1] - p[0], p[2] - p[0]
-        g = np.sign(det) * (du1 * e2 - du2 * e1)
+        g = np.sign(det) * (du2 * e1 - du1 * e2)
         return np.stack([_gather_sum(corner, g[k], s) for k in range(3)])
 
     if mesh.tangents is not None:
