@@ -203,3 +203,22 @@ def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):
     assert done.stdout.splitlines() == ["0 []", "importable 5.0"], done.stdout + done.stderr
     assert sorted(p.name for p in (tmp_path / "cli-hair").iterdir()) == [
         "cli-hair.glb", "cli-hair.mtl", "cli-hair.obj", "cli-hair.usda", "manifest.json"]
+
+
+def test_seed_option_changes_the_geometry(small_yaml, tmp_path, capsys):
+    """SPEC §9 `--seed N` replaces the config's seed: another seed, other noise and other
+    vertex positions; the config's own seed given again changes nothing."""
+    def positions(sub, *seed):
+        assert _run(["build", small_yaml, "--out", tmp_path / sub, "-q", *seed], capsys)[0] == 0
+        folder = tmp_path / sub / "cli-hair"
+        lines = (folder / "cli-hair.obj").read_text().splitlines()
+        manifest = json.loads((folder / "manifest.json").read_text())
+        return [line for line in lines if line.startswith("v ")], manifest["seed"]
+
+    own, seed = positions("own")
+    same, same_seed = positions("same", "--seed", "11")
+    other, other_seed = positions("other", "--seed", "12")
+    assert (seed, same_seed, other_seed) == (11, 11, 12)
+    assert same == own
+    assert len(other) == len(own)
+    assert sum(a != b for a, b in zip(own, other)) > 0.9 * len(own)

@@ -15,7 +15,7 @@ import trimesh
 from PIL import Image
 
 from hairgen import __version__
-from hairgen.config import config_sha256, parse_config, resolved_dict
+from hairgen.config import parse_config, resolved_dict
 from hairgen.mesh import is_disk, topology
 from hairgen.pipeline import build
 from tests.gltf_validator import summary, validate_glb
@@ -60,7 +60,8 @@ def test_folder_holds_every_file_and_the_manifest_hashes_them(built):
     cfg = built[0]
     assert manifest["hairgen"] == __version__ and manifest["seed"] == cfg.seed == 5
     assert manifest["config"] == resolved_dict(cfg) and manifest["config"]["name"] == "pipe-hair"
-    assert manifest["config_sha256"] == config_sha256(cfg)
+    canonical = json.dumps(manifest["config"], sort_keys=True, separators=(",", ":"))
+    assert manifest["config_sha256"] == hashlib.sha256(canonical.encode("ascii")).hexdigest()
     final = result.manifest["stages"]["uv"]["mesh"]
     assert (final["vertices"], final["faces"]) == (len(result.mesh.vertices), len(result.mesh.faces))
     assert manifest["full_resolution"] == {"vertices": 1 + 16 * 64 + 32 * 33,
@@ -69,11 +70,9 @@ def test_folder_holds_every_file_and_the_manifest_hashes_them(built):
     assert manifest["decimate"]["deviation_max_fraction"] == pytest.approx(
         manifest["decimate"]["deviation_max_m"] / manifest["decimate"]["bbox_diagonal_m"])
     assert manifest["uv"]["uv_area_stretch"]["l2"] >= 1 and manifest["uv"]["texel_density"] > 0
-    # written last: no asset is newer than the manifest
-    assert all((folder / name).stat().st_mtime_ns <= (folder / "manifest.json").stat().st_mtime_ns
-               for name in ASSETS)
-    for stage in ("sample", "displace", "weld", "decimate", "uv", "export", "preview"):
-        assert manifest["stages"][stage]["seconds"] >= 0
+    # (written last, and its timings: tests/test_manifest.py)
+    assert set(manifest["stages"]) == {"sample", "displace", "weld", "decimate", "uv", "export",
+                                       "preview"}
     for stage in ("weld", "decimate", "uv"):
         stats = manifest["stages"][stage]["mesh"]
         assert (stats["components"], stats["boundary_loops"], stats["euler"]) == (1, 1, 1)
@@ -220,3 +219,52 @@ def test_a_failing_stage_leaves_nothing(tmp_path, monkeypatch):
     with pytest.raises(BuildError, match="xatlas crashed"):
         build(cfg, tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_decimate_none_passes_the_welded_mesh_through(tmp_path):
+    """SPEC §4 `method: none`: the files carry the welded full-resolution mesh itself."""
+    from tests.conftest import welded
+
+    cfg = parse_config(SMALL.replace("decimate: {method: fast-simplification, target_faces: 2000}",
+                                     "decimate: {method: none}")
+                       .replace("preview: {enabled: true", "preview: {enabled: false"), "n.yaml")
+    result = build(cfg, tmp_path)
+    full = welded(cfg)[0]
+    mesh = result.mesh
+    assert np.array_equal(mesh.vertices, full.vertices) and np.array_equal(mesh.faces, full.faces)
+    assert np.array_equal(mesh.normals, full.normals)
+    assert all(np.array_equal(getattr(mesh, k), getattr(full, k)) for k in ("part", "u", "v"))
+    assert result.manifest["decimate"] == {"method": "none"}
+    assert "decimate" not in result.manifest["stages"]
+    assert result.manifest["stages"]["uv"]["mesh"]["faces"] == \
+        result.manifest["full_resolution"]["faces"] == 64 * 31 + 32 * 64
+    obj = (tmp_path / "pipe-hair" / "pipe-hair.obj").read_text().splitlines()
+    v = np.array([line.split()[1:] for line in obj if line.startswith("v ")], float)
+    y_up = full.vertices[:, [0, 2, 1]] * [1, 1, -1]
+    np.testing.assert_allclose(v, y_up, rtol=0, atol=5e-7)  # six decimals
+
+
+@pytest.mark.parametrize("where", ["an exporter", "the manifest"])
+def test_a_failed_rebuild_leaves_the_older_asset_folder_byte_identical(tmp_path, monkeypatch,
+                                                                       where):
+    """SPEC §9: an asset folder is complete or absent. A rebuild (another seed) that fails
+    while encoding a format, or with every other file already staged, leaves the folder of
+    the earlier build exactly as it was, and no staging folder beside it."""
+    from hairgen.errors import ExportError, HairgenError
+    from hairgen.exporters import manifest, usd
+
+    text = SMALL.replace("preview: {enabled: true", "preview: {enabled: false")
+    build(parse_config(text, "a.yaml"), tmp_path)
+    folder = tmp_path / "pipe-hair"
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    assert len(before) == 5
+
+    def fail(*args, **kwargs):
+        raise ExportError(f"{where} failed (injected)")
+
+    monkeypatch.setattr(*((usd, "encode") if where == "an exporter" else (manifest, "encode")),
+                        fail)
+    with pytest.raises(HairgenError, match="injected"):
+        build(parse_config(text.replace("seed: 5", "seed: 6"), "b.yaml"), tmp_path)
+    assert [p.name for p in tmp_path.iterdir()] == ["pipe-hair"]
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
