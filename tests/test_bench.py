@@ -212,10 +212,27 @@ def test_report_targets(tiny):
     assert {"end-to-end build process", "hairgen --help", "sample + displace", "weld",
             "decimate", "uv", "export", "preview", "peak memory of a build process",
             "memory growth exponent"} <= set(targets)
+    # Issue 5's targets, literally; ok is whether the measured value meets its target (at
+    # most, but throughput at least; the growth exponents may exceed 1 by the fit's 0.05).
+    limits = {"end-to-end build process": 3.0, "hairgen --help": 0.3, "sample + displace": 5e6,
+              "weld": 0.1, "decimate": 1.2, "uv": 0.2, "export": 0.4, "preview": 0.7,
+              "peak memory of a build process": 1e9, "memory growth exponent": 1.0}
+    for name, limit in limits.items():
+        assert targets[name]["target"] == limit, name
     for t in targets.values():
-        assert t["ok"] in (True, False, None)
-        if t["measured"] is not None and t["ok"] is not None and t["unit"] == "s":
-            assert t["ok"] == (t["measured"] <= t["target"])
+        m = t["measured"]
+        if m is None:
+            expected = None
+        elif t["unit"] == "vertices/s":
+            expected = m >= t["target"]
+        elif t["unit"] == "":
+            expected = m <= t["target"] + 0.05
+        else:
+            expected = m <= t["target"]
+        assert t["ok"] is expected, t
+    # A few hundred vertices weld and export far inside their budgets, in far under 1 GB.
+    for name in ("weld", "export", "peak memory of a build process"):
+        assert targets[name]["ok"] is True, targets[name]
     for name in ("decimate", "uv", "preview"):
         assert targets[name]["measured"] is None and targets[name]["ok"] is None
     assert not any("finishes" in name for name in targets)  # no 16M-triangle scale here
