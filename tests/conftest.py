@@ -14,8 +14,8 @@ from hairgen.config import Config
 from hairgen.mesh import face_normals
 
 # Hypothesis draws the same examples on every run unless asked otherwise, so a CI failure
-# reproduces anywhere (.ci/run names "ci" explicitly). HYPOTHESIS_PROFILE=explore draws fresh
-# examples each run and keeps failures in the local example database.
+# reproduces anywhere. HYPOTHESIS_PROFILE=explore draws fresh examples each run and keeps
+# failures in the local example database.
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
