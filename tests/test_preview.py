@@ -11,9 +11,11 @@ import io
 import json
 import math
 import os
+import select
 import subprocess
 import sys
 import textwrap
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -391,13 +393,25 @@ def test_submit_never_waits_for_the_worker(shell):
     big = Mesh(vertices=sphere, faces=faces, normals=sphere / R)
     with preview.PreviewWorker(cfg) as worker:
         worker.submit(big, BROWN, cfg)
-        assert not worker.info and worker._answers.empty()  # nothing heard from it yet
+        # nothing heard from it yet
+        assert not worker.info and select.select([worker._process.stdout], [], [], 0)[0] == []
         png = worker.result()
     here = preview.render(big, BROWN, cfg)
     if worker.info["platform"] == Renderer.get().platform:
         assert png == here
     else:
         assert np.abs(pixels(png) - pixels(here)).mean() < 1
+
+
+def test_the_worker_leaves_no_thread_running_between_calls(shell):
+    """Decimation forks its helper only from a process with one thread (a fork copies locks
+    held by other threads): a preview worker started beside it must not keep threads."""
+    cfg = Preview(width=64, height=48)
+    assert threading.active_count() == 1
+    with preview.PreviewWorker(cfg) as worker:
+        assert threading.active_count() == 1
+        worker.render(shell, BROWN, cfg)
+        assert threading.active_count() == 1
 
 
 def test_where_no_process_can_be_started_it_renders_here(shell, tmp_path, monkeypatch):

@@ -11,9 +11,10 @@ pool) or GL state, which is why the worker was never forked.
 from __future__ import annotations
 
 import os
-import queue
+import select
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -32,8 +33,9 @@ class PreviewWorker:
     """A child process that imports pyrender and makes its GL context at once, then renders.
 
     Start it when the build starts; `render` blocks only for what is left of the import, the
-    render and the PNG encoding. The child runs at nice 10 and its stderr is captured (the last
-    line of it goes into the reason it failed), so it never writes to the user's terminal.
+    render and the PNG encoding. The child runs at nice 10 and its stderr goes to a temporary
+    file (the last line of it goes into the reason it failed), so it never writes to the user's
+    terminal.
 
     Never hangs the build: waiting for the worker is bounded by `start_timeout` (import and
     context) and `render_timeout`; a worker that dies, stalls or cannot make a context gives
@@ -51,8 +53,7 @@ class PreviewWorker:
         self.start_timeout = start_timeout
         self.render_timeout = render_timeout
         self._process: subprocess.Popen | None = None
-        self._answers: queue.Queue | None = None  # the child's messages; None once it has gone
-        self._stderr: _Tail | None = None
+        self._stderr = None  # the file the child's stderr goes to
         self._failure: HairgenError | None = None
         self.inline: str | None = None  # why it renders in this process, where it does
         self.info: dict = {}  # the worker's ready message: platform, import and warm-up seconds
@@ -74,19 +75,20 @@ class PreviewWorker:
         argv = [sys.executable, "-P", "-m", "hairgen.preview.child"]  # -P: cwd not on sys.path
         if self._warm:
             argv += [str(n) for n in self._warm]
+        # No thread of ours outlives a call: the child's stderr goes to a file (read only for the
+        # reason it failed) and its answers are read when they are collected, so that this
+        # process may still fork (decimation's helper forks only a process with one thread).
+        self._stderr = tempfile.TemporaryFile(prefix="hairgen-preview-")
         try:
             process = subprocess.Popen(argv, bufsize=0, stdin=subprocess.PIPE,
-                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                       stdout=subprocess.PIPE, stderr=self._stderr,
                                        env=_child_environment())
         except OSError as exc:  # no process to be had (limits, no executable): render here
+            self._stderr.close()
             self.inline = f"cannot start the preview worker: {exc}"
             return self
         self._process = process
-        self._answers = queue.Queue()
         self._unanswered, self._sender = 0, None
-        self._stderr = _Tail(process.stderr)
-        threading.Thread(target=_read_answers, args=(process.stdout, self._answers),
-                         name="hairgen-preview-read", daemon=True).start()
         return self
 
     def _died(self, when: str) -> PreviewUnavailable:
@@ -103,7 +105,7 @@ class PreviewWorker:
             how = f"was killed by {signal.Signals(-code).name}"
         else:
             how = f"exited with status {code}"
-        last = self._stderr.last_line() if code is not None else ""
+        last = _last_line(self._stderr) if code is not None else ""
         return self._fail(PreviewUnavailable(
             f"the preview worker {how} {when}" + (f": {last}" if last else "")))
 
@@ -114,15 +116,16 @@ class PreviewWorker:
         return exc
 
     def _receive(self, timeout: float, when: str):
-        """The worker's next answer, waiting at most `timeout` seconds."""
-        try:
-            answer = self._answers.get(timeout=timeout)
-        except queue.Empty:
+        """The worker's next answer, waiting at most `timeout` seconds for it to begin."""
+        stdout = self._process.stdout
+        ready, _, _ = select.select([stdout], [], [], timeout)
+        if not ready:
             raise self._fail(PreviewUnavailable(
-                f"the preview worker gave no answer within {timeout:g} s {when}")) from None
-        if answer is None:
-            raise self._died(when)
-        return answer
+                f"the preview worker gave no answer within {timeout:g} s {when}"))
+        try:
+            return pipe.receive(stdout)
+        except Exception:  # EOFError at its end; anything else is as bad: the worker is unusable
+            raise self._died(when) from None
 
     def _check(self, answer) -> object:
         """The payload of an answer; the errors it carries raised."""
@@ -211,11 +214,11 @@ class PreviewWorker:
                 process.wait(timeout=5.0)
             except subprocess.TimeoutExpired:
                 pass
-        try:
-            process.stdin.close()  # a sender still writing gets BrokenPipeError, not a hang
-        except OSError:
-            pass
-        # stdout and stderr are closed by the threads reading them, at their end.
+        for stream in (process.stdin, process.stdout, self._stderr):
+            try:
+                stream.close()  # a sender still writing gets BrokenPipeError, not a hang
+            except OSError:
+                pass
 
     def close(self) -> None:
         """Stop the worker at once; safe to call twice.
@@ -244,36 +247,11 @@ def _child_environment() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
 
 
-def _read_answers(stdout, answers: queue.Queue) -> None:
-    """Put each message of the worker's stdout on `answers`, then None at its end."""
+def _last_line(file) -> str:
+    """The last non-empty line of what the worker wrote to its stderr file."""
     try:
-        while True:
-            answers.put(pipe.receive(stdout))
-    except Exception:  # EOFError at its end; anything else is as bad: the worker is unusable
-        answers.put(None)
-    finally:
-        stdout.close()
-
-
-class _Tail:
-    """The last bytes a stream says, read by a thread of its own to its end (so that the writer
-    never blocks on a full pipe)."""
-
-    def __init__(self, stream):
-        self._data = b""
-        self._thread = threading.Thread(target=self._read, args=(stream,),
-                                        name="hairgen-preview-stderr", daemon=True)
-        self._thread.start()
-
-    def _read(self, stream) -> None:
-        try:
-            while chunk := stream.read(65536):
-                self._data = (self._data + chunk)[-_STDERR_TAIL:]
-        finally:
-            stream.close()
-
-    def last_line(self, timeout: float = 1.0) -> str:
-        """The last non-empty line said, once the stream has ended (or `timeout` has passed)."""
-        self._thread.join(timeout)
-        lines = self._data.decode("utf-8", "replace").strip().splitlines()
-        return lines[-1].strip() if lines else ""
+        file.seek(max(0, os.fstat(file.fileno()).st_size - _STDERR_TAIL))
+        lines = file.read().decode("utf-8", "replace").strip().splitlines()
+    except (OSError, ValueError):
+        return ""
+    return lines[-1].strip() if lines else ""
