@@ -102,7 +102,7 @@ class _Timer:
 
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
           progress: Callable[[str, float | None], None] | None = None,
-          worker=None) -> Result:
+          worker=None, cores: int | None = None) -> Result:
     """Build one asset into `<out>/<name>/`, from a `config.Config`, a config file's path or a
     config's parsed YAML (a dict: validated like a file).
 
@@ -110,10 +110,12 @@ def build(cfg, out: str | Path = "out", *, preview: bool = True,
     worker: a started `preview.PreviewWorker` to render with, kept open for the caller's next
     builds (one pyrender import and GL context for many assets); else one is started for
     this build and closed after it.
+    cores: how many cores the build may keep busy (None: all; 1: decimation's parts one after
+    the other, as a batch running a build per core wants). The files are the same either way.
     Raises ConfigError for an invalid config, BuildError (or ExportError) with nothing left
     behind on failure.
     """
-    return write(make(cfg, preview=preview, progress=progress, worker=worker), out)
+    return write(make(cfg, preview=preview, progress=progress, worker=worker, cores=cores), out)
 
 
 def write(made: Made, out: str | Path = "out") -> Result:
@@ -131,7 +133,8 @@ def write(made: Made, out: str | Path = "out") -> Result:
 
 
 def make(cfg, *, preview: bool = True,
-         progress: Callable[[str, float | None], None] | None = None, worker=None) -> Made:
+         progress: Callable[[str, float | None], None] | None = None, worker=None,
+         cores: int | None = None) -> Made:
     """Build one asset in memory (`build` without the writing): what a process that does not
     write it returns (a Dask worker, SPEC §9). Its manifest's `seconds` is the build's so far."""
     from hairgen.config import as_config
@@ -149,13 +152,13 @@ def make(cfg, *, preview: bool = True,
         # core, while the geometry is built here.
         worker = own = PreviewWorker(cfg.preview).start()
     try:
-        return _make(cfg, timer, worker, started)
+        return _make(cfg, timer, worker, started, parallel=cores is None or cores > 1)
     finally:
         if own is not None:
             own.close()
 
 
-def _make(cfg, timer: "_Timer", worker, started: float) -> Made:
+def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
     from hairgen import displace, surfaces, weld
     from hairgen.config import config_sha256, resolved_dict
     from hairgen.exporters import encode, manifest
@@ -182,7 +185,8 @@ def _make(cfg, timer: "_Timer", worker, started: float) -> Made:
             # The preview needs only the final positions, faces and normals: it renders them
             # beside the rest of the decimation (the transfer and the deviation report), the
             # UV and the exports.
-            geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng)
+            geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng,
+                                                     parallel=parallel)
             preview.submit(geometry)
             return decimate.finish(simplified, rng)
 

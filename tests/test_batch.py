@@ -260,3 +260,28 @@ def test_the_python_api_takes_a_parsed_dict_and_returns_the_records(tmp_path):
     assert [r["values"] for r in records] == [v.values for v in expand(
         hairgen.load_config(write_config(tmp_path, GRID)))]
     assert (tmp_path / "fam" / "index.html").exists()
+
+
+def test_a_build_on_one_core_writes_the_same_files(tmp_path, monkeypatch):
+    """A batch worker builds with cores=1 (decimation's two parts one after the other): the
+    files are those of a build on every core, which splits the decimation across two."""
+    from hairgen.decimate import two_cores
+    from hairgen.pipeline import build
+
+    monkeypatch.setattr(two_cores, "FROM_FACES", 500)  # the small grid takes the two-core path
+    forked = []
+    split = two_cores.decimate_in_parts
+
+    def spy(*args):
+        dec, helper, dropped = split(*args)
+        forked.append(helper.child is not None)
+        return dec, helper, dropped
+
+    monkeypatch.setattr(two_cores, "decimate_in_parts", spy)
+    cfg = expand(hairgen.load_config(write_config(tmp_path, GRID)))[0].config
+    both = build(cfg, tmp_path / "all", preview=False)
+    one = build(cfg, tmp_path / "one", preview=False, cores=1)
+    assert forked == [True, False]
+    assert both.manifest["decimate"] == one.manifest["decimate"]
+    for name in (f"{cfg.name}{s}" for s in ASSET_SUFFIXES):
+        assert (both.folder / name).read_bytes() == (one.folder / name).read_bytes(), name

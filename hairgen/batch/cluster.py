@@ -37,7 +37,8 @@ def _remote(variant, preview: bool):
             worker = _preview.get("worker")
             if worker is None:
                 worker = _preview["worker"] = PreviewWorker(variant.config.preview).start()
-        return build_files(variant, worker)
+        # a Dask worker runs a build per process and a process per core (README)
+        return build_files(variant, worker, cores=1)
 
 
 def run(variants: list, batch_dir: Path, address: str, preview: bool) -> Iterator[dict]:

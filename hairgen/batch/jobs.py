@@ -70,25 +70,28 @@ def failure_text(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
-def build_into(variant, batch_dir: Path, worker) -> dict:
+def build_into(variant, batch_dir: Path, worker, cores: int | None = None) -> dict:
     """Build a variant into `batch_dir/<name>-<id>/` here, with the given preview worker (or
-    None: no preview); its record, "failed" with the error where the build failed."""
+    None: no preview) on `cores` cores; its record, "failed" with the error where the build
+    failed."""
     from hairgen.pipeline import build
 
     try:
-        result = build(variant.config, batch_dir, preview=worker is not None, worker=worker)
+        result = build(variant.config, batch_dir, preview=worker is not None, worker=worker,
+                       cores=cores)
     except Exception as exc:  # one variant's failure never stops the batch
         return record(variant, "failed", error=failure_text(exc))
     return record(variant, "built", manifest=result.manifest, faces=len(result.mesh.faces))
 
 
-def build_files(variant, worker) -> tuple[dict, dict[str, bytes] | None, dict | None]:
+def build_files(variant, worker, cores: int | None = None
+                ) -> tuple[dict, dict[str, bytes] | None, dict | None]:
     """Build a variant in memory: (record, files, manifest) for another process to write
     (a Dask worker's answer); files and manifest are None where it failed."""
     from hairgen.pipeline import make
 
     try:
-        made = make(variant.config, preview=worker is not None, worker=worker)
+        made = make(variant.config, preview=worker is not None, worker=worker, cores=cores)
     except Exception as exc:
         return record(variant, "failed", error=failure_text(exc)), None, None
     return (record(variant, "built", manifest=made.manifest, faces=len(made.mesh.faces)),

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Iterator
 
 from hairgen.batch.jobs import failure_text, record
+from hairgen.batch.worker import CORES_ENV
 from hairgen.errors import BuildError
 from hairgen.exporters import remove_stale_staging
 
@@ -88,11 +89,16 @@ class _Worker:
 
 
 def _env(workers: int) -> dict[str, str]:
-    """A worker's environment: this hairgen first on its path; numba's threads shared out."""
+    """A worker's environment: this hairgen first on its path, and the cores shared out among
+    the workers: each build's own (decimation's parts one after the other where a worker has a
+    core), numba's threads and Mesa's (llvmpipe renders the preview on LP_NUM_THREADS)."""
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in [env.get("PYTHONPATH")] if p])
-    env.setdefault("NUMBA_NUM_THREADS", str(max(1, cores() // workers)))
+    share = str(max(1, cores() // workers))
+    env[CORES_ENV] = share
+    for threads in ("NUMBA_NUM_THREADS", "LP_NUM_THREADS"):
+        env.setdefault(threads, share)
     return env
 
 

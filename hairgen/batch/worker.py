@@ -21,6 +21,8 @@ import sys
 from multiprocessing.connection import Connection
 from pathlib import Path
 
+CORES_ENV = "HAIRGEN_BATCH_CORES"  # the cores each worker's builds may keep busy
+
 
 def _die_with_parent() -> None:
     """Linux: be killed when the batch process ends, however it ends (even by SIGKILL), so no
@@ -46,6 +48,7 @@ def main() -> int:
 
     from hairgen.batch.jobs import build_into
 
+    cores = int(os.environ.get(CORES_ENV, "0")) or None
     preview = None
     try:
         while True:
@@ -61,7 +64,7 @@ def main() -> int:
 
                 preview = PreviewWorker(variant.config.preview).start()
             worker = preview if wants_preview and variant.config.preview.enabled else None
-            answers.send(("done", build_into(variant, Path(batch_dir), worker)))
+            answers.send(("done", build_into(variant, Path(batch_dir), worker, cores)))
     finally:
         if preview is not None:
             preview.close()

@@ -41,9 +41,10 @@ _FACE_TOLERANCE = 0.01
 _MAX_PASSES = 4
 
 
-def decimate(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, dict]:
+def decimate(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
+             ) -> tuple[Mesh, dict]:
     """`simplify` then `finish`, for a caller with nothing to start between them."""
-    _, simplified = simplify(mesh, cfg, rng)
+    _, simplified = simplify(mesh, cfg, rng, parallel=parallel)
     return finish(simplified, rng)
 
 
@@ -67,12 +68,15 @@ class Simplified:
     boundary_removed: int = 0
 
 
-def simplify(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, Simplified]:
+def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
+             ) -> tuple[Mesh, Simplified]:
     """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces,
     up to the final geometry.
 
     cfg is `config.Decimate` (method "fast-simplification" or "pymeshlab"); rng breaks ties in
-    the boundary pass, and `finish` goes on drawing from it. Returns a Mesh of the result's
+    the boundary pass, and `finish` goes on drawing from it. parallel: a big mesh's two parts
+    may be decimated on two cores at once (else one after the other, with the same result: a
+    batch that keeps every core busy with its own builds). Returns a Mesh of the result's
     vertices (V', 3) m, faces (F', 3) and smooth normals (what a preview renders; final), and the
     work in progress to hand to `finish`.
     Raises BuildError if the method cannot keep the disk.
@@ -107,7 +111,8 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, Simplifie
     helper = None
     if len(mesh.faces) >= two_cores.FROM_FACES:
         dec, helper, dropped = two_cores.decimate_in_parts(full, target + boundary_budget,
-                                                           target + boundary_budget, run)
+                                                           target + boundary_budget, run,
+                                                           parallel)
     else:
         crown = thin_crown(full, target + boundary_budget)
         dropped = 0 if crown is None else crown.removed
