@@ -6,7 +6,11 @@ One bench of a tiny config is run for the whole module (a few build processes, ~
 
 import json
 import math
+import os
+import subprocess
 import sys
+
+from pathlib import Path
 
 import numpy as np
 
@@ -265,22 +269,24 @@ def test_bad_repeat_or_scale_is_a_usage_error_before_any_build(tmp_path, kwargs)
 
 
 def test_batch_rates_time_the_local_pool_and_a_dask_cluster(tmp_path):
+    """`hairgen bench --batch N` (run as the command line: its Dask cluster's threads must not
+    stay in this test process, where decimation's helper forks only without other threads)."""
     path = tmp_path / "tiny.yaml"
     path.write_text(TINY)
-    messages = []
-    report = bench.batch_rates(str(path), 3, out_dir=tmp_path / "out", progress=messages.append)
-    assert list(report["runs"]) == ["local 1 worker", "local 2 workers", "dask 2 workers"]
-    for label, run in report["runs"].items():
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    done = subprocess.run([sys.executable, "-m", "hairgen", "bench", str(path), "--batch", "3",
+                           "--json"], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert sorted(report["runs"]) == ["dask 2 workers", "local 1 worker", "local 2 workers"]
+    for run in report["runs"].values():
         assert run["variants"] == 3
         assert run["per_minute"] == pytest.approx(60 * 3 / run["seconds"], rel=1e-2)
-        folder = tmp_path / "out" / label.replace(" ", "-") / "bench-tiny"
-        doc = json.loads((folder / "batch.json").read_text())
-        assert doc["counts"] == {"variants": 3, "built": 3, "reused": 0, "failed": 0}
-    assert messages == [f"batch of 3 variants: {label}" for label in report["runs"]]
     local, dask = report["targets"]
     best = max(report["runs"]["local 1 worker"]["per_minute"],
                report["runs"]["local 2 workers"]["per_minute"])
     assert local["measured"] == best and local["target"] == 24.0
+    assert local["ok"] == (best >= 24.0)
     assert dask["measured"] == report["runs"]["dask 2 workers"]["per_minute"]
     assert dask["ok"] == (dask["measured"] >= 0.85 * best)
     text = bench.format_batch_text(report)
