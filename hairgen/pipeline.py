@@ -39,17 +39,33 @@ class Result:
     mesh: Mesh = field(repr=False)
 
 
+@dataclass
+class Made:
+    """A built asset in memory, not yet written: its files but the manifest, and the manifest's
+    content (whose `seconds` is set when it is written, to time the writing too)."""
+
+    name: str
+    manifest: dict
+    files: dict[str, bytes] = field(repr=False)
+    mesh: Mesh = field(repr=False)
+    started: float = field(repr=False)
+
+
 class _Timer:
     """Times stages, records mesh statistics after each and tells the progress callback."""
 
     def __init__(self, progress):
         self.stages: dict[str, dict] = {}
         self.progress = progress
+        self.order: list[str] = []  # the stages in the order they started
+        self.running: str | None = None
 
     def run(self, name: str, fn, *args, seconds: Callable[[], float] | None = None):
         """fn(*args) as stage `name`, timed; seconds(), if given, says afterwards what the stage
         took where that is not the time spent here (the preview, rendered in its worker)."""
         start = time.perf_counter()
+        self.order.append(name)
+        self.running = name
         if self.progress:
             self.progress(name, None)
         try:
@@ -58,6 +74,8 @@ class _Timer:
             raise
         except Exception as exc:  # a dependency failed: say which stage, keep the cause
             raise BuildError(f"{name} failed: {type(exc).__name__}: {exc}") from exc
+        finally:
+            self.running = None
         here = time.perf_counter() - start
         self.stages[name] = {"seconds": round(here, 4)}
         if seconds is not None:
@@ -65,6 +83,11 @@ class _Timer:
         if self.progress:
             self.progress(name, self.stages[name]["seconds"])
         return out
+
+    def mark(self) -> int:
+        """Where in `order` the stage running now stands, else the next one to start: the
+        stages from there on run beside whatever was started now."""
+        return len(self.order) - (self.running is not None)
 
     def check(self, name: str, mesh: Mesh) -> None:
         """Record the mesh statistics after a stage; a stage that breaks the disk fails the build."""
@@ -79,16 +102,45 @@ class _Timer:
 
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
           progress: Callable[[str, float | None], None] | None = None,
-          worker=None) -> Result:
-    """Build one asset from a validated `config.Config` into `<out>/<cfg.name>/`.
+          worker=None, cores: int | None = None) -> Result:
+    """Build one asset into `<out>/<name>/`, from a `config.Config`, a config file's path or a
+    config's parsed YAML (a dict: validated like a file).
 
     progress(stage, seconds) is called when a stage starts (seconds None) and ends.
     worker: a started `preview.PreviewWorker` to render with, kept open for the caller's next
     builds (one pyrender import and GL context for many assets); else one is started for
     this build and closed after it.
-    Raises BuildError (or ExportError) with nothing left behind on failure.
+    cores: how many cores the build may keep busy (None: all; 1: decimation's parts one after
+    the other, as a batch running a build per core wants). The files are the same either way.
+    Raises ConfigError for an invalid config, BuildError (or ExportError) with nothing left
+    behind on failure.
     """
+    return write(make(cfg, preview=preview, progress=progress, worker=worker, cores=cores), out)
+
+
+def write(made: Made, out: str | Path = "out") -> Result:
+    """Write a built asset as the folder `<out>/<name>/`, all or nothing, manifest last."""
+    from hairgen.exporters import manifest, write_folder
+
+    folder = Path(out) / made.name
+
+    def manifest_file():
+        made.manifest["seconds"] = round(time.perf_counter() - made.started, 4)
+        return {"manifest.json": manifest.encode(made.manifest)}
+
+    files = write_folder(folder, made.files, manifest_file)
+    return Result(folder=folder, manifest=made.manifest, files=files, mesh=made.mesh)
+
+
+def make(cfg, *, preview: bool = True,
+         progress: Callable[[str, float | None], None] | None = None, worker=None,
+         cores: int | None = None) -> Made:
+    """Build one asset in memory (`build` without the writing): what a process that does not
+    write it returns (a Dask worker, SPEC §9). Its manifest's `seconds` is the build's so far."""
+    from hairgen.config import as_config
+
     started = time.perf_counter()
+    cfg, _ = as_config(cfg)
     timer = _Timer(progress)
     own = None
     if not (preview and cfg.preview.enabled):
@@ -100,16 +152,16 @@ def build(cfg, out: str | Path = "out", *, preview: bool = True,
         # core, while the geometry is built here.
         worker = own = PreviewWorker(cfg.preview).start()
     try:
-        return _build(cfg, Path(out), timer, worker, started)
+        return _make(cfg, timer, worker, started, parallel=cores is None or cores > 1)
     finally:
         if own is not None:
             own.close()
 
 
-def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
+def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
     from hairgen import displace, surfaces, weld
     from hairgen.config import config_sha256, resolved_dict
-    from hairgen.exporters import encode, manifest, write_folder
+    from hairgen.exporters import encode, manifest
     from hairgen.material import plastic as plastic_of
 
     seed = cfg.seed
@@ -123,18 +175,23 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
     full_size = {"vertices": len(mesh.vertices), "faces": len(mesh.faces)}
 
     plastic = plastic_of(cfg.material)
-    preview = _Preview(worker, plastic, cfg.preview)
+    preview = _Preview(worker, plastic, cfg.preview, timer)
 
     decimate_report = {"method": "none"}
     if cfg.decimate.method != "none":
         from hairgen import decimate
 
-        # The preview needs only positions, faces and normals: decimate hands them over as
-        # soon as they are final, and the render runs beside the rest of the decimation (the
-        # transfer and the deviation report), the UV and the exports.
-        mesh, decimate_report = timer.run(
-            "decimate", decimate.decimate, mesh, cfg.decimate, stage_rng(seed, "decimate"),
-            lambda geometry: preview.submit(geometry, during="decimate"))
+        def decimate_stage(mesh, rng):
+            # The preview needs only the final positions, faces and normals: it renders them
+            # beside the rest of the decimation (the transfer and the deviation report), the
+            # UV and the exports.
+            geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng,
+                                                     parallel=parallel)
+            preview.submit(geometry)
+            return decimate.finish(simplified, rng)
+
+        mesh, decimate_report = timer.run("decimate", decimate_stage, mesh,
+                                          stage_rng(seed, "decimate"))
         timer.check("decimate", mesh)
     preview.submit(mesh)  # where decimation did not
 
@@ -154,7 +211,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         return files
 
     files = timer.run("export", encode_all)
-    png = preview.collect(timer)
+    png = preview.collect()
     if png is not None:
         files["preview.png"] = png
 
@@ -172,57 +229,50 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
         "preview": preview.report,
         "full_resolution": full_size,
         "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
+        "seconds": round(time.perf_counter() - started, 4),
     }
-    folder = out / cfg.name
-
-    def manifest_file():
-        doc["seconds"] = round(time.perf_counter() - started, 4)
-        return {"manifest.json": manifest.encode(doc)}
-
-    files = write_folder(folder, files, manifest_file)
-    return Result(folder=folder, manifest=doc, files=files, mesh=mesh)
+    return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started)
 
 
 class _Preview:
     """The preview job of one build (SPEC §7): submitted to the worker once, as soon as the final
     geometry exists, collected after the exports. Its manifest entry says whether preview.png was
     written or skipped (and why); its stage's seconds are the render's own, in the worker, with
-    `waited` the time the build then still had to wait for it."""
+    `waited` the time the build then still had to wait for it and `overlapped` the stages that
+    ran beside it."""
 
-    def __init__(self, worker, plastic, preview_cfg):
-        self.worker, self.plastic, self.cfg = worker, plastic, preview_cfg
+    def __init__(self, worker, plastic, preview_cfg, timer: _Timer):
+        self.worker, self.plastic, self.cfg, self.timer = worker, plastic, preview_cfg, timer
         self.report = {"status": "disabled"}
-        self.during = None  # the stage the render was started in
+        self.submitted: int | None = None  # the timer's mark when the render was started
 
-    def submit(self, mesh: Mesh, during: str = "uv") -> None:
+    def submit(self, mesh: Mesh) -> None:
         """Start the render of `mesh` (design frame) unless it was started already."""
-        if self.worker is None or self.during is not None:
+        if self.worker is None or self.submitted is not None:
             return
         from hairgen.preview import PreviewUnavailable
 
-        self.during = during
+        self.submitted = self.timer.mark()
         try:
             self.worker.submit(to_export_frame(mesh), self.plastic, self.cfg)
         except PreviewUnavailable as exc:
             self.report = {"status": "skipped", "reason": str(exc)}
             self.worker = None
 
-    def collect(self, timer: "_Timer") -> bytes | None:
+    def collect(self) -> bytes | None:
         """The PNG, or None where the preview is disabled or was skipped."""
         if self.worker is None:
             return None
         from hairgen.preview import PreviewUnavailable
 
+        overlapped = self.timer.order[self.submitted:]
         try:
-            png = timer.run("preview", self.worker.result,
-                            seconds=lambda: self.worker.render_seconds)
+            png = self.timer.run("preview", self.worker.result,
+                                 seconds=lambda: self.worker.render_seconds)
         except PreviewUnavailable as exc:
             self.report = {"status": "skipped", "reason": str(exc)}
             return None
-        stage = timer.stages["preview"]
-        order = ("decimate", "uv", "export")
-        stage["overlapped"] = [name for name in order[order.index(self.during):]
-                               if name in timer.stages]
+        self.timer.stages["preview"]["overlapped"] = overlapped
         self.report = {"status": "written", "file": "preview.png",
                        "platform": self.worker.info.get("platform", "in-process")}
         return png

@@ -1,12 +1,16 @@
-"""hairgen.bench (issue 5): the report's shape, the growth fit, the scaled samplings, the text.
+"""hairgen.bench: the report's shape, the growth fit, the scaled samplings, the text.
 
-No timed assertions (CONTRACT): times are only checked to be measured (positive), never bounded.
+No timed assertions: times are only checked to be measured (positive), never bounded.
 One bench of a tiny config is run for the whole module (a few build processes, ~10 s).
 """
 
 import json
 import math
+import os
+import subprocess
 import sys
+
+from pathlib import Path
 
 import numpy as np
 
@@ -79,7 +83,7 @@ def test_sampled_faces_is_the_welded_mesh_face_count():
                      {"segments": 10, "cap_rings": 2, "back_rings": 1}):
         mesh = welded(small_config(sampling=sampling))[0]
         assert bench.sampled_faces(sampling) == len(mesh.faces)
-    assert bench.sampled_faces(Config().sampling.model_dump()) == 1_047_552  # ~1M (issue 5)
+    assert bench.sampled_faces(Config().sampling.model_dump()) == 1_047_552  # ~1M
 
 
 @pytest.mark.parametrize("k", [0.25, 4, 16, 2, 0.5])
@@ -136,7 +140,6 @@ def test_report_describes_the_machine_and_config(tiny):
     assert c["name"] == "bench-tiny" and c["path"] == str(folder / "tiny.yaml")
     assert c["vertices"] == c["estimated_vertices"] == 1 + 8 * 32 + 16 * 17
     assert c["faces"] == c["final_faces"] == bench.sampled_faces(c["sampling"])
-    assert c["disabled_stages"] == {}  # the config itself switches them off
     assert report["repeat"] == 1 and messages[0].startswith("warm-up")
 
 
@@ -213,10 +216,27 @@ def test_report_targets(tiny):
     assert {"end-to-end build process", "hairgen --help", "sample + displace", "weld",
             "decimate", "uv", "export", "preview", "peak memory of a build process",
             "memory growth exponent"} <= set(targets)
+    # Issue 5's targets, literally; ok is whether the measured value meets its target (at
+    # most, but throughput at least; the growth exponents may exceed 1 by the fit's 0.05).
+    limits = {"end-to-end build process": 3.0, "hairgen --help": 0.3, "sample + displace": 5e6,
+              "weld": 0.1, "decimate": 1.2, "uv": 0.2, "export": 0.4, "preview": 0.7,
+              "peak memory of a build process": 1e9, "memory growth exponent": 1.0}
+    for name, limit in limits.items():
+        assert targets[name]["target"] == limit, name
     for t in targets.values():
-        assert t["ok"] in (True, False, None)
-        if t["measured"] is not None and t["ok"] is not None and t["unit"] == "s":
-            assert t["ok"] == (t["measured"] <= t["target"])
+        m = t["measured"]
+        if m is None:
+            expected = None
+        elif t["unit"] == "vertices/s":
+            expected = m >= t["target"]
+        elif t["unit"] == "":
+            expected = m <= t["target"] + 0.05
+        else:
+            expected = m <= t["target"]
+        assert t["ok"] is expected, t
+    # A few hundred vertices weld and export far inside their budgets, in far under 1 GB.
+    for name in ("weld", "export", "peak memory of a build process"):
+        assert targets[name]["ok"] is True, targets[name]
     for name in ("decimate", "uv", "preview"):
         assert targets[name]["measured"] is None and targets[name]["ok"] is None
     assert not any("finishes" in name for name in targets)  # no 16M-triangle scale here
@@ -246,3 +266,28 @@ def test_bad_repeat_or_scale_is_a_usage_error_before_any_build(tmp_path, kwargs)
     with pytest.raises(ConfigError, match="bench: --(repeat|scale)"):
         bench.run(str(path), out_dir=tmp_path / "out", **kwargs)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_batch_rates_time_the_local_pool_and_a_dask_cluster(tmp_path):
+    """`hairgen bench --batch N` (run as the command line: its Dask cluster's threads must not
+    stay in this test process, where decimation's helper forks only without other threads)."""
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    done = subprocess.run([sys.executable, "-m", "hairgen", "bench", str(path), "--batch", "3",
+                           "--json"], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert sorted(report["runs"]) == ["dask 2 workers", "local 1 worker", "local 2 workers"]
+    for run in report["runs"].values():
+        assert run["variants"] == 3
+        assert run["per_minute"] == pytest.approx(60 * 3 / run["seconds"], rel=1e-2)
+    local, dask = report["targets"]
+    best = max(report["runs"]["local 1 worker"]["per_minute"],
+               report["runs"]["local 2 workers"]["per_minute"])
+    assert local["measured"] == best and local["target"] == 24.0
+    assert local["ok"] == (best >= 24.0)
+    assert dask["measured"] == report["runs"]["dask 2 workers"]["per_minute"]
+    assert dask["ok"] == (dask["measured"] >= 0.85 * best)
+    text = bench.format_batch_text(report)
+    assert "local 2 workers" in text and "dask 2 workers" in text

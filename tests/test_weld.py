@@ -36,7 +36,23 @@ def test_welded_mesh_is_a_disk(name):
     assert stats["vertices"] == 1 + c * s + b * (s // 2 + 1)
     assert stats["faces"] == s + 2 * s * (c - 1) + s * b
     assert (stats["components"], stats["boundary_loops"], stats["euler"]) == (1, 1, 1)
-    assert report["gap_m"] >= 0
+    assert report["gap_m"] == pytest.approx(rim_mismatch(cfg), rel=1e-9)
+
+
+def rim_mismatch(cfg) -> float:
+    """The raw gap of SPEC §3 by hand: at the joint (cap v = 1, back v = 0, same u) the points,
+    N, the locks and the noise agree; what differs is α·(dPdv_cap − dPdv_back) = α·(0, 0,
+    H − πC/2) (with flow; C = cap.height·R, r′(0) = 0 on the back), α·N·Σ b·sin(2π·a) (the waves;
+    sin 0 on the back) and α·dPdu·Σ f·sin(2π·e) (the sway, |dPdu| = 2π·√(A²sin²2πu + B²cos²2πu)
+    on the rim's ellipse): three orthogonal directions; the largest over the joint's vertices."""
+    d, r, h = cfg.displacement, cfg.shape.radius, cfg.shape.height
+    a, b, c = (r * f for f in (cfg.shape.cap.width, cfg.shape.cap.depth, cfg.shape.cap.height))
+    u = np.arange(cfg.sampling.segments // 2 + 1) / cfg.sampling.segments
+    flow = (h - np.pi * c / 2) if d.flow else 0.0
+    waves = sum(t.amp * np.sin(2 * np.pi * t.freq) for t in d.waves)
+    speed = 2 * np.pi * np.sqrt((a * np.sin(2 * np.pi * u)) ** 2 + (b * np.cos(2 * np.pi * u)) ** 2)
+    sway = speed * sum(t.amp * np.sin(2 * np.pi * t.freq) for t in d.sway)
+    return float(abs(d.alpha) * np.sqrt(flow**2 + waves**2 + sway**2).max())
 
 
 def test_normals_face_outward_and_are_unit(wavy_config):
@@ -175,7 +191,7 @@ def test_the_fold_check_limits_are_where_the_shell_folds(key, limit):
     α = 0.02): 25 % inside the config check's limit (R·min²/max > 6 mm: height > √0.06 = 0.245
     under width 1; width > √(0.06·1.3) = 0.279 under height 1.3) the welded shell has folded
     faces, facing into the head; 10 % outside it none."""
-    from hairgen.config import _fold
+    from hairgen.config.folds import _fold
 
     extra = {"height": 1.3} if key == "width" else {}
     disp = {"alpha": 0.02, "flow": False, "waves": [{"freq": 0.25, "amp": -0.3}], "locks": [],
@@ -194,3 +210,47 @@ def test_the_fold_check_limits_are_where_the_shell_folds(key, limit):
     assert refused and flipped > 100
     refused, flipped = folded(1.1 * limit)
     assert not refused and flipped == 0
+
+
+@pytest.mark.parametrize("blend", [0.25, 0.5])
+def test_inside_the_blend_bands_each_side_eases_into_the_shared_value(blend):
+    """SPEC §3 from tests/spec.py: a joint vertex is P + the mean of both sides' raw
+    displacements; within `blend` (a fraction of each part's v) a vertex is P + D + w·(J − D)
+    with the C¹ weight w of its distance from the joint, and likewise toward the pole's mean
+    of its ring's limit; beyond the bands, P + D. (The cap's open front, u > 1/2, is left out:
+    its rim carries the joint's end corrections instead.)"""
+    from hairgen import noise
+    from hairgen.pipeline import stage_rng
+    from tests import spec
+
+    cfg = small_config(displacement=WAVY, seam={"blend": blend},
+                       sampling={"segments": 16, "cap_rings": 20, "back_rings": 20})
+    mesh = welded(cfg)[0]
+    d, r, h = cfg.displacement, cfg.shape.radius, cfg.shape.height
+    offsets = noise.octave_offsets(stage_rng(cfg.seed, "displace"), d.noise.octaves)
+    u, v = mesh.u, mesh.v
+
+    def raw(part, u, v):
+        return spec.displacement(part, u, v, d, r, h, offsets)
+
+    joint = 0.5 * (raw("cap", u, np.ones_like(u)) + raw("back", u, np.zeros_like(u)))
+    s = cfg.sampling.segments
+    pole = raw("cap", np.arange(s) / s, np.zeros(s)).mean(axis=0)
+
+    cap = (mesh.part == CAP) & (u <= 0.5) & (v > 0)
+    D = raw("cap", u[cap], v[cap])
+    w_joint = spec.ease((1 - v[cap]) / blend)[:, None]
+    w_pole = spec.ease(v[cap] / blend)[:, None]
+    expected = spec.cap(u[cap], v[cap], r)[0] + D + w_joint * (joint[cap] - D) \
+        + w_pole * (pole - D)
+    np.testing.assert_allclose(mesh.vertices[cap], expected, rtol=0, atol=1e-12)
+    back = mesh.part == BACK
+    D = raw("back", u[back], v[back])
+    w = spec.ease(v[back] / blend)[:, None]
+    expected = spec.back(u[back], v[back], r, h)[0] + D + w * (joint[back] - D)
+    np.testing.assert_allclose(mesh.vertices[back], expected, rtol=0, atol=1e-12)
+    # The bands are really exercised: several rings on each side, the joint displacement
+    # visibly different from either side's own.
+    assert np.count_nonzero((w_joint > 0) & (w_joint < 1)) >= 3 * (s // 2 + 1)
+    assert np.count_nonzero((w > 0) & (w < 1)) >= 3 * (s // 2 + 1)
+    assert np.abs(raw("cap", u, np.ones_like(u)) - joint).max() > 1e-3

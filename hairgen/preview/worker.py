@@ -1,0 +1,257 @@
+"""`PreviewWorker`: pyrender in a child process of its own, imported while the geometry is built.
+
+The child is a program (`python -m hairgen.preview.child`) run by this process's own Python,
+talking over its stdin and stdout, and not a multiprocessing child: 'spawn' re-imports the
+caller's main module, so a script without a `__main__` guard would run again in the worker (and
+code read from stdin cannot be re-imported at all), and a daemonic pool worker may not start
+multiprocessing children. A fresh program also inherits none of this process's threads (numba's
+pool) or GL state, which is why the worker was never forked.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+from hairgen.errors import BuildError, HairgenError
+from hairgen.mesh import Mesh
+from hairgen.preview import pipe
+from hairgen.preview.gl import PreviewUnavailable
+from hairgen.preview.renderer import mesh_arrays, render, size_view
+
+_STDERR_TAIL = 4096  # bytes of the worker's stderr kept for the reason it failed
+
+
+class PreviewWorker:
+    """A child process that imports pyrender and makes its GL context at once, then renders.
+
+    Start it when the build starts; `render` blocks only for what is left of the import, the
+    render and the PNG encoding. The child runs at nice 10 and its stderr goes to a temporary
+    file (the last line of it goes into the reason it failed), so it never writes to the user's
+    terminal.
+
+    Never hangs the build: waiting for the worker is bounded by `start_timeout` (import and
+    context) and `render_timeout`; a worker that dies, stalls or cannot make a context gives
+    PreviewUnavailable with the reason; an exception inside rendering gives BuildError. Where no
+    child process can be started at all it renders in this process instead, as `render` does.
+
+        with PreviewWorker(preview_cfg) as worker:  # at launch
+            ...  # build the geometry
+            png = worker.render(mesh, plastic, preview_cfg)
+    """
+
+    def __init__(self, preview_cfg=None, *, start_timeout: float = 60.0,
+                 render_timeout: float = 120.0):
+        self._warm = None if preview_cfg is None else size_view(preview_cfg)[:2]
+        self.start_timeout = start_timeout
+        self.render_timeout = render_timeout
+        self._process: subprocess.Popen | None = None
+        self._stderr = None  # the file the child's stderr goes to
+        self._failure: HairgenError | None = None
+        self.inline: str | None = None  # why it renders in this process, where it does
+        self.info: dict = {}  # the worker's ready message: platform, import and warm-up seconds
+        self._pending = None  # what `result()` collects after `submit()`
+        self._unanswered = 0  # jobs sent whose answers have not been read
+        self._sender: threading.Thread | None = None  # the thread writing the last job
+        # How long the last render took where it ran, from its job to its PNG (the preview's
+        # own cost; `result()` may wait less, or longer, for it).
+        self.render_seconds: float | None = None
+
+    def start(self) -> "PreviewWorker":
+        """Start the worker (returns at once; the import runs in the background)."""
+        if self._process is not None or self._failure is not None or self.inline:
+            return self
+        self.info = {}
+        if not sys.executable:  # an embedded Python that does not know its interpreter
+            self.inline = "no Python executable to start the preview worker with"
+            return self
+        argv = [sys.executable, "-P", "-m", "hairgen.preview.child"]  # -P: cwd not on sys.path
+        if self._warm:
+            argv += [str(n) for n in self._warm]
+        # No thread of ours outlives a call: the child's stderr goes to a file (read only for the
+        # reason it failed) and its answers are read when they are collected, so that this
+        # process may still fork (decimation's helper forks only a process with one thread).
+        self._stderr = tempfile.TemporaryFile(prefix="hairgen-preview-")
+        try:
+            process = subprocess.Popen(argv, bufsize=0, stdin=subprocess.PIPE,
+                                       stdout=subprocess.PIPE, stderr=self._stderr,
+                                       env=_child_environment())
+        except OSError as exc:  # no process to be had (limits, no executable): render here
+            self._stderr.close()
+            self.inline = f"cannot start the preview worker: {exc}"
+            return self
+        self._process = process
+        self._unanswered, self._sender = 0, None
+        return self
+
+    def _died(self, when: str) -> PreviewUnavailable:
+        """The worker's end as a reason; the worker is gone afterwards."""
+        try:
+            code = self._process.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            code = None
+        if code is None:
+            how = "stopped answering"
+        elif code < 0:
+            import signal
+
+            how = f"was killed by {signal.Signals(-code).name}"
+        else:
+            how = f"exited with status {code}"
+        last = _last_line(self._stderr) if code is not None else ""
+        return self._fail(PreviewUnavailable(
+            f"the preview worker {how} {when}" + (f": {last}" if last else "")))
+
+    def _fail(self, exc: HairgenError) -> HairgenError:
+        """Remember why the worker is unusable (later calls raise the same), and stop it."""
+        self._failure = exc
+        self._kill()
+        return exc
+
+    def _receive(self, timeout: float, when: str):
+        """The worker's next answer, waiting at most `timeout` seconds for it to begin."""
+        stdout = self._process.stdout
+        ready, _, _ = select.select([stdout], [], [], timeout)
+        if not ready:
+            raise self._fail(PreviewUnavailable(
+                f"the preview worker gave no answer within {timeout:g} s {when}"))
+        try:
+            return pipe.receive(stdout)
+        except Exception:  # EOFError at its end; anything else is as bad: the worker is unusable
+            raise self._died(when) from None
+
+    def _check(self, answer) -> object:
+        """The payload of an answer; the errors it carries raised."""
+        kind, payload = answer
+        if kind == "unavailable":
+            raise self._fail(PreviewUnavailable(payload))
+        if kind == "error":
+            raise self._fail(BuildError(f"preview failed in the worker: {payload}"))
+        return payload
+
+    def render(self, mesh: Mesh, plastic, preview_cfg) -> bytes:
+        """PNG bytes as `render(mesh, plastic, preview_cfg)` gives them, made in the worker."""
+        self.submit(mesh, plastic, preview_cfg)
+        return self.result()
+
+    def submit(self, mesh: Mesh, plastic, preview_cfg) -> None:
+        """Send a render to the worker and return at once; `result()` collects the PNG.
+
+        The pipeline submits as soon as the final geometry exists and collects after the
+        exports, so the render runs on the second core beside the rest of the build.
+        """
+        if self._failure is not None:
+            raise self._failure
+        if self._process is None:
+            self.start()
+        if self.inline:
+            self._pending = (mesh, plastic, preview_cfg)
+            return
+        width, height, view = size_view(preview_cfg)
+        vertices, faces, normals = mesh_arrays(mesh)
+        job = ("render", np.asarray(vertices), np.asarray(faces), np.asarray(normals), plastic,
+               width, height, view)
+        # A job larger than the pipe's buffer blocks its write until the worker reads it, which
+        # it does only once pyrender is imported: write from a thread so that submit never waits.
+        stdin, failed, previous = self._process.stdin, [], self._sender
+
+        def send():
+            if previous is not None:
+                previous.join()  # the job before, never collected, may still be on its way
+            try:
+                pipe.send(stdin, job)
+            except (OSError, ValueError) as exc:  # ValueError: closed under us (killed)
+                failed.append(exc)
+
+        self._sender = threading.Thread(target=send, name="hairgen-preview-send", daemon=True)
+        self._sender.start()
+        self._pending = (self._sender, failed)
+        self._unanswered += 1
+
+    def result(self) -> bytes:
+        """The PNG of the last `submit`, waiting for it within the timeouts."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            raise BuildError("preview: result() without submit()")
+        if self.inline:
+            started = time.perf_counter()
+            png = render(*pending)
+            self.render_seconds = time.perf_counter() - started
+            return png
+        if not self.info:
+            self.info = self._check(self._receive(self.start_timeout, "while importing pyrender"))
+        sender, failed = pending
+        sender.join(self.render_timeout)
+        if sender.is_alive():
+            raise self._fail(PreviewUnavailable(
+                f"the preview worker took no job within {self.render_timeout:g} s"))
+        if failed:
+            raise self._died("before rendering")
+        # Answers come in the order of the jobs: those of jobs never collected (a build that
+        # failed after its submit) come first and are not this job's.
+        while self._unanswered > 1:
+            self._receive(self.render_timeout, "while rendering")
+            self._unanswered -= 1
+        answer = self._receive(self.render_timeout, "while rendering")
+        self._unanswered -= 1
+        png, self.render_seconds = self._check(answer)
+        return png
+
+    def _kill(self) -> None:
+        process, self._process = self._process, None
+        if process is None:
+            return
+        if process.poll() is None:
+            process.kill()
+            try:
+                process.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                pass
+        for stream in (process.stdin, process.stdout, self._stderr):
+            try:
+                stream.close()  # a sender still writing gets BrokenPipeError, not a hang
+            except OSError:
+                pass
+
+    def close(self) -> None:
+        """Stop the worker at once; safe to call twice.
+
+        It holds nothing worth a graceful exit (the PNG is already here), and tearing down
+        pyrender and the GL context politely would cost the build a noticeable fraction of a
+        second.
+        """
+        self._kill()
+
+    def __enter__(self) -> "PreviewWorker":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _child_environment() -> dict[str, str]:
+    """This environment with PYTHONPATH set to this process's sys.path (and hairgen's folder),
+    so that the child imports the same hairgen and libraries from a worktree, an editable or a
+    plain install, or a host application's own paths."""
+    import hairgen
+
+    paths = [os.path.abspath(p) for p in sys.path if isinstance(p, str)]  # '' is the cwd
+    paths.append(os.path.dirname(os.path.dirname(os.path.abspath(hairgen.__file__))))
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
+
+
+def _last_line(file) -> str:
+    """The last non-empty line of what the worker wrote to its stderr file."""
+    try:
+        file.seek(max(0, os.fstat(file.fileno()).st_size - _STDERR_TAIL))
+        lines = file.read().decode("utf-8", "replace").strip().splitlines()
+    except (OSError, ValueError):
+        return ""
+    return lines[-1].strip() if lines else ""
