@@ -179,7 +179,7 @@ def test_widened_shapes_build_through_every_stage(shape, tmp_path):
     """SPEC §1's widened shapes through decimation (fast-simplification and pymeshlab), the
     flow chart and every format: a disk after every stage (the build checks it), one chart
     in range, a clean glTF, a USD that validates, and the bytes again on a rebuild."""
-    from hairgen.exporters import usd
+    from tests.usd_validator import validate
 
     for method in ("fast-simplification", "pymeshlab"):
         cfg = parse_config(SMALL, "small.yaml", overrides=[
@@ -192,7 +192,7 @@ def test_widened_shapes_build_through_every_stage(shape, tmp_path):
         report = validate_glb(folder / "pipe-hair.glb")
         assert report["issues"]["numErrors"] == 0 == report["issues"]["numWarnings"], \
             summary(report)
-        assert usd.validate(str(folder / "pipe-hair.usda")) == []
+        assert validate(str(folder / "pipe-hair.usda")) == []
     again = build(cfg, tmp_path / "again")
     for name, data in result.files.items():
         if name != "manifest.json":
