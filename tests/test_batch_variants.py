@@ -151,7 +151,7 @@ BAD = [
     ("fractional_locks", "  count: 2\n  random:\n    displacement.locks[0].freq: "
      "{choice: [3, 4.5]}\n",
      "fam.yaml: variant {displacement.locks[0].freq: 4.5} (draw 1): displacement.locks[0].freq: "
-     "expected a whole number, found 4.5"),
+     "expected a whole number >= -1000000 and <= 1000000, found 4.5"),
     ("too_big", "  grid:\n    sampling.cap_rings: [8, 10000000]\n",
      "fam.yaml: variant {sampling.cap_rings: 10000000}: sampling: expected at most 40000000 "
      "vertices (limits.max_vertices), found an estimated 320000205 (1 + cap_rings*segments + "

@@ -135,7 +135,12 @@ BAD = [
      "bad.yaml: displacement.waves[0].amp (line 3): expected a finite number, found -.inf"),
     ("fractional_lock_freq",
      "displacement:\n  locks:\n    - {freq: 24, amp: 0.1}\n    - {freq: 7.5, amp: 0.05}\n",
-     "bad.yaml: displacement.locks[1].freq (line 4): expected a whole number, found 7.5"),
+     "bad.yaml: displacement.locks[1].freq (line 4): expected a whole number >= -1000000 and "
+     "<= 1000000, found 7.5"),
+    ("wave_freq_past_float64s_phase",
+     "displacement:\n  waves:\n    - {freq: 1.0e+30, amp: 0.1}\n",
+     "bad.yaml: displacement.waves[0].freq (line 3): expected a number >= -1000000 and "
+     "<= 1000000, found 1e+30"),
     ("too_many_octaves", "displacement:\n  noise:\n    octaves: 17\n",
      "bad.yaml: displacement.noise.octaves (line 3): expected an integer >= 1 and <= 16, found 17"),
     ("zero_cap_width", "shape:\n  cap: {width: 0}\n",
@@ -156,43 +161,53 @@ BAD = [
      "bad.yaml: shape.cap (line 1): expected a mapping with keys width, depth, height, "
      "found 1.2"),
     # shapes the default displacement (reach along N 0.02·(0.25 + 0.145 + 0.1·1.9375) = 11.8 mm)
-    # or the given one folds (config.folds.check_folds): the key, its limit and why
-    ("cap_too_flat", "shape:\n  cap:\n    height: 0.3\n",  # R·h² = 9 mm; h > √(11.775/100)
-     "bad.yaml: shape.cap.height (line 3): expected at least 0.344 for this shape and "
+    # or the given one folds (config.folds): the key, its limit and why; the reach
+    # counts what the flow and the sway take of the shell's stretch (config.budget._bends),
+    # and the limit is raised where the rest of the budget needs more
+    ("cap_too_flat", "shape:\n  cap:\n    height: 0.3\n",  # R·h² = 9 mm; h > √(13/100)
+     "bad.yaml: shape.cap.height (line 3): expected at least 0.36 for this shape and "
      "displacement, as the cap's sharpest bend R·height²/width = 9 mm must be wider than the "
-     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the "
-     "shell folds there, found 0.3"),
+     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (13.1 mm "
+     "with the 0.1 of the shell's stretch the flow and the sway take), or the shell folds "
+     "there, found 0.3"),
     ("cap_too_narrow", "shape:\n  cap: {width: 0.2, height: 1.2}\n",  # R·0.2²/1.2 = 3.33 mm
-     "bad.yaml: shape.cap.width (line 2): expected at least 0.376 for this shape and "
+     "bad.yaml: shape.cap.width (line 2): expected at least 0.424 for this shape and "
      "displacement, as the cap's sharpest bend R·width²/height = 3.33 mm must be wider than the "
-     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the "
-     "shell folds there, found 0.2"),
+     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (21.2 mm "
+     "with the 0.44 of the shell's stretch the flow and the sway take), or the shell folds "
+     "there, found 0.2"),
     ("radius_within_reach", "shape: {radius: 0.01}\n",  # the paper's sphere, 10 mm < 11.8 mm
-     "bad.yaml: shape.radius (line 1): expected at least 0.0118 for this shape and "
+     "bad.yaml: shape.radius (line 1): expected at least 0.0125 for this shape and "
      "displacement, as the cap's radius of curvature R·height = 10 mm must be wider than the "
-     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the "
-     "shell folds there, found 0.01"),
+     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (12.4 mm "
+     "with the 0.052 of the shell's stretch the flow and the sway take), or the shell folds "
+     "there, found 0.01"),
     ("tips_too_narrow", "shape:\n  back: {tip_scale: 0.1}\n",  # R·0.1 = 10 mm
-     "bad.yaml: shape.back.tip_scale (line 2): expected at least 0.118 for this shape and "
+     "bad.yaml: shape.back.tip_scale (line 2): expected at least 0.129 for this shape and "
      "displacement, as the tips' sharpest bend R·tip_scale·min(width, depth)²/max(width, depth) "
      "= 10 mm must be wider than the displacement's reach along N, |α|·(Σ|amp| of waves and "
-     "locks + noise) = 11.8 mm, or the shell folds there, found 0.1"),
+     "locks + noise) = 11.8 mm (12.9 mm with the 0.088 of the shell's stretch the flow and the "
+     "sway take), or the shell folds there, found 0.1"),
     ("back_flares_too_fast", "shape:\n  height: 0.05\n  back: {tip_scale: 2.5}\n",
-     # H²/(6·1.5·R) = 2.78 mm; |t − 1| < H²/(6·R·11.775 mm) = 0.354
-     "bad.yaml: shape.back.tip_scale (line 3): expected at most 1.35 for this shape and "
-     "displacement, as the back's bend at the joint and the tips H²/(6·|tip_scale − 1|·R·"
-     "max(width, depth)) = 2.78 mm must be wider than the displacement's reach along N, "
-     "|α|·(Σ|amp| of waves and locks + noise) = 11.8 mm, or the shell folds there, found 2.5"),
+     # H²/(6·1.5·R) = 2.78 mm; |t − 1| < H²/(6·R·20 mm) = 0.208, raised where the flow's share
+     # of the stretch shrinks with |t − 1|
+     "bad.yaml: shape.back.tip_scale (line 3): expected at most 1.3 for this shape and "
+     "displacement, as the back's bend at the joint and the tips H²/(6·|tip_scale − "
+     "1|·R·max(width, depth)) = 2.78 mm must be wider than the displacement's reach along N, "
+     "|α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (20 mm with the 0.41 of the shell's "
+     "stretch the flow and the sway take), or the shell folds there, found 2.5"),
     ("flow_folds_a_flat_cap",  # q* = (√(β² + 4) − β)/2 = 0.3459, β = 4/(0.5π)
      "displacement: {alpha: 0.5, waves: [], locks: [], sway: [], noise: {amp: 0}}\n"
      "shape: {cap: {height: 0.1}}\n",
-     "bad.yaml: shape.cap.height (line 2): expected at least 0.346 for this displacement, as its "
-     "flow term shifts points by α in v and the meridian slows toward the rim of a cap this "
+     "bad.yaml: shape.cap.height (line 2): expected at least 0.346 for this displacement, as "
+     "its flow term shifts points by α in v and the meridian slows toward the rim of a cap this "
      "flat, points overtake those ahead and the shell folds, found 0.1"),
-    ("sway_folds_a_narrow_rim",  # q* = 0.28809 for β = 1/(0.1π)
+    # q* = 0.288 for β = 1/(0.1π), raised as the sway also turns the rings over
+    ("sway_folds_a_narrow_rim",
      "displacement:\n  alpha: 0.1\n  flow: false\n  waves: []\n  locks: []\n"
-     "  sway: [{freq: 0.25, amp: 1}]\n  noise: {amp: 0}\nshape: {cap: {depth: 0.25, height: 0.5}}\n",
-     "bad.yaml: shape.cap.depth (line 8): expected at least 0.289 for this displacement, as its "
+     "  sway: [{freq: 0.5, amp: 1}]\n  noise: {amp: 0}\nseam: {blend: 0}\n"
+     "shape: {cap: {depth: 0.25, height: 0.5}}\n",
+     "bad.yaml: shape.cap.depth (line 9): expected at least 0.377 for this displacement, as its "
      "sway shifts points by up to |α|·Σ|sway amp| = 0.1 in u and the rim's ellipse is this "
      "narrow, points overtake those ahead and the shell folds, found 0.25"),
     ("blend_too_wide", "seam: {blend: 0.6}\n",
@@ -401,7 +416,8 @@ BAD_SET = [
     ("quoted_number", ["shape.radius='0.2'"],
      "--set: shape.radius: expected a number > 0 and <= 100, found the string '0.2'"),
     ("bad_item", ["displacement.locks=[{freq: 8.5, amp: 0.1}]"],
-     "--set: displacement.locks[0].freq: expected a whole number, found 8.5"),
+     "--set: displacement.locks[0].freq: expected a whole number >= -1000000 and <= 1000000, "
+     "found 8.5"),
     ("duplicate_in_value", ["displacement.waves=[{freq: 1, amp: 1, freq: 2}]"],
      "--set: displacement.waves[0].freq: expected each key once, found it again"),
     ("malformed_value", ["shape.radius=[0.1"],
@@ -709,7 +725,7 @@ def _principal_radius(P_u, P_v, P_uu, P_uv, P_vv) -> np.ndarray:
                                                 (0.6, 1.4, 2.0, 2.5, 0.08),
                                                 (1.5, 0.5, 0.3, 0.2, 0.4)])
 def test_the_sharpest_bends_the_fold_check_uses(w, d, h, t, height):
-    """check_folds' closed forms are the smallest radii of curvature of SPEC §1's surfaces,
+    """config.folds' closed forms are the smallest radii of curvature of SPEC §1's surfaces,
     sampled on a 601 x 601 (u, v) grid, with their second partials written out here: the cap's
     min²/max of its semi-axes, the back's min(A, B)²/max(A, B)·min(1, t) and
     H²/(6|t − 1|·max(A, B))."""

@@ -6,11 +6,14 @@
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
     messages.py   the one-line messages, "did you mean"
     folds.py      the fold check: a shape the displacement would fold is refused up front
+    budget.py     the displacement budget: a displacement that would fold the shell, or that
+                  float64 cannot place at the grid's spacing, is refused up front
     limits.py     the size check: a config too big for the machine is refused up front
     variants.py   a batch variant's config: a base config with key paths set (SPEC §9)
 
 Loading (`load_config` / `parse_config`) is YAML safe-loading with duplicate keys rejected and the
-line of every key kept, then `--set` overrides and `--seed`, then the models, then the size check.
+line of every key kept, then `--set` overrides and `--seed`, then the models, then the size
+check and the displacement budget (with the fold check).
 Every failure is one `ConfigError` line:
 
     <file>: <dotted.key.path> (line N): expected <what>, found <what was found>
@@ -27,7 +30,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from hairgen.config.folds import check_folds
+from hairgen.config.budget import check_budget
 from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
 from hairgen.config.loader import EMPTY, Loader
 from hairgen.config.messages import Where, show, validation_issue
@@ -105,8 +108,8 @@ def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] 
         issues.sort(key=lambda i: i.order)
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more)
-    check_folds(cfg, where)
     check_size(cfg, where)
+    check_budget(cfg, where)
     return cfg
 
 
@@ -125,8 +128,8 @@ def validate_data(data, source: str) -> Config:
         issues.sort(key=lambda i: i.order)
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more) from None
-    check_folds(cfg, where)
     check_size(cfg, where)
+    check_budget(cfg, where)
     return cfg
 
 

@@ -73,24 +73,32 @@ class Sampling(_Model):
     back_rings: int = Field(512, ge=1, description="intervals in v on the back, joint to tips")
 
 
+# The largest |freq| of a sine term: beyond it float64 keeps too little of the phase
+# 2π·freq·t (its rounding, 2π·freq·2^-53, passes 1e-9 rad); 2π·freq overflows at 2.9e307.
+FREQ_MAX = 1e6
+
+
 class Term(_Model):
     """One sine term of V_w: sin(2π·freq·t)·amp (waves: a_i, b_i; sway: e_k, f_k)."""
 
-    freq: Finite = Field(description="cycles over v = 0..1 (a_i or e_k)")
-    amp: Finite = Field(description="b_i of α·N (waves) or f_k of α·dPdu (sway)")
+    freq: Finite = Field(ge=-FREQ_MAX, le=FREQ_MAX,
+                         description="cycles over v = 0..1 (a_i or e_k)")
+    amp: Finite = Field(description=(
+        "b_i of α·N (waves) or f_k of α·dPdu (sway); bounded by the displacement budget"))
 
 
 class Lock(_Model):
     """A lock groove N·sin(2πu·c_j)·d_j: freq is whole so the grooves close at u = 0 = 1."""
 
-    freq: Finite = Field(multiple_of=1, description="c_j: grooves around a full turn, whole")
-    amp: Finite = Field(description="d_j: depth of the grooves, of α·N")
+    freq: Finite = Field(multiple_of=1, ge=-FREQ_MAX, le=FREQ_MAX,
+                         description="c_j: grooves around a full turn, whole")
+    amp: Finite = Field(description="d_j: depth of the grooves, of α·N; bounded by the budget")
 
 
 class Noise(_Model):
     """SPEC §2: noise_1/f = amp · Σ_o noise(freq·2^o·P/R + offset_o) / 2^o."""
 
-    amp: Finite = Field(0.1, description="amplitude of the 1/f noise")
+    amp: Finite = Field(0.1, description="amplitude of the 1/f noise; bounded by the budget")
     freq: float = Field(2.0, gt=0, le=1e4, description="base frequency, cycles per R")
     octaves: int = Field(5, ge=1, le=16, description="number of octaves o")
     signed: bool = Field(True, description="use 2·noise − 1 (zero mean) instead of noise")
@@ -98,9 +106,14 @@ class Noise(_Model):
 
 
 class Displacement(_Model):
-    """SPEC §2: P_v = P + α·(dPdv + V_w + N·noise_1/f(P))."""
+    """SPEC §2: P_v = P + α·(dPdv + V_w + N·noise_1/f(P)). The displacement budget (README)
+    bounds α and the amplitudes together against the shape, the seam and the sampling, so
+    that the shell cannot fold: hairgen validate and build refuse a config outside it, naming
+    the key and the largest value that builds. A JSON Schema cannot bound one key by others,
+    so it is not expressed here."""
 
-    alpha: Finite = Field(0.02, description="α: scale of the whole displacement")
+    alpha: Finite = Field(0.02, description=(
+        "α: scale of the whole displacement (bounded with the amplitudes by the budget)"))
     flow: bool = Field(True, description="keep the α·dPdv term of the paper")
     waves: tuple[Term, ...] = Field((Term(freq=2.75, amp=-0.25),), strict=False, description=(
         "a_i, b_i: N·sin(2πv·a_i)·b_i, crests across the strands"))
@@ -147,11 +160,29 @@ class Decimate(_Model):
 
 
 class UV(_Model):
-    """SPEC §5."""
+    """SPEC §5. The padding must leave the charts room: at most (resolution − 2)/2 texels for
+    flow's one chart, resolution/8 for xatlas's charts (about five on the shell, packed with
+    the padding between them). A schema cannot bound one key by another: the config check
+    does."""
 
     method: Literal["flow", "xatlas", "none"] = "flow"
     resolution: int = Field(2048, ge=64, le=16384, description="texels along a side")
-    padding: int = Field(4, ge=0, le=64, description="texels between charts")
+    padding: int = Field(4, ge=0, le=64, description=(
+        "texels between charts; at most (resolution - 2)/2 for flow, resolution/8 for xatlas"))
+
+    @field_validator("padding")
+    @classmethod
+    def _room(cls, padding: int, info: ValidationInfo) -> int:
+        resolution, method = info.data.get("resolution"), info.data.get("method")
+        if resolution is None or method in (None, "none"):
+            return padding
+        most = resolution // 8 if method == "xatlas" else (resolution - 2) // 2
+        if padding > most:
+            room = ("xatlas's charts room between them" if method == "xatlas"
+                    else "the chart a texel or two")
+            raise _invalid(f"an integer <= {most} at resolution {resolution}, to leave {room}",
+                           found=str(padding))
+        return padding
 
 
 # "An array of 3 numbers" rather than pydantic's prefixItems, which editors on draft 7 ignore.

@@ -80,7 +80,11 @@ def wants_string(node: dict) -> bool:
 
 
 def number_words(x: float) -> str:
+    """A number as a message shows it: whole floats without '.0', powers of two from 2^32 as
+    2^n, other whole floats of 17 digits or more in exponent form (1e+30, as written)."""
     if isinstance(x, float) and x.is_integer():
+        if abs(x) >= 1e16 and not (x > 0 and int(x) & (int(x) - 1) == 0):
+            return repr(x)
         x = int(x)
     if isinstance(x, int) and x >= 2**32 and x & (x - 1) == 0:
         return f"2^{x.bit_length() - 1}"
