@@ -354,3 +354,21 @@ def is_disk(stats: dict) -> bool:
             and stats["manifold"] and stats["consistent_winding"] and stats["unused_vertices"] == 0
             and stats["duplicate_vertices"] == 0 and stats["degenerate_faces"] == 0
             and stats["finite"])
+
+
+def disk_words(stats: dict) -> str:
+    """What keeps `topology`'s stats from the SPEC's disk, in words about the hair's surface."""
+    words = []
+    if stats["components"] != 1:
+        words.append(f"it came apart into {stats['components']} pieces")
+    if stats["boundary_loops"] != 1 or stats["euler"] != 1:
+        words.append(f"it has {stats['boundary_loops']} edges round it, not one (Euler "
+                     f"characteristic {stats['euler']})")
+    if not stats["manifold"] or not stats["consistent_winding"]:
+        words.append("some faces fold onto others")
+    if stats["degenerate_faces"] or stats["duplicate_vertices"] or stats["unused_vertices"]:
+        words.append(f"{stats['degenerate_faces']} faces collapsed to nothing and "
+                     f"{stats['duplicate_vertices']} vertices lie on others")
+    if not stats["finite"]:
+        words.append("some points are not finite numbers")
+    return "; ".join(words) or "it is not one disk"

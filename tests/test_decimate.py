@@ -415,6 +415,55 @@ def test_when_folds_cannot_be_mended_the_build_fails(monkeypatch):
         libraries.fast_simplification_pass(prep, 100)
 
 
+def test_where_fast_simplification_cannot_keep_the_disk_pymeshlab_takes_over(monkeypatch):
+    """The stage never fails where one library cannot keep the disk: the other one takes the
+    same budget, and the report says which did and why the first could not."""
+    def folds(prep, target):
+        raise BuildError("decimate: fast-simplification folded the hair's surface (forced)")
+    monkeypatch.setattr(dec, "fast_simplification_pass", folds)
+    out, report = dec.decimate(full_mesh("wavy"), Decimate(target_faces=1000),
+                               np.random.default_rng(0))
+    assert is_disk(topology(out))
+    assert report["method"] == "fast-simplification" and report["target_faces"] == 1000
+    assert report["fallback"] == {"method": "pymeshlab", "target_faces": 1000, "reason":
+                                  "decimate: fast-simplification folded the hair's surface "
+                                  "(forced)"}
+    assert len(out.faces) <= 1.01 * 1000
+
+
+def test_where_no_library_keeps_the_disk_the_stage_takes_smaller_steps(monkeypatch):
+    """Both libraries failing at the budget (here: forced, below 800 faces), the stage asks
+    for twice the faces, four times, ..., and falls back to the welded mesh itself only when
+    nothing smaller keeps the disk."""
+    full = full_mesh("wavy")
+    for name in ("fast_simplification_pass", "pymeshlab_pass"):
+        real = getattr(dec, name)
+
+        def failing(prep, target, real=real):
+            if target < 800:
+                raise BuildError("decimate: forced to fail")
+            return real(prep, target)
+        monkeypatch.setattr(dec, name, failing)
+    out, report = dec.decimate(full, Decimate(target_faces=300), np.random.default_rng(0))
+    assert report["fallback"] == {"method": "fast-simplification", "target_faces": 1200,
+                                  "reason": "decimate: forced to fail"}
+    assert is_disk(topology(out)) and len(out.faces) <= 1.01 * 1200
+    # and where every step fails, the full-resolution mesh, as welded
+    monkeypatch.setattr(dec, "fast_simplification_pass", lambda prep, target: (_ for _ in ()).throw(
+        BuildError("decimate: forced to fail")))
+    monkeypatch.setattr(dec, "pymeshlab_pass", dec.fast_simplification_pass)
+    out, report = dec.decimate(full, Decimate(target_faces=300), np.random.default_rng(0))
+    assert report["fallback"]["method"] == "none"
+    assert report["fallback"]["target_faces"] == len(full.faces)
+    np.testing.assert_array_equal(out.faces, full.faces)
+    np.testing.assert_array_equal(out.vertices, full.vertices)
+
+
+def test_no_fallback_is_reported_where_the_method_kept_the_disk():
+    _, report = decimated("wavy", "fast-simplification", 1500)
+    assert "fallback" not in report
+
+
 def test_a_boundary_the_method_moved_is_a_build_error():
     full = full_mesh("wavy")
     moved = full.vertices.copy()

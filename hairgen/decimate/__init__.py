@@ -34,7 +34,7 @@ from hairgen.decimate.meshes import Decimated, Full, boundary_loop, prepare
 from hairgen.decimate.orientation import inverted
 from hairgen.decimate.transfer import surface_parameters
 from hairgen.errors import BuildError
-from hairgen.mesh import Mesh, is_disk, topology, vertex_normals
+from hairgen.mesh import Mesh, disk_words, is_disk, topology, vertex_normals
 
 # Above target by more than this after the boundary pass: a second library pass.
 _FACE_TOLERANCE = 0.01
@@ -71,7 +71,64 @@ class Simplified:
 def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
              ) -> tuple[Mesh, Simplified]:
     """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces,
-    up to the final geometry.
+    up to the final geometry, falling back where the method cannot keep the disk.
+
+    The config's method first (`_simplify_once`); where it fails (BuildError) or leaves what
+    `finish` would refuse (not a disk, faces turned inward), the other library at the same
+    target, then both at twice the faces, four times, ..., and at last the welded mesh itself,
+    which is a disk (the pipeline checked it). The report's `fallback` says which attempt
+    made the result and why the first failed; it is absent where the first did."""
+    target = cfg.faces_for(len(mesh.faces))
+    other = "pymeshlab" if cfg.method == "fast-simplification" else "fast-simplification"
+    attempts = [(cfg.method, target), (other, target)]
+    while attempts[-1][1] < len(mesh.faces):
+        step = min(2 * attempts[-1][1], len(mesh.faces))
+        attempts += [(cfg.method, step), (other, step)] if step < len(mesh.faces) else [
+            ("none", step)]
+    first_error = None
+    for method, faces in attempts:
+        once = cfg.model_copy(update={"method": "fast-simplification" if method == "none"
+                                      else method, "target_faces": faces, "ratio": None})
+        try:
+            geometry, simplified = _simplify_once(mesh, once if first_error else cfg, rng,
+                                                  parallel=parallel)
+            _require_disk(simplified)
+        except BuildError as exc:
+            if cfg.method not in ("fast-simplification", "pymeshlab"):
+                raise
+            first_error = first_error or str(exc)
+            continue
+        if first_error is not None:
+            simplified.report.update(method=cfg.method, target_faces=int(target), fallback={
+                "method": method, "target_faces": int(faces), "reason": first_error})
+        return geometry, simplified
+    raise BuildError(f"decimate: {first_error}")  # not reached: the last attempt keeps the mesh
+
+
+def _require_disk(s: Simplified) -> None:
+    """What `finish` checks of the decimated mesh, checked where a fallback can still follow:
+    one disk (SPEC §3), no face turned inward. Closes the helper where it fails."""
+    if s.done is not None:
+        return
+    stats = topology(Mesh(vertices=s.dec.points, faces=s.dec.faces))
+    inward = int(np.count_nonzero(inverted(s.dec.points, s.dec.faces, s.dec.owner,
+                                           s.full.reference_normals)))
+    if not is_disk(stats) or inward:
+        if s.helper is not None:
+            s.helper.close()
+        raise BuildError(f"{s.method} could not keep the hair one sheet facing outward: "
+                         f"{_outward_words(stats, inward)}")
+
+
+def _outward_words(stats: dict, inward: int) -> str:
+    words = [] if is_disk(stats) else [disk_words(stats)]
+    return "; ".join(words + ([f"{inward} faces turned inward"] if inward else []))
+
+
+def _simplify_once(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
+                   ) -> tuple[Mesh, Simplified]:
+    """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces,
+    up to the final geometry, by cfg's method alone.
 
     cfg is `config.Decimate` (method "fast-simplification" or "pymeshlab"); rng breaks ties in
     the boundary pass, and `finish` goes on drawing from it. parallel: a big mesh's two parts
@@ -193,12 +250,9 @@ def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict
         inward = int(np.count_nonzero(inverted(P, G, dec.owner, full.reference_normals)))
         out = Mesh(vertices=P, faces=G, normals=s.normals, part=part, u=u, v=v)
         stats = topology(out)
-        if not is_disk(stats) or inward:
-            bad = {k: stats[k] for k in ("components", "boundary_loops", "euler", "manifold",
-                                         "consistent_winding", "unused_vertices",
-                                         "duplicate_vertices", "degenerate_faces")}
-            raise BuildError(f"decimate: {s.method} could not keep the disk (SPEC §4): {bad}, "
-                             f"{inward} faces turned inward")
+        if not is_disk(stats) or inward:  # (`simplify` checked it: a guard)
+            raise BuildError(f"decimate: {s.method} could not keep the hair one sheet facing "
+                             f"outward: {_outward_words(stats, inward)}")
 
         report = dict(s.report)
         report.update(faces=len(G), vertices=len(P), library_passes=s.passes, pole=s.pole,

@@ -36,7 +36,8 @@ def require_boundary_kept(dec: Decimated, X: np.ndarray, loop: np.ndarray, metho
     if (len(mine) != len(loop) or len(at) != 1
             or not np.array_equal(np.roll(loop, -int(at[0])), was)
             or not np.array_equal(dec.points[mine], X[was])):
-        raise BuildError(f"decimate: {method} moved the boundary (SPEC §4: it keeps its place)")
+        raise BuildError(f"decimate: {method} moved the boundary, the hair's edge (SPEC §4: it "
+                         f"keeps its place)")
 
 
 def coarsen_boundary(dec: Decimated, full: Full, budget: int,

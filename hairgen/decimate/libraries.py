@@ -40,14 +40,16 @@ def fast_simplification_pass(prep: Prepared, target: int) -> Decimated:
             np.ascontiguousarray(prep.X * scale), prep.faces.astype(np.int32),
             target_count=target, agg=7.0, preserve_border=True, return_collapses=True)
     except (ValueError, RuntimeError) as exc:
-        raise BuildError(f"decimate: fast-simplification failed: {exc}") from exc
+        raise BuildError(f"decimate: fast-simplification could not simplify the hair's "
+                         f"surface ({exc})") from exc
     points = np.asarray(points, np.float64) / scale
     faces = np.asarray(faces, np.int64).reshape(-1, 3)
     collapses = np.asarray(collapses, np.int64).reshape(-1, 2)
     clusters = _Clusters(prep, collapses)
     if not clusters.explains(faces):
-        raise BuildError("decimate: fast-simplification's collapse record does not match its "
-                         "output (unexpected library version?)")
+        raise BuildError("decimate: fast-simplification lost track of which vertices it merged "
+                         "on this hair's surface, so its folds cannot be mended"
+                         + _unexpected_version())
     # A vertex no collapse moved is where it was; undo the scaling's rounding there exactly.
     moved = np.zeros(len(prep.X), bool)
     moved[collapses[:, 0]] = True
@@ -59,6 +61,25 @@ def fast_simplification_pass(prep: Prepared, target: int) -> Decimated:
             or inverted(points, faces, output_of, prep.reference_normals).any()):
         dec = _undo_folds(prep, clusters, dec)
     return dec
+
+
+# The fast-simplification releases whose collapse record hairgen reads (pyproject.toml)
+TESTED_FAST_SIMPLIFICATION = ((0, 1, 7), (0, 3))
+
+
+def _unexpected_version() -> str:
+    """' (fast-simplification X is not a tested version)' where it is not, else ''."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        text = version("fast-simplification")
+    except PackageNotFoundError:
+        return ""
+    parts = tuple(int(p) for p in text.split(".")[:3] if p.isdigit())
+    low, high = TESTED_FAST_SIMPLIFICATION
+    if low <= parts and parts[:2] < high:
+        return ""
+    return f" (fast-simplification {text} is not a version hairgen was tested with)"
 
 
 def _edge_length_scale(X: np.ndarray, F: np.ndarray, target: int) -> float:
@@ -156,8 +177,9 @@ def _undo_folds(prep: Prepared, clusters: _Clusters, dec: Decimated,
             break
     undone = int(np.count_nonzero(~clusters.active))
     if bad.size:
-        raise BuildError("decimate: fast-simplification folded or turned over faces and "
-                         f"undoing {undone} of its collapses did not mend them")
+        raise BuildError(f"decimate: fast-simplification folded the hair's surface over itself "
+                         f"or turned it inward ({bad.size} vertices) and undoing {undone} of its "
+                         f"collapses did not unfold it")
     return Decimated(placed[clusters.survivors], faces, prep.keep[clusters.survivors],
                      clusters.output_of()[prep.to_prep], undone)
 
@@ -214,7 +236,8 @@ def pymeshlab_pass(prep: Prepared, target: int) -> Decimated:
             optimalplacement=True, planarquadric=False, planarweight=0.001, qualityweight=False,
             autoclean=False, selected=False)
     except pymeshlab.PyMeshLabException as exc:
-        raise BuildError(f"decimate: pymeshlab failed: {exc}") from exc
+        raise BuildError(f"decimate: pymeshlab could not simplify the hair's surface "
+                         f"({exc})") from exc
     out = ms.current_mesh()
     survivor = np.rint(out.vertex_scalar_array()).astype(np.int64)
     faces = np.asarray(out.face_matrix(), np.int64)
@@ -228,7 +251,8 @@ def pymeshlab_pass(prep: Prepared, target: int) -> Decimated:
     reference = None if prep.reference_normals is None else prep.normals[prep.to_prep]
     if fold_vertices(faces, len(points)).size or inverted(points, faces, owner,
                                                           reference).any():
-        raise BuildError("decimate: pymeshlab left folded or inverted faces")
+        raise BuildError("decimate: pymeshlab folded the hair's surface over itself or "
+                         "turned it inward")
     return Decimated(points, faces, prep.keep[survivor], owner)
 
 

@@ -77,7 +77,8 @@ def decimate_in_parts(full: Full, budget: int, target: int, run,
     owner = np.full(len(X), -1, np.int64)
     for r, keep, _ in results:
         if not np.array_equal(points[index[r.orig]], r.points):
-            raise BuildError("decimate: the parts disagree where they meet (a moved border)")
+            raise BuildError("decimate: the two halves of the hair, decimated on two cores, "
+                             "disagree where they meet (the library moved the cut)")
         owner[keep] = index[r.orig][r.owner]
     dropped, stand_in = results[0][2]
     owner[dropped] = owner[stand_in]
