@@ -19,7 +19,7 @@ import numpy as np
 
 from hairgen import __version__
 from hairgen.errors import BuildError, HairgenError
-from hairgen.mesh import Mesh, is_disk, to_export_frame, topology
+from hairgen.mesh import Mesh, disk_words, is_disk, to_export_frame, topology
 
 # distributions whose versions the manifest records, by stage that uses them
 _LIBRARIES = ["numpy", "numba", "scipy", "pydantic", "PyYAML", "fast-simplification",
@@ -49,6 +49,15 @@ class Made:
     files: dict[str, bytes] = field(repr=False)
     mesh: Mesh = field(repr=False)
     started: float = field(repr=False)
+
+
+# The config keys most likely behind a stage that breaks the disk (`_Timer.check`).
+_CHECK_HINTS = {
+    "weld": "the displacement folds it where the config check could not see: lower "
+            "displacement.alpha, or widen seam.blend",
+    "decimate": "decimate.target_faces (or ratio) asks for fewer faces than keep it whole",
+    "uv": "try the other uv.method",
+}
 
 
 class _Timer:
@@ -94,10 +103,9 @@ class _Timer:
         stats = topology(mesh)
         self.stages[name]["mesh"] = stats
         if not is_disk(stats):
-            bad = {k: stats[k] for k in ("components", "boundary_loops", "euler", "manifold",
-                                          "consistent_winding", "duplicate_vertices",
-                                          "degenerate_faces", "finite")}
-            raise BuildError(f"{name}: the mesh is no longer a disk (SPEC §3): {bad}")
+            hint = f"; {_CHECK_HINTS[name]}" if name in _CHECK_HINTS else ""
+            raise BuildError(f"{name}: the hair's surface is no longer one sheet (SPEC §3): "
+                             f"{disk_words(stats)}{hint}")
 
 
 def build(cfg, out: str | Path = "out", *, preview: bool = True,

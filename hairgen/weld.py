@@ -28,7 +28,8 @@ def ease(distance: np.ndarray, blend: float) -> np.ndarray:
     distance = np.asarray(distance, float)
     if blend <= 0:
         return (distance <= 0).astype(float)
-    t = np.clip(distance / blend, 0.0, 1.0)
+    with np.errstate(over="ignore"):  # a blend of 1e-320 overflows the quotient: t = 1
+        t = np.clip(distance / blend, 0.0, 1.0)
     return 1.0 - t * t * (3.0 - 2.0 * t)
 
 

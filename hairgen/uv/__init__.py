@@ -60,7 +60,8 @@ def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[M
             # several faces enclose the crown (a fold there): one pole vertex cannot be in all
             raise BuildError(f"uv: flow needs one vertex at the crown (part CAP, v = 0, or a "
                              f"corner of the face round it): "
-                             f"{flow.repair['faces_round_the_crown']} faces wrap around it")
+                             f"{flow.repair['faces_round_the_crown']} faces wrap around it (the "
+                             f"crown is folded: lower displacement.alpha, or uv.method: xatlas)")
         uv, uv_faces, layout = _pack_flow(flow, shape, cfg)
         repair = dict(flow.repair)
         # metres of chart -> texels: the layout's one scale (UV units per metre)
@@ -83,9 +84,11 @@ def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[M
         report["layout"] = {"root_v": y0 + k * length, "tip_v": y0,
                             "u_min": x0, "u_max": x0 + k * width}
     if not report["uv_in_range"]:
-        raise BuildError("uv: texture coordinates left [0, 1]² (SPEC §5)")
+        raise BuildError("uv: texture coordinates left [0, 1]² (SPEC §5); uv.padding leaves "
+                         "the charts too little room at this uv.resolution")
     if report["flipped_faces"]:
         raise BuildError(f"uv: {report['flipped_faces']} UV triangles are flipped or degenerate "
                          f"(SPEC §5: charts do not overlap; {repair['folded_faces']} came "
-                         f"folded, the repair left {repair['unresolved']})")
+                         f"folded, the repair left {repair['unresolved']}); the other "
+                         f"uv.method may unwrap this hair")
     return out, report

@@ -135,17 +135,21 @@ def _xatlas_uv(positions: np.ndarray, faces: np.ndarray, cfg, timeout_s: float |
                                   stderr=subprocess.PIPE, env=_child_env(), timeout=timeout_s)
         except subprocess.TimeoutExpired:
             raise BuildError(f"uv: xatlas timed out after {timeout_s:g} s "
-                             f"({len(faces)} faces)") from None
+                             f"({len(faces)} faces); uv.method: flow unwraps the hair in a "
+                             f"fraction of that") from None
         if done.returncode < 0:
             try:
                 name = signal.Signals(-done.returncode).name
             except ValueError:
                 name = "unknown"
             raise BuildError(f"uv: xatlas crashed (signal {-done.returncode}, {name}) on "
-                             f"{len(faces)} faces")
+                             f"{len(faces)} faces; uv.method: flow does without it")
         if done.returncode != 0:
             tail = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["?"]
-            raise BuildError(f"uv: xatlas failed (exit status {done.returncode}): {tail[0]}")
+            hint = ("; raise uv.resolution or lower uv.padding" if "no single atlas" in tail[0]
+                    else "; uv.method: flow does without it")
+            raise BuildError(f"uv: xatlas failed (exit status {done.returncode}): {tail[0]}"
+                             f"{hint}")
         with np.load(os.path.join(folder, "out.npz")) as out:
             vmapping, indices = out["vmapping"].astype(np.int64), out["indices"].astype(np.int64)
             raw, size = out["raw"], out["size"]
