@@ -1,0 +1,246 @@
+"""hairgen/config/budget.py: the displacement budget (README "The displacement budget"). A
+config is refused up front (exit 2, one line) naming the key that contributes most, its value
+and the largest value that builds -- or it builds. Wild values are the shipped configs' keys set
+one at a time to extremes of float64 (tests/wild.py has the long runs)."""
+
+from __future__ import annotations
+
+import copy
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+
+from hairgen import cli, surfaces
+from hairgen.config import Config, parse_config
+from hairgen.config.budget import within
+from hairgen.errors import ConfigError
+from hairgen.mesh import CAP, face_normals, is_disk
+from tests import wild
+from tests.conftest import welded
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = (ROOT / "configs" / "default.yaml").read_text()
+SMALL = ["sampling.segments=32", "sampling.cap_rings=8", "sampling.back_rings=12"]
+
+
+def refusal(overrides: list[str], text: str = DEFAULT) -> str:
+    with pytest.raises(ConfigError) as info:
+        parse_config(text, "default.yaml", overrides=overrides)
+    return str(info.value)
+
+
+def limits(message: str) -> tuple[float, float]:
+    low, high = re.search(r"expected a number between (\S+) and (\S+) for", message).groups()
+    return float(low), float(high)
+
+
+# --- the issue's configs: each refused in the config's words --------------------------------
+
+ISSUE = [
+    # (key, value, the exact message)
+    ("displacement.sway.0.amp", "64",
+     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for the "
+     "rest of this config, as beside the open front, where the weld's blend tapers off "
+     "within seam.blend/4 = 0.0375 of a turn, the sway's twist along the strands "
+     "(2π·|α|·Σ|amp·freq| = 8.04 turns per unit of v) and its shift of the rim (0 of a "
+     "turn; none for whole freqs) stretch the rim around by 12.5 times its length, which "
+     "must stay below 0.9, or the rim folds there, found 64"),
+    ("displacement.locks.1.amp", "-1e30",
+     "--set: displacement.locks[1].amp: expected a number between -4.18 and 4.18 for the "
+     "rest of this config, as the displacement's reach along N, |α|·(Σ|amp| of waves and "
+     "locks + noise) = 2e+28 m, is 2e+29 times the cap's sharpest bend R·min²/max of its "
+     "width, depth and height (100 mm); with the 0.052 the flow and the sway take (the "
+     "sway's rings turning over 0.052) the sum must stay below 1, or the shell folds, found "
+     "-1e+30"),
+    ("displacement.sway.0.amp", "18446744073709551616",
+     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for the "
+     "rest of this config, as beside the open front, where the weld's blend tapers off "
+     "within seam.blend/4 = 0.0375 of a turn, the sway's twist along the strands "
+     "(2π·|α|·Σ|amp·freq| = 2.32e+18 turns per unit of v) and its shift of the rim (0 of a "
+     "turn; none for whole freqs) stretch the rim around by 3.6e+18 times its length, which "
+     "must stay below 0.9, or the rim folds there, found 2^64"),
+    ("displacement.noise.amp", "7",
+     "--set: displacement.noise.amp: expected a number between -2.24 and 2.24 for the rest "
+     "of this config, as the displacement's reach along N, |α|·(Σ|amp| of waves and locks + "
+     "noise) = 279 mm, is 2.79 times the cap's sharpest bend R·min²/max of its width, depth "
+     "and height (100 mm); with the 0.052 the flow and the sway take (the sway's rings "
+     "turning over 0.052) the sum must stay below 1, or the shell folds, found 7"),
+    ("displacement.alpha", "7",
+     "--set: displacement.alpha: expected a number between -0.0566 and 0.0709 for the rest "
+     "of this config, as beside the open front, where the weld's blend tapers off within "
+     "seam.blend/4 = 0.0375 of a turn, the sway's twist along the strands "
+     "(2π·|α|·Σ|amp·freq| = 57.2 turns per unit of v) and its shift of the rim (0 of a "
+     "turn; none for whole freqs) stretch the rim around by 88.8 times its length, which "
+     "must stay below 0.9, or the rim folds there, found 7"),
+]
+
+
+@pytest.mark.parametrize("key, value, message", ISSUE, ids=[f"{k}={v}" for k, v, _ in ISSUE])
+def test_the_issues_configs_are_refused_in_the_configs_words(key, value, message):
+    assert refusal([f"{key}={value}"]) == message
+
+
+@pytest.mark.parametrize("key, value, message", ISSUE[:3], ids=[k for k, _, _ in ISSUE[:3]])
+def test_the_largest_value_named_builds_and_one_percent_more_is_refused(key, value, message,
+                                                                        tmp_path):
+    """The printed limit itself is within the budget and builds (a disk, exit 0); 1 % beyond
+    it the same key is named again."""
+    low, high = limits(message)
+    data = yaml.safe_load(DEFAULT)
+    path = tmp_path / "at-limit.yaml"
+    path.write_text(yaml.safe_dump(data))
+    args = ["build", str(path), "--out", str(tmp_path / "out"), "--no-preview", "--quiet",
+            "--set", f"{key}={high}", *sum((["--set", s] for s in SMALL), [])]
+    assert cli.main(args) == 0
+    assert refusal([f"{key}={high * 1.01}"]).startswith(f"--set: {_dotted(key)}: expected")
+    assert refusal([f"{key}={low * 1.01}"]).startswith(f"--set: {_dotted(key)}: expected")
+
+
+def _dotted(key: str) -> str:
+    return re.sub(r"\.(\d+)\.", r"[\1].", key)
+
+
+def test_validate_applies_the_budget(capsys):
+    assert cli.main(["validate", str(ROOT / "configs" / "default.yaml"), "--set",
+                     "displacement.sway.0.amp=64"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "displacement.sway[0].amp: expected a number between" in err
+
+
+# --- what the budget admits: the shipped configs and head-shaped looks ---------------------
+
+
+def test_the_shipped_configs_and_head_shaped_looks_are_within_the_budget():
+    for path in sorted((ROOT / "configs").glob("*.yaml")):
+        parse_config(path.read_text(), str(path))
+    looks = 0
+    for width, depth, height, tip in ((0.85, 1.2, 1.15, 0.7), (0.95, 1.05, 1.0, 1.5),
+                                      (0.9, 1.12, 1.08, 1.25)):
+        for back, blend in ((0.2, 0.15), (0.4, 0.1), (0.6, 0.3)):
+            for waves, locks, sway in ((0.6, 0.2, 2.0), (-0.3, 0.1, 1.3), (0.15, 0.05, 4.5)):
+                data = {"shape": {"height": back, "cap": {"width": width, "depth": depth,
+                                                          "height": height},
+                                  "back": {"tip_scale": tip}},
+                        "seam": {"blend": blend},
+                        "displacement": {"alpha": 0.02,
+                                         "waves": [{"freq": 3.0, "amp": waves}],
+                                         "locks": [{"freq": 8, "amp": locks},
+                                                   {"freq": 24, "amp": locks / 3}],
+                                         "sway": [{"freq": 0.5 if sway > 2 else 1.0,
+                                                   "amp": sway}],
+                                         "noise": {"amp": 0.2}}}
+                parse_config(yaml.safe_dump(data), "look.yaml")
+                looks += 1
+    assert looks == 27
+
+
+# --- the limits are where the shell folds ---------------------------------------------------
+
+STILL = {"waves": [], "locks": [], "noise": {"amp": 0.0}, "flow": False}
+FINE = {"segments": 256, "cap_rings": 64, "back_rings": 128}
+
+
+def flipped(data: dict) -> int:
+    """Faces of the welded shell (at FINE) facing away from SPEC §1's N of the undisplaced
+    shell at their corner 1 (never the pole)."""
+    cfg = Config.model_validate({**data, "sampling": FINE}, strict=False)
+    mesh = welded(cfg)[0]
+    base = np.where((mesh.part == CAP)[:, None], surfaces.cap_of(cfg.shape, mesh.u, mesh.v).N,
+                    surfaces.back_of(cfg.shape, mesh.u, mesh.v).N)[mesh.faces[:, 1]]
+    return int(np.sum(np.einsum("ij,ij->i", face_normals(mesh.vertices, mesh.faces), base) < 0))
+
+
+# (mechanism, config, the key, a value inside the budget, one beyond where the shell folds)
+MECHANISMS = [
+    ("the weld's taper beside the open front", {"displacement": {**STILL, "sway": [
+        {"freq": 1, "amp": 4.0}]}}, ("displacement", "sway", 0, "amp"), 4.0, 6.0),
+    ("the sway's mismatch at the rim", {"seam": {"blend": 0.05}, "displacement": {
+        **STILL, "sway": [{"freq": 0.75, "amp": 0.5}]}}, ("displacement", "sway", 0, "amp"),
+     0.5, 1.5),
+    ("the sway's rings turning over (plain weld)", {"seam": {"blend": 0.0}, "displacement": {
+        **STILL, "sway": [{"freq": 1, "amp": 6.0}]}}, ("displacement", "sway", 0, "amp"),
+     6.0, 10.0),
+    ("the flow's mismatch sheared by the sway", {
+        "shape": {"height": 2.0}, "seam": {"blend": 0.05},
+        "displacement": {**STILL, "flow": True, "sway": [{"freq": 2, "amp": 0.6}]}},
+     ("displacement", "sway", 0, "amp"), 0.5, 1.0),
+    ("a negative α pulling the crown across the pole", {"displacement": {
+        **STILL, "flow": True, "sway": []}}, ("displacement", "alpha"), -0.085, -0.11),
+    ("the weld squeezing a short back's band", {"shape": {"height": 0.02}, "displacement": {
+        **STILL, "flow": True, "sway": []}}, ("displacement", "alpha"), 0.025, 0.035),
+]
+
+
+@pytest.mark.parametrize("data, key, inside, beyond",
+                         [pytest.param(d, k, i, b, id=m) for m, d, k, i, b in MECHANISMS])
+def test_each_limit_is_where_the_welded_shell_folds(data, key, inside, beyond):
+    """Inside the budget no face of the welded shell turns over; beyond it the budget refuses
+    and the shell has turned-over faces."""
+    def at(value):
+        moved = copy.deepcopy(data)
+        node = moved
+        for part in key[:-1]:
+            node = node.setdefault(part, {}) if isinstance(part, str) else node[part]
+        node[key[-1]] = value
+        return moved
+
+    inside_cfg = Config.model_validate({**at(inside), "sampling": FINE}, strict=False)
+    beyond_cfg = Config.model_validate({**at(beyond), "sampling": FINE}, strict=False)
+    assert within(inside_cfg) and flipped(at(inside)) == 0
+    assert not within(beyond_cfg) and flipped(at(beyond)) > 0
+
+
+# --- float64: the grid and the extremes ------------------------------------------------------
+
+
+@pytest.mark.parametrize("key, value", [("shape.back.tip_scale", "1e-300"),
+                                        ("shape.radius", "1e-9"), ("shape.cap.depth", "5e-324"),
+                                        ("shape.height", "1e-300")])
+def test_a_shape_too_fine_for_float64_is_refused_with_the_value_that_builds(key, value):
+    """Grid edges of 1e-304 m: refused naming the key with the smallest value that builds
+    (3 digits, rounded up), which then validates; 3 % below it is still refused."""
+    message = refusal([f"{key}={value}"])
+    printed = float(re.match(rf"--set: {re.escape(key)}: expected at least (\S+) for this "
+                             r"sampling and displacement, as the shortest edge", message)[1])
+    assert "float64" in message and printed > float(value)
+    parse_config(DEFAULT, "default.yaml", overrides=[f"{key}={printed}"])
+    refusal([f"{key}={printed * 0.97}"])  # (by this check or, for H, the weld's band)
+
+
+NUMERIC = [key for key, value in wild.leaves(yaml.safe_load(DEFAULT))
+           if key[0] in ("shape", "displacement") and isinstance(value, float)]
+
+
+@pytest.mark.parametrize("key", NUMERIC, ids=lambda k: ".".join(map(str, k)))
+def test_every_number_of_the_shape_and_displacement_at_float64s_extremes(key, tmp_path):
+    """default.yaml with one key at each extreme of float64 (small sampling): refused in one
+    line before any work, or built; never a failure while building."""
+    for value in wild.EXTREME_FLOATS:
+        answer = wild.run_build(wild.mutated(ROOT / "configs" / "default.yaml", key, value),
+                                tmp_path / f"{value!r}")
+        assert answer.code in (0, 2), (value, answer.stderr)
+        assert answer.stderr.count("\n") == 0
+
+
+# --- random configs within the schema --------------------------------------------------------
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
+@given(wild.configs())
+def test_a_random_config_within_the_schema_is_refused_up_front_or_builds_a_disk(config):
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        answer = wild.run_build(config, Path(tmp))
+        assert answer.code in (0, 2), answer.stderr
+        if answer.code == 2:
+            assert answer.stderr.startswith("hairgen: ") and "\n" not in answer.stderr
+        else:
+            manifest = yaml.safe_load((Path(tmp) / "out" / "wild" / "manifest.json").read_text())
+            for stage in ("weld", "decimate", "uv"):
+                if "mesh" in manifest["stages"].get(stage, {}):
+                    assert is_disk(manifest["stages"][stage]["mesh"])
