@@ -54,11 +54,17 @@ decimate:                 # SPEC §4
   method: fast-simplification   # fast-simplification | pymeshlab | none
   target_faces: null      # faces to keep; null (and no ratio): 50000
   ratio: null             # or a fraction of the welded mesh's faces; not both
+  lods: null              # or a LOD chain's face budgets, descending, LOD0 first, e.g.
+                          #   [50000, 12000, 3000]: <name>_LOD<n>.obj/.glb, one USD with a
+                          #   variantSet LOD; not with target_faces or ratio
 
 uv:                       # SPEC §5
   method: flow            # flow (strand-aligned) | xatlas | none
   resolution: 2048        # texels along a side
   padding: 4              # texels between charts
+  layout: l-shape         # flow chart: l-shape (the cap above half a turn of back, ~43 % of
+                          #   the square) | packed (the cap's last quarter turn a second chart
+                          #   beside the back, ~75 %)
 
 material:                 # the paper's RenderMan plastic (§4)
   color: [0.20, 0.10, 0.04]   # Cs, linear RGB: chestnut brown
@@ -66,6 +72,8 @@ material:                 # the paper's RenderMan plastic (§4)
   specular: 0.5           # Ks
   diffuse: 0.5            # Kd
   ambient: 1.0            # Ka
+  anisotropy: 0.0         # 0..1: glTF KHR_materials_anisotropy, the highlight stretched
+                          #   across the strands; 0: no extension
 
 export:                   # SPEC §6
   formats: [obj, glb, usd]

@@ -256,6 +256,38 @@ BAD = [
     # cross-field
     ("target_faces_and_ratio", "decimate:\n  target_faces: 20000\n  ratio: 0.5\n",
      "bad.yaml: decimate.ratio (line 3): expected target_faces or ratio, not both, found both"),
+    # the LOD chain (SPEC §4), the flow layout (SPEC §5), the strands (SPEC §10)
+    ("lods_and_target_faces", "decimate:\n  target_faces: 20000\n  lods: [20000, 5000]\n",
+     "bad.yaml: decimate.lods (line 3): expected lods or target_faces/ratio, not both, found "
+     "both"),
+    ("lods_and_ratio", "decimate: {ratio: 0.1, lods: [20000, 5000]}\n",
+     "bad.yaml: decimate.lods (line 1): expected lods or target_faces/ratio, not both, found "
+     "both"),
+    ("lods_ascending", "decimate:\n  lods: [3000, 12000]\n",
+     "bad.yaml: decimate.lods (line 2): expected face budgets in descending order, LOD0 first, "
+     "found [3000, 12000]"),
+    ("lods_repeated", "decimate:\n  lods: [3000, 3000]\n",
+     "bad.yaml: decimate.lods (line 2): expected face budgets in descending order, LOD0 first, "
+     "found [3000, 3000]"),
+    ("lods_empty", "decimate:\n  lods: []\n",
+     "bad.yaml: decimate.lods (line 2): expected a non-empty list, each item an integer >= 100, "
+     "or null, found []"),
+    ("lods_budget_too_small", "decimate:\n  lods: [5000, 50]\n",
+     "bad.yaml: decimate.lods[1] (line 2): expected an integer >= 100, found 50"),
+    ("lods_not_a_list", "decimate:\n  lods: 5000\n",
+     "bad.yaml: decimate.lods (line 2): expected a non-empty list, each item an integer >= 100, "
+     "or null, found 5000"),
+    ("lods_without_decimation", "decimate: {method: none, lods: [5000, 1000]}\n",
+     "bad.yaml: decimate.lods (line 1): expected no lods with method none (nothing is "
+     "decimated), found lods [5000, 1000]"),
+    ("lods_with_xatlas", "decimate: {lods: [5000, 1000]}\nuv: {method: xatlas}\n",
+     "bad.yaml: uv (line 2): expected uv.method flow or none with decimate.lods (every level "
+     "shares one flow layout; xatlas charts each level anew), found xatlas"),
+    ("uv_layout_typo", "uv:\n  layout: pakced\n",
+     "bad.yaml: uv.layout (line 2): expected one of l-shape, packed, found 'pakced'; did you "
+     "mean 'packed'?"),
+    ("anisotropy_above_one", "material: {anisotropy: 1.5}\n",
+     "bad.yaml: material.anisotropy (line 1): expected a number >= 0 and <= 1, found 1.5"),
     # variants (SPEC §9)
     ("variant_key_typo", "variants:\n  grid:\n    sampling.segmnets: [64, 128]\n",
      "bad.yaml: variants.grid['sampling.segmnets'] (line 3): unknown key; did you mean "
@@ -569,7 +601,10 @@ def test_schema_accepts_the_configs_and_rejects_what_the_models_reject():
     for path in CONFIGS:
         assert not list(validator.iter_errors(yaml.safe_load(path.read_text()))), path
     for text in ("sampling: {segments: 9}", "displacement: {locks: [{freq: 7.5, amp: 1}]}",
-                 "decimate: {target_faces: 1000, ratio: 0.5}", "name: '..'", "name: a/b",
+                 "decimate: {target_faces: 1000, ratio: 0.5}",
+                 "decimate: {target_faces: 1000, lods: [500, 200]}",
+                 "decimate: {ratio: 0.5, lods: [500, 200]}", "decimate: {lods: []}",
+                 "uv: {layout: square}", "name: '..'", "name: a/b",
                  "export: {formats: [obj, obj]}", "material: {color: [0.1, 0.2]}",
                  "shape: {radius: 0}", "colour: red", "uv: {method: XATLAS}"):
         assert list(validator.iter_errors(yaml.safe_load(text))), text
@@ -741,3 +776,14 @@ def test_the_sharpest_bends_the_fold_check_uses(w, d, h, t, height):
                              vec(A * ddr * cu, B * ddr * su, 0 * v))
     closed = min(min(A, B) ** 2 / max(A, B) * min(1, t), height**2 / (6 * abs(k) * max(A, B)))
     assert closed * (1 - 1e-12) <= back.min() <= closed * (1 + 1e-9)
+
+
+def test_a_lod_chain_is_a_config_of_its_own():
+    # SPEC §4: lods are the budgets (LOD0 first) and take the place of target_faces / ratio
+    cfg = parse_config("decimate: {lods: [50000, 12000, 3000]}\n", "lod.yaml")
+    assert cfg.decimate.lods == (50000, 12000, 3000)
+    assert cfg.decimate.faces_for(1_000_000) == 50000
+    over = load_config(ROOT / "configs/default.yaml", overrides=["decimate.lods=[4000, 1000]"])
+    assert over.decimate.lods == (4000, 1000) and over.decimate.target_faces is None
+    assert Config().decimate.lods is None and Config().uv.layout == "l-shape"
+    assert Config().material.anisotropy == 0.0

@@ -118,18 +118,28 @@ class Seam(_Model):
     blend: float = Field(0.15, ge=0, le=0.5, description="0 gives a plain C0 weld")
 
 
-class Decimate(_Model):
-    """SPEC §4: target_faces or ratio (of the welded mesh's faces), not both."""
+def _both(a: str, b: str) -> dict:
+    """JSON Schema: keys a and b both given, neither null."""
+    kinds = {"target_faces": "integer", "ratio": "number", "lods": "array"}
+    return {"required": [a, b], "properties": {a: {"type": kinds[a]}, b: {"type": kinds[b]}}}
 
-    model_config = ConfigDict(json_schema_extra={"not": {
-        "required": ["target_faces", "ratio"],
-        "properties": {"target_faces": {"type": "integer"}, "ratio": {"type": "number"}}}})
+
+class Decimate(_Model):
+    """SPEC §4: target_faces or ratio (of the welded mesh's faces), not both; or lods, a LOD
+    chain's budgets, instead of either."""
+
+    model_config = ConfigDict(json_schema_extra={"not": {"anyOf": [
+        _both("target_faces", "ratio"), _both("lods", "target_faces"), _both("lods", "ratio")]}})
 
     method: Literal["fast-simplification", "pymeshlab", "none"] = "fast-simplification"
     target_faces: Annotated[int, Field(ge=100)] | None = Field(
         None, description="faces to keep (null and no ratio: 50000)")
     ratio: Annotated[float, Field(gt=0, le=1)] | None = Field(
         None, description="fraction of the welded mesh's faces to keep")
+
+    lods: Annotated[tuple[Annotated[int, Field(ge=100)], ...], _List, Field(min_length=1)] | None \
+        = Field(None, description=(
+            "LOD chain (SPEC §4): face budgets, descending, LOD0 first; null: one mesh"))
 
     @field_validator("ratio")
     @classmethod
@@ -139,8 +149,29 @@ class Decimate(_Model):
             raise _invalid("target_faces or ratio, not both", found="both")
         return ratio
 
+    @field_validator("lods")
+    @classmethod
+    def _one_chain(cls, lods: tuple[int, ...] | None, info: ValidationInfo
+                   ) -> tuple[int, ...] | None:
+        # lods are the budgets themselves: with target_faces or ratio one of them would be
+        # ignored, so both are refused, as target_faces with ratio are.
+        if lods is None:
+            return lods
+        if info.data.get("target_faces") is not None or info.data.get("ratio") is not None:
+            raise _invalid("lods or target_faces/ratio, not both", found="both")
+        if info.data.get("method") == "none":
+            raise _invalid("no lods with method none (nothing is decimated)",
+                           found=f"lods {list(lods)}")
+        if any(a <= b for a, b in zip(lods, lods[1:])):
+            raise _invalid("face budgets in descending order, LOD0 first",
+                           found=str(list(lods)))
+        return lods
+
     def faces_for(self, full_faces: int) -> int:
-        """The face count to decimate to, from a full-resolution face count."""
+        """The face count to decimate to, from a full-resolution face count (LOD0's with
+        lods)."""
+        if self.lods is not None:
+            return self.lods[0]
         if self.ratio is not None:
             return max(100, round(full_faces * self.ratio))
         return self.target_faces if self.target_faces is not None else 50_000
@@ -152,6 +183,9 @@ class UV(_Model):
     method: Literal["flow", "xatlas", "none"] = "flow"
     resolution: int = Field(2048, ge=64, le=16384, description="texels along a side")
     padding: int = Field(4, ge=0, le=64, description="texels between charts")
+    layout: Literal["l-shape", "packed"] = Field("l-shape", description=(
+        "flow chart's placement: l-shape (one chart, the cap above half a turn of back) or "
+        "packed (the cap's last quarter turn a second chart below the cap, beside the back)"))
 
 
 # "An array of 3 numbers" rather than pydantic's prefixItems, which editors on draft 7 ignore.
@@ -169,6 +203,9 @@ class Material(_Model):
     specular: Unit = Field(0.5, description="Ks")
     diffuse: Unit = Field(0.5, description="Kd")
     ambient: Unit = Field(1.0, description="Ka")
+    anisotropy: Unit = Field(0.0, description=(
+        "strength of the highlight's stretch across the strands (glTF "
+        "KHR_materials_anisotropy); 0: none"))
 
 
 class Export(_Model):
@@ -271,3 +308,14 @@ class Config(_Model):
     preview: Preview = Preview()
     limits: Limits = Limits()
     variants: Variants | None = Field(None, description="batch only (SPEC §9)")
+
+    @field_validator("uv")
+    @classmethod
+    def _one_layout_for_every_level(cls, uv: UV, info: ValidationInfo) -> UV:
+        # SPEC §4: every level of a LOD chain shares one texture layout; xatlas would chart
+        # each level anew.
+        decimate = info.data.get("decimate")
+        if uv.method == "xatlas" and decimate is not None and decimate.lods is not None:
+            raise _invalid("uv.method flow or none with decimate.lods (every level shares one "
+                           "flow layout; xatlas charts each level anew)", found="xatlas")
+        return uv

@@ -91,7 +91,10 @@ def describe(node: dict, finite: bool = False) -> str:
     """What a schema node accepts, in words: 'an even integer >= 8', 'one of usda, usdc, usdz'."""
     node = deref(node)
     if "anyOf" in node:
-        return " or ".join(describe(b, finite) for b in node["anyOf"])
+        # ", or" after a list's items, so that "or null" is not read as one of them
+        words = [describe(b, finite) for b in node["anyOf"]]
+        return "".join(w + (", or " if deref(b).get("type") == "array" else " or ")
+                       for w, b in zip(words, node["anyOf"][:-1])) + words[-1]
     if "enum" in node:
         return "one of " + ", ".join(str(v) for v in node["enum"])
     kind = node.get("type")
@@ -120,7 +123,7 @@ def describe(node: dict, finite: bool = False) -> str:
         if items and size is not None and size == node.get("maxItems"):
             return f"a list of {size} items, each {describe(items)}"
         if items:
-            return f"a list, each item {describe(items)}"
+            return f"a {'non-empty ' if size else ''}list, each item {describe(items)}"
         return "a non-empty list" if size else "a list"
     if kind == "object":
         names = list(node.get("properties") or ())
