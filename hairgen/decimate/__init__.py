@@ -70,8 +70,8 @@ class Simplified:
 
 def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
              ) -> tuple[Mesh, Simplified]:
-    """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces,
-    up to the final geometry.
+    """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces
+    (a LOD chain's LOD0), up to the final geometry.
 
     cfg is `config.Decimate` (method "fast-simplification" or "pymeshlab"); rng breaks ties in
     the boundary pass, and `finish` goes on drawing from it. parallel: a big mesh's two parts
@@ -123,6 +123,7 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
         else:
             dec = run(prepare(full, crown), target + boundary_budget)
     try:
+        require_boundary_kept(dec, full.X, full.loop, cfg.method)
         dec, removed, passes = _to_budget(full, dec, target, boundary_budget, run, cfg.method,
                                           rng)
         pole = keep_pole(dec, full)
@@ -139,9 +140,9 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
 
 def _to_budget(full: Full, dec: Decimated, target: int, boundary_budget: int, run, method: str,
                rng: np.random.Generator) -> tuple[Decimated, int, int]:
-    """After the first library pass: the boundary pass, then more library passes while above
-    the budget. Returns the mesh, the boundary vertices removed and the library passes made."""
-    require_boundary_kept(dec, full.X, full.loop, method)
+    """After the first library pass (its boundary checked): the boundary pass, then more
+    library passes while above the budget. Returns the mesh, the boundary vertices removed and
+    the library passes made."""
     removed = coarsen_boundary(dec, full, boundary_budget, rng)
     dec = dec.compact()
     passes = 1
@@ -157,6 +158,46 @@ def _to_budget(full: Full, dec: Decimated, target: int, boundary_budget: int, ru
             break
         dec = dec.then(again)
     return dec, removed, passes
+
+
+def simplify_next(previous: Simplified, target: int, rng: np.random.Generator
+                  ) -> tuple[Mesh, Simplified]:
+    """The next level of a LOD chain (SPEC §4): `previous`'s mesh (a `simplify` or
+    `simplify_next` not yet finished, or finished: it is left as it was) decimated further to
+    `target` faces, on this core.
+
+    The result stays in terms of the same full-resolution mesh (every original vertex knows the
+    point it merged into), so `finish` carries (part, u, v) over from the full surface and
+    measures the deviation against it, as for LOD0: every level's flow UVs are the same
+    function of the surface, and its deviation its own. The boundary vertices left are original
+    ones, on the original polyline, thinned to the same share of the full loop as `simplify`
+    keeps at this budget; the pole stays a vertex. rng: this level's own stream (the boundary
+    pass's ties, then `finish`'s samples). Returns the geometry and the work for `finish`.
+    Raises BuildError if the method cannot keep the disk.
+    """
+    full, method = previous.full, previous.method
+    run = fast_simplification_pass if method == "fast-simplification" else pymeshlab_pass
+    dec = previous.dec if previous.dec is not None else Decimated.identity(prepare(full, None))
+    report = {"method": method, "target_faces": int(target)}
+    loop = boundary_loop(dec.faces, len(dec.points))
+    n_full = len(full.F)
+    keep_boundary = max(min(len(full.loop), 8),
+                        round(len(full.loop) * np.sqrt(target / n_full)))
+    boundary_budget = max(0, min(len(loop) - keep_boundary, len(dec.faces) - target))
+    if target >= len(dec.faces):
+        first = Decimated.identity(dec.prepared(full.normals, full.part is not None))
+    else:
+        first = run(dec.prepared(full.normals, full.part is not None), target + boundary_budget)
+    require_boundary_kept(first, dec.points, loop, method)
+    # `then` makes new arrays: the boundary pass and the pole below write only this level's.
+    dec = dec.then(first)
+    dec = Decimated(dec.points.copy(), dec.faces.copy(), dec.orig, dec.owner, dec.undone)
+    dec, removed, passes = _to_budget(full, dec, target, boundary_budget, run, method, rng)
+    pole = keep_pole(dec, full)
+    normals = vertex_normals(dec.points, dec.faces)
+    geometry = Mesh(vertices=dec.points, faces=dec.faces, normals=normals)
+    return geometry, Simplified(full, method, report, dec=dec, normals=normals, passes=passes,
+                                pole=pole, crown_removed=0, boundary_removed=removed)
 
 
 def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict]:

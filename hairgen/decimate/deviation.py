@@ -10,6 +10,9 @@ from hairgen.decimate.meshes import Decimated, Full
 from hairgen.mesh import face_normals
 
 SAMPLES = 8192  # per direction, plus every decimated vertex
+# Above this many original vertices per decimated point the decimated -> full search starts
+# from a k-d tree's nearest vertex: gathering every corner's members costs more.
+TREE_FROM_MEMBERS = 64
 
 
 def _sample_faces(X, F, count, rng):
@@ -34,9 +37,14 @@ def sampled_distances(full: Full, P: np.ndarray, G: np.ndarray, owner: np.ndarra
     dec = Decimated(P, G, np.zeros(len(P), np.int64), owner)
     n = SAMPLES
     # decimated -> full, started from the nearest original vertex merged into the face's corners
-    # (the corners' own closest points can be many needle-thin crown triangles away).
+    # (the corners' own closest points can be many needle-thin crown triangles away); where
+    # each corner holds many (a coarse level of a LOD chain), from the nearest of all.
     f, bary, pts, area_d = _sample_faces(P, G, n, rng)
-    d_dec = closest(full.surface, pts, dec.nearest_member(full.X, pts, G[f])).dist
+    if len(full.X) > TREE_FROM_MEMBERS * len(P):
+        start = full.nearest_vertex(pts)
+    else:
+        start = dec.nearest_member(full.X, pts, G[f])
+    d_dec = closest(full.surface, pts, start).dist
     # full -> decimated, started from the decimated vertex the original one merged into.
     f, bary, pts, area_f = _sample_faces(full.X, full.F, n, rng)
     start = owner[full.F[f, np.argmax(bary, axis=1)]]

@@ -4,7 +4,7 @@ boundary loop (`Full`), a library's input (`Prepared`), and the decimated mesh i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -53,6 +53,7 @@ class Full:
     loop_pos: np.ndarray
     surface: Surface
     cols: list[np.ndarray]
+    _grid: object = field(default=None, repr=False)
 
     @staticmethod
     def of(mesh: Mesh) -> Full:
@@ -75,6 +76,16 @@ class Full:
     @property
     def diagonal(self) -> float:
         return float(np.linalg.norm(extent(self.X)))
+
+    def nearest_vertex(self, pts: np.ndarray) -> np.ndarray:
+        """(q,) the vertex of X nearest each of pts (q, 3), by a grid of cells twice the mean
+        vertex spacing, made once (the levels of a LOD chain share it)."""
+        if self._grid is None:
+            from hairgen.decimate.grid import VertexGrid
+
+            spacing = np.sqrt(0.5 * sampled_area2(self.X, self.F) / len(self.X))
+            self._grid = VertexGrid(self.X, 2.0 * spacing)
+        return self._grid.nearest(pts)
 
 
 def boundary_loop(F: np.ndarray, n: int) -> np.ndarray:

@@ -1,0 +1,78 @@
+"""Nearest vertices by a uniform grid of cells: where a coarse level of a LOD chain is measured
+against the full-resolution surface, the searches start from the nearest full vertex
+(deviation.py), which gathering every original vertex merged into a big face's corners would
+find at many times the cost. numpy only (scipy.spatial's import alone takes longer than the
+searches).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Give up widening the search around a query after this many rings of cells: the rest are
+# found by brute force (a query far off the surface; none are).
+_MAX_RINGS = 8
+
+
+class VertexGrid:
+    """The vertices X (V, 3) sorted into cubic cells of side `cell` metres."""
+
+    def __init__(self, X: np.ndarray, cell: float):
+        self.X, self.cell = X, float(cell)
+        self.lo = np.array([X[:, k].min() for k in range(3)]) - self.cell
+        ijk = self._cells(X)
+        self.dims = ijk.max(axis=0) + 2  # one empty layer of cells on every side
+        ids = self._ids(ijk)
+        self.order = np.argsort(ids, kind="stable")
+        self.keys, self.start, counts = np.unique(ids[self.order], return_index=True,
+                                                  return_counts=True)
+        self.end = self.start + counts
+
+    def _cells(self, P: np.ndarray) -> np.ndarray:
+        return np.floor((P - self.lo) / self.cell).astype(np.int64)
+
+    def _ids(self, ijk: np.ndarray) -> np.ndarray:
+        return (ijk[..., 0] * self.dims[1] + ijk[..., 1]) * self.dims[2] + ijk[..., 2]
+
+    def nearest(self, pts: np.ndarray) -> np.ndarray:
+        """(q,) the index of the vertex nearest each of pts (q, 3) (the lowest index where
+        several are as near): exact, as the cells searched around a query, r rings of them,
+        hold every vertex within r·cell of it, and the search widens until the nearest found
+        is that near."""
+        q = len(pts)
+        best = np.full(q, np.inf)
+        arg = np.full(q, -1, np.int64)
+        home = self._cells(pts)
+        todo = np.arange(q)
+        for r in range(1, _MAX_RINGS + 1):
+            if not len(todo):
+                break
+            step = np.arange(-r, r + 1)
+            offsets = np.stack(np.meshgrid(step, step, step, indexing="ij"), -1).reshape(-1, 3)
+            cells = home[todo][:, None, :] + offsets[None]
+            inside = np.all((cells >= 0) & (cells < self.dims), axis=2)
+            ids = np.where(inside, self._ids(cells), -1)
+            at = np.clip(np.searchsorted(self.keys, ids), 0, len(self.keys) - 1)
+            found = inside & (self.keys[at] == ids)
+            count = np.where(found, self.end[at] - self.start[at], 0).ravel()
+            first = np.where(found, self.start[at], 0).ravel()
+            total = int(count.sum())
+            row = np.repeat(np.repeat(todo, offsets.shape[0]), count)
+            within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+            vertex = self.order[np.repeat(first, count) + within]
+            diff = self.X[vertex] - pts[row]
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            # per query (their candidates are contiguous runs) the nearest, the lowest index
+            # among equals
+            per = count.reshape(len(todo), -1).sum(axis=1)
+            some = per > 0
+            runs = (np.cumsum(per) - per)[some]
+            near = np.minimum.reduceat(d2, runs) if total else np.zeros(0)
+            tie = np.where(d2 == np.repeat(near, per[some]), vertex, np.iinfo(np.int64).max)
+            best[todo[some]] = near
+            arg[todo[some]] = np.minimum.reduceat(tie, runs) if total else arg[todo[some]]
+            todo = todo[~(best[todo] <= (r * self.cell) ** 2)]
+        for i in todo:  # far from every vertex: by brute force
+            d2 = np.einsum("ij,ij->i", self.X - pts[i], self.X - pts[i])
+            arg[i] = int(np.argmin(d2))
+        return arg
