@@ -1,9 +1,10 @@
 """The UV stage (SPEC §5): texture coordinates and strand tangents, by `flow` or `xatlas`.
 
-`unwrap` is the stage. Beside it:
+`unwrap` is the stage (`unwrap_levels` for a LOD chain: one layout for every level). Beside it:
 
-    flow.py          the flow chart: azimuth across, strand coordinate along, cut and pole,
-                     packed by one scale and offset (`flow_layout`, `flow_extent`)
+    flow.py          the flow chart: azimuth across, strand coordinate along, cut and pole
+    layout.py        where it lands, one scale and offset (`FlowLayout`): `l-shape`, one chart,
+                     or `packed`, a quarter turn of the cap a second chart beside the back
     repair.py        fold repair of a chart: least motion, then Tutte's barycentric map
     tangents.py      strand tangents, root -> tip
     atlas.py         xatlas's charts of the undisplaced shell, computed in a child process
@@ -29,11 +30,12 @@ from __future__ import annotations
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh, vertex_normals
 from hairgen.uv.atlas import _base_positions, _repair_uv, _xatlas_uv
-from hairgen.uv.flow import _flow_chart, _pack_flow, flow_extent, flow_layout
+from hairgen.uv.flow import _flow_chart, flow_extent, flow_layout
+from hairgen.uv.layout import FlowLayout, _pack_flow, fit_layout
 from hairgen.uv.stats import _Faces, uv_report
 from hairgen.uv.tangents import _strand_tangents
 
-__all__ = ["flow_extent", "flow_layout", "unwrap", "uv_report"]
+__all__ = ["FlowLayout", "flow_extent", "flow_layout", "unwrap", "unwrap_levels", "uv_report"]
 
 
 def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[Mesh, dict]:
@@ -48,6 +50,43 @@ def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[M
     Returns the mesh with uv (T, 2) in [0, 1]², uv_faces (F, 3) and tangents (V, 3), and the
     report (see `uv_report`).
     """
+    normals, flow = _chart(mesh, cfg, shape)
+    layout = None
+    if cfg.method == "flow":
+        uv, uv_faces, layout = _pack_flow(flow, shape, cfg)
+        repair = _flow_repair(mesh, flow, layout, cfg)
+    else:
+        uv, uv_faces = _xatlas_uv(_base_positions(mesh, shape), mesh.faces, cfg, timeout_s)
+        uv, repair = _repair_uv(uv, uv_faces, mesh, cfg.resolution)
+    return _finish(mesh, normals, flow, uv, uv_faces, layout, repair, cfg, shape)
+
+
+def unwrap_levels(levels: list[Mesh], cfg, shape) -> tuple[list[Mesh], dict]:
+    """`unwrap` for the levels of a LOD chain (SPEC §4), LOD0 first, by `flow`: one layout,
+    fitted to every level's chart at once, so that a point of the surface has the same UV at
+    every level (each level's (u, v) are the full surface's, `decimate.finish`) and one
+    texture set serves them all.
+
+    Returns the levels with uv, uv_faces and tangents, and the report: LOD0's `unwrap` report,
+    the layout they share, and under `levels` each level's (charts, utilisation, texel
+    density, ...).
+    """
+    if cfg.method != "flow":
+        raise BuildError(f"uv: a LOD chain shares one flow layout, not {cfg.method!r} charts")
+    charts = [_chart(level, cfg, shape) for level in levels]
+    layout = fit_layout(shape, cfg, [flow for _, flow in charts])
+    out, reports = [], []
+    for level, (normals, flow) in zip(levels, charts):
+        uv, uv_faces, _ = _pack_flow(flow, shape, cfg, layout)
+        repair = _flow_repair(level, flow, layout, cfg)
+        mesh, report = _finish(level, normals, flow, uv, uv_faces, layout, repair, cfg, shape)
+        out.append(mesh)
+        reports.append(report)
+    return out, {**reports[0], "levels": reports}
+
+
+def _chart(mesh: Mesh, cfg, shape):
+    """(normals, the flow chart) of a mesh, checked for the unwrap."""
     if mesh.part is None or mesh.u is None or mesh.v is None:
         raise BuildError("uv: the mesh carries no part/u/v surface parameters (SPEC §1)")
     if cfg.method not in ("flow", "xatlas"):
@@ -55,33 +94,35 @@ def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[M
     normals = mesh.normals if mesh.normals is not None else vertex_normals(mesh.vertices,
                                                                           mesh.faces)
     flow = _flow_chart(mesh, shape)
-    if cfg.method == "flow":
-        if flow.repair["faces_round_the_crown"]:
-            # several faces enclose the crown (a fold there): one pole vertex cannot be in all
-            raise BuildError(f"uv: flow needs one vertex at the crown (part CAP, v = 0, or a "
-                             f"corner of the face round it): "
-                             f"{flow.repair['faces_round_the_crown']} faces wrap around it")
-        uv, uv_faces, layout = _pack_flow(flow, shape, cfg)
-        repair = dict(flow.repair)
-        # metres of chart -> texels: the layout's one scale (UV units per metre)
-        repair["max_move_texels"] = round(repair.pop("max_move_m") * layout[0] * cfg.resolution,
-                                          4)
-        repair["crown_vertex_v"] = float(mesh.v[flow.pole]) if flow.pole >= 0 else None
-    else:
-        uv, uv_faces = _xatlas_uv(_base_positions(mesh, shape), mesh.faces, cfg, timeout_s)
-        uv, repair = _repair_uv(uv, uv_faces, mesh, cfg.resolution)
+    if cfg.method == "flow" and flow.repair["faces_round_the_crown"]:
+        # several faces enclose the crown (a fold there): one pole vertex cannot be in all
+        raise BuildError(f"uv: flow needs one vertex at the crown (part CAP, v = 0, or a "
+                         f"corner of the face round it): "
+                         f"{flow.repair['faces_round_the_crown']} faces wrap around it")
+    return normals, flow
+
+
+def _flow_repair(mesh: Mesh, flow, layout, cfg) -> dict:
+    """The flow chart's repair counts for the report, its largest move in texels."""
+    repair = dict(flow.repair)
+    # metres of chart -> texels: the layout's one scale (UV units per metre)
+    repair["max_move_texels"] = round(repair.pop("max_move_m") * layout.k * cfg.resolution, 4)
+    repair["crown_vertex_v"] = float(mesh.v[flow.pole]) if flow.pole >= 0 else None
+    return repair
+
+
+def _finish(mesh: Mesh, normals, flow, uv, uv_faces, layout, repair, cfg, shape
+            ) -> tuple[Mesh, dict]:
+    """The tangents and the report of an unwrapped mesh; a map out of range or flipped is a
+    BuildError."""
     geo = _Faces(mesh.vertices, mesh.faces)
     tangents = _strand_tangents(mesh, normals, flow, geo, shape)
     out = mesh.replace(normals=normals, uv=uv, uv_faces=uv_faces, tangents=tangents)
     strand = flow.s.mean(axis=1) if cfg.method == "flow" else None
     report = uv_report(out, cfg.resolution, cfg.method, strand=strand, geo=geo)
     report["repair"] = repair
-    if cfg.method == "flow":
-        k, x0, y0 = layout
-        width, length = flow_extent(shape)
-        # where the strands start and end in V, and U = 0 and 1, for shader authors
-        report["layout"] = {"root_v": y0 + k * length, "tip_v": y0,
-                            "u_min": x0, "u_max": x0 + k * width}
+    if layout is not None:
+        report["layout"] = layout.report()
     if not report["uv_in_range"]:
         raise BuildError("uv: texture coordinates left [0, 1]² (SPEC §5)")
     if report["flipped_faces"]:

@@ -46,11 +46,12 @@ class _FlowChart:
     """The flow chart, per face corner: U (F, 3) the unwrapped azimuth (in [0, 1] on a grid
     mesh; up to a face's width past 1 where faces straddle the cut), s (F, 3) the strand
     coordinate in [0, 1], key (F, 3) int64 the UV vertex's identity (vertex·2 + wrapped for
-    ordinary corners, one of its own per face at the pole); pole the crown's vertex index;
-    repair the `_repair_flow` counts for the report."""
+    ordinary corners, one of its own per face at the pole, from 2·n on); pole the crown's vertex
+    index; repair the `_repair_flow` counts for the report; n the mesh's vertex count."""
 
-    def __init__(self, U, s, key, pole, repair):
+    def __init__(self, U, s, key, pole, repair, n=0):
         self.U, self.s, self.key, self.pole, self.repair = U, s, key, pole, repair
+        self.n = n
 
 
 def _pole_vertex(mesh: Mesh) -> int:
@@ -132,7 +133,7 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
     fpole = faces == pole
     key[fpole] = 2 * n + np.arange(int(np.count_nonzero(fpole)))
     repair["faces_round_the_crown"] = int(np.count_nonzero(around))
-    return _FlowChart(U, S, key, pole, repair)
+    return _FlowChart(U, S, key, pole, repair, n)
 
 
 def flow_extent(shape) -> tuple[float, float]:
@@ -160,31 +161,6 @@ def flow_layout(shape, resolution: int, padding: int, U_range=(0.0, 1.0), s_rang
     x0 = 0.5 * (1.0 - k * width * (u_hi + u_lo))
     y0 = 0.5 - k * length * (1.0 - 0.5 * (s_lo + s_hi))
     return k, x0, y0
-
-
-def _pack_flow(flow: _FlowChart, shape, cfg) -> tuple[np.ndarray, np.ndarray, tuple]:
-    """uv (T, 2), uv_faces (F, 3) and the layout (k, x0, y0): the chart scaled uniformly into
-    [p, 1 − p]², centred."""
-    width, length = flow_extent(shape)
-    layout = flow_layout(shape, cfg.resolution, cfg.padding,
-                         (float(flow.U.min()), float(flow.U.max())),
-                         (float(flow.s.min()), float(flow.s.max())))
-    k, x0, y0 = layout
-    # UV vertices: one per (vertex, wrapped) pair in use, then the per-face pole corners; slots
-    # are numbered by key order, which is deterministic.
-    key = flow.key.ravel()
-    order = np.zeros(int(key.max()) + 1, bool)
-    order[key] = True
-    index = np.cumsum(order) - 1
-    uv_faces = index[flow.key]
-    T = int(index[-1]) + 1
-    U = np.empty(T)
-    s = np.empty(T)
-    U[uv_faces.ravel()] = flow.U.ravel()
-    s[uv_faces.ravel()] = flow.s.ravel()
-    uv = np.stack([x0 + k * width * U, y0 + k * length * (1.0 - s)], axis=1)
-    np.clip(uv, 0.0, 1.0, out=uv)  # rounding only: the chart lies within [p, 1 − p]
-    return uv, uv_faces, layout
 
 
 def _repair_flow(mesh: Mesh, u: np.ndarray, s: np.ndarray, pole: int, shape
