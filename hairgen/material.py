@@ -9,6 +9,8 @@ white. Each exporter and the preview take their numbers from `plastic(...)` so t
   perceptual roughness from the Phong exponent through the usual Beckmann/GGX match
   α² = 2/(Ns + 2), roughness = √α; dielectric reflectance at normal incidence F0 = 0.08·Ks
   (Disney's convention: Ks = 0.5 gives 0.04, glTF's fixed dielectric F0), i.e. ior from F0.
+- Strands (`material.anisotropy`, SPEC §10): glTF's KHR_materials_anisotropy with that strength.
+  The plastic itself is isotropic: the MTL, USD and the preview keep it as it is.
 """
 
 from __future__ import annotations
@@ -28,10 +30,12 @@ class Plastic:
     pbr_roughness: float  # glTF/USD perceptual roughness
     f0: float
     ior: float
+    anisotropy: float = 0.0  # strength of the highlight's stretch across the strands, 0..1
 
 
 def plastic(material) -> Plastic:
-    """The plastic shader of a `config.Material`, with its derived values for each format."""
+    """The plastic shader of a `config.Material` (or any object with its plastic's fields;
+    without `anisotropy`, none), with its derived values for each format."""
     ns = 1.0 / material.roughness
     alpha = math.sqrt(2.0 / (ns + 2.0))
     f0 = 0.08 * material.specular
@@ -39,4 +43,5 @@ def plastic(material) -> Plastic:
     ior = (1 + s) / (1 - s) if s < 1 else 1e3
     return Plastic(color=tuple(float(c) for c in material.color), ka=material.ambient,
                    kd=material.diffuse, ks=material.specular, roughness=material.roughness,
-                   phong_exponent=ns, pbr_roughness=math.sqrt(alpha), f0=f0, ior=ior)
+                   phong_exponent=ns, pbr_roughness=math.sqrt(alpha), f0=f0, ior=ior,
+                   anisotropy=float(getattr(material, "anisotropy", 0.0)))

@@ -31,6 +31,19 @@ def encode(fmt: str, mesh, plastic, name: str, export_cfg) -> dict[str, bytes]:
     return module.encode(mesh, plastic, name)
 
 
+def encode_levels(fmt: str, levels: list, plastic, name: str, export_cfg) -> dict[str, bytes]:
+    """Encode one format of a LOD chain (SPEC §4), levels in the export frame, LOD0 first: OBJ
+    and GLB one file set per level named `<name>_LOD<n>` (Unreal's and Unity's suffix), USD
+    one file `<name>.<usd_format>` holding every level in its variantSet `LOD`."""
+    module = importlib.import_module(f"hairgen.exporters.{FORMATS[fmt]}")
+    if fmt == "usd":
+        return module.encode_levels(levels, plastic, name, usd_format=export_cfg.usd_format)
+    files = {}
+    for k, level in enumerate(levels):
+        files.update(module.encode(level, plastic, f"{name}_LOD{k}"))
+    return files
+
+
 def write_folder(folder: Path, files: dict[str, bytes],
                  last: Callable[[], dict[str, bytes]]) -> dict[str, bytes]:
     """Write `files`, then the files `last()` returns (the manifest, which is written last and

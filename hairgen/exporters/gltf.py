@@ -29,6 +29,7 @@ Tangent convention (glTF 2.0 §3.7.2.1: bitangent = cross(normal, tangent.xyz) �
 from __future__ import annotations
 
 import json
+import math
 import struct
 
 import numpy as np
@@ -41,6 +42,7 @@ _FLOAT, _USHORT, _UINT = 5126, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _GLB_MAGIC, _JSON_CHUNK, _BIN_CHUNK = b"glTF", b"JSON", b"BIN\x00"
 _DEFAULT_IOR = 1.5  # glTF's dielectric ior (F0 = 0.04) without KHR_materials_ior
+ACROSS = math.pi / 2  # KHR_materials_anisotropy's rotation from TANGENT: across the strands
 
 
 def encode(mesh: Mesh, plastic, name: str) -> dict[str, bytes]:
@@ -130,6 +132,7 @@ def _material(plastic, name: str) -> dict:
 
     Ks sets the dielectric F0 = 0.08·Ks; glTF's core F0 is 0.04 (ior 1.5, Ks = 0.5), so only
     another Ks needs KHR_materials_ior (optional: a reader without it keeps F0 = 0.04).
+    A strand anisotropy adds KHR_materials_anisotropy (optional too: without it, the plastic).
     """
     material = {
         "name": name,
@@ -142,6 +145,12 @@ def _material(plastic, name: str) -> dict:
     }
     if abs(plastic.ior - _DEFAULT_IOR) > 1e-9:
         material["extensions"] = {"KHR_materials_ior": {"ior": float(plastic.ior)}}
+    if plastic.anisotropy > 0:
+        # SPEC §10: the extension's direction is the one the highlight stretches along (its
+        # roughness raised), across the micro-grooves; the strands are the grooves and TANGENT
+        # runs along them, so the direction is the bitangent's, a quarter turn from it.
+        material.setdefault("extensions", {})["KHR_materials_anisotropy"] = {
+            "anisotropyStrength": float(plastic.anisotropy), "anisotropyRotation": ACROSS}
     return material
 
 
