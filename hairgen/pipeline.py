@@ -4,6 +4,10 @@ Stages are plain functions; each gets only its config section and its own random
 (SeedSequence(seed, spawn_key=(crc32(stage),)), so adding a stage never shifts another's draws).
 Files are written into a staging folder beside the asset folder and renamed into place at the
 end: an asset folder is complete or absent.
+
+A LOD chain (`decimate.lods`, SPEC §4) is one mesh per level from the decimation on: the UV
+stage fits one layout to every level, the exports write each level's files, the manifest lists
+them under `lods`; the preview renders LOD0.
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ class Result:
     folder: Path
     manifest: dict
     files: dict[str, bytes] = field(repr=False)
-    mesh: Mesh = field(repr=False)
+    mesh: Mesh = field(repr=False)  # LOD0 of a LOD chain
+    levels: list[Mesh] | None = field(default=None, repr=False)  # a LOD chain's, LOD0 first
 
 
 @dataclass
@@ -49,6 +54,7 @@ class Made:
     files: dict[str, bytes] = field(repr=False)
     mesh: Mesh = field(repr=False)
     started: float = field(repr=False)
+    levels: list[Mesh] | None = field(default=None, repr=False)
 
 
 class _Timer:
@@ -88,6 +94,18 @@ class _Timer:
         """Where in `order` the stage running now stands, else the next one to start: the
         stages from there on run beside whatever was started now."""
         return len(self.order) - (self.running is not None)
+
+    def check_levels(self, name: str, levels: list[Mesh]) -> None:
+        """`check` for a LOD chain: LOD0's statistics as the stage's mesh, every level's under
+        `levels`; a level that breaks the disk fails the build."""
+        stats = []
+        for level in levels:
+            self.check(name, level)
+            stats.append(self.stages[name]["mesh"])
+        self.stages[name]["mesh"] = stats[0]
+        self.stages[name].setdefault("levels", [{} for _ in levels])
+        for entry, st in zip(self.stages[name]["levels"], stats):
+            entry["mesh"] = st
 
     def check(self, name: str, mesh: Mesh) -> None:
         """Record the mesh statistics after a stage; a stage that breaks the disk fails the build."""
@@ -129,7 +147,8 @@ def write(made: Made, out: str | Path = "out") -> Result:
         return {"manifest.json": manifest.encode(made.manifest)}
 
     files = write_folder(folder, made.files, manifest_file)
-    return Result(folder=folder, manifest=made.manifest, files=files, mesh=made.mesh)
+    return Result(folder=folder, manifest=made.manifest, files=files, mesh=made.mesh,
+                  levels=made.levels)
 
 
 def make(cfg, *, preview: bool = True,
@@ -161,7 +180,7 @@ def make(cfg, *, preview: bool = True,
 def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
     from hairgen import displace, surfaces, weld
     from hairgen.config import config_sha256, resolved_dict
-    from hairgen.exporters import encode, manifest
+    from hairgen.exporters import encode, encode_levels, manifest
     from hairgen.material import plastic as plastic_of
 
     seed = cfg.seed
@@ -178,7 +197,13 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
     preview = _Preview(worker, plastic, cfg.preview, timer)
 
     decimate_report = {"method": "none"}
-    if cfg.decimate.method != "none":
+    levels = None  # a LOD chain's meshes, LOD0 first (SPEC §4); None: one mesh
+    if cfg.decimate.lods is not None:
+        levels, decimate_report = timer.run("decimate", _decimate_chain, mesh, cfg.decimate,
+                                            seed, preview, parallel)
+        timer.check_levels("decimate", levels)
+        mesh = levels[0]
+    elif cfg.decimate.method != "none":
         from hairgen import decimate
 
         def decimate_stage(mesh, rng):
@@ -199,15 +224,24 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
     if cfg.uv.method != "none":
         from hairgen import uv
 
-        mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape)
-        timer.check("uv", mesh)
+        if levels is not None:
+            levels, uv_report = timer.run("uv", uv.unwrap_levels, levels, cfg.uv, cfg.shape)
+            timer.check_levels("uv", levels)
+            mesh = levels[0]
+        else:
+            mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape)
+            timer.check("uv", mesh)
 
     exported = to_export_frame(mesh)
 
     def encode_all():
         files = {}
         for fmt in cfg.export.formats:
-            files.update(encode(fmt, exported, plastic, cfg.name, cfg.export))
+            if levels is None:
+                files.update(encode(fmt, exported, plastic, cfg.name, cfg.export))
+            else:
+                files.update(encode_levels(fmt, [to_export_frame(m) for m in levels], plastic,
+                                           cfg.name, cfg.export))
         return files
 
     files = timer.run("export", encode_all)
@@ -231,7 +265,58 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
         "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
         "seconds": round(time.perf_counter() - started, 4),
     }
-    return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started)
+    if levels is not None:
+        doc["lods"] = _lods_summary(cfg.name, levels, decimate_report, uv_report, files)
+    return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started,
+                levels=levels)
+
+
+def _decimate_chain(mesh: Mesh, cfg, seed: int, preview: "_Preview", parallel: bool
+                    ) -> tuple[list[Mesh], dict]:
+    """The LOD chain (SPEC §4): LOD0 decimated from the full-resolution mesh as a single mesh
+    would be (the same stream, the same result; the preview starts on it), each later level
+    from the one before, every level finished -- (part, u, v) carried over, deviation measured
+    -- against the full-resolution surface, with a random stream of its own. Returns the levels
+    and the report: LOD0's `decimate.finish` report, lods, and under levels each level's with
+    the seconds it took."""
+    from hairgen import decimate
+
+    levels, reports = [], []
+    start = time.perf_counter()
+    rng = stage_rng(seed, "decimate")
+    geometry, work = decimate.simplify(mesh, cfg, rng, parallel=parallel)
+    preview.submit(geometry)
+    for k, budget in enumerate(cfg.lods):
+        if k:
+            rng = stage_rng(seed, f"decimate LOD{k}")
+            _, work = decimate.simplify_next(work, budget, rng)
+        level, report = decimate.finish(work, rng)
+        levels.append(level)
+        reports.append({**report, "seconds": round(time.perf_counter() - start, 4)})
+        start = time.perf_counter()
+    return levels, {**reports[0], "lods": list(cfg.lods), "levels": reports}
+
+
+def _lods_summary(name: str, levels: list[Mesh], decimate_report: dict, uv_report: dict,
+                  files: dict[str, bytes]) -> list[dict]:
+    """The manifest's `lods`: per level its name, faces, vertices, budget, deviation from the
+    full-resolution surface, UV use and texel density, and the files that hold it (the USD
+    file holds every level, in its variantSet LOD)."""
+    out = []
+    uv_levels = uv_report.get("levels") or [{} for _ in levels]
+    for k, (level, dec, uv) in enumerate(zip(levels, decimate_report["levels"], uv_levels)):
+        stem = f"{name}_LOD{k}"
+        out.append({
+            "level": k, "name": stem, "faces": len(level.faces), "vertices": len(level.vertices),
+            "target_faces": dec["target_faces"],
+            **{key: dec[key] for key in ("deviation_max_m", "deviation_rms_m",
+                                          "deviation_max_fraction", "deviation_rms_fraction")},
+            **{key: uv[key] for key in ("uv_utilization", "texel_density") if key in uv},
+            "files": sorted(f for f in files
+                            if f.startswith((stem + ".", stem + "_"))
+                            or f in (f"{name}.usda", f"{name}.usdc", f"{name}.usdz")),
+        })
+    return out
 
 
 class _Preview:
