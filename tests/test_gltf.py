@@ -210,7 +210,8 @@ def strip(n):
 
 # --- SPEC §6: the validator reports no errors and no warnings ----------------------------------
 
-@pytest.mark.parametrize("case", ["given tangents", "computed tangents", "mirrored", "ior"])
+@pytest.mark.parametrize("case", ["given tangents", "computed tangents", "mirrored", "ior",
+                                  "anisotropy"])
 def test_validator_reports_no_errors_or_warnings(asset, case):
     mesh = asset[0]
     material = PLASTIC
@@ -220,6 +221,8 @@ def test_validator_reports_no_errors_or_warnings(asset, case):
         mesh = mirrored(mesh)
     elif case == "ior":
         material = plastic(Material(specular=0.8))
+    elif case == "anisotropy":  # the validator knows KHR_materials_anisotropy: no info for it
+        material = plastic(Material(specular=0.8, anisotropy=0.7))
     report = validate_bytes(glb(mesh, material), "test-hair.glb")
     issues = report["issues"]
     assert (issues["numErrors"], issues["numWarnings"], issues["numHints"]) == (0, 0, 0), \
@@ -454,6 +457,23 @@ def test_material_is_the_plastic_as_metallic_roughness():
     assert math.isclose(((shiny.ior - 1) / (shiny.ior + 1)) ** 2, 0.08 * 0.8)
     assert material["pbrMetallicRoughness"]["baseColorFactor"] == [0.5, 0.25, 0.0, 1.0]
     assert material["pbrMetallicRoughness"]["roughnessFactor"] == shiny.pbr_roughness
+
+
+def test_strand_anisotropy_runs_across_the_strands():
+    """SPEC §10: KHR_materials_anisotropy's direction is the one the highlight stretches along;
+    with TANGENT along the strands, the rotation to it is a quarter turn, so across them."""
+    doc, _ = read_glb(glb(strip(8), plastic(Material(anisotropy=0.6))))
+    (material,) = doc["materials"]
+    assert material["extensions"] == {"KHR_materials_anisotropy": {
+        "anisotropyStrength": 0.6, "anisotropyRotation": math.pi / 2}}
+    assert doc["extensionsUsed"] == ["KHR_materials_anisotropy"]
+    assert "extensionsRequired" not in doc  # optional: a reader without it shows the plastic
+    assert "TANGENT" in doc["meshes"][0]["primitives"][0]["attributes"]
+    both = plastic(Material(anisotropy=1.0, specular=0.8))
+    doc, _ = read_glb(glb(strip(8), both))
+    assert doc["extensionsUsed"] == ["KHR_materials_anisotropy", "KHR_materials_ior"]
+    # none (the default): not a byte of the extension
+    assert b"anisotropy" not in glb(strip(8), plastic(Material(anisotropy=0.0)))
 
 
 def test_uv_indices_shared_by_several_vertices_still_split_per_pair(asset):

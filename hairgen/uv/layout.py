@@ -95,7 +95,8 @@ class FlowLayout:
     def report(self) -> dict:
         """The manifest's uv.layout, for shader authors: where the strands start and end in V
         (root_v, tip_v) and where U = 0 and 1 fall (u_min, u_max) -- for `packed` in the first
-        chart, with the second chart's place (its U range and uv box)."""
+        chart, with the second chart's: its U range (the cuts), uv box and offset (dx, dy) from
+        where the first chart's mapping would put it."""
         k, x0, y0, width, length = self.k, self.x0, self.y0, self.width, self.length
         out = {"root_v": y0 + k * length, "tip_v": y0, "u_min": x0, "u_max": x0 + k * width}
         if self.kind != "packed":
@@ -106,7 +107,7 @@ class FlowLayout:
             "U": [a, 1.0 if b > 1.0 else b],
             "u_min": x0 + k * width * u_lo + self.dx, "u_max": x0 + k * width * u_hi + self.dx,
             "root_v": y0 + k * length * (1.0 - s_lo) + self.dy,
-            "rim_v": y0 + k * length * (1.0 - s_hi) + self.dy}}
+            "rim_v": y0 + k * length * (1.0 - s_hi) + self.dy, "offset": [self.dx, self.dy]}}
 
 
 class _Ranges:
