@@ -286,14 +286,19 @@ def _decimate_chain(mesh: Mesh, cfg, seed: int, preview: "_Preview", parallel: b
     rng = stage_rng(seed, "decimate")
     geometry, work = decimate.simplify(mesh, cfg, rng, parallel=parallel)
     preview.submit(geometry)
-    for k, budget in enumerate(cfg.lods):
-        if k:
-            rng = stage_rng(seed, f"decimate LOD{k}")
-            _, work = decimate.simplify_next(work, budget, rng)
-        level, report = decimate.finish(work, rng)
-        levels.append(level)
-        reports.append({**report, "seconds": round(time.perf_counter() - start, 4)})
-        start = time.perf_counter()
+    try:
+        for k, budget in enumerate(cfg.lods):
+            if k:
+                rng = stage_rng(seed, f"decimate LOD{k}")
+                _, work = decimate.simplify_next(work, budget, rng)
+            # the helper (decimation's second core) stays open for the next level's deviation
+            level, report = decimate.finish(work, rng, keep_helper=k + 1 < len(cfg.lods))
+            levels.append(level)
+            reports.append({**report, "seconds": round(time.perf_counter() - start, 4)})
+            start = time.perf_counter()
+    finally:
+        if work.helper is not None:
+            work.helper.close()
     return levels, {**reports[0], "lods": list(cfg.lods), "levels": reports}
 
 

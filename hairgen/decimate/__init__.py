@@ -17,6 +17,9 @@ the full-resolution surface. The stage, in order:
 
 `simplify` makes the final geometry and `finish` does the rest, so that a caller can start work
 on the geometry (the pipeline: the preview render) in between; `decimate` is both in one call.
+A LOD chain's later levels come from `simplify_next`, each from the level before, in terms of
+the same full-resolution mesh, and `finish` likewise (SPEC §4); the nearest-vertex grid the
+coarse levels' deviation starts from is `grid`.
 """
 
 from __future__ import annotations
@@ -172,37 +175,53 @@ def simplify_next(previous: Simplified, target: int, rng: np.random.Generator
     function of the surface, and its deviation its own. The boundary vertices left are original
     ones, on the original polyline, thinned to the same share of the full loop as `simplify`
     keeps at this budget; the pole stays a vertex. rng: this level's own stream (the boundary
-    pass's ties, then `finish`'s samples). Returns the geometry and the work for `finish`.
-    Raises BuildError if the method cannot keep the disk.
+    pass's ties, then `finish`'s samples). The helper `previous` kept open (`finish`'s
+    keep_helper) passes to this level, which samples its deviation there beside the transfer.
+    Returns the geometry and the work for `finish`. Raises BuildError if the method cannot keep
+    the disk.
     """
+    full, method = previous.full, previous.method
+    helper, previous.helper = previous.helper, None
+    try:
+        dec, report, passes, pole, removed = _next_level(previous, target, rng)
+    except BaseException:
+        if helper is not None:
+            helper.close()
+        raise
+    normals = vertex_normals(dec.points, dec.faces)
+    geometry = Mesh(vertices=dec.points, faces=dec.faces, normals=normals)
+    return geometry, Simplified(full, method, report, dec=dec, normals=normals, helper=helper,
+                                passes=passes, pole=pole, crown_removed=0,
+                                boundary_removed=removed)
+
+
+def _next_level(previous: Simplified, target: int, rng: np.random.Generator):
+    """`simplify_next`'s decimation: (the level, its report so far, library passes, how the
+    pole was kept, boundary vertices removed)."""
     full, method = previous.full, previous.method
     run = fast_simplification_pass if method == "fast-simplification" else pymeshlab_pass
     dec = previous.dec if previous.dec is not None else Decimated.identity(prepare(full, None))
     report = {"method": method, "target_faces": int(target)}
     loop = boundary_loop(dec.faces, len(dec.points))
-    n_full = len(full.F)
     keep_boundary = max(min(len(full.loop), 8),
-                        round(len(full.loop) * np.sqrt(target / n_full)))
+                        round(len(full.loop) * np.sqrt(target / len(full.F))))
     boundary_budget = max(0, min(len(loop) - keep_boundary, len(dec.faces) - target))
-    if target >= len(dec.faces):
-        first = Decimated.identity(dec.prepared(full.normals, full.part is not None))
-    else:
-        first = run(dec.prepared(full.normals, full.part is not None), target + boundary_budget)
+    prep = dec.prepared(full.normals, full.part is not None)
+    first = Decimated.identity(prep) if target >= len(dec.faces) \
+        else run(prep, target + boundary_budget)
     require_boundary_kept(first, dec.points, loop, method)
     # `then` makes new arrays: the boundary pass and the pole below write only this level's.
     dec = dec.then(first)
     dec = Decimated(dec.points.copy(), dec.faces.copy(), dec.orig, dec.owner, dec.undone)
     dec, removed, passes = _to_budget(full, dec, target, boundary_budget, run, method, rng)
-    pole = keep_pole(dec, full)
-    normals = vertex_normals(dec.points, dec.faces)
-    geometry = Mesh(vertices=dec.points, faces=dec.faces, normals=normals)
-    return geometry, Simplified(full, method, report, dec=dec, normals=normals, passes=passes,
-                                pole=pole, crown_removed=0, boundary_removed=removed)
+    return dec, report, passes, keep_pole(dec, full), removed
 
 
-def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict]:
+def finish(simplified: Simplified, rng: np.random.Generator, *, keep_helper: bool = False
+           ) -> tuple[Mesh, dict]:
     """The rest of the stage after `simplify`: (part, u, v) carried over, the disk checked and
-    the deviation measured; the helper process closed.
+    the deviation measured; the helper process closed (keep_helper: left open in
+    `simplified.helper`, for the next level of a LOD chain, which `simplify_next` hands it).
 
     rng is the generator `simplify` drew from (the deviation samples come next in its stream).
     Returns the decimated Mesh -- simplify's vertices (V', 3) m, faces (F', 3) and smooth
@@ -226,7 +245,7 @@ def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict
         seed = int(rng.integers(2**63))
         if helper is None:
             helper = two_cores.Helper(deviation.sampled_distances,
-                                      (full, P, G, dec.owner, seed), None, parallel=False)
+                                      (full, P, G, dec.owner, seed), full, parallel=False)
         else:
             helper.submit(deviation.sampled_distances, P, G, dec.owner, seed)
         proj = closest(full.surface, P, dec.nearest_original(full.X))
@@ -250,5 +269,6 @@ def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict
         report.update(deviation.report(full, proj, helper.result()))
         return out, report
     finally:
-        if helper is not None:
+        if helper is not None and not keep_helper:
             helper.close()
+        s.helper = helper if keep_helper else None
