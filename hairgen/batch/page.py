@@ -73,12 +73,13 @@ def _e(text) -> str:
 
 
 def _links(record: dict) -> list[tuple[str, str]]:
-    """(label, file) of the asset's GLB, USD and OBJ, where it has them."""
+    """(label, file) of the asset's GLB, USD and OBJ, where it has them (a LOD chain's: LOD0's,
+    SPEC §4)."""
     out = []
     for label, suffixes in (("GLB", (".glb",)), ("USD", (".usda", ".usdc", ".usdz")),
                             ("OBJ", (".obj",))):
         for name in sorted(record["files"]):
-            if name.endswith(suffixes) and "_LOD" not in name:
+            if name.endswith(suffixes) and ("_LOD" not in name or "_LOD0." in name):
                 out.append((label, name))
                 break
     return out
