@@ -4,7 +4,6 @@
 
     flow.py          the flow chart: azimuth across, strand coordinate along, cut and pole,
                      packed by one scale and offset (`flow_layout`, `flow_extent`)
-    repair.py        fold repair of a chart: least motion, then Tutte's barycentric map
     tangents.py      strand tangents, root -> tip
     atlas.py         xatlas's charts of the undisplaced shell, computed in a child process
     atlas_worker.py  that child (`python -m hairgen.uv.atlas_worker`)
@@ -20,8 +19,9 @@ Conventions (both methods):
   tangent frame has one handedness over the whole asset.
 - `tangents` (V, 3) are unit, orthogonal to `normals`, and point along the strands root -> tip
   (see `tangents`), whatever the method: they come from the flow chart in both.
-- The final flip check stays whatever the repair did: a triangle it could not unfold is a
-  BuildError, never an overlapping UV.
+- Folds are repaired by `hairgen.chart` (least motion, then Tutte's barycentric map); the final
+  flip check stays whatever the repair did: a triangle it could not unfold is a BuildError,
+  never an overlapping UV.
 """
 
 from __future__ import annotations

@@ -18,9 +18,9 @@ import tempfile
 import numpy as np
 
 import hairgen
+from hairgen.chart import _Chart, _inside, _repair
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh, face_normals
-from hairgen.uv.repair import _Chart, _inside, _repair
 
 # The child process's module (run with `python -m`).
 WORKER = "hairgen.uv.atlas_worker"

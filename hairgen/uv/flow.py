@@ -15,13 +15,14 @@
   rectangle (the back spans half the azimuth), has one sensible placement, and xatlas's packer
   would rescale it by its own texel estimate, at many times the cost of this whole stage.
 - The pole is one vertex but a whole edge of the chart (s = 0, U in [0, 1]): each fan triangle
-  gets its own UV corner there, at the mean U of its other two corners. A decimated mesh may
+  gets its own UV corner there, at the mean U of its other two corners (`chart._flow_corners`,
+  the cut and the split pole). A decimated mesh may
   have no vertex at the crown: then the corner nearest the crown of the face round it stands in
   (`_pole_vertex`), with s = 0.
 
 A decimated vertex's (u, v) come from closest-point projection onto the full-resolution
 displaced mesh, which can fold thin triangles of the chart; `_repair_flow` unfolds them with
-`repair`, moving as few vertices as it can: never the mesh boundary, the cut and the pole's row
+`chart._repair`, moving as few vertices as it can: never the mesh boundary, the cut and the pole's row
 only as they follow their vertices. Everywhere else U = azimuth, V = 1 − s exactly.
 """
 
@@ -29,9 +30,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgen.chart import _Chart, _flow_corners, _inside, _repair
 from hairgen.mesh import CAP, Mesh
 from hairgen.surfaces import strand_coordinate
-from hairgen.uv.repair import _Chart, _inside, _repair
 
 # A vertex of the cap with v at or below this is the pole: its azimuth u means nothing.
 POLE_V = 1e-9
@@ -80,34 +81,6 @@ def _winding_faces(faces: np.ndarray, u: np.ndarray, on_cap: np.ndarray) -> np.n
         d = fu[:, b] - fu[:, a]
         turn += d - np.rint(d)
     return np.flatnonzero((np.abs(turn) > 0.5) & on_cap[faces].all(axis=1))
-
-
-def _flow_corners(faces: np.ndarray, u: np.ndarray, s: np.ndarray, pole: int):
-    """Per-vertex chart (u (V,) azimuth, s (V,) strand coordinate) -> per-corner U, s (F, 3),
-    wrapped (F, 3) bool and around (F,) bool: the cut along u = 0 and the split pole of SPEC §5.
-
-    A face across the meridian has corners near u = 1 and near u = 0: those near 0 belong at
-    U = 1 in this face (wrapped). The pole is a point of the surface but a whole edge (s = 0,
-    U in [0, 1]) of the chart: each fan triangle gets its own pole corner, at the mean U of its
-    other corners. A face whose corners still spread over more than half a turn goes round the
-    crown (around): no straight-edged chart triangle holds it.
-    """
-    is_pole = faces == pole
-    # Pole corners have no azimuth: NaN keeps them out of the span (fmax/fmin skip NaN, and a
-    # comparison with NaN is False).
-    fu = np.where(is_pole, np.nan, u[faces])
-    c0, c1, c2 = fu[:, 0], fu[:, 1], fu[:, 2]  # (elementwise: reductions over 3 are slow)
-    span = np.fmax(np.fmax(c0, c1), c2) - np.fmin(np.fmin(c0, c1), c2)
-    wrapped = (span > 0.5)[:, None] & (fu < 0.5)
-    U = fu + wrapped
-    rows = np.flatnonzero(is_pole[:, 0] | is_pole[:, 1] | is_pole[:, 2])
-    if len(rows):
-        sub = U[rows]
-        mean = np.nanmean(np.where(np.isnan(sub).all(axis=1, keepdims=True), 0.5, sub), axis=1)
-        U[rows] = np.where(np.isnan(sub), mean[:, None], sub)
-    c0, c1, c2 = U[:, 0], U[:, 1], U[:, 2]
-    around = np.maximum(np.maximum(c0, c1), c2) - np.minimum(np.minimum(c0, c1), c2) > 0.5
-    return U, s[faces], wrapped, around
 
 
 def _flow_chart(mesh: Mesh, shape) -> _FlowChart:

@@ -1,4 +1,7 @@
-"""Fold repair of a 2-D chart (SPEC §5: charts do not overlap).
+"""Charts of the shell's (u, v) and their folds (SPEC §5: charts do not overlap).
+
+`_flow_corners` lays a mesh's per-vertex (azimuth, strand coordinate) out per face corner as the
+flow chart does: cut along the u = 0 meridian, the pole split into one corner per face.
 
 A decimated vertex's (u, v) come from closest-point projection onto the full-resolution
 displaced mesh: where the displacement is steep a thin triangle can come out folded in (u, v),
@@ -8,8 +11,8 @@ the chart's vertices -- never the outline: the mesh boundary, or a chart's outli
 stays where it is -- by the least motion that unfolds every triangle (`_project`), falling back
 to re-deriving a growing region from its ring by Tutte's barycentric map (`_Tutte`). Its counts
 go to the report's `repair`: how many triangles came folded, how many vertices moved and how
-far at most. The chart itself is the caller's (`flow._repair_flow`, `atlas._repair_uv`), given
-as a `_Chart`; the caller's final flip check stays the judge.
+far at most. The chart itself is the caller's (`uv.flow._repair_flow`, `uv.atlas._repair_uv`),
+given as a `_Chart`; the caller's final flip check stays the judge.
 """
 
 from __future__ import annotations
@@ -25,6 +28,34 @@ _DEGENERATE = 1e-12
 # progress after which `_project` gives up.
 _RELAX_ROUNDS = 12
 _PROJECT_PATIENCE = 30
+
+
+def _flow_corners(faces: np.ndarray, u: np.ndarray, s: np.ndarray, pole: int):
+    """Per-vertex chart (u (V,) azimuth, s (V,) strand coordinate) -> per-corner U, s (F, 3),
+    wrapped (F, 3) bool and around (F,) bool: the cut along u = 0 and the split pole of SPEC §5.
+
+    A face across the meridian has corners near u = 1 and near u = 0: those near 0 belong at
+    U = 1 in this face (wrapped). The pole is a point of the surface but a whole edge (s = 0,
+    U in [0, 1]) of the chart: each fan triangle gets its own pole corner, at the mean U of its
+    other corners. A face whose corners still spread over more than half a turn goes round the
+    crown (around): no straight-edged chart triangle holds it.
+    """
+    is_pole = faces == pole
+    # Pole corners have no azimuth: NaN keeps them out of the span (fmax/fmin skip NaN, and a
+    # comparison with NaN is False).
+    fu = np.where(is_pole, np.nan, u[faces])
+    c0, c1, c2 = fu[:, 0], fu[:, 1], fu[:, 2]  # (elementwise: reductions over 3 are slow)
+    span = np.fmax(np.fmax(c0, c1), c2) - np.fmin(np.fmin(c0, c1), c2)
+    wrapped = (span > 0.5)[:, None] & (fu < 0.5)
+    U = fu + wrapped
+    rows = np.flatnonzero(is_pole[:, 0] | is_pole[:, 1] | is_pole[:, 2])
+    if len(rows):
+        sub = U[rows]
+        mean = np.nanmean(np.where(np.isnan(sub).all(axis=1, keepdims=True), 0.5, sub), axis=1)
+        U[rows] = np.where(np.isnan(sub), mean[:, None], sub)
+    c0, c1, c2 = U[:, 0], U[:, 1], U[:, 2]
+    around = np.maximum(np.maximum(c0, c1), c2) - np.minimum(np.minimum(c0, c1), c2) > 0.5
+    return U, s[faces], wrapped, around
 
 
 class _Chart:
@@ -44,11 +75,16 @@ class _Chart:
         """(k,) bool: faces[rows] (all faces if None) flipped, degenerate or not chartable."""
         if rows is None:
             rows = np.arange(len(self.faces))
-        p, invalid = self.corners(xy, rows)
-        a2, big = _area2_and_span(p)
-        # degenerate: the sine of its smallest angle is at rounding level (a packing's scale
-        # and offset could turn it over)
-        return invalid | (a2 <= _DEGENERATE * big)
+        return _folded(*self.corners(xy, rows))
+
+
+def _folded(p: np.ndarray, invalid: np.ndarray) -> np.ndarray:
+    """(k,) bool: triangles p (k, 3, 2) clockwise or degenerate, or `invalid` (k,) (no straight
+    triangle holds them)."""
+    a2, big = _area2_and_span(p)
+    # degenerate: the sine of its smallest angle is at rounding level (a packing's scale and
+    # offset could turn it over)
+    return invalid | (a2 <= _DEGENERATE * big)
 
 
 def _area2_and_span(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
