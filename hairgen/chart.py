@@ -1,18 +1,18 @@
 """Charts of the shell's (u, v) and their folds (SPEC §5: charts do not overlap).
 
 `_flow_corners` lays a mesh's per-vertex (azimuth, strand coordinate) out per face corner as the
-flow chart does: cut along the u = 0 meridian, the pole split into one corner per face.
+flow chart does: cut along the u = 0 meridian, the pole split into one corner per face. Both
+the decimation, which hands on (u, v) that do not fold in that plane (`decimate.transfer`), and
+the flow chart (`uv.flow`), which asserts it, read the plane through it.
 
-A decimated vertex's (u, v) come from closest-point projection onto the full-resolution
-displaced mesh: where the displacement is steep a thin triangle can come out folded in (u, v),
-and round the crown a thin triangle spanning a wide angle of azimuth folds in the (U, s) chart
-although it does not on the surface; xatlas can leave a flipped triangle too. `_repair` moves
-the chart's vertices -- never the outline: the mesh boundary, or a chart's outline in an atlas,
-stays where it is -- by the least motion that unfolds every triangle (`_project`), falling back
-to re-deriving a growing region from its ring by Tutte's barycentric map (`_Tutte`). Its counts
-go to the report's `repair`: how many triangles came folded, how many vertices moved and how
-far at most. The chart itself is the caller's (`uv.flow._repair_flow`, `uv.atlas._repair_uv`),
-given as a `_Chart`; the caller's final flip check stays the judge.
+`_repair` unfolds a chart: it moves the chart's vertices -- never the outline: the mesh
+boundary, or a chart's outline in an atlas, stays where it is -- by the least motion that
+unfolds every triangle (`_project`), falling back to re-deriving a growing region from its ring
+by Tutte's barycentric map (`_Tutte`). Its counts go to the stage's report: how many triangles
+came folded, how many vertices moved and how far at most. The chart itself is the caller's
+(`decimate.transfer.unfold`: the transferred (u, v) in the flow chart's plane;
+`uv.atlas._repair_uv`: xatlas's output), given as a `_Chart`; the caller's final check stays
+the judge.
 """
 
 from __future__ import annotations

@@ -146,7 +146,7 @@ def _build(cfg, out: Path, timer: "_Timer", worker, started: float) -> Result:
             # UV and the exports.
             geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng)
             preview.submit(geometry)
-            return decimate.finish(simplified, rng)
+            return decimate.finish(simplified, cfg.shape, rng)
 
         mesh, decimate_report = timer.run("decimate", decimate_stage, mesh,
                                           stage_rng(seed, "decimate"))

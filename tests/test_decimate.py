@@ -2,6 +2,7 @@
 reports an honest deviation and carries part/u/v to the decimated vertices."""
 
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,16 +10,23 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hairgen import decimate as dec
-from hairgen import surfaces
-from hairgen.config import Decimate
-from hairgen.decimate import libraries, two_cores
+from hairgen import surfaces, uv
+from hairgen.config import Decimate, load_config
+from hairgen.decimate import crown, libraries, transfer, two_cores
 from hairgen.decimate.boundary import require_boundary_kept
 from hairgen.decimate.crown import thin_crown
 from hairgen.decimate.meshes import Decimated, Full, boundary_loop, prepare
 from hairgen.errors import BuildError
 from hairgen.mesh import BACK, CAP, Mesh, edges_with_counts, face_normals, is_disk, topology
+from hairgen.pipeline import stage_rng
+from hairgen.uv import flow_extent
 from tests.conftest import WAVY, small_config, surface_samples, welded
+from tests.test_uv import (assert_one_clean_chart, bad_transfer, corners_off_the_layout,
+                           folded_in_parameters, max_coverage, outline_vertices, ring_of,
+                           signed_areas, winding_faces)
+from tests.test_uv import build as uv_test_mesh
 
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 METHODS = ["fast-simplification", "pymeshlab"]
 FLAT = {"alpha": 0.0}
 SHAPES = {
@@ -31,6 +39,7 @@ SHAPES = {
 
 
 SEAM = {"blend": 0.05}  # pinned: the meshes below do not follow changes of the defaults
+SHAPE = small_config().shape  # the shape of every mesh below (R 0.1 m, H 0.3 m)
 
 
 @lru_cache(maxsize=None)
@@ -43,7 +52,7 @@ def full_mesh(shape: str) -> Mesh:
 def decimated(shape: str, method: str, target: int | None = None, ratio: float | None = None,
               seed: int = 0):
     cfg = Decimate(method=method, target_faces=target, ratio=ratio)
-    return dec.decimate(full_mesh(shape), cfg, np.random.default_rng(seed))
+    return dec.decimate(full_mesh(shape), cfg, SHAPE, np.random.default_rng(seed))
 
 
 def boundary_vertices(mesh: Mesh) -> np.ndarray:
@@ -145,7 +154,7 @@ def test_ratio_is_a_fraction_of_the_welded_faces():
 
 def test_a_budget_above_the_full_mesh_returns_it_unchanged():
     full = full_mesh("wavy")
-    out, report = dec.decimate(full, Decimate(target_faces=len(full.faces) + 10),
+    out, report = dec.decimate(full, Decimate(target_faces=len(full.faces) + 10), SHAPE,
                                np.random.default_rng(0))
     assert np.array_equal(out.vertices, full.vertices) and np.array_equal(out.faces, full.faces)
     assert np.array_equal(out.u, full.u) and report["deviation_max_m"] == 0.0
@@ -153,8 +162,10 @@ def test_a_budget_above_the_full_mesh_returns_it_unchanged():
 
 
 def test_same_input_and_seed_give_the_same_mesh():
-    a, ra = dec.decimate(full_mesh("wavy"), Decimate(target_faces=700), np.random.default_rng(5))
-    b, rb = dec.decimate(full_mesh("wavy"), Decimate(target_faces=700), np.random.default_rng(5))
+    a, ra = dec.decimate(full_mesh("wavy"), Decimate(target_faces=700), SHAPE,
+                         np.random.default_rng(5))
+    b, rb = dec.decimate(full_mesh("wavy"), Decimate(target_faces=700), SHAPE,
+                         np.random.default_rng(5))
     for field in ("vertices", "faces", "normals", "part", "u", "v"):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field
     assert ra == rb
@@ -171,13 +182,13 @@ def test_simplify_gives_the_final_geometry_and_finish_the_rest(monkeypatch, two_
     geometry, simplified = dec.simplify(full, cfg, rng)
     assert (simplified.helper is not None and simplified.helper.child is not None) == (
         two_cores_from == 1000)
-    out, report = dec.finish(simplified, rng)
+    out, report = dec.finish(simplified, SHAPE, rng)
     for field in ("vertices", "faces", "normals"):
         assert np.array_equal(getattr(geometry, field), getattr(out, field)), field
     assert geometry.part is None and out.part is not None
     if simplified.helper is not None:
         assert not simplified.helper.child.is_alive()  # finish closed it
-    same, same_report = dec.decimate(full, cfg, np.random.default_rng(5))
+    same, same_report = dec.decimate(full, cfg, SHAPE, np.random.default_rng(5))
     for field in ("vertices", "faces", "normals", "part", "u", "v"):
         assert np.array_equal(getattr(out, field), getattr(same, field)), field
     assert report == same_report
@@ -198,7 +209,7 @@ def test_any_small_grid_stays_a_disk(segments, cap_rings, back_rings, fraction, 
                        displacement={**WAVY, "alpha": alpha}, seam=SEAM)
     full = welded(cfg)[0]
     target = max(100, round(fraction * len(full.faces)))
-    out, report = dec.decimate(full, Decimate(method=method, target_faces=target),
+    out, report = dec.decimate(full, Decimate(method=method, target_faces=target), SHAPE,
                                np.random.default_rng(1))
     assert is_disk(topology(out))
     assert report["boundary_drift_m"] == 0.0
@@ -264,7 +275,7 @@ def plane(n: int = 40) -> Mesh:
 @pytest.mark.parametrize("method", METHODS)
 def test_a_plane_decimates_with_no_deviation(method):
     full = plane()
-    out, report = dec.decimate(full, Decimate(method=method, target_faces=300),
+    out, report = dec.decimate(full, Decimate(method=method, target_faces=300), SHAPE,
                                np.random.default_rng(0))
     assert is_disk(topology(out))
     assert abs(len(out.faces) - 300) <= 6
@@ -401,7 +412,7 @@ def test_folds_fast_simplification_makes_are_undone():
     mended = libraries.fast_simplification_pass(prep, 100)
     assert mended.undone > 0
     assert is_disk(topology(Mesh(vertices=mended.points, faces=mended.faces)))
-    out, report = dec.decimate(full, Decimate(target_faces=100), np.random.default_rng(0))
+    out, report = dec.decimate(full, Decimate(target_faces=100), SHAPE, np.random.default_rng(0))
     assert is_disk(topology(out))
 
 
@@ -438,7 +449,7 @@ def test_a_mesh_that_is_not_a_disk_is_refused():
     remap[used] = np.arange(len(used))
     holed = Mesh(vertices=full.vertices[used], faces=remap[hole])
     with pytest.raises(BuildError, match="boundary"):
-        dec.decimate(holed, Decimate(target_faces=500), np.random.default_rng(0))
+        dec.decimate(holed, Decimate(target_faces=500), SHAPE, np.random.default_rng(0))
 
 
 # --- two cores ---------------------------------------------------------------------------------
@@ -475,12 +486,12 @@ def test_decimate_uses_two_cores_for_big_meshes(monkeypatch):
     monkeypatch.setattr(two_cores, "decimate_in_parts", lambda *a: calls.append(1) or in_parts(*a))
     monkeypatch.setattr(two_cores, "FROM_FACES", 1000)
     full = full_mesh("wavy")
-    out, report = dec.decimate(full, Decimate(target_faces=600), np.random.default_rng(0))
+    out, report = dec.decimate(full, Decimate(target_faces=600), SHAPE, np.random.default_rng(0))
     assert len(calls) == 1
     assert is_disk(topology(out)) and abs(len(out.faces) - 600) <= 12
     assert report["boundary_drift_m"] == 0.0
     monkeypatch.setattr(two_cores, "FROM_FACES", 10**9)
-    alone, _ = dec.decimate(full, Decimate(target_faces=600), np.random.default_rng(0))
+    alone, _ = dec.decimate(full, Decimate(target_faces=600), SHAPE, np.random.default_rng(0))
     assert len(calls) == 1
     assert abs(len(alone.faces) - len(out.faces)) <= 12
 
@@ -510,7 +521,7 @@ def test_pymeshlab_is_immune_to_parameters_left_by_an_earlier_call():
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.array(full.vertices),
                                face_matrix=full.faces.astype(np.int32)))
     ms.meshing_decimation_quadric_edge_collapse(targetfacenum=400, qualitythr=0.0)
-    out, _ = dec.decimate(full, Decimate(method="pymeshlab", target_faces=400),
+    out, _ = dec.decimate(full, Decimate(method="pymeshlab", target_faces=400), SHAPE,
                           np.random.default_rng(0))
     assert abs(len(out.faces) - 400) <= 8
 
@@ -531,25 +542,38 @@ def test_the_pole_stays_a_vertex(method, shape):
     assert report["pole"] in ("kept", "moved", "inserted")
 
 
+# A shell whose pole's cluster ends 11 mm from the pole, decimated to 2000 faces.
+POLE_AWAY = small_config(seed=5, sampling={"segments": 64, "cap_rings": 16, "back_rings": 32},
+                         seam={"blend": 0.15},
+                         displacement={"alpha": 0.02, "waves": [{"freq": 4.5, "amp": 0.2}],
+                                       "locks": [{"freq": 12, "amp": 0.1},
+                                                 {"freq": 40, "amp": 0.02}],
+                                       "sway": [{"freq": 1.5, "amp": 0.03}],
+                                       "noise": {"amp": 0.1, "freq": 5.0, "octaves": 3}},
+                         uv={"method": "flow", "resolution": 512, "padding": 4})
+
+
 def test_a_pole_decimation_moved_away_is_put_back_and_flow_uvs_unwrap():
     """Here the pole's cluster ends 11 mm from the pole and moving it back would turn its faces:
     the pole is inserted into the edge it lies on, and the flow chart (cut at the pole) works."""
-    from hairgen import uv
-
-    cfg = small_config(seed=5, sampling={"segments": 64, "cap_rings": 16, "back_rings": 32},
-                       seam={"blend": 0.15},
-                       displacement={"alpha": 0.02, "waves": [{"freq": 4.5, "amp": 0.2}],
-                                     "locks": [{"freq": 12, "amp": 0.1},
-                                               {"freq": 40, "amp": 0.02}],
-                                     "sway": [{"freq": 1.5, "amp": 0.03}],
-                                     "noise": {"amp": 0.1, "freq": 5.0, "octaves": 3}},
-                       uv={"method": "flow", "resolution": 512, "padding": 4})
+    cfg = POLE_AWAY
     full = welded(cfg)[0]
-    out, report = dec.decimate(full, Decimate(target_faces=2000), np.random.default_rng(0))
+    out, report = dec.decimate(full, Decimate(target_faces=2000), SHAPE, np.random.default_rng(0))
     assert report["pole"] in ("moved", "inserted")
     assert is_disk(topology(out)) and abs(len(out.faces) - 2000) <= 40
     assert ((out.part == CAP) & (out.v == 0)).sum() == 1
     uv.unwrap(out, cfg.uv, cfg.shape)
+
+
+def test_a_pole_that_cannot_be_put_back_is_a_build_error(monkeypatch):
+    """Where the pole's cluster ends off the pole and neither moving it back nor inserting the
+    pole will do (here both refused outright), decimation fails: it never hands on a mesh with
+    no vertex at the crown."""
+    full = welded(POLE_AWAY)[0]
+    monkeypatch.setattr(crown, "turns_fine", lambda *args: False)
+    monkeypatch.setattr(crown, "normals_fine", lambda *args: False)
+    with pytest.raises(BuildError, match="no vertex is left at the pole"):
+        dec.decimate(full, Decimate(target_faces=2000), SHAPE, np.random.default_rng(0))
 
 
 def test_a_point_no_original_vertex_merged_into_still_gets_its_surface_parameters():
@@ -560,7 +584,7 @@ def test_a_point_no_original_vertex_merged_into_still_gets_its_surface_parameter
     cfg = small_config(sampling={"segments": 48, "cap_rings": 12, "back_rings": 20},
                        displacement={**WAVY, "alpha": 0.05}, seam=SEAM)
     full = welded(cfg)[0]
-    out, report = dec.decimate(full, Decimate(method="pymeshlab", target_faces=206),
+    out, report = dec.decimate(full, Decimate(method="pymeshlab", target_faces=206), SHAPE,
                                np.random.default_rng(1))
     assert is_disk(topology(out)) and abs(len(out.faces) - 206) <= 4
     assert np.all(np.isin(out.part, (CAP, BACK))) and np.all((out.v >= 0) & (out.v <= 1))
@@ -568,3 +592,155 @@ def test_a_point_no_original_vertex_merged_into_still_gets_its_surface_parameter
     # full mesh from its own base points (as on the other shells).
     reach = np.linalg.norm(on_base(full) - full.vertices, axis=1).max()
     assert np.linalg.norm(on_base(out) - out.vertices, axis=1).max() <= 1.5 * reach
+
+
+# --- the transferred (u, v) unfolded ----------------------------------------------------------
+
+
+def chart_plane(mesh, shape) -> np.ndarray:
+    """(V, 2) metres: each vertex's place in the flow chart's plane before packing, x = W·u,
+    y = −L·s (SPEC §5)."""
+    width, length = flow_extent(shape)
+    s = surfaces.strand_coordinate(mesh.part, mesh.v, shape.radius, shape.height)
+    return np.column_stack([width * mesh.u, -length * s])
+
+
+def folds_in_the_chart_plane(mesh, shape) -> int:
+    """Faces that fold in the flow chart's plane, counted here from the mesh's own (u, v): off
+    the pole, the short-way steps of u round a face must add up to no turn (else it winds round
+    the crown) and the face must run counter-clockwise in (x, y) = (W·u, −L·s); at the pole,
+    the face's other two corners must follow in increasing u, taken the short way."""
+    width, length = flow_extent(shape)
+    s = surfaces.strand_coordinate(mesh.part, mesh.v, shape.radius, shape.height)
+    (pole,) = np.flatnonzero((mesh.part == CAP) & (mesh.v == 0))
+    f = mesh.faces
+    at_pole = np.any(f == pole, axis=1)
+    # each face turned so that a pole corner comes first
+    first = np.argmax(f == pole, axis=1)
+    f = np.take_along_axis(f, (first[:, None] + np.arange(3)) % 3, axis=1)
+    du = mesh.u[f[:, [1, 2, 0]]] - mesh.u[f]
+    du -= np.rint(du)
+    ds = s[f[:, [1, 2, 0]]] - s[f]
+    x1, x2 = width * du[:, 0], width * (du[:, 0] + du[:, 1])
+    y1, y2 = -length * ds[:, 0], -length * (ds[:, 0] + ds[:, 1])
+    turn = np.abs(du.sum(axis=1)) > 0.5
+    folded = np.where(at_pole, du[:, 1] <= 0, turn | (x1 * y2 - x2 * y1 <= 0))
+    return int(np.count_nonzero(folded))
+
+
+# The shipped looks at small sampling and seeds of each whose transferred (u, v) fold.
+SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64",
+         "decimate.target_faces=3000"]
+
+
+@pytest.mark.parametrize("look", ["default", "paper-figure3", "tight-curls", "gentle-wave"])
+def test_decimated_parameters_never_fold(look):
+    """Over the shipped looks and a few seeds at small sampling, most of which fold a few thin
+    triangles in the transfer, decimation hands on one vertex at the crown -- at the full mesh's
+    pole, with u = v = 0 -- and (u, v) that fold no face in the flow chart's plane (counted
+    independently of hairgen's chart), as its report says."""
+    unfolded = 0
+    for seed in (2, 3, 8):
+        cfg = load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL])
+        full = welded(cfg)[0]
+        out, report = dec.decimate(full, cfg.decimate, cfg.shape, stage_rng(seed, "decimate"))
+        at = (out.part == CAP) & (out.v == 0)
+        assert at.sum() == 1 and out.u[at][0] == 0
+        pole = full.vertices[(full.part == CAP) & (full.v == 0)][0]
+        assert np.array_equal(out.vertices[at][0], pole)
+        assert folds_in_the_chart_plane(out, cfg.shape) == 0
+        assert report["unfold"]["unresolved"] == 0
+        unfolded += report["unfold"]["folded_faces"] > 0
+    assert unfolded  # the sweep does meet folds of the transfer
+
+
+def unfolded_mesh(mesh, shape):
+    """The mesh with its (part, u, v) put through `transfer.unfold`, and the unfold's report."""
+    (pole,) = np.flatnonzero((mesh.part == CAP) & (mesh.v == 0))
+    part, u, v, report = transfer.unfold(mesh.vertices, mesh.faces, mesh.part.copy(),
+                                         mesh.u.copy(), mesh.v.copy(), int(pole), shape)
+    return mesh.replace(part=part, u=u, v=v), report
+
+
+@pytest.mark.parametrize("kind", ["swapped", "past its neighbour", "rings down"])
+def test_the_unfold_repairs_a_bad_transfer(kind):
+    """A few vertices with spoilt (u, v) fold their triangles in the flow chart's plane; the
+    unfold moves them (and only what it must round them) until nothing is folded: the flow chart
+    is one chart, every triangle counter-clockwise, no point covered twice, the outline where it
+    was, and at every vertex U = azimuth, V = 1 − strand coordinate exactly; every vertex it left
+    alone keeps its parameters, and the report counts it all."""
+    cfg, mesh = uv_test_mesh()
+    clean, _ = uv.unwrap(mesh, cfg.uv, cfg.shape)
+    u, v, touched = bad_transfer(mesh, kind)
+    spoilt = mesh.replace(u=u, v=v)
+    folded = folded_in_parameters(spoilt, cfg)
+    assert folded >= 1  # the case is honest: the transferred parameters do fold
+    assert folds_in_the_chart_plane(spoilt, cfg.shape) == folded
+    fixed, report = unfolded_mesh(spoilt, cfg.shape)
+    assert folds_in_the_chart_plane(fixed, cfg.shape) == 0
+    out, uv_report = uv.unwrap(fixed, cfg.uv, cfg.shape)
+    assert_one_clean_chart(out, uv_report, cfg)
+    assert report["folded_faces"] == folded and report["unresolved"] == 0
+    if kind == "rings down":  # the least motion alone cannot unfold it
+        assert report["relax_rounds"] >= 1
+    # what moved, in the chart's plane: near the spoilt vertices only, counted and measured as
+    # reported; the rest keep their (part, v), and u but for its reading back (x/W)
+    width = flow_extent(cfg.shape)[0]
+    d = chart_plane(fixed, cfg.shape) - chart_plane(spoilt, cfg.shape)
+    d[:, 0] -= width * np.rint(d[:, 0] / width)
+    step = np.hypot(d[:, 0], d[:, 1])
+    moved = step > 1e-12
+    assert moved[touched].any()
+    assert not (moved & ~ring_of(spoilt, touched, 2)).any()
+    assert moved.sum() == report["vertices_moved"]
+    assert step.max() == pytest.approx(report["max_move_m"], abs=1e-9)
+    assert np.array_equal(fixed.part[~moved], spoilt.part[~moved])
+    assert np.array_equal(fixed.v[~moved], spoilt.v[~moved])
+    np.testing.assert_allclose(fixed.u[~moved], spoilt.u[~moved], rtol=0, atol=1e-15)
+    assert not corners_off_the_layout(fixed, out, uv_report, cfg).any()
+    # the chart's outline (the mesh boundary, the cut, the pole's row) is the clean one's
+    assert np.array_equal(out.uv_faces, clean.uv_faces)
+    outline = outline_vertices(out.uv_faces)
+    assert np.array_equal(out.uv[outline], clean.uv[outline])
+
+
+def test_the_unfold_rederives_azimuths_winding_round_the_crown():
+    """A face off the pole whose corners' azimuths wind round the crown is no chart triangle.
+    The unfold re-derives such azimuths from the neighbours' where it can; where it cannot, its
+    report says so and the flow chart refuses the mesh -- never an overlapping UV."""
+    cfg, mesh = uv_test_mesh(displacement={"alpha": 0.0})
+    outcomes = set()
+    for face in winding_faces(mesh, cfg):
+        for spread in ([0.1, 0.43, 0.76], [0.76, 0.43, 0.1]):
+            u = mesh.u.copy()
+            u[mesh.faces[face]] = spread
+            fixed, report = unfolded_mesh(mesh.replace(u=u), cfg.shape)
+            assert report["folded_faces"] >= 1
+            if report["unresolved"]:
+                with pytest.raises(BuildError, match="triangles of the flow chart fold"):
+                    uv.unwrap(fixed, cfg.uv, cfg.shape)
+                outcomes.add("refused")
+                continue
+            assert folds_in_the_chart_plane(fixed, cfg.shape) == 0
+            out, uv_report = uv.unwrap(fixed, cfg.uv, cfg.shape)
+            assert uv_report["flipped_faces"] == 0
+            assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
+            if "repaired" not in outcomes:  # (the lattice count is slow; once is enough)
+                assert max_coverage(out.uv, out.uv_faces)[0] == 1
+            outcomes.add("repaired")
+    assert "repaired" in outcomes
+
+
+@pytest.mark.parametrize("radius, height", [(0.1, 0.3), (0.1, 0.22), (0.07, 0.5)])
+def test_a_strand_coordinate_reads_back(radius, height):
+    """The unfold hands on (part, v) for a moved vertex's strand coordinate s: the side of the
+    joint s lies on (the joint itself CAP, v = 1) and a v whose strand coordinate is s to
+    within two ulps."""
+    shape = small_config(shape={"radius": radius, "height": height}).shape
+    joint = surfaces.strand_coordinate(np.array([CAP]), np.ones(1), radius, height)[0]
+    s = np.concatenate([np.random.default_rng(7).random(20000), [0.0, joint, 1.0]])
+    part, v = transfer._from_strand(s, shape)
+    back = surfaces.strand_coordinate(part, v, radius, height)
+    assert np.all(np.abs(back - s) <= 2 * np.spacing(s))
+    assert np.array_equal(part == CAP, s <= joint)
+    assert v[-3] == 0.0 and v[-2:] == pytest.approx([1.0, 1.0], abs=1e-15)

@@ -48,7 +48,7 @@ def test_no_slivers_after_any_stage(look, method, target):
     cfg = config(look)
     full = welded(cfg)[0]
     assert area_ratio(full.vertices, full.faces) > MIN_AREA_RATIO, "weld"
-    out, _ = decimate.decimate(full, Decimate(method=method, target_faces=target),
+    out, _ = decimate.decimate(full, Decimate(method=method, target_faces=target), cfg.shape,
                                np.random.default_rng(0))
     assert area_ratio(out.vertices, out.faces) > MIN_AREA_RATIO, "decimate"
     unwrapped, _ = uv.unwrap(out, cfg.uv, cfg.shape)

@@ -21,7 +21,7 @@ from hairgen.config import UV, Config, load_config
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, is_disk, topology
 from hairgen.pipeline import stage_rng
-from hairgen.uv import atlas
+from hairgen.uv import atlas, flow_extent
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -422,8 +422,8 @@ def test_flow_cut_between_vertex_columns(smooth):
 
 def unrepaired_uv(mesh, cfg, report):
     """Per vertex, where the flow layout puts its own (u, strand coordinate): x = u_min +
-    (u_max − u_min)·u, y = tip_v + (root_v − tip_v)·(1 − s) — what every vertex the repair
-    left alone must have."""
+    (u_max − u_min)·u, y = tip_v + (root_v − tip_v)·(1 − s) — what every vertex must have, the
+    flow chart repairing nothing."""
     lay = report["layout"]
     x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * mesh.u
     y = lay["tip_v"] + (lay["root_v"] - lay["tip_v"]) * (1 - strand(mesh, cfg))
@@ -473,41 +473,18 @@ def bad_transfer(mesh, kind):
 
 
 @pytest.mark.parametrize("kind", ["swapped", "past its neighbour", "rings down"])
-def test_flow_repairs_a_bad_transfer(wavy, kind):
-    """A few vertices with spoilt (u, v) fold their triangles in the chart; the repair moves
-    them (and only what it must round them) until nothing is folded: one chart, every triangle
-    counter-clockwise, no point covered twice, the outline where it was; every vertex it left
-    alone keeps U = azimuth, V = 1 − strand coordinate exactly, and the report counts it all."""
-    cfg, mesh, clean, _ = wavy  # clean: the unspoilt mesh's unwrap
-    u, v, touched = bad_transfer(mesh, kind)
+def test_flow_refuses_parameters_that_fold(wavy, kind):
+    """The flow chart is the mesh's (u, v) as they are: a mesh whose (u, v) fold the chart's
+    triangles (two neighbours' (u, v) swapped, a vertex carried past its neighbour or rings
+    down) is refused, never an overlapping UV; decimation unfolds what its transfer folds
+    (test_decimate.py: test_the_unfold_repairs_a_bad_transfer)."""
+    cfg, mesh, _, _ = wavy
+    u, v, _ = bad_transfer(mesh, kind)
     spoilt = mesh.replace(u=u, v=v)
     folded = folded_in_parameters(spoilt, cfg)
-    assert folded >= 1  # the case is honest: the transferred parameters do fold
-    out, report = uv.unwrap(spoilt, cfg.uv, cfg.shape)
-    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-    assert chart_of_face(out.uv_faces, len(out.uv)).max() == 0
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    margin = cfg.uv.padding / cfg.uv.resolution
-    assert out.uv.min() >= margin - 1e-12 and out.uv.max() <= 1 - margin + 1e-12
-    repair = report["repair"]
-    assert report["flipped_faces"] == 0 and report["charts"] == 1
-    assert repair["folded_faces"] == folded and repair["unresolved"] == 0
-    if kind == "rings down":  # the least motion alone cannot unfold it
-        assert repair["relax_rounds"] >= 1
-    # what moved: near the spoilt vertices only, counted and measured as reported
-    table = vertex_uv(out)
-    off_cut = spoilt.u > 0
-    step = np.linalg.norm(table - unrepaired_uv(spoilt, cfg, report), axis=1)
-    moved = off_cut & (step > 1e-12)
-    assert moved[touched].any()
-    assert not (moved & ~ring_of(spoilt, touched, 2)).any()
-    assert moved.sum() == repair["vertices_moved"]
-    assert step[off_cut].max() * cfg.uv.resolution == pytest.approx(repair["max_move_texels"],
-                                                                     abs=1e-3)
-    # the chart's outline (the mesh boundary, the cut, the pole's row) is the clean one's
-    assert np.array_equal(out.uv_faces, clean.uv_faces)
-    outline = outline_vertices(out.uv_faces)
-    assert np.array_equal(out.uv[outline], clean.uv[outline])
+    assert folded >= 1  # the case is honest: the parameters do fold
+    with pytest.raises(BuildError, match=f"uv: {folded} triangles of the flow chart fold"):
+        uv.unwrap(spoilt, cfg.uv, cfg.shape)
 
 
 def crown_vertex(mesh):
@@ -536,86 +513,54 @@ def without_pole(mesh, lid, nearest=0):
                 normals=mesh.normals[1:], part=mesh.part[1:], u=mesh.u[1:], v=v)
 
 
-def test_flow_pole_moved_by_decimation(wavy):
-    """Decimation can leave the pole a hair off the crown with an arbitrary transferred u (seen:
-    v = 0.0003, u = 0.2). With no vertex at v = 0 the one nearest the crown is the pole: its u is
-    ignored, it gets one UV corner per face, and the pole tangent convention."""
+def test_flow_refuses_a_mesh_without_one_vertex_at_the_crown(wavy, smooth):
+    """The pole is one vertex at v = 0 exactly (SPEC §1): the weld makes it and decimation
+    keeps it (test_decimate.py: test_the_pole_stays_a_vertex). A mesh with the pole a hair off
+    the crown (v = 0.0003, u = 0.2), with the pole dropped and the crown inside one face, or
+    with two vertices at v = 0 is refused, whatever the method (the tangents use the chart)."""
     cfg, mesh, _, _ = wavy
     u, v = mesh.u.copy(), mesh.v.copy()
     u[0], v[0] = 0.2, 3e-4
-    out, report = uv.unwrap(mesh.replace(u=u, v=v), cfg.uv, cfg.shape)
-    assert report["charts"] == 1 and report["flipped_faces"] == 0
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    fan = np.flatnonzero(np.any(mesh.faces == 0, axis=1))
-    corner = np.argmax(mesh.faces[fan] == 0, axis=1)
-    assert len(np.unique(out.uv_faces[fan, corner])) == len(fan)
-    n = out.normals[0]
-    x = np.array([1.0, 0.0, 0.0]) - n[0] * n
-    assert out.tangents[0] == pytest.approx(x / np.linalg.norm(x), abs=1e-12)
-
-
-def test_flow_crown_without_a_pole_vertex(smooth):
-    """Decimation can remove the pole: the crown then lies inside one face, whose corners'
-    azimuths wind once round it. That face's corner nearest the crown becomes the pole (here
-    not the vertex of least v, which lies elsewhere), so the face fans out from it; the lid's
-    wide thin triangles fold in (u, s) though not on the surface, and are repaired."""
-    cfg, mesh, _, _ = smooth
-    s = cfg.sampling.segments
+    moved = mesh.replace(u=u, v=v)
+    cfg_s, round_mesh, _, _ = smooth
+    s = cfg_s.sampling.segments
     a, b = s // 3, 2 * s // 3
     lid = ([(0, j, j + 1) for j in range(1, a)] + [(a, j, j + 1) for j in range(a + 1, b)]
            + [(b, j, (j + 1) % s) for j in range(b + 1, s)] + [(0, a, b)])
-    crownless = without_pole(mesh, lid, nearest=1)
-    assert np.argmin(crownless.v[crownless.part == CAP]) == 1
-    out, report = uv.unwrap(crownless, cfg.uv, cfg.shape)
-    assert report["flipped_faces"] == 0 and report["charts"] == 1
-    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-    assert chart_of_face(out.uv_faces, len(out.uv)).max() == 0
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    repair = report["repair"]
-    assert repair["folded_faces"] >= 1 and repair["unresolved"] == 0
-    assert repair["crown_vertex_v"] == crownless.v[0]
-    # vertex 0, a corner of the face (0, a, b) round the crown, is the pole: a UV corner of its
-    # own in each of its faces, all on the roots' row
-    fan = np.flatnonzero(np.any(crownless.faces == 0, axis=1))
-    corner = np.argmax(crownless.faces[fan] == 0, axis=1)
-    pole_uv = out.uv_faces[fan, corner]
-    assert len(np.unique(pole_uv)) == len(fan)
-    assert out.uv[pole_uv, 1] == pytest.approx(report["layout"]["root_v"], abs=1e-12)
-    n = out.normals[0]
-    x = np.array([1.0, 0.0, 0.0]) - n[0] * n
-    assert out.tangents[0] == pytest.approx(x / np.linalg.norm(x), abs=1e-12)
+    crownless = without_pole(round_mesh, lid, nearest=1)
+    v = mesh.v.copy()
+    v[1] = 0.0
+    two = mesh.replace(v=v)
+    for bad, found in ((moved, 0), (crownless, 0), (two, 2)):
+        for method in ("flow", "xatlas"):
+            with pytest.raises(BuildError, match=f"one vertex at the crown .* the mesh has "
+                                                 f"{found}"):
+                uv.unwrap(bad, UV(method=method), cfg.shape)
 
 
-def test_flow_azimuths_winding_round_the_crown_are_repaired_or_refused(smooth):
-    """A face off the pole whose corners' azimuths wind round the crown is no chart triangle.
-    The repair re-derives such azimuths from the neighbours' where it can; where it cannot, a
-    BuildError -- never an overlapping UV."""
+def test_flow_refuses_azimuths_winding_round_the_crown(smooth):
+    """A face off the pole whose corners' azimuths wind round the crown is no chart triangle:
+    the mesh is refused, never an overlapping UV (decimation re-derives such azimuths where it
+    can: test_decimate.py: test_the_unfold_rederives_azimuths_winding_round_the_crown)."""
     cfg, mesh, _, _ = smooth
-    ring2 = np.flatnonzero(np.isclose(mesh.v, 2 / cfg.sampling.cap_rings) & (mesh.part == CAP))
-    faces = np.flatnonzero(np.isin(mesh.faces, ring2).any(axis=1)
-                           & ~np.any(mesh.faces == 0, axis=1))[:2]
-    outcomes = set()
-    for face in faces:
+    for face in winding_faces(mesh, cfg):
         for spread in ([0.1, 0.43, 0.76], [0.76, 0.43, 0.1]):
             u = mesh.u.copy()
             u[mesh.faces[face]] = spread
-            try:
-                out, report = uv.unwrap(mesh.replace(u=u), cfg.uv, cfg.shape)
-            except BuildError as exc:
-                assert "faces wrap around it" in str(exc)
-                outcomes.add("refused")
-                continue
-            assert report["repair"]["folded_faces"] >= 1 and report["flipped_faces"] == 0
-            assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-            if "repaired" not in outcomes:  # (the lattice count is slow; once is enough)
-                assert max_coverage(out.uv, out.uv_faces)[0] == 1
-            outcomes.add("repaired")
-    assert "repaired" in outcomes
+            with pytest.raises(BuildError, match=r"fold \([1-9]\d* of them round the crown\)"):
+                uv.unwrap(mesh.replace(u=u), cfg.uv, cfg.shape)
+
+
+def winding_faces(mesh, cfg):
+    """Two faces touching the cap's second ring, off the pole."""
+    ring2 = np.flatnonzero(np.isclose(mesh.v, 2 / cfg.sampling.cap_rings) & (mesh.part == CAP))
+    return np.flatnonzero(np.isin(mesh.faces, ring2).any(axis=1)
+                          & ~np.any(mesh.faces == 0, axis=1))[:2]
 
 
 # The shipped looks at small sampling, decimated by the real stage: strongly displaced shells
 # whose transferred (u, v) fold a few thin triangles for most seeds (round the crown above all),
-# as the 50k-face builds do.
+# as the 50k-face builds do, and decimation unfolds.
 SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64",
          "decimate.target_faces=3000"]
 
@@ -625,25 +570,42 @@ SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=
                                        ("tight-curls", 4)])
 def test_flow_on_decimated_shells(look, seed):
     """Every decimated disk gets one chart, every triangle counter-clockwise, no point covered
-    twice, in range with the padding; off the vertices the repair reports moved, U and V are
-    the azimuth and 1 − strand coordinate exactly."""
+    twice, in range with the padding; at every vertex but the crown's, U and V are the azimuth
+    and 1 − strand coordinate exactly: the chart repairs nothing, decimation unfolded what its
+    transfer folded (by a few texels)."""
     cfg = load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL])
     grid = surfaces.sample(cfg.shape, cfg.sampling)
     field = displace.displace(grid, cfg.displacement, stage_rng(seed, "displace"))
     mesh, _ = weld.weld(grid, field, cfg.seam)
-    mesh, _ = decimate.decimate(mesh, cfg.decimate, stage_rng(seed, "decimate"))
+    mesh, decimated = decimate.decimate(mesh, cfg.decimate, cfg.shape,
+                                        stage_rng(seed, "decimate"))
     out, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
+    assert_one_clean_chart(out, report, cfg)
+    assert report["padding_texels_min"] >= cfg.uv.padding - 1e-9
+    repair, unfolded = report["repair"], decimated["unfold"]
+    assert repair == {"folded_faces": 0, "vertices_moved": 0, "max_move_texels": 0.0,
+                      "relax_rounds": 0, "unresolved": 0}
+    assert unfolded["unresolved"] == 0
+    assert not corners_off_the_layout(mesh, out, report, cfg).any()
+    lay = report["layout"]
+    texels_per_m = (lay["u_max"] - lay["u_min"]) / flow_extent(cfg.shape)[0] * cfg.uv.resolution
+    assert unfolded["max_move_m"] * texels_per_m < 10  # a few texels, where the chart folded
+
+
+def assert_one_clean_chart(out, report, cfg):
+    """One chart, every triangle counter-clockwise, no point covered twice, in range with the
+    padding, and the report agreeing."""
     assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
     assert chart_of_face(out.uv_faces, len(out.uv)).max() == 0
     assert max_coverage(out.uv, out.uv_faces)[0] == 1
     margin = cfg.uv.padding / cfg.uv.resolution
     assert out.uv.min() >= margin - 1e-12 and out.uv.max() <= 1 - margin + 1e-12
     assert report["flipped_faces"] == 0 and report["charts"] == 1
-    assert report["padding_texels_min"] >= cfg.uv.padding - 1e-9
-    repair = report["repair"]
-    assert repair["unresolved"] == 0 and repair["faces_round_the_crown"] == 0
-    # every corner of an unmoved vertex is where the layout puts its (u, s), up to a period at
-    # the cut; the crown's vertex (its u means nothing) is left out
+
+
+def corners_off_the_layout(mesh, out, report, cfg):
+    """(F, 3) bool: UV corners not where the layout puts their vertex's own (u, s), up to a
+    period at the cut; the crown's vertex (its u means nothing) is never off."""
     lay = report["layout"]
     width = lay["u_max"] - lay["u_min"]
     expect = unrepaired_uv(mesh, cfg, report)[out.faces]
@@ -651,12 +613,8 @@ def test_flow_on_decimated_shells(look, seed):
     dx = got[..., 0] - expect[..., 0]
     dx -= width * np.rint(dx / width)
     off = np.hypot(dx, got[..., 1] - expect[..., 1]) > 1e-12
-    crown = crown_vertex(mesh)
-    moved = np.zeros(len(mesh.vertices), bool)
-    moved[out.faces[off]] = True
-    moved[crown] = False
-    assert moved.sum() == repair["vertices_moved"]
-    assert repair["max_move_texels"] < 10  # a few texels, where the chart folded
+    off[out.faces == crown_vertex(mesh)] = False
+    return off
 
 
 def test_atlas_repair_keeps_outlines(wavy):

@@ -10,10 +10,15 @@ the full-resolution surface. The stage, in order:
 - the boundary loop is thinned by collapses along itself, so that the vertices left on it are
   original ones, on the original polyline; where that falls short of the budget, another library
   pass takes the rest from the interior (`boundary`);
-- the pole stays a vertex (`crown`);
+- the pole stays a vertex, exactly at the crown (`crown`);
 - (part, u, v) are carried over from the closest points of the full-resolution surface
-  (`transfer`, `hairgen.closest`), the disk is checked, and the deviation is sampled
-  (`deviation`; on the helper's core, beside the transfer, where the mesh was split in two).
+  (`transfer`, `hairgen.closest`) and unfolded where they fold in the flow chart's plane
+  (`transfer.unfold`), the disk is checked, and the deviation is sampled (`deviation`; on the
+  helper's core, beside the transfer, where the mesh was split in two).
+
+What it hands on, and the UV stage asserts: one vertex at the crown, with v = 0 exactly (where
+the full mesh has a pole), and (u, v) that do not fold in the flow chart's plane (SPEC §5),
+unless the report's `unfold.unresolved` says otherwise.
 
 `simplify` makes the final geometry and `finish` does the rest, so that a caller can start work
 on the geometry (the pipeline: the preview render) in between; `decimate` is both in one call.
@@ -28,23 +33,26 @@ import numpy as np
 from hairgen.closest import closest
 from hairgen.decimate import deviation, two_cores
 from hairgen.decimate.boundary import boundary_report, coarsen_boundary, require_boundary_kept
-from hairgen.decimate.crown import keep_pole, thin_crown
+from hairgen.decimate.crown import crown_vertex, keep_pole, thin_crown
 from hairgen.decimate.libraries import fast_simplification_pass, pymeshlab_pass
 from hairgen.decimate.meshes import Decimated, Full, boundary_loop, prepare
 from hairgen.decimate.orientation import inverted
-from hairgen.decimate.transfer import surface_parameters
+from hairgen.decimate.transfer import surface_parameters, unfold
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh, is_disk, topology, vertex_normals
 
 # Above target by more than this after the boundary pass: a second library pass.
 _FACE_TOLERANCE = 0.01
 _MAX_PASSES = 4
+# The report's `unfold` where nothing was transferred (the full mesh's own (u, v) do not fold).
+_NOTHING_FOLDED = {"folded_faces": 0, "vertices_moved": 0, "max_move_m": 0.0, "relax_rounds": 0,
+                   "unresolved": 0}
 
 
-def decimate(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, dict]:
+def decimate(mesh: Mesh, cfg, shape, rng: np.random.Generator) -> tuple[Mesh, dict]:
     """`simplify` then `finish`, for a caller with nothing to start between them."""
     _, simplified = simplify(mesh, cfg, rng)
-    return finish(simplified, rng)
+    return finish(simplified, shape, rng)
 
 
 @dataclass
@@ -75,7 +83,7 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, Simplifie
     the boundary pass, and `finish` goes on drawing from it. Returns a Mesh of the result's
     vertices (V', 3) m, faces (F', 3) and smooth normals (what a preview renders; final), and the
     work in progress to hand to `finish`.
-    Raises BuildError if the method cannot keep the disk.
+    Raises BuildError if the method cannot keep the disk, or the pole a vertex.
     """
     if cfg.method not in ("fast-simplification", "pymeshlab"):
         raise BuildError(f"decimate: unknown method {cfg.method!r}")
@@ -90,7 +98,8 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator) -> tuple[Mesh, Simplifie
                       crown_vertices_removed=0,
                       boundary_vertices_removed=0, collapses_undone=0,
                       boundary_vertices=len(full.loop), boundary_vertices_full=len(full.loop),
-                      boundary_drift_m=0.0, boundary_chord_m=0.0, **deviation.unchanged(full))
+                      boundary_drift_m=0.0, boundary_chord_m=0.0, unfold=dict(_NOTHING_FOLDED),
+                      **deviation.unchanged(full))
         return out, Simplified(full, cfg.method, report, done=out)
 
     # Boundary vertices to remove afterwards: as many as a uniform density at the target would
@@ -154,20 +163,23 @@ def _to_budget(full: Full, dec: Decimated, target: int, boundary_budget: int, ru
     return dec, removed, passes
 
 
-def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict]:
-    """The rest of the stage after `simplify`: (part, u, v) carried over, the disk checked and
-    the deviation measured; the helper process closed.
+def finish(simplified: Simplified, shape, rng: np.random.Generator) -> tuple[Mesh, dict]:
+    """The rest of the stage after `simplify`: (part, u, v) carried over and unfolded, the disk
+    checked and the deviation measured; the helper process closed.
 
-    rng is the generator `simplify` drew from (the deviation samples come next in its stream).
+    shape is `config.Shape` (the flow chart's plane the (u, v) are unfolded in); rng the
+    generator `simplify` drew from (the deviation samples come next in its stream).
     Returns the decimated Mesh -- simplify's vertices (V', 3) m, faces (F', 3) and smooth
-    normals, part/u/v transferred from the full mesh (None where the input has none) -- and the
-    report: method, target_faces, faces, vertices, the deviation from the full-resolution
-    surface (deviation_max_m / _rms_m / _max_fraction / _rms_fraction: max and RMS of distances
-    sampled both ways, metres and fraction of the bounding-box diagonal, and each direction
-    apart), boundary_drift_m (farthest decimated boundary vertex from the original boundary
-    polyline), boundary_chord_m (farthest original boundary vertex from the decimated boundary
-    polyline) and what the work-arounds did (library_passes, pole, crown_vertices_removed,
-    boundary_vertices_removed, collapses_undone).
+    normals, part/u/v transferred from the full mesh and unfolded (None where the input has
+    none) -- and the report: method, target_faces, faces, vertices, the deviation from the
+    full-resolution surface (deviation_max_m / _rms_m / _max_fraction / _rms_fraction: max and
+    RMS of distances sampled both ways, metres and fraction of the bounding-box diagonal, and
+    each direction apart), boundary_drift_m (farthest decimated boundary vertex from the
+    original boundary polyline), boundary_chord_m (farthest original boundary vertex from the
+    decimated boundary polyline), what the work-arounds did (library_passes, pole,
+    crown_vertices_removed, boundary_vertices_removed, collapses_undone) and unfold: what
+    `transfer.unfold` found folded and did (folded_faces, vertices_moved, max_move_m,
+    relax_rounds, unresolved).
     Raises BuildError if the method could not keep the disk.
     """
     s = simplified
@@ -185,6 +197,9 @@ def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict
             helper.submit(deviation.sampled_distances, P, G, dec.owner, seed)
         proj = closest(full.surface, P, dec.nearest_original(full.X))
         part, u, v = surface_parameters(full, proj)
+        unfolded = dict(_NOTHING_FOLDED)
+        if part is not None:
+            part, u, v, unfolded = unfold(P, G, part, u, v, crown_vertex(dec, full), shape)
         inward = int(np.count_nonzero(inverted(P, G, dec.owner, full.reference_normals)))
         out = Mesh(vertices=P, faces=G, normals=s.normals, part=part, u=u, v=v)
         stats = topology(out)
@@ -201,6 +216,7 @@ def finish(simplified: Simplified, rng: np.random.Generator) -> tuple[Mesh, dict
                       boundary_vertices_removed=s.boundary_removed, collapses_undone=dec.undone,
                       boundary_vertices_full=len(full.loop))
         report.update(boundary_report(full, dec))
+        report["unfold"] = unfolded
         report.update(deviation.report(full, proj, helper.result()))
         return out, report
     finally:

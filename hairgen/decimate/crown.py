@@ -5,7 +5,8 @@ On the uniform (u, v) grid the rings near the pole are far finer around than bet
 fast-simplification refuses every collapse that leaves a triangle with an angle under ~2.6°
 (|cos| > 0.999): it would leave those needles at full resolution. `thin_crown` thins them
 beforehand, keeping original vertices. The pole is one vertex, where the flow UVs (SPEC §5) cut
-their chart: `keep_pole` gives the decimated mesh a vertex exactly there.
+their chart: `keep_pole` gives the decimated mesh a vertex exactly there (`crown_vertex`), to
+which the transfer gives the pole's parameters (`transfer.unfold`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from hairgen.closest import Surface, closest
 from hairgen.decimate.meshes import Decimated, Full, rows_where
 from hairgen.decimate.orientation import normals_fine, turns_fine
+from hairgen.errors import BuildError
 from hairgen.mesh import CAP, face_normals
 
 
@@ -178,7 +180,8 @@ def crown_estimate(full: Full) -> int:
 def keep_pole(dec: Decimated, full: Full) -> str:
     """Give the decimated mesh a vertex exactly at the pole, in place. Returns how: "kept"
     (a vertex is there), "moved" (the vertex standing for the pole was put back on it),
-    "inserted" (the face or edge the pole lies on was split at it), or "none".
+    "inserted" (the face or edge the pole lies on was split at it), or "none" (the full mesh
+    has no pole). Raises BuildError where it can do none of them.
 
     SPEC §1: the pole is one vertex; the flow UVs (SPEC §5) cut their chart at it, and a face
     around a pole the decimation moved can enclose the crown. Moving the vertex standing for
@@ -187,12 +190,9 @@ def keep_pole(dec: Decimated, full: Full) -> str:
     edge of it, into that edge) -- two or three faces more, each corner a point of the full
     surface.
     """
-    if full.part is None:
+    pole = _full_pole(full)
+    if pole is None:
         return "none"
-    pole = np.flatnonzero((full.part == CAP) & (full.v == 0))
-    if len(pole) != 1:
-        return "none"
-    pole = int(pole[0])
     at = full.X[pole]
     P, G = dec.points, dec.faces
     k = int(dec.owner[pole])
@@ -218,7 +218,8 @@ def keep_pole(dec: Decimated, full: Full) -> str:
         other = np.flatnonzero(np.any(G == a, axis=1) & np.any(G == b, axis=1))
         other = other[other != f]
         if len(other) != 1:
-            return "none"
+            raise BuildError("decimate: the pole lies on the mesh boundary, it cannot be put "
+                             "back (SPEC §1: the pole is one vertex, inside the shell)")
         g = G[int(other[0])]
         d = int(g[~np.isin(g, (a, b))][0])
         new_faces = np.array([[a, n, tri[j]], [n, b, tri[j]], [b, n, d], [n, a, d]])
@@ -226,7 +227,8 @@ def keep_pole(dec: Decimated, full: Full) -> str:
     grown = np.concatenate([P, at[None]])
     before = np.repeat(face_normals(P, G[old]), len(new_faces) // len(old), axis=0)
     if not normals_fine(before, face_normals(grown, new_faces), grown[new_faces].mean(axis=1)):
-        return "none"
+        raise BuildError("decimate: no vertex is left at the pole and inserting one would turn "
+                         "its faces (SPEC §1: the pole is one vertex)")
     keep = np.ones(len(G), bool)
     keep[old] = False
     dec.points = grown
@@ -235,3 +237,18 @@ def keep_pole(dec: Decimated, full: Full) -> str:
     dec.owner = dec.owner.copy()
     dec.owner[pole] = n
     return "inserted"
+
+
+def crown_vertex(dec: Decimated, full: Full) -> int | None:
+    """The decimated vertex standing for the pole (after `keep_pole`: exactly at it), None
+    where the full mesh has no pole."""
+    pole = _full_pole(full)
+    return None if pole is None else int(dec.owner[pole])
+
+
+def _full_pole(full: Full) -> int | None:
+    """The full mesh's pole (SPEC §1: its one cap vertex at v = 0), None where it has none."""
+    if full.part is None:
+        return None
+    pole = np.flatnonzero((full.part == CAP) & (full.v == 0))
+    return int(pole[0]) if len(pole) == 1 else None

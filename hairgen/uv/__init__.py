@@ -5,7 +5,8 @@
     flow.py          the flow chart: azimuth across, strand coordinate along, cut and pole,
                      packed by one scale and offset (`flow_layout`, `flow_extent`)
     tangents.py      strand tangents, root -> tip
-    atlas.py         xatlas's charts of the undisplaced shell, computed in a child process
+    atlas.py         xatlas's charts of the undisplaced shell, computed in a child process,
+                     and the repair of what xatlas leaves flipped (`hairgen.chart`'s)
     atlas_worker.py  that child (`python -m hairgen.uv.atlas_worker`)
     stats.py         the manifest's UV statistics (`uv_report`)
 
@@ -19,9 +20,9 @@ Conventions (both methods):
   tangent frame has one handedness over the whole asset.
 - `tangents` (V, 3) are unit, orthogonal to `normals`, and point along the strands root -> tip
   (see `tangents`), whatever the method: they come from the flow chart in both.
-- Folds are repaired by `hairgen.chart` (least motion, then Tutte's barycentric map); the final
-  flip check stays whatever the repair did: a triangle it could not unfold is a BuildError,
-  never an overlapping UV.
+- The mesh's (u, v) come unfolded (the weld's grid, or decimation's transfer, unfolded there)
+  and with one vertex at the crown at v = 0: flow asserts both and repairs nothing. A folded
+  or flipped UV triangle is a BuildError, never an overlapping UV.
 """
 
 from __future__ import annotations
@@ -35,18 +36,25 @@ from hairgen.uv.tangents import _strand_tangents
 
 __all__ = ["flow_extent", "flow_layout", "unwrap", "uv_report"]
 
+# The report's `repair` of the flow chart, which unfolds nothing (decimation did).
+_NOTHING_REPAIRED = {"folded_faces": 0, "vertices_moved": 0, "max_move_texels": 0.0,
+                     "relax_rounds": 0, "unresolved": 0}
+
 
 def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[Mesh, dict]:
     """UVs and strand tangents for a disk mesh in the design frame (SPEC §5).
 
     mesh: vertices (V, 3) metres, faces (F, 3), part/u/v (V,) (SPEC §1; the output of the weld
-    or of decimation, whose vertices carry interpolated part/u/v); normals (V, 3) (computed if
-    None). cfg: `config.UV`; shape: `config.Shape`. Both methods are deterministic: no random
-    draws. timeout_s bounds the xatlas child (default: `atlas.XATLAS_TIMEOUT_BASE_S` +
+    or of decimation, whose vertices carry interpolated part/u/v that do not fold in the flow
+    chart's plane, with one vertex at the crown at v = 0); normals (V, 3) (computed if None).
+    cfg: `config.UV`; shape: `config.Shape`. Both methods are deterministic: no random draws.
+    timeout_s bounds the xatlas child (default: `atlas.XATLAS_TIMEOUT_BASE_S` +
     `atlas.XATLAS_TIMEOUT_PER_FACE_S` per face).
 
     Returns the mesh with uv (T, 2) in [0, 1]², uv_faces (F, 3) and tangents (V, 3), and the
     report (see `uv_report`).
+    Raises BuildError where the mesh has not one vertex at the crown, or (flow) its (u, v)
+    fold in the chart's plane.
     """
     if mesh.part is None or mesh.u is None or mesh.v is None:
         raise BuildError("uv: the mesh carries no part/u/v surface parameters (SPEC §1)")
@@ -56,17 +64,13 @@ def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[M
                                                                           mesh.faces)
     flow = _flow_chart(mesh, shape)
     if cfg.method == "flow":
-        if flow.repair["faces_round_the_crown"]:
-            # several faces enclose the crown (a fold there): one pole vertex cannot be in all
-            raise BuildError(f"uv: flow needs one vertex at the crown (part CAP, v = 0, or a "
-                             f"corner of the face round it): "
-                             f"{flow.repair['faces_round_the_crown']} faces wrap around it")
+        if flow.folded:
+            raise BuildError(f"uv: {flow.folded} triangles of the flow chart fold "
+                             f"({flow.around} of them round the crown): the mesh's (u, v) must "
+                             f"not fold in the chart's plane, which decimation sees to (SPEC §5: "
+                             f"charts do not overlap)")
         uv, uv_faces, layout = _pack_flow(flow, shape, cfg)
-        repair = dict(flow.repair)
-        # metres of chart -> texels: the layout's one scale (UV units per metre)
-        repair["max_move_texels"] = round(repair.pop("max_move_m") * layout[0] * cfg.resolution,
-                                          4)
-        repair["crown_vertex_v"] = float(mesh.v[flow.pole]) if flow.pole >= 0 else None
+        repair = dict(_NOTHING_REPAIRED)  # the chart is the mesh's (u, v) as they are
     else:
         uv, uv_faces = _xatlas_uv(_base_positions(mesh, shape), mesh.faces, cfg, timeout_s)
         uv, repair = _repair_uv(uv, uv_faces, mesh, cfg.resolution)

@@ -14,28 +14,25 @@
 - The chart is placed by that affine map, in O(n), not by a packer: one chart, an L-shaped
   rectangle (the back spans half the azimuth), has one sensible placement, and xatlas's packer
   would rescale it by its own texel estimate, at many times the cost of this whole stage.
-- The pole is one vertex but a whole edge of the chart (s = 0, U in [0, 1]): each fan triangle
-  gets its own UV corner there, at the mean U of its other two corners (`chart._flow_corners`,
-  the cut and the split pole). A decimated mesh may
-  have no vertex at the crown: then the corner nearest the crown of the face round it stands in
-  (`_pole_vertex`), with s = 0.
+- The pole is one vertex (`_pole_vertex`) but a whole edge of the chart (s = 0, U in [0, 1]):
+  each fan triangle gets its own UV corner there, at the mean U of its other two corners
+  (`chart._flow_corners`, the cut and the split pole).
 
-A decimated vertex's (u, v) come from closest-point projection onto the full-resolution
-displaced mesh, which can fold thin triangles of the chart; `_repair_flow` unfolds them with
-`chart._repair`, moving as few vertices as it can: never the mesh boundary, the cut and the pole's row
-only as they follow their vertices. Everywhere else U = azimuth, V = 1 − s exactly.
+The chart is the mesh's (u, v) as they are: U = azimuth, V = 1 − s exactly at every vertex. The
+mesh comes with one vertex at the crown, at v = 0 exactly, and with (u, v) that do not fold in
+the chart's plane -- the weld's grid, or decimation's transferred (u, v), which it unfolds where
+they fold (`decimate.transfer.unfold`). The chart asserts both (`_flow_chart`'s `folded`,
+`unwrap`'s BuildError) rather than repairing what it is given.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from hairgen.chart import _Chart, _flow_corners, _inside, _repair
+from hairgen.chart import _flow_corners, _folded
+from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh
 from hairgen.surfaces import strand_coordinate
-
-# A vertex of the cap with v at or below this is the pole: its azimuth u means nothing.
-POLE_V = 1e-9
 
 
 class _FlowChart:
@@ -43,64 +40,43 @@ class _FlowChart:
     mesh; up to a face's width past 1 where faces straddle the cut), s (F, 3) the strand
     coordinate in [0, 1], key (F, 3) int64 the UV vertex's identity (vertex·2 + wrapped for
     ordinary corners, one of its own per face at the pole); pole the crown's vertex index;
-    repair the `_repair_flow` counts for the report."""
+    folded how many chart triangles fold (clockwise, degenerate or round the crown), around
+    how many of them go round the crown (0 and 0 for the (u, v) the weld and decimation hand
+    on)."""
 
-    def __init__(self, U, s, key, pole, repair):
-        self.U, self.s, self.key, self.pole, self.repair = U, s, key, pole, repair
+    def __init__(self, U, s, key, pole, folded, around):
+        self.U, self.s, self.key, self.pole = U, s, key, pole
+        self.folded, self.around = folded, around
 
 
 def _pole_vertex(mesh: Mesh) -> int:
-    """The vertex that stands for the crown (the pole of SPEC §1), whose azimuth u means nothing.
-
-    The weld's pole has v = 0. Decimation may remove it or move it a little off the crown, with
-    an arbitrary transferred u. Then the crown lies inside one face, whose corners' azimuths
-    wind once round it; no straight-edged (U, s) chart holds that face unless one of its corners
-    is the pole, so its corner nearest the crown (least v) stands in. With neither, the cap
-    vertex of least v does. Ties go to the lower index (deterministic).
-    """
-    cap = np.flatnonzero(mesh.part == CAP)
-    if not len(cap):
-        return -1
-    exact = cap[mesh.v[cap] <= POLE_V]
-    if len(exact):
-        return int(exact[0])
-    enclosing = _winding_faces(mesh.faces, mesh.u, mesh.part == CAP)
-    if len(enclosing):
-        corners = np.unique(mesh.faces[enclosing])
-        corners = corners[mesh.part[corners] == CAP]
-        return int(corners[np.argmin(mesh.v[corners])])
-    return int(cap[np.argmin(mesh.v[cap])])
-
-
-def _winding_faces(faces: np.ndarray, u: np.ndarray, on_cap: np.ndarray) -> np.ndarray:
-    """Indices of the cap faces whose corners' azimuths wind round the crown: the three
-    differences u_b − u_a taken the short way round the circle add up to a whole turn."""
-    fu = u[faces]
-    turn = np.zeros(len(faces))
-    for a, b in ((0, 1), (1, 2), (2, 0)):
-        d = fu[:, b] - fu[:, a]
-        turn += d - np.rint(d)
-    return np.flatnonzero((np.abs(turn) > 0.5) & on_cap[faces].all(axis=1))
+    """The crown's vertex (the pole of SPEC §1), whose azimuth u means nothing: the one cap
+    vertex at v = 0, as the weld makes it and decimation keeps it (`decimate.crown.keep_pole`).
+    Raises BuildError where there is not exactly one."""
+    at = np.flatnonzero((mesh.part == CAP) & (mesh.v == 0))
+    if len(at) != 1:
+        raise BuildError(f"uv: the flow chart needs one vertex at the crown (part CAP, v = 0), "
+                         f"the mesh has {len(at)} (SPEC §1: the weld makes the pole one vertex "
+                         f"and decimation keeps it)")
+    return int(at[0])
 
 
 def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
     """Unwrap (u, strand coordinate) per face corner: cut along u = 0, split the pole, and
-    repair (`_repair_flow`) what the decimated mesh's transferred (u, v) fold."""
+    count what folds."""
     faces = mesh.faces
     n = len(mesh.vertices)
     pole = _pole_vertex(mesh)
     u = mesh.u
     s = strand_coordinate(mesh.part, mesh.v, shape.radius, shape.height)
-    if pole >= 0:
-        s = s.copy()
-        s[pole] = 0.0  # the crown is the root of every strand
-    u, s, repair = _repair_flow(mesh, u, s, pole, shape)
     U, S, wrapped, around = _flow_corners(faces, u, s, pole)
+    width, length = flow_extent(shape)
+    folded = _folded(np.stack([width * U, -length * S], axis=2), around)
     key = faces * 2 + wrapped
     fpole = faces == pole
     key[fpole] = 2 * n + np.arange(int(np.count_nonzero(fpole)))
-    repair["faces_round_the_crown"] = int(np.count_nonzero(around))
-    return _FlowChart(U, S, key, pole, repair)
+    return _FlowChart(U, S, key, pole, int(np.count_nonzero(folded)),
+                      int(np.count_nonzero(around)))
 
 
 def flow_extent(shape) -> tuple[float, float]:
@@ -152,43 +128,3 @@ def _pack_flow(flow: _FlowChart, shape, cfg) -> tuple[np.ndarray, np.ndarray, tu
     uv = np.stack([x0 + k * width * U, y0 + k * length * (1.0 - s)], axis=1)
     np.clip(uv, 0.0, 1.0, out=uv)  # rounding only: the chart lies within [p, 1 − p]
     return uv, uv_faces, layout
-
-
-def _repair_flow(mesh: Mesh, u: np.ndarray, s: np.ndarray, pole: int, shape
-                 ) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Repair the per-vertex flow chart (u (V,) azimuth, s (V,) strand coordinate) where its
-    triangles fold; returns the repaired copies (or the inputs) and `_repair`'s counts (the
-    largest move in metres of chart, max_move_m).
-
-    A decimated vertex carries (u, v) transferred by closest-point projection onto the
-    full-resolution displaced mesh; where the displacement is steep the transfer can fold a
-    thin triangle, and round the crown a thin triangle spanning a wide angle of azimuth folds
-    in (u, s) although it does not on the surface (the chart's straight edges are far from the
-    surface's there). A folded chart triangle overlaps its neighbours (SPEC §5). The chart is
-    repaired per vertex, on x = W·u (periodic: the cut is no boundary), y = −L·s (UV's
-    orientation), with the mesh boundary fixed, so U and s keep their meaning everywhere but
-    at the few vertices moved, and the chart stays one uniform scale of azimuth and strand.
-    """
-    width, length = flow_extent(shape)
-    faces = mesh.faces
-
-    def corners(xy, rows):
-        U, S, _, around = _flow_corners(faces[rows], xy[:, 0] / width, -xy[:, 1] / length,
-                                        pole)
-        return np.stack([width * U, -length * S], axis=2), around
-
-    chart = _Chart(np.column_stack([width * u, -length * s]), faces, None, mesh.vertices,
-                   corners, period=width, pole=pole)
-    bad = chart.bad(chart.xy)
-    if bad.any():
-        chart.free = _inside(faces, len(u))  # the mesh boundary is the chart's outline
-        if pole >= 0:
-            chart.free[pole] = False
-    out, report = _repair(chart, bad)
-    report["max_move_m"] = report.pop("max_move")
-    if out is chart.xy:
-        return u, s, report
-    u_new = out[:, 0] / width
-    on_cap = mesh.part == CAP
-    u_new[on_cap] = np.mod(u_new[on_cap], 1.0)
-    return u_new, -out[:, 1] / length, report

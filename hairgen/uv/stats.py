@@ -46,9 +46,9 @@ def uv_report(mesh: Mesh, resolution: int, method: str, strand: np.ndarray | Non
     repair                 (unwrap) {folded_faces: chart triangles folded before the repair,
                             vertices_moved, max_move_texels: the largest move, relax_rounds:
                             rounds of region re-derivation (0: least motion sufficed),
-                            unresolved: triangles still folded (0, or the build fails); flow
-                            also faces_round_the_crown and crown_vertex_v: the transferred v of
-                            the vertex standing for the crown, 0 when the mesh kept its pole}
+                            unresolved: triangles still folded (0, or the build fails)}: what
+                            xatlas left flipped; all 0 for flow, whose chart is the mesh's
+                            unfolded (u, v) (decimation's report counts its unfolding)
     uv_utilization         ΣAuv, the fraction of the texture covered
     uv_in_range            all uv in [0, 1]²
     """
