@@ -93,7 +93,7 @@ def test_the_contact_sheet_holds_every_preview_with_its_label(grid_batch):
     doc = batch_doc(batch_dir)
     image = Image.open(batch_dir / "contact_sheet.png").convert("RGB")
     cols = 2
-    tile = sheet.MAX_TILE
+    tile = sheet.TILE
     assert image.width == sheet.GAP + cols * (tile + sheet.GAP)
     lines = 1 + len(doc["keys"])
     font = tile // 16
@@ -108,6 +108,13 @@ def test_the_contact_sheet_holds_every_preview_with_its_label(grid_batch):
         assert (np.asarray(label) != sheet.BACKGROUND).any()  # the text is drawn
     assert sheet.labels(doc["variants"][0], doc["keys"]) == [
         doc["variants"][0]["id"], "height=0.2", "waves[0].freq=2"]
+
+
+def test_a_long_batch_continues_on_further_sheets():
+    assert sheet.sheet_names(1) == sheet.sheet_names(100) == ["contact_sheet.png"]
+    assert sheet.sheet_names(101) == ["contact_sheet.png", "contact_sheet-2.png"]
+    assert sheet.sheet_names(250) == ["contact_sheet.png", "contact_sheet-2.png",
+                                      "contact_sheet-3.png"]
 
 
 def test_twenty_random_variants_are_built_with_distinct_ids(random_batch):

@@ -43,6 +43,11 @@ def test_every_variant_has_a_card_with_its_preview_loaded(browser, grid_batch):
     doc = batch_doc(batch_dir)
     page, requests = open_page(browser, batch_dir)
     assert card_ids(page) == [r["id"] for r in doc["variants"]]
+    for r in doc["variants"]:  # images load as their card is scrolled to (loading="lazy")
+        image = page.locator(f"#v-{r['id']} img")
+        image.scroll_into_view_if_needed()
+        page.wait_for_function("i => i.complete && i.naturalWidth > 0", arg=image.element_handle(),
+                               timeout=10_000)
     loaded = page.eval_on_selector_all(
         "#cards .card img", "imgs => imgs.map(i => i.complete && i.naturalWidth > 0)")
     assert loaded == [True] * 4
@@ -86,4 +91,6 @@ def test_a_failed_variant_shows_its_error(browser, failing_batch):
             assert card.locator("img").count() == 0
         else:
             assert card.locator(".error").count() == 0
-            assert card.locator("img").evaluate("i => i.naturalWidth > 0")
+            card.locator("img").scroll_into_view_if_needed()
+            page.wait_for_function("i => i.complete && i.naturalWidth > 0",
+                                   arg=card.locator("img").element_handle(), timeout=10_000)

@@ -89,7 +89,7 @@ def batch(cfg, out: str | Path = "out", *, workers: int | None = None,
 
 
 def _summarise(batch_dir: Path, cfg, source: str, variants: list, records: list[dict]) -> None:
-    """batch.json, batch.csv, contact_sheet.png and index.html, each written whole."""
+    """batch.json, batch.csv, the contact sheets and index.html, each written whole."""
     from hairgen.batch import page, sheet, summary
 
     keys = varied_keys(cfg)
@@ -97,7 +97,13 @@ def _summarise(batch_dir: Path, cfg, source: str, variants: list, records: list[
     _write(batch_dir / "batch.json",
            summary.batch_json(cfg.name, source, cfg.seed, keys, variants, records))
     _write(batch_dir / "batch.csv", summary.batch_csv(keys, records))
-    _write(batch_dir / "contact_sheet.png", sheet.contact_sheet(batch_dir, records, keys))
+    written = set()
+    for name, data in sheet.contact_sheets(batch_dir, records, keys):
+        _write(batch_dir / name, data)
+        written.add(name)
+    for old in batch_dir.glob("contact_sheet-*.png"):  # pages of an earlier, longer batch
+        if old.name not in written:
+            old.unlink(missing_ok=True)
     _write(batch_dir / "index.html", page.index_html(cfg.name, keys, records))
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import html
 
-from hairgen.batch.sheet import short_key
+from hairgen.batch.sheet import sheet_names, short_key
 from hairgen.batch.variants import format_value
 
 _STYLE = """
@@ -101,7 +101,8 @@ def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
                               not isinstance(value, bool) else format_value(value))
         attrs = " ".join(f'data-{k}="{_e(v)}"' for k, v in data.items())
         folder = rec["name"]
-        picture = (f'<img src="{_e(folder)}/preview.png" alt="preview of {_e(rec["id"])}">'
+        picture = (f'<img src="{_e(folder)}/preview.png" loading="lazy" '
+                   f'alt="preview of {_e(rec["id"])}">'
                    if "preview.png" in rec["files"] else
                    f'<div class="none">{"failed" if rec["status"] == "failed" else "no preview"}'
                    "</div>")
@@ -121,6 +122,9 @@ def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
                      f'<div class="id">{_e(rec["id"])}</div><table>{rows}</table>{error}'
                      f'<div class="links">{links}</div></div>')
     summary = f"{len(records)} variants" + (f", {failed} failed" if failed else "")
+    names = sheet_names(len(records))
+    sheets = "".join(f'<a href="{_e(n)}">contact sheet{f" {k}" if len(names) > 1 else ""}</a>'
+                     for k, n in enumerate(names, start=1))
     page = f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -137,7 +141,7 @@ def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
 <select id="sort-key">{options}</select>
 <button id="sort-order" type="button" data-dir="asc">ascending</button>
 <a href="batch.json">batch.json</a><a href="batch.csv">batch.csv</a>
-<a href="contact_sheet.png">contact sheet</a>
+{sheets}
 </div>
 <div id="cards">
 {chr(10).join(cards)}

@@ -1,8 +1,9 @@
 """contact_sheet.png (SPEC §9): every variant's preview in a grid, each labelled with its id and
 varied values, drawn with Pillow (its ImageDraw and its bundled default font).
 
-Tiles are as large as a sheet of at most MAX_SIDE pixels across allows (between MIN_TILE and
-MAX_TILE), so a long batch gives a sheet of bounded width, read one preview at a time."""
+A sheet holds at most PER_SHEET variants, in tiles of TILE pixels; a longer batch continues on
+contact_sheet-2.png, -3, ..., so that a sheet stays readable and its memory bounded however long
+the batch. Previews are read one at a time."""
 
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ from pathlib import Path
 
 from hairgen.batch.variants import format_value
 
-MAX_SIDE = 4096
-MIN_TILE, MAX_TILE = 128, 320
+PER_SHEET = 100  # 10 × 10 tiles: a 3288-pixel-wide page
+TILE = 320
 GAP = 8
 BACKGROUND = (40, 40, 40)
 TEXT = (235, 235, 235)
@@ -35,14 +36,27 @@ def labels(record: dict, keys: list[str]) -> list[str]:
     return lines
 
 
+def sheet_names(count: int) -> list[str]:
+    """The file names of the sheets of `count` variants: contact_sheet.png, then -2, -3, ..."""
+    pages = max(1, math.ceil(count / PER_SHEET))
+    return ["contact_sheet.png"] + [f"contact_sheet-{k}.png" for k in range(2, pages + 1)]
+
+
+def contact_sheets(batch_dir: Path, records: list[dict], keys: list[str]):
+    """(file name, PNG bytes) of each sheet of `records`, one sheet made at a time."""
+    for k, name in enumerate(sheet_names(len(records))):
+        yield name, contact_sheet(batch_dir, records[k * PER_SHEET:(k + 1) * PER_SHEET], keys)
+
+
 def contact_sheet(batch_dir: Path, records: list[dict], keys: list[str]) -> bytes:
-    """PNG bytes of the sheet of `records` (their previews read from `batch_dir/<name>/`)."""
+    """PNG bytes of one sheet of `records` (at most PER_SHEET; their previews read from
+    `batch_dir/<name>/`)."""
     from PIL import Image, ImageDraw, ImageFont
 
     n = max(1, len(records))
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)
-    tile = max(MIN_TILE, min(MAX_TILE, (MAX_SIDE - GAP) // cols - GAP))
+    tile = TILE
     size = max(10, tile // 16)
     font = ImageFont.load_default(size=size)
     line = size + 3
