@@ -28,16 +28,20 @@ _preview = {}
 
 
 def _remote(variant, preview: bool):
-    """Runs on a Dask worker: (record, files, manifest) of one variant."""
+    """Runs on a Dask worker: (record, files, manifest) of one variant, on one core (a Dask
+    worker runs a build per process and a process per core: README)."""
+    from hairgen.jit import numba
+
     with _lock:
+        numba().set_num_threads(1)  # this thread's parallel kernels
         worker = None
         if preview and variant.config.preview.enabled:
             from hairgen.preview import PreviewWorker
 
             worker = _preview.get("worker")
             if worker is None:
-                worker = _preview["worker"] = PreviewWorker(variant.config.preview).start()
-        # a Dask worker runs a build per process and a process per core (README)
+                worker = _preview["worker"] = PreviewWorker(variant.config.preview,
+                                                            threads=1).start()
         return build_files(variant, worker, cores=1)
 
 

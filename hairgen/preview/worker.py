@@ -48,8 +48,9 @@ class PreviewWorker:
     """
 
     def __init__(self, preview_cfg=None, *, start_timeout: float = 60.0,
-                 render_timeout: float = 120.0):
+                 render_timeout: float = 120.0, threads: int | None = None):
         self._warm = None if preview_cfg is None else size_view(preview_cfg)[:2]
+        self._threads = threads  # Mesa llvmpipe's render threads (None: one per core)
         self.start_timeout = start_timeout
         self.render_timeout = render_timeout
         self._process: subprocess.Popen | None = None
@@ -82,7 +83,7 @@ class PreviewWorker:
         try:
             process = subprocess.Popen(argv, bufsize=0, stdin=subprocess.PIPE,
                                        stdout=subprocess.PIPE, stderr=self._stderr,
-                                       env=_child_environment())
+                                       env=_child_environment(self._threads))
         except OSError as exc:  # no process to be had (limits, no executable): render here
             self._stderr.close()
             self.inline = f"cannot start the preview worker: {exc}"
@@ -236,15 +237,18 @@ class PreviewWorker:
         self.close()
 
 
-def _child_environment() -> dict[str, str]:
+def _child_environment(threads: int | None = None) -> dict[str, str]:
     """This environment with PYTHONPATH set to this process's sys.path (and hairgen's folder),
     so that the child imports the same hairgen and libraries from a worktree, an editable or a
-    plain install, or a host application's own paths."""
+    plain install, or a host application's own paths; LP_NUM_THREADS = threads where given."""
     import hairgen
 
     paths = [os.path.abspath(p) for p in sys.path if isinstance(p, str)]  # '' is the cwd
     paths.append(os.path.dirname(os.path.dirname(os.path.abspath(hairgen.__file__))))
-    return {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
+    if threads is not None:
+        env["LP_NUM_THREADS"] = str(threads)
+    return env
 
 
 def _last_line(file) -> str:
