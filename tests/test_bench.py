@@ -6,7 +6,11 @@ One bench of a tiny config is run for the whole module (a few build processes, ~
 
 import json
 import math
+import os
+import subprocess
 import sys
+
+from pathlib import Path
 
 import numpy as np
 
@@ -262,3 +266,28 @@ def test_bad_repeat_or_scale_is_a_usage_error_before_any_build(tmp_path, kwargs)
     with pytest.raises(ConfigError, match="bench: --(repeat|scale)"):
         bench.run(str(path), out_dir=tmp_path / "out", **kwargs)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_batch_rates_time_the_local_pool_and_a_dask_cluster(tmp_path):
+    """`hairgen bench --batch N` (run as the command line: its Dask cluster's threads must not
+    stay in this test process, where decimation's helper forks only without other threads)."""
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    done = subprocess.run([sys.executable, "-m", "hairgen", "bench", str(path), "--batch", "3",
+                           "--json"], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert sorted(report["runs"]) == ["dask 2 workers", "local 1 worker", "local 2 workers"]
+    for run in report["runs"].values():
+        assert run["variants"] == 3
+        assert run["per_minute"] == pytest.approx(60 * 3 / run["seconds"], rel=1e-2)
+    local, dask = report["targets"]
+    best = max(report["runs"]["local 1 worker"]["per_minute"],
+               report["runs"]["local 2 workers"]["per_minute"])
+    assert local["measured"] == best and local["target"] == 24.0
+    assert local["ok"] == (best >= 24.0)
+    assert dask["measured"] == report["runs"]["dask 2 workers"]["per_minute"]
+    assert dask["ok"] == (dask["measured"] >= 0.85 * best)
+    text = bench.format_batch_text(report)
+    assert "local 2 workers" in text and "dask 2 workers" in text

@@ -205,6 +205,15 @@ def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):
         "cli-hair.glb", "cli-hair.mtl", "cli-hair.obj", "cli-hair.usda", "manifest.json"]
 
 
+def test_a_config_file_with_a_nul_byte_exits_2_with_one_line(tmp_path, capsys):
+    path = tmp_path / "nul.yaml"
+    path.write_bytes(b"name: x\x00y\n")
+    assert cli.main(["build", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"hairgen: {path}: line 1: expected YAML text, found the "
+                                       "control character U+0000\n")
+    assert not (tmp_path / "out").exists()
+
+
 def test_seed_option_changes_the_geometry(small_yaml, tmp_path, capsys):
     """SPEC §9 `--seed N` replaces the config's seed: another seed, other noise and other
     vertex positions; the config's own seed given again changes nothing."""

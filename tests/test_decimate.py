@@ -601,7 +601,7 @@ def chart_plane(mesh, shape) -> np.ndarray:
     """(V, 2) metres: each vertex's place in the flow chart's plane before packing, x = W·u,
     y = −L·s (SPEC §5)."""
     width, length = flow_extent(shape)
-    s = surfaces.strand_coordinate(mesh.part, mesh.v, shape.radius, shape.height)
+    s = surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
     return np.column_stack([width * mesh.u, -length * s])
 
 
@@ -611,7 +611,7 @@ def folds_in_the_chart_plane(mesh, shape) -> int:
     the crown) and the face must run counter-clockwise in (x, y) = (W·u, −L·s); at the pole,
     the face's other two corners must follow in increasing u, taken the short way."""
     width, length = flow_extent(shape)
-    s = surfaces.strand_coordinate(mesh.part, mesh.v, shape.radius, shape.height)
+    s = surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
     (pole,) = np.flatnonzero((mesh.part == CAP) & (mesh.v == 0))
     f = mesh.faces
     at_pole = np.any(f == pole, axis=1)
@@ -737,10 +737,10 @@ def test_a_strand_coordinate_reads_back(radius, height):
     joint s lies on (the joint itself CAP, v = 1) and a v whose strand coordinate is s to
     within two ulps."""
     shape = small_config(shape={"radius": radius, "height": height}).shape
-    joint = surfaces.strand_coordinate(np.array([CAP]), np.ones(1), radius, height)[0]
+    joint = surfaces.strand_coordinate(np.array([CAP]), np.zeros(1), np.ones(1), shape)[0]
     s = np.concatenate([np.random.default_rng(7).random(20000), [0.0, joint, 1.0]])
     part, v = transfer._from_strand(s, shape)
-    back = surfaces.strand_coordinate(part, v, radius, height)
+    back = surfaces.strand_coordinate(part, np.zeros(len(v)), v, shape)
     assert np.all(np.abs(back - s) <= 2 * np.spacing(s))
     assert np.array_equal(part == CAP, s <= joint)
     assert v[-3] == 0.0 and v[-2:] == pytest.approx([1.0, 1.0], abs=1e-15)

@@ -5,7 +5,9 @@
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
     messages.py   the one-line messages, "did you mean"
+    folds.py      the fold check: a shape the displacement would fold is refused up front
     limits.py     the size check: a config too big for the machine is refused up front
+    variants.py   a batch variant's config: a base config with key paths set (SPEC §9)
 
 Loading (`load_config` / `parse_config`) is YAML safe-loading with duplicate keys rejected and the
 line of every key kept, then `--set` overrides and `--seed`, then the models, then the size check.
@@ -25,21 +27,22 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from hairgen.config.folds import check_folds
 from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
 from hairgen.config.loader import EMPTY, Loader
 from hairgen.config.messages import Where, show, validation_issue
-from hairgen.config.models import (NAME_PATTERN, UV, Config, Decimate, Displacement, Export,
-                                   Limits, Lock, Material, Noise, Preview, Sampling, Seam, Shape,
-                                   Term, Variants)
+from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate, Displacement,
+                                   Export, Limits, Lock, Material, Noise, Preview, Sampling, Seam,
+                                   Shape, Term, Variants)
 from hairgen.config.overrides import apply_override, replace
 from hairgen.config.schema import config_schema
 from hairgen.errors import ConfigError
 
 __all__ = [
-    "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Config", "Decimate", "Displacement", "Export",
+    "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
     "Limits", "Lock", "Material", "Noise", "Preview", "Sampling", "Seam", "Shape", "Term",
-    "Variants", "config_schema", "config_sha256", "estimate_vertices", "load_config",
-    "parse_config", "resolved_dict",
+    "Variants", "as_config", "config_schema", "config_sha256", "estimate_vertices",
+    "load_config", "parse_config", "resolved_dict", "validate_data",
 ]
 
 
@@ -102,8 +105,39 @@ def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] 
         issues.sort(key=lambda i: i.order)
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more)
+    check_folds(cfg, where)
     check_size(cfg, where)
     return cfg
+
+
+def validate_data(data, source: str) -> Config:
+    """A config from plain data (a config's parsed YAML), validated and size-checked like a
+    file; messages start with `source` and name the key path (no lines: there is no text)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping of config keys, found "
+                          f"{show(data, strings=False)}")
+    where = {(): Where(source, None)}
+    try:
+        cfg = Config.model_validate(data)
+    except ValidationError as exc:
+        issues = [i for err in exc.errors(include_url=False)
+                  if (i := validation_issue(err, where, set()))]
+        issues.sort(key=lambda i: i.order)
+        more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
+        raise ConfigError(issues[0].text + more) from None
+    check_folds(cfg, where)
+    check_size(cfg, where)
+    return cfg
+
+
+def as_config(cfg, source: str | None = None) -> tuple[Config, str]:
+    """(Config, how messages name it) of a Config, a config file's path, or a config's parsed
+    YAML (a dict): what the public `build` and `batch` accept."""
+    if isinstance(cfg, Config):
+        return cfg, source or "config"
+    if isinstance(cfg, (str, os.PathLike)):
+        return load_config(cfg), source or str(cfg)
+    return validate_data(cfg, source or "config"), source or "config"
 
 
 def resolved_dict(cfg: Config) -> dict:

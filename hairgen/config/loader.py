@@ -14,6 +14,10 @@ from hairgen.config.schema import KeyPath
 from hairgen.errors import ConfigError
 
 EMPTY = object()  # what an empty document loads as
+# What YAML 1.1 (PyYAML's reader) refuses in a stream: NUL and the other control characters
+# but tab, newline and carriage return, and the non-characters.
+_UNPRINTABLE = re.compile("[^\x09\x0A\x0D\x20-\x7E\x85\xA0-\uD7FF\uE000-\uFFFD"
+                          "\U00010000-\U0010FFFF]")
 MAX_NODES = 100_000  # a config has a few hundred; this stops alias bombs
 
 
@@ -25,6 +29,13 @@ class Loader(yaml.SafeLoader):
     `base` is the key path the document is put at (a --set value); `rank` orders sources."""
 
     def __init__(self, text: str, source: str, rank: int = 0, base: KeyPath = ()):
+        bad = _UNPRINTABLE.search(text)
+        if bad is not None:  # a config error, where PyYAML's reader would raise at once
+            head = f"{source}: " + (f"{dotted(base)}: " if base else "")
+            line = text.count("\n", 0, bad.start()) + 1
+            where = f"line {line}: " if rank == 0 else ""
+            raise ConfigError(f"{head}{where}expected YAML text, found the control character "
+                              f"U+{ord(bad.group()):04X}")
         super().__init__(text)
         self.source, self.rank, self.base = source, rank, base
         self.where: dict[KeyPath, Where] = {}

@@ -37,11 +37,30 @@ Unit = Annotated[float, Field(ge=0, le=1)]
 _List = Field(strict=False)  # a YAML list (or a tuple) where the model holds a tuple
 
 
+class Cap(_Model):
+    """SPEC §1: the cap is the half-ellipsoid with semi-axes width·R, depth·R, height·R."""
+
+    width: float = Field(1.0, gt=0, le=10, description="semi-axis side to side (x), in R")
+    depth: float = Field(1.0, gt=0, le=10, description="semi-axis toward the back (y), in R")
+    height: float = Field(1.0, gt=0, le=10, description="semi-axis up to the crown (z), in R")
+
+
+class Back(_Model):
+    """SPEC §1: the back follows the rim's ellipse, scaled by r(v) = 1 + (tip_scale − 1)·(3v² −
+    2v³) from the joint (1) to the tips (tip_scale)."""
+
+    tip_scale: float = Field(1.0, gt=0, le=10, description=(
+        "width at the tips relative to the rim: > 1 widens, < 1 narrows"))
+
+
 class Shape(_Model):
-    """SPEC §1: one radius R = Rs = Rc and one height H = Hc, metres."""
+    """SPEC §1: one radius R = Rs = Rc and one height H = Hc, metres; the cap's and the back's
+    shape factors (all 1: the paper's hemisphere and half-cylinder)."""
 
     radius: float = Field(0.1, gt=0, le=100, description="R: radius of the cap and the back, m")
     height: float = Field(0.3, gt=0, le=1000, description="H: length of the back, metres")
+    cap: Cap = Cap()
+    back: Back = Back()
 
 
 class Sampling(_Model):

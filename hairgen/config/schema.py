@@ -79,7 +79,7 @@ def wants_string(node: dict) -> bool:
             or any(wants_string(b) for b in node.get("anyOf", ())))
 
 
-def _num(x: float) -> str:
+def number_words(x: float) -> str:
     if isinstance(x, float) and x.is_integer():
         x = int(x)
     if isinstance(x, int) and x >= 2**32 and x & (x - 1) == 0:
@@ -103,7 +103,7 @@ def describe(node: dict, finite: bool = False) -> str:
             words = "a whole number" if step == 1 else "a finite number" if finite else "a number"
         ops = (("exclusiveMinimum", ">"), ("minimum", ">="), ("exclusiveMaximum", "<"),
                ("maximum", "<="))
-        bounds = [f"{op} {_num(node[k])}" for k, op in ops if k in node]
+        bounds = [f"{op} {number_words(node[k])}" for k, op in ops if k in node]
         return " ".join([words, " and ".join(bounds)]).strip()
     if kind == "string":
         return NAME_WORDS if node.get("pattern") == NAME_PATTERN else "a string"

@@ -10,7 +10,7 @@ from hairgen.chart import _Chart, _flow_corners, _inside, _repair
 from hairgen.closest import Projection
 from hairgen.decimate.meshes import Full
 from hairgen.mesh import BACK, CAP
-from hairgen.surfaces import strand_coordinate
+from hairgen.surfaces import mean_strand_length, rim_coordinate, rim_length, strand_coordinate
 
 
 def surface_parameters(full: Full, proj: Projection):
@@ -72,14 +72,14 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     else:
         part[pole], u[pole], v[pole] = CAP, 0.0, 0.0  # the crown: the root of every strand
     width, length = _flow_extent(shape)
-    s = strand_coordinate(part, v, shape.radius, shape.height)
+    s = strand_coordinate(part, u, v, shape)
 
     def corners(xy, rows):
         U, S, _, around = _flow_corners(faces[rows], xy[:, 0] / width, -xy[:, 1] / length,
                                         pole)
         return np.stack([width * U, -length * S], axis=2), around
 
-    chart = _Chart(np.column_stack([width * u, -length * s]), faces, None, points, corners,
+    chart = _Chart(np.column_stack([width * rim_coordinate(u, shape), -length * s]), faces, None, points, corners,
                    period=width, pole=pole)
     bad = chart.bad(chart.xy)
     if bad.any():
@@ -94,7 +94,7 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     on_cap = part == CAP
     u[on_cap] = np.mod(u[on_cap], 1.0)
     s = -out[:, 1] / length
-    stale = np.flatnonzero(strand_coordinate(part, v, shape.radius, shape.height) != s)
+    stale = np.flatnonzero(strand_coordinate(part, u, v, shape) != s)
     part[stale], v[stale] = _from_strand(s[stale], shape)
     return part, u, v, report
 
@@ -102,7 +102,7 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
 def _flow_extent(shape) -> tuple[float, float]:
     """(W, L) metres: the flow chart's plane per unit u (2πR, round the rim) and per unit
     strand coordinate (πR/2 + H, a strand's length), as `uv.flow.flow_extent`."""
-    return 2.0 * np.pi * shape.radius, 0.5 * np.pi * shape.radius + shape.height
+    return rim_length(shape), mean_strand_length(shape)
 
 
 def _from_strand(s: np.ndarray, shape):

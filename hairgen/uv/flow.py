@@ -1,13 +1,17 @@
 """The `flow` chart (SPEC §5): one chart for the whole shell, cut along the u = 0 meridian.
 
-- U = x across the strands = the azimuth u (cap u in [0, 1], back u in [0, 1/2]).
+- U = x across the strands = the azimuth measured round the rim, `surfaces.rim_coordinate`:
+  the arc length from u = 0 as a fraction of the rim's perimeter (u itself on the paper's round
+  rim; cap U in [0, 1], back U in [0, 1/2]).
 - V = y along the strands = 1 − s, s = `surfaces.strand_coordinate` (arc length from the crown
   as a fraction of the strand): the **roots are at the top of the image** and the tips at the
-  bottom, as hair hangs, and texel density is even along the strands.
-- The natural chart is W = 2πR wide (the rim's and the back's circumference per unit u) and
-  L = πR/2 + H tall (a strand's length), in metres. It is scaled uniformly (square texels where
-  the surface is developable: the whole back) to fit [p, 1 − p]², p = padding/resolution, and
-  centred (`flow_layout`). On a grid mesh the layout depends only on the shape (R, H): the same
+  bottom, as hair hangs, and texel density is even along every strand.
+- The natural chart is W wide, the rim's perimeter (2πR on the paper's hemisphere: the rim's
+  and the back's length per unit U), and L tall, the strands' mean length over U (πR/2 + H),
+  in metres. It is scaled uniformly to fit [p, 1 − p]², p = padding/resolution, and centred
+  (`flow_layout`): texels are square where the surface is developable and its strand is of the
+  mean length (the whole back of the paper's shapes; the back of an elliptic cap but for the
+  strands' spread of length). On a grid mesh the layout depends only on the shape: the same
   texel maps to the same (u, s) for every sampling and resolution, so one painted strand
   texture fits every variant of a shape; a decimated mesh, whose cut zig-zags between vertices
   near u = 0, widens the box by the faces straddling the cut.
@@ -18,11 +22,11 @@
   each fan triangle gets its own UV corner there, at the mean U of its other two corners
   (`chart._flow_corners`, the cut and the split pole).
 
-The chart is the mesh's (u, v) as they are: U = azimuth, V = 1 − s exactly at every vertex. The
-mesh comes with one vertex at the crown, at v = 0 exactly, and with (u, v) that do not fold in
-the chart's plane -- the weld's grid, or decimation's transferred (u, v), which it unfolds where
-they fold (`decimate.transfer.unfold`). The chart asserts both (`_flow_chart`'s `folded`,
-`unwrap`'s BuildError) rather than repairing what it is given.
+The chart is the mesh's (u, v) as they are: U = `rim_coordinate`(u), V = 1 − s exactly at every
+vertex. The mesh comes with one vertex at the crown, at v = 0 exactly, and with (u, v) that do
+not fold in the chart's plane -- the weld's grid, or decimation's transferred (u, v), which it
+unfolds where they fold (`decimate.transfer.unfold`). The chart asserts both (`_flow_chart`'s
+`folded`, `unwrap`'s BuildError) rather than repairing what it is given.
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ import numpy as np
 from hairgen.chart import _flow_corners, _folded
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh
-from hairgen.surfaces import strand_coordinate
+from hairgen.surfaces import (mean_strand_length, rim_coordinate, rim_length,
+                              strand_coordinate)
 
 
 class _FlowChart:
@@ -67,8 +72,8 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
     faces = mesh.faces
     n = len(mesh.vertices)
     pole = _pole_vertex(mesh)
-    u = mesh.u
-    s = strand_coordinate(mesh.part, mesh.v, shape.radius, shape.height)
+    u = rim_coordinate(mesh.u, shape)
+    s = strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
     U, S, wrapped, around = _flow_corners(faces, u, s, pole)
     width, length = flow_extent(shape)
     folded = _folded(np.stack([width * U, -length * S], axis=2), around)
@@ -80,9 +85,10 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
 
 
 def flow_extent(shape) -> tuple[float, float]:
-    """(W, L) metres: the flow chart's natural width (2πR, a full turn of u at the rim) and
-    height (πR/2 + H, a strand's length), the aspect the packing keeps."""
-    return 2.0 * np.pi * shape.radius, 0.5 * np.pi * shape.radius + shape.height
+    """(W, L) metres: the flow chart's natural width (the rim's perimeter, 2πR on the paper's
+    hemisphere) and height (the strands' mean length over U, πR/2 + H on the paper's shapes),
+    the aspect the packing keeps."""
+    return rim_length(shape), mean_strand_length(shape)
 
 
 def flow_layout(shape, resolution: int, padding: int, U_range=(0.0, 1.0), s_range=(0.0, 1.0)
