@@ -14,6 +14,8 @@ Arc lengths (for the flow chart, SPEC §5): a meridian of the cap is a quarter o
 semi-axes ρ(u) = √(A²cos²2πu + B²sin²2πu) and C, the rim the ellipse (A cos 2πu, B sin 2πu):
 incomplete elliptic integrals of the second kind (scipy's `ellipeinc`, exact to rounding). The
 flared back's generator, of speed √((ρ(u)·r′(v))² + H²), is integrated by Gauss–Legendre.
+Their inverses (`rim_parameter`, `strand_parameter`: a point of the flow chart back to (u, v))
+are Newton's method on those arcs, whose derivatives are the speeds themselves.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ GAUSS_NODES = 16
 MAX_PANELS = 64
 # Vertices integrated at once (bounds the (n, nodes) temporaries to a few MB)
 CHUNK = 1 << 15
+# The arcs' inverses: Newton steps at most, and the step (in u or v) below which they stop
+NEWTON_STEPS = 60
+NEWTON_TOL = 1e-14
 
 
 @dataclass(frozen=True)
@@ -253,14 +258,22 @@ def strand_coordinate(part: np.ndarray, u: np.ndarray, v: np.ndarray, shape) -> 
     if a == b == c and not flared:  # both arcs are linear in v
         cap_len = 0.5 * np.pi * c
         return np.where(on_cap, v * cap_len, cap_len + v * h) / (cap_len + h)
-    # the strands' lengths depend on u alone: once per distinct u (a grid has S of them)
-    column, which = np.unique(u, return_inverse=True)
-    cap_len = np.broadcast_to(cap_arc(shape, column, np.ones_like(column)), column.shape)[which]
-    back_len = back_arc(shape, column, np.ones_like(column))[which] if flared else h
+    cap_len, back_len = _strand_lengths(shape, u)
     arc = np.empty(u.shape)
     arc[on_cap] = cap_arc(shape, u[on_cap], v[on_cap])
     arc[~on_cap] = cap_len[~on_cap] + back_arc(shape, u[~on_cap], v[~on_cap])
     return arc / (cap_len + back_len)
+
+
+def _strand_lengths(shape, u: np.ndarray):
+    """The lengths (m) of the cap's meridian, (n,), and of the back's generator, (n,) or H, at
+    azimuths u (n,): the strands' lengths depend on u alone, so once per distinct u (a grid has
+    S of them)."""
+    column, which = np.unique(u, return_inverse=True)
+    cap_len = np.broadcast_to(cap_arc(shape, column, np.ones_like(column)), column.shape)[which]
+    if shape.back.tip_scale == 1.0:
+        return cap_len, shape.height
+    return cap_len, back_arc(shape, column, np.ones_like(column))[which]
 
 
 def rim_coordinate(u: np.ndarray, shape) -> np.ndarray:
@@ -298,5 +311,90 @@ def mean_strand_length(shape, nodes: int = 256) -> float:
         return cap_len + back_len
     u = (np.arange(nodes) + 0.5) / (2 * nodes)
     length = cap_arc(shape, u, np.ones(nodes)) + back_arc(shape, u, np.ones(nodes))
-    weight = np.hypot(a * np.sin(TAU * u), b * np.cos(TAU * u))
+    weight = _rim_speed(a, b, u)
     return float(np.sum(length * weight) / np.sum(weight))
+
+
+def _rim_speed(a: float, b: float, u) -> np.ndarray:
+    """|dP/dφ| of the rim (a cos φ, b sin φ) at φ = 2πu: √(a²sin²φ + b²cos²φ) (m per radian)."""
+    return np.hypot(a * np.sin(TAU * u), b * np.cos(TAU * u))
+
+
+# --- the arcs inverted: a point of the flow chart back to (part, u, v) ---------------------
+
+
+def rim_parameter(U, shape) -> np.ndarray:
+    """u (n,) at rim coordinates U (n,): `rim_coordinate` inverted, U itself on a round rim.
+
+    U(u) is the rim's arc from u = 0 over its perimeter P, increasing with dU/du = 2π·speed/P
+    (`_rim_speed`), and U(k/4) = k/4 (the ellipse's quadrants are of equal length): Newton from
+    u = U within the quarter turn holding U. rim_coordinate(u) is U to rounding.
+    """
+    a, b, _ = _axes(shape)
+    U = np.asarray(U, float)
+    if a == b:
+        return U
+    perimeter = rim_length(shape)
+    quarter = np.floor(4.0 * U) / 4.0
+    return _increasing_root(lambda u: rim_coordinate(u, shape),
+                            lambda u: (TAU / perimeter) * _rim_speed(a, b, u),
+                            U, quarter, quarter + 0.25, U)
+
+
+def strand_parameter(u, s, shape) -> tuple[np.ndarray, np.ndarray]:
+    """part (n,) int8 and v (n,) at strand coordinates s (n,) on the strands at azimuths u (n,):
+    `strand_coordinate` inverted. s up to the joint's is on the cap, the joint itself the cap's
+    v = 1 (mesh.py's convention); beyond it, the back (part 1).
+
+    On the paper's shapes both arcs are linear in v: the closed form, whose strand coordinate
+    is s to within two ulps. Else Newton on the arc from the crown (`cap_arc`) or the joint
+    (`back_arc`), whose derivative is |dPdv|, from the linear guess within v in [0, 1]:
+    strand_coordinate(part, u, v) is s to rounding.
+    """
+    u, s = np.asarray(u, float), np.asarray(s, float)
+    a, b, c = _axes(shape)
+    h, tip_scale = shape.height, shape.back.tip_scale
+    if a == b == c and tip_scale == 1.0:
+        cap_len = 0.5 * np.pi * c
+        total = cap_len + h
+        on_cap = s <= cap_len / total
+        arc = s * total
+        v = np.where(on_cap, arc / cap_len, (arc - cap_len) / h)
+        return np.where(on_cap, 0, 1).astype(np.int8), v
+    cap_len, back_len = _strand_lengths(shape, u)
+    back_len = np.broadcast_to(back_len, u.shape)
+    total = cap_len + back_len
+    on_cap = s <= cap_len / total  # the joint's strand coordinate, as strand_coordinate has it
+    arc = s * total
+    v = np.empty(s.shape)
+    uc, rho = u[on_cap], _meridian_radius(shape, u[on_cap])
+    v[on_cap] = _increasing_root(
+        lambda t: cap_arc(shape, uc, t),
+        lambda t: (0.5 * np.pi) * np.hypot(rho * np.cos(0.5 * np.pi * t),
+                                           c * np.sin(0.5 * np.pi * t)),
+        arc[on_cap], 0.0, 1.0, np.clip(arc[on_cap] / cap_len[on_cap], 0.0, 1.0))
+    ub, rho = u[~on_cap], _meridian_radius(shape, u[~on_cap])
+    beyond = arc[~on_cap] - cap_len[~on_cap]
+    v[~on_cap] = _increasing_root(
+        lambda t: back_arc(shape, ub, t),
+        lambda t: np.hypot(rho * back_scale(t, tip_scale)[1], h),
+        beyond, 0.0, 1.0, np.clip(beyond / back_len[~on_cap], 0.0, 1.0))
+    return np.where(on_cap, 0, 1).astype(np.int8), v
+
+
+def _increasing_root(f, df, target, lo, hi, x):
+    """x (n,) in [lo, hi] with f(x) = target (n,), for f increasing there with derivative df > 0:
+    Newton from x (n,), a step that leaves the bracket replaced by its midpoint (the bracket
+    closing in by f's sign at each step), until a step is under NEWTON_TOL."""
+    x = np.array(x, float)
+    lo, hi = np.broadcast_to(lo, x.shape), np.broadcast_to(hi, x.shape)
+    for _ in range(NEWTON_STEPS):
+        r = f(x) - target
+        lo, hi = np.where(r < 0, x, lo), np.where(r > 0, x, hi)
+        step = x - r / df(x)
+        step = np.where((step >= lo) & (step <= hi), step, 0.5 * (lo + hi))
+        done = np.abs(step - x) <= NEWTON_TOL
+        x = step
+        if done.all():
+            break
+    return x

@@ -236,3 +236,72 @@ def test_mean_strand_length_is_the_mean_over_the_rim():
     assert surfaces.mean_strand_length(FLARED) == pytest.approx(
         np.dot(length, weight) / np.sum(weight), rel=1e-9)
     assert surfaces.mean_strand_length(Shape()) == np.pi * 0.1 / 2 + 0.3
+
+
+# --- the arcs inverted (a point of the flow chart back to (u, v)) ---------------------------
+
+# the other code paths of the arcs: a round rim over a tall cap and a flared back; an elliptic
+# cap over a straight back
+INVERTED = {**SHAPES,
+            "round-tall": Shape.model_validate({"radius": 0.1, "height": 0.3, "cap": {
+                "height": 1.25}, "back": {"tip_scale": 1.3}}),
+            "elliptic-straight": Shape.model_validate({"radius": 0.1, "height": 0.3, "cap": {
+                "width": 1.15, "depth": 0.9}})}
+
+
+@pytest.mark.parametrize("name", INVERTED)
+def test_rim_parameter_inverts_the_rim_coordinate(name):
+    """u -> U -> u and U -> u -> U come back to rounding (measured: 4e-16), the quarter turns
+    onto themselves; a round rim's U is u itself, both ways."""
+    shape = INVERTED[name]
+    u = np.concatenate([np.random.default_rng(5).random(5000), np.arange(5) / 4])
+    back = surfaces.rim_parameter(surfaces.rim_coordinate(u, shape), shape)
+    np.testing.assert_allclose(back, u, rtol=0, atol=1e-12)
+    U = np.random.default_rng(6).random(5000)
+    np.testing.assert_allclose(surfaces.rim_coordinate(surfaces.rim_parameter(U, shape), shape),
+                               U, rtol=0, atol=1e-14)
+    assert np.all(np.diff(surfaces.rim_parameter(np.sort(U), shape)) >= 0)
+    if shape.cap.width == shape.cap.depth:
+        assert np.array_equal(surfaces.rim_parameter(U, shape), U)
+
+
+@pytest.mark.parametrize("name", INVERTED)
+def test_strand_parameter_inverts_the_strand_coordinate(name):
+    """(part, u, v) -> s -> (part, v) comes back to rounding (measured: 4e-15 at worst) on the
+    cap (the front too) and the back; the crown is v = 0, the joint the cap's v = 1 from either
+    side (mesh.py's convention), the tips the back's v = 1."""
+    shape = INVERTED[name]
+    rng = np.random.default_rng(7)
+    n = 4000
+    part = rng.integers(0, 2, n).astype(np.int8)
+    u = np.where(part == 1, 0.5, 1.0) * rng.random(n)
+    v = rng.random(n)
+    v[:12] = [0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0]
+    part[:12] = [0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1]
+    u[:12] = np.repeat([0.0, 0.17, 0.31, 0.5], 3)
+    s = surfaces.strand_coordinate(part, u, v, shape)
+    got_part, got_v = surfaces.strand_parameter(u, s, shape)
+    assert got_part.dtype == np.int8
+    np.testing.assert_allclose(surfaces.strand_coordinate(got_part, u, got_v, shape), s,
+                               rtol=0, atol=1e-14)
+    joint = (part == 1) & (v == 0)  # the back's top is the cap's rim
+    assert np.array_equal(got_part[~joint], part[~joint]) and np.all(got_part[joint] == 0)
+    np.testing.assert_allclose(got_v[~joint], v[~joint], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got_v[joint], 1.0, rtol=0, atol=1e-12)
+    assert np.all(got_v[:12:3] == 0.0)  # the crown exactly
+
+
+@pytest.mark.parametrize("radius, height", [(0.1, 0.3), (0.1, 0.22), (0.07, 0.5)])
+def test_strand_parameter_on_the_paper_shapes_is_the_closed_form(radius, height):
+    """On the paper's shapes both arcs are linear: (part, v) on the side of the joint s lies on
+    (the joint itself CAP, v = 1), with a strand coordinate within two ulps of s."""
+    shape = Shape(radius=radius, height=height)
+    joint = surfaces.strand_coordinate(np.array([0]), np.zeros(1), np.ones(1), shape)[0]
+    assert joint == pytest.approx(np.pi * radius / 2 / (np.pi * radius / 2 + height), rel=1e-15)
+    s = np.concatenate([np.random.default_rng(7).random(20000), [0.0, joint, 1.0]])
+    u = np.random.default_rng(8).random(len(s))  # (the paper's strands are all alike)
+    part, v = surfaces.strand_parameter(u, s, shape)
+    back = surfaces.strand_coordinate(part, u, v, shape)
+    assert np.all(np.abs(back - s) <= 2 * np.spacing(s))
+    assert np.array_equal(part == 0, s <= joint)
+    assert v[-3] == 0.0 and v[-2:] == pytest.approx([1.0, 1.0], abs=1e-15)
