@@ -1,9 +1,12 @@
 """Charts of the shell's (u, v) and their folds (SPEC §5: charts do not overlap).
 
-`_flow_corners` lays a mesh's per-vertex (azimuth, strand coordinate) out per face corner as the
-flow chart does: cut along the u = 0 meridian, the pole split into one corner per face. Both
-the decimation, which hands on (u, v) that do not fold in that plane (`decimate.transfer`), and
-the flow chart (`uv.flow`), which asserts it, read the plane through it.
+The flow chart's plane, before packing, is x = W·U, y = −L·s (`FlowPlane`, W x L =
+`flow_extent`) with U round the rim and s along the strand (`flow_coordinates`, and back to
+(part, u, v): `flow_parameters`). `_flow_corners` lays a mesh's per-vertex (U, s) out per face
+corner as the flow chart does: cut along the u = 0 meridian, the pole split into one corner per
+face. Both the decimation, which hands on (u, v) that do not fold in that plane
+(`decimate.transfer`), and the flow chart (`uv.flow`), which asserts it, read the plane through
+these, so that the two stages see one plane on every shape.
 
 `_repair` unfolds a chart: it moves the chart's vertices -- never the outline: the mesh
 boundary, or a chart's outline in an atlas, stays where it is -- by the least motion that
@@ -17,9 +20,13 @@ the judge.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from hairgen.mesh import edges_with_counts, faces_round
+from hairgen.mesh import CAP, edges_with_counts, faces_round
+from hairgen.surfaces import (mean_strand_length, rim_coordinate, rim_length, rim_parameter,
+                              strand_coordinate, strand_parameter)
 
 # A chart triangle whose doubled area is at most this times its longest edge squared (the sine
 # of its smallest angle, about) counts as degenerate: rounding in the packing could turn it.
@@ -28,6 +35,69 @@ _DEGENERATE = 1e-12
 # progress after which `_project` gives up.
 _RELAX_ROUNDS = 12
 _PROJECT_PATIENCE = 30
+
+
+def flow_extent(shape) -> tuple[float, float]:
+    """(W, L) metres: the flow chart's natural width (the rim's perimeter, 2πR on the paper's
+    hemisphere) and height (the strands' mean length over U, πR/2 + H on the paper's shapes),
+    the aspect the packing keeps."""
+    return rim_length(shape), mean_strand_length(shape)
+
+
+@dataclass(frozen=True)
+class FlowPlane:
+    """The flow chart's plane before packing, metres: x = W·U round the rim (periodic, of period
+    W: the cut is no edge of the plane), y = −L·s along the strand (UV's orientation: every valid
+    triangle counter-clockwise). width W, length L: `flow_extent`."""
+
+    width: float
+    length: float
+
+    @classmethod
+    def of(cls, shape) -> FlowPlane:
+        return cls(*flow_extent(shape))
+
+    def xy(self, U: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """(..., 2) points of the plane at chart coordinates U, s (...)."""
+        return np.stack([self.width * U, -self.length * s], axis=-1)
+
+    def coordinates(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """U, s (...) of points xy (..., 2) of the plane: `xy` inverted."""
+        return xy[..., 0] / self.width, -xy[..., 1] / self.length
+
+
+def flow_coordinates(part: np.ndarray, u: np.ndarray, v: np.ndarray, shape
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The flow chart's coordinates (SPEC §5) of surface points (part, u, v) (n,): U (n,) the
+    rim's arc-length fraction at azimuth u (`surfaces.rim_coordinate`: u on a round rim) and
+    s (n,) the strand's (`surfaces.strand_coordinate`)."""
+    return rim_coordinate(u, shape), strand_coordinate(part, u, v, shape)
+
+
+def flow_parameters(U: np.ndarray, s: np.ndarray, shape, near=None):
+    """part (n,) int8, u (n,), v (n,) at flow chart coordinates U, s (n,): `flow_coordinates`
+    inverted (`surfaces.rim_parameter`, `surfaces.strand_parameter`), the cap's u in [0, 1).
+    flow_coordinates of the result is (U, s) to rounding (s to within two ulps on the paper's
+    shapes).
+
+    near: (part, u, v) (n,) kept wherever they already read as (U, s) exactly -- u where its
+    rim coordinate is U, (part, v) where the strand coordinate at the new u is s -- so that a
+    point moved only across the strands keeps its v on the paper's shapes, and one that did
+    not move keeps all three.
+    """
+    U, s = np.asarray(U, float), np.asarray(s, float)
+    if near is None:
+        u = np.array(rim_parameter(U, shape))  # (a copy: on a round rim it is U)
+        part, v = strand_parameter(u, s, shape)
+    else:
+        part, u, v = (np.array(a) for a in near)
+        moved = rim_coordinate(u, shape) != U
+        u[moved] = rim_parameter(U[moved], shape)
+        stale = strand_coordinate(part, u, v, shape) != s
+        part[stale], v[stale] = strand_parameter(u[stale], s[stale], shape)
+    on_cap = part == CAP
+    u[on_cap] = np.mod(u[on_cap], 1.0)
+    return part, u, v
 
 
 def _flow_corners(faces: np.ndarray, u: np.ndarray, s: np.ndarray, pole: int):

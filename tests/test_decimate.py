@@ -21,9 +21,9 @@ from hairgen.mesh import BACK, CAP, Mesh, edges_with_counts, face_normals, is_di
 from hairgen.pipeline import stage_rng
 from hairgen.uv import flow_extent
 from tests.conftest import WAVY, small_config, surface_samples, welded
-from tests.test_uv import (assert_one_clean_chart, bad_transfer, corners_off_the_layout,
-                           folded_in_parameters, max_coverage, outline_vertices, ring_of,
-                           signed_areas, winding_faces)
+from tests.test_uv import (ELLIPTIC, assert_one_clean_chart, bad_transfer,
+                           corners_off_the_layout, folded_in_parameters, max_coverage,
+                           outline_vertices, ring_of, signed_areas, winding_faces)
 from tests.test_uv import build as uv_test_mesh
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -598,27 +598,28 @@ def test_a_point_no_original_vertex_merged_into_still_gets_its_surface_parameter
 
 
 def chart_plane(mesh, shape) -> np.ndarray:
-    """(V, 2) metres: each vertex's place in the flow chart's plane before packing, x = W·u,
-    y = −L·s (SPEC §5)."""
+    """(V, 2) metres: each vertex's place in the flow chart's plane before packing, x = W·U,
+    y = −L·s (SPEC §5: U the rim's arc-length fraction, s the strand's)."""
     width, length = flow_extent(shape)
     s = surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
-    return np.column_stack([width * mesh.u, -length * s])
+    return np.column_stack([width * surfaces.rim_coordinate(mesh.u, shape), -length * s])
 
 
 def folds_in_the_chart_plane(mesh, shape) -> int:
     """Faces that fold in the flow chart's plane, counted here from the mesh's own (u, v): off
-    the pole, the short-way steps of u round a face must add up to no turn (else it winds round
-    the crown) and the face must run counter-clockwise in (x, y) = (W·u, −L·s); at the pole,
-    the face's other two corners must follow in increasing u, taken the short way."""
+    the pole, the short-way steps of U round a face must add up to no turn (else it winds round
+    the crown) and the face must run counter-clockwise in (x, y) = (W·U, −L·s); at the pole,
+    the face's other two corners must follow in increasing U, taken the short way."""
     width, length = flow_extent(shape)
     s = surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
+    U = surfaces.rim_coordinate(mesh.u, shape)
     (pole,) = np.flatnonzero((mesh.part == CAP) & (mesh.v == 0))
     f = mesh.faces
     at_pole = np.any(f == pole, axis=1)
     # each face turned so that a pole corner comes first
     first = np.argmax(f == pole, axis=1)
     f = np.take_along_axis(f, (first[:, None] + np.arange(3)) % 3, axis=1)
-    du = mesh.u[f[:, [1, 2, 0]]] - mesh.u[f]
+    du = U[f[:, [1, 2, 0]]] - U[f]
     du -= np.rint(du)
     ds = s[f[:, [1, 2, 0]]] - s[f]
     x1, x2 = width * du[:, 0], width * (du[:, 0] + du[:, 1])
@@ -633,25 +634,61 @@ SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=
          "decimate.target_faces=3000"]
 
 
-@pytest.mark.parametrize("look", ["default", "paper-figure3", "tight-curls", "gentle-wave"])
-def test_decimated_parameters_never_fold(look):
-    """Over the shipped looks and a few seeds at small sampling, most of which fold a few thin
-    triangles in the transfer, decimation hands on one vertex at the crown -- at the full mesh's
-    pole, with u = v = 0 -- and (u, v) that fold no face in the flow chart's plane (counted
-    independently of hairgen's chart), as its report says."""
+LOOKS = ["default", "paper-figure3", "tight-curls", "gentle-wave"]
+# SPEC §1's widened shapes, as config overrides: an elliptic cap over a straight back, over a
+# flared one, and a narrowed one
+WIDENED = {
+    "elliptic": ["shape.cap.width=1.15", "shape.cap.depth=0.9", "shape.cap.height=1.1"],
+    "flared": ["shape.cap.width=0.9", "shape.cap.depth=1.15", "shape.cap.height=1.1",
+               "shape.back.tip_scale=1.4"],
+    "narrowed": ["shape.cap.width=1.2", "shape.cap.depth=0.8", "shape.cap.height=0.7",
+                 "shape.back.tip_scale=0.6"],
+}
+UNFOLD_KEYS = {"folded_faces", "vertices_moved", "max_move_m", "relax_rounds", "unresolved"}
+
+
+def assert_parameters_never_fold(configs):
+    """Each config built and decimated: one vertex at the crown -- at the full mesh's pole, with
+    u = v = 0 -- and (u, v) that fold no face in the flow chart's plane (counted independently
+    of hairgen's chart), as decimate.unfold says; the flow chart takes them as they are
+    (uv.repair all 0). Returns how many of the builds the unfold had work in."""
     unfolded = 0
-    for seed in (2, 3, 8):
-        cfg = load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL])
+    for cfg in configs:
         full = welded(cfg)[0]
-        out, report = dec.decimate(full, cfg.decimate, cfg.shape, stage_rng(seed, "decimate"))
+        out, report = dec.decimate(full, cfg.decimate, cfg.shape,
+                                   stage_rng(cfg.seed, "decimate"))
         at = (out.part == CAP) & (out.v == 0)
         assert at.sum() == 1 and out.u[at][0] == 0
         pole = full.vertices[(full.part == CAP) & (full.v == 0)][0]
         assert np.array_equal(out.vertices[at][0], pole)
         assert folds_in_the_chart_plane(out, cfg.shape) == 0
-        assert report["unfold"]["unresolved"] == 0
+        assert set(report["unfold"]) == UNFOLD_KEYS and report["unfold"]["unresolved"] == 0
+        _, uv_report = uv.unwrap(out, cfg.uv, cfg.shape)
+        assert uv_report["repair"] == {"folded_faces": 0, "vertices_moved": 0,
+                                       "max_move_texels": 0.0, "relax_rounds": 0,
+                                       "unresolved": 0}
+        assert uv_report["flipped_faces"] == 0
         unfolded += report["unfold"]["folded_faces"] > 0
-    assert unfolded  # the sweep does meet folds of the transfer
+    return unfolded
+
+
+@pytest.mark.parametrize("look", LOOKS)
+def test_decimated_parameters_never_fold(look):
+    """Over the shipped looks and a few seeds at small sampling, most of which fold a few thin
+    triangles in the transfer, decimation's (u, v) never fold in the flow chart's plane."""
+    configs = [load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL])
+               for seed in (2, 3, 8)]
+    assert assert_parameters_never_fold(configs)  # the sweep does meet folds of the transfer
+
+
+@pytest.mark.parametrize("shape", WIDENED)
+def test_decimated_parameters_never_fold_on_the_widened_shapes(shape):
+    """The same over the shipped looks on an elliptic cap, flared and narrowed backs, where
+    the flow chart's plane is the rim's and the strands' arc-length fractions: the unfold works
+    in that plane, and reads its moved vertices back through the arcs' inverses."""
+    configs = [load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL, *WIDENED[shape]])
+               for look in LOOKS for seed in (0, 1, 2)]
+    assert assert_parameters_never_fold(configs) >= 3
 
 
 def unfolded_mesh(mesh, shape):
@@ -662,14 +699,16 @@ def unfolded_mesh(mesh, shape):
     return mesh.replace(part=part, u=u, v=v), report
 
 
+@pytest.mark.parametrize("shape", [None, *ELLIPTIC])
 @pytest.mark.parametrize("kind", ["swapped", "past its neighbour", "rings down"])
-def test_the_unfold_repairs_a_bad_transfer(kind):
+def test_the_unfold_repairs_a_bad_transfer(kind, shape):
     """A few vertices with spoilt (u, v) fold their triangles in the flow chart's plane; the
     unfold moves them (and only what it must round them) until nothing is folded: the flow chart
     is one chart, every triangle counter-clockwise, no point covered twice, the outline where it
-    was, and at every vertex U = azimuth, V = 1 − strand coordinate exactly; every vertex it left
-    alone keeps its parameters, and the report counts it all."""
-    cfg, mesh = uv_test_mesh()
+    was, and at every vertex U = rim coordinate, V = 1 − strand coordinate exactly; every vertex
+    it left alone keeps its parameters, and the report counts it all -- on the paper's shapes
+    and the widened ones (an ellipsoid over a flared back, over a narrowed one)."""
+    cfg, mesh = uv_test_mesh(shape=ELLIPTIC.get(shape))
     clean, _ = uv.unwrap(mesh, cfg.uv, cfg.shape)
     u, v, touched = bad_transfer(mesh, kind)
     spoilt = mesh.replace(u=u, v=v)
@@ -693,7 +732,8 @@ def test_the_unfold_repairs_a_bad_transfer(kind):
     assert moved[touched].any()
     assert not (moved & ~ring_of(spoilt, touched, 2)).any()
     assert moved.sum() == report["vertices_moved"]
-    assert step.max() == pytest.approx(report["max_move_m"], abs=1e-9)
+    # (the moved vertices' new parameters give the plane the unfold left, to rounding)
+    assert step.max() == pytest.approx(report["max_move_m"], abs=1e-12)
     assert np.array_equal(fixed.part[~moved], spoilt.part[~moved])
     assert np.array_equal(fixed.v[~moved], spoilt.v[~moved])
     np.testing.assert_allclose(fixed.u[~moved], spoilt.u[~moved], rtol=0, atol=1e-15)
@@ -729,18 +769,3 @@ def test_the_unfold_rederives_azimuths_winding_round_the_crown():
                 assert max_coverage(out.uv, out.uv_faces)[0] == 1
             outcomes.add("repaired")
     assert "repaired" in outcomes
-
-
-@pytest.mark.parametrize("radius, height", [(0.1, 0.3), (0.1, 0.22), (0.07, 0.5)])
-def test_a_strand_coordinate_reads_back(radius, height):
-    """The unfold hands on (part, v) for a moved vertex's strand coordinate s: the side of the
-    joint s lies on (the joint itself CAP, v = 1) and a v whose strand coordinate is s to
-    within two ulps."""
-    shape = small_config(shape={"radius": radius, "height": height}).shape
-    joint = surfaces.strand_coordinate(np.array([CAP]), np.zeros(1), np.ones(1), shape)[0]
-    s = np.concatenate([np.random.default_rng(7).random(20000), [0.0, joint, 1.0]])
-    part, v = transfer._from_strand(s, shape)
-    back = surfaces.strand_coordinate(part, np.zeros(len(v)), v, shape)
-    assert np.all(np.abs(back - s) <= 2 * np.spacing(s))
-    assert np.array_equal(part == CAP, s <= joint)
-    assert v[-3] == 0.0 and v[-2:] == pytest.approx([1.0, 1.0], abs=1e-15)

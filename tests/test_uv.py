@@ -421,20 +421,20 @@ def test_flow_cut_between_vertex_columns(smooth):
 
 
 def unrepaired_uv(mesh, cfg, report):
-    """Per vertex, where the flow layout puts its own (u, strand coordinate): x = u_min +
-    (u_max − u_min)·u, y = tip_v + (root_v − tip_v)·(1 − s) — what every vertex must have, the
-    flow chart repairing nothing."""
+    """Per vertex, where the flow layout puts its own (U, strand coordinate): x = u_min +
+    (u_max − u_min)·U, y = tip_v + (root_v − tip_v)·(1 − s) (U the rim's arc-length fraction at
+    u) — what every vertex must have, the flow chart repairing nothing."""
     lay = report["layout"]
-    x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * mesh.u
+    x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * surfaces.rim_coordinate(mesh.u, cfg.shape)
     y = lay["tip_v"] + (lay["root_v"] - lay["tip_v"]) * (1 - strand(mesh, cfg))
     return np.column_stack([x, y])
 
 
 def folded_in_parameters(mesh, cfg):
-    """Faces clockwise in (u, 1 − s), counted here from the mesh's own u, v — faces at the
+    """Faces clockwise in (U, 1 − s), counted here from the mesh's own u, v — faces at the
     pole or across the u = 0 cut left out (the perturbations below stay away from both)."""
     f = mesh.faces
-    pu, ps = mesh.u[f], strand(mesh, cfg)[f]
+    pu, ps = surfaces.rim_coordinate(mesh.u, cfg.shape)[f], strand(mesh, cfg)[f]
     plain = ~np.any(mesh.v[f] == 0, axis=1) & (np.ptp(pu, axis=1) < 0.5)
     area = ((pu[:, 1] - pu[:, 0]) * (ps[:, 0] - ps[:, 2])
             - (pu[:, 2] - pu[:, 0]) * (ps[:, 0] - ps[:, 1]))
@@ -565,15 +565,28 @@ SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=
          "decimate.target_faces=3000"]
 
 
-@pytest.mark.parametrize("look,seed", [("default", 3), ("default", 5), ("paper-figure3", 1),
-                                       ("paper-figure3", 4), ("tight-curls", 3),
-                                       ("tight-curls", 4)])
-def test_flow_on_decimated_shells(look, seed):
+# SPEC §1's widened shapes, as config overrides
+WIDENED = {
+    "flared": ["shape.cap.width=0.85", "shape.cap.depth=1.1", "shape.cap.height=1.15",
+               "shape.back.tip_scale=1.4"],
+    "narrowed": ["shape.cap.width=1.2", "shape.cap.depth=0.8", "shape.cap.height=0.7",
+                 "shape.back.tip_scale=0.6"],
+}
+
+
+@pytest.mark.parametrize("look,seed,shape", [("default", 3, None), ("default", 5, None),
+                                             ("paper-figure3", 1, None),
+                                             ("paper-figure3", 4, None), ("tight-curls", 3, None),
+                                             ("tight-curls", 4, None), ("default", 0, "flared"),
+                                             ("paper-figure3", 0, "narrowed")])
+def test_flow_on_decimated_shells(look, seed, shape):
     """Every decimated disk gets one chart, every triangle counter-clockwise, no point covered
-    twice, in range with the padding; at every vertex but the crown's, U and V are the azimuth
-    and 1 − strand coordinate exactly: the chart repairs nothing, decimation unfolded what its
-    transfer folded (by a few texels)."""
-    cfg = load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL])
+    twice, in range with the padding; at every vertex but the crown's, U and V are the rim
+    coordinate and 1 − strand coordinate exactly: the chart repairs nothing, decimation
+    unfolded what its transfer folded (by a few texels), on the paper's shapes and the
+    widened ones."""
+    cfg = load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL,
+                                                 *WIDENED.get(shape, [])])
     grid = surfaces.sample(cfg.shape, cfg.sampling)
     field = displace.displace(grid, cfg.displacement, stage_rng(seed, "displace"))
     mesh, _ = weld.weld(grid, field, cfg.seam)

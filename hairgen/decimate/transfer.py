@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from hairgen.chart import _Chart, _flow_corners, _inside, _repair
+from hairgen.chart import (FlowPlane, _Chart, _flow_corners, _inside, _repair, flow_coordinates,
+                           flow_parameters)
 from hairgen.closest import Projection
 from hairgen.decimate.meshes import Full
 from hairgen.mesh import BACK, CAP
-from hairgen.surfaces import mean_strand_length, rim_coordinate, rim_length, strand_coordinate
 
 
 def surface_parameters(full: Full, proj: Projection):
@@ -58,29 +58,28 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     (u, v), and round the crown a thin triangle spanning a wide angle of azimuth folds in the
     chart's plane although it does not on the surface (the chart's straight edges are far from
     the surface's there). A folded chart triangle overlaps its neighbours. The plane is the flow
-    chart's before packing: x = W·u round the rim (periodic: the cut is no boundary), y = −L·s
-    along the strand (`surfaces.strand_coordinate`), per face corner as the chart lays it out
-    (`chart._flow_corners`: across the cut, the pole split). The mesh boundary stays fixed and
-    so does the pole.
+    chart's before packing, on every shape (`chart.FlowPlane` of `chart.flow_coordinates`):
+    x = W·U round the rim (periodic: the cut is no boundary), y = −L·s along the strand, per
+    face corner as the chart lays it out (`chart._flow_corners`: across the cut, the pole
+    split). The mesh boundary stays fixed and so does the pole.
 
     The unfolded plane is read back as the repair read it, so that the chart made from the
-    result is that plane: u = x/W at every vertex, and a new (part, v) wherever v no longer
-    gives the plane's s (the vertices the repair moved; `_from_strand`).
+    result is that plane: (U, s) = (x/W, −y/L) at every vertex, and new parameters
+    (`chart.flow_parameters`) wherever the old ones no longer give them: the vertices the
+    repair moved, and an unmoved vertex's u where x/W rounds off its U.
     """
     if pole is None:
         pole = -1
     else:
         part[pole], u[pole], v[pole] = CAP, 0.0, 0.0  # the crown: the root of every strand
-    width, length = _flow_extent(shape)
-    s = strand_coordinate(part, u, v, shape)
+    plane = FlowPlane.of(shape)
 
     def corners(xy, rows):
-        U, S, _, around = _flow_corners(faces[rows], xy[:, 0] / width, -xy[:, 1] / length,
-                                        pole)
-        return np.stack([width * U, -length * S], axis=2), around
+        U, S, _, around = _flow_corners(faces[rows], *plane.coordinates(xy), pole)
+        return plane.xy(U, S), around
 
-    chart = _Chart(np.column_stack([width * rim_coordinate(u, shape), -length * s]), faces, None, points, corners,
-                   period=width, pole=pole)
+    U, s0 = flow_coordinates(part, u, v, shape)
+    chart = _Chart(plane.xy(U, s0), faces, None, points, corners, period=plane.width, pole=pole)
     bad = chart.bad(chart.xy)
     if bad.any():
         chart.free = _inside(faces, len(u))  # the mesh boundary is the chart's outline
@@ -90,28 +89,14 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     report["max_move_m"] = report.pop("max_move")
     if out is chart.xy:
         return part, u, v, report
-    u = out[:, 0] / width
+    U, s = plane.coordinates(out)
     on_cap = part == CAP
-    u[on_cap] = np.mod(u[on_cap], 1.0)
-    s = -out[:, 1] / length
-    stale = np.flatnonzero(strand_coordinate(part, u, v, shape) != s)
-    part[stale], v[stale] = _from_strand(s[stale], shape)
+    U[on_cap] = np.mod(U[on_cap], 1.0)
+    # A vertex the repair left where it was keeps its strand's (part, v): y/L read back can be
+    # an ulp off its s, and at the joint an ulp decides the part. Its azimuth is read back as
+    # every vertex's (on a round rim U is u: x/W, as the flow chart has always read it).
+    still = np.all(out == chart.xy, axis=1)
+    s[still] = s0[still]
+    new_part, u, new_v = flow_parameters(U, s, shape, near=(part, u, v))
+    part, v = np.where(still, part, new_part), np.where(still, v, new_v)
     return part, u, v, report
-
-
-def _flow_extent(shape) -> tuple[float, float]:
-    """(W, L) metres: the flow chart's plane per unit u (2πR, round the rim) and per unit
-    strand coordinate (πR/2 + H, a strand's length), as `uv.flow.flow_extent`."""
-    return rim_length(shape), mean_strand_length(shape)
-
-
-def _from_strand(s: np.ndarray, shape):
-    """part (n,) int8 and v (n,) at strand coordinates s (n,): `surfaces.strand_coordinate`
-    inverted (the cap's meridian is πR/2 long and the back H), the joint on the cap (v = 1).
-    Their strand coordinate is s to within two ulps (exactly, for most s)."""
-    cap_len = 0.5 * np.pi * shape.radius
-    total = cap_len + shape.height
-    on_cap = s <= cap_len / total
-    arc = s * total
-    v = np.where(on_cap, arc / cap_len, (arc - cap_len) / shape.height)
-    return np.where(on_cap, CAP, BACK).astype(np.int8), v

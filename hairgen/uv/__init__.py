@@ -3,7 +3,8 @@
 `unwrap` is the stage. Beside it:
 
     flow.py          the flow chart: azimuth across, strand coordinate along, cut and pole,
-                     packed by one scale and offset (`flow_layout`, `flow_extent`)
+                     packed by one scale and offset (`flow_layout`) from the plane
+                     decimation unfolds in (`hairgen.chart`: `flow_extent`, `FlowPlane`)
     tangents.py      strand tangents, root -> tip
     atlas.py         xatlas's charts of the undisplaced shell, computed in a child process,
                      and the repair of what xatlas leaves flipped (`hairgen.chart`'s)

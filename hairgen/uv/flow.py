@@ -22,22 +22,21 @@
   each fan triangle gets its own UV corner there, at the mean U of its other two corners
   (`chart._flow_corners`, the cut and the split pole).
 
-The chart is the mesh's (u, v) as they are: U = `rim_coordinate`(u), V = 1 − s exactly at every
-vertex. The mesh comes with one vertex at the crown, at v = 0 exactly, and with (u, v) that do
-not fold in the chart's plane -- the weld's grid, or decimation's transferred (u, v), which it
-unfolds where they fold (`decimate.transfer.unfold`). The chart asserts both (`_flow_chart`'s
-`folded`, `unwrap`'s BuildError) rather than repairing what it is given.
+The chart is the mesh's (u, v) as they are: (U, s) = `chart.flow_coordinates`(part, u, v), V =
+1 − s, exactly at every vertex. The mesh comes with one vertex at the crown, at v = 0 exactly,
+and with (u, v) that do not fold in the chart's plane (`chart.FlowPlane`) -- the weld's grid,
+or decimation's transferred (u, v), which it unfolds in that same plane where they fold
+(`decimate.transfer.unfold`). The chart asserts both (`_flow_chart`'s `folded`, `unwrap`'s
+BuildError) rather than repairing what it is given.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from hairgen.chart import _flow_corners, _folded
+from hairgen.chart import FlowPlane, _flow_corners, _folded, flow_coordinates, flow_extent
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh
-from hairgen.surfaces import (mean_strand_length, rim_coordinate, rim_length,
-                              strand_coordinate)
 
 
 class _FlowChart:
@@ -72,23 +71,14 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
     faces = mesh.faces
     n = len(mesh.vertices)
     pole = _pole_vertex(mesh)
-    u = rim_coordinate(mesh.u, shape)
-    s = strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
-    U, S, wrapped, around = _flow_corners(faces, u, s, pole)
-    width, length = flow_extent(shape)
-    folded = _folded(np.stack([width * U, -length * S], axis=2), around)
+    U, S, wrapped, around = _flow_corners(faces, *flow_coordinates(mesh.part, mesh.u, mesh.v,
+                                                                   shape), pole)
+    folded = _folded(FlowPlane.of(shape).xy(U, S), around)
     key = faces * 2 + wrapped
     fpole = faces == pole
     key[fpole] = 2 * n + np.arange(int(np.count_nonzero(fpole)))
     return _FlowChart(U, S, key, pole, int(np.count_nonzero(folded)),
                       int(np.count_nonzero(around)))
-
-
-def flow_extent(shape) -> tuple[float, float]:
-    """(W, L) metres: the flow chart's natural width (the rim's perimeter, 2πR on the paper's
-    hemisphere) and height (the strands' mean length over U, πR/2 + H on the paper's shapes),
-    the aspect the packing keeps."""
-    return rim_length(shape), mean_strand_length(shape)
 
 
 def flow_layout(shape, resolution: int, padding: int, U_range=(0.0, 1.0), s_range=(0.0, 1.0)
