@@ -61,6 +61,11 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("schema", help="print the JSON Schema of the config")
 
+    sv = sub.add_parser("serve", help="keep a warm process that `hairgen build` hands its builds "
+                        "to (until Ctrl-C)")
+    sv.add_argument("--socket", default=None, help="the socket's path (default: "
+                    "$XDG_RUNTIME_DIR/hairgen-<uid>/serve.sock)")
+
     bn = sub.add_parser("bench", help="time every stage on this machine against the targets")
     bn.add_argument("config", nargs="?", default="configs/default.yaml",
                     help="YAML config (default: configs/default.yaml)")
@@ -83,7 +88,11 @@ def run() -> None:
     a second after every file is written and closed; a command-line process has nothing left
     to do then, so it flushes its streams and exits without it.
     """
-    code = main(own_process=True)
+    from hairgen import serve
+
+    code = serve.delegate(sys.argv[1:])  # a running `hairgen serve` builds it, if there is one
+    if code is None:
+        code = main(own_process=True)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
@@ -111,6 +120,8 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
             return 0
         if args.command == "bench":
             return _bench(args)
+        if args.command == "serve":
+            return _serve(args)
         from hairgen.config import load_config
 
         cfg = load_config(args.config, overrides=args.overrides, seed=args.seed)
@@ -161,6 +172,19 @@ def _build(cfg, args, own_process: bool = False) -> int:
         print(f"{result.folder}: {len(result.files)} files, {len(result.mesh.faces)} faces, "
               f"{result.manifest['seconds']:.2f} s")
     return 0
+
+
+def _serve(args) -> int:
+    from hairgen import serve
+
+    def say(message):  # the server's log, on its own stderr
+        print(f"hairgen serve: {message}", file=sys.stderr, flush=True)
+
+    try:
+        return serve.serve(args.socket, say=say)
+    except OSError as exc:
+        print(f"hairgen: serve: {exc}", file=sys.stderr)
+        return 1
 
 
 def _positive(text: str) -> int:

@@ -1,0 +1,159 @@
+"""`hairgen serve` and `hairgen build` handing its build to it: the same bytes as a build in its
+own process, one request's failure (a bad config, a failing build, a killed build) never the
+server's, Ctrl-C, and a client that only uses a server of its own hairgen in a private folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hairgen import serve
+from tests.batch_fixtures import BASE, env, wait_for, write_config
+
+SMALL = BASE.replace("name: fam", "name: served")
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """(socket path, the server's log file, its process) of a server started here."""
+    folder = tmp_path_factory.mktemp("serve")
+    private = folder / "run"
+    sock = private / "serve.sock"
+    log = folder / "serve.log"
+    proc = subprocess.Popen([sys.executable, "-m", "hairgen", "serve", "--socket", str(sock)],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=open(log, "wb"), env=env())
+    try:
+        wait_for(lambda: "serving builds on" in log.read_text(), 180, "the server to warm up")
+        yield sock, log, proc
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+
+
+def client(sock: Path, *args, **extra) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hairgen", *map(str, args)], capture_output=True,
+                          text=True, env=env(HAIRGEN_SOCKET=str(sock), **extra), timeout=600)
+
+
+def served(log: Path) -> list[str]:
+    """The requests the server took, in order (its log lines 'pid N: hairgen ...')."""
+    return [line.split(": ", 2)[2] for line in log.read_text().splitlines() if ": pid " in line]
+
+
+def asset_bytes(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.name != "manifest.json"}
+
+
+def test_a_served_build_writes_the_bytes_of_a_build_in_its_own_process(server, tmp_path):
+    sock, log, _ = server
+    path = write_config(tmp_path, SMALL)
+    before = len(served(log))
+    done = client(sock, "build", path, "--out", tmp_path / "served")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f"{tmp_path / 'served' / 'served'}: 6 files")
+    assert served(log)[before:] == [f"hairgen build {path} --out {tmp_path / 'served'} "
+                                    f"(in {os.getcwd()})"]
+    alone = client(sock, "build", path, "--out", tmp_path / "alone", HAIRGEN_SERVE="0")
+    assert alone.returncode == 0 and len(served(log)) == before + 1  # built in its own process
+    assert asset_bytes(tmp_path / "served" / "served") == asset_bytes(tmp_path / "alone" / "served")
+    manifest = json.loads((tmp_path / "served" / "served" / "manifest.json").read_text())
+    assert manifest["preview"]["status"] == "written"
+
+
+def test_relative_paths_are_the_clients(server, tmp_path):
+    sock, _, _ = server
+    write_config(tmp_path, SMALL, "here.yaml")
+    done = subprocess.run([sys.executable, "-m", "hairgen", "build", "here.yaml", "--out", "o",
+                           "--no-preview", "-q"], capture_output=True, text=True, cwd=tmp_path,
+                          env=env(HAIRGEN_SOCKET=str(sock)), timeout=600)
+    assert (done.returncode, done.stdout, done.stderr) == (0, "", "")
+    assert (tmp_path / "o" / "served" / "served.glb").is_file()
+
+
+def test_failing_requests_fail_alone_and_the_server_goes_on(server, tmp_path):
+    sock, log, proc = server
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sampling: {segments: 9}\n")
+    done = client(sock, "build", bad, "--out", tmp_path / "out")
+    assert done.returncode == 2
+    assert done.stderr == (f"hairgen: {bad}: sampling.segments (line 1): expected an even integer "
+                           ">= 8, found 9\n")
+    path = write_config(tmp_path, SMALL)
+    (tmp_path / "file").write_text("not a folder")
+    done = client(sock, "build", path, "--out", tmp_path / "file", "--no-preview")
+    assert done.returncode == 1 and done.stderr.startswith("hairgen: build failed: cannot write ")
+    # a build killed in the server: that request fails, the next one builds
+    big = write_config(tmp_path, SMALL.replace("segments: 32, cap_rings: 8, back_rings: 12",
+                                               "segments: 512, cap_rings: 128, back_rings: 256"),
+                       "big.yaml")
+    before = len(log.read_text().splitlines())
+    slow = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(big), "--out",
+                             str(tmp_path / "big"), "--no-preview"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)))
+    wait_for(lambda: len(log.read_text().splitlines()) > before, 60, "the request")
+    child = int(log.read_text().splitlines()[before].split("pid ")[1].split(":")[0])
+    os.kill(child, signal.SIGKILL)
+    _, err = slow.communicate(timeout=60)
+    assert slow.returncode == 1
+    assert err == "hairgen: the build server's process ended without an exit status\n"
+    assert not (tmp_path / "big").exists() or not list((tmp_path / "big").glob("served"))
+    assert proc.poll() is None
+    done = client(sock, "build", path, "--out", tmp_path / "after", "--no-preview")
+    assert done.returncode == 0, done.stderr
+
+
+def test_ctrl_c_interrupts_the_build_in_the_server(server, tmp_path):
+    sock, log, proc = server
+    big = write_config(tmp_path, SMALL.replace("segments: 32, cap_rings: 8, back_rings: 12",
+                                               "segments: 512, cap_rings: 128, back_rings: 256"))
+    before = len(served(log))
+    build = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(big), "--out",
+                              str(tmp_path / "out")], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)))
+    wait_for(lambda: len(served(log)) > before, 60, "the request")
+    time.sleep(0.5)
+    build.send_signal(signal.SIGINT)
+    _, err = build.communicate(timeout=60)
+    assert build.returncode == 130 and err.endswith("hairgen: interrupted\n"), err
+    out = tmp_path / "out"
+    assert not out.exists() or [p.name for p in out.iterdir()] == []
+    assert proc.poll() is None
+
+
+def test_a_client_uses_only_a_server_of_its_own_hairgen_in_a_private_folder(server, tmp_path,
+                                                                           monkeypatch):
+    sock, log, _ = server
+    monkeypatch.setenv(serve.SOCKET_ENV, str(sock))
+    before = len(served(log))
+    monkeypatch.setattr(serve, "fingerprint", lambda: "another hairgen")
+    assert serve.delegate(["build", str(write_config(tmp_path, SMALL))]) is None  # refused
+    monkeypatch.undo()
+    assert len(served(log)) == before
+    shared = tmp_path / "shared"
+    shared.mkdir(mode=0o777)
+    os.chmod(shared, 0o777)
+    monkeypatch.setenv(serve.SOCKET_ENV, str(shared / "serve.sock"))
+    assert serve.delegate(["build", "x.yaml"]) is None  # a folder others may write: not used
+    monkeypatch.setenv(serve.SOCKET_ENV, str(sock))
+    monkeypatch.setenv(serve.SERVE_ENV, "0")
+    assert serve.delegate(["build", "x.yaml"]) is None
+    monkeypatch.delenv(serve.SERVE_ENV)
+    assert serve.delegate(["validate", "x.yaml"]) is None  # only builds are handed over
+    assert len(served(log)) == before
+
+
+def test_a_second_server_on_the_same_socket_is_refused(server, tmp_path):
+    sock, _, _ = server
+    done = subprocess.run([sys.executable, "-m", "hairgen", "serve", "--socket", str(sock)],
+                          capture_output=True, text=True, env=env(), timeout=120)
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1] == (
+        f"hairgen: serve: another hairgen server is serving on {sock}")
