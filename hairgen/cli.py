@@ -61,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("schema", help="print the JSON Schema of the config")
 
+    sub.add_parser("warm", help="compile (or load) every kernel now, so that the first build "
+                   "does not wait (run it after installing, e.g. in a container image)")
+
     sv = sub.add_parser("serve", help="keep a warm process that `hairgen build` hands its builds "
                         "to (until Ctrl-C)")
     sv.add_argument("--socket", default=None, help="the socket's path (default: "
@@ -122,6 +125,8 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
             return _bench(args)
         if args.command == "serve":
             return _serve(args)
+        if args.command == "warm":
+            return _warm()
         from hairgen.config import load_config
 
         cfg = load_config(args.config, overrides=args.overrides, seed=args.seed)
@@ -171,6 +176,18 @@ def _build(cfg, args, own_process: bool = False) -> int:
     if not args.quiet:
         print(f"{result.folder}: {len(result.files)} files, {len(result.mesh.faces)} faces, "
               f"{result.manifest['seconds']:.2f} s")
+    return 0
+
+
+def _warm() -> int:
+    import time
+
+    from hairgen.pipeline import warm
+
+    start = time.perf_counter()
+    folders = warm()
+    where = ", ".join(folders) if folders else "memory only (no cache folder is writable)"
+    print(f"hairgen: kernels ready in {time.perf_counter() - start:.1f} s, cached in {where}")
     return 0
 
 

@@ -6,8 +6,10 @@
   functions stay plain Python everywhere else (readable, testable without numba), and kernels
   that share a helper do not depend on which one compiled first.
 - Kernels are cached on disk (numba's chain: $NUMBA_CACHE_DIR, else the package's __pycache__
-  when writable, else the user's cache dir); where nothing is writable they compile in memory,
-  slower to start, with the same results.
+  when writable, else the user's cache dir). `hairgen warm` fills the cache ahead of the first
+  build (at install, or in a container image); a package whose __pycache__ was filled that way
+  and is read-only afterwards is still read from (`_prebuilt_locator`). Where nothing is
+  writable they compile in memory, slower to start, with the same results.
 - numba's default threading layer here (GNU OpenMP) kills a child forked after a parallel
   region, and the batch runs a process pool (SPEC §9): unless the user chose a layer, the
   fork-safe one is selected before the first kernel compiles.
@@ -16,11 +18,13 @@
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 import threading
 import types
 
 _lock = threading.Lock()
+_kernels: list["Kernel"] = []  # every kernel made, for `cache_folders`
 
 
 def prange(*args):
@@ -60,13 +64,61 @@ def without_blas() -> None:
 
 
 def numba():
-    """The numba module, configured (threading layer) on first import."""
+    """The numba module, configured (threading layer, the prebuilt cache) on first import."""
     import numba as nb
 
     with _lock:
         if nb.config.THREADING_LAYER == "default":
             nb.config.THREADING_LAYER = "forksafe"
+        _use_prebuilt_caches()
     return nb
+
+
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _use_prebuilt_caches() -> None:
+    """Let numba read hairgen's kernels from a read-only __pycache__ that `hairgen warm` filled
+    (a container image's site-packages; numba's own in-tree locator takes writable ones only):
+    its locator goes before numba's in-tree and user-wide ones, once, unless the user
+    chose the locators (NUMBA_CACHE_LOCATOR_CLASSES)."""
+    from numba.core import caching, config
+
+    impl = caching.CacheImpl
+    if config.CACHE_LOCATOR_CLASSES or any(c.__name__ == "PrebuiltLocator"
+                                           for c in impl._locator_classes):
+        return
+    impl._locator_classes = [caching.UserProvidedCacheLocator, _prebuilt_locator(),
+                             *(c for c in impl._locator_classes
+                               if c is not caching.UserProvidedCacheLocator)]
+
+
+def _prebuilt_locator():
+    """The locator class (made once numba is imported)."""
+    from numba.core import caching, config
+
+    class PrebuiltLocator(caching.InTreeCacheLocator):
+        """hairgen's own functions, in a __pycache__ that holds their cache but that this
+        process may not write (numba's in-tree locator takes writable ones only). Saving there
+        fails: `Kernel` then compiles in memory (a prebuilt cache made for another CPU)."""
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            folder = os.path.join(os.path.dirname(py_file), "__pycache__")
+            if config.CACHE_DIR or not os.path.abspath(py_file).startswith(_PACKAGE + os.sep) \
+                    or not os.path.isdir(folder) or os.access(folder, os.W_OK):
+                return None
+            module = os.path.splitext(os.path.basename(py_file))[0]
+            stem = f"{module}.{py_func.__qualname__}-{py_func.__code__.co_firstlineno}."
+            if not any(n.startswith(stem) and n.endswith(".nbi") for n in os.listdir(folder)):
+                return None
+            return cls(py_func, py_file)
+
+        def ensure_cache_path(self):
+            if not os.path.isdir(self.get_cache_path()):
+                raise OSError(f"no cache folder {self.get_cache_path()}")
+
+    return PrebuiltLocator
 
 
 class Kernel:
@@ -87,10 +139,19 @@ class Kernel:
         self._fn, self._signature, self._options = fn, signature, options
         self._helpers = tuple(helpers)
         self._compiled = None
+        self._cache = True  # False once a cache failed to be written: compile in memory
         self._lock = threading.Lock()
+        _kernels.append(self)
 
     def __call__(self, *args):
-        return self.compiled()(*args)
+        try:
+            return self.compiled()(*args)
+        except OSError:  # a cache that cannot be written (prebuilt, read-only): compile here
+            with self._lock:
+                if self._cache is False:
+                    raise
+                self._cache, self._compiled = False, None
+            return self.compiled()(*args)
 
     def compiled(self):
         """The numba dispatcher, compiled (or loaded from the on-disk cache) on first use."""
@@ -110,7 +171,7 @@ class Kernel:
             namespace = dict(helper.__globals__)
             # No signature: numba compiles a helper when the kernel's typing first calls it,
             # after every namespace below has been filled in.
-            compiled[id(helper)] = _njit(_bound_to(helper, namespace))
+            compiled[id(helper)] = _njit(_bound_to(helper, namespace), cache=self._cache)
             namespaces.append(namespace)
         kernel_namespace = dict(self._fn.__globals__)
         for namespace in [*namespaces, kernel_namespace]:
@@ -119,7 +180,19 @@ class Kernel:
         signature = self._signature
         if callable(signature):
             signature = signature(nb.types)
-        return _njit(_bound_to(self._fn, kernel_namespace), signature, **self._options)
+        return _njit(_bound_to(self._fn, kernel_namespace), signature, cache=self._cache,
+                     **self._options)
+
+
+def cache_folders() -> list[str]:
+    """The folders numba caches the kernels compiled so far in (none: compiled in memory)."""
+    folders = set()
+    for kernel in _kernels:
+        cache = getattr(kernel._compiled, "_cache", None)
+        folder = getattr(cache, "_cache_path", None)
+        if isinstance(folder, str):
+            folders.add(folder)
+    return sorted(folders)
 
 
 def _bound_to(fn, namespace: dict):
@@ -133,11 +206,13 @@ def _bound_to(fn, namespace: dict):
     return bound
 
 
-def _njit(fn, signature=None, **options):
-    """`numba.njit(signature, cache=True, **options)(fn)`, compiled in memory where no cache
+def _njit(fn, signature=None, cache: bool = True, **options):
+    """`numba.njit(signature, cache=cache, **options)(fn)`, compiled in memory where no cache
     location is writable (numba's "no locator available")."""
     nb = numba()
     args = () if signature is None else (signature,)
+    if not cache:
+        return nb.njit(*args, cache=False, **options)(fn)
     try:
         return nb.njit(*args, cache=True, **options)(fn)
     except RuntimeError as exc:

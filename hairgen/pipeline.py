@@ -278,6 +278,18 @@ class _Preview:
         return png
 
 
+def warm() -> list[str]:
+    """Compile, or load from numba's disk cache, every kernel a build uses, by one small build
+    in memory (every stage, every format, no preview); the folders the kernels are cached in."""
+    from hairgen import jit
+    from hairgen.config import parse_config
+
+    cfg = parse_config("name: warm-up\nsampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
+                       "decimate: {target_faces: 400}\n", "warm-up")
+    make(cfg, preview=False)
+    return jit.cache_folders()
+
+
 def library_versions(dists=_LIBRARIES) -> dict[str, str]:
     """{distribution: version} of the installed ones among `dists` (the manifest's list by
     default), looked up once per process."""

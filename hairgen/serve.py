@@ -174,21 +174,6 @@ class _Forward:
         return self.tty
 
 
-def warm(say=None) -> None:
-    """Import every stage and run one small build in memory, so that every kernel a build uses is
-    loaded (or compiled) before the first request."""
-    from hairgen.config import parse_config
-    from hairgen.pipeline import make
-
-    if say:
-        say("warming up: imports and compiled kernels")
-    cfg = parse_config("name: warm-up\nsampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
-                       "decimate: {target_faces: 400}\n", "warm-up")
-    make(cfg, preview=False)
-    import hairgen.cli  # noqa: F401 -- the child runs it
-    import hairgen.preview  # noqa: F401 -- the child starts its preview worker from here
-
-
 def serve(path: Path | None = None, say=None) -> int:
     """Serve builds on the socket at `path` (default: `default_socket()`) until interrupted;
     the exit status."""
@@ -204,7 +189,13 @@ def serve(path: Path | None = None, say=None) -> int:
     signal.signal(signal.SIGTERM, _stop)
     try:
         _bind(listener, path)
-        warm(say)
+        if say:
+            say("warming up: imports and compiled kernels")
+        from hairgen.pipeline import warm
+
+        warm()
+        import hairgen.cli  # noqa: F401 -- the children run it
+        import hairgen.preview  # noqa: F401 -- the children start their preview workers here
         mine = fingerprint()
         listener.listen(16)
         if say:

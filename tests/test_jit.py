@@ -136,3 +136,56 @@ def test_importing_kernel_modules_does_not_import_numba():
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "False"
+
+
+_WARM_PROBE = """
+import json
+from hairgen import jit
+from hairgen.pipeline import warm
+folders = warm()
+stats = [k._compiled.stats for k in jit._kernels if k._compiled is not None]
+print(json.dumps([sum(sum(s.cache_hits.values()) for s in stats),
+                  sum(sum(s.cache_misses.values()) for s in stats), folders]))
+"""
+
+
+def _read_only(folder: Path):
+    """A read-only view of `folder`: a read-only bind mount where this process may mount (root in
+    a container), else the folder itself made unwritable (which binds a user other than root)."""
+    if os.geteuid() == 0:
+        view = folder.parent / f"{folder.name}-ro"
+        view.mkdir()
+        done = subprocess.run(["mount", "--bind", str(folder), str(view)], capture_output=True)
+        if done.returncode == 0 and subprocess.run(
+                ["mount", "-o", "remount,ro,bind", str(view)]).returncode == 0:
+            return view, lambda: subprocess.run(["umount", str(view)], check=True)
+        pytest.skip(f"root, but no read-only bind mount here: {done.stderr.decode().strip()}")
+    for path in [folder, *folder.rglob("*")]:
+        path.chmod(path.stat().st_mode & ~0o222)
+    return folder, lambda: None
+
+
+def test_a_read_only_install_warmed_once_loads_every_kernel(tmp_path):
+    """`hairgen warm` at install fills the package's __pycache__; a process that may not write
+    there (a container's read-only site-packages, another user) still loads every kernel from
+    it instead of compiling them (numba's own in-tree locator takes writable folders only)."""
+    import shutil
+
+    install = tmp_path / "site"
+    shutil.copytree(ROOT / "hairgen", install / "hairgen")  # sources and their caches so far
+    env = dict(os.environ, PYTHONPATH=str(install), PYTHONDONTWRITEBYTECODE="1",
+               XDG_CACHE_HOME=str(tmp_path / "no-user-cache"))
+    env.pop("NUMBA_CACHE_DIR", None)
+    warm = subprocess.run([sys.executable, "-m", "hairgen", "warm"], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900)
+    assert warm.returncode == 0 and str(install / "hairgen" / "__pycache__") in warm.stdout
+    view, release = _read_only(install)
+    try:
+        env["PYTHONPATH"] = str(view)
+        out = subprocess.run([sys.executable, "-c", _WARM_PROBE], env=env, cwd=tmp_path,
+                             capture_output=True, text=True, timeout=900, check=True).stdout
+    finally:
+        release()
+    hits, misses, folders = json.loads(out)
+    assert misses == 0 and hits >= 11  # every kernel of a build (some in two signatures) loaded
+    assert folders and all(f.startswith(str(view)) for f in folders)
