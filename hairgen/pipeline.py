@@ -200,7 +200,7 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
     levels = None  # a LOD chain's meshes, LOD0 first (SPEC §4); None: one mesh
     if cfg.decimate.lods is not None:
         levels, decimate_report = timer.run("decimate", _decimate_chain, mesh, cfg.decimate,
-                                            seed, preview, parallel)
+                                            cfg.shape, seed, preview, parallel)
         timer.check_levels("decimate", levels)
         mesh = levels[0]
     elif cfg.decimate.method != "none":
@@ -213,7 +213,7 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
             geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng,
                                                      parallel=parallel)
             preview.submit(geometry)
-            return decimate.finish(simplified, rng)
+            return decimate.finish(simplified, cfg.shape, rng)
 
         mesh, decimate_report = timer.run("decimate", decimate_stage, mesh,
                                           stage_rng(seed, "decimate"))
@@ -271,14 +271,14 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
                 levels=levels)
 
 
-def _decimate_chain(mesh: Mesh, cfg, seed: int, preview: "_Preview", parallel: bool
+def _decimate_chain(mesh: Mesh, cfg, shape, seed: int, preview: "_Preview", parallel: bool
                     ) -> tuple[list[Mesh], dict]:
     """The LOD chain (SPEC §4): LOD0 decimated from the full-resolution mesh as a single mesh
     would be (the same stream, the same result; the preview starts on it), each later level
-    from the one before, every level finished -- (part, u, v) carried over, deviation measured
-    -- against the full-resolution surface, with a random stream of its own. Returns the levels
-    and the report: LOD0's `decimate.finish` report, lods, and under levels each level's with
-    the seconds it took."""
+    from the one before, every level finished -- (part, u, v) carried over and unfolded in the
+    flow chart's plane of `shape`, deviation measured -- against the full-resolution surface,
+    with a random stream of its own. Returns the levels and the report: LOD0's
+    `decimate.finish` report, lods, and under levels each level's with the seconds it took."""
     from hairgen import decimate
 
     levels, reports = [], []
@@ -292,7 +292,7 @@ def _decimate_chain(mesh: Mesh, cfg, seed: int, preview: "_Preview", parallel: b
                 rng = stage_rng(seed, f"decimate LOD{k}")
                 _, work = decimate.simplify_next(work, budget, rng)
             # the helper (decimation's second core) stays open for the next level's deviation
-            level, report = decimate.finish(work, rng, keep_helper=k + 1 < len(cfg.lods))
+            level, report = decimate.finish(work, shape, rng, keep_helper=k + 1 < len(cfg.lods))
             levels.append(level)
             reports.append({**report, "seconds": round(time.perf_counter() - start, 4)})
             start = time.perf_counter()
@@ -366,6 +366,18 @@ class _Preview:
         self.report = {"status": "written", "file": "preview.png",
                        "platform": self.worker.info.get("platform", "in-process")}
         return png
+
+
+def warm() -> list[str]:
+    """Compile, or load from numba's disk cache, every kernel a build uses, by one small build
+    in memory (every stage, every format, no preview); the folders the kernels are cached in."""
+    from hairgen import jit
+    from hairgen.config import parse_config
+
+    cfg = parse_config("name: warm-up\nsampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
+                       "decimate: {target_faces: 400}\n", "warm-up")
+    make(cfg, preview=False)
+    return jit.cache_folders()
 
 
 def library_versions(dists=_LIBRARIES) -> dict[str, str]:

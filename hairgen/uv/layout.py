@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hairgen.uv.flow import _FlowChart, flow_extent, flow_layout
+from hairgen.chart import flow_extent
+from hairgen.uv.flow import _FlowChart, flow_layout
 
 # The second chart of `packed`, per arrangement: the cap's faces between the cuts at U = a and
 # b (the first chart takes the rest, those beyond b moved by a turn to U − 1); the cut at a,

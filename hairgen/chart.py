@@ -1,22 +1,32 @@
-"""Fold repair of a 2-D chart (SPEC §5: charts do not overlap).
+"""Charts of the shell's (u, v) and their folds (SPEC §5: charts do not overlap).
 
-A decimated vertex's (u, v) come from closest-point projection onto the full-resolution
-displaced mesh: where the displacement is steep a thin triangle can come out folded in (u, v),
-and round the crown a thin triangle spanning a wide angle of azimuth folds in the (U, s) chart
-although it does not on the surface; xatlas can leave a flipped triangle too. `_repair` moves
-the chart's vertices -- never the outline: the mesh boundary, or a chart's outline in an atlas,
-stays where it is -- by the least motion that unfolds every triangle (`_project`), falling back
-to re-deriving a growing region from its ring by Tutte's barycentric map (`_Tutte`). Its counts
-go to the report's `repair`: how many triangles came folded, how many vertices moved and how
-far at most. The chart itself is the caller's (`flow._repair_flow`, `atlas._repair_uv`), given
-as a `_Chart`; the caller's final flip check stays the judge.
+The flow chart's plane, before packing, is x = W·U, y = −L·s (`FlowPlane`, W x L =
+`flow_extent`) with U round the rim and s along the strand (`flow_coordinates`, and back to
+(part, u, v): `flow_parameters`). `_flow_corners` lays a mesh's per-vertex (U, s) out per face
+corner as the flow chart does: cut along the u = 0 meridian, the pole split into one corner per
+face. Both the decimation, which hands on (u, v) that do not fold in that plane
+(`decimate.transfer`), and the flow chart (`uv.flow`), which asserts it, read the plane through
+these, so that the two stages see one plane on every shape.
+
+`_repair` unfolds a chart: it moves the chart's vertices -- never the outline: the mesh
+boundary, or a chart's outline in an atlas, stays where it is -- by the least motion that
+unfolds every triangle (`_project`), falling back to re-deriving a growing region from its ring
+by Tutte's barycentric map (`_Tutte`). Its counts go to the stage's report: how many triangles
+came folded, how many vertices moved and how far at most. The chart itself is the caller's
+(`decimate.transfer.unfold`: the transferred (u, v) in the flow chart's plane;
+`uv.atlas._repair_uv`: xatlas's output), given as a `_Chart`; the caller's final check stays
+the judge.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from hairgen.mesh import edges_with_counts, faces_round
+from hairgen.mesh import CAP, edges_with_counts, faces_round
+from hairgen.surfaces import (mean_strand_length, rim_coordinate, rim_length, rim_parameter,
+                              strand_coordinate, strand_parameter)
 
 # A chart triangle whose doubled area is at most this times its longest edge squared (the sine
 # of its smallest angle, about) counts as degenerate: rounding in the packing could turn it.
@@ -25,6 +35,97 @@ _DEGENERATE = 1e-12
 # progress after which `_project` gives up.
 _RELAX_ROUNDS = 12
 _PROJECT_PATIENCE = 30
+
+
+def flow_extent(shape) -> tuple[float, float]:
+    """(W, L) metres: the flow chart's natural width (the rim's perimeter, 2πR on the paper's
+    hemisphere) and height (the strands' mean length over U, πR/2 + H on the paper's shapes),
+    the aspect the packing keeps."""
+    return rim_length(shape), mean_strand_length(shape)
+
+
+@dataclass(frozen=True)
+class FlowPlane:
+    """The flow chart's plane before packing, metres: x = W·U round the rim (periodic, of period
+    W: the cut is no edge of the plane), y = −L·s along the strand (UV's orientation: every valid
+    triangle counter-clockwise). width W, length L: `flow_extent`."""
+
+    width: float
+    length: float
+
+    @classmethod
+    def of(cls, shape) -> FlowPlane:
+        return cls(*flow_extent(shape))
+
+    def xy(self, U: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """(..., 2) points of the plane at chart coordinates U, s (...)."""
+        return np.stack([self.width * U, -self.length * s], axis=-1)
+
+    def coordinates(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """U, s (...) of points xy (..., 2) of the plane: `xy` inverted."""
+        return xy[..., 0] / self.width, -xy[..., 1] / self.length
+
+
+def flow_coordinates(part: np.ndarray, u: np.ndarray, v: np.ndarray, shape
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The flow chart's coordinates (SPEC §5) of surface points (part, u, v) (n,): U (n,) the
+    rim's arc-length fraction at azimuth u (`surfaces.rim_coordinate`: u on a round rim) and
+    s (n,) the strand's (`surfaces.strand_coordinate`)."""
+    return rim_coordinate(u, shape), strand_coordinate(part, u, v, shape)
+
+
+def flow_parameters(U: np.ndarray, s: np.ndarray, shape, near=None):
+    """part (n,) int8, u (n,), v (n,) at flow chart coordinates U, s (n,): `flow_coordinates`
+    inverted (`surfaces.rim_parameter`, `surfaces.strand_parameter`), the cap's u in [0, 1).
+    flow_coordinates of the result is (U, s) to rounding (s to within two ulps on the paper's
+    shapes).
+
+    near: (part, u, v) (n,) kept wherever they already read as (U, s) exactly -- u where its
+    rim coordinate is U, (part, v) where the strand coordinate at the new u is s -- so that a
+    point moved only across the strands keeps its v on the paper's shapes, and one that did
+    not move keeps all three.
+    """
+    U, s = np.asarray(U, float), np.asarray(s, float)
+    if near is None:
+        u = np.array(rim_parameter(U, shape))  # (a copy: on a round rim it is U)
+        part, v = strand_parameter(u, s, shape)
+    else:
+        part, u, v = (np.array(a) for a in near)
+        moved = rim_coordinate(u, shape) != U
+        u[moved] = rim_parameter(U[moved], shape)
+        stale = strand_coordinate(part, u, v, shape) != s
+        part[stale], v[stale] = strand_parameter(u[stale], s[stale], shape)
+    on_cap = part == CAP
+    u[on_cap] = np.mod(u[on_cap], 1.0)
+    return part, u, v
+
+
+def _flow_corners(faces: np.ndarray, u: np.ndarray, s: np.ndarray, pole: int):
+    """Per-vertex chart (u (V,) azimuth, s (V,) strand coordinate) -> per-corner U, s (F, 3),
+    wrapped (F, 3) bool and around (F,) bool: the cut along u = 0 and the split pole of SPEC §5.
+
+    A face across the meridian has corners near u = 1 and near u = 0: those near 0 belong at
+    U = 1 in this face (wrapped). The pole is a point of the surface but a whole edge (s = 0,
+    U in [0, 1]) of the chart: each fan triangle gets its own pole corner, at the mean U of its
+    other corners. A face whose corners still spread over more than half a turn goes round the
+    crown (around): no straight-edged chart triangle holds it.
+    """
+    is_pole = faces == pole
+    # Pole corners have no azimuth: NaN keeps them out of the span (fmax/fmin skip NaN, and a
+    # comparison with NaN is False).
+    fu = np.where(is_pole, np.nan, u[faces])
+    c0, c1, c2 = fu[:, 0], fu[:, 1], fu[:, 2]  # (elementwise: reductions over 3 are slow)
+    span = np.fmax(np.fmax(c0, c1), c2) - np.fmin(np.fmin(c0, c1), c2)
+    wrapped = (span > 0.5)[:, None] & (fu < 0.5)
+    U = fu + wrapped
+    rows = np.flatnonzero(is_pole[:, 0] | is_pole[:, 1] | is_pole[:, 2])
+    if len(rows):
+        sub = U[rows]
+        mean = np.nanmean(np.where(np.isnan(sub).all(axis=1, keepdims=True), 0.5, sub), axis=1)
+        U[rows] = np.where(np.isnan(sub), mean[:, None], sub)
+    c0, c1, c2 = U[:, 0], U[:, 1], U[:, 2]
+    around = np.maximum(np.maximum(c0, c1), c2) - np.minimum(np.minimum(c0, c1), c2) > 0.5
+    return U, s[faces], wrapped, around
 
 
 class _Chart:
@@ -44,11 +145,16 @@ class _Chart:
         """(k,) bool: faces[rows] (all faces if None) flipped, degenerate or not chartable."""
         if rows is None:
             rows = np.arange(len(self.faces))
-        p, invalid = self.corners(xy, rows)
-        a2, big = _area2_and_span(p)
-        # degenerate: the sine of its smallest angle is at rounding level (a packing's scale
-        # and offset could turn it over)
-        return invalid | (a2 <= _DEGENERATE * big)
+        return _folded(*self.corners(xy, rows))
+
+
+def _folded(p: np.ndarray, invalid: np.ndarray) -> np.ndarray:
+    """(k,) bool: triangles p (k, 3, 2) clockwise or degenerate, or `invalid` (k,) (no straight
+    triangle holds them)."""
+    a2, big = _area2_and_span(p)
+    # degenerate: the sine of its smallest angle is at rounding level (a packing's scale and
+    # offset could turn it over)
+    return invalid | (a2 <= _DEGENERATE * big)
 
 
 def _area2_and_span(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
