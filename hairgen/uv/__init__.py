@@ -34,8 +34,8 @@ from hairgen.chart import flow_extent
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh, vertex_normals
 from hairgen.uv.atlas import _base_positions, _repair_uv, _xatlas_uv
-from hairgen.uv.flow import _flow_chart, flow_layout
-from hairgen.uv.layout import FlowLayout, _pack_flow, fit_layout
+from hairgen.uv.flow import _flow_chart
+from hairgen.uv.layout import FlowLayout, _pack_flow, fit_layout, flow_layout
 from hairgen.uv.stats import _Faces, uv_report
 from hairgen.uv.tangents import _strand_tangents
 

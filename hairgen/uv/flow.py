@@ -8,16 +8,7 @@
   bottom, as hair hangs, and texel density is even along every strand.
 - The natural chart is W wide, the rim's perimeter (2πR on the paper's hemisphere: the rim's
   and the back's length per unit U), and L tall, the strands' mean length over U (πR/2 + H),
-  in metres. It is scaled uniformly to fit [p, 1 − p]², p = padding/resolution, and centred
-  (`flow_layout`): texels are square where the surface is developable and its strand is of the
-  mean length (the whole back of the paper's shapes; the back of an elliptic cap but for the
-  strands' spread of length). On a grid mesh the layout depends only on the shape: the same
-  texel maps to the same (u, s) for every sampling and resolution, so one painted strand
-  texture fits every variant of a shape; a decimated mesh, whose cut zig-zags between vertices
-  near u = 0, widens the box by the faces straddling the cut.
-- The chart is placed by that affine map, in O(n), not by a packer: one chart, an L-shaped
-  rectangle (the back spans half the azimuth), has one sensible placement, and xatlas's packer
-  would rescale it by its own texel estimate, at many times the cost of this whole stage.
+  in metres (`chart.flow_extent`); `uv.layout` places it in the texture by one uniform scale.
 - The pole is one vertex (`_pole_vertex`) but a whole edge of the chart (s = 0, U in [0, 1]):
   each fan triangle gets its own UV corner there, at the mean U of its other two corners
   (`chart._flow_corners`, the cut and the split pole).
@@ -34,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hairgen.chart import FlowPlane, _flow_corners, _folded, flow_coordinates, flow_extent
+from hairgen.chart import FlowPlane, _flow_corners, _folded, flow_coordinates
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh
 
@@ -80,22 +71,3 @@ def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
     return _FlowChart(U, S, key, pole, int(np.count_nonzero(folded)),
                       int(np.count_nonzero(around)), n)
 
-
-def flow_layout(shape, resolution: int, padding: int, U_range=(0.0, 1.0), s_range=(0.0, 1.0)
-                ) -> tuple[float, float, float]:
-    """(k, x0, y0): the flow chart's uniform scale k (UV units per metre) and where U = 0, s = 1
-    lands (x0, y0): a point (U, s) of the chart goes to (x0 + k·W·U, y0 + k·L·(1 − s)).
-
-    The box fitted into [p, 1 − p]² (p = padding/resolution) and centred there is U in [0, 1]
-    by s in [0, 1], W x L metres -- widened to U_range / s_range where the chart reaches past
-    it. A grid mesh has its cut exactly on the u = 0 column, so its chart is exactly [0, 1]²;
-    a decimated mesh has no vertex column there, its faces straddling the cut reach up to one
-    face's width past U = 1.
-    """
-    width, length = flow_extent(shape)
-    u_lo, u_hi = min(0.0, U_range[0]), max(1.0, U_range[1])
-    s_lo, s_hi = min(0.0, s_range[0]), max(1.0, s_range[1])
-    k = (1.0 - 2.0 * padding / resolution) / max(width * (u_hi - u_lo), length * (s_hi - s_lo))
-    x0 = 0.5 * (1.0 - k * width * (u_hi + u_lo))
-    y0 = 0.5 - k * length * (1.0 - 0.5 * (s_lo + s_hi))
-    return k, x0, y0

@@ -1,8 +1,19 @@
 """Where the flow chart lands in the texture (SPEC §5; `uv.layout`): one uniform scale k, so
-texels stay square and strands vertical, roots up.
+texels stay square and strands vertical, roots up. The chart is W x L metres in its plane
+(`hairgen.chart`: `flow_extent`, `FlowPlane`, the plane decimation unfolds in), U across, s
+along: a point (U, s) lands at (x0 + k·W·U, y0 + k·L·(1 − s)).
 
-- `l-shape`: the one chart, the cap's full turn above the half turn of back (`flow_layout`):
-  about 43 % of the square on the paper's default shape.
+- `l-shape`: the one chart, the cap's full turn above the half turn of back, scaled uniformly
+  to fit [p, 1 − p]², p = padding/resolution, and centred (`flow_layout`): about 43 % of the
+  square on the paper's default shape. Texels are square where the surface is developable and
+  its strand is of the mean length (the whole back of the paper's shapes; the back of an
+  elliptic cap but for the strands' spread of length). On a grid mesh the layout depends only
+  on the shape: the same texel maps to the same (u, s) for every sampling and resolution, so
+  one painted strand texture fits every variant of a shape; a decimated mesh, whose cut
+  zig-zags between vertices near u = 0, widens the box by the faces straddling the cut. The
+  chart is placed by that affine map, in O(n), not by a packer: one chart, an L-shaped
+  rectangle (the back spans half the azimuth), has one sensible placement, and xatlas's packer
+  would rescale it by its own texel estimate, at many times the cost of this whole stage.
 - `packed`: the cap cut once more along a meridian, from the crown to the rim, so that a
   quarter turn of its front is a second chart, placed beside the back below the first chart's
   rim: the chart is then about ¾ of the turn wide instead of the whole, ~1.7 times the texels,
@@ -27,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hairgen.chart import flow_extent
-from hairgen.uv.flow import _FlowChart, flow_layout
+from hairgen.uv.flow import _FlowChart
 
 # The second chart of `packed`, per arrangement: the cap's faces between the cuts at U = a and
 # b (the first chart takes the rest, those beyond b moved by a turn to U − 1); the cut at a,
@@ -109,6 +120,26 @@ class FlowLayout:
             "u_min": x0 + k * width * u_lo + self.dx, "u_max": x0 + k * width * u_hi + self.dx,
             "root_v": y0 + k * length * (1.0 - s_lo) + self.dy,
             "rim_v": y0 + k * length * (1.0 - s_hi) + self.dy, "offset": [self.dx, self.dy]}}
+
+
+def flow_layout(shape, resolution: int, padding: int, U_range=(0.0, 1.0), s_range=(0.0, 1.0)
+                ) -> tuple[float, float, float]:
+    """(k, x0, y0): the flow chart's uniform scale k (UV units per metre) and where U = 0, s = 1
+    lands (x0, y0): a point (U, s) of the chart goes to (x0 + k·W·U, y0 + k·L·(1 − s)).
+
+    The box fitted into [p, 1 − p]² (p = padding/resolution) and centred there is U in [0, 1]
+    by s in [0, 1], W x L metres -- widened to U_range / s_range where the chart reaches past
+    it. A grid mesh has its cut exactly on the u = 0 column, so its chart is exactly [0, 1]²;
+    a decimated mesh has no vertex column there, its faces straddling the cut reach up to one
+    face's width past U = 1.
+    """
+    width, length = flow_extent(shape)
+    u_lo, u_hi = min(0.0, U_range[0]), max(1.0, U_range[1])
+    s_lo, s_hi = min(0.0, s_range[0]), max(1.0, s_range[1])
+    k = (1.0 - 2.0 * padding / resolution) / max(width * (u_hi - u_lo), length * (s_hi - s_lo))
+    x0 = 0.5 * (1.0 - k * width * (u_hi + u_lo))
+    y0 = 0.5 - k * length * (1.0 - 0.5 * (s_lo + s_hi))
+    return k, x0, y0
 
 
 class _Ranges:
