@@ -290,7 +290,7 @@ def _decimate_chain(mesh: Mesh, cfg, shape, seed: int, preview: "_Preview", para
         for k, budget in enumerate(cfg.lods):
             if k:
                 rng = stage_rng(seed, f"decimate LOD{k}")
-                _, work = decimate.simplify_next(work, budget, rng)
+                _, work = decimate.simplify_next(work, budget, rng, parallel=parallel)
             # the helper (decimation's second core) stays open for the next level's deviation
             level, report = decimate.finish(work, shape, rng, keep_helper=k + 1 < len(cfg.lods))
             levels.append(level)

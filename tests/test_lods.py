@@ -26,10 +26,20 @@ from hairgen.mesh import CAP, face_normals, is_disk, to_export_frame, topology
 from hairgen.pipeline import make
 from tests.conftest import surface_samples, welded
 from tests.gltf_validator import summary, validate_bytes
+from tests.test_decimate import folds_in_the_chart_plane
 from tests.usd_validator import findings
 
 LODS = (1200, 400, 150)
 NAME = "lod-hair"
+# What uv reports it repaired in the flow chart: nothing (decimation hands on (u, v) unfolded).
+NOTHING_REPAIRED = {"folded_faces": 0, "vertices_moved": 0, "max_move_texels": 0.0,
+                    "relax_rounds": 0, "unresolved": 0}
+# SPEC §1's widened shapes: an ellipsoid cap over a flared back and over a narrowed one, where
+# the flow chart's plane is the rim's and the strands' arc-length fractions.
+ELLIPSOIDS = {
+    "flared": {"cap": {"width": 0.9, "depth": 1.15, "height": 1.1}, "back": {"tip_scale": 1.4}},
+    "narrowed": {"cap": {"width": 1.2, "depth": 0.8, "height": 0.7}, "back": {"tip_scale": 0.6}},
+}
 
 
 def chain_config(**sections) -> Config:
@@ -116,17 +126,17 @@ def layout_place(cfg, lay: dict, U: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.stack([x, y], axis=1)
 
 
-def test_every_level_has_its_vertices_where_the_one_layout_puts_them(chain):
+def assert_vertices_where_the_one_layout_puts_them(cfg, made):
     """Every UV corner of every level is the layout's image of its vertex's (u, s) -- with a
     whole turn added or taken at a cut, and the second chart's offset in `packed` -- one
-    layout read from the manifest for all: but at the few vertices the fold repair moved and
-    at the pole's per-face corners."""
-    cfg, made, _ = chain
+    layout read from the manifest for all, at every vertex but the pole's per-face corners:
+    uv places the (u, v) decimation unfolded and repairs nothing."""
     lay = made.manifest["uv"]["layout"]
     offsets = [np.zeros(2)]
     if lay.get("kind") == "packed":
         offsets.append(np.array(lay["second_chart"]["offset"]))
     for level, report in zip(made.levels, made.manifest["uv"]["levels"]):
+        assert report["repair"] == NOTHING_REPAIRED
         U = surfaces.rim_coordinate(level.u, cfg.shape)
         s = surfaces.strand_coordinate(level.part, level.u, level.v, cfg.shape)
         v, t = level.faces.ravel(), level.uv_faces.ravel()
@@ -137,8 +147,62 @@ def test_every_level_has_its_vertices_where_the_one_layout_puts_them(chain):
             base = layout_place(cfg, lay, U[v] + turn, s[v])
             for off in offsets:
                 err = np.minimum(err, np.abs(level.uv[t] - base - off).max(axis=1))
-        moved = np.unique(v[err > 1e-9])
-        assert len(moved) <= report["repair"]["vertices_moved"]
+        assert err.max() <= 1e-9
+
+
+def test_every_level_has_its_vertices_where_the_one_layout_puts_them(chain):
+    cfg, made, _ = chain
+    assert_vertices_where_the_one_layout_puts_them(cfg, made)
+
+
+def assert_levels_unfolded_with_the_pole(cfg, made, full):
+    """Every level a disk near its budget with one vertex at the crown, the full mesh's pole,
+    at (CAP, u = 0, v = 0), and (u, v) that fold no face in the flow chart's plane (counted
+    independently of hairgen's chart), as each level's decimate.unfold says; uv asserted as
+    much (it refuses folded (u, v)) and flipped nothing."""
+    pole = full.vertices[(full.part == CAP) & (full.v == 0)][0]
+    reports = zip(made.manifest["decimate"]["levels"], made.manifest["uv"]["levels"])
+    for level, budget, (dec, uv) in zip(made.levels, LODS, reports):
+        assert is_disk(topology(level))
+        assert abs(len(level.faces) - budget) <= 0.02 * budget
+        at = (level.part == CAP) & (level.v == 0)
+        assert at.sum() == 1 and level.u[at][0] == 0
+        assert np.array_equal(level.vertices[at][0], pole)
+        assert folds_in_the_chart_plane(level, cfg.shape) == 0
+        assert dec["unfold"]["unresolved"] == 0
+        assert uv["repair"] == NOTHING_REPAIRED and uv["flipped_faces"] == 0
+
+
+@pytest.mark.parametrize("shape,seed,meets", [("flared", 2, "unfold"), ("narrowed", 3, "unfold"),
+                                              ("flared", 3, "full")])
+def test_a_chain_on_an_ellipsoid_unfolds_every_level(shape, seed, meets):
+    """On the widened shapes every level is unfolded by decimation in the chart's plane of the
+    shape and uv's fold assertion holds. The cases meet the unfold's work on a level decimated
+    from the one before (unfold), or a level that, decimated from the one before, would lose
+    the pole, decimated from the full mesh instead (full)."""
+    cfg = chain_config(seed=seed, shape=ELLIPSOIDS[shape])
+    made = make(cfg, preview=False)
+    full, *_ = welded(cfg)
+    assert_levels_unfolded_with_the_pole(cfg, made, full)
+    assert_vertices_where_the_one_layout_puts_them(cfg, made)
+    later = made.manifest["decimate"]["levels"][1:]
+    if meets == "unfold":
+        assert any(r["unfold"]["folded_faces"] and r["decimated_from"] == "previous"
+                   for r in later)
+    else:
+        assert [r["decimated_from"] for r in later] == ["full", "previous"]
+
+
+def test_a_level_that_would_lose_the_pole_is_decimated_from_the_full_mesh():
+    """The paper's shape, a seed whose LOD1 from LOD0 loses the pole to a cluster it can be
+    neither moved back from nor inserted beside (SPEC §4: a level comes from the one before
+    only as long as §3 holds): LOD1 from the full mesh, LOD2 from LOD1, every level whole."""
+    cfg = chain_config(seed=6)
+    made = make(cfg, preview=False)
+    full, *_ = welded(cfg)
+    assert [r.get("decimated_from") for r in made.manifest["decimate"]["levels"]] == \
+        [None, "full", "previous"]
+    assert_levels_unfolded_with_the_pole(cfg, made, full)
 
 
 def uv_at(level, pts, lay: dict):

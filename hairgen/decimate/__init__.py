@@ -22,8 +22,9 @@ unless the report's `unfold.unresolved` says otherwise.
 
 `simplify` makes the final geometry and `finish` does the rest, so that a caller can start work
 on the geometry (the pipeline: the preview render) in between; `decimate` is both in one call.
-A LOD chain's later levels come from `simplify_next`, each from the level before, in terms of
-the same full-resolution mesh, and `finish` likewise (SPEC §4); the nearest-vertex grid the
+A LOD chain's later levels come from `simplify_next`, each from the level before (from the
+full-resolution mesh where that would lose the disk or the pole), in terms of the same
+full-resolution mesh, and `finish` likewise (SPEC §4); the nearest-vertex grid the
 coarse levels' deviation starts from is `grid`.
 """
 
@@ -96,9 +97,9 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
         raise BuildError(f"decimate: unknown method {cfg.method!r}")
     full = Full.of(mesh)
     target = cfg.faces_for(len(mesh.faces))
-    report = {"method": cfg.method, "target_faces": int(target)}
     if target >= len(mesh.faces):
         # Nothing to remove: the full mesh already fits the budget.
+        report = {"method": cfg.method, "target_faces": int(target)}
         out = mesh.replace(normals=vertex_normals(mesh.vertices, mesh.faces))
         report.update(faces=len(mesh.faces), vertices=len(mesh.vertices), library_passes=0,
                       pole="kept" if full.part is not None else "none",
@@ -108,36 +109,42 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
                       boundary_drift_m=0.0, boundary_chord_m=0.0, unfold=dict(_NOTHING_FOLDED),
                       **deviation.unchanged(full))
         return out, Simplified(full, cfg.method, report, done=out)
+    return _from_full(full, cfg.method, target, rng, parallel)
 
+
+def _from_full(full: Full, method: str, target: int, rng: np.random.Generator, parallel: bool
+               ) -> tuple[Mesh, Simplified]:
+    """`simplify`'s decimation of the full-resolution mesh to `target` faces: (the geometry,
+    the work for `finish`)."""
+    report = {"method": method, "target_faces": int(target)}
     # Boundary vertices to remove afterwards: as many as a uniform density at the target would
     # drop (the boundary keeps the same share of vertices); each such collapse removes one face.
     n_loop = len(full.loop)
-    keep_boundary = max(min(n_loop, 8), round(n_loop * np.sqrt(target / len(mesh.faces))))
+    keep_boundary = max(min(n_loop, 8), round(n_loop * np.sqrt(target / len(full.F))))
     boundary_budget = n_loop - keep_boundary
 
-    run = fast_simplification_pass if cfg.method == "fast-simplification" else pymeshlab_pass
-    if cfg.method == "fast-simplification":
+    run = fast_simplification_pass if method == "fast-simplification" else pymeshlab_pass
+    if method == "fast-simplification":
         import fast_simplification  # noqa: F401 -- here, not in a forked helper (two_cores.Helper)
     else:
         import pymeshlab  # noqa: F401
     helper = None
-    if len(mesh.faces) >= two_cores.FROM_FACES:
+    if len(full.F) >= two_cores.FROM_FACES:
         dec, helper, dropped = two_cores.decimate_in_parts(full, target + boundary_budget,
                                                            target + boundary_budget, run,
                                                            parallel)
     else:
         crown = thin_crown(full, target + boundary_budget)
         dropped = 0 if crown is None else crown.removed
-        n_faces = len(mesh.faces) if crown is None else crown.faces
+        n_faces = len(full.F) if crown is None else crown.faces
         boundary_budget = min(boundary_budget, max(0, n_faces - target))
         if target + boundary_budget >= n_faces:
             dec = Decimated.identity(prepare(full, crown))
         else:
             dec = run(prepare(full, crown), target + boundary_budget)
     try:
-        require_boundary_kept(dec, full.X, full.loop, cfg.method)
-        dec, removed, passes = _to_budget(full, dec, target, boundary_budget, run, cfg.method,
-                                          rng)
+        require_boundary_kept(dec, full.X, full.loop, method)
+        dec, removed, passes = _to_budget(full, dec, target, boundary_budget, run, method, rng)
         pole = keep_pole(dec, full)
         normals = vertex_normals(dec.points, dec.faces)
         geometry = Mesh(vertices=dec.points, faces=dec.faces, normals=normals)
@@ -145,7 +152,7 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
         if helper is not None:
             helper.close()
         raise
-    return geometry, Simplified(full, cfg.method, report, dec=dec, normals=normals,
+    return geometry, Simplified(full, method, report, dec=dec, normals=normals,
                                 helper=helper, passes=passes, pole=pole, crown_removed=dropped,
                                 boundary_removed=removed)
 
@@ -172,8 +179,8 @@ def _to_budget(full: Full, dec: Decimated, target: int, boundary_budget: int, ru
     return dec, removed, passes
 
 
-def simplify_next(previous: Simplified, target: int, rng: np.random.Generator
-                  ) -> tuple[Mesh, Simplified]:
+def simplify_next(previous: Simplified, target: int, rng: np.random.Generator, *,
+                  parallel: bool = True) -> tuple[Mesh, Simplified]:
     """The next level of a LOD chain (SPEC §4): `previous`'s mesh (a `simplify` or
     `simplify_next` not yet finished, or finished: it is left as it was) decimated further to
     `target` faces, on this core.
@@ -183,16 +190,34 @@ def simplify_next(previous: Simplified, target: int, rng: np.random.Generator
     them and measures the deviation against it, as for LOD0: every level's flow UVs are the same
     function of the surface, and its deviation its own. The boundary vertices left are original
     ones, on the original polyline, thinned to the same share of the full loop as `simplify`
-    keeps at this budget; the pole stays a vertex. rng: this level's own stream (the boundary
-    pass's ties, then `finish`'s samples). The helper `previous` kept open (`finish`'s
-    keep_helper) passes to this level, which samples its deviation there beside the transfer.
-    Returns the geometry and the work for `finish`. Raises BuildError if the method cannot keep
-    the disk, or the pole a vertex.
+    keeps at this budget; the pole stays a vertex. Where the level made from `previous` cannot
+    keep them (a coarse level's library pass took the pole into a cluster it can be neither
+    moved back from nor inserted beside without turning faces), the level is decimated from
+    the full-resolution mesh instead, as `simplify` does (parallel: as there); the report's
+    decimated_from says which ("previous" or "full"). rng: this level's own stream (the
+    boundary pass's ties, then `finish`'s samples). The helper `previous` kept open
+    (`finish`'s keep_helper) passes to this level, which samples its deviation there beside the
+    transfer. Returns the geometry and the work for `finish`. Raises BuildError if the method
+    cannot keep the disk, or the pole a vertex, from the full mesh either.
     """
     full, method = previous.full, previous.method
     helper, previous.helper = previous.helper, None
     try:
         dec, report, passes, pole, removed = _next_level(previous, target, rng)
+    except BuildError:
+        # SPEC §4: a level comes from the one before only as long as §3's invariants hold
+        try:
+            geometry, work = _from_full(full, method, target, rng, parallel)
+        except BaseException:
+            if helper is not None:
+                helper.close()
+            raise
+        work.report["decimated_from"] = "full"
+        if work.helper is None:
+            work.helper = helper
+        elif helper is not None:
+            helper.close()
+        return geometry, work
     except BaseException:
         if helper is not None:
             helper.close()
@@ -210,7 +235,7 @@ def _next_level(previous: Simplified, target: int, rng: np.random.Generator):
     full, method = previous.full, previous.method
     run = fast_simplification_pass if method == "fast-simplification" else pymeshlab_pass
     dec = previous.dec if previous.dec is not None else Decimated.identity(prepare(full, None))
-    report = {"method": method, "target_faces": int(target)}
+    report = {"method": method, "target_faces": int(target), "decimated_from": "previous"}
     loop = boundary_loop(dec.faces, len(dec.points))
     keep_boundary = max(min(len(full.loop), 8),
                         round(len(full.loop) * np.sqrt(target / len(full.F))))
