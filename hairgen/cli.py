@@ -81,6 +81,10 @@ def _parser() -> argparse.ArgumentParser:
                     "with 1 and 2 workers, a 2-worker local Dask cluster)")
     bn.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                     help="override one config key")
+    bn.add_argument("--configs", action="store_true",
+                    help="also a cold build process of every build config in CONFIG's folder")
+    bn.add_argument("--no-serve", action="store_true",
+                    help="skip the builds handed to a `hairgen serve` started for them")
     return p
 
 
@@ -91,13 +95,17 @@ def run() -> None:
     a second after every file is written and closed; a command-line process has nothing left
     to do then, so it flushes its streams and exits without it.
     """
-    from hairgen import serve
+    from hairgen import marks, serve
 
+    marks.mark("main")
     code = serve.delegate(sys.argv[1:])  # a running `hairgen serve` builds it, if there is one
     if code is None:
         code = main(own_process=True)
+    else:
+        marks.mark("served")
     sys.stdout.flush()
     sys.stderr.flush()
+    marks.mark("exit")
     os._exit(code)
 
 
@@ -113,6 +121,7 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
     except SystemExit as exc:  # --help / --version
         return int(exc.code or 0)
 
+    from hairgen import marks
     from hairgen.errors import ConfigError, HairgenError
 
     try:
@@ -130,6 +139,7 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
         from hairgen.config import load_config
 
         cfg = load_config(args.config, overrides=args.overrides, seed=args.seed)
+        marks.mark("config")
         if args.command == "validate":
             print(f"{args.config}: valid ({cfg.name})")
             return 0
@@ -154,22 +164,32 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
 
 
 def _build(cfg, args, own_process: bool = False) -> int:
-    from hairgen.pipeline import build
+    from hairgen import marks
+    from hairgen.pipeline import make, write
 
     if own_process:
         from hairgen.jit import without_blas
 
         without_blas()
+    marks.mark("build")
 
     tty = sys.stderr.isatty() and not args.quiet
 
     def progress(stage, seconds):
+        # the marks of `hairgen bench`'s breakdown of a cold process (hairgen/marks.py)
+        marks.mark(f"stage {stage} {'begin' if seconds is None else 'end'}")
+        if not tty:
+            return
         if seconds is None:
             print(f"  {stage:<10} ...", end="\r", file=sys.stderr, flush=True)
         else:
             print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
 
-    result = build(cfg, args.out, preview=not args.no_preview, progress=progress if tty else None)
+    # pipeline.build, with a mark between the build in memory and its writing
+    made = make(cfg, preview=not args.no_preview, progress=progress)
+    marks.mark("made")
+    result = write(made, args.out)
+    marks.mark("written")
     preview = result.manifest["preview"]
     if preview["status"] == "skipped":
         print(f"hairgen: preview skipped: {preview['reason']}", file=sys.stderr)
@@ -292,7 +312,8 @@ def _bench(args) -> int:
         text = bench.format_batch_text
     else:
         report = bench.run(args.config, repeat=args.repeat, scales=scales,
-                           overrides=args.overrides, progress=say)
+                           overrides=args.overrides, progress=say, configs=args.configs,
+                           serve=not args.no_serve)
         text = bench.format_text
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))

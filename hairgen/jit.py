@@ -23,6 +23,8 @@ import sys
 import threading
 import types
 
+from hairgen import marks
+
 _lock = threading.Lock()
 _kernels: list["Kernel"] = []  # every kernel made, for `cache_folders`
 
@@ -144,17 +146,40 @@ class Kernel:
         _kernels.append(self)
 
     def __call__(self, *args):
+        if self._compiled is None and marks.enabled():
+            self._load_marked(args)
         try:
-            return self.compiled()(*args)
+            return self._dispatcher()(*args)
         except OSError:  # a cache that cannot be written (prebuilt, read-only): compile here
             with self._lock:
                 if self._cache is False:
                     raise
                 self._cache, self._compiled = False, None
-            return self.compiled()(*args)
+            return self._dispatcher()(*args)
 
     def compiled(self):
         """The numba dispatcher, compiled (or loaded from the on-disk cache) on first use."""
+        if self._compiled is None and marks.enabled():
+            self._load_marked(())
+        return self._dispatcher()
+
+    def _load_marked(self, args) -> None:
+        """Compile the kernel, or load it from the cache, now, between two marks (`marks`), for
+        the types of args where it has no signature, without running it: `hairgen bench` tells a
+        cold process's kernel loads apart from the stages' work so. An error is left to the call
+        that follows, which raises it as it would unmarked."""
+        name = self._fn.__qualname__
+        marks.mark(f"kernel {name} begin")
+        try:
+            dispatcher = self._dispatcher()
+            if self._signature is None and args:
+                dispatcher.compile(tuple(dispatcher.typeof_pyval(a) for a in args))
+        except Exception:
+            pass
+        finally:
+            marks.mark(f"kernel {name} end")
+
+    def _dispatcher(self):
         if self._compiled is None:
             with self._lock:
                 if self._compiled is None:

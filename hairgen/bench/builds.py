@@ -7,20 +7,22 @@ import gc
 import math
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Callable
 
-from hairgen.bench.processes import (build_argv, load_average, machine, preview_worker,
-                                     timed_process)
+from hairgen.bench import cold
+from hairgen.bench.processes import load_average, machine, preview_worker, timed_process
 from hairgen.bench.scales import growth, scale_rows
 from hairgen.bench.targets import STAGES, THROUGHPUT_BASIS, median, per_second, targets_of
-from hairgen.errors import BuildError, ConfigError
+from hairgen.errors import ConfigError
 
 DEFAULT_CONFIG = "configs/default.yaml"
 
 
 def run(config_path: str = DEFAULT_CONFIG, repeat: int = 3, scales: tuple[float, ...] = (),
-        overrides=(), out_dir=None, progress: Callable[[str], None] | None = None) -> dict:
+        overrides=(), out_dir=None, progress: Callable[[str], None] | None = None,
+        configs: bool = False, serve: bool = True) -> dict:
     """Benchmark the build of `config_path` on this machine; returns the report (plain data).
 
     repeat: in-process builds (after one warm-up) and end-to-end processes to take medians of.
@@ -28,6 +30,8 @@ def run(config_path: str = DEFAULT_CONFIG, repeat: int = 3, scales: tuple[float,
     decimation target kept at the config's). overrides: `--set KEY=VALUE` strings. out_dir:
     where builds are written (kept); None uses a temporary folder, removed afterwards.
     progress(message) is told what runs next (the CLI shows it on a terminal).
+    configs: also a cold build process of every build config in the config's folder (`configs`
+    in the report). serve: also `repeat` builds handed to a `hairgen serve` (`served`).
     Raises ConfigError for a bad config, repeat or scale, BuildError when a build fails (a scaled
     build that fails is recorded in the report instead: whether it finishes is a target)."""
     # usage errors are ConfigErrors: exit status 2, nothing run (SPEC §9)
@@ -39,15 +43,15 @@ def run(config_path: str = DEFAULT_CONFIG, repeat: int = 3, scales: tuple[float,
     say = progress or (lambda message: None)
     if out_dir is None:
         with tempfile.TemporaryDirectory(prefix="hairgen-bench-") as tmp:
-            return _run(config_path, repeat, tuple(scales), list(overrides), Path(tmp), say)
+            return _run(config_path, repeat, tuple(scales), list(overrides), Path(tmp), say,
+                        configs, serve)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return _run(config_path, repeat, tuple(scales), list(overrides), out, say)
+    return _run(config_path, repeat, tuple(scales), list(overrides), out, say, configs, serve)
 
 
-def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
+def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve) -> dict:
     from hairgen.config import estimate_vertices, load_config
-    from hairgen.pipeline import build
 
     config_path = str(Path(config_path).resolve())
     sets = list(overrides)
@@ -60,13 +64,15 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
     say(f"warm-up build of {cfg.name}")
     worker = preview_worker(cfg)
     try:
-        warmed = build(cfg, out / "warm-up", worker=worker)
+        warmed, _ = _marked_build(cfg, out / "warm-up", worker)
         warm = warmed.manifest
-        manifests = []
+        manifests, timelines = [], []
         for i in range(repeat):
             gc.collect()
             say(f"in-process build {i + 1}/{repeat}")
-            manifests.append(build(cfg, out / "in-process", worker=worker).manifest)
+            result, timeline = _marked_build(cfg, out / "in-process", worker)
+            manifests.append(result.manifest)
+            timelines.append(timeline)
     finally:
         if worker is not None:
             worker.close()
@@ -86,14 +92,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
 
     # End-to-end: whole processes, as a user or a build farm runs them.
     # `repeat` unsampled runs time it; one more, sampling the tree's memory, weighs it.
-    runs = []
-    for i in range(repeat + 1):
-        say(f"end-to-end build process {i + 1}/{repeat + 1}")
-        r = timed_process(build_argv(config_path, out / "end-to-end", sets),
-                          sample_memory=i == repeat)
-        if r["returncode"] != 0:
-            raise BuildError(f"bench: `hairgen build` exited {r['returncode']}: {r['stderr']}")
-        runs.append(r)
+    runs = cold.cold_runs(config_path, out, sets, repeat, say)
     timed, weighed = runs[:-1], runs[-1]
     report["end_to_end"] = {
         "seconds": median([r["seconds"] for r in timed]),
@@ -101,6 +100,16 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
         "peak_rss_bytes": weighed["peak_rss_bytes"],
         "tree_rss_bytes": weighed["tree_rss_bytes"],
         "samples": [round(r["seconds"], 4) for r in timed]}
+    report["cold_process"] = cold.breakdown(
+        [r["parts"] for r in timed], [cold.parts(t) for t in timelines],
+        report["end_to_end"]["seconds"], report["in_process_seconds"])
+    report["cold_process"]["kernels"] = [{"kernel": k, "seconds": s}
+                                         for k, s in sorted(timed[-1]["kernels"],
+                                                            key=lambda ks: -ks[1])]
+    report["served"] = (cold.served_builds(config_path, out, sets, repeat, say)
+                        if serve and cold.served_available() else None)
+    report["configs"] = (cold.every_config(Path(config_path).parent, out, repeat, say)
+                         if configs else None)
     say("hairgen --help")
     helps = [timed_process([sys.executable, "-m", "hairgen", "--help"]) for _ in range(repeat)]
     report["help"] = {"seconds": median([h["seconds"] for h in helps]),
@@ -111,6 +120,25 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
     report["targets"] = targets_of(report)
     report["machine"]["load_average_after"] = load_average()
     return report
+
+
+def _marked_build(cfg, out: Path, worker):
+    """pipeline.build in this process, with the marks a cold process makes from `build` on
+    (hairgen/marks.py, here in memory): the Result and the marks."""
+    from hairgen.pipeline import make, write
+
+    found = []
+
+    def mark(name):
+        found.append((name, time.time(), 0))
+
+    mark("build")
+    made = make(cfg, worker=worker,
+                progress=lambda stage, s: mark(f"stage {stage} {'begin' if s is None else 'end'}"))
+    mark("made")
+    result = write(made, out)
+    mark("written")
+    return result, found
 
 
 def _stage_table(manifests: list[dict], counts: dict) -> dict:

@@ -65,17 +65,21 @@ def child_env() -> dict[str, str]:
 # high-water mark of the address space it replaced at exec, and a child of the bench replaces a
 # copy of the bench itself (its in-process builds: over a GB); the launcher is a bare interpreter
 # (-I -S, a few MB), so the process it starts is measured from nearly zero. It times the process,
-# reaps it with wait4 and writes "exit-status wall-seconds ru_maxrss user-seconds sys-seconds".
+# reaps it with wait4 and writes "exit-status wall-seconds ru_maxrss user-seconds sys-seconds
+# spawned reaped", the last two time.time() (the clock of hairgen.marks) just before the spawn
+# and just after wait4 returned.
 _LAUNCHER = """\
 import os, sys, time
+spawned = time.time()
 start = time.perf_counter()
 pid = os.posix_spawn(sys.argv[2], sys.argv[2:], os.environ)
 _, status, ru = os.wait4(pid, 0)
 wall = time.perf_counter() - start
+reaped = time.time()
 code = os.waitstatus_to_exitcode(status)
 code = code if code >= 0 else 128 - code
 with open(sys.argv[1], "w") as f:
-    f.write(f"{code} {wall} {ru.ru_maxrss} {ru.ru_utime} {ru.ru_stime}")
+    f.write(f"{code} {wall} {ru.ru_maxrss} {ru.ru_utime} {ru.ru_stime} {spawned} {reaped}")
 """
 
 _POLL_SECONDS = 0.05
@@ -115,9 +119,10 @@ def _resident_bytes(pids) -> int:
     return total
 
 
-def timed_process(argv: list[str], sample_memory: bool = True) -> dict:
+def timed_process(argv: list[str], sample_memory: bool = True, env: dict | None = None) -> dict:
     """Run argv (argv[0] a path) to completion and measure it: wall and CPU seconds, exit status,
-    the tail of stderr, and its memory two ways:
+    the tail of stderr, when it was spawned and reaped (time.time(), `spawned`, `reaped`), and its
+    memory two ways:
 
     - peak_rss_bytes: the exact peak resident size of the largest single process of its tree
       (ru_maxrss from wait4: the process, or the largest of the children it waited for);
@@ -125,13 +130,15 @@ def timed_process(argv: list[str], sample_memory: bool = True) -> dict:
       build and any worker process running beside it), sampled every 50 ms from /proc; None
       where there is no /proc (or sample_memory is False). Pages shared between processes (a
       fork's copy-on-write) are split between them, so each counts once. Reading Pss walks the
-      processes' page tables, which takes CPU from the measured build: time it unsampled."""
+      processes' page tables, which takes CPU from the measured build: time it unsampled.
+
+    env: variables to set in its environment besides `child_env()`'s."""
     with tempfile.TemporaryDirectory(prefix="hairgen-bench-") as tmp:
         result = Path(tmp) / "rusage"
         with open(Path(tmp) / "stderr", "w+b") as err:
             proc = subprocess.Popen([sys.executable, "-I", "-S", "-c", _LAUNCHER, str(result),
                                      *argv], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                    stderr=err, env=child_env())
+                                    stderr=err, env={**child_env(), **(env or {})})
             tree = 0 if sample_memory and Path(f"/proc/{proc.pid}/task").is_dir() else None
             while proc.poll() is None:
                 if tree is not None:
@@ -140,14 +147,19 @@ def timed_process(argv: list[str], sample_memory: bool = True) -> dict:
             err.seek(0)
             stderr = err.read()[-2000:].decode("utf-8", "replace").strip()
         try:
-            code, wall, maxrss, utime, stime = result.read_text().split()
+            code, wall, maxrss, utime, stime, spawned, reaped = result.read_text().split()
         except (OSError, ValueError):
             raise BuildError(f"bench: could not measure {' '.join(argv[:4])} ...: launcher exited "
                              f"{proc.returncode}: {stderr}") from None
     peak = _maxrss_bytes(int(maxrss))
     return {"seconds": float(wall), "cpu_seconds": float(utime) + float(stime),
             "peak_rss_bytes": peak, "tree_rss_bytes": None if tree is None else max(tree, peak),
-            "returncode": int(code), "stderr": stderr}
+            "returncode": int(code), "stderr": stderr, "spawned": float(spawned),
+            "reaped": float(reaped)}
+
+
+# A cold build process builds in its own process, never in a `hairgen serve` that may be running.
+COLD = {"HAIRGEN_SERVE": "0"}
 
 
 def build_argv(config_path: str, out: Path, sets: list[str]) -> list[str]:

@@ -9,7 +9,7 @@ import math
 import statistics
 from pathlib import Path
 
-from hairgen.bench.processes import build_argv, preview_worker, timed_process
+from hairgen.bench.processes import COLD, build_argv, preview_worker, timed_process
 from hairgen.bench.targets import STAGES
 from hairgen.errors import ConfigError
 
@@ -99,7 +99,7 @@ def _scale_row(cfg, config_path, sets, k: float, out: Path, say, worker) -> dict
     say(f"scale {k:g}: build process of {row['vertices']} vertices")
     folder = out / f"scale-{k:g}"
     scale_sets = sets + scale_overrides(cfg, k)
-    r = timed_process(build_argv(config_path, folder, scale_sets))
+    r = timed_process(build_argv(config_path, folder, scale_sets), env=COLD)
     row.update({key: r[key] for key in ("seconds", "cpu_seconds", "peak_rss_bytes",
                                          "tree_rss_bytes", "returncode")})
     if r["returncode"] != 0:

@@ -22,6 +22,8 @@ THROUGHPUT_BASIS = {"sample": "vertices", "displace": "vertices", "sample+displa
 # The speed targets for configs/default.yaml on a 2-core machine.
 TARGETS = {
     "end_to_end_seconds": 3.0,        # a whole `hairgen build` process, median wall time
+    "cold_extra_seconds": 0.5,        # ... at most this much over the in-process build
+    "config_seconds": 3.0,            # a cold `hairgen build` of every shipped config
     "help_seconds": 0.3,              # `hairgen --help` process, median wall time
     "sample_displace_vertices_per_second": 5e6,   # with 5-octave noise
     "weld_seconds": 0.1,
@@ -75,6 +77,11 @@ def targets_of(report: dict) -> list[dict]:
 
     add("end-to-end build process", report["end_to_end"]["seconds"],
         TARGETS["end_to_end_seconds"], "s")
+    cold = report.get("cold_process")
+    if cold:
+        add("cold process over the in-process build", cold["extra_seconds"],
+            TARGETS["cold_extra_seconds"], "s", note=f"process {cold['cold_seconds']:.3f} s, "
+            f"in-process {cold['in_process_seconds']:.3f} s")
     add("hairgen --help", report["help"]["seconds"], TARGETS["help_seconds"], "s")
     noise = None if cfg["noise_octaves"] == 5 and cfg["noise_amp"] else (
         f"the target is for 5-octave noise; this config has {cfg['noise_octaves']} "
@@ -99,6 +106,16 @@ def targets_of(report: dict) -> list[dict]:
             f"{key}; a fit over noisy points: up to {linear:g} counts as linear")
         if p is not None:
             rows[-1]["ok"] = bool(p <= linear)
+    for r in report.get("configs") or []:
+        if "skipped" in r:
+            continue
+        failed = None if r["returncode"] == 0 else f"exit {r['returncode']}"
+        add(f"cold build of {r['name']}", r["seconds"], TARGETS["config_seconds"], "s",
+            note=failed)
+        if failed:
+            rows[-1]["ok"] = False
+        add(f"peak memory of {r['name']}", max(r["peak_rss_bytes"], r["tree_rss_bytes"] or 0),
+            TARGETS["peak_rss_bytes"], "bytes")
     large = [r for r in report["scales"] if r["faces"] >= LARGE_FACES]
     if large:
         r = max(large, key=lambda r: r["vertices"])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from hairgen.bench.targets import STAGES
 
 def _si(x: float | None, unit: str) -> str:
@@ -81,6 +83,15 @@ def format_text(report: dict) -> str:
               f"peak RSS {_mib(e['peak_rss_bytes'])} (largest process), "
               f"{_mib(e['tree_rss_bytes'])} (process tree)",
               f"  hairgen --help    {report['help']['seconds']:7.3f} s wall"]
+    if report.get("served"):
+        v = report["served"]
+        lines.append(f"  served build      {v['seconds']:7.3f} s wall, {v['client_cpu_seconds']:.3f} "
+                     f"s CPU of the client (`hairgen serve` running, ready after "
+                     f"{v['server_ready_seconds']:.1f} s{'' if v['served'] else '; NOT served'})")
+    if report.get("cold_process"):
+        lines += ["", *_cold_lines(report["cold_process"])]
+    if report.get("configs"):
+        lines += ["", *_config_lines(report["configs"])]
     if report["scales"]:
         lines += ["", "scales (a build process, then an in-process build, each; decimation target "
                   "fixed):",
@@ -111,6 +122,40 @@ def format_text(report: dict) -> str:
         lines.append(f"  {ok_word(t['ok']):<4} {t['name']:<44} {_measured(t):>16}  "
                      f"{_target(t)}{note}")
     return "\n".join(lines) + "\n"
+
+
+def _cold_lines(c: dict) -> list[str]:
+    """The cold process by part against the in-process build (bench/cold.py)."""
+    lines = ["cold build process by part (medians; a kernel's load counts once, under kernels):",
+             f"  {'part':<30} {'cold s':>8} {'in-process s':>13} {'extra s':>8}"]
+    for r in c["parts"]:
+        inproc = "-" if r["in_process_seconds"] is None else f"{r['in_process_seconds']:.4f}"
+        lines.append(f"  {r['label']:<30} {r['cold_seconds']:8.4f} {inproc:>13} "
+                     f"{r['extra_seconds']:8.4f}")
+    lines.append(f"  {'total':<30} {c['cold_seconds']:8.4f} {c['in_process_seconds']:13.4f} "
+                 f"{c['extra_seconds']:8.4f}")
+    lines.append(f"  preview worker on the critical path: {c['preview_critical_seconds']:.4f} s "
+                 "(its start in the build + the longer wait for its PNG)")
+    kernels = c.get("kernels") or []
+    if kernels:
+        top = ", ".join(f"{k['kernel']} {k['seconds']:.3f}" for k in kernels[:4])
+        lines.append(f"  kernel loads: {len(kernels)}, slowest {top}")
+    return lines
+
+
+def _config_lines(rows: list[dict]) -> list[str]:
+    """A cold build process of every config in the folder (bench/cold.py)."""
+    lines = ["cold build process of every config (median wall):",
+             f"  {'config':<24} {'wall s':>8} {'CPU s':>8} {'peak RSS':>10} {'tree RSS':>10}"]
+    for r in rows:
+        name = Path(r["path"]).name
+        if "skipped" in r:
+            lines.append(f"  {name:<24} skipped: {r['skipped']}"[:200])
+            continue
+        failed = "" if r["returncode"] == 0 else f"  FAILED (exit {r['returncode']})"
+        lines.append(f"  {name:<24} {r['seconds']:8.3f} {r['cpu_seconds']:8.3f} "
+                     f"{_mib(r['peak_rss_bytes']):>10} {_mib(r['tree_rss_bytes']):>10}{failed}")
+    return lines
 
 
 def _basis_unit(basis: str) -> str:
