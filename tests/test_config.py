@@ -508,7 +508,7 @@ def test_size_error_cites_the_set_that_made_it_too_big():
 
 def test_the_shipped_configs_validate():
     assert [p.name for p in CONFIGS] == ["default.yaml", "gentle-wave.yaml", "paper-figure3.yaml",
-                                         "tight-curls.yaml"]
+                                         "rough.yaml", "tight-curls.yaml"]
     names = {load_config(path).name for path in CONFIGS}
     assert len(names) == len(CONFIGS)
 
