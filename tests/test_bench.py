@@ -16,7 +16,8 @@ import numpy as np
 
 import pytest
 
-from hairgen import bench
+from hairgen import bench, marks
+from hairgen.bench import cold
 from hairgen.config import Config, estimate_vertices, load_config
 from hairgen.errors import ConfigError
 from tests.conftest import small_config, welded
@@ -45,9 +46,10 @@ def tiny(tmp_path_factory):
     folder = tmp_path_factory.mktemp("bench")
     path = folder / "tiny.yaml"
     path.write_text(TINY)
+    (folder / "tiny-batch.yaml").write_text(TINY + "variants: {count: 2}\n")  # skipped
     messages = []
     report = bench.run(str(path), repeat=1, scales=SCALES, out_dir=folder / "out",
-                       progress=messages.append)
+                       progress=messages.append, configs=True)
     return report, folder, messages
 
 
@@ -250,6 +252,106 @@ def test_format_text_names_every_stage_and_target(tiny):
     for t in report["targets"]:
         assert t["name"] in text
     assert "bench-tiny" in text and "FAILED (exit 2)" in text and "growth exponent" in text
+
+
+# --- marks: a cold process by part -----------------------------------------------------------
+
+
+def test_marks_are_written_only_where_asked_and_read_back(tmp_path, monkeypatch):
+    path = tmp_path / "marks.tsv"
+    monkeypatch.delenv(marks.ENV, raising=False)
+    marks.mark("nowhere")
+    assert not marks.enabled() and not path.exists()
+    monkeypatch.setenv(marks.ENV, str(path))
+    marks.mark("stage sample begin")
+    marks.mark("stage sample end")
+    with open(path, "a") as f:  # a line cut off by a killed process, and one with a bad time
+        f.write("written\t17.5\nmade\tsoon\t12\nexit\t1700")
+    found = marks.read(path)
+    assert [(name, pid) for name, _, pid in found] == [("stage sample begin", os.getpid()),
+                                                      ("stage sample end", os.getpid())]
+    assert found[0][1] <= found[1][1] and abs(found[0][1] - __import__("time").time()) < 60
+
+
+def _timeline(pid=7, other=8):
+    """A cold process's marks, by hand: times in seconds after 1000."""
+    at = [("main", 0.3), ("config", 0.5), ("build", 0.9), ("stage sample begin", 1.0),
+          ("kernel k begin", 1.1), ("kernel k end", 1.4), ("stage sample end", 1.5),
+          ("stage decimate begin", 1.6), ("stage decimate end", 2.6), ("kernel j begin", 2.7),
+          ("kernel j end", 2.75), ("made", 2.9), ("written", 3.0), ("exit", 3.05)]
+    found = [(name, 1000 + t, pid) for name, t in at]
+    found.insert(8, ("kernel k begin", 1002.0, other))  # another process's: not this one's
+    found.insert(9, ("kernel k end", 1002.5, other))
+    return found
+
+
+def test_parts_split_the_wall_between_marks_and_count_kernel_loads_once():
+    p = cold.parts(_timeline(), spawned=1000.0, reaped=1003.2)
+    expected = {"start": 0.3, "config": 0.2, "numba": 0.4, "preview worker start": 0.1,
+                "kernels": 0.35, "stage sample": 0.2, "stage decimate": 1.0,
+                # 1.5 -> 1.6 and 2.6 -> 2.9 less kernel j's 0.05 s
+                "between": 0.35,
+                "write": 0.1, "exit": 0.2}
+    assert set(p) == set(expected)
+    for key, value in expected.items():
+        assert p[key] == pytest.approx(value, abs=1e-6), key
+    assert sum(p.values()) == pytest.approx(3.2, abs=1e-6)  # the whole process, nothing twice
+    assert [k for k, _, _ in cold.kernel_spans(_timeline(), 7)] == ["k", "j"]
+    # in-process: no spawn, reap or command-line marks, the rest the same
+    inproc = cold.parts([m for m in _timeline() if m[0] not in ("main", "config")])
+    assert "start" not in inproc and "config" not in inproc and "exit" not in inproc
+    assert inproc["stage decimate"] == pytest.approx(1.0)
+    assert cold.parts([("main", 1.0, 3)]) == {}  # no build: nothing to split
+
+
+def test_breakdown_sets_cold_against_in_process_by_part():
+    c = cold.parts(_timeline(), spawned=1000.0, reaped=1003.2)
+    i = cold.parts([(n, t, p) for n, t, p in _timeline() if not n.startswith("kernel")])
+    b = cold.breakdown([c], [i], 3.2, 2.1)
+    rows = {r["part"]: r for r in b["parts"]}
+    assert list(rows) == ["start", "config", "numba", "preview worker start", "kernels",
+                          "stage sample", "stage decimate", "between", "write", "exit"]
+    assert rows["start"]["in_process_seconds"] is None and rows["start"]["extra_seconds"] == 0.3
+    assert rows["stage sample"]["in_process_seconds"] == pytest.approx(0.5)
+    assert rows["stage sample"]["extra_seconds"] == pytest.approx(-0.3)
+    assert b["extra_seconds"] == pytest.approx(1.1)
+
+
+def test_report_cold_process_served_and_every_config(tiny):
+    report, folder, _ = tiny
+    c = report["cold_process"]
+    parts = {r["part"]: r for r in c["parts"]}
+    assert {"start", "config", "numba", "kernels", "stage sample", "stage displace", "stage weld",
+            "stage export", "between", "write", "exit"} <= set(parts)
+    assert "stage decimate" not in parts  # method none: no such stage
+    assert sum(r["cold_seconds"] for r in c["parts"]) == pytest.approx(c["cold_seconds"],
+                                                                        abs=0.01)
+    assert c["cold_seconds"] == report["end_to_end"]["seconds"]
+    assert c["in_process_seconds"] == report["in_process_seconds"]
+    for key in ("start", "config", "numba", "exit"):
+        assert parts[key]["cold_seconds"] > 0 and parts[key]["in_process_seconds"] is None
+    # the warm-up put every kernel in the cache: the cold process loads some, named
+    assert c["kernels"] and all(k["seconds"] >= 0 for k in c["kernels"])
+    assert any(k["kernel"].startswith("_fractal") for k in c["kernels"])  # the noise
+    served = report["served"]
+    assert served["served"] is True and served["seconds"] > 0 and len(served["samples"]) == 1
+    assert (folder / "out" / "served" / "bench-tiny" / "manifest.json").is_file()
+    rows = {Path(r["path"]).name: r for r in report["configs"]}
+    assert set(rows) == {"tiny.yaml", "tiny-batch.yaml"}
+    assert "variants" in rows["tiny-batch.yaml"]["skipped"]
+    row = rows["tiny.yaml"]
+    assert row["returncode"] == 0 and row["seconds"] > 0 and row["cpu_seconds"] > 0
+    assert row["tree_rss_bytes"] >= row["peak_rss_bytes"] > 20 * 2**20
+    targets = {t["name"]: t for t in report["targets"]}
+    extra = targets["cold process over the in-process build"]
+    assert extra["target"] == 0.5 and extra["measured"] == c["extra_seconds"]
+    assert extra["ok"] is (c["extra_seconds"] <= 0.5)
+    assert targets["cold build of bench-tiny"]["target"] == 3.0
+    assert targets["peak memory of bench-tiny"]["target"] == 1e9
+    text = bench.format_text(report)
+    for needle in ("cold build process by part", "interpreter start + imports", "kernel loads",
+                   "served build", "tiny-batch.yaml", "skipped: a batch"):
+        assert needle in text, needle
 
 
 def test_report_is_json(tiny):
