@@ -3,6 +3,7 @@
     builds.py     run(): in-process builds after a warm-up (median seconds per stage), whole
                   `hairgen build` processes, `hairgen --help`, the scales
     processes.py  the machine, and a whole process's wall, CPU and memory
+    cold.py       a cold process by part (from hairgen.marks), a served build, every config
     scales.py     scaled samplings and the growth exponents of time and memory
     batch.py      batch_rates(): variants per minute of a batch, local and on Dask
     targets.py    what is measured and the targets it is held to
