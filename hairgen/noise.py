@@ -135,17 +135,90 @@ def noise_reference(p) -> np.ndarray:
     return out
 
 
-def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, half_over_bound,
-                    out):
-    """out[i] = amp · Σ_o weights[o]·g(noise(scales[o]·p[i] + offsets[o])); see fractal().
+def _noise_at(x, y, z, perm, gx, gy, gz, half_over_bound):
+    """noise() at one finite lattice point (x, y, z): the body of noise_reference for one point,
+    in the same operation order. A helper of the compiled kernels (`_fractal_kernel`, and the
+    bake's surface, which evaluates the noise at points of its own).
 
-    The body of noise_reference, inlined per octave, in the same operation order. Indices are
-    uint64 so that numba emits no negative-index wraparound tests (a hot loop); the
+    Indices are uint64 so that numba emits no negative-index wraparound tests (a hot loop); the
     constants `one` and `m` are uint64 because numba, like numpy, turns uint64 + int64 into
     float64.
     """
     one = np.uint64(1)
     m = np.uint64(15)
+    # np.floor, not math.floor: in numba math.floor returns int64, which overflows.
+    cx = np.floor(x)
+    cy = np.floor(y)
+    cz = np.floor(z)
+    tx = x - cx
+    ty = y - cy
+    tz = z - cz
+    ix = np.uint64(cx - 256.0 * np.floor(cx * 0.00390625))     # cell mod 256, exact
+    iy = np.uint64(cy - 256.0 * np.floor(cy * 0.00390625))
+    iz = np.uint64(cz - 256.0 * np.floor(cz * 0.00390625))
+    fx = tx * tx * tx * (tx * (tx * 6.0 - 15.0) + 10.0)
+    fy = ty * ty * ty * (ty * (ty * 6.0 - 15.0) + 10.0)
+    fz = tz * tz * tz * (tz * (tz * 6.0 - 15.0) + 10.0)
+    a = np.uint64(perm[ix]) + iy
+    b = np.uint64(perm[ix + one]) + iy
+    aa = np.uint64(perm[a]) + iz
+    ab = np.uint64(perm[a + one]) + iz
+    ba = np.uint64(perm[b]) + iz
+    bb = np.uint64(perm[b + one]) + iz
+    ux = tx - 1.0
+    uy = ty - 1.0
+    uz = tz - 1.0
+    h = np.uint64(perm[aa]) & m
+    g000 = gx[h] * tx + gy[h] * ty + gz[h] * tz
+    h = np.uint64(perm[ba]) & m
+    g100 = gx[h] * ux + gy[h] * ty + gz[h] * tz
+    h = np.uint64(perm[ab]) & m
+    g010 = gx[h] * tx + gy[h] * uy + gz[h] * tz
+    h = np.uint64(perm[bb]) & m
+    g110 = gx[h] * ux + gy[h] * uy + gz[h] * tz
+    h = np.uint64(perm[aa + one]) & m
+    g001 = gx[h] * tx + gy[h] * ty + gz[h] * uz
+    h = np.uint64(perm[ba + one]) & m
+    g101 = gx[h] * ux + gy[h] * ty + gz[h] * uz
+    h = np.uint64(perm[ab + one]) & m
+    g011 = gx[h] * tx + gy[h] * uy + gz[h] * uz
+    h = np.uint64(perm[bb + one]) & m
+    g111 = gx[h] * ux + gy[h] * uy + gz[h] * uz
+    x00 = g000 + fx * (g100 - g000)
+    x10 = g010 + fx * (g110 - g010)
+    x01 = g001 + fx * (g101 - g001)
+    x11 = g011 + fx * (g111 - g011)
+    y0 = x00 + fy * (x10 - x00)
+    y1 = x01 + fy * (x11 - x01)
+    return 0.5 + (y0 + fz * (y1 - y0)) * half_over_bound
+
+
+def _fractal_at(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, gz,
+                half_over_bound):
+    """amp · Σ_o weights[o]·g(noise(scales[o]·p + offsets[o])) at one point p; NaN where a
+    coordinate (or its scaling) is not finite. See fractal()."""
+    total = 0.0
+    for o in range(scales.shape[0]):
+        x = px * scales[o] + offsets[o, 0]
+        y = py * scales[o] + offsets[o, 1]
+        z = pz * scales[o] + offsets[o, 2]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            total = math.nan                       # non-finite point (or overflow)
+            break
+        v = _noise_at(x, y, z, perm, gx, gy, gz, half_over_bound)
+        if mode == _MODE_TURBULENCE:
+            v = abs(2.0 * v - 1.0)
+        elif mode == _MODE_SIGNED:
+            v = 2.0 * v - 1.0
+        total += v * weights[o]
+    return amp * total
+
+
+def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, half_over_bound,
+                    out):
+    """out[i] = amp · Σ_o weights[o]·g(noise(scales[o]·p[i] + offsets[o])); see fractal().
+    The octave loop of `_fractal_at`, written out here: a parallel loop calling that helper
+    runs at half the speed."""
     n_octaves = scales.shape[0]
     for i in prange(p.shape[0]):  # parallel over points once compiled
         total = 0.0
@@ -156,57 +229,17 @@ def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, ha
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 total = math.nan                       # non-finite point (or overflow)
                 break
-            # np.floor, not math.floor: in numba math.floor returns int64, which overflows.
-            cx = np.floor(x)
-            cy = np.floor(y)
-            cz = np.floor(z)
-            tx = x - cx
-            ty = y - cy
-            tz = z - cz
-            ix = np.uint64(cx - 256.0 * np.floor(cx * 0.00390625))     # cell mod 256, exact
-            iy = np.uint64(cy - 256.0 * np.floor(cy * 0.00390625))
-            iz = np.uint64(cz - 256.0 * np.floor(cz * 0.00390625))
-            fx = tx * tx * tx * (tx * (tx * 6.0 - 15.0) + 10.0)
-            fy = ty * ty * ty * (ty * (ty * 6.0 - 15.0) + 10.0)
-            fz = tz * tz * tz * (tz * (tz * 6.0 - 15.0) + 10.0)
-            a = np.uint64(perm[ix]) + iy
-            b = np.uint64(perm[ix + one]) + iy
-            aa = np.uint64(perm[a]) + iz
-            ab = np.uint64(perm[a + one]) + iz
-            ba = np.uint64(perm[b]) + iz
-            bb = np.uint64(perm[b + one]) + iz
-            ux = tx - 1.0
-            uy = ty - 1.0
-            uz = tz - 1.0
-            h = np.uint64(perm[aa]) & m
-            g000 = gx[h] * tx + gy[h] * ty + gz[h] * tz
-            h = np.uint64(perm[ba]) & m
-            g100 = gx[h] * ux + gy[h] * ty + gz[h] * tz
-            h = np.uint64(perm[ab]) & m
-            g010 = gx[h] * tx + gy[h] * uy + gz[h] * tz
-            h = np.uint64(perm[bb]) & m
-            g110 = gx[h] * ux + gy[h] * uy + gz[h] * tz
-            h = np.uint64(perm[aa + one]) & m
-            g001 = gx[h] * tx + gy[h] * ty + gz[h] * uz
-            h = np.uint64(perm[ba + one]) & m
-            g101 = gx[h] * ux + gy[h] * ty + gz[h] * uz
-            h = np.uint64(perm[ab + one]) & m
-            g011 = gx[h] * tx + gy[h] * uy + gz[h] * uz
-            h = np.uint64(perm[bb + one]) & m
-            g111 = gx[h] * ux + gy[h] * uy + gz[h] * uz
-            x00 = g000 + fx * (g100 - g000)
-            x10 = g010 + fx * (g110 - g010)
-            x01 = g001 + fx * (g101 - g001)
-            x11 = g011 + fx * (g111 - g011)
-            y0 = x00 + fy * (x10 - x00)
-            y1 = x01 + fy * (x11 - x01)
-            v = 0.5 + (y0 + fz * (y1 - y0)) * half_over_bound
+            v = _noise_at(x, y, z, perm, gx, gy, gz, half_over_bound)
             if mode == _MODE_TURBULENCE:
                 v = abs(2.0 * v - 1.0)
             elif mode == _MODE_SIGNED:
                 v = 2.0 * v - 1.0
             total += v * weights[o]
         out[i] = amp * total
+
+
+# the helpers of every kernel that evaluates the 1/f noise (hairgen.jit.Kernel's helpers)
+FRACTAL_HELPERS = (_fractal_at, _noise_at)
 
 
 def _signature(t):
@@ -220,7 +253,8 @@ def _signature(t):
                   t.Array(t.float64, 1, "C"))
 
 
-_fractal = Kernel(_fractal_kernel, _signature, parallel=True, fastmath=False, nogil=True)
+_fractal = Kernel(_fractal_kernel, _signature, helpers=FRACTAL_HELPERS, parallel=True,
+                  fastmath=False, nogil=True)
 # jit.numba() selects the fork-safe threading layer (the batch forks a process pool, SPEC §9):
 # TBB if installed, else workqueue, which aborts the process if two Python threads launch
 # parallel kernels at once (a Dask worker runs tasks in threads): launches are serialised.
