@@ -79,13 +79,17 @@ class Kernel:
                are called by a global name of their module (`put_int(...)`, not
                `text.put_int(...)`), and are compiled with the same substitution, so a helper
                may call another.
+    inline     those of the helpers to inline into their callers (numba's inline="always"):
+               no call, and no reference counting of the arrays passed, which for a small
+               helper called in a hot parallel loop costs more than its work
     options    numba.njit options (parallel, nogil, fastmath, ...); cache=True always. numba's
                cache does not key on them, so a function is compiled with one set of options.
     """
 
-    def __init__(self, fn, signature=None, helpers=(), **options):
+    def __init__(self, fn, signature=None, helpers=(), inline=(), **options):
         self._fn, self._signature, self._options = fn, signature, options
         self._helpers = tuple(helpers)
+        self._inline = {id(f) for f in inline}
         self._compiled = None
         self._lock = threading.Lock()
 
@@ -110,7 +114,8 @@ class Kernel:
             namespace = dict(helper.__globals__)
             # No signature: numba compiles a helper when the kernel's typing first calls it,
             # after every namespace below has been filled in.
-            compiled[id(helper)] = _njit(_bound_to(helper, namespace))
+            inline = {"inline": "always"} if id(helper) in self._inline else {}
+            compiled[id(helper)] = _njit(_bound_to(helper, namespace), **inline)
             namespaces.append(namespace)
         kernel_namespace = dict(self._fn.__globals__)
         for namespace in [*namespaces, kernel_namespace]:
