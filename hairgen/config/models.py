@@ -171,6 +171,25 @@ class Material(_Model):
     ambient: Unit = Field(1.0, description="Ka")
 
 
+class Bake(_Model):
+    """SPEC §10: maps baked from the exact displaced surface on the flow chart, one set per
+    level; no maps (the default) bakes nothing and the assets are as without this section."""
+
+    resolution: int = Field(2048, ge=16, le=16384, description="texels along a side of a map")
+    maps: tuple[Literal["normal", "displacement"], ...] = Field(
+        (), strict=False, json_schema_extra={"uniqueItems": True}, description=(
+            "normal: tangent-space 16-bit PNG; displacement: vector displacement OpenEXR"))
+    normal_convention: Literal["opengl", "directx"] = Field("opengl", description=(
+        "green up (glTF, Blender, Unity) or down (Unreal) in the normal map file"))
+
+    @field_validator("maps")
+    @classmethod
+    def _unique(cls, maps: tuple[str, ...]) -> tuple[str, ...]:
+        if len(set(maps)) != len(maps):
+            raise _invalid("a list of normal, displacement, each at most once")
+        return maps
+
+
 class Export(_Model):
     """SPEC §6."""
 
@@ -267,7 +286,18 @@ class Config(_Model):
     decimate: Decimate = Decimate()
     uv: UV = UV()
     material: Material = Material()
+    bake: Bake = Bake()
     export: Export = Export()
     preview: Preview = Preview()
     limits: Limits = Limits()
     variants: Variants | None = Field(None, description="batch only (SPEC §9)")
+
+    @field_validator("bake")
+    @classmethod
+    def _baked_on_the_flow_chart(cls, bake: Bake, info: ValidationInfo) -> Bake:
+        # SPEC §10: the maps are baked on the flow chart, so they need its UVs
+        uv = info.data.get("uv")
+        if bake.maps and uv is not None and uv.method != "flow":
+            raise _invalid("no maps unless uv.method is flow (maps are baked on the flow chart)",
+                           found=f"uv.method {uv.method}")
+        return bake
