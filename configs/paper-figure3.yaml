@@ -63,6 +63,11 @@ material:                 # the paper's RenderMan plastic (§4)
   diffuse: 0.5            # Kd
   ambient: 1.0            # Ka
 
+bake:                     # SPEC §10: maps from the exact surface, on the flow chart
+  resolution: 2048        # texels along a side of each map
+  maps: []                # normal (16-bit PNG) and/or displacement (OpenEXR); []: none
+  normal_convention: opengl   # opengl (green up: glTF, Blender, Unity) | directx (Unreal)
+
 export:                   # SPEC §6
   formats: [obj, glb, usd]
   usd_format: usda        # usda | usdc | usdz

@@ -24,8 +24,8 @@ from hairgen.errors import ConfigError
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 NAME = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
-TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, export, "
-            "preview, limits, variants")
+TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, bake, "
+            "export, preview, limits, variants")
 
 
 def error_of(text: str, source: str = "bad.yaml", **kw) -> str:
@@ -281,6 +281,13 @@ BAD = [
     ("over_max_vertices", "sampling: {segments: 64, cap_rings: 8}\nlimits: {max_vertices: 100}\n",
      "bad.yaml: sampling (line 1): expected at most 100 vertices (limits.max_vertices), found an "
      "estimated 17409 (1 + cap_rings*segments + back_rings*(segments/2 + 1))"),
+    # SPEC §10: the maps are baked on the flow chart
+    ("maps_without_flow", "uv: {method: xatlas}\nbake: {maps: [normal]}\n",
+     "bad.yaml: bake (line 2): expected no maps unless uv.method is flow (maps are baked on the "
+     "flow chart), found uv.method xatlas"),
+    ("map_twice", "bake: {maps: [normal, normal]}\n",
+     "bad.yaml: bake.maps (line 1): expected a list of normal, displacement, each at most once, "
+     "found ['normal', 'normal']"),
     # several problems: the first in file order (not in the models' field order), and a count
     ("errors_in_file_order", "sampling:\n  segments: 9\nshape:\n  radius: 0\n  height: true\n",
      "bad.yaml: sampling.segments (line 2): expected an even integer >= 8, found 9 (and 2 more)"),
