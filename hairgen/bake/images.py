@@ -1,0 +1,72 @@
+"""The maps' file formats: 16-bit PNG (the normal map) and OpenEXR (the displacement map),
+each the same bytes for the same texels."""
+
+from __future__ import annotations
+
+import os
+import struct
+import tempfile
+import zlib
+
+import numpy as np
+
+from hairgen.errors import BuildError
+
+
+def png16(rgb: np.ndarray) -> bytes:
+    """PNG bytes of a (H, W, 3) uint16 image: 16-bit RGB, no colour-space chunk (the texels are
+    data, not colours: glTF reads a normal texture as linear), no time or text chunks.
+
+    Every row uses the Up filter (the byte above subtracted, mod 256, on the big-endian
+    samples), deflated at zlib's level 6 with its run-length strategy, as preview.png is.
+    """
+    rgb = np.ascontiguousarray(rgb, dtype=">u2")
+    height, width, _ = rgb.shape
+    raw = rgb.view(np.uint8).reshape(height, 6 * width)
+    rows = np.empty((height, 1 + 6 * width), dtype=np.uint8)
+    rows[:, 0] = 2  # filter type Up
+    rows[:, 1:] = raw
+    rows[1:, 1:] -= raw[:-1]  # uint8 arithmetic wraps: exactly PNG's mod-256 difference
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+
+    packer = zlib.compressobj(6, zlib.DEFLATED, 15, 9, zlib.Z_RLE)
+    return (b"\x89PNG\r\n\x1a\n"
+            + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 16, 2, 0, 0, 0))
+            + chunk(b"IDAT", packer.compress(rows.tobytes()) + packer.flush())
+            + chunk(b"IEND", b""))
+
+
+def exr_rgb(rgb: np.ndarray) -> bytes:
+    """OpenEXR bytes of a (H, W, 3) image: float32 channels R, G, B, scanlines, ZIP compression
+    (lossless), no attributes beyond the required ones. OpenEXR's own Python bindings write
+    only to a path, so through a temporary directory that is removed again."""
+    import OpenEXR
+
+    data = np.ascontiguousarray(rgb, dtype=np.float32)
+    channels = {name: np.ascontiguousarray(data[:, :, k]) for k, name in enumerate("RGB")}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with tempfile.TemporaryDirectory(prefix="hairgen-exr-") as tmp:
+        path = os.path.join(tmp, "map.exr")
+        try:
+            with OpenEXR.File(header, channels) as f:
+                f.write(path)
+        except Exception as exc:  # the bindings raise plain RuntimeErrors
+            raise BuildError(f"bake: writing OpenEXR failed: {exc}") from exc
+        with open(path, "rb") as f:
+            return f.read()
+
+
+def read_exr_rgb(data: bytes) -> np.ndarray:
+    """(H, W, 3) float32 of OpenEXR bytes with channels R, G, B (the reader of `exr_rgb`)."""
+    import OpenEXR
+
+    with tempfile.TemporaryDirectory(prefix="hairgen-exr-") as tmp:
+        path = os.path.join(tmp, "map.exr")
+        with open(path, "wb") as f:
+            f.write(data)
+        with OpenEXR.File(path, separate_channels=True) as f:
+            channels = f.channels()
+            return np.stack([np.asarray(channels[k].pixels) for k in "RGB"], axis=2)

@@ -1,0 +1,337 @@
+"""The full-resolution displaced and welded surface (SPEC §1-§3) at any (part, u, v), exactly:
+the function the pipeline samples on its grid, not the sampled mesh.
+
+`Surface(...)` holds a config's shape, displacement (with the noise's per-octave offsets, drawn
+as `displace.displace` draws them) and weld; `Surface.at(part, u, v)` returns points and unit
+normals, design frame. One compiled kernel (`hairgen.jit.Kernel`, parallel over points) does
+the SPEC's arithmetic in the order `surfaces`, `displace` and `weld` do it, so at the grid's
+(u, v) it gives the welded vertices to rounding (tests/test_bake.py holds it to 1e-12 m):
+
+    cap   X = P + D + w_j(v)·reach(u)·(target(u) − D) + w_p(v)·(pole − D)
+    back  X = P + D + w_j(v)·(joint(u) − D)
+
+with D the paper's displacement (SPEC §2), joint(u) = ½(D_cap(u, 1) + D_back(u, 0)), target and
+reach the weld's (the joint on u ≤ ½, the rim's own displacement plus the two end corrections
+fading out over blend/4 on the open front), w the weld's C¹ ease and pole the mean of the
+sampled crown ring's displacement (the weld's value, so it depends on sampling.segments).
+
+The normal is the unit X_v × X_u (outward, as dPdv × dPdu is, SPEC §1), the partials taken by
+forward differences of the analytic X with the step h = 2⁻²⁶ in u and v (backward in v where
+v + h passes a part's end: the joint, the tips). Accuracy: a forward difference errs by
+h/2·|X''| (truncation) and about ε·|X|/h (rounding). The most curved term of the shipped looks
+is a lock of 64 grooves, X'' ≈ (2π·64)²·α·d ≈ 32 m against |X_u| ≈ 2πR ≈ 0.6 m: a relative
+error of the partial of ~4·10⁻⁷, rounding ~5·10⁻⁹, so the normal's direction is right to
+~4·10⁻⁷ rad, five orders below the 2° a map is held to (tests/test_bake.py measures < 10⁻³°
+against central differences). The noise is C² with bounded second derivatives of smaller size
+(its finest octave, 2⁴·freq cycles per R, has 1/16 of the amplitude). Near the crown |X_u|
+shrinks like v, and so do X_uu and the rounding's share: texel centres keep v > 10⁻⁴.
+Forward differences need three evaluations of X per point where central ones need five; the
+u-dependent terms (and the joint's displacement, noise included) are computed once per column
+of a texel grid (`at_columns`), the v-dependent ones once per row.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+
+from hairgen import noise
+from hairgen.displace import displacement
+from hairgen.jit import Kernel, prange
+from hairgen.noise import _fractal_at
+from hairgen.surfaces import TAU, back_of, cap_of
+
+# the differencing step in u and v (a power of two; see the module docstring)
+STEP = 2.0 ** -26
+
+# points per task of the parallel loop (each task allocates its scratch once)
+_CHUNK = 256
+# indices into the kernel's shape parameters
+_R, _A, _B, _C, _H, _WIDTH, _DEPTH, _HEIGHT, _TIP, _SPHERE, _ROUND_BACK = range(11)
+
+
+def _ease(distance, blend):
+    """weld.ease for one value."""
+    if blend <= 0.0:
+        return 1.0 if distance <= 0.0 else 0.0
+    t = min(max(distance / blend, 0.0), 1.0)
+    return 1.0 - t * t * (3.0 - 2.0 * t)
+
+
+def _sines(terms, t):
+    """Σ sin(2π·freq·t)·amp over terms (k, 2) = (freq, amp), as displace._sine_sum."""
+    total = 0.0
+    for i in range(terms.shape[0]):
+        total = total + math.sin(TAU * terms[i, 0] * t) * terms[i, 1]
+    return total
+
+
+def _unit3(x, y, z):
+    length = math.sqrt(x * x + y * y + z * z)
+    return x / length, y / length, z / length
+
+
+def _vterms(part, v, shape, out):
+    """out[0:4] the v-dependent factors of the frame at v: sin, cos of πv/2 (cap) or r, r′ and
+    v itself (back; `surfaces.back_scale`), then waves(v), sway(v) in out[4:6] (filled by the
+    caller)."""
+    if part == 0:
+        out[0], out[1] = math.sin(0.5 * math.pi * v), math.cos(0.5 * math.pi * v)
+    elif shape[_TIP] == 1.0:
+        out[0], out[1] = 1.0, 0.0
+    else:
+        k = shape[_TIP] - 1.0
+        out[0], out[1] = 1.0 + k * (v * v * (3.0 - 2.0 * v)), (6.0 * k) * v * (1.0 - v)
+    out[2] = v
+
+
+def _frame(part, su, cu, vt, shape, out):
+    """out[0:3] P, [3:6] dPdu, [6:9] dPdv, [9:12] N of cap (part 0) or back (part 1) from
+    su, cu = sin, cos 2πu and the v factors vt (`_vterms`): surfaces.cap / surfaces.back for
+    one point, the same operations."""
+    a, b, c = shape[_A], shape[_B], shape[_C]
+    if part == 0:
+        sv, cv = vt[0], vt[1]
+        nx, ny, nz = sv * cu, sv * su, cv
+        out[0], out[1], out[2] = nx * a, ny * b, nz * c
+        out[3], out[4], out[5] = (-TAU * a) * sv * su, (TAU * b) * sv * cu, 0.0
+        out[6], out[7], out[8] = ((0.5 * math.pi * a) * cv * cu, (0.5 * math.pi * b) * cv * su,
+                                  (-0.5 * math.pi * c) * sv)
+        if shape[_SPHERE] != 0.0:
+            out[9], out[10], out[11] = nx, ny, nz
+        else:
+            out[9], out[10], out[11] = _unit3(sv * cu / shape[_WIDTH], sv * su / shape[_DEPTH],
+                                              cv / shape[_HEIGHT])
+        return
+    height, v = shape[_H], vt[2]
+    if shape[_TIP] == 1.0:
+        out[0], out[1], out[2] = a * cu, b * su, -height * v
+        out[3], out[4], out[5] = (-TAU * a) * su, (TAU * b) * cu, 0.0
+        out[6], out[7], out[8] = 0.0, 0.0, -height
+        if shape[_ROUND_BACK] != 0.0:
+            out[9], out[10], out[11] = cu, su, 0.0
+        else:
+            out[9], out[10], out[11] = _unit3(cu / shape[_WIDTH], su / shape[_DEPTH], 0.0)
+        return
+    r, dr = vt[0], vt[1]
+    out[0], out[1], out[2] = a * r * cu, b * r * su, -height * v
+    out[3], out[4], out[5] = (-TAU * a) * r * su, (TAU * b) * r * cu, 0.0
+    out[6], out[7], out[8] = a * dr * cu, b * dr * su, -height
+    out[9], out[10], out[11] = _unit3(cu / shape[_WIDTH], su / shape[_DEPTH],
+                                      shape[_R] * dr / height)
+
+
+def _displace(f, along, sway, shape, alpha, flow, noise_args, out):
+    """out[0:3] = D of SPEC §2 at the frame f (`_frame`), along = waves(v) + locks(u), sway =
+    sway(v) (None-free: 0 without sway terms): displace.displacement for one point, the same
+    operations. noise_args: (scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob)."""
+    scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob = noise_args
+    along_n = along
+    if amp != 0.0:
+        r = shape[_R]
+        along_n = along_n + _fractal_at(f[0] / r, f[1] / r, f[2] / r, scales, weights,
+                                        offsets, mode, amp, perm, gx, gy, gz, hob)
+    along_n = alpha * along_n
+    along_du = alpha * sway
+    for k in range(3):
+        d = along_n * f[9 + k]
+        d += along_du * f[3 + k]
+        if flow:
+            d += alpha * f[6 + k]
+        out[k] = d
+
+
+def _columns_kernel(cols_u, shape, alpha, flow, waves, locks, sway, noise_args, blend, ends,
+                    step, table):
+    """The u-dependent part of the weld per column u (and u + step): table[c, k] = su, cu,
+    locks(u), the cap's target (3), its reach, the back's joint (3); k = 0 at u, 1 at u + step
+    (mod 1: a cap's meridian is shared; the back's formulas simply continue)."""
+    for c in prange(cols_u.shape[0]):
+        f = np.empty(12)
+        vt = np.empty(3)
+        rim = np.empty(3)
+        top = np.empty(3)
+        for k in range(2):
+            u = cols_u[c] + k * step
+            su, cu = math.sin(TAU * u), math.cos(TAU * u)
+            lock = _sines(locks, u)
+            _vterms(0, 1.0, shape, vt)
+            _frame(0, su, cu, vt, shape, f)
+            _displace(f, _sines(waves, 1.0) + lock, _sines(sway, 1.0), shape, alpha, flow,
+                      noise_args, rim)
+            _vterms(1, 0.0, shape, vt)
+            _frame(1, su, cu, vt, shape, f)
+            _displace(f, _sines(waves, 0.0) + lock, _sines(sway, 0.0), shape, alpha, flow,
+                      noise_args, top)
+            row = table[c, k]
+            row[0], row[1], row[2] = su, cu, lock
+            # joint(u) = ½(D_cap(u, 1) + D_back(u, 0)); on the open front (u in (½, 1)) the cap
+            # eases into its rim's own displacement plus the two end corrections
+            um = u % 1.0
+            for j in range(3):
+                row[7 + j] = 0.5 * (rim[j] + top[j])
+            if um > 0.5:
+                fa, fb = _ease(um - 0.5, blend / 4.0), _ease(1.0 - um, blend / 4.0)
+                for j in range(3):
+                    row[3 + j] = rim[j] + (fa * ends[0, j] + fb * ends[1, j])
+                row[6] = fa + fb
+            else:
+                for j in range(3):
+                    row[3 + j] = row[7 + j]
+                row[6] = 1.0
+
+
+def _welded(part, table, c, at, vt, along_v, sway_v, shape, alpha, flow, noise_args, blend,
+            pole, f, d, x, j):
+    """x[j] = the welded point X (module docstring) from its column's table row table[c, at]
+    and its v factors vt (`_vterms`), along_v = waves(v), sway_v = sway(v); f (12,), d (3,)
+    scratch. (Indices, not row views: a view of an array the threads share takes an atomic
+    reference count, which the threads then contend for.)"""
+    v = vt[2]
+    _frame(part, table[c, at, 0], table[c, at, 1], vt, shape, f)
+    _displace(f, along_v + table[c, at, 2], sway_v, shape, alpha, flow, noise_args, d)
+    for k in range(3):
+        x[j, k] = f[k] + d[k]
+    if part == 0:
+        w = _ease(1.0 - v, blend) * table[c, at, 6]
+        if w > 0.0:
+            for k in range(3):
+                x[j, k] += w * (table[c, at, 3 + k] - d[k])
+        w = _ease(v, blend)
+        if w > 0.0:
+            for k in range(3):
+                x[j, k] += w * (pole[k] - d[k])
+    else:
+        w = _ease(v, blend)
+        if w > 0.0:
+            for k in range(3):
+                x[j, k] += w * (table[c, at, 7 + k] - d[k])
+
+
+def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_args, blend,
+                    pole, step, points, normals):
+    """points[i] = X(part[i], u, v[i]) with u the column col[i] of `table`, and normals[i] the
+    unit X_v × X_u by forward differences (backward in v past v = 1); see the module docstring.
+    The v factors are reused while consecutive points share (part, v), as a row of texels does.
+    """
+    n = part.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        f = np.empty(12)
+        d = np.empty(3)
+        x = np.empty((3, 3))
+        vt = np.empty(3)
+        vt2 = np.empty(3)
+        last_part, last_v = -1, -1.0
+        along_v = sway_v = along_2 = sway_2 = 0.0
+        sign = 1.0
+        for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
+            p, vi = part[i], v[i]
+            if p != last_part or vi != last_v:
+                sign = 1.0 if vi + step <= 1.0 else -1.0
+                _vterms(p, vi, shape, vt)
+                _vterms(p, vi + sign * step, shape, vt2)
+                along_v, sway_v = _sines(waves, vi), _sines(sway, vi)
+                along_2 = _sines(waves, vi + sign * step)
+                sway_2 = _sines(sway, vi + sign * step)
+                last_part, last_v = p, vi
+            c = col[i]
+            for j in range(3):  # X at (u, v), (u + h, v), (u, v ± h): one call site, inlined
+                at, vj = (j, vt) if j < 2 else (0, vt2)
+                along, swayed = (along_v, sway_v) if j < 2 else (along_2, sway_2)
+                _welded(p, table, c, at, vj, along, swayed, shape, alpha, flow, noise_args, blend,
+                        pole, f, d, x, j)
+            du0, du1, du2 = x[1, 0] - x[0, 0], x[1, 1] - x[0, 1], x[1, 2] - x[0, 2]
+            dv0 = sign * (x[2, 0] - x[0, 0])
+            dv1 = sign * (x[2, 1] - x[0, 1])
+            dv2 = sign * (x[2, 2] - x[0, 2])
+            nx = dv1 * du2 - dv2 * du1
+            ny = dv2 * du0 - dv0 * du2
+            nz = dv0 * du1 - dv1 * du0
+            length = math.sqrt(nx * nx + ny * ny + nz * nz)
+            for k in range(3):
+                points[i, k] = x[0, k]
+            if length > 0.0:
+                normals[i, 0] = nx / length
+                normals[i, 1] = ny / length
+                normals[i, 2] = nz / length
+            else:  # the crown itself, where X_u vanishes: the base surface's normal there
+                _frame(p, table[c, 0, 0], table[c, 0, 1], vt, shape, f)
+                normals[i, 0], normals[i, 1], normals[i, 2] = f[9], f[10], f[11]
+
+
+_HELPERS = (_ease, _sines, _unit3, _vterms, _frame, _displace, *noise.FRACTAL_HELPERS)
+_columns = Kernel(_columns_kernel, helpers=_HELPERS, parallel=True, fastmath=False,
+                  nogil=True)
+_kernel = Kernel(_surface_kernel, helpers=(*_HELPERS, _welded),
+                 inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded),
+                 parallel=True,
+                 fastmath=False, nogil=True)
+# the fork-safe threading layer serialises parallel launches (noise._run_lock says why)
+_run_lock = threading.Lock()
+
+
+class Surface:
+    """The displaced, welded surface of a config (SPEC §1-§3), evaluable anywhere.
+
+    shape, displacement, seam, sampling: the config's sections (`config.Shape`, ...); rng: the
+    displace stage's generator (`pipeline.stage_rng(seed, "displace")`), from which the noise's
+    offsets are drawn as `displace.displace` draws them. Only sampling.segments matters: the
+    pole's displacement is the mean over the sampled crown ring, as the weld takes it.
+    """
+
+    def __init__(self, shape, displacement_cfg, seam, sampling, rng: np.random.Generator):
+        cfg = displacement_cfg
+        self.offsets = noise.octave_offsets(rng, cfg.noise.octaves)
+        r, c = shape.radius, shape.cap
+        self._shape = np.array([r, c.width * r, c.depth * r, c.height * r, shape.height,
+                                c.width, c.depth, c.height, shape.back.tip_scale,
+                                float(c.width == c.depth == c.height),
+                                float(c.width == c.depth)])
+        self._terms = tuple(np.array([[t.freq, t.amp] for t in terms], float).reshape(-1, 2)
+                            for terms in (cfg.waves, cfg.locks, cfg.sway))
+        n = cfg.noise
+        o = np.arange(n.octaves, dtype=np.float64)
+        self._noise_args = (n.freq * 2.0**o, 0.5**o, np.ascontiguousarray(self.offsets),
+                            noise._MODE_TURBULENCE if n.turbulence else
+                            noise._MODE_SIGNED if n.signed else noise._MODE_PLAIN,
+                            float(n.amp), noise._P, noise._GX, noise._GY, noise._GZ,
+                            noise._HALF_OVER_BOUND)
+        self._alpha, self._flow, self._blend = float(cfg.alpha), bool(cfg.flow), float(seam.blend)
+        # the weld's pole: the mean of the crown ring's displacement, sampled as the grid is
+        segments = sampling.segments
+        cap_u = np.arange(segments) / segments
+        crown = cap_of(shape, cap_u, np.zeros(segments))
+        self.pole = displacement(crown, cap_u, 0.0, cfg, r, self.offsets).mean(axis=0)
+        # the front's end corrections joint − D_cap(·, 1) at u = ½ and u = 0, as the weld
+        # takes them from its grid (both are grid columns)
+        ends = np.array([0.5, 0.0])
+        rim = displacement(cap_of(shape, ends, np.ones(2)), ends, 1.0, cfg, r, self.offsets)
+        top = displacement(back_of(shape, ends, np.zeros(2)), ends, 0.0, cfg, r, self.offsets)
+        self._ends = 0.5 * (rim + top) - rim
+
+    def at(self, part, u, v) -> tuple[np.ndarray, np.ndarray]:
+        """(points (n, 3) metres, normals (n, 3) unit) of the surface at part (n,) (`mesh.CAP`
+        or `mesh.BACK`), u, v (n,), design frame. u in [0, 1) on the cap, [0, ½] on the back
+        (the back's formulas continue a little past its sides); v in [0, 1]."""
+        columns, col = np.unique(np.asarray(u, np.float64), return_inverse=True)
+        return self.at_columns(part, col.ravel(), v, columns)
+
+    def at_columns(self, part, col, v, columns) -> tuple[np.ndarray, np.ndarray]:
+        """`at` for points that share few distinct u: u = columns[col], col (n,) int64 (a
+        texel grid's columns); the u-dependent terms are computed once per column."""
+        part = np.ascontiguousarray(part, np.int8)
+        col = np.ascontiguousarray(col, np.int64)
+        v = np.array(v, np.float64)
+        columns = np.array(columns, np.float64)
+        points = np.empty((len(part), 3))
+        normals = np.empty((len(part), 3))
+        table = np.empty((len(columns), 2, 10))
+        with _run_lock:
+            _columns(columns, self._shape, self._alpha, self._flow, *self._terms,
+                     self._noise_args, self._blend, self._ends, STEP, table)
+            _kernel(part, col, v, table, self._shape, self._alpha, self._flow, self._terms[0],
+                    self._terms[2], self._noise_args, self._blend, self.pole, STEP, points,
+                    normals)
+        return points, normals
