@@ -14,7 +14,8 @@ white. Each exporter and the preview take their numbers from `plastic(...)` so t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,30 @@ class Plastic:
     pbr_roughness: float  # glTF/USD perceptual roughness
     f0: float
     ior: float
+    # baked maps (SPEC §10) the material references, or None
+    normal_texture: "Texture | None" = None
+    displacement_texture: "Texture | None" = None
+
+
+@dataclass(frozen=True)
+class Texture:
+    """A baked map a material references: its file in the asset folder and that file's bytes
+    (for a package that holds its files: USDZ). green_down: the file's normal map is in
+    DirectX's convention (a format that can flips it back on reading: USD); gltf_data the
+    normal map in glTF's convention (green up), which a GLB embeds (None: `data`)."""
+
+    file: str
+    data: bytes = field(repr=False, compare=False)
+    green_down: bool = False
+    gltf_data: bytes | None = field(default=None, repr=False, compare=False)
+
+
+def with_maps(plastic: Plastic, normal: Texture | None = None,
+              displacement: Texture | None = None) -> Plastic:
+    """The plastic with its baked maps: a tangent-space normal map (glTF normalTexture, MTL
+    norm, UsdPreviewSurface normal) and a vector displacement map (USD, for renderers that
+    displace; see exporters.usd)."""
+    return dataclasses.replace(plastic, normal_texture=normal, displacement_texture=displacement)
 
 
 def plastic(material) -> Plastic:

@@ -23,7 +23,7 @@ from hairgen.mesh import Mesh, is_disk, to_export_frame, topology
 
 # distributions whose versions the manifest records, by stage that uses them
 _LIBRARIES = ["numpy", "numba", "scipy", "pydantic", "PyYAML", "fast-simplification",
-              "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL"]
+              "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL", "OpenEXR"]
 
 
 def stage_rng(seed: int, stage: str) -> np.random.Generator:
@@ -203,11 +203,17 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
         timer.check("uv", mesh)
 
     exported = to_export_frame(mesh)
+    levels = [exported]  # one level until the LOD chain (SPEC §4): named without _LOD
+
+    bake_report, baked = None, [{} for _ in levels]
+    textured = [plastic for _ in levels]
+    if cfg.bake.maps:
+        baked, textured, bake_report = timer.run("bake", _bake, cfg, levels, uv_report, plastic)
 
     def encode_all():
-        files = {}
+        files = dict(baked[0])
         for fmt in cfg.export.formats:
-            files.update(encode(fmt, exported, plastic, cfg.name, cfg.export))
+            files.update(encode(fmt, exported, textured[0], cfg.name, cfg.export))
         return files
 
     files = timer.run("export", encode_all)
@@ -226,12 +232,43 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
         "weld": weld_report,
         "decimate": decimate_report,
         "uv": uv_report,
+        **({"bake": bake_report} if bake_report is not None else {}),
         "preview": preview.report,
         "full_resolution": full_size,
         "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
         "seconds": round(time.perf_counter() - started, 4),
     }
     return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started)
+
+
+def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic):
+    """SPEC §10: each level's maps ({file name: bytes} per level), each level's material with
+    them referenced (`material.with_maps`), and the report (per level, by its files' names).
+    levels: export frame, with the flow chart; the surface is evaluated once per texel for all
+    of them (`bake.Texels`)."""
+    from hairgen import bake
+    from hairgen.material import Texture, with_maps
+
+    surface = bake.Surface(cfg.shape, cfg.displacement, cfg.seam, cfg.sampling,
+                           stage_rng(cfg.seed, "displace"))
+    texels = bake.Texels(surface, bake.Layout.of(uv_report), cfg.shape, cfg.bake.resolution)
+    files, materials, reports = [], [], {}
+    for i, level in enumerate(levels):
+        lod = None if len(levels) == 1 else i
+        made = bake.maps(level, texels, cfg.bake)
+        names = {m: bake.file_name(cfg.name, m, lod) for m in made.files}
+        files.append({names[m]: data for m, data in made.files.items()})
+        refs = {}
+        if "normal" in made.files:
+            refs["normal"] = Texture(names["normal"], made.files["normal"],
+                                     green_down=cfg.bake.normal_convention == "directx",
+                                     gltf_data=made.gltf_normal)
+        if "displacement" in made.files:
+            refs["displacement"] = Texture(names["displacement"], made.files["displacement"])
+        materials.append(with_maps(plastic, **refs))
+        reports[f"LOD{i}" if lod is not None else "level"] = {"files": sorted(names.values()),
+                                                               **made.report}
+    return files, materials, reports
 
 
 class _Preview:

@@ -31,7 +31,7 @@ preview: {enabled: false}
 """
 # SPEC §6: "versions of the libraries used" -- every distribution a stage imports.
 LIBRARIES = ["numpy", "numba", "scipy", "pydantic", "PyYAML", "fast-simplification",
-             "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL"]
+             "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL", "OpenEXR"]
 
 
 @pytest.fixture(scope="module")

@@ -56,24 +56,13 @@ def encode(mesh: Mesh, plastic, name: str) -> dict[str, bytes]:
     glTF cannot carry (no faces, out-of-range indices, non-finite values).
     """
     _check(mesh)
-    faces = mesh.faces
-    # Component-major (3, n) arrays throughout: numpy gathers and sums rows of them far faster
-    # than the columns of (n, 3) ones, which matters at a million faces.
-    points = np.ascontiguousarray(mesh.vertices.T)
-    normals = _unit_normals(mesh)
-    with_uv = mesh.uv is not None
-    if with_uv:
-        src_vertex, src_uv, corners = _split_by_uv(faces, mesh.uv_faces, len(mesh.vertices),
-                                                   len(mesh.uv))
-        normals = np.take(normals, src_vertex, axis=1)
-        tangents = _tangents(mesh, points, normals, src_vertex, corners)
-        points = np.take(points, src_vertex, axis=1)
+    points, normals, tangents, src_uv, corners = _attributes(mesh)
+    if tangents is not None:
         # glTF's texture origin is the top-left corner, OBJ's (and hairgen's) the bottom-left.
         texcoord = np.stack([mesh.uv[src_uv, 0], 1.0 - mesh.uv[src_uv, 1]])
         columns = [points, normals, tangents, texcoord]
         semantics = ["POSITION", "NORMAL", "TANGENT", "TEXCOORD_0"]
     else:
-        corners = faces
         columns = [points, normals]
         semantics = ["POSITION", "NORMAL"]
 
@@ -122,7 +111,64 @@ def encode(mesh: Mesh, plastic, name: str) -> dict[str, bytes]:
     }
     if "extensions" in doc["materials"][0]:
         doc["extensionsUsed"] = sorted(doc["materials"][0]["extensions"])
-    return {f"{name}.glb": _glb(doc, [interleaved, indices])}
+    arrays = [interleaved, indices]
+    if plastic.normal_texture is not None and mesh.uv is not None:
+        arrays += _embed_normal_map(doc, plastic.normal_texture, vertex_bytes + index_bytes)
+    return {f"{name}.glb": _glb(doc, arrays)}
+
+
+_LINEAR, _LINEAR_MIPMAP_LINEAR, _CLAMP_TO_EDGE = 9729, 9987, 33071
+
+
+def _embed_normal_map(doc: dict, texture, offset: int) -> list[np.ndarray]:
+    """Reference the baked normal map (SPEC §10) as the material's normalTexture, its PNG (in
+    glTF's convention, green up) embedded in the binary buffer after `offset` bytes: an image
+    with a bufferView, a sampler (trilinear, clamped: the chart is padded), a texture. Returns
+    the arrays to append to the buffer (alignment padding, the PNG)."""
+    pad = -offset % 4
+    data = np.frombuffer(texture.gltf_data or texture.data, np.uint8)
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": offset + pad,
+                               "byteLength": len(data)})
+    doc["buffers"][0]["byteLength"] = offset + pad + len(data)
+    doc["images"] = [{"bufferView": len(doc["bufferViews"]) - 1, "mimeType": "image/png",
+                      "name": texture.file}]
+    doc["samplers"] = [{"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR,
+                        "wrapS": _CLAMP_TO_EDGE, "wrapT": _CLAMP_TO_EDGE}]
+    doc["textures"] = [{"sampler": 0, "source": 0}]
+    doc["materials"][0]["normalTexture"] = {"index": 0, "texCoord": 0}
+    return [np.zeros(pad, np.uint8), data]
+
+
+def _attributes(mesh: Mesh):
+    """The GLB's vertices: (points (3, S), unit normals (3, S), tangents (4, S) or None, src_uv
+    (S,) or None, corners (F, 3)) float64, one vertex per distinct (vertex, uv) pair of the
+    face corners where there are UVs (`_split_by_uv`), else the mesh's own."""
+    # Component-major (3, n) arrays throughout: numpy gathers and sums rows of them far faster
+    # than the columns of (n, 3) ones, which matters at a million faces.
+    points = np.ascontiguousarray(mesh.vertices.T)
+    normals = _unit_normals(mesh)
+    if mesh.uv is None:
+        return points, normals, None, None, mesh.faces
+    src_vertex, src_uv, corners = _split_by_uv(mesh.faces, mesh.uv_faces, len(mesh.vertices),
+                                               len(mesh.uv))
+    normals = np.take(normals, src_vertex, axis=1)
+    tangents = _tangents(mesh, points, normals, src_vertex, corners)
+    return np.take(points, src_vertex, axis=1), normals, tangents, src_uv, corners
+
+
+def tangent_frames(mesh: Mesh) -> dict[str, np.ndarray]:
+    """The tangent frames a glTF reader gets from this module's GLB of `mesh` (which has UVs),
+    as the float32 values written, in float64: {"corners" (F, 3) GLB vertex per face corner,
+    "uv" (S, 2) (hairgen's convention, V up), "points", "normals" (S, 3), "tangents" (S, 4)}
+    (S GLB vertices; tangents' w the handedness). What a baked tangent-space map is relative to.
+    """
+    points, normals, tangents, src_uv, corners = _attributes(mesh)
+
+    def written(a):
+        return np.ascontiguousarray(a.T.astype(np.float32).astype(np.float64))
+
+    return {"corners": corners, "uv": written(mesh.uv[src_uv].T), "points": written(points),
+            "normals": written(normals), "tangents": written(tangents)}
 
 
 def _material(plastic, name: str) -> dict:

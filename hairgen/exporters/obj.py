@@ -121,4 +121,12 @@ def mtl(plastic, name: str) -> str:
         f"illum 2\n"
         f"Pr {plastic.pbr_roughness:.6f}\n"
         f"Pm 0.000000\n"
-    )
+    ) + _maps(plastic)
+
+
+def _maps(plastic) -> str:
+    """The baked normal map (SPEC §10) as `norm <file>`, the common extension Blender's and
+    other importers read as a tangent-space normal map; nothing without one."""
+    if plastic.normal_texture is None:
+        return ""
+    return f"norm {plastic.normal_texture.file}\n"

@@ -77,7 +77,10 @@ def encode(mesh: Mesh, plastic, name: str, usd_format: str = "usda") -> dict[str
     crate = _usdc_bytes(layout, name)
     if usd_format == "usdc":
         return {f"{name}.usdc": crate}
-    return {f"{name}.usdz": usdz_package([(f"{name}.usdc", crate)])}
+    # a package holds the files its layer references: the baked maps
+    maps = [t for t in (plastic.normal_texture, plastic.displacement_texture) if t is not None]
+    return {f"{name}.usdz": usdz_package([(f"{name}.usdc", crate),
+                                          *((t.file, t.data) for t in maps)])}
 
 
 def _layout(mesh: Mesh, plastic, ident: str) -> list:
@@ -179,16 +182,78 @@ def Xform "{ident}" (
                 color3f inputs:diffuseColor = {color}
                 float inputs:ior = {ior}
                 float inputs:metallic = 0
+{_normal_input(plastic, material_path)}\
                 float inputs:roughness = {roughness}
                 int inputs:useSpecularWorkflow = 0
                 token outputs:surface
             }}
+{_map_shaders(plastic, material_path)}\
         }}
     }}
 }}
 
 '''.encode("ascii"))
     return parts
+
+
+# the baked maps' shaders in the material (SPEC §10), beside `surface`
+ST_READER, NORMAL_MAP, DISPLACEMENT_MAP = "st_reader", "normal_map", "displacement_map"
+_SHADER = '''
+            def Shader "{prim}"
+            {{
+                uniform token info:id = "UsdUVTexture"
+                float4 inputs:bias = {bias}
+                asset inputs:file = @{file}@
+                float4 inputs:scale = {scale}
+                token inputs:sourceColorSpace = "raw"
+                float2 inputs:st.connect = <{material}/{reader}.outputs:result>
+                token inputs:wrapS = "clamp"
+                token inputs:wrapT = "clamp"
+                float3 outputs:rgb
+            }}
+'''
+_READER = '''
+            def Shader "{reader}"
+            {{
+                uniform token info:id = "UsdPrimvarReader_float2"
+                string inputs:varname = "st"
+                float2 outputs:result
+            }}
+'''
+
+
+def _normal_input(plastic, material_path: str) -> str:
+    """UsdPreviewSurface's `normal`, connected to the normal map's texture: a line, or none."""
+    if plastic.normal_texture is None:
+        return ""
+    return (f"                normal3f inputs:normal.connect = "
+            f"<{material_path}/{NORMAL_MAP}.outputs:rgb>\n")
+
+
+def _map_shaders(plastic, material_path: str) -> str:
+    """The shaders that read the baked maps through `primvars:st` (SPEC §10), as USDA text.
+
+    normal_map: a UsdUVTexture of the tangent-space normal map, raw (not sRGB), scaled and
+    biased from [0, 1] to [−1, 1] as UsdPreviewSurface's `normal` expects (green flipped back
+    for a DirectX-convention file), feeding `surface`'s normal. displacement_map: a UsdUVTexture
+    of the vector displacement map (x, y, z in metres, object space), raw, its outputs:rgb for
+    a renderer's vector displacement: UsdPreviewSurface's own `displacement` is a scalar
+    along the normal, so nothing in the preview material consumes it.
+    """
+    textures = [(prim, t) for prim, t in ((NORMAL_MAP, plastic.normal_texture),
+                                          (DISPLACEMENT_MAP, plastic.displacement_texture))
+                if t is not None]
+    if not textures:
+        return ""
+    text = _READER.format(reader=ST_READER)
+    for prim, texture in textures:
+        scale, bias = "(1, 1, 1, 1)", "(0, 0, 0, 0)"
+        if prim == NORMAL_MAP:
+            green = -2 if texture.green_down else 2
+            scale, bias = f"(2, {green}, 2, 1)", f"(-1, {-green // 2}, -1, 0)"
+        text += _SHADER.format(prim=prim, bias=bias, file=texture.file, scale=scale,
+                               material=material_path, reader=ST_READER)
+    return text
 
 
 def _usda(layout: list) -> bytes:
