@@ -1,0 +1,494 @@
+"""hairgen/bake against SPEC §10: the exact surface, the chart's inverse, and the maps of a real
+build checked the way their users use them: the normal map decoded in the GLB's own tangent
+frames (within 2° of the surface's normal), the displacement map displacing a finely subdivided
+copy of the light mesh onto the full-resolution surface, a pyrender render of the light mesh with
+its normal map against the full-resolution mesh without one, and the files wired into the GLB,
+MTL and USD by their names."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hairgen import surfaces
+from hairgen.bake import Layout, Surface, file_name
+from hairgen.bake.chart import rim_azimuth, strand_point, texel_columns, texel_rows
+from hairgen.bake.images import read_exr_rgb
+from hairgen.config import Config
+from hairgen.mesh import to_export_frame
+from hairgen.pipeline import build, stage_rng
+from tests.conftest import WAVY, small_config, welded
+from tests.gltf_validator import validate_bytes
+from tests.png_reader import read_png
+from tests.test_gltf import accessor, read_glb
+from tests.usd_validator import findings
+
+ELLIPTIC = {"width": 0.9, "depth": 1.15, "height": 1.1}
+SURFACES = {
+    "default": {},
+    "wavy": {"displacement": WAVY},
+    "sharp-weld": {"displacement": {**WAVY, "flow": False}, "seam": {"blend": 0.0}},
+    "wide-blend": {"displacement": WAVY, "seam": {"blend": 0.5}},
+    "turbulent": {"displacement": {**WAVY, "noise": {"amp": 0.5, "turbulence": True}}},
+    "flared": {"displacement": WAVY, "shape": {"cap": ELLIPTIC, "back": {"tip_scale": 1.5}}},
+    "narrowed": {"displacement": WAVY, "shape": {"cap": ELLIPTIC, "back": {"tip_scale": 0.6}}},
+}
+
+
+def surface_of(cfg: Config) -> Surface:
+    return Surface(cfg.shape, cfg.displacement, cfg.seam, cfg.sampling,
+                   stage_rng(cfg.seed, "displace"))
+
+
+def export(a):
+    return np.stack([a[:, 0], a[:, 2], -a[:, 1]], axis=1)
+
+
+def unit(a):
+    return a / np.linalg.norm(a, axis=-1, keepdims=True)
+
+
+def degrees_between(a, b):
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", unit(a), unit(b)), -1, 1)))
+
+
+# --- the exact surface --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", SURFACES)
+def test_the_surface_is_the_welded_grid_at_its_vertices(name):
+    # SPEC §1-§3 evaluated anywhere must be the pipeline's welded vertices where it sampled
+    cfg = small_config(**SURFACES[name])
+    mesh, *_ = welded(cfg)
+    points, normals = surface_of(cfg).at(mesh.part, mesh.u, mesh.v)
+    assert np.abs(points - mesh.vertices).max() < 1e-12
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-12)
+    # outward, as the welded mesh's own normals (a coarse grid: within a wide cone)
+    assert np.einsum("ij,ij->i", normals, mesh.normals).min() > 0.3
+
+
+@pytest.mark.parametrize("name", ["wavy", "flared"])
+def test_the_surface_normal_is_the_cross_product_of_its_partials(name):
+    # central differences taken here, step 1e-5, against the kernel's own: the normal is the
+    # surface's, X_v × X_u (outward), to far better than the maps need
+    cfg = small_config(**SURFACES[name])
+    surface = surface_of(cfg)
+    rng = np.random.default_rng(5)
+    n = 400
+    part = (rng.random(n) < 0.5).astype(np.int8)
+    u = np.where(part == 0, rng.uniform(0.0, 1.0, n), rng.uniform(0.0, 0.5, n))
+    v = rng.uniform(0.02, 0.98, n)
+    h = 1e-5
+    _, normals = surface.at(part, u, v)
+    xu = surface.at(part, u + h, v)[0] - surface.at(part, u - h, v)[0]
+    xv = surface.at(part, u, v + h)[0] - surface.at(part, u, v - h)[0]
+    assert degrees_between(normals, np.cross(xv, xu)).max() < 1e-3
+
+
+def test_the_surface_is_as_fine_as_a_dense_grid_says():
+    # the welded mesh's normals converge to the exact ones as the grid refines (four times
+    # finer: about eight times closer)
+    spread = []
+    for segments in (128, 512):
+        cfg = small_config(sampling={"segments": segments, "cap_rings": segments // 4,
+                                     "back_rings": segments // 2})
+        mesh, *_ = welded(cfg)
+        _, normals = surface_of(cfg).at(mesh.part, mesh.u, mesh.v)
+        spread.append(np.median(degrees_between(normals, mesh.normals)))
+    assert spread[1] < spread[0] / 6
+
+
+# --- the chart's inverse ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("shape", [{}, {"cap": ELLIPTIC}, {"cap": ELLIPTIC,
+                                                            "back": {"tip_scale": 1.5}},
+                                   {"cap": {"width": 1.0, "depth": 1.0, "height": 0.6},
+                                    "back": {"tip_scale": 0.7}}])
+def test_texels_map_back_to_the_surface_coordinates_they_came_from(shape):
+    cfg = small_config(shape=shape)
+    rng = np.random.default_rng(2)
+    n = 500
+    part = (rng.random(n) < 0.5).astype(np.int8)
+    u = np.where(part == 0, rng.uniform(0.0, 1.0, n), rng.uniform(0.0, 0.5, n))
+    v = rng.uniform(0.0, 1.0, n)
+    s = surfaces.strand_coordinate(part, u, v, cfg.shape)
+    back_part, back_v = strand_point(cfg.shape, u, s)
+    assert (back_part == part).all()
+    assert np.abs(back_v - v).max() < 1e-9
+    U = surfaces.rim_coordinate(u, cfg.shape)
+    assert np.abs(rim_azimuth(U, cfg.shape) - u).max() < 1e-12
+    assert np.abs(rim_azimuth(U + 1.0, cfg.shape) - (u + 1.0)).max() < 1e-12
+
+
+def test_texel_centres_follow_the_layout():
+    layout = Layout(u_min=0.1, u_max=0.9, root_v=0.8, tip_v=0.2)
+    cfg = small_config()
+    # 10 texels: column 1's centre x = 0.15 is U = 1/16; row 1's centre y = 0.85 lies above
+    # the roots (s < 0), row 8's y = 0.15 below the tips
+    np.testing.assert_allclose(texel_columns(layout, cfg.shape, 10)[1], 0.0625)
+    np.testing.assert_allclose(texel_rows(layout, 10)[[1, 2, 8]], [-1 / 12, 1 / 12, 13 / 12])
+
+
+# --- a real build -------------------------------------------------------------------------
+
+SMOOTH = {**WAVY, "noise": {"amp": 0.2, "freq": 2.0, "octaves": 2, "signed": True,
+                            "turbulence": False}}
+BAKED = {"name": "baked-hair", "seed": 3,
+         "sampling": {"segments": 256, "cap_rings": 64, "back_rings": 128},
+         "displacement": SMOOTH, "decimate": {"target_faces": 1500},
+         "uv": {"resolution": 256, "padding": 4},
+         "bake": {"resolution": 256, "maps": ["normal", "displacement"]},
+         "preview": {"enabled": False}}
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    """(config, result) of a small build with both maps."""
+    cfg = Config.model_validate(BAKED, strict=False)
+    return cfg, build(cfg, tmp_path_factory.mktemp("baked"))
+
+
+def glb_frames(data: bytes):
+    """POSITION, NORMAL, TANGENT, TEXCOORD_0 (V up) and the faces, read from GLB bytes."""
+    doc, binary = read_glb(data)
+    prim = doc["meshes"][0]["primitives"][0]
+    attrs = {k: accessor(doc, binary, i) for k, i in prim["attributes"].items()}
+    faces = accessor(doc, binary, prim["indices"]).reshape(-1, 3).astype(np.int64)
+    uv = np.column_stack([attrs["TEXCOORD_0"][:, 0], 1.0 - attrs["TEXCOORD_0"][:, 1]])
+    return doc, binary, attrs, uv, faces
+
+
+def locate(uv, faces, points):
+    """(face, barycentric weights) of each 2-D point in the UV triangles (brute force)."""
+    a, b, c = (uv[faces[:, k]] for k in range(3))
+    found, weights = np.full(len(points), -1), np.zeros((len(points), 3))
+    for i, p in enumerate(points):
+        det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+        w1 = ((p[0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (p[1] - a[:, 1])) / det
+        w2 = ((b[:, 0] - a[:, 0]) * (p[1] - a[:, 1]) - (p[0] - a[:, 0]) * (b[:, 1] - a[:, 1])) / det
+        hit = np.flatnonzero((w1 >= 0) & (w2 >= 0) & (w1 + w2 <= 1))
+        if len(hit):
+            found[i] = hit[0]
+            weights[i] = [1 - w1[hit[0]] - w2[hit[0]], w1[hit[0]], w2[hit[0]]]
+    return found, weights
+
+
+def texel_surface(cfg, result, rows, cols):
+    """The exact surface (points, normals; export frame) at texel centres, by the chart's
+    inverse of the build's own layout."""
+    n = cfg.bake.resolution
+    layout = Layout.of(result.manifest["uv"])
+    u = texel_columns(layout, cfg.shape, n)[cols]
+    s = texel_rows(layout, n)[rows]
+    part, v = strand_point(cfg.shape, u, s)
+    u = np.where(part == 0, np.mod(u, 1.0), u)
+    points, normals = surface_of(cfg).at(part, u, v)
+    return export(points), export(normals)
+
+
+def sampled_texels(uv, faces, n, count, seed):
+    """(rows, cols, face, weights) of `count` random texels inside the GLB's chart."""
+    rng = np.random.default_rng(seed)
+    rows, cols = rng.integers(0, n, 6 * count), rng.integers(0, n, 6 * count)
+    centres = np.column_stack([(cols + 0.5) / n, 1.0 - (rows + 0.5) / n])
+    face, weights = locate(uv, faces, centres)
+    keep = np.flatnonzero(face >= 0)[:count]
+    assert len(keep) == count
+    return rows[keep], cols[keep], face[keep], weights[keep]
+
+
+def test_the_normal_map_gives_the_surface_normal_within_2_degrees(baked):
+    # SPEC §10: decoded in the GLB's own frame (TANGENT, B = cross(N, T)·w per vertex,
+    # interpolated, normalised per fragment; green up), the map gives the exact surface's
+    # normal; the level's own interpolated normal does not
+    cfg, result = baked
+    folder = result.folder
+    n = cfg.bake.resolution
+    image = read_png((folder / "baked-hair_normal.png").read_bytes()).astype(np.float64)
+    assert image.shape == (n, n, 3)
+    _, _, attrs, uv, faces = glb_frames((folder / "baked-hair.glb").read_bytes())
+    rows, cols, face, weights = sampled_texels(uv, faces, n, 300, seed=11)
+    tri = faces[face]
+
+    def lerp(values):
+        return np.einsum("ij,ijk->ik", weights, values[tri])
+
+    normal, tangent = attrs["NORMAL"].astype(np.float64), attrs["TANGENT"].astype(np.float64)
+    bitangent = np.cross(normal, tangent[:, :3]) * tangent[:, 3:]
+    t, b, nn = unit(lerp(tangent[:, :3])), unit(lerp(bitangent)), unit(lerp(normal))
+    stored = image[rows, cols] / 65535.0 * 2.0 - 1.0
+    decoded = stored[:, :1] * t + stored[:, 1:2] * b + stored[:, 2:] * nn
+    _, exact = texel_surface(cfg, result, rows, cols)
+    error = degrees_between(decoded, exact)
+    assert error.max() < 2.0, error.max()
+    assert np.degrees(np.arccos(np.einsum("ij,ij->i", nn, unit(exact)))).max() > 5.0
+    report = result.manifest["bake"]["level"]["normal"]
+    assert report["max_angle_deg"] < 0.01 and report["convention"] == "opengl"
+    assert report["per_fragment_mean_angle_deg"] < 2.0
+
+
+def subdivide(points, uv, faces, k):
+    """Each triangle split linearly into k² (the barycentric grid): (points, uv), a vertex per
+    grid point of every triangle (shared ones repeated: the check needs only points)."""
+    i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+    keep = i + j <= k
+    w = np.column_stack([(k - i - j)[keep], i[keep], j[keep]]) / k
+    return (np.einsum("gj,fjk->fgk", w, points[faces]).reshape(-1, 3),
+            np.einsum("gj,fjk->fgk", w, uv[faces]).reshape(-1, 2))
+
+
+def distance_to_surface(surface, shape, layout, points, uv, steps=4, h=1e-7):
+    """(m,) distance of points (export frame) to the exact surface: from the chart's point of
+    their UV (m, 2), Gauss-Newton steps along the surface to the foot of the perpendicular."""
+    U = (uv[:, 0] - layout.u_min) / (layout.u_max - layout.u_min)
+    strand = (layout.root_v - uv[:, 1]) / (layout.root_v - layout.tip_v)
+    u = rim_azimuth(U, shape)
+    part, v = strand_point(shape, u, np.clip(strand, 0, 1))
+    u = np.where(part == 0, np.mod(u, 1.0), u)
+    for _ in range(steps):
+        x = export(surface.at(part, u, v)[0])
+        xu = (export(surface.at(part, u + h, v)[0]) - x) / h
+        hv = np.where(v + h > 1.0, -h, h)
+        xv = (export(surface.at(part, u, v + hv)[0]) - x) / hv[:, None]
+        r = points - x
+        a, b, c = (np.einsum("ij,ij->i", p, q) for p, q in ((xu, xu), (xu, xv), (xv, xv)))
+        ru, rv = np.einsum("ij,ij->i", r, xu), np.einsum("ij,ij->i", r, xv)
+        det = a * c - b * b
+        ok = det > 1e-12 * a * c  # at the crown X_u vanishes: the point stays
+        det = np.where(ok, det, 1.0)
+        u = u + np.where(ok, (c * ru - b * rv) / det, 0.0)
+        v = np.clip(v + np.where(ok, (a * rv - b * ru) / det, 0.0), 0.0, 1.0)
+        u = np.where(part == 0, np.mod(u, 1.0), u)
+    return np.linalg.norm(points - export(surface.at(part, u, v)[0]), axis=1)
+
+
+def distance_to_mesh(points, vertices, faces, near=12):
+    """(m,) distance of each point to the triangle mesh: exact point-triangle distances to the
+    faces round its `near` nearest vertices (plenty on a mesh this even)."""
+    from scipy.spatial import cKDTree
+
+    from hairgen.mesh import faces_round
+
+    start, face_of = faces_round(faces, len(vertices))
+    _, nearest = cKDTree(vertices).query(points, near)
+    best = np.full(len(points), np.inf)
+    for k in range(near):
+        v = nearest[:, k]
+        most = int((start[v + 1] - start[v]).max())
+        for j in range(most):
+            has = start[v] + j < start[v + 1]
+            f = face_of[np.minimum(start[v] + j, len(face_of) - 1)]
+            d = point_triangle(points, *(vertices[faces[f, i]] for i in range(3)))
+            best = np.where(has, np.minimum(best, d), best)
+    return best
+
+
+def point_triangle(p, a, b, c):
+    """(m,) distances of points p to triangles (a, b, c), rows of (m, 3): the plane's foot
+    where it falls inside, else the nearest of the three edges."""
+    n = unit(np.cross(b - a, c - a))
+    foot = p - np.einsum("ij,ij->i", p - a, n)[:, None] * n
+    inside = np.ones(len(p), bool)
+    for x, y in ((a, b), (b, c), (c, a)):
+        inside &= np.einsum("ij,ij->i", np.cross(y - x, foot - x), n) >= 0
+
+    def segment(x, y):
+        t = np.clip(np.einsum("ij,ij->i", p - x, y - x) / np.einsum("ij,ij->i", y - x, y - x),
+                    0, 1)
+        return np.linalg.norm(p - (x + t[:, None] * (y - x)), axis=1)
+
+    edges = np.minimum(np.minimum(segment(a, b), segment(b, c)), segment(c, a))
+    return np.where(inside, np.linalg.norm(p - foot, axis=1), edges)
+
+
+def bilinear(image, uv):
+    """Sample (n, n, 3) texels at UV (m, 2) (V up, texel centres at (c + ½)/n), clamped."""
+    n = image.shape[0]
+    x = np.clip(uv[:, 0] * n - 0.5, 0, n - 1)
+    y = np.clip((1.0 - uv[:, 1]) * n - 0.5, 0, n - 1)
+    x0, y0 = np.minimum(np.floor(x).astype(int), n - 2), np.minimum(np.floor(y).astype(int), n - 2)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    return ((1 - fx) * (1 - fy) * image[y0, x0] + fx * (1 - fy) * image[y0, x0 + 1]
+            + (1 - fx) * fy * image[y0 + 1, x0] + fx * fy * image[y0 + 1, x0 + 1])
+
+
+def test_the_displacement_map_recovers_the_full_resolution_surface(baked):
+    # SPEC §10, as a film renderer uses it: the light mesh subdivided linearly (Simple), each
+    # point moved by the map sampled bilinearly at its UV, lands on the full-resolution surface.
+    # Inside the light mesh's triangles the map's error is second order in the texel; on their
+    # edges, where the flat surface folds, bilinear filtering mixes texels of both sides: first
+    # order (a finer map halves it)
+    cfg, result = baked
+    folder = result.folder
+    image = read_exr_rgb((folder / "baked-hair_displacement.exr").read_bytes())
+    assert image.dtype == np.float32 and image.shape == (256, 256, 3)
+    _, _, attrs, uv, faces = glb_frames((folder / "baked-hair.glb").read_bytes())
+    k = 6
+    points, fine_uv = subdivide(attrs["POSITION"].astype(np.float64), uv, faces, k)
+    moved = points + bilinear(image.astype(np.float64), fine_uv)
+    surface, layout = surface_of(cfg), Layout.of(result.manifest["uv"])
+    before = distance_to_surface(surface, cfg.shape, layout, points, fine_uv)
+    after = distance_to_surface(surface, cfg.shape, layout, moved, fine_uv)
+    i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+    keep = i + j <= k
+    inside = np.tile(np.minimum(np.minimum((k - i - j)[keep], i[keep]), j[keep]) > 0, len(faces))
+
+    def rms(d):
+        return float(np.sqrt(np.mean(d**2)))
+
+    print(f"light mesh to the full surface: max {before.max() * 1e3:.3f} mm, RMS "
+          f"{rms(before) * 1e3:.3f} mm; displaced by the map: max {after.max() * 1e3:.3f} mm, "
+          f"RMS {rms(after) * 1e3:.3f} mm (inside the triangles: max "
+          f"{after[inside].max() * 1e3:.3f} mm, RMS {rms(after[inside]) * 1e3:.3f} mm)")
+    assert rms(after) < rms(before) / 2
+    assert rms(after[inside]) < rms(before) / 5
+    # at the texel centres the map is exact: the level's point plus the texel is the surface's
+    n = cfg.bake.resolution
+    rows, cols, face, weights = sampled_texels(uv, faces, n, 500, seed=4)
+    level = np.einsum("ij,ijk->ik", weights, attrs["POSITION"].astype(np.float64)[faces[face]])
+    exact, _ = texel_surface(cfg, result, rows, cols)
+    assert np.abs(level + image[rows, cols] - exact).max() < 1e-6
+    report = result.manifest["bake"]["level"]["displacement"]
+    assert report["max_m"] == pytest.approx(np.abs(image).max(), rel=0.8)
+
+
+def test_a_render_of_the_light_mesh_with_its_map_looks_like_the_full_mesh(baked, tmp_path):
+    # pyrender, the preview's view and lights: the decimated mesh with its normal map against
+    # the full-resolution mesh without one; the same decimated mesh without the map is far off
+    cfg, result = baked
+    folder = result.folder
+    _, _, attrs, uv, faces = glb_frames((folder / "baked-hair.glb").read_bytes())
+    image = read_png((folder / "baked-hair_normal.png").read_bytes())
+    full = to_export_frame(welded(cfg)[0])
+    coarse = {"positions": attrs["POSITION"], "normals": attrs["NORMAL"], "faces": faces}
+    size = int(os.environ.get("HAIRGEN_RENDER_SIZE", "256"))
+    given = {"width": size, "height": size, "frame": full.vertices,
+             "positions_0": full.vertices, "normals_0": full.normals, "faces_0": full.faces,
+             **{f"{k}_1": a for k, a in coarse.items()},
+             **{f"{k}_2": a for k, a in coarse.items()},
+             "tangents_2": attrs["TANGENT"], "texcoord_2": uv,
+             "normal_map_2": (image / 65535.0).astype(np.float32)}
+    np.savez(tmp_path / "in.npz", **given)
+    done = subprocess.run([sys.executable, "-m", "tests.render_maps", str(tmp_path / "in.npz"),
+                           str(tmp_path / "out.npz")], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1], timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    with np.load(tmp_path / "out.npz") as out:
+        fine, plain, mapped = (out[f"image_{k}"].astype(np.float64) for k in range(3))
+    if os.environ.get("HAIRGEN_KEEP_RENDERS"):
+        from hairgen.preview.png import encode_png
+
+        for label, img in (("fine", fine), ("plain", plain), ("mapped", mapped)):
+            Path(os.environ["HAIRGEN_KEEP_RENDERS"], f"{label}.png").write_bytes(
+                encode_png(img.astype(np.uint8)))
+    seen = (np.abs(fine - fine[0, 0]).sum(axis=2) > 0) | (np.abs(plain - plain[0, 0]).sum(
+        axis=2) > 0)
+    off_plain = np.abs(plain - fine)[seen].mean()
+    off_mapped = np.abs(mapped - fine)[seen].mean()
+    print(f"mean |difference| from the full mesh: without the map {off_plain:.2f}, "
+          f"with it {off_mapped:.2f} (of 255)")
+    assert off_mapped < 0.4 * off_plain
+
+
+def test_maps_are_wired_into_every_format_by_their_names(baked):
+    cfg, result = baked
+    folder = result.folder
+    normal, displacement = (file_name("baked-hair", m) for m in ("normal", "displacement"))
+    assert (normal, displacement) == ("baked-hair_normal.png", "baked-hair_displacement.exr")
+    assert {normal, displacement} <= set(result.manifest["files"])
+    assert sorted(result.manifest["bake"]["level"]["files"]) == sorted([normal, displacement])
+    # MTL: norm
+    assert f"norm {normal}\n" in (folder / "baked-hair.mtl").read_text()
+    # GLB: normalTexture, the PNG embedded, byte for byte the file; the validator clean
+    data = (folder / "baked-hair.glb").read_bytes()
+    doc, binary, *_ = glb_frames(data)
+    material = doc["materials"][0]
+    image = doc["images"][doc["textures"][material["normalTexture"]["index"]]["source"]]
+    assert image["mimeType"] == "image/png" and image["name"] == normal
+    view = doc["bufferViews"][image["bufferView"]]
+    embedded = bytes(binary[view["byteOffset"]:view["byteOffset"] + view["byteLength"]])
+    assert embedded == (folder / normal).read_bytes()
+    report = validate_bytes(data, "baked-hair.glb")["issues"]
+    assert (report["numErrors"], report["numWarnings"]) == (0, 0), report["messages"]
+    # USD: UsdPreviewSurface normal <- UsdUVTexture(file, st <- primvar reader); the
+    # displacement map read by a texture of its own; every validator clean
+    from pxr import Usd, UsdShade
+
+    usd = folder / "baked-hair.usda"
+    assert findings(usd) == {"errors": [], "warnings": []}
+    stage = Usd.Stage.Open(str(usd))
+    surface = UsdShade.Shader(stage.GetPrimAtPath("/baked_hair/mtl/plastic/surface"))
+    (source, *_), = [surface.GetInput("normal").GetConnectedSources()[0]]
+    texture = UsdShade.Shader(source.source.GetPrim())
+    assert texture.GetShaderId() == "UsdUVTexture"
+    assert texture.GetInput("file").Get().path == normal
+    assert texture.GetInput("sourceColorSpace").Get() == "raw"
+    assert tuple(texture.GetInput("scale").Get()) == (2, 2, 2, 1)
+    assert tuple(texture.GetInput("bias").Get()) == (-1, -1, -1, 0)
+    reader = UsdShade.Shader(texture.GetInput("st").GetConnectedSources()[0][0].source.GetPrim())
+    assert (reader.GetShaderId(), reader.GetInput("varname").Get()) == (
+        "UsdPrimvarReader_float2", "st")
+    vector = UsdShade.Shader(stage.GetPrimAtPath("/baked_hair/mtl/plastic/displacement_map"))
+    assert vector.GetInput("file").Get().path == displacement
+    for shader in (texture, vector):  # the references resolve to files of the folder
+        assert Path(shader.GetInput("file").Get().resolvedPath).parent == folder.resolve()
+
+
+def test_maps_are_byte_identical_on_rebuild(baked, tmp_path):
+    cfg, result = baked
+    again = build(cfg, tmp_path)
+    names = [n for n in result.files if n != "manifest.json"]
+    assert any(n.endswith(".exr") for n in names) and any(n.endswith(".png") for n in names)
+    for name in names:
+        assert again.files[name] == result.files[name], name
+
+
+def test_directx_flips_green_in_the_file_only(baked, tmp_path):
+    cfg, result = baked
+    flipped = build(cfg.model_copy(update={"bake": cfg.bake.model_copy(
+        update={"normal_convention": "directx", "maps": ("normal",)})}), tmp_path)
+    opengl = read_png(result.files["baked-hair_normal.png"]).astype(np.int64)
+    directx = read_png(flipped.files["baked-hair_normal.png"]).astype(np.int64)
+    assert (directx[:, :, 1] == 65535 - opengl[:, :, 1]).all()
+    assert (directx[:, :, [0, 2]] == opengl[:, :, [0, 2]]).all()
+    # the GLB still embeds glTF's convention; USD flips green back on reading
+    doc, binary, *_ = glb_frames(flipped.files["baked-hair.glb"])
+    view = doc["bufferViews"][doc["images"][0]["bufferView"]]
+    assert bytes(binary[view["byteOffset"]:view["byteOffset"] + view["byteLength"]]) == \
+        result.files["baked-hair_normal.png"]
+    text = flipped.files["baked-hair.usda"].decode()
+    assert "float4 inputs:scale = (2, -2, 2, 1)" in text
+    assert "float4 inputs:bias = (-1, 1, -1, 0)" in text
+    assert "baked-hair_displacement.exr" not in flipped.files
+
+
+def test_a_usdz_package_holds_its_maps(baked, tmp_path):
+    import zipfile
+
+    cfg, _ = baked
+    result = build(cfg.model_copy(update={"export": cfg.export.model_copy(
+        update={"usd_format": "usdz"})}), tmp_path)
+    path = result.folder / "baked-hair.usdz"
+    with zipfile.ZipFile(path) as z:
+        assert z.namelist() == ["baked-hair.usdc", "baked-hair_normal.png",
+                                "baked-hair_displacement.exr"]
+        assert z.read("baked-hair_normal.png") == result.files["baked-hair_normal.png"]
+    assert findings(path)["errors"] == []
+
+
+def test_without_maps_nothing_is_baked(tmp_path):
+    cfg = Config.model_validate({**BAKED, "bake": {"resolution": 256}}, strict=False)
+    result = build(cfg, tmp_path)
+    assert "bake" not in result.manifest and "bake" not in result.manifest["stages"]
+    assert not any(n.endswith((".png", ".exr")) for n in result.files)
+    assert b"norm " not in result.files["baked-hair.mtl"]
+    assert b"normalTexture" not in result.files["baked-hair.glb"]
+    assert b"UsdUVTexture" not in result.files["baked-hair.usda"]
+    assert json.loads(json.dumps(result.manifest["config"]["bake"]))["maps"] == []
