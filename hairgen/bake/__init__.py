@@ -7,18 +7,15 @@ computed from the exact displaced surface on the flow chart, not by ray casting.
                 normals (a compiled kernel)
     chart.py    texels of the flow chart back to (part, u, v)
     raster.py   the level's triangles rasterised in UV, interpolated, and the fill past the chart
+    tangent.py  the normal map's texels in the level's interpolated tangent frame
     images.py   16-bit PNG and OpenEXR
 
 At each texel of the level's chart:
 
-- normal: the surface's normal n* expressed in the level's interpolated tangent frame, the one
-  a glTF reader builds from this module's GLB (`exporters.gltf.tangent_frames`): per vertex
-  N, T (TANGENT.xyz, along the strands) and B = cross(N, T)·w, interpolated and each normalised
-  per fragment (three.js, the glTF Sample Viewer); the texel is t = M⁻¹n* normalised, M = [T̂
-  B̂ N̂], so that normalize(M·t) = n*. Stored as (t + 1)/2 in 16 bits, green up (OpenGL, glTF's
-  convention) or down (`normal_convention: directx`). The report gives the angle between n*
-  and the normal decoded from the stored texel, in that frame and in MikkTSpace's per-fragment
-  one (B = w·cross(N̄, T̄) of the interpolated, unnormalised N̄ and T̄: Unreal, Blender).
+- normal: the surface's normal n* in the level's interpolated tangent frame, the one a glTF
+  reader builds from this module's GLB (`exporters.gltf.tangent_frames`: TANGENT along the
+  strands, B = cross(N, T)·w per vertex), 16 bits, green up (OpenGL, glTF's convention) or
+  down (`normal_convention: directx`); `tangent.py` says how, and what the report's angles are.
 - displacement: X* − P̄, the surface's point minus the level's flat (linearly interpolated)
   point, float32 x, y, z in metres, export frame (SPEC §6).
 
@@ -39,6 +36,7 @@ from hairgen.bake.chart import Layout, strand_point, texel_columns, texel_rows
 from hairgen.bake.images import exr_rgb, png16
 from hairgen.bake.raster import fill_outside, interpolate, rasterise
 from hairgen.bake.surface import Surface
+from hairgen.bake.tangent import empty_texel, normal_texels
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh
 
@@ -125,20 +123,22 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
     report = {"resolution": n, "texels": int(len(index))}
     files, gltf_normal = {}, None
     if "normal" in cfg.maps:
-        texel, angles = _tangent_space(frames, corners, face, weights, normal_star)
-        encoded = _quantise(texel)
-        image = np.zeros((n * n, 3), np.uint16)
-        image[:] = _quantise(np.array([[0.0, 0.0, 1.0]]))
+        encoded, angles = normal_texels(frames, face, weights, normal_star)
+        image = np.empty((n * n, 3), np.uint16)
+        image[:] = empty_texel()
         image[index] = encoded
         image = fill_outside(image.reshape(n, n, 3), inside.reshape(n, n))
         gltf_normal = png16(image)
         if cfg.normal_convention == "directx":
-            image = image.copy()
             image[:, :, 1] = 65535 - image[:, :, 1]
             files["normal"] = png16(image)
         else:
             files["normal"] = gltf_normal
-        report["normal"] = {"convention": cfg.normal_convention, **angles}
+        report["normal"] = {"convention": cfg.normal_convention,
+                            "max_angle_deg": float(angles[:, 0].max()),
+                            "mean_angle_deg": float(angles[:, 0].mean()),
+                            "per_fragment_max_angle_deg": float(angles[:, 1].max()),
+                            "per_fragment_mean_angle_deg": float(angles[:, 1].mean())}
     if "displacement" in cfg.maps:
         flat = interpolate(frames["points"], corners, face, weights)
         offset = target - flat
@@ -151,46 +151,3 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
                                   "rms_m": float(np.sqrt(np.mean(length**2)))}
     report["seconds"] = round(time.perf_counter() - start, 4)
     return Maps(files=files, gltf_normal=gltf_normal, report=report)
-
-
-def _unit(a: np.ndarray) -> np.ndarray:
-    length = np.sqrt(np.einsum("ij,ij->i", a, a))
-    return a / np.where(length > 0, length, 1.0)[:, None]
-
-
-def _tangent_space(frames, corners, face, weights, normal_star):
-    """(t (m, 3) unit tangent-space normals, the report's angles) at the texels of face (m,)
-    with barycentric weights (m, 3): see the module docstring."""
-    n_v, t_v = frames["normals"], frames["tangents"]
-    b_v = np.cross(n_v, t_v[:, :3]) * t_v[:, 3:]           # glTF: per vertex, interpolated
-    n_bar = interpolate(n_v, corners, face, weights)
-    t_bar = interpolate(t_v[:, :3], corners, face, weights)
-    b_bar = interpolate(b_v, corners, face, weights)
-    w = np.where(interpolate(t_v[:, 3:], corners, face, weights)[:, 0] < 0, -1.0, 1.0)
-    m = np.stack([_unit(t_bar), _unit(b_bar), _unit(n_bar)], axis=2)  # columns T̂, B̂, N̂
-    texel = _unit(np.linalg.solve(m, normal_star[:, :, None])[:, :, 0])
-    stored = _dequantise(_quantise(texel))
-
-    def angle(decoded):
-        cos = np.einsum("ij,ij->i", _unit(decoded), normal_star)
-        return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-
-    gltf = angle(np.einsum("ijk,ik->ij", m, stored))
-    # MikkTSpace's per-fragment bitangent, of the interpolated, unnormalised N̄ and T̄
-    b_frag = w[:, None] * np.cross(n_bar, t_bar)
-    mikk = angle(stored[:, :1] * t_bar + stored[:, 1:2] * b_frag + stored[:, 2:] * n_bar)
-    return texel, {
-        "max_angle_deg": float(gltf.max()), "mean_angle_deg": float(gltf.mean()),
-        "per_fragment_max_angle_deg": float(mikk.max()),
-        "per_fragment_mean_angle_deg": float(mikk.mean()),
-        "min_z": float(texel[:, 2].min())}
-
-
-def _quantise(t: np.ndarray) -> np.ndarray:
-    """Unit vectors (m, 3) in [−1, 1] -> 16-bit texels: round((t + 1)/2 · 65535)."""
-    return np.rint((np.clip(t, -1.0, 1.0) + 1.0) * 32767.5).astype(np.uint16)
-
-
-def _dequantise(q: np.ndarray) -> np.ndarray:
-    """16-bit texels -> [−1, 1], as a reader does: q/65535·2 − 1."""
-    return q.astype(np.float64) / 65535.0 * 2.0 - 1.0

@@ -18,7 +18,8 @@ def png16(rgb: np.ndarray) -> bytes:
     data, not colours: glTF reads a normal texture as linear), no time or text chunks.
 
     Every row uses the Up filter (the byte above subtracted, mod 256, on the big-endian
-    samples), deflated at zlib's level 6 with its run-length strategy, as preview.png is.
+    samples), deflated at zlib's level 6 with its run-length strategy, as preview.png is, in
+    pieces at once (`_deflate`).
     """
     rgb = np.ascontiguousarray(rgb, dtype=">u2")
     height, width, _ = rgb.shape
@@ -32,11 +33,36 @@ def png16(rgb: np.ndarray) -> bytes:
         return (struct.pack(">I", len(data)) + kind + data
                 + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
 
-    packer = zlib.compressobj(6, zlib.DEFLATED, 15, 9, zlib.Z_RLE)
     return (b"\x89PNG\r\n\x1a\n"
             + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 16, 2, 0, 0, 0))
-            + chunk(b"IDAT", packer.compress(rows.tobytes()) + packer.flush())
+            + chunk(b"IDAT", _deflate(rows))
             + chunk(b"IEND", b""))
+
+
+# a zlib stream is deflated in this many pieces at once (threads: zlib lets go of the GIL);
+# fixed, not the core count, so that the bytes are the same on every machine
+PIECES = 4
+
+
+def _deflate(rows: np.ndarray) -> bytes:
+    """One zlib stream of the rows' bytes, level 6, run-length strategy, deflated as PIECES
+    raw deflate streams side by side (each but the last ended by a sync flush, so they join
+    into one stream, as pigz does), with the zlib header and the whole data's Adler-32."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    parts = [p.tobytes() for p in np.array_split(rows, PIECES)]
+
+    def piece(k: int) -> bytes:
+        packer = zlib.compressobj(6, zlib.DEFLATED, -15, 9, zlib.Z_RLE)
+        return packer.compress(parts[k]) + packer.flush(
+            zlib.Z_FINISH if k == len(parts) - 1 else zlib.Z_SYNC_FLUSH)
+
+    with ThreadPoolExecutor(max_workers=PIECES) as pool:
+        body = b"".join(pool.map(piece, range(len(parts))))
+    adler = 1
+    for p in parts:
+        adler = zlib.adler32(p, adler)
+    return b"\x78\x01" + body + struct.pack(">I", adler & 0xFFFFFFFF)
 
 
 def exr_rgb(rgb: np.ndarray) -> bytes:

@@ -14,7 +14,7 @@ from hairgen.jit import Kernel
 
 def _raster_kernel(uv, corners, n, face, bary):
     """face[r, c] = the first triangle holding texel (r, c)'s centre (−1: none), bary[r, c] its
-    barycentric weights of corners 1 and 2. uv (S, 2), corners (F, 3)."""
+    barycentric weights. uv (S, 2), corners (F, 3)."""
     eps = 1e-12
     for f in range(corners.shape[0]):
         i0, i1, i2 = corners[f, 0], corners[f, 1], corners[f, 2]
@@ -38,11 +38,40 @@ def _raster_kernel(uv, corners, n, face, bary):
                 b2 = ((x1 - x0) * (py - y0) - (px - x0) * (y1 - y0)) / det
                 if b1 >= -eps and b2 >= -eps and b1 + b2 <= 1.0 + eps:
                     face[r, c] = f
-                    bary[r, c, 0] = b1
-                    bary[r, c, 1] = b2
+                    bary[r, c, 0] = 1.0 - b1 - b2
+                    bary[r, c, 1] = b1
+                    bary[r, c, 2] = b2
+
+
+def _fill_kernel(inside, order, source):
+    """source[t] = the inside texel whose value texel t takes: itself inside, else the one a
+    breadth-first search from every inside texel at once reaches it from (8 neighbours, in a
+    fixed order): the chessboard-nearest inside texel, ties by scan order. order (n²,) is
+    scratch for the queue."""
+    n = inside.shape[0]
+    head = tail = 0
+    for t in range(n * n):
+        if inside.flat[t]:
+            source[t] = t
+            order[tail] = t
+            tail += 1
+        else:
+            source[t] = -1
+    while head < tail:
+        t = order[head]
+        head += 1
+        r, c = t // n, t % n
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < n and 0 <= cc < n and source[rr * n + cc] < 0:
+                    source[rr * n + cc] = source[t]
+                    order[tail] = rr * n + cc
+                    tail += 1
 
 
 _raster = Kernel(_raster_kernel, nogil=True)
+_fill = Kernel(_fill_kernel, nogil=True)
 
 
 def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
@@ -51,10 +80,9 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
     triangles corners (F, 3) over uv (S, 2) at n = resolution."""
     n = int(resolution)
     face = np.full((n, n), -1, np.int64)
-    bary = np.zeros((n, n, 2))
+    weights = np.zeros((n, n, 3))
     _raster(np.ascontiguousarray(uv, np.float64), np.ascontiguousarray(corners, np.int64), n,
-            face, bary)
-    weights = np.concatenate([1.0 - bary.sum(axis=2, keepdims=True), bary], axis=2)
+            face, weights)
     return face, weights
 
 
@@ -68,11 +96,12 @@ def interpolate(values: np.ndarray, corners: np.ndarray, face: np.ndarray,
 
 def fill_outside(image: np.ndarray, inside: np.ndarray) -> np.ndarray:
     """The image (n, n, k) with every texel outside the chart (inside False) set to its nearest
-    inside texel's value (Euclidean; ties as scipy's exact distance transform breaks them): the
-    dilation that keeps mipmaps of the chart's edge from mixing in the empty background."""
-    from scipy.ndimage import distance_transform_edt
-
+    inside texel's value (`_fill_kernel`: chessboard distance, ties by scan order): the
+    dilation, to the whole square, that keeps mipmaps of the chart's edge from mixing in the
+    empty background."""
     if inside.all() or not inside.any():
         return image
-    nearest = distance_transform_edt(~inside, return_distances=False, return_indices=True)
-    return image[nearest[0], nearest[1]]
+    n = inside.shape[0]
+    source = np.empty(n * n, np.int64)
+    _fill(np.ascontiguousarray(inside), np.empty(n * n, np.int64), source)
+    return image.reshape(n * n, -1)[source].reshape(image.shape)
