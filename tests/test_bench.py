@@ -160,6 +160,24 @@ def test_report_stages_present_and_absent(tiny):
     assert both == pytest.approx(stages["sample"]["seconds"] + stages["displace"]["seconds"])
 
 
+def test_report_bake_figure(tiny, tmp_path):
+    # the tiny config has no flow chart: no maps to bake, and the report says why
+    assert tiny[0]["bake"] == {"maps": ["normal"], "skipped": "maps are baked on the flow "
+                                                              "chart; uv.method is none"}
+    assert "bake             skipped" in bench.format_text(tiny[0])
+    # with the flow chart: seconds per megatexel of the bake stage, at the config's resolution
+    from hairgen.bench.baking import bake_rate
+
+    cfg = Config.model_validate({"sampling": {"segments": 32, "cap_rings": 8, "back_rings": 16},
+                                 "decimate": {"method": "none"}, "preview": {"enabled": False},
+                                 "bake": {"resolution": 64, "maps": ["normal", "displacement"]}},
+                                strict=False)
+    b = bake_rate(cfg, [], 2, tmp_path, lambda message: None)
+    assert b["maps"] == ["normal", "displacement"] and b["levels"] == 1
+    assert b["megatexels"] == 64 * 64 / 1e6 and len(b["samples"]) == 2
+    assert b["seconds_per_megatexel"] == pytest.approx(b["seconds"] / b["megatexels"])
+
+
 def test_report_processes(tiny):
     report, folder, _ = tiny
     e = report["end_to_end"]

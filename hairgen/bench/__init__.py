@@ -4,6 +4,7 @@
                   `hairgen build` processes, `hairgen --help`, the scales
     processes.py  the machine, and a whole process's wall, CPU and memory
     scales.py     scaled samplings and the growth exponents of time and memory
+    baking.py     bake_rate(): the bake stage's seconds per megatexel (SPEC §10)
     batch.py      batch_rates(): variants per minute of a batch, local and on Dask
     targets.py    what is measured and the targets it is held to
     text.py       the reports as plain-text tables

@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable
 
+from hairgen.bench.baking import bake_rate
 from hairgen.bench.processes import (build_argv, load_average, machine, preview_worker,
                                      timed_process)
 from hairgen.bench.scales import growth, scale_rows
@@ -67,6 +68,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
             gc.collect()
             say(f"in-process build {i + 1}/{repeat}")
             manifests.append(build(cfg, out / "in-process", worker=worker).manifest)
+        bake = bake_rate(cfg, sets, repeat, out, say, worker=worker)
     finally:
         if worker is not None:
             worker.close()
@@ -83,6 +85,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say) -> dict:
     counts = {"vertices": full["vertices"], "input faces": full["faces"], "faces": final_faces}
     report["stages"] = _stage_table(manifests, counts)
     report["in_process_seconds"] = median([m["seconds"] for m in manifests])
+    report["bake"] = bake
 
     # End-to-end: whole processes, as a user or a build farm runs them.
     # `repeat` unsampled runs time it; one more, sampling the tree's memory, weighs it.

@@ -75,6 +75,13 @@ def format_text(report: dict) -> str:
         lines.append(f"  {name:<16} {s['seconds']:9.4f} {rate:>22}  "
                      f"{_target(t) if t else '':<12} {ok_word(t['ok']) if t else ''}".rstrip() + beside)
     lines.append(f"  {'build (total)':<16} {report['in_process_seconds']:9.4f}")
+    b = report["bake"]
+    if "skipped" in b:
+        lines.append(f"  bake             skipped: {b['skipped']}")
+    else:
+        lines.append(f"  bake ({', '.join(b['maps'])}, {b['levels']} x {b['resolution']}²): "
+                     f"{b['seconds']:.4f} s, {b['seconds_per_megatexel']:.3f} s per megatexel; "
+                     f"that build {b['build_seconds']:.3f} s")
     e = report["end_to_end"]
     lines += ["", "processes, median of {}:".format(report["repeat"]),
               f"  hairgen build     {e['seconds']:7.3f} s wall, {e['cpu_seconds']:.3f} s CPU, "
