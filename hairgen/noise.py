@@ -238,8 +238,71 @@ def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, ha
         out[i] = amp * total
 
 
+def _noise_grad_at(x, y, z, perm, gx, gy, gz, half_over_bound):
+    """(noise(), ∂/∂x, ∂/∂y, ∂/∂z) at one finite lattice point (x, y, z): noise() written as
+    Σ_c w_c·(g_c·(p − c)) over the cell's eight corners c, w_c the products of the fades
+    (1 − f or f per axis), differentiated: ∂/∂x = Σ_c (w_c·g_c,x + ∂w_c/∂x·(g_c·(p − c))),
+    fade′(t) = 30t²(t − 1)². The value equals `_noise_at`'s to rounding (its nested lerps sum
+    the same terms in another order). Corners hash as there: perm[perm[perm[i + ox] + j + oy]
+    + k + oz] & 15."""
+    cx, cy, cz = np.floor(x), np.floor(y), np.floor(z)
+    tx, ty, tz = x - cx, y - cy, z - cz
+    ix = np.uint64(cx - 256.0 * np.floor(cx * 0.00390625))     # cell mod 256, exact
+    iy = np.uint64(cy - 256.0 * np.floor(cy * 0.00390625))
+    iz = np.uint64(cz - 256.0 * np.floor(cz * 0.00390625))
+    fx = tx * tx * tx * (tx * (tx * 6.0 - 15.0) + 10.0)
+    fy = ty * ty * ty * (ty * (ty * 6.0 - 15.0) + 10.0)
+    fz = tz * tz * tz * (tz * (tz * 6.0 - 15.0) + 10.0)
+    dfx = 30.0 * tx * tx * (tx - 1.0) * (tx - 1.0)
+    dfy = 30.0 * ty * ty * (ty - 1.0) * (ty - 1.0)
+    dfz = 30.0 * tz * tz * (tz - 1.0) * (tz - 1.0)
+    value = nx = ny = nz = 0.0
+    for corner in range(8):
+        ox, oy, oz = corner & 1, (corner >> 1) & 1, (corner >> 2) & 1
+        h = np.uint64(perm[np.uint64(perm[np.uint64(perm[ix + np.uint64(ox)]) + iy
+                                          + np.uint64(oy)]) + iz + np.uint64(oz)]) & np.uint64(15)
+        dot = gx[h] * (tx - ox) + gy[h] * (ty - oy) + gz[h] * (tz - oz)
+        wx, sx = (fx, dfx) if ox else (1.0 - fx, -dfx)
+        wy, sy = (fy, dfy) if oy else (1.0 - fy, -dfy)
+        wz, sz = (fz, dfz) if oz else (1.0 - fz, -dfz)
+        w = wx * wy * wz
+        value += w * dot
+        nx += w * gx[h] + sx * wy * wz * dot
+        ny += w * gy[h] + wx * sy * wz * dot
+        nz += w * gz[h] + wx * wy * sz * dot
+    return (0.5 + value * half_over_bound, nx * half_over_bound, ny * half_over_bound,
+            nz * half_over_bound)
+
+
+def _fractal_grad_at(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, gz,
+                     half_over_bound):
+    """(`_fractal_at`, and its gradient with respect to p) at one finite point p. Turbulence's
+    |2·noise − 1| takes the sign of 2·noise − 1 (its kink, where that is 0, has measure 0)."""
+    total = dx = dy = dz = 0.0
+    for o in range(scales.shape[0]):
+        s = scales[o]
+        v, vx, vy, vz = _noise_grad_at(px * s + offsets[o, 0], py * s + offsets[o, 1],
+                                       pz * s + offsets[o, 2], perm, gx, gy, gz,
+                                       half_over_bound)
+        k = 1.0
+        if mode == _MODE_TURBULENCE:
+            k = 2.0 if v >= 0.5 else -2.0
+            v = abs(2.0 * v - 1.0)
+        elif mode == _MODE_SIGNED:
+            k = 2.0
+            v = 2.0 * v - 1.0
+        total += v * weights[o]
+        k *= s * weights[o]
+        dx += k * vx
+        dy += k * vy
+        dz += k * vz
+    return amp * total, amp * dx, amp * dy, amp * dz
+
+
 # the helpers of every kernel that evaluates the 1/f noise (hairgen.jit.Kernel's helpers)
 FRACTAL_HELPERS = (_fractal_at, _noise_at)
+# and of those that need its gradient too
+FRACTAL_GRADIENT_HELPERS = (_fractal_grad_at, _noise_grad_at)
 
 
 def _signature(t):

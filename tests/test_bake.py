@@ -91,6 +91,33 @@ def test_the_surface_normal_is_the_cross_product_of_its_partials(name):
     assert degrees_between(normals, np.cross(xv, xu)).max() < 1e-3
 
 
+@pytest.mark.parametrize("mode", ["plain", "signed", "turbulence"])
+def test_the_noise_gradient_is_the_derivative_of_the_noise(mode):
+    # the surface extrapolates the 1/f noise by its analytic gradient (noise._fractal_grad_at,
+    # run here as plain Python): its value is noise.fractal's, its gradient the central
+    # difference of noise.fractal
+    from hairgen import noise
+
+    rng = np.random.default_rng(8)
+    offsets = noise.octave_offsets(rng, 4)
+    points = rng.uniform(-2.0, 2.0, (40, 3))
+    flags = {"plain": (False, False), "signed": (True, False), "turbulence": (False, True)}[mode]
+    kind = {"plain": noise._MODE_PLAIN, "signed": noise._MODE_SIGNED,
+            "turbulence": noise._MODE_TURBULENCE}[mode]
+    scales, weights = 3.0 * 2.0 ** np.arange(4), 0.5 ** np.arange(4)
+    h = 1e-6
+    for p in points:
+        value, *grad = noise._fractal_grad_at(*p, scales, weights, offsets, kind, 0.7, noise._P,
+                                              noise._GX, noise._GY, noise._GZ,
+                                              noise._HALF_OVER_BOUND)
+        assert value == pytest.approx(noise.fractal(p[None], 0.7, 3.0, 4, *flags, offsets)[0],
+                                      abs=1e-12)
+        steps = np.eye(3) * h
+        central = (noise.fractal(p + steps, 0.7, 3.0, 4, *flags, offsets)
+                   - noise.fractal(p - steps, 0.7, 3.0, 4, *flags, offsets)) / (2 * h)
+        np.testing.assert_allclose(grad, central, atol=1e-6 * max(1.0, np.abs(central).max()))
+
+
 def test_the_surface_is_as_fine_as_a_dense_grid_says():
     # the welded mesh's normals converge to the exact ones as the grid refines (four times
     # finer: about eight times closer)

@@ -23,7 +23,10 @@ is a lock of 64 grooves, X'' ≈ (2π·64)²·α·d ≈ 32 m against |X_u| ≈ 2
 error of the partial of ~4·10⁻⁷, rounding ~5·10⁻⁹, so the normal's direction is right to
 ~4·10⁻⁷ rad, five orders below the 2° a map is held to (tests/test_bake.py measures < 10⁻³°
 against central differences). The noise is C² with bounded second derivatives of smaller size
-(its finest octave, 2⁴·freq cycles per R, has 1/16 of the amplitude). Near the crown |X_u|
+(its finest octave, 2⁴·freq cycles per R, has 1/16 of the amplitude) and is not differenced
+at all: it is evaluated once per point with its analytic gradient (`noise._fractal_grad_at`)
+and extrapolated to the other two points, so its share of the partials is exact and the
+kernel pays one noise evaluation per point instead of three. Near the crown |X_u|
 shrinks like v, and so do X_uu and the rounding's share: texel centres keep v > 10⁻⁴.
 Forward differences need three evaluations of X per point where central ones need five; the
 u-dependent terms (and the joint's displacement, noise included) are computed once per column
@@ -40,7 +43,7 @@ import numpy as np
 from hairgen import noise
 from hairgen.displace import displacement
 from hairgen.jit import Kernel, prange
-from hairgen.noise import _fractal_at
+from hairgen.noise import _fractal_at, _fractal_grad_at
 from hairgen.surfaces import TAU, back_of, cap_of
 
 # the differencing step in u and v (a power of two; see the module docstring)
@@ -123,17 +126,11 @@ def _frame(part, su, cu, vt, shape, out):
                                       shape[_R] * dr / height)
 
 
-def _displace(f, along, sway, shape, alpha, flow, noise_args, out):
+def _displace(f, along, sway, noise_value, alpha, flow, out):
     """out[0:3] = D of SPEC §2 at the frame f (`_frame`), along = waves(v) + locks(u), sway =
-    sway(v) (None-free: 0 without sway terms): displace.displacement for one point, the same
-    operations. noise_args: (scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob)."""
-    scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob = noise_args
-    along_n = along
-    if amp != 0.0:
-        r = shape[_R]
-        along_n = along_n + _fractal_at(f[0] / r, f[1] / r, f[2] / r, scales, weights,
-                                        offsets, mode, amp, perm, gx, gy, gz, hob)
-    along_n = alpha * along_n
+    sway(v) (0 without sway terms), noise_value = noise_1/f at the undisplaced point (0 without
+    noise): displace.displacement for one point, the same operations."""
+    along_n = alpha * (along + noise_value)
     along_du = alpha * sway
     for k in range(3):
         d = along_n * f[9 + k]
@@ -141,6 +138,16 @@ def _displace(f, along, sway, shape, alpha, flow, noise_args, out):
         if flow:
             d += alpha * f[6 + k]
         out[k] = d
+
+
+def _noise_of(f, shape, noise_args):
+    """noise_1/f at the frame f's undisplaced point, in units of R (SPEC §2); 0 without noise."""
+    scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob = noise_args
+    if amp == 0.0:
+        return 0.0
+    r = shape[_R]
+    return _fractal_at(f[0] / r, f[1] / r, f[2] / r, scales, weights, offsets, mode, amp, perm,
+                       gx, gy, gz, hob)
 
 
 def _columns_kernel(cols_u, shape, alpha, flow, waves, locks, sway, noise_args, blend, ends,
@@ -159,12 +166,12 @@ def _columns_kernel(cols_u, shape, alpha, flow, waves, locks, sway, noise_args, 
             lock = _sines(locks, u)
             _vterms(0, 1.0, shape, vt)
             _frame(0, su, cu, vt, shape, f)
-            _displace(f, _sines(waves, 1.0) + lock, _sines(sway, 1.0), shape, alpha, flow,
-                      noise_args, rim)
+            _displace(f, _sines(waves, 1.0) + lock, _sines(sway, 1.0),
+                      _noise_of(f, shape, noise_args), alpha, flow, rim)
             _vterms(1, 0.0, shape, vt)
             _frame(1, su, cu, vt, shape, f)
-            _displace(f, _sines(waves, 0.0) + lock, _sines(sway, 0.0), shape, alpha, flow,
-                      noise_args, top)
+            _displace(f, _sines(waves, 0.0) + lock, _sines(sway, 0.0),
+                      _noise_of(f, shape, noise_args), alpha, flow, top)
             row = table[c, k]
             row[0], row[1], row[2] = su, cu, lock
             # joint(u) = ½(D_cap(u, 1) + D_back(u, 0)); on the open front (u in (½, 1)) the cap
@@ -183,15 +190,20 @@ def _columns_kernel(cols_u, shape, alpha, flow, waves, locks, sway, noise_args, 
                 row[6] = 1.0
 
 
-def _welded(part, table, c, at, vt, along_v, sway_v, shape, alpha, flow, noise_args, blend,
+def _welded(part, table, c, at, vt, along_v, sway_v, shape, alpha, flow, noise0, p0, blend,
             pole, f, d, x, j):
     """x[j] = the welded point X (module docstring) from its column's table row table[c, at]
-    and its v factors vt (`_vterms`), along_v = waves(v), sway_v = sway(v); f (12,), d (3,)
-    scratch. (Indices, not row views: a view of an array the threads share takes an atomic
-    reference count, which the threads then contend for.)"""
+    and its v factors vt (`_vterms`), along_v = waves(v), sway_v = sway(v); noise0 (4,) the
+    noise and its gradient (per unit of P/R) at the undisplaced point p0 (3,), from which the
+    noise here is extrapolated (exact at p0, and its derivative exact in the differences);
+    f (12,), d (3,) scratch. (Indices, not row views: a view of an array the threads share
+    takes an atomic reference count, which the threads then contend for.)"""
     v = vt[2]
     _frame(part, table[c, at, 0], table[c, at, 1], vt, shape, f)
-    _displace(f, along_v + table[c, at, 2], sway_v, shape, alpha, flow, noise_args, d)
+    r = shape[_R]
+    noise_value = noise0[0] + (noise0[1] * (f[0] - p0[0]) + noise0[2] * (f[1] - p0[1])
+                               + noise0[3] * (f[2] - p0[2])) / r
+    _displace(f, along_v + table[c, at, 2], sway_v, noise_value, alpha, flow, d)
     for k in range(3):
         x[j, k] = f[k] + d[k]
     if part == 0:
@@ -223,6 +235,8 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
         x = np.empty((3, 3))
         vt = np.empty(3)
         vt2 = np.empty(3)
+        p0 = np.empty(3)
+        noise0 = np.zeros(4)
         last_part, last_v = -1, -1.0
         along_v = sway_v = along_2 = sway_2 = 0.0
         sign = 1.0
@@ -237,11 +251,20 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
                 sway_2 = _sines(sway, vi + sign * step)
                 last_part, last_v = p, vi
             c = col[i]
+            # the noise and its gradient once, at the undisplaced point of (u, v)
+            _frame(p, table[c, 0, 0], table[c, 0, 1], vt, shape, f)
+            p0[0], p0[1], p0[2] = f[0], f[1], f[2]
+            if noise_args[4] != 0.0:
+                r = shape[_R]
+                scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob = noise_args
+                noise0[0], noise0[1], noise0[2], noise0[3] = _fractal_grad_at(
+                    f[0] / r, f[1] / r, f[2] / r, scales, weights, offsets, mode, amp, perm, gx,
+                    gy, gz, hob)
             for j in range(3):  # X at (u, v), (u + h, v), (u, v ± h): one call site, inlined
                 at, vj = (j, vt) if j < 2 else (0, vt2)
                 along, swayed = (along_v, sway_v) if j < 2 else (along_2, sway_2)
-                _welded(p, table, c, at, vj, along, swayed, shape, alpha, flow, noise_args, blend,
-                        pole, f, d, x, j)
+                _welded(p, table, c, at, vj, along, swayed, shape, alpha, flow, noise0, p0,
+                        blend, pole, f, d, x, j)
             du0, du1, du2 = x[1, 0] - x[0, 0], x[1, 1] - x[0, 1], x[1, 2] - x[0, 2]
             dv0 = sign * (x[2, 0] - x[0, 0])
             dv1 = sign * (x[2, 1] - x[0, 1])
@@ -261,13 +284,14 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
                 normals[i, 0], normals[i, 1], normals[i, 2] = f[9], f[10], f[11]
 
 
-_HELPERS = (_ease, _sines, _unit3, _vterms, _frame, _displace, *noise.FRACTAL_HELPERS)
+_HELPERS = (_ease, _sines, _unit3, _vterms, _frame, _displace, _noise_of,
+            *noise.FRACTAL_HELPERS)
 _columns = Kernel(_columns_kernel, helpers=_HELPERS, parallel=True, fastmath=False,
                   nogil=True)
-_kernel = Kernel(_surface_kernel, helpers=(*_HELPERS, _welded),
+_kernel = Kernel(_surface_kernel,
+                 helpers=(*_HELPERS, _welded, *noise.FRACTAL_GRADIENT_HELPERS),
                  inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded),
-                 parallel=True,
-                 fastmath=False, nogil=True)
+                 parallel=True, fastmath=False, nogil=True)
 # the fork-safe threading layer serialises parallel launches (noise._run_lock says why)
 _run_lock = threading.Lock()
 
