@@ -17,12 +17,13 @@ import numpy as np
 import pytest
 
 from hairgen import surfaces
-from hairgen.bake import Layout, Surface, file_name
-from hairgen.bake.chart import rim_azimuth, strand_point, texel_columns, texel_rows
+from hairgen.bake import Surface, file_name
+from hairgen.bake.chart import rim_azimuth, strand_point, texel_chart
 from hairgen.bake.images import read_exr_rgb
 from hairgen.config import Config
 from hairgen.mesh import to_export_frame
 from hairgen.pipeline import build, stage_rng
+from hairgen.uv.layout import FlowLayout
 from tests.conftest import WAVY, small_config, welded
 from tests.gltf_validator import validate_bytes
 from tests.png_reader import read_png
@@ -155,12 +156,39 @@ def test_texels_map_back_to_the_surface_coordinates_they_came_from(shape):
 
 
 def test_texel_centres_follow_the_layout():
-    layout = Layout(u_min=0.1, u_max=0.9, root_v=0.8, tip_v=0.2)
+    # U = (x − 0.1)/0.8, s = 1 − (y − 0.2)/0.6 on 10 texels: column 1's centre x = 0.15 is
+    # U = 1/16; row 2's centre y = 0.75 is s = 1/12, on the cap of the paper's shape (the cap
+    # is (π/2)·R of the strand's (π/2)·R + H), row 8's y = 0.15 below the tips (clipped to s = 1)
     cfg = small_config()
-    # 10 texels: column 1's centre x = 0.15 is U = 1/16; row 1's centre y = 0.85 lies above
-    # the roots (s < 0), row 8's y = 0.15 below the tips
-    np.testing.assert_allclose(texel_columns(layout, cfg.shape, 10)[1], 0.0625)
-    np.testing.assert_allclose(texel_rows(layout, 10)[[1, 2, 8]], [-1 / 12, 1 / 12, 13 / 12])
+    layout = FlowLayout("l-shape", 1.0, 0.1, 0.2, 0.8, 0.6)
+    part, key, v, azimuths = texel_chart(layout, cfg.shape, 10, np.array([21, 81]))
+    np.testing.assert_allclose(azimuths[key], [0.0625, 0.0625])
+    cap = 0.5 * np.pi * cfg.shape.radius
+    np.testing.assert_allclose(v, [(cap + cfg.shape.height) / 12 / cap, 1.0])
+    assert list(part) == [0, 1]
+
+
+def test_a_packed_layout_is_rebuilt_from_its_report():
+    """The baker's layout (FlowLayout.of_report of the manifest's uv.layout) is the uv stage's:
+    every texel lands in the same chart at the same (U, s)."""
+    from hairgen import decimate, uv
+    from hairgen.uv import _flow_chart
+    from hairgen.uv.layout import fit_layout
+
+    cfg = small_config(uv={"layout": "packed"}, decimate={"target_faces": 1500})
+    mesh, _ = decimate.decimate(welded(cfg)[0], cfg.decimate, cfg.shape,
+                                stage_rng(cfg.seed, "decimate"))
+    _, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
+    rebuilt = FlowLayout.of_report(report["layout"], cfg.shape)
+    fitted = fit_layout(cfg.shape, cfg.uv, [_flow_chart(mesh, cfg.shape)])
+    assert rebuilt.kind == fitted.kind == "packed" and rebuilt.side == fitted.side
+    assert rebuilt.cuts == fitted.cuts and rebuilt.greedy == fitted.greedy
+    n = 256
+    centres = np.stack(np.meshgrid((np.arange(n) + 0.5) / n, (np.arange(n) + 0.5) / n),
+                       axis=-1).reshape(-1, 2)
+    (U, s, second), (U2, s2, second2) = rebuilt.locate(centres), fitted.locate(centres)
+    assert second.any() and np.array_equal(second, second2)
+    assert np.abs(U - U2).max() < 1e-12 and np.abs(s - s2).max() < 1e-12
 
 
 # --- a real build -------------------------------------------------------------------------
@@ -175,10 +203,11 @@ BAKED = {"name": "baked-hair", "seed": 3,
          "preview": {"enabled": False}}
 
 
-@pytest.fixture(scope="module")
-def baked(tmp_path_factory):
-    """(config, result) of a small build with both maps."""
-    cfg = Config.model_validate(BAKED, strict=False)
+@pytest.fixture(scope="module", params=["l-shape", "packed"])
+def baked(request, tmp_path_factory):
+    """(config, result) of a small build with both maps, on either flow layout."""
+    cfg = Config.model_validate({**BAKED, "uv": {**BAKED["uv"], "layout": request.param}},
+                                strict=False)
     return cfg, build(cfg, tmp_path_factory.mktemp("baked"))
 
 
@@ -211,11 +240,9 @@ def texel_surface(cfg, result, rows, cols):
     """The exact surface (points, normals; export frame) at texel centres, by the chart's
     inverse of the build's own layout."""
     n = cfg.bake.resolution
-    layout = Layout.of(result.manifest["uv"])
-    u = texel_columns(layout, cfg.shape, n)[cols]
-    s = texel_rows(layout, n)[rows]
-    part, v = strand_point(cfg.shape, u, s)
-    u = np.where(part == 0, np.mod(u, 1.0), u)
+    layout = FlowLayout.of_report(result.manifest["uv"]["layout"], cfg.shape)
+    part, key, v, azimuths = texel_chart(layout, cfg.shape, n, rows * n + cols)
+    u = np.where(part == 0, np.mod(azimuths[key], 1.0), azimuths[key])
     points, normals = surface_of(cfg).at(part, u, v)
     return export(points), export(normals)
 
@@ -231,17 +258,14 @@ def sampled_texels(uv, faces, n, count, seed):
     return rows[keep], cols[keep], face[keep], weights[keep]
 
 
-def test_the_normal_map_gives_the_surface_normal_within_2_degrees(baked):
-    # SPEC §10: decoded in the GLB's own frame (TANGENT, B = cross(N, T)·w per vertex,
-    # interpolated, normalised per fragment; green up), the map gives the exact surface's
-    # normal; the level's own interpolated normal does not
-    cfg, result = baked
-    folder = result.folder
+def normal_map_error(cfg, result, png: str, glb: str, count: int = 300, seed: int = 11):
+    """(degrees between the normal decoded from the map in the GLB's own frame and the exact
+    surface's at sampled texels, the same for the level's interpolated normal)."""
     n = cfg.bake.resolution
-    image = read_png((folder / "baked-hair_normal.png").read_bytes()).astype(np.float64)
+    image = read_png(result.files[png]).astype(np.float64)
     assert image.shape == (n, n, 3)
-    _, _, attrs, uv, faces = glb_frames((folder / "baked-hair.glb").read_bytes())
-    rows, cols, face, weights = sampled_texels(uv, faces, n, 300, seed=11)
+    _, _, attrs, uv, faces = glb_frames(result.files[glb])
+    rows, cols, face, weights = sampled_texels(uv, faces, n, count, seed=seed)
     tri = faces[face]
 
     def lerp(values):
@@ -253,12 +277,58 @@ def test_the_normal_map_gives_the_surface_normal_within_2_degrees(baked):
     stored = image[rows, cols] / 65535.0 * 2.0 - 1.0
     decoded = stored[:, :1] * t + stored[:, 1:2] * b + stored[:, 2:] * nn
     _, exact = texel_surface(cfg, result, rows, cols)
-    error = degrees_between(decoded, exact)
+    return degrees_between(decoded, exact), degrees_between(nn, exact)
+
+
+def test_the_normal_map_gives_the_surface_normal_within_2_degrees(baked):
+    # SPEC §10: decoded in the GLB's own frame (TANGENT, B = cross(N, T)·w per vertex,
+    # interpolated, normalised per fragment; green up), the map gives the exact surface's
+    # normal; the level's own interpolated normal does not
+    cfg, result = baked
+    error, interpolated = normal_map_error(cfg, result, "baked-hair_normal.png",
+                                           "baked-hair.glb")
     assert error.max() < 2.0, error.max()
-    assert np.degrees(np.arccos(np.einsum("ij,ij->i", nn, unit(exact)))).max() > 5.0
+    assert interpolated.max() > 5.0
     report = result.manifest["bake"]["level"]["normal"]
     assert report["max_angle_deg"] < 0.01 and report["convention"] == "opengl"
     assert report["per_fragment_mean_angle_deg"] < 2.0
+
+
+CHAIN = {**BAKED, "name": "baked-chain", "decimate": {"lods": [1500, 400]},
+         "uv": {**BAKED["uv"], "layout": "packed"}, "bake": {"resolution": 256,
+                                                             "maps": ["normal"]}}
+
+
+def test_each_level_of_a_lod_chain_has_its_own_map_of_the_one_surface(tmp_path):
+    """SPEC §4, §10: `<name>_LOD<n>_normal.png` per level, each within 2° in its own level's
+    GLB frame, wired into that level's GLB and MTL; the one USD binds each variant's Mesh to a
+    material of its own that reads its level's map."""
+    from pxr import Usd, UsdShade
+
+    cfg = Config.model_validate(CHAIN, strict=False)
+    result = build(cfg, tmp_path)
+    for k, level in enumerate(result.manifest["lods"]):
+        stem = f"baked-chain_LOD{k}"
+        png = file_name("baked-chain", "normal", k)
+        assert png == f"{stem}_normal.png" and png in level["files"]
+        error, _ = normal_map_error(cfg, result, png, f"{stem}.glb")
+        assert error.max() < 2.0, (k, error.max())
+        assert f"norm {png}\n" in result.files[f"{stem}.mtl"].decode()
+        doc, *_ = glb_frames(result.files[f"{stem}.glb"])
+        assert doc["images"][0]["name"] == png
+        report = validate_bytes(result.files[f"{stem}.glb"], f"{stem}.glb")["issues"]
+        assert (report["numErrors"], report["numWarnings"]) == (0, 0), report["messages"]
+    usd = result.folder / "baked-chain.usda"
+    assert findings(usd) == {"errors": [], "warnings": []}
+    stage = Usd.Stage.Open(str(usd))
+    variants = stage.GetDefaultPrim().GetVariantSets().GetVariantSet("LOD")
+    for k in range(len(cfg.decimate.lods)):
+        variants.SetVariantSelection(f"LOD{k}")
+        mesh = stage.GetPrimAtPath("/baked_chain/hair")
+        material, _ = UsdShade.MaterialBindingAPI(mesh).ComputeBoundMaterial()
+        assert material.GetPath() == f"/baked_chain/mtl/plastic_LOD{k}"
+        texture = UsdShade.Shader(stage.GetPrimAtPath(f"{material.GetPath()}/normal_map"))
+        assert texture.GetInput("file").Get().path == f"baked-chain_LOD{k}_normal.png"
 
 
 def subdivide(points, uv, faces, k):
@@ -274,8 +344,7 @@ def subdivide(points, uv, faces, k):
 def distance_to_surface(surface, shape, layout, points, uv, steps=4, h=1e-7):
     """(m,) distance of points (export frame) to the exact surface: from the chart's point of
     their UV (m, 2), Gauss-Newton steps along the surface to the foot of the perpendicular."""
-    U = (uv[:, 0] - layout.u_min) / (layout.u_max - layout.u_min)
-    strand = (layout.root_v - uv[:, 1]) / (layout.root_v - layout.tip_v)
+    U, strand, _ = layout.locate(uv)
     u = rim_azimuth(U, shape)
     part, v = strand_point(shape, u, np.clip(strand, 0, 1))
     u = np.where(part == 0, np.mod(u, 1.0), u)
@@ -360,7 +429,8 @@ def test_the_displacement_map_recovers_the_full_resolution_surface(baked):
     k = 6
     points, fine_uv = subdivide(attrs["POSITION"].astype(np.float64), uv, faces, k)
     moved = points + bilinear(image.astype(np.float64), fine_uv)
-    surface, layout = surface_of(cfg), Layout.of(result.manifest["uv"])
+    surface, layout = surface_of(cfg), FlowLayout.of_report(result.manifest["uv"]["layout"],
+                                                            cfg.shape)
     before = distance_to_surface(surface, cfg.shape, layout, points, fine_uv)
     after = distance_to_surface(surface, cfg.shape, layout, moved, fine_uv)
     i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hairgen.bake.chart import Layout, strand_point, texel_columns, texel_rows
+from hairgen.bake.chart import texel_chart
 from hairgen.bake.images import exr_rgb, png16
 from hairgen.bake.raster import fill_outside, interpolate, rasterise
 from hairgen.bake.surface import Surface
@@ -40,7 +40,7 @@ from hairgen.bake.tangent import empty_texel, normal_texels
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh
 
-__all__ = ["FILE_TYPES", "Layout", "Maps", "Surface", "Texels", "file_name", "maps"]
+__all__ = ["FILE_TYPES", "Maps", "Surface", "Texels", "file_name", "maps"]
 
 # map name -> file extension (SPEC §10: `<name>[_LOD<n>]_<map>.<ext>`)
 FILE_TYPES = {"normal": "png", "displacement": "exr"}
@@ -56,13 +56,12 @@ class Texels:
     """The surface at the texel centres of the flow chart at one resolution, export frame,
     computed where first asked for and kept (the levels of an asset share them).
 
-    surface: `Surface`; layout: `chart.Layout`; shape: `config.Shape`."""
+    surface: `Surface`; layout: `uv.FlowLayout` (the uv stage's, `FlowLayout.of_report`);
+    shape: `config.Shape`."""
 
-    def __init__(self, surface: Surface, layout: Layout, shape, resolution: int):
+    def __init__(self, surface: Surface, layout, shape, resolution: int):
         self.resolution = n = int(resolution)
-        self._surface, self._shape = surface, shape
-        self._u = texel_columns(layout, shape, n)       # per column
-        self._s = np.clip(texel_rows(layout, n), 0.0, 1.0)  # per row
+        self._surface, self._shape, self._layout = surface, shape, layout
         self._done = np.zeros(n * n, bool)
         self._points = np.empty((n * n, 3))
         self._normals = np.empty((n * n, 3))
@@ -72,14 +71,12 @@ class Texels:
         index (m,) (row · n + column), export frame."""
         todo = index[~self._done[index]]
         if len(todo):
-            n = self.resolution
-            rows, cols = np.divmod(todo, n)
-            u = self._u[cols]
-            part, v = strand_point(self._shape, u, self._s[rows])
+            part, key, v, azimuths = texel_chart(self._layout, self._shape, self.resolution,
+                                                 todo)
             cap = part == 0
-            # columns of the table: the cap's wrapped azimuth, then the back's own
-            table = np.concatenate([np.mod(self._u, 1.0), self._u])
-            col = cols + np.where(cap, 0, n)
+            # columns of the table: the cap's wrapped azimuths, then the back's own
+            table = np.concatenate([np.mod(azimuths, 1.0), azimuths])
+            col = key + np.where(cap, 0, len(azimuths))
             p, normal = self._surface.at_columns(part, col, v, table)
             self._points[todo] = _export(p)
             self._normals[todo] = _export(normal)

@@ -1,56 +1,41 @@
 """Texels of the flow chart back to the surface (SPEC §5, §10): the inverse of `uv.flow`.
 
 The flow chart puts the surface point of azimuth u and strand coordinate s (arc length from the
-crown as a fraction of the strand) at x = u_min + (u_max − u_min)·U, y = tip_v + (root_v −
-tip_v)·(1 − s), U = `surfaces.rim_coordinate`(u): `Layout` holds those four numbers, the uv
-stage's report of them. A texel's centre (column c, row r, row 0 the image's top, V up) is at
-x = (c + ½)/n, y = 1 − (r + ½)/n; from it U, s follow by the affine inverse, u by inverting the
-rim's arc length (the identity on a round rim), then the part and v by inverting the strand's arc
+crown as a fraction of the strand) at `uv.FlowLayout.place`(U, s), U = `surfaces.rim_coordinate`(u)
+(rebuilt from the uv stage's report by `FlowLayout.of_report`). A texel's centre (column c, row
+r, row 0 the image's top, V up) is at x = (c + ½)/n, y = 1 − (r + ½)/n; from it U, s follow by
+the layout's affine inverse (`FlowLayout.locate`, which also says which chart of `packed` holds
+it), u by inverting the rim's arc length (the identity on a round rim), then the part and v by inverting the strand's arc
 length (`surfaces.strand_coordinate`): s up to the cap's share of the strand is the cap, the rest
 the back. Where U passes 1 (faces straddling the cut) the cap's u wraps.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from hairgen.mesh import BACK, CAP
+from hairgen.uv.layout import FlowLayout
 from hairgen.surfaces import TAU, back_arc, back_scale, cap_arc, rim_length
 
 NEWTON_STEPS = 8
 
 
-@dataclass(frozen=True)
-class Layout:
-    """Where the flow chart lies in [0, 1]² (the uv report's `layout`): U = 0 at x = u_min, U = 1
-    at u_max; the roots (s = 0) at y = root_v, the tips (s = 1) at tip_v."""
-
-    u_min: float
-    u_max: float
-    root_v: float
-    tip_v: float
-
-    @classmethod
-    def of(cls, report: dict) -> "Layout":
-        """From the uv stage's report (`uv.unwrap`'s `layout`)."""
-        lay = report["layout"]
-        return cls(lay["u_min"], lay["u_max"], lay["root_v"], lay["tip_v"])
-
-
-def texel_columns(layout: Layout, shape, resolution: int) -> np.ndarray:
-    """u (n,) of each texel column's centre: the rim's azimuth (not wrapped; may pass 1 or
-    fall below 0 outside the chart)."""
-    x = (np.arange(resolution) + 0.5) / resolution
-    U = (x - layout.u_min) / (layout.u_max - layout.u_min)
-    return rim_azimuth(U, shape)
-
-
-def texel_rows(layout: Layout, resolution: int) -> np.ndarray:
-    """s (n,) of each texel row's centre, row 0 the image's top (the roots' side)."""
-    y = 1.0 - (np.arange(resolution) + 0.5) / resolution
-    return (layout.root_v - y) / (layout.root_v - layout.tip_v)
+def texel_chart(layout: FlowLayout, shape, resolution: int, index: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where the texels of flat index (m,) (row · n + column, row 0 the image's top) lie on the
+    surface, by `layout`'s inverse (`FlowLayout.locate`, either chart of `packed`): (part (m,)
+    int8, key (m,) int64, v (m,), azimuths (k,)), the texel's azimuth azimuths[key] (not
+    wrapped; the cap's is wrapped by the caller). Texels of one column and chart share an
+    azimuth, so there are at most two per column: the rim's inverse is taken once for each."""
+    n = int(resolution)
+    rows, cols = np.divmod(index, n)
+    centres = np.column_stack([(cols + 0.5) / n, 1.0 - (rows + 0.5) / n])
+    U, s, second = layout.locate(centres)
+    keys, first, key = np.unique(cols + n * second, return_index=True, return_inverse=True)
+    azimuths = rim_azimuth(U[first], shape)
+    part, v = strand_point(shape, azimuths[key], np.clip(s, 0.0, 1.0))
+    return part, key.astype(np.int64), v, azimuths
 
 
 def rim_azimuth(U: np.ndarray, shape) -> np.ndarray:
