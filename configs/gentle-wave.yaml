@@ -1,5 +1,7 @@
-# A gentle wave: long fair hair with slow crests (23 cm apart down the back), a long sideways
-# sweep, shallow locks and little noise. A wide seam blend suits the slow waves.
+# Long loose waves: fair hair to the middle of the back, in slow crests (18 cm apart down the
+# back) that the strands follow in S-curves (a sway three times down the length, over one slow
+# sweep), deep locks, the ends a little fuller (1.15 times the rim). A wide seam blend eases
+# the crests into the joint, so the cap shows soft waves rather than a band.
 # Same keys as default.yaml, which explains each; symbols are the paper's:
 #   V_w = Σ_i N·sin(2πv·a_i)·b_i + Σ_j N·sin(2πu·c_j)·d_j + Σ_k dPdu·sin(2πv·e_k)·f_k
 
@@ -8,13 +10,13 @@ seed: 5                   # every random draw (noise offsets) comes from it
 
 shape:                    # SPEC §1, metres
   radius: 0.1             # R = Rs = Rc: the cap's and the back's radius
-  height: 0.4             # H = Hc: length of the back, joint to tips
-  cap:                    # half-ellipsoid, semi-axes in units of R (1: the paper's hemisphere)
-    width: 1.0            # side to side (x)
-    depth: 1.0            # front to back (y, toward the back)
-    height: 1.0           # up to the crown (z)
+  height: 0.45            # H = Hc: length of the back, joint to tips
+  cap:                    # half-ellipsoid, semi-axes in units of R: a head's proportions
+    width: 0.9            # side to side (x)
+    depth: 1.12           # front to back (y, toward the back)
+    height: 1.08          # up to the crown (z)
   back:                   # the back follows the rim's ellipse
-    tip_scale: 1.0        # width at the tips relative to the rim: > 1 flares, < 1 narrows
+    tip_scale: 1.15       # width at the tips relative to the rim: > 1 flares, < 1 narrows
 
 sampling:                 # SPEC §1: intervals of the (u, v) grid
   segments: 1024          # around the full turn of the cap (even; the back gets segments/2)
@@ -25,23 +27,23 @@ displacement:             # SPEC §2
   alpha: 0.02             # α: scale of the whole displacement
   flow: true              # keep the α·dPdv term of the paper
   waves:                  # a_i, b_i: crests across the strands
-    - {freq: 1.75, amp: -0.3}  # ±6 mm; the cap ends on a crest, carried over the joint
-    - {freq: 5, amp: 0.04}
+    - {freq: 2.5, amp: 0.25}  # ±5 mm
   locks:                  # c_j, d_j: grooves along the strands; freq whole
-    - {freq: 6, amp: 0.05}
-    - {freq: 16, amp: 0.025}
-    - {freq: 56, amp: 0.008}
+    - {freq: 7, amp: 0.1}     # broad locks
+    - {freq: 20, amp: 0.04}
+    - {freq: 60, amp: 0.01}   # strand grooves
   sway:                   # e_k, f_k: strands swung sideways
-    - {freq: 1, amp: 1.0}     # ±1.3 cm
+    - {freq: 1, amp: 0.8}     # one slow sweep, ±1 cm
+    - {freq: 3, amp: 0.6}     # the S-curves of the waves, ±7.5 mm
   noise:                  # noise_1/f = amp · Σ_o noise(freq·2^o·P/R + offset_o) / 2^o
-    amp: 0.06
-    freq: 1.5             # cycles per R
-    octaves: 4
+    amp: 0.12
+    freq: 2.0             # cycles per R
+    octaves: 5
     signed: true          # 2·noise − 1 (zero mean) instead of noise
     turbulence: false     # |2·noise − 1|, RenderMan's "dented" look
 
 seam:                     # SPEC §3
-  blend: 0.2              # C¹ blend band each side of the joint, fraction of v; 0: plain weld
+  blend: 0.3              # C¹ blend band each side of the joint, fraction of v; 0: plain weld
 
 decimate:                 # SPEC §4
   method: fast-simplification   # fast-simplification | pymeshlab | none
@@ -54,7 +56,7 @@ uv:                       # SPEC §5
   padding: 4              # texels between charts
 
 material:                 # the paper's RenderMan plastic (§4)
-  color: [0.55, 0.38, 0.2]    # Cs, linear RGB
+  color: [0.40, 0.24, 0.10]  # Cs, linear RGB: dark blonde
   roughness: 0.1          # RenderMan roughness
   specular: 0.5           # Ks
   diffuse: 0.5            # Kd
@@ -68,7 +70,8 @@ preview:                  # SPEC §7
   enabled: true
   width: 1024
   height: 1024
-  view: three-quarter-back   # three-quarter-back | back | side | front
+  view: side                 # three-quarter-back | back | side | front
+  head: true              # a mannequin head inside the shell (the preview only)
 
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000

@@ -71,7 +71,8 @@ preview:                  # SPEC §7
   enabled: true
   width: 1024
   height: 1024
-  view: three-quarter-back   # three-quarter-back | back | side | front
+  view: side                 # three-quarter-back | back | side | front
+  head: true              # a mannequin head inside the shell (the preview only)
 
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000

@@ -1,8 +1,7 @@
-# Tight curls: short dark hair in rows of small coils — many short crests along the strands
-# (2.2 cm apart on the back), strong noise at the coils' own scale that breaks the rows into
-# bumps of uneven size, a quick sway that shifts the rows, and only shallow locks: deep narrow
-# locks would converge into a star at the crown. A narrow seam blend keeps the coils up to
-# the joint.
+# Tight curls close to the head: a short curly crop, dark, its coils (1.4 cm bumps of noise
+# over small crests 2 cm apart on the cap) only a centimetre deep, tapering into the nape (the
+# back narrows to 0.92 times the rim). Shallow locks only: deep narrow locks would converge
+# into a star at the crown. A narrow seam blend keeps the coils up to the joint.
 # Same keys as default.yaml, which explains each; symbols are the paper's:
 #   V_w = Σ_i N·sin(2πv·a_i)·b_i + Σ_j N·sin(2πu·c_j)·d_j + Σ_k dPdu·sin(2πv·e_k)·f_k
 
@@ -11,13 +10,13 @@ seed: 11                  # every random draw (noise offsets) comes from it
 
 shape:                    # SPEC §1, metres
   radius: 0.1             # R = Rs = Rc: the cap's and the back's radius
-  height: 0.22            # H = Hc: length of the back, joint to tips
-  cap:                    # half-ellipsoid, semi-axes in units of R (1: the paper's hemisphere)
-    width: 1.0            # side to side (x)
-    depth: 1.0            # front to back (y, toward the back)
-    height: 1.0           # up to the crown (z)
+  height: 0.08            # H = Hc: length of the back, joint to tips
+  cap:                    # half-ellipsoid, semi-axes in units of R: a head's proportions
+    width: 0.9            # side to side (x)
+    depth: 1.12           # front to back (y, toward the back)
+    height: 1.08          # up to the crown (z)
   back:                   # the back follows the rim's ellipse
-    tip_scale: 1.0        # width at the tips relative to the rim: > 1 flares, < 1 narrows
+    tip_scale: 0.92       # width at the tips relative to the rim: > 1 flares, < 1 narrows
 
 sampling:                 # SPEC §1: intervals of the (u, v) grid
   segments: 1024          # around the full turn of the cap (even; the back gets segments/2)
@@ -25,17 +24,17 @@ sampling:                 # SPEC §1: intervals of the (u, v) grid
   back_rings: 512         # along v on the back, joint to tips
 
 displacement:             # SPEC §2
-  alpha: 0.025            # α: scale of the whole displacement
+  alpha: 0.015            # α: scale of the whole displacement
   flow: true              # keep the α·dPdv term of the paper
   waves:                  # a_i, b_i: crests across the strands
-    - {freq: 10, amp: 0.13}   # ±3.3 mm
+    - {freq: 8, amp: 0.12}    # ±1.8 mm
   locks:                  # c_j, d_j: grooves along the strands; freq whole
-    - {freq: 16, amp: 0.06}
+    - {freq: 20, amp: 0.03}
   sway:                   # e_k, f_k: strands swung sideways
-    - {freq: 5, amp: 0.3}     # ±5 mm, five swings down the back
+    - {freq: 4, amp: 0.2}
   noise:                  # noise_1/f = amp · Σ_o noise(freq·2^o·P/R + offset_o) / 2^o
-    amp: 0.35
-    freq: 6.0             # cycles per R: bumps of 1.7 cm, and 8 mm
+    amp: 0.5              # the coils: bumps of 1.4 cm and 7 mm
+    freq: 7.0             # cycles per R
     octaves: 2
     signed: true          # 2·noise − 1 (zero mean) instead of noise
     turbulence: false     # |2·noise − 1|, RenderMan's "dented" look
@@ -54,7 +53,7 @@ uv:                       # SPEC §5
   padding: 4              # texels between charts
 
 material:                 # the paper's RenderMan plastic (§4)
-  color: [0.10, 0.055, 0.03]  # Cs, linear RGB: dark brown
+  color: [0.05, 0.03, 0.02]  # Cs, linear RGB: black-brown
   roughness: 0.1          # RenderMan roughness
   specular: 0.5           # Ks
   diffuse: 0.5            # Kd
@@ -68,7 +67,8 @@ preview:                  # SPEC §7
   enabled: true
   width: 1024
   height: 1024
-  view: three-quarter-back   # three-quarter-back | back | side | front
+  view: side                 # three-quarter-back | back | side | front
+  head: true              # a mannequin head inside the shell (the preview only)
 
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000

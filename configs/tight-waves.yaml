@@ -1,0 +1,78 @@
+# Tight waves close to the head: short dark hair set in small waves (crests 3 cm apart over
+# the cap) a few millimetres deep (α = 0.012), broken up by noise at the waves' scale, tapering
+# into the nape (the back narrows to 0.92 times the rim). A narrow seam blend keeps the waves up
+# to the joint.
+# Same keys as default.yaml, which explains each; symbols are the paper's:
+#   V_w = Σ_i N·sin(2πv·a_i)·b_i + Σ_j N·sin(2πu·c_j)·d_j + Σ_k dPdu·sin(2πv·e_k)·f_k
+
+name: tight-waves         # asset name and output folder
+seed: 13                  # every random draw (noise offsets) comes from it
+
+shape:                    # SPEC §1, metres
+  radius: 0.1             # R = Rs = Rc: the cap's and the back's radius
+  height: 0.1             # H = Hc: length of the back, joint to tips
+  cap:                    # half-ellipsoid, semi-axes in units of R: a head's proportions
+    width: 0.9            # side to side (x)
+    depth: 1.12           # front to back (y, toward the back)
+    height: 1.08          # up to the crown (z)
+  back:                   # the back follows the rim's ellipse
+    tip_scale: 0.92       # width at the tips relative to the rim: > 1 flares, < 1 narrows
+
+sampling:                 # SPEC §1: intervals of the (u, v) grid
+  segments: 1024          # around the full turn of the cap (even; the back gets segments/2)
+  cap_rings: 256          # along v on the cap, crown to rim
+  back_rings: 512         # along v on the back, joint to tips
+
+displacement:             # SPEC §2
+  alpha: 0.012            # α: scale of the whole displacement
+  flow: true              # keep the α·dPdv term of the paper
+  waves:                  # a_i, b_i: crests across the strands
+    - {freq: 5, amp: 0.25}    # ±3 mm
+  locks:                  # c_j, d_j: grooves along the strands; freq whole
+    - {freq: 16, amp: 0.04}
+    - {freq: 48, amp: 0.015}
+  sway:                   # e_k, f_k: strands swung sideways
+    - {freq: 2, amp: 0.5}
+  noise:                  # noise_1/f = amp · Σ_o noise(freq·2^o·P/R + offset_o) / 2^o
+    amp: 0.35
+    freq: 4.0             # cycles per R
+    octaves: 3
+    signed: true          # 2·noise − 1 (zero mean) instead of noise
+    turbulence: false     # |2·noise − 1|, RenderMan's "dented" look
+
+seam:                     # SPEC §3
+  blend: 0.05             # C¹ blend band each side of the joint, fraction of v; 0: plain weld
+
+decimate:                 # SPEC §4
+  method: fast-simplification   # fast-simplification | pymeshlab | none
+  target_faces: null      # faces to keep; null (and no ratio): 50000
+  ratio: null             # or a fraction of the welded mesh's faces; not both
+
+uv:                       # SPEC §5
+  method: flow            # flow (strand-aligned) | xatlas | none
+  resolution: 2048        # texels along a side
+  padding: 4              # texels between charts
+
+material:                 # the paper's RenderMan plastic (§4)
+  color: [0.05, 0.03, 0.02]  # Cs, linear RGB: black-brown
+  roughness: 0.1          # RenderMan roughness
+  specular: 0.5           # Ks
+  diffuse: 0.5            # Kd
+  ambient: 1.0            # Ka
+
+export:                   # SPEC §6
+  formats: [obj, glb, usd]
+  usd_format: usda        # usda | usdc | usdz
+
+preview:                  # SPEC §7
+  enabled: true
+  width: 1024
+  height: 1024
+  view: side                 # three-quarter-back | back | side | front
+  head: true              # a mannequin head inside the shell (the preview only)
+
+limits:                   # SPEC §8: refuse a bigger config up front
+  max_vertices: 40000000
+
+variants: null            # batch only (SPEC §9): {grid: {dotted.key: [values]}, count: N,
+                          #   random: {dotted.key: {uniform: [lo, hi]} | {choice: [values]}}}

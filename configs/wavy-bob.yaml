@@ -1,0 +1,78 @@
+# A wavy bob: chin-length chestnut hair with a full fringe, in regular waves (crests 6 cm
+# apart down the back, 6.5 cm over the cap) that swell the ends a little (the back widens to
+# 1.1 times the rim), broad locks with strand grooves in them, a slight sway.
+# Same keys as default.yaml, which explains each; symbols are the paper's:
+#   V_w = Σ_i N·sin(2πv·a_i)·b_i + Σ_j N·sin(2πu·c_j)·d_j + Σ_k dPdu·sin(2πv·e_k)·f_k
+
+name: wavy-bob            # asset name and output folder
+seed: 21                  # every random draw (noise offsets) comes from it
+
+shape:                    # SPEC §1, metres
+  radius: 0.1             # R = Rs = Rc: the cap's and the back's radius
+  height: 0.15            # H = Hc: length of the back, joint to tips
+  cap:                    # half-ellipsoid, semi-axes in units of R: a head's proportions
+    width: 0.9            # side to side (x)
+    depth: 1.12           # front to back (y, toward the back)
+    height: 1.08          # up to the crown (z)
+  back:                   # the back follows the rim's ellipse
+    tip_scale: 1.1        # width at the tips relative to the rim: > 1 flares, < 1 narrows
+
+sampling:                 # SPEC §1: intervals of the (u, v) grid
+  segments: 1024          # around the full turn of the cap (even; the back gets segments/2)
+  cap_rings: 256          # along v on the cap, crown to rim
+  back_rings: 512         # along v on the back, joint to tips
+
+displacement:             # SPEC §2
+  alpha: 0.02             # α: scale of the whole displacement
+  flow: true              # keep the α·dPdv term of the paper
+  waves:                  # a_i, b_i: crests across the strands
+    - {freq: 2.5, amp: -0.25} # ±5 mm
+  locks:                  # c_j, d_j: grooves along the strands; freq whole
+    - {freq: 10, amp: 0.06}   # locks 6 cm apart at the rim
+    - {freq: 30, amp: 0.02}   # clumps within them
+    - {freq: 72, amp: 0.008}  # strand grooves
+  sway:                   # e_k, f_k: strands swung sideways
+    - {freq: 1, amp: 0.6}     # ±7.5 mm
+  noise:                  # noise_1/f = amp · Σ_o noise(freq·2^o·P/R + offset_o) / 2^o
+    amp: 0.1              # breaks the regularity: about ±1 mm
+    freq: 2.0             # cycles per R
+    octaves: 5
+    signed: true          # 2·noise − 1 (zero mean) instead of noise
+    turbulence: false     # |2·noise − 1|, RenderMan's "dented" look
+
+seam:                     # SPEC §3
+  blend: 0.15             # C¹ blend band each side of the joint, fraction of v; 0: plain weld
+
+decimate:                 # SPEC §4
+  method: fast-simplification   # fast-simplification | pymeshlab | none
+  target_faces: null      # faces to keep; null (and no ratio): 50000
+  ratio: null             # or a fraction of the welded mesh's faces; not both
+
+uv:                       # SPEC §5
+  method: flow            # flow (strand-aligned) | xatlas | none
+  resolution: 2048        # texels along a side
+  padding: 4              # texels between charts
+
+material:                 # the paper's RenderMan plastic (§4)
+  color: [0.30, 0.16, 0.07]  # Cs, linear RGB: chestnut
+  roughness: 0.1          # RenderMan roughness
+  specular: 0.5           # Ks
+  diffuse: 0.5            # Kd
+  ambient: 1.0            # Ka
+
+export:                   # SPEC §6
+  formats: [obj, glb, usd]
+  usd_format: usda        # usda | usdc | usdz
+
+preview:                  # SPEC §7
+  enabled: true
+  width: 1024
+  height: 1024
+  view: side                 # three-quarter-back | back | side | front
+  head: true              # a mannequin head inside the shell (the preview only)
+
+limits:                   # SPEC §8: refuse a bigger config up front
+  max_vertices: 40000000
+
+variants: null            # batch only (SPEC §9): {grid: {dotted.key: [values]}, count: N,
+                          #   random: {dotted.key: {uniform: [lo, hi]} | {choice: [values]}}}
