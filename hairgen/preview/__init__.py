@@ -2,6 +2,7 @@
 
     gl.py        which offscreen OpenGL this process can have; PreviewUnavailable where none
     scene.py     the camera and lights as plain numpy values (no OpenGL)
+    head.py      the mannequin head inside the shell (`preview.head`), plain numpy
     renderer.py  pyrender in this process: the image of one mesh
     png.py       the image as PNG bytes, the same bytes for the same pixels
     worker.py    PreviewWorker: the renderer in a child process, started at launch

@@ -3,10 +3,10 @@
 `PreviewWorker` starts it and talks to it over its stdin and stdout (`pipe`'s messages). It
 imports pyrender and makes the GL context (and, given a size, the renderer of that size with
 its shader compiled), then says ("ready", info) | ("unavailable", reason) | ("error", message);
-then it answers each ("render", vertices, faces, normals, plastic, width, height, view) with
-("png", (bytes, seconds it took)) | ("unavailable", reason) | ("error", message), until None or
-the end of its stdin (its parent gone). Anything else written to stdout goes to stderr, which
-the parent captures.
+then it answers each ("render", vertices, faces, normals, plastic, width, height, view, head)
+with ("png", (bytes, seconds it took)) | ("unavailable", reason) | ("error", message), until
+None or the end of its stdin (its parent gone). Anything else written to stdout goes to stderr,
+which the parent captures.
 """
 
 from __future__ import annotations
@@ -70,9 +70,9 @@ def _serve(jobs, answers, warm_size) -> None:
             return
         try:
             started = time.perf_counter()
-            _, vertices, faces, normals, plastic, width, height, view = job
+            _, vertices, faces, normals, plastic, width, height, view, head = job
             png = encode_png(Renderer.get().rgb(vertices, faces, normals, plastic, width,
-                                                height, view))
+                                                height, view, head=head))
             send(answers, ("png", (png, time.perf_counter() - started)))
         except PreviewUnavailable as exc:
             send(answers, ("unavailable", exc.reason))

@@ -3,7 +3,9 @@
 The shell gets the plastic material of `material.plastic` (base colour Cs, metallic 0, its
 pbr_roughness, double-sided), the camera and lights of `scene`, and an ambient term scaled by Ka.
 pyrender's shader fixes the dielectric F0 at 0.04, plastic's value at Ks = 0.5: another Ks
-changes the files' materials, not the preview.
+changes the files' materials, not the preview. With `preview.head` the mannequin head of
+`head.py` sits inside the shell, matte (fully rough), one-sided (it is closed), and the picture
+frames the shell and the head down to its chin.
 
 pyrender is imported only once `gl.choose_platform` has set PyOpenGL's platform, and it takes
 about a second to import, which is why the pipeline renders in a `PreviewWorker` started at launch.
@@ -22,6 +24,9 @@ from hairgen.errors import BuildError
 from hairgen.mesh import Mesh, vertex_normals
 from hairgen.preview import scene
 from hairgen.preview.gl import LABEL, NO_GL, PreviewUnavailable, choose_platform
+from hairgen.preview.head import COLOR as HEAD_COLOR
+from hairgen.preview.head import ROUGHNESS as HEAD_ROUGHNESS
+from hairgen.preview.head import Head, make_head
 from hairgen.preview.png import encode_png
 
 
@@ -30,11 +35,13 @@ def render(mesh: Mesh, plastic, preview_cfg) -> bytes:
 
     mesh: vertices (V, 3) metres, Y up, +Z forward; normals (V, 3) used as the smooth shading
     normals (made from the faces if None). plastic: `material.Plastic`. preview_cfg:
-    `config.Preview` (width, height, view). Raises PreviewUnavailable where no OpenGL context can
-    be made, BuildError where rendering itself fails.
+    `config.Preview` (width, height, view; head: the mannequin head of `head.py` inside).
+    Raises PreviewUnavailable where no OpenGL context can be made, BuildError where rendering
+    itself fails.
     """
     width, height, view = size_view(preview_cfg)
-    return encode_png(Renderer.get().rgb(*mesh_arrays(mesh), plastic, width, height, view))
+    return encode_png(Renderer.get().rgb(*mesh_arrays(mesh), plastic, width, height, view,
+                                         head=bool(preview_cfg.head)))
 
 
 def mesh_arrays(mesh: Mesh):
@@ -104,11 +111,18 @@ class Renderer:
             self._size = (width, height)
         return self._offscreen
 
-    def rgb(self, vertices, faces, normals, plastic, width, height, view) -> np.ndarray:
-        """(height, width, 3) uint8 image of the shell (arrays as `mesh_arrays` gives them)."""
+    def rgb(self, vertices, faces, normals, plastic, width, height, view,
+            head: bool = False) -> np.ndarray:
+        """(height, width, 3) uint8 image of the shell (arrays as `mesh_arrays` gives them),
+        with the mannequin head fitted inside it where `head`."""
         renderer = self._renderer(width, height)
-        shot = scene.shot(vertices, view, width, height)
-        pyrender_scene = _pyrender_scene(self.pyrender, vertices, faces, normals, plastic, shot)
+        mannequin = make_head(np.asarray(vertices, dtype=np.float64)) if head else None
+        # the picture frames the shell and the head down to its chin (the neck may run out)
+        framed = vertices if mannequin is None else np.concatenate(
+            [vertices, mannequin.vertices[:mannequin.neck]])
+        shot = scene.shot(framed, view, width, height)
+        pyrender_scene = _pyrender_scene(self.pyrender, vertices, faces, normals, plastic, shot,
+                                         mannequin)
         try:
             color, _depth = renderer.render(pyrender_scene)
         except Exception as exc:
@@ -130,17 +144,29 @@ class Renderer:
         self.rgb(tri, np.array([[0, 1, 2]]), normals, grey, width, height, "back")
 
 
-def _pyrender_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot):
-    """The pyrender Scene of the preview: the plastic shell, the camera and lights of `shot`."""
+def _pyrender_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot,
+                    mannequin: Head | None = None):
+    """The pyrender Scene of the preview: the plastic shell (and the mannequin head, matte), the
+    camera and lights of `shot`."""
     material = pyrender.MetallicRoughnessMaterial(
         baseColorFactor=(*plastic.color, 1.0), metallicFactor=0.0,
         roughnessFactor=plastic.pbr_roughness, doubleSided=True)
-    primitive = pyrender.Primitive(positions=vertices.astype(np.float32),
-                                   normals=normals.astype(np.float32),
-                                   indices=faces.astype(np.uint32), material=material)
+    primitives = [pyrender.Primitive(positions=vertices.astype(np.float32),
+                                     normals=normals.astype(np.float32),
+                                     indices=faces.astype(np.uint32), material=material)]
+    if mannequin is not None:
+        # One mesh with two primitives, drawn in this order: pyrender sorts its mesh nodes by
+        # distance and keeps a set's order among equals, which would vary from run to run.
+        matte = pyrender.MetallicRoughnessMaterial(
+            baseColorFactor=(*HEAD_COLOR, 1.0), metallicFactor=0.0,
+            roughnessFactor=HEAD_ROUGHNESS, doubleSided=False)
+        primitives.append(pyrender.Primitive(
+            positions=mannequin.vertices.astype(np.float32),
+            normals=mannequin.normals.astype(np.float32),
+            indices=mannequin.faces.astype(np.uint32), material=matte))
     ambient = scene.AMBIENT_SCALE * plastic.ka
     out = pyrender.Scene(bg_color=(*scene.BACKGROUND, 1.0), ambient_light=(ambient,) * 3)
-    out.add(pyrender.Mesh([primitive]))
+    out.add(pyrender.Mesh(primitives))
     out.add(pyrender.PerspectiveCamera(yfov=scene.YFOV, znear=shot.znear, zfar=shot.zfar,
                                        aspectRatio=shot.aspect), pose=shot.camera)
     white = (1.0, 1.0, 1.0)

@@ -157,7 +157,7 @@ class PreviewWorker:
         width, height, view = size_view(preview_cfg)
         vertices, faces, normals = mesh_arrays(mesh)
         job = ("render", np.asarray(vertices), np.asarray(faces), np.asarray(normals), plastic,
-               width, height, view)
+               width, height, view, bool(preview_cfg.head))
         # A job larger than the pipe's buffer blocks its write until the worker reads it, which
         # it does only once pyrender is imported: write from a thread so that submit never waits.
         stdin, failed, previous = self._process.stdin, [], self._sender
