@@ -61,6 +61,10 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("schema", help="print the JSON Schema of the config")
 
+    c = sub.add_parser("config", help="print the resolved config of a built asset (a batch "
+                       "variant's folder) as YAML, ready to save and build")
+    c.add_argument("folder", help="an asset folder (with manifest.json)")
+
     bn = sub.add_parser("bench", help="time every stage on this machine against the targets")
     bn.add_argument("config", nargs="?", default="configs/default.yaml",
                     help="YAML config (default: configs/default.yaml)")
@@ -111,6 +115,11 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
             return 0
         if args.command == "bench":
             return _bench(args)
+        if args.command == "config":
+            from hairgen.config.dump import asset_config_yaml
+
+            print(asset_config_yaml(args.folder), end="")
+            return 0
         from hairgen.config import load_config
 
         cfg = load_config(args.config, overrides=args.overrides, seed=args.seed)

@@ -1,0 +1,101 @@
+"""A built asset's config back as YAML (`hairgen config FOLDER`, `config/dump.py`): every key
+in default.yaml's order, read back as the same config, and built back as the same bytes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from hairgen.cli import main
+from hairgen.config import config_sha256, load_config, parse_config
+from hairgen.config.dump import asset_config_yaml, config_yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+
+
+def key_paths(data, prefix: str = "") -> list[str]:
+    """Every key path of nested mappings, in the order written."""
+    out = []
+    for key, value in data.items():
+        out.append(prefix + key)
+        if isinstance(value, dict):
+            out += key_paths(value, prefix + key + ".")
+    return out
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_a_config_reads_back_as_itself_with_every_key_in_default_yaml_order(path):
+    cfg = load_config(path)
+    text = config_yaml(cfg, "a header\nof two lines")
+    assert text.startswith("# a header\n# of two lines\n\n")
+    again = parse_config(text, "dumped.yaml")
+    assert again == cfg and config_sha256(again) == config_sha256(cfg)
+    default = key_paths(yaml.safe_load((ROOT / "configs/default.yaml").read_text()))
+    assert key_paths(yaml.safe_load(text)) == default
+
+
+def test_floats_read_back_as_the_same_doubles():
+    """Python's shortest repr, which YAML reads as the same double (1e-05 is written 1.0e-05:
+    YAML 1.1 reads a float only with a dot)."""
+    cfg = load_config(ROOT / "configs/default.yaml", overrides=[
+        "displacement.alpha=0.030000000000000002", "seam.blend=1e-05",
+        "displacement.waves=[{freq: 2.75, amp: -0.123456789012345678}]", "shape.height=3"])
+    again = parse_config(config_yaml(cfg), "dumped.yaml")
+    assert again.displacement.alpha == 0.030000000000000002 and again.seam.blend == 1e-05
+    assert again.displacement.waves[0].amp == -0.123456789012345678
+    assert again == cfg
+
+
+def test_hairgen_config_of_a_variant_builds_the_same_bytes(grid_batch, tmp_path, capsys):
+    _, batch_dir = grid_batch
+    record = json.loads((batch_dir / "batch.json").read_text())["variants"][1]
+    folder = batch_dir / f"fam-{record['id']}"
+    assert main(["config", str(folder)]) == 0
+    out, err = capsys.readouterr()
+    assert err == ""
+    assert out.startswith(f"# The resolved config of {folder}\n")
+    saved = tmp_path / "picked.yaml"
+    saved.write_text(out)
+    cfg = load_config(saved)
+    assert cfg.name == f"fam-{record['id']}" and cfg.variants is None
+    assert config_sha256(cfg) == json.loads((folder / "manifest.json").read_text())[
+        "config_sha256"]
+    assert main(["build", str(saved), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    rebuilt = tmp_path / "again" / cfg.name
+    names = sorted(p.name for p in folder.iterdir() if p.name != "manifest.json")
+    assert names == sorted(p.name for p in rebuilt.iterdir() if p.name != "manifest.json")
+    assert {f"{cfg.name}.obj", f"{cfg.name}.glb", f"{cfg.name}.usda"} <= set(names)
+    for name in names:
+        assert (folder / name).read_bytes() == (rebuilt / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("what, make, found", [
+    ("missing", lambda d: d / "nothing-here", "found no such folder"),
+    ("empty folder", lambda d: d, "found a folder without manifest.json"),
+    ("not JSON", lambda d: _write(d / "manifest.json", "{not json"), "found JSONDecodeError"),
+    ("no config", lambda d: _write(d / "manifest.json", '{"hairgen": "0.1.0"}'),
+     "found no config in it"),
+    ("bad config", lambda d: _write(d / "manifest.json", '{"config": {"seed": -1}}'),
+     "config: seed: expected an integer >= 0"),
+])
+def test_not_an_asset_folder_is_one_line_and_exit_2(tmp_path, capsys, what, make, found):
+    path = make(tmp_path)
+    assert main(["config", str(path)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and found in err, err
+
+
+def test_a_manifest_file_names_its_folder_too(grid_batch):
+    _, batch_dir = grid_batch
+    folder = next(p for p in sorted(batch_dir.iterdir()) if (p / "manifest.json").is_file())
+    by_file = asset_config_yaml(folder / "manifest.json")
+    assert by_file.split("\n", 1)[1] == asset_config_yaml(folder).split("\n", 1)[1]
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path.parent
