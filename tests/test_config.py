@@ -460,7 +460,7 @@ def test_size_error_cites_the_set_that_made_it_too_big():
 
 def test_the_shipped_configs_validate():
     assert [p.name for p in CONFIGS] == [
-        "a-line.yaml", "default.yaml", "gentle-wave.yaml", "paper-figure3.yaml",
+        "a-line.yaml", "default.yaml", "explore.yaml", "gentle-wave.yaml", "paper-figure3.yaml",
         "sleek-straight.yaml", "tight-curls.yaml", "tight-waves.yaml", "wavy-bob.yaml",
         "windswept.yaml"]
     names = {load_config(path).name for path in CONFIGS}
@@ -470,6 +470,27 @@ def test_the_shipped_configs_validate():
 def test_paper_figure3_has_one_wave_three_locks_two_sway_terms():
     d = load_config(ROOT / "configs/paper-figure3.yaml").displacement
     assert (len(d.waves), len(d.locks), len(d.sway)) == (1, 3, 2)  # l, m, n of the paper
+
+
+def test_explore_is_a_review_sized_batch_over_what_shapes_the_look():
+    """configs/explore.yaml: 24-48 valid variants (expand validates each, folds included) over
+    wave frequency and depth, lock count, sway, noise and the back's width, at a quarter of
+    default.yaml's vertices; every look in configs/ but it is a single asset."""
+    from hairgen.batch.variants import expand, varied_keys
+
+    cfg = load_config(ROOT / "configs/explore.yaml")
+    variants = expand(cfg, "explore.yaml")
+    assert 24 <= len(variants) <= 48
+    assert set(varied_keys(cfg)) == {
+        "shape.back.tip_scale", "displacement.waves.0.freq", "displacement.waves.0.amp",
+        "displacement.locks.0.freq", "displacement.sway.0.amp", "displacement.noise.amp"}
+    for key in varied_keys(cfg):
+        assert len({str(v.values[key]) for v in variants}) >= 3, key
+    default = load_config(ROOT / "configs/default.yaml")
+    assert estimate_vertices(cfg) < 0.3 * estimate_vertices(default)
+    assert cfg.preview.head and cfg.shape.cap.depth > cfg.shape.cap.width
+    others = [p for p in CONFIGS if p.name != "explore.yaml"]
+    assert all(load_config(p).variants is None for p in others)
 
 
 def _key_paths(schema: dict, node: dict, prefix: str = "") -> set[str]:
@@ -498,7 +519,8 @@ def _yaml_paths(data, prefix: str = "") -> set[str]:
 def test_every_config_spells_out_every_key(path):
     schema = config_schema()
     every = {p for p in _key_paths(schema, schema) if not p.startswith("variants.")}
-    assert _yaml_paths(yaml.safe_load(path.read_text())) == every
+    written = _yaml_paths(yaml.safe_load(path.read_text()))
+    assert {p for p in written if not p.startswith("variants.")} == every
 
 
 def test_the_built_in_defaults_are_default_yaml():

@@ -35,7 +35,8 @@ def test_a_config_reads_back_as_itself_with_every_key_in_default_yaml_order(path
     again = parse_config(text, "dumped.yaml")
     assert again == cfg and config_sha256(again) == config_sha256(cfg)
     default = key_paths(yaml.safe_load((ROOT / "configs/default.yaml").read_text()))
-    assert key_paths(yaml.safe_load(text)) == default
+    written = key_paths(yaml.safe_load(text))  # a batch's own variants: below `variants`
+    assert [p for p in written if not p.startswith("variants.")] == default
 
 
 def test_floats_read_back_as_the_same_doubles():
