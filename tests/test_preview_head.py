@@ -127,6 +127,19 @@ def test_the_head_fills_the_cap_close_to_the_margin(shell):
     assert 0.8 * head.axes[1] < crown < head.axes[1]
 
 
+def test_the_head_and_neck_are_star_shaped_about_the_caps_centre():
+    """What the fit's bisection relies on: along every ray from the origin the inside of the
+    head and neck is one stretch from the origin out, so a point outside at one scale is
+    outside at every smaller one."""
+    rays = np.random.default_rng(4).normal(size=(3000, 3))
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    t = np.linspace(0.0, 3.0, 1500)
+    inside = mannequin._inside((t[None, :, None] * rays[:, None, :]).reshape(-1, 3))
+    inside = inside.reshape(len(rays), len(t))
+    assert inside[:, 0].all() and not inside[:, -1].any()
+    assert np.all(np.diff(inside.astype(int), axis=1) <= 0)  # never outside, then in again
+
+
 def test_the_head_follows_the_caps_proportions():
     """A cap twice as deep gives a head about twice as deep; a scaled shell a scaled head."""
     cfg = load_config(ROOT / "configs/paper-figure3.yaml", overrides=SMALL)

@@ -55,8 +55,8 @@ class Head:
 
     vertices (n, 3) float64, the head's then the neck's from `neck`; faces (f, 3) int64,
     counter-clockwise seen from outside; normals (n, 3) unit, outward. axes: the head units
-    (A, C, B), metres; scale: k; margin: the least gap from the head to every shell vertex along
-    the ray from the origin, metres.
+    (A, C, B), metres; scale: k; margin: the gap the head keeps at least from every shell
+    vertex along the ray from the origin, metres.
     """
 
     vertices: np.ndarray
