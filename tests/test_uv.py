@@ -421,11 +421,12 @@ def test_flow_cut_between_vertex_columns(smooth):
 
 
 def unrepaired_uv(mesh, cfg, report):
-    """Per vertex, where the flow layout puts its own (u, strand coordinate): x = u_min +
-    (u_max − u_min)·u, y = tip_v + (root_v − tip_v)·(1 − s) — what every vertex the repair
-    left alone must have."""
+    """Per vertex, where the flow layout puts its own (U, strand coordinate): x = u_min +
+    (u_max − u_min)·U, y = tip_v + (root_v − tip_v)·(1 − s), U the rim coordinate (u itself on
+    a round rim) — what every vertex the repair left alone must have."""
     lay = report["layout"]
-    x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * mesh.u
+    x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * surfaces.rim_coordinate(mesh.u,
+                                                                                cfg.shape)
     y = lay["tip_v"] + (lay["root_v"] - lay["tip_v"]) * (1 - strand(mesh, cfg))
     return np.column_stack([x, y])
 
