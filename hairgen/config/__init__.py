@@ -8,6 +8,7 @@
     folds.py      the fold check: a shape the displacement would fold is refused up front
     limits.py     the size check: a config too big for the machine is refused up front
     variants.py   a batch variant's config: a base config with key paths set (SPEC §9)
+    dump.py       a built asset's resolved config back as YAML (`hairgen config FOLDER`)
 
 Loading (`load_config` / `parse_config`) is YAML safe-loading with duplicate keys rejected and the
 line of every key kept, then `--set` overrides and `--seed`, then the models, then the size check.
