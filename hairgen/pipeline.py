@@ -188,7 +188,7 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
             geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng,
                                                      parallel=parallel)
             preview.submit(geometry)
-            return decimate.finish(simplified, rng)
+            return decimate.finish(simplified, cfg.shape, rng)
 
         mesh, decimate_report = timer.run("decimate", decimate_stage, mesh,
                                           stage_rng(seed, "decimate"))
@@ -276,6 +276,18 @@ class _Preview:
         self.report = {"status": "written", "file": "preview.png",
                        "platform": self.worker.info.get("platform", "in-process")}
         return png
+
+
+def warm() -> list[str]:
+    """Compile, or load from numba's disk cache, every kernel a build uses, by one small build
+    in memory (every stage, every format, no preview); the folders the kernels are cached in."""
+    from hairgen import jit
+    from hairgen.config import parse_config
+
+    cfg = parse_config("name: warm-up\nsampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
+                       "decimate: {target_faces: 400}\n", "warm-up")
+    make(cfg, preview=False)
+    return jit.cache_folders()
 
 
 def library_versions(dists=_LIBRARIES) -> dict[str, str]:

@@ -1,10 +1,13 @@
 """(part, u, v) carried to the decimated vertices from their closest points on the
-full-resolution surface: the flow UVs (SPEC §5) are made from them."""
+full-resolution surface (`surface_parameters`), then unfolded where they fold in the flow
+chart's plane (`unfold`): the flow UVs (SPEC §5) are made from them as they are."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from hairgen.chart import (FlowPlane, _Chart, _flow_corners, _inside, _repair, flow_coordinates,
+                           flow_parameters)
 from hairgen.closest import Projection
 from hairgen.decimate.meshes import Full
 from hairgen.mesh import BACK, CAP
@@ -42,3 +45,58 @@ def surface_parameters(full: Full, proj: Projection):
     u[~cap] = np.clip(u[~cap], 0.0, 0.5)
     u[cap & (v <= 0.0)] = 0.0
     return part, u, v
+
+
+def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, shape):
+    """The transferred (part, u, v) (V,) of the decimated mesh with what folds in the flow
+    chart's plane (SPEC §5) unfolded, and the counts of `chart._repair` (max_move_m: the largest
+    move, metres of that plane). points (V, 3) m, faces (F, 3); pole the vertex decimation
+    kept at the crown (`crown.keep_pole`), which gets the pole's parameters here, or None where
+    the mesh has no pole.
+
+    Where the displacement is steep the closest-point transfer can fold a thin triangle in
+    (u, v), and round the crown a thin triangle spanning a wide angle of azimuth folds in the
+    chart's plane although it does not on the surface (the chart's straight edges are far from
+    the surface's there). A folded chart triangle overlaps its neighbours. The plane is the flow
+    chart's before packing, on every shape (`chart.FlowPlane` of `chart.flow_coordinates`):
+    x = W·U round the rim (periodic: the cut is no boundary), y = −L·s along the strand, per
+    face corner as the chart lays it out (`chart._flow_corners`: across the cut, the pole
+    split). The mesh boundary stays fixed and so does the pole.
+
+    The unfolded plane is read back as the repair read it, so that the chart made from the
+    result is that plane: (U, s) = (x/W, −y/L) at every vertex, and new parameters
+    (`chart.flow_parameters`) wherever the old ones no longer give them: the vertices the
+    repair moved, and an unmoved vertex's u where x/W rounds off its U.
+    """
+    if pole is None:
+        pole = -1
+    else:
+        part[pole], u[pole], v[pole] = CAP, 0.0, 0.0  # the crown: the root of every strand
+    plane = FlowPlane.of(shape)
+
+    def corners(xy, rows):
+        U, S, _, around = _flow_corners(faces[rows], *plane.coordinates(xy), pole)
+        return plane.xy(U, S), around
+
+    U, s0 = flow_coordinates(part, u, v, shape)
+    chart = _Chart(plane.xy(U, s0), faces, None, points, corners, period=plane.width, pole=pole)
+    bad = chart.bad(chart.xy)
+    if bad.any():
+        chart.free = _inside(faces, len(u))  # the mesh boundary is the chart's outline
+        if pole >= 0:
+            chart.free[pole] = False
+    out, report = _repair(chart, bad)
+    report["max_move_m"] = report.pop("max_move")
+    if out is chart.xy:
+        return part, u, v, report
+    U, s = plane.coordinates(out)
+    on_cap = part == CAP
+    U[on_cap] = np.mod(U[on_cap], 1.0)
+    # A vertex the repair left where it was keeps its strand's (part, v): y/L read back can be
+    # an ulp off its s, and at the joint an ulp decides the part. Its azimuth is read back as
+    # every vertex's (on a round rim U is u: x/W, as the flow chart has always read it).
+    still = np.all(out == chart.xy, axis=1)
+    s[still] = s0[still]
+    new_part, u, new_v = flow_parameters(U, s, shape, near=(part, u, v))
+    part, v = np.where(still, part, new_part), np.where(still, v, new_v)
+    return part, u, v, report

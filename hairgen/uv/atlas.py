@@ -18,10 +18,10 @@ import tempfile
 import numpy as np
 
 import hairgen
+from hairgen.chart import _Chart, _inside, _repair
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh, face_normals
 from hairgen.surfaces import back_of, back_scale
-from hairgen.uv.repair import _Chart, _inside, _repair
 
 # The child process's module (run with `python -m`).
 WORKER = "hairgen.uv.atlas_worker"
