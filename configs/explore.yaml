@@ -57,11 +57,13 @@ decimate:                 # SPEC §4
   method: fast-simplification   # fast-simplification | pymeshlab | none
   target_faces: 20000     # faces to keep
   ratio: null             # or a fraction of the welded mesh's faces; not both
+  lods: null              # or a LOD chain's face budgets, descending, LOD0 first
 
 uv:                       # SPEC §5
   method: flow            # flow (strand-aligned) | xatlas | none
   resolution: 2048        # texels along a side
   padding: 4              # texels between charts
+  layout: l-shape         # flow chart: l-shape | packed
 
 material:                 # the paper's RenderMan plastic (§4)
   color: [0.20, 0.10, 0.04]   # Cs, linear RGB: chestnut brown
@@ -69,6 +71,7 @@ material:                 # the paper's RenderMan plastic (§4)
   specular: 0.5           # Ks
   diffuse: 0.5            # Kd
   ambient: 1.0            # Ka
+  anisotropy: 0.0         # 0..1: glTF KHR_materials_anisotropy; 0: no extension
 
 export:                   # SPEC §6
   formats: [obj, glb, usd]

@@ -47,11 +47,13 @@ decimate:                 # SPEC §4
   method: fast-simplification   # fast-simplification | pymeshlab | none
   target_faces: null      # faces to keep; null (and no ratio): 50000
   ratio: null             # or a fraction of the welded mesh's faces; not both
+  lods: null              # or a LOD chain's face budgets, descending, LOD0 first
 
 uv:                       # SPEC §5
   method: flow            # flow (strand-aligned) | xatlas | none
   resolution: 2048        # texels along a side
   padding: 4              # texels between charts
+  layout: l-shape         # flow chart: l-shape | packed
 
 material:                 # the paper's RenderMan plastic (§4)
   color: [0.05, 0.03, 0.02]  # Cs, linear RGB: black-brown
@@ -59,6 +61,7 @@ material:                 # the paper's RenderMan plastic (§4)
   specular: 0.5           # Ks
   diffuse: 0.5            # Kd
   ambient: 1.0            # Ka
+  anisotropy: 0.0         # 0..1: glTF KHR_materials_anisotropy; 0: no extension
 
 export:                   # SPEC §6
   formats: [obj, glb, usd]

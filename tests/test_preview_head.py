@@ -31,10 +31,15 @@ LOOKS = ["paper-figure3", "a-line", "tight-curls", "tight-waves", "sleek-straigh
 
 
 @pytest.fixture(scope="module", params=LOOKS)
-def welded_shell(request) -> Mesh:
+def look(request):
+    """A shipped look's config at small sampling."""
+    return load_config(ROOT / "configs" / f"{request.param}.yaml", overrides=SMALL)
+
+
+@pytest.fixture(scope="module")
+def welded_shell(look) -> Mesh:
     """A shipped look's welded shell, design frame (the stages')."""
-    cfg = load_config(ROOT / "configs" / f"{request.param}.yaml", overrides=SMALL)
-    return welded(cfg)[0]
+    return welded(look)[0]
 
 
 @pytest.fixture(scope="module")
@@ -106,8 +111,8 @@ def test_the_head_is_inside_the_welded_shell_with_the_margin(shell):
         check_clear(shell, dataclasses.replace(head, vertices=head.vertices * 1.1))
 
 
-def test_the_head_is_inside_the_decimated_shell_the_preview_renders(welded_shell):
-    out, _ = decimate.decimate(welded_shell, Decimate(target_faces=3000),
+def test_the_head_is_inside_the_decimated_shell_the_preview_renders(look, welded_shell):
+    out, _ = decimate.decimate(welded_shell, Decimate(target_faces=3000), look.shape,
                                np.random.default_rng(0))
     out = to_export_frame(out)
     head = mannequin.make_head(out.vertices)
@@ -188,7 +193,7 @@ def test_the_head_faces_the_open_face_and_is_a_closed_outward_mesh(shell):
 @pytest.fixture(scope="module")
 def bob() -> tuple[Mesh, object]:
     cfg = load_config(ROOT / "configs/wavy-bob.yaml", overrides=SMALL)
-    mesh, _ = decimate.decimate(welded(cfg)[0], Decimate(target_faces=4000),
+    mesh, _ = decimate.decimate(welded(cfg)[0], Decimate(target_faces=4000), cfg.shape,
                                 np.random.default_rng(0))
     return to_export_frame(mesh), plastic(cfg.material)
 
