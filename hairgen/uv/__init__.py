@@ -109,7 +109,8 @@ def _chart(mesh: Mesh, cfg, shape):
         raise BuildError(f"uv: {flow.folded} triangles of the flow chart fold "
                          f"({flow.around} of them round the crown): the mesh's (u, v) must "
                          f"not fold in the chart's plane, which decimation sees to (SPEC §5: "
-                         f"charts do not overlap)")
+                         f"charts do not overlap; the crown is folded: lower displacement.alpha, "
+                         f"or uv.method: xatlas)")
     return normals, flow
 
 
@@ -126,9 +127,11 @@ def _finish(mesh: Mesh, normals, flow, uv, uv_faces, layout, repair, cfg, shape
     if layout is not None:
         report["layout"] = layout.report()
     if not report["uv_in_range"]:
-        raise BuildError("uv: texture coordinates left [0, 1]² (SPEC §5)")
+        raise BuildError("uv: texture coordinates left [0, 1]² (SPEC §5); uv.padding leaves "
+                         "the charts too little room at this uv.resolution")
     if report["flipped_faces"]:
         raise BuildError(f"uv: {report['flipped_faces']} UV triangles are flipped or degenerate "
                          f"(SPEC §5: charts do not overlap; {repair['folded_faces']} came "
-                         f"folded, the repair left {repair['unresolved']})")
+                         f"folded, the repair left {repair['unresolved']}); the other "
+                         f"uv.method may unwrap this hair")
     return out, report
