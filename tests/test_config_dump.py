@@ -43,10 +43,11 @@ def test_floats_read_back_as_the_same_doubles():
     """Python's shortest repr, which YAML reads as the same double (1e-05 is written 1.0e-05:
     YAML 1.1 reads a float only with a dot)."""
     cfg = load_config(ROOT / "configs/default.yaml", overrides=[
-        "displacement.alpha=0.030000000000000002", "seam.blend=1e-05",
-        "displacement.waves=[{freq: 2.75, amp: -0.123456789012345678}]", "shape.height=3"])
+        "displacement.alpha=0.020000000000000004", "displacement.noise.amp=1e-05",
+        "displacement.waves=[{freq: 2.75, amp: -0.123456789012345678}]", "shape.height=0.35"])
     again = parse_config(config_yaml(cfg), "dumped.yaml")
-    assert again.displacement.alpha == 0.030000000000000002 and again.seam.blend == 1e-05
+    assert again.displacement.alpha == 0.020000000000000004
+    assert again.displacement.noise.amp == 1e-05
     assert again.displacement.waves[0].amp == -0.123456789012345678
     assert again == cfg
 
