@@ -43,7 +43,7 @@ from hairgen.decimate.meshes import Decimated, Full, boundary_loop, prepare
 from hairgen.decimate.orientation import inverted
 from hairgen.decimate.transfer import surface_parameters, unfold
 from hairgen.errors import BuildError
-from hairgen.mesh import Mesh, is_disk, topology, vertex_normals
+from hairgen.mesh import Mesh, disk_words, is_disk, topology, vertex_normals
 
 # Above target by more than this after the boundary pass: a second library pass.
 _FACE_TOLERANCE = 0.01
@@ -83,7 +83,84 @@ class Simplified:
 def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
              ) -> tuple[Mesh, Simplified]:
     """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces
-    (a LOD chain's LOD0), up to the final geometry.
+    (a LOD chain's LOD0), up to the final geometry, falling back where the method cannot keep
+    the disk.
+
+    The config's method first (`_simplify_once`); where it fails (BuildError) or leaves what
+    `finish` would refuse (not a disk, faces turned inward), the fallbacks of `_attempts`: the
+    other library at the same target, then both at twice the faces, four times, ..., and at
+    last the welded mesh itself, which is a disk (the pipeline checked it). The report's
+    `fallback` says which attempt made the result and why the first failed; it is absent where
+    the first did."""
+    if cfg.method not in ("fast-simplification", "pymeshlab"):
+        raise BuildError(f"decimate: unknown method {cfg.method!r}")
+    target = cfg.faces_for(len(mesh.faces))
+
+    def attempt(method: str, faces: int) -> tuple[Mesh, Simplified]:
+        method = cfg.method if method == "none" else method  # faces: all of them
+        once = cfg if (method, faces) == (cfg.method, target) else cfg.model_copy(
+            update={"method": method, "target_faces": faces, "ratio": None})
+        return _simplify_once(mesh, once, rng, parallel=parallel)
+
+    return _keeping_the_disk(_attempts(cfg.method, target, len(mesh.faces)), attempt)
+
+
+def _attempts(method: str, target: int, n_faces: int) -> list[tuple[str, int]]:
+    """The fallbacks in order: `method` at `target`, the other library at it, then both at
+    twice the faces, four times, ..., and at last ("none") the welded mesh itself."""
+    other = "pymeshlab" if method == "fast-simplification" else "fast-simplification"
+    attempts = [(method, target), (other, target)]
+    while attempts[-1][1] < n_faces:
+        step = min(2 * attempts[-1][1], n_faces)
+        attempts += [(method, step), (other, step)] if step < n_faces else [("none", step)]
+    return attempts
+
+
+def _keeping_the_disk(attempts, attempt, first_error: str | None = None
+                      ) -> tuple[Mesh, Simplified]:
+    """The first of `attempts` ((method, faces) for `attempt`) whose mesh is a disk facing
+    outward, its report's `fallback` saying which it was and why the first failed (absent
+    where the first attempt made it and no `first_error` came before)."""
+    for method, faces in attempts:
+        try:
+            geometry, simplified = attempt(method, faces)
+            _require_disk(simplified)
+        except BuildError as exc:
+            first_error = first_error or str(exc)
+            continue
+        if first_error is not None:
+            simplified.report.update(method=attempts[0][0], target_faces=int(attempts[0][1]),
+                                     fallback={"method": method, "target_faces": int(faces),
+                                               "reason": first_error})
+        return geometry, simplified
+    # not reached: the last attempt keeps the welded mesh, which is a disk
+    raise BuildError(f"decimate: {first_error}")
+
+
+def _require_disk(s: Simplified) -> None:
+    """What `finish` checks of the decimated mesh, checked where a fallback can still follow:
+    one disk (SPEC §3), no face turned inward. Closes the helper where it fails."""
+    if s.done is not None:
+        return
+    stats = topology(Mesh(vertices=s.dec.points, faces=s.dec.faces))
+    inward = int(np.count_nonzero(inverted(s.dec.points, s.dec.faces, s.dec.owner,
+                                           s.full.reference_normals)))
+    if not is_disk(stats) or inward:
+        if s.helper is not None:
+            s.helper.close()
+        raise BuildError(f"{s.method} could not keep the hair one sheet facing outward: "
+                         f"{_outward_words(stats, inward)}")
+
+
+def _outward_words(stats: dict, inward: int) -> str:
+    words = [] if is_disk(stats) else [disk_words(stats)]
+    return "; ".join(words + ([f"{inward} faces turned inward"] if inward else []))
+
+
+def _simplify_once(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
+                   ) -> tuple[Mesh, Simplified]:
+    """Decimate `mesh` (the welded disk, design frame) to `cfg.faces_for(len(mesh.faces))` faces,
+    up to the final geometry, by cfg's method alone.
 
     cfg is `config.Decimate` (method "fast-simplification" or "pymeshlab"); rng breaks ties in
     the boundary pass, and `finish` goes on drawing from it. parallel: a big mesh's two parts
@@ -98,18 +175,22 @@ def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
     full = Full.of(mesh)
     target = cfg.faces_for(len(mesh.faces))
     if target >= len(mesh.faces):
-        # Nothing to remove: the full mesh already fits the budget.
-        report = {"method": cfg.method, "target_faces": int(target)}
-        out = mesh.replace(normals=vertex_normals(mesh.vertices, mesh.faces))
-        report.update(faces=len(mesh.faces), vertices=len(mesh.vertices), library_passes=0,
-                      pole="kept" if full.part is not None else "none",
-                      crown_vertices_removed=0,
-                      boundary_vertices_removed=0, collapses_undone=0,
-                      boundary_vertices=len(full.loop), boundary_vertices_full=len(full.loop),
-                      boundary_drift_m=0.0, boundary_chord_m=0.0, unfold=dict(_NOTHING_FOLDED),
-                      **deviation.unchanged(full))
-        return out, Simplified(full, cfg.method, report, done=out)
+        return _unchanged(full, mesh, cfg.method, target)
     return _from_full(full, cfg.method, target, rng, parallel)
+
+
+def _unchanged(full: Full, mesh: Mesh, method: str, target: int) -> tuple[Mesh, Simplified]:
+    """Nothing to remove: the full mesh already fits the budget of `target` faces."""
+    report = {"method": method, "target_faces": int(target)}
+    out = mesh.replace(normals=vertex_normals(mesh.vertices, mesh.faces))
+    report.update(faces=len(mesh.faces), vertices=len(mesh.vertices), library_passes=0,
+                  pole="kept" if full.part is not None else "none",
+                  crown_vertices_removed=0,
+                  boundary_vertices_removed=0, collapses_undone=0,
+                  boundary_vertices=len(full.loop), boundary_vertices_full=len(full.loop),
+                  boundary_drift_m=0.0, boundary_chord_m=0.0, unfold=dict(_NOTHING_FOLDED),
+                  **deviation.unchanged(full))
+    return out, Simplified(full, method, report, done=out)
 
 
 def _from_full(full: Full, method: str, target: int, rng: np.random.Generator, parallel: bool
@@ -207,7 +288,11 @@ def simplify_next(previous: Simplified, target: int, rng: np.random.Generator, *
     except BuildError:
         # SPEC §4: a level comes from the one before only as long as §3's invariants hold
         try:
-            geometry, work = _from_full(full, method, target, rng, parallel)
+            geometry, work = _keeping_the_disk(
+                _attempts(method, target, len(full.F)),
+                lambda m, faces: _from_full(full, m, faces, rng, parallel) if m != "none"
+                else _unchanged(full, Mesh(vertices=full.X, faces=full.F, part=full.part,
+                                           u=full.u, v=full.v), method, faces))
         except BaseException:
             if helper is not None:
                 helper.close()
@@ -295,12 +380,9 @@ def finish(simplified: Simplified, shape, rng: np.random.Generator, *,
         inward = int(np.count_nonzero(inverted(P, G, dec.owner, full.reference_normals)))
         out = Mesh(vertices=P, faces=G, normals=s.normals, part=part, u=u, v=v)
         stats = topology(out)
-        if not is_disk(stats) or inward:
-            bad = {k: stats[k] for k in ("components", "boundary_loops", "euler", "manifold",
-                                         "consistent_winding", "unused_vertices",
-                                         "duplicate_vertices", "degenerate_faces")}
-            raise BuildError(f"decimate: {s.method} could not keep the disk (SPEC §4): {bad}, "
-                             f"{inward} faces turned inward")
+        if not is_disk(stats) or inward:  # (`simplify` checked it: a guard)
+            raise BuildError(f"decimate: {s.method} could not keep the hair one sheet facing "
+                             f"outward: {_outward_words(stats, inward)}")
 
         report = dict(s.report)
         report.update(faces=len(G), vertices=len(P), library_passes=s.passes, pole=s.pole,
