@@ -515,9 +515,9 @@ def test_size_error_cites_the_set_that_made_it_too_big():
 
 def test_the_shipped_configs_validate():
     assert [p.name for p in CONFIGS] == [
-        "a-line.yaml", "default.yaml", "explore.yaml", "gentle-wave.yaml", "paper-figure3.yaml",
-        "sleek-straight.yaml", "tight-curls.yaml", "tight-waves.yaml", "wavy-bob.yaml",
-        "windswept.yaml"]
+        "a-line.yaml", "default.yaml", "explore.yaml", "film.yaml", "game-ready.yaml",
+        "gentle-wave.yaml", "paper-figure3.yaml", "sleek-straight.yaml", "tight-curls.yaml",
+        "tight-waves.yaml", "wavy-bob.yaml", "windswept.yaml"]
     names = {load_config(path).name for path in CONFIGS}
     assert len(names) == len(CONFIGS)
 
