@@ -73,6 +73,11 @@ material:                 # the paper's RenderMan plastic (§4)
   ambient: 1.0            # Ka
   anisotropy: 0.0         # 0..1: glTF KHR_materials_anisotropy; 0: no extension
 
+bake:                     # SPEC §10: maps from the exact surface, on the flow chart
+  resolution: 2048        # texels along a side of each map
+  maps: []                # normal (16-bit PNG) and/or displacement (OpenEXR); []: none
+  normal_convention: opengl   # opengl (green up) | directx (Unreal)
+
 export:                   # SPEC §6
   formats: [obj, glb, usd]
   usd_format: usda        # usda | usdc | usdz
