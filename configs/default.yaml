@@ -75,6 +75,11 @@ material:                 # the paper's RenderMan plastic (§4)
   anisotropy: 0.0         # 0..1: glTF KHR_materials_anisotropy, the highlight stretched
                           #   across the strands; 0: no extension
 
+bake:                     # SPEC §10: maps from the exact surface, on the flow chart
+  resolution: 2048        # texels along a side of each map
+  maps: []                # normal (16-bit PNG) and/or displacement (OpenEXR); []: none
+  normal_convention: opengl   # opengl (green up: glTF, Blender, Unity) | directx (Unreal)
+
 export:                   # SPEC §6
   formats: [obj, glb, usd]
   usd_format: usda        # usda | usdc | usdz
@@ -84,6 +89,7 @@ preview:                  # SPEC §7
   width: 1024
   height: 1024
   view: three-quarter-back   # three-quarter-back | back | side | front
+  head: true              # a mannequin head inside the shell (the preview only)
 
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000

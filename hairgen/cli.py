@@ -61,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("schema", help="print the JSON Schema of the config")
 
+    c = sub.add_parser("config", help="print the resolved config of a built asset (a batch "
+                       "variant's folder) as YAML, ready to save and build")
+    c.add_argument("folder", help="an asset folder (with manifest.json)")
     sub.add_parser("warm", help="compile (or load) every kernel now, so that the first build "
                    "does not wait (run it after installing, e.g. in a container image)")
 
@@ -132,6 +135,11 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
             return 0
         if args.command == "bench":
             return _bench(args)
+        if args.command == "config":
+            from hairgen.config.dump import asset_config_yaml
+
+            print(asset_config_yaml(args.folder), end="")
+            return 0
         if args.command == "serve":
             return _serve(args)
         if args.command == "warm":

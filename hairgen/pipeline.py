@@ -27,7 +27,7 @@ from hairgen.mesh import Mesh, disk_words, is_disk, to_export_frame, topology
 
 # distributions whose versions the manifest records, by stage that uses them
 _LIBRARIES = ["numpy", "numba", "scipy", "pydantic", "PyYAML", "fast-simplification",
-              "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL"]
+              "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL", "OpenEXR"]
 
 
 def stage_rng(seed: int, stage: str) -> np.random.Generator:
@@ -240,16 +240,22 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
             mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape)
             timer.check("uv", mesh)
 
-    exported = to_export_frame(mesh)
+    # every level in the export frame (SPEC §6), LOD0 first; one, named without _LOD, where
+    # there is no LOD chain
+    exported = [to_export_frame(m) for m in (levels if levels is not None else [mesh])]
+
+    bake_report, baked, textured = None, [], [plastic] * len(exported)
+    if cfg.bake.maps:
+        baked, textured, bake_report = timer.run("bake", _bake, cfg, exported, uv_report,
+                                                 plastic, levels is not None)
 
     def encode_all():
-        files = {}
+        files = {name: data for maps in baked for name, data in maps.items()}
         for fmt in cfg.export.formats:
             if levels is None:
-                files.update(encode(fmt, exported, plastic, cfg.name, cfg.export))
+                files.update(encode(fmt, exported[0], textured[0], cfg.name, cfg.export))
             else:
-                files.update(encode_levels(fmt, [to_export_frame(m) for m in levels], plastic,
-                                           cfg.name, cfg.export))
+                files.update(encode_levels(fmt, exported, textured, cfg.name, cfg.export))
         return files
 
     files = timer.run("export", encode_all)
@@ -268,6 +274,7 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
         "weld": weld_report,
         "decimate": decimate_report,
         "uv": uv_report,
+        **({"bake": bake_report} if bake_report is not None else {}),
         "preview": preview.report,
         "full_resolution": full_size,
         "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
@@ -330,6 +337,39 @@ def _lods_summary(name: str, levels: list[Mesh], decimate_report: dict, uv_repor
                             or f in (f"{name}.usda", f"{name}.usdc", f"{name}.usdz")),
         })
     return out
+
+
+def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
+    """SPEC §10: each level's maps ({file name: bytes} per level), each level's material with
+    them referenced (`material.with_maps`), and the report (per level, by its files' names).
+    levels: export frame, with the flow chart, LOD0 first; chain: they are a LOD chain's
+    (files named `_LOD<n>`; else one level, named without). The surface is evaluated once per
+    texel for all of them (`bake.Texels`)."""
+    from hairgen import bake
+    from hairgen.material import Texture, with_maps
+    from hairgen.uv.layout import FlowLayout
+
+    surface = bake.Surface(cfg.shape, cfg.displacement, cfg.seam, cfg.sampling,
+                           stage_rng(cfg.seed, "displace"))
+    layout = FlowLayout.of_report(uv_report["layout"], cfg.shape)
+    texels = bake.Texels(surface, layout, cfg.shape, cfg.bake.resolution)
+    files, materials, reports = [], [], {}
+    for i, level in enumerate(levels):
+        lod = i if chain else None
+        made = bake.maps(level, texels, cfg.bake)
+        names = {m: bake.file_name(cfg.name, m, lod) for m in made.files}
+        files.append({names[m]: data for m, data in made.files.items()})
+        refs = {}
+        if "normal" in made.files:
+            refs["normal"] = Texture(names["normal"], made.files["normal"],
+                                     green_down=cfg.bake.normal_convention == "directx",
+                                     gltf_data=made.gltf_normal)
+        if "displacement" in made.files:
+            refs["displacement"] = Texture(names["displacement"], made.files["displacement"])
+        materials.append(with_maps(plastic, **refs))
+        reports[f"LOD{i}" if lod is not None else "level"] = {"files": sorted(names.values()),
+                                                               **made.report}
+    return files, materials, reports
 
 
 class _Preview:

@@ -24,8 +24,8 @@ from hairgen.errors import ConfigError
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 NAME = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
-TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, export, "
-            "preview, limits, variants")
+TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, bake, "
+            "export, preview, limits, variants")
 
 
 def error_of(text: str, source: str = "bad.yaml", **kw) -> str:
@@ -328,6 +328,13 @@ BAD = [
     ("over_max_vertices", "sampling: {segments: 64, cap_rings: 8}\nlimits: {max_vertices: 100}\n",
      "bad.yaml: sampling (line 1): expected at most 100 vertices (limits.max_vertices), found an "
      "estimated 17409 (1 + cap_rings*segments + back_rings*(segments/2 + 1))"),
+    # SPEC §10: the maps are baked on the flow chart
+    ("maps_without_flow", "uv: {method: xatlas}\nbake: {maps: [normal]}\n",
+     "bad.yaml: bake (line 2): expected no maps unless uv.method is flow (maps are baked on the "
+     "flow chart), found uv.method xatlas"),
+    ("map_twice", "bake: {maps: [normal, normal]}\n",
+     "bad.yaml: bake.maps (line 1): expected a list of normal, displacement, each at most once, "
+     "found ['normal', 'normal']"),
     # several problems: the first in file order (not in the models' field order), and a count
     ("errors_in_file_order", "sampling:\n  segments: 9\nshape:\n  radius: 0\n  height: true\n",
      "bad.yaml: sampling.segments (line 2): expected an even integer >= 8, found 9 (and 2 more)"),
@@ -507,8 +514,10 @@ def test_size_error_cites_the_set_that_made_it_too_big():
 
 
 def test_the_shipped_configs_validate():
-    assert [p.name for p in CONFIGS] == ["default.yaml", "gentle-wave.yaml", "paper-figure3.yaml",
-                                         "rough.yaml", "tight-curls.yaml"]
+    assert [p.name for p in CONFIGS] == [
+        "a-line.yaml", "default.yaml", "explore.yaml", "film.yaml", "game-ready.yaml",
+        "gentle-wave.yaml", "paper-figure3.yaml", "rough.yaml", "sleek-straight.yaml",
+        "tight-curls.yaml", "tight-waves.yaml", "wavy-bob.yaml", "windswept.yaml"]
     names = {load_config(path).name for path in CONFIGS}
     assert len(names) == len(CONFIGS)
 
@@ -516,6 +525,27 @@ def test_the_shipped_configs_validate():
 def test_paper_figure3_has_one_wave_three_locks_two_sway_terms():
     d = load_config(ROOT / "configs/paper-figure3.yaml").displacement
     assert (len(d.waves), len(d.locks), len(d.sway)) == (1, 3, 2)  # l, m, n of the paper
+
+
+def test_explore_is_a_review_sized_batch_over_what_shapes_the_look():
+    """configs/explore.yaml: 24-48 valid variants (expand validates each, folds included) over
+    wave frequency and depth, lock count, sway, noise and the back's width, at a quarter of
+    default.yaml's vertices; every look in configs/ but it is a single asset."""
+    from hairgen.batch.variants import expand, varied_keys
+
+    cfg = load_config(ROOT / "configs/explore.yaml")
+    variants = expand(cfg, "explore.yaml")
+    assert 24 <= len(variants) <= 48
+    assert set(varied_keys(cfg)) == {
+        "shape.back.tip_scale", "displacement.waves.0.freq", "displacement.waves.0.amp",
+        "displacement.locks.0.freq", "displacement.sway.0.amp", "displacement.noise.amp"}
+    for key in varied_keys(cfg):
+        assert len({str(v.values[key]) for v in variants}) >= 3, key
+    default = load_config(ROOT / "configs/default.yaml")
+    assert estimate_vertices(cfg) < 0.3 * estimate_vertices(default)
+    assert cfg.preview.head and cfg.shape.cap.depth > cfg.shape.cap.width
+    others = [p for p in CONFIGS if p.name != "explore.yaml"]
+    assert all(load_config(p).variants is None for p in others)
 
 
 def _key_paths(schema: dict, node: dict, prefix: str = "") -> set[str]:
@@ -544,7 +574,8 @@ def _yaml_paths(data, prefix: str = "") -> set[str]:
 def test_every_config_spells_out_every_key(path):
     schema = config_schema()
     every = {p for p in _key_paths(schema, schema) if not p.startswith("variants.")}
-    assert _yaml_paths(yaml.safe_load(path.read_text())) == every
+    written = _yaml_paths(yaml.safe_load(path.read_text()))
+    assert {p for p in written if not p.startswith("variants.")} == every
 
 
 def test_the_built_in_defaults_are_default_yaml():

@@ -306,7 +306,8 @@ def test_usd_holds_every_level_in_its_variant_set(chain, tmp_path, fmt):
     registered USD validator finds no error with each variant selected."""
     cfg, made, _ = chain
     exported = [to_export_frame(m) for m in made.levels]
-    path = write(tmp_path, usd.encode_levels(exported, plastic(cfg.material), NAME, fmt))
+    path = write(tmp_path, usd.encode_levels(exported, [plastic(cfg.material)] * len(exported),
+                                             NAME, fmt))
     assert findings(path)["errors"] == []
     stage = Usd.Stage.Open(str(path))
     prim = stage.GetDefaultPrim()

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from hairgen.bench import cold
+from hairgen.bench.baking import bake_rate
 from hairgen.bench.processes import load_average, machine, preview_worker, timed_process
 from hairgen.bench.scales import growth, scale_rows
 from hairgen.bench.targets import STAGES, THROUGHPUT_BASIS, median, per_second, targets_of
@@ -73,6 +74,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve)
             result, timeline = _marked_build(cfg, out / "in-process", worker)
             manifests.append(result.manifest)
             timelines.append(timeline)
+        bake = bake_rate(cfg, sets, repeat, out, say, worker=worker)
     finally:
         if worker is not None:
             worker.close()
@@ -89,6 +91,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve)
     counts = {"vertices": full["vertices"], "input faces": full["faces"], "faces": final_faces}
     report["stages"] = _stage_table(manifests, counts)
     report["in_process_seconds"] = median([m["seconds"] for m in manifests])
+    report["bake"] = bake
 
     # End-to-end: whole processes, as a user or a build farm runs them.
     # `repeat` unsampled runs time it; one more, sampling the tree's memory, weighs it.

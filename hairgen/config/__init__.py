@@ -10,6 +10,7 @@
                   float64 cannot place at the grid's spacing, is refused up front
     limits.py     the size check: a config too big for the machine is refused up front
     variants.py   a batch variant's config: a base config with key paths set (SPEC §9)
+    dump.py       a built asset's resolved config back as YAML (`hairgen config FOLDER`)
 
 Loading (`load_config` / `parse_config`) is YAML safe-loading with duplicate keys rejected and the
 line of every key kept, then `--set` overrides and `--seed`, then the models, then the size

@@ -31,15 +31,17 @@ def encode(fmt: str, mesh, plastic, name: str, export_cfg) -> dict[str, bytes]:
     return module.encode(mesh, plastic, name)
 
 
-def encode_levels(fmt: str, levels: list, plastic, name: str, export_cfg) -> dict[str, bytes]:
-    """Encode one format of a LOD chain (SPEC §4), levels in the export frame, LOD0 first: OBJ
-    and GLB one file set per level named `<name>_LOD<n>` (Unreal's and Unity's suffix), USD
+def encode_levels(fmt: str, levels: list, plastics: list, name: str, export_cfg
+                  ) -> dict[str, bytes]:
+    """Encode one format of a LOD chain (SPEC §4), levels in the export frame, LOD0 first, and
+    each level's material (`plastics`; they differ only in the level's baked maps, SPEC §10):
+    OBJ and GLB one file set per level named `<name>_LOD<n>` (Unreal's and Unity's suffix), USD
     one file `<name>.<usd_format>` holding every level in its variantSet `LOD`."""
     module = importlib.import_module(f"hairgen.exporters.{FORMATS[fmt]}")
     if fmt == "usd":
-        return module.encode_levels(levels, plastic, name, usd_format=export_cfg.usd_format)
+        return module.encode_levels(levels, plastics, name, usd_format=export_cfg.usd_format)
     files = {}
-    for k, level in enumerate(levels):
+    for k, (level, plastic) in enumerate(zip(levels, plastics, strict=True)):
         files.update(module.encode(level, plastic, f"{name}_LOD{k}"))
     return files
 

@@ -68,7 +68,7 @@ def encode(mesh: Mesh, plastic, name: str, usd_format: str = "usda") -> dict[str
     Pure: temporary files (usdc needs one) are removed before returning. Raises ExportError.
     """
     _check_format(name, usd_format)
-    return _encoded(_layout(mesh, plastic, identifier(name)), name, usd_format)
+    return _encoded(_layout(mesh, plastic, identifier(name)), name, usd_format, [plastic])
 
 
 def _check_format(name: str, usd_format: str) -> None:
@@ -79,34 +79,47 @@ def _check_format(name: str, usd_format: str) -> None:
         raise ExportError(f"USD export: {name!r} is not usable as a file name")
 
 
-def _encoded(layout: list, name: str, usd_format: str) -> dict[str, bytes]:
-    """A `_layout` as the file of `usd_format`."""
+def _encoded(layout: list, name: str, usd_format: str, plastics: list) -> dict[str, bytes]:
+    """A `_layout` as the file of `usd_format`; a usdz package also holds the baked maps the
+    `plastics` reference."""
     if usd_format == "usda":
         return {f"{name}.usda": _usda(layout)}
     crate = _usdc_bytes(layout, name)
     if usd_format == "usdc":
         return {f"{name}.usdc": crate}
-    return {f"{name}.usdz": usdz_package([(f"{name}.usdc", crate)])}
+    # a package holds the files its layer references: the baked maps
+    maps = {t.file: t.data for plastic in plastics
+            for t in (plastic.normal_texture, plastic.displacement_texture) if t is not None}
+    return {f"{name}.usdz": usdz_package([(f"{name}.usdc", crate), *maps.items()])}
 
 
-def encode_levels(levels: list[Mesh], plastic, name: str, usd_format: str = "usda"
+def encode_levels(levels: list[Mesh], plastics: list, name: str, usd_format: str = "usda"
                   ) -> dict[str, bytes]:
     """A LOD chain (SPEC §4) as one USD file: {f"{name}.{usd_format}": bytes}.
 
-    levels, LOD0 first, each as `encode`'s mesh. The root prim `/<id>` holds a variantSet `LOD`
-    with the variants LOD0, LOD1, ..., each defining the Mesh `/<id>/hair` of its level, and
-    selects LOD0; the material `/<id>/mtl/plastic` sits outside it, shared by every level.
+    levels, LOD0 first, each as `encode`'s mesh, and plastics, each level's material. The root
+    prim `/<id>` holds a variantSet `LOD` with the variants LOD0, LOD1, ..., each defining the
+    Mesh `/<id>/hair` of its level, and selects LOD0; the material `/<id>/mtl/plastic` sits
+    outside it, shared by every level -- or, where the levels' materials differ (each its own
+    baked maps, SPEC §10), `/<id>/mtl/plastic_LOD<n>`, each level's Mesh bound to its own.
     """
     _check_format(name, usd_format)
     if not levels:
         raise ExportError("USD export: a LOD chain needs at least one level")
-    return _encoded(_levels_layout(levels, plastic, identifier(name)), name, usd_format)
+    if len(plastics) != len(levels):
+        raise ExportError(f"USD export: {len(levels)} levels but {len(plastics)} materials")
+    return _encoded(_levels_layout(levels, plastics, identifier(name)), name, usd_format,
+                    plastics)
 
 
-def _levels_layout(levels: list[Mesh], plastic, ident: str) -> list:
+def _levels_layout(levels: list[Mesh], plastics: list, ident: str) -> list:
     """`_layout` of a LOD chain: the root prim's variantSet LOD (the order Sdf writes: the
     prim's metadata, its children, then its variant sets, each variant's prims followed by a
     blank line)."""
+    if all(p == plastics[0] for p in plastics):
+        materials = [(MATERIAL_PRIM, plastics[0])] * len(levels)
+    else:
+        materials = [(f"{MATERIAL_PRIM}_LOD{k}", p) for k, p in enumerate(plastics)]
     parts = [_header(ident) + f'''def Xform "{ident}" (
     kind = "component"
     variants = {{
@@ -114,12 +127,12 @@ def _levels_layout(levels: list[Mesh], plastic, ident: str) -> list:
     }}
     prepend variantSets = "{LOD_SET}"
 )
-{{'''.encode("ascii") + _material_text(plastic, ident) + f'''    variantSet "{LOD_SET}" = {{
+{{'''.encode("ascii") + _material_text(dict(materials), ident) + f'''    variantSet "{LOD_SET}" = {{
 '''.encode("ascii")]
     for k, level in enumerate(levels):
         parts.append(f'        "LOD{k}" {{\n'.encode("ascii"))
         parts += _mesh_layout(level, ident, f"/{ident}{{{LOD_SET}=LOD{k}}}{MESH_PRIM}.",
-                              " " * 12)
+                              " " * 12, material=materials[k][0])
         parts.append(b"\n        }\n")
     parts.append(b"    }\n}\n\n")
     return parts
@@ -140,7 +153,7 @@ def _layout(mesh: Mesh, plastic, ident: str) -> list:
 )
 {{
 '''.encode("ascii"), *_mesh_layout(mesh, ident, f"/{ident}/{MESH_PRIM}.", "    "),
-            _material_text(plastic, ident) + b"}\n\n"]
+            _material_text({MATERIAL_PRIM: plastic}, ident) + b"}\n\n"]
 
 
 def _header(ident: str) -> bytes:
@@ -156,9 +169,11 @@ def _header(ident: str) -> bytes:
 '''.encode("ascii")
 
 
-def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str) -> list:
+def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATERIAL_PRIM
+                 ) -> list:
     """The Mesh prim's `_layout` pieces: `pad` its indentation, `at` its attributes' path
-    prefix ("/<ident>/hair." or, in a variant, "/<ident>{LOD=LOD1}hair.")."""
+    prefix ("/<ident>/hair." or, in a variant, "/<ident>{LOD=LOD1}hair."), `material` the
+    Material prim in the material scope it is bound to."""
     # "+ 0" turns -0.0 into 0.0, so the text never shows "-0" and the bytes do not depend on
     # the sign of a zero.
     points = np.ascontiguousarray(mesh.vertices, dtype=np.float32) + np.float32(0)
@@ -178,7 +193,7 @@ def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str) -> list:
     # Extent of the stored float32 points, so it equals what any reader recomputes.
     extent = np.stack([points.min(0), points.max(0)])
 
-    material_path = f"/{ident}/{MATERIAL_SCOPE}/{MATERIAL_PRIM}"
+    material_path = f"/{ident}/{MATERIAL_SCOPE}/{material}"
     p, q, r = pad, pad + "    ", pad + "        "
     # Points stay welded (SPEC §6); normals are smooth per vertex. A shell is seen from inside
     # too (doubleSided); faces are CCW seen from outside, i.e. rightHanded.
@@ -222,19 +237,28 @@ def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str) -> list:
     return parts
 
 
-def _material_text(plastic, ident: str) -> bytes:
-    """The material scope `/<ident>/mtl` with the plastic's UsdPreviewSurface, a child of the
-    root prim (preceded by a blank line)."""
-    material_path = f"/{ident}/{MATERIAL_SCOPE}/{MATERIAL_PRIM}"
-    # The one plastic -> metallic-roughness mapping (hairgen.material); no texture, so no
-    # UsdPrimvarReader for st.
-    color = _floats(np.array([plastic.color], np.float32)).decode("ascii")
-    roughness = _floats(np.array([[plastic.pbr_roughness]], np.float32)).decode("ascii")
-    ior = _floats(np.array([[plastic.ior]], np.float32)).decode("ascii")
+def _material_text(materials: dict, ident: str) -> bytes:
+    """The material scope `/<ident>/mtl` holding each {prim name: plastic} of `materials` as a
+    Material with the plastic's UsdPreviewSurface, a child of the root prim (preceded by a
+    blank line)."""
+    body = "\n".join(_material(plastic, f"/{ident}/{MATERIAL_SCOPE}/{prim}", prim)
+                     for prim, plastic in materials.items())
     return f'''
     def Scope "{MATERIAL_SCOPE}"
     {{
-        def Material "{MATERIAL_PRIM}"
+{body}\
+    }}
+'''.encode("ascii")
+
+
+def _material(plastic, material_path: str, prim: str) -> str:
+    """One Material prim of the material scope, as USDA text."""
+    # The one plastic -> metallic-roughness mapping (hairgen.material); a UsdPrimvarReader for
+    # st only where baked maps are read.
+    color = _floats(np.array([plastic.color], np.float32)).decode("ascii")
+    roughness = _floats(np.array([[plastic.pbr_roughness]], np.float32)).decode("ascii")
+    ior = _floats(np.array([[plastic.ior]], np.float32)).decode("ascii")
+    return f'''        def Material "{prim}"
         {{
             token outputs:surface.connect = <{material_path}/surface.outputs:surface>
 
@@ -244,13 +268,74 @@ def _material_text(plastic, ident: str) -> bytes:
                 color3f inputs:diffuseColor = {color}
                 float inputs:ior = {ior}
                 float inputs:metallic = 0
+{_normal_input(plastic, material_path)}\
                 float inputs:roughness = {roughness}
                 int inputs:useSpecularWorkflow = 0
                 token outputs:surface
             }}
+{_map_shaders(plastic, material_path)}\
         }}
-    }}
-'''.encode("ascii")
+'''
+
+
+# the baked maps' shaders in the material (SPEC §10), beside `surface`
+ST_READER, NORMAL_MAP, DISPLACEMENT_MAP = "st_reader", "normal_map", "displacement_map"
+_SHADER = '''
+            def Shader "{prim}"
+            {{
+                uniform token info:id = "UsdUVTexture"
+                float4 inputs:bias = {bias}
+                asset inputs:file = @{file}@
+                float4 inputs:scale = {scale}
+                token inputs:sourceColorSpace = "raw"
+                float2 inputs:st.connect = <{material}/{reader}.outputs:result>
+                token inputs:wrapS = "clamp"
+                token inputs:wrapT = "clamp"
+                float3 outputs:rgb
+            }}
+'''
+_READER = '''
+            def Shader "{reader}"
+            {{
+                uniform token info:id = "UsdPrimvarReader_float2"
+                string inputs:varname = "st"
+                float2 outputs:result
+            }}
+'''
+
+
+def _normal_input(plastic, material_path: str) -> str:
+    """UsdPreviewSurface's `normal`, connected to the normal map's texture: a line, or none."""
+    if plastic.normal_texture is None:
+        return ""
+    return (f"                normal3f inputs:normal.connect = "
+            f"<{material_path}/{NORMAL_MAP}.outputs:rgb>\n")
+
+
+def _map_shaders(plastic, material_path: str) -> str:
+    """The shaders that read the baked maps through `primvars:st` (SPEC §10), as USDA text.
+
+    normal_map: a UsdUVTexture of the tangent-space normal map, raw (not sRGB), scaled and
+    biased from [0, 1] to [−1, 1] as UsdPreviewSurface's `normal` expects (green flipped back
+    for a DirectX-convention file), feeding `surface`'s normal. displacement_map: a UsdUVTexture
+    of the vector displacement map (x, y, z in metres, object space), raw, its outputs:rgb for
+    a renderer's vector displacement: UsdPreviewSurface's own `displacement` is a scalar
+    along the normal, so nothing in the preview material consumes it.
+    """
+    textures = [(prim, t) for prim, t in ((NORMAL_MAP, plastic.normal_texture),
+                                          (DISPLACEMENT_MAP, plastic.displacement_texture))
+                if t is not None]
+    if not textures:
+        return ""
+    text = _READER.format(reader=ST_READER)
+    for prim, texture in textures:
+        scale, bias = "(1, 1, 1, 1)", "(0, 0, 0, 0)"
+        if prim == NORMAL_MAP:
+            green = -2 if texture.green_down else 2
+            scale, bias = f"(2, {green}, 2, 1)", f"(-1, {-green // 2}, -1, 0)"
+        text += _SHADER.format(prim=prim, bias=bias, file=texture.file, scale=scale,
+                               material=material_path, reader=ST_READER)
+    return text
 
 
 def _usda(layout: list) -> bytes:

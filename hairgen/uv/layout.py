@@ -99,7 +99,11 @@ class FlowLayout:
             u_lo, u_hi, s_lo, s_hi = self.second_box
             U2 = (uv[:, 0] - self.dx - self.x0) / (k * width)
             s2 = 1.0 - (uv[:, 1] - self.dy - self.y0) / (k * length)
-            second = (U2 >= u_lo) & (U2 <= u_hi) & (s2 >= s_lo) & (s2 <= s_hi)
+            # the charts lie padding texels apart: a hair's breadth past the box's edge (its
+            # corners, rounded to a file's float32) is still the second chart's
+            eps = 1e-6
+            second = ((U2 >= u_lo - eps) & (U2 <= u_hi + eps) & (s2 >= s_lo - eps)
+                      & (s2 <= s_hi + eps))
         x = np.where(second, uv[:, 0] - self.dx, uv[:, 0])
         y = np.where(second, uv[:, 1] - self.dy, uv[:, 1])
         return (x - self.x0) / (k * width), 1.0 - (y - self.y0) / (k * length), second
@@ -116,10 +120,30 @@ class FlowLayout:
         u_lo, u_hi, s_lo, s_hi = self.second_box
         a, b = self.cuts
         return {**out, "kind": "packed", "side": self.side, "second_chart": {
-            "U": [a, 1.0 if b > 1.0 else b],
+            "U": [a, 1.0 if b > 1.0 else b], "greedy": list(self.greedy),
             "u_min": x0 + k * width * u_lo + self.dx, "u_max": x0 + k * width * u_hi + self.dx,
             "root_v": y0 + k * length * (1.0 - s_lo) + self.dy,
             "rim_v": y0 + k * length * (1.0 - s_hi) + self.dy, "offset": [self.dx, self.dy]}}
+
+    @classmethod
+    def of_report(cls, report: dict, shape) -> "FlowLayout":
+        """The layout whose `report()` is `report` (the manifest's uv.layout), for a stage that
+        places or locates texels after the uv stage (the baker)."""
+        width, length = flow_extent(shape)
+        x0, y0 = report["u_min"], report["tip_v"]
+        k = (report["u_max"] - x0) / width
+        if report.get("kind") != "packed":
+            return cls("l-shape", k, x0, y0, width, length)
+        second, side = report["second_chart"], report["side"]
+        dx, dy = second["offset"]
+        a, b = second["U"]
+        box = ((second["u_min"] - dx - x0) / (k * width),
+               (second["u_max"] - dx - x0) / (k * width),
+               1.0 - (second["root_v"] - dy - y0) / (k * length),
+               1.0 - (second["rim_v"] - dy - y0) / (k * length))
+        return cls("packed", k, x0, y0, width, length, side=side,
+                   cuts=(a, np.inf if side == "right" else b), greedy=tuple(second["greedy"]),
+                   dx=dx, dy=dy, second_box=box)
 
 
 def flow_layout(shape, resolution: int, padding: int, U_range=(0.0, 1.0), s_range=(0.0, 1.0)

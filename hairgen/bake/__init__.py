@@ -1,0 +1,150 @@
+"""Baked maps (SPEC §10): a level's tangent-space normal map and vector displacement map,
+computed from the exact displaced surface on the flow chart, not by ray casting.
+
+`maps` is the stage, one call per level. Beside it:
+
+    surface.py  the full-resolution displaced, welded surface at any (part, u, v): points and
+                normals (a compiled kernel)
+    chart.py    texels of the flow chart back to (part, u, v)
+    raster.py   the level's triangles rasterised in UV, interpolated, and the fill past the chart
+    tangent.py  the normal map's texels in the level's interpolated tangent frame
+    images.py   16-bit PNG and OpenEXR
+
+At each texel of the level's chart:
+
+- normal: the surface's normal n* in the level's interpolated tangent frame, the one a glTF
+  reader builds from this module's GLB (`exporters.gltf.tangent_frames`: TANGENT along the
+  strands, B = cross(N, T)·w per vertex), 16 bits, green up (OpenGL, glTF's convention) or
+  down (`normal_convention: directx`); `tangent.py` says how, and what the report's angles are.
+- displacement: X* − P̄, the surface's point minus the level's flat (linearly interpolated)
+  point, float32 x, y, z in metres, export frame (SPEC §6).
+
+Texels outside the level's chart take their nearest inside texel's value (`raster.fill_outside`),
+so that mipmaps of the chart's edge do not mix in the background. The surface's values at a
+texel are the same for every level (they depend on the chart only): `Texels` keeps those
+computed for one level for the next.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hairgen.bake.chart import texel_chart
+from hairgen.bake.images import exr_rgb, png16
+from hairgen.bake.raster import fill_outside, interpolate, rasterise
+from hairgen.bake.surface import Surface
+from hairgen.bake.tangent import empty_texel, normal_texels
+from hairgen.errors import BuildError
+from hairgen.mesh import Mesh
+
+__all__ = ["FILE_TYPES", "Maps", "Surface", "Texels", "file_name", "maps"]
+
+# map name -> file extension (SPEC §10: `<name>[_LOD<n>]_<map>.<ext>`)
+FILE_TYPES = {"normal": "png", "displacement": "exr"}
+
+
+def file_name(asset: str, map_name: str, level: int | None = None) -> str:
+    """`<name>[_LOD<n>]_<map>.<ext>` (SPEC §10); level None: an asset without an LOD chain."""
+    lod = "" if level is None else f"_LOD{level}"
+    return f"{asset}{lod}_{map_name}.{FILE_TYPES[map_name]}"
+
+
+class Texels:
+    """The surface at the texel centres of the flow chart at one resolution, export frame,
+    computed where first asked for and kept (the levels of an asset share them).
+
+    surface: `Surface`; layout: `uv.FlowLayout` (the uv stage's, `FlowLayout.of_report`);
+    shape: `config.Shape`."""
+
+    def __init__(self, surface: Surface, layout, shape, resolution: int):
+        self.resolution = n = int(resolution)
+        self._surface, self._shape, self._layout = surface, shape, layout
+        self._done = np.zeros(n * n, bool)
+        self._points = np.empty((n * n, 3))
+        self._normals = np.empty((n * n, 3))
+
+    def at(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(points (m, 3) metres, unit normals (m, 3)) of the surface at the texels of flat
+        index (m,) (row · n + column), export frame."""
+        todo = index[~self._done[index]]
+        if len(todo):
+            part, key, v, azimuths = texel_chart(self._layout, self._shape, self.resolution,
+                                                 todo)
+            cap = part == 0
+            # columns of the table: the cap's wrapped azimuths, then the back's own
+            table = np.concatenate([np.mod(azimuths, 1.0), azimuths])
+            col = key + np.where(cap, 0, len(azimuths))
+            p, normal = self._surface.at_columns(part, col, v, table)
+            self._points[todo] = _export(p)
+            self._normals[todo] = _export(normal)
+            self._done[todo] = True
+        return self._points[index], self._normals[index]
+
+
+def _export(a: np.ndarray) -> np.ndarray:
+    """Design frame -> export frame, (x, y, z) -> (x, z, −y) (SPEC §6, `mesh.to_export_frame`)."""
+    return np.stack([a[:, 0], a[:, 2], -a[:, 1]], axis=1)
+
+
+@dataclass(frozen=True)
+class Maps:
+    """A level's baked maps: files {map name: bytes} (the normal map in the configured
+    convention), gltf_normal the normal map in glTF's (OpenGL: the same bytes but for
+    `directx`; None without a normal map), and the report."""
+
+    files: dict[str, bytes] = field(repr=False)
+    gltf_normal: bytes | None = field(repr=False)
+    report: dict
+
+
+def maps(level: Mesh, texels: Texels, cfg) -> Maps:
+    """Bake `cfg.maps` (`config.Bake`) of one level: `level` in the export frame with the flow
+    chart's uv and its tangents (the mesh its GLB is written from), `texels` the surface on
+    that chart at cfg.resolution."""
+    from hairgen.exporters.gltf import tangent_frames
+
+    if level.uv is None or level.tangents is None:
+        raise BuildError("bake: the level has no flow UVs and tangents to bake on (SPEC §10)")
+    start = time.perf_counter()
+    n = texels.resolution
+    frames = tangent_frames(level)
+    corners = frames["corners"]
+    face, weights = rasterise(frames["uv"], corners, n)
+    inside = face.ravel() >= 0
+    index = np.flatnonzero(inside)
+    face, weights = face.ravel()[index], weights.reshape(-1, 3)[index]
+    target, normal_star = texels.at(index)
+    report = {"resolution": n, "texels": int(len(index))}
+    files, gltf_normal = {}, None
+    if "normal" in cfg.maps:
+        encoded, angles = normal_texels(frames, face, weights, normal_star)
+        image = np.empty((n * n, 3), np.uint16)
+        image[:] = empty_texel()
+        image[index] = encoded
+        image = fill_outside(image.reshape(n, n, 3), inside.reshape(n, n))
+        gltf_normal = png16(image)
+        if cfg.normal_convention == "directx":
+            image[:, :, 1] = 65535 - image[:, :, 1]
+            files["normal"] = png16(image)
+        else:
+            files["normal"] = gltf_normal
+        report["normal"] = {"convention": cfg.normal_convention,
+                            "max_angle_deg": float(angles[:, 0].max()),
+                            "mean_angle_deg": float(angles[:, 0].mean()),
+                            "per_fragment_max_angle_deg": float(angles[:, 1].max()),
+                            "per_fragment_mean_angle_deg": float(angles[:, 1].mean())}
+    if "displacement" in cfg.maps:
+        flat = interpolate(frames["points"], corners, face, weights)
+        offset = target - flat
+        image = np.zeros((n * n, 3), np.float32)
+        image[index] = offset
+        image = fill_outside(image.reshape(n, n, 3), inside.reshape(n, n))
+        files["displacement"] = exr_rgb(image)
+        length = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+        report["displacement"] = {"max_m": float(length.max()),
+                                  "rms_m": float(np.sqrt(np.mean(length**2)))}
+    report["seconds"] = round(time.perf_counter() - start, 4)
+    return Maps(files=files, gltf_normal=gltf_normal, report=report)
