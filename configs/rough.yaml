@@ -86,6 +86,7 @@ preview:                  # SPEC §7
   width: 1024
   height: 1024
   view: three-quarter-back   # three-quarter-back | back | side | front
+  head: true              # a mannequin head inside the shell (the preview only)
 
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000
