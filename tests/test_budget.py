@@ -100,6 +100,16 @@ def test_the_largest_value_named_builds_and_one_percent_more_is_refused(key, val
     assert refusal([f"{key}={low * 1.01}"]).startswith(f"--set: {_dotted(key)}: expected")
 
 
+def test_a_vertex_beside_the_crown_that_the_transfer_puts_on_the_pole_is_moved_off_it(tmp_path):
+    """The mutation run's one exit 1 (gentle-wave.yaml, sampling.back_rings 1): decimation
+    inserted the pole beside its cluster's vertex, 0.12 mm away, whose closest point on the full
+    mesh was the pole itself (v = 0); the flow chart then had two crowns. Now it builds, the
+    pole one vertex (the uv stage checks it)."""
+    config = wild.mutated(ROOT / "configs" / "gentle-wave.yaml", ("sampling", "back_rings"), 1)
+    answer = wild.run_build(config, tmp_path)
+    assert answer.code == 0, answer.stderr
+
+
 def _dotted(key: str) -> str:
     return re.sub(r"\.(\d+)\.", r"[\1].", key)
 

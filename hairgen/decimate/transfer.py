@@ -47,6 +47,20 @@ def surface_parameters(full: Full, proj: Projection):
     return part, u, v
 
 
+def _off_the_pole(points: np.ndarray, part, v, pole: int, shape) -> None:
+    """Give every cap vertex but `pole` that the transfer put at v = 0 (a decimated vertex
+    beside the crown whose closest point is the pole itself) the v of its direction from the
+    cap's centre instead, (2/π)·atan2(√((x/A)² + (y/B)²), z/C): the pole is one vertex (SPEC §3)."""
+    stray = (part == CAP) & (v <= 0.0)
+    stray[pole] = False
+    if not stray.any():
+        return
+    a, b, c = (f * shape.radius for f in (shape.cap.width, shape.cap.depth, shape.cap.height))
+    x, y, z = points[stray].T
+    polar = np.arctan2(np.hypot(x / a, y / b), z / c)
+    v[stray] = np.maximum(polar / (0.5 * np.pi), np.finfo(float).tiny)
+
+
 def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, shape):
     """The transferred (part, u, v) (V,) of the decimated mesh with what folds in the flow
     chart's plane (SPEC §5) unfolded, and the counts of `chart._repair` (max_move_m: the largest
@@ -88,6 +102,8 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     out, report = _repair(chart, bad)
     report["max_move_m"] = report.pop("max_move")
     if out is chart.xy:
+        if pole >= 0:
+            _off_the_pole(points, part, v, pole, shape)
         return part, u, v, report
     U, s = plane.coordinates(out)
     on_cap = part == CAP
@@ -99,4 +115,6 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     s[still] = s0[still]
     new_part, u, new_v = flow_parameters(U, s, shape, near=(part, u, v))
     part, v = np.where(still, part, new_part), np.where(still, v, new_v)
+    if pole >= 0:
+        _off_the_pole(points, part, v, pole, shape)  # or one the repair moved onto the crown
     return part, u, v, report
