@@ -7,7 +7,9 @@
     messages.py   the one-line messages, "did you mean"
     folds.py      the fold check: a shape the displacement would fold is refused up front
     budget.py     the displacement budget: a displacement that would fold the shell, or that
-                  float64 cannot place at the grid's spacing, is refused up front
+                  float64 cannot place at the grid's spacing, is refused up front, naming the
+                  key to change and the largest value that builds
+    reach.py      the budget's limits: how far each term can move a point, where the shell folds
     limits.py     the size check: a config too big for the machine is refused up front
     variants.py   a batch variant's config: a base config with key paths set (SPEC §9)
     dump.py       a built asset's resolved config back as YAML (`hairgen config FOLDER`)

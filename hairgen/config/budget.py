@@ -3,20 +3,13 @@ displacement can move a point, and the limits the shell's geometry, the weld and
 them. A config outside the budget is refused up front, in the config's words: the key that
 contributes most, its value and the largest value that builds (found by bisection over the whole
 budget, so that the value printed builds). The derivation is the README's ("The displacement
-budget"); the checks, in the order they are made:
+budget"). This module runs the checks and names the key; in the order they are made:
 
-- the grid (`_grid`): every undisplaced grid edge at least 10 nm and 1e-9 of the shell's size,
-  so that float64 keeps the vertices apart (named in the shape's words);
-- size (`_size`): the bound |D| <= |α|·(|dPdv|max [flow] + Σ|b_i| + Σ|d_j| + Σ|f_k|·|dPdu|max
-  + noise) within half the undisplaced shell's bounding-box diagonal;
-- the stretch (`_bends`): the reach along N over the sharpest bend (`folds`), the flow's and the
-  sway's overtaking and the sway's rings turning over add up to less than 1 (named in the
-  shape's words where the shape is the unusual side, `_shape_is_unusual`);
-- the crown (`_crown`): a negative α with the flow term pulls no ring across the pole;
-- the weld's band (`_weld_band`): the rim's mismatch with the back's top squeezes no band past
-  folding;
-- the front corners (`_front_corners`): beside the open front, where the weld's blend tapers
-  off, the sway's twist and mismatch and the flow's mismatch fold no face;
+- the grid (`_grid`, here): every undisplaced grid edge at least 10 nm and 1e-9 of the shell's
+  size, so that float64 keeps the vertices apart (named in the shape's words);
+- the limits of `config.reach` (`CHECKS`: size, the stretch, the crown, the weld's band, the
+  front corners), the stretch named in the shape's words where the shape is the unusual side
+  (`_shape_is_unusual`);
 
 then the shape folds of `folds` with what the flow and the sway take of the stretch.
 """
@@ -25,324 +18,14 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
-from typing import Callable
 
 from hairgen.config import folds
 from hairgen.config.messages import issue_text, lookup
-from hairgen.config.models import Config, Displacement
+from hairgen.config.models import Config
+from hairgen.config.reach import (Check, Shell, Terms, _bends, _front_corners, _size,
+                                  fold_shares, problems, ring_turn, sway_ellipse, twist, within)
 from hairgen.config.schema import KeyPath, number_words
 from hairgen.errors import ConfigError
-
-# The largest of each check's first-order fold measures that still builds: a margin for the
-# terms the first-order bounds leave out (each mechanism is measured alone).
-MARGIN = 0.9
-# max over t in [0, 1] of t·(1 − 3t² + 2t³): the weld's C¹ ease times the distance it spans
-EASE_TIMES_T = 0.25882
-# The weld's taper of the blend beside the open front is a quarter of seam.blend wide in u, so
-# its slope reaches 1.5/(blend/4); times EASE_TIMES_T·blend of the twist's travel, 6·0.2588.
-FRONT_TAPER = 6.0 * EASE_TIMES_T
-# float64 at the grid: the smallest undisplaced grid edge, in metres and relative to the shell
-MIN_EDGE_M = 1e-8
-MIN_EDGE_FRACTION = 1e-9
-
-
-@dataclass(frozen=True)
-class Shell:
-    """The undisplaced shell's numbers (SPEC §1), metres: A, B, C the cap's semi-axes, H the
-    back's length, t its tip_scale."""
-
-    R: float
-    A: float
-    B: float
-    C: float
-    H: float
-    t: float
-
-    @staticmethod
-    def of(cfg: Config) -> Shell:
-        s = cfg.shape
-        return Shell(s.radius, s.cap.width * s.radius, s.cap.depth * s.radius,
-                     s.cap.height * s.radius, s.height, s.back.tip_scale)
-
-    @property
-    def wide(self) -> float:
-        return max(self.A, self.B)
-
-    @property
-    def du_max(self) -> float:
-        """max |dPdu|: 2π·max(A, B) on the cap's rim, times r(v) <= max(1, t) on the back."""
-        return 2.0 * math.pi * self.wide * max(1.0, self.t)
-
-    @property
-    def dv_max(self) -> float:
-        """max |dPdv|: (π/2)·√(ρ²cos² + C²sin²) <= (π/2)·max(A, B, C) on the cap;
-        √(H² + (ρ·r′)²) with |r′| <= 1.5·|t − 1| on the back."""
-        return max(0.5 * math.pi * max(self.A, self.B, self.C),
-                   math.hypot(self.H, 1.5 * abs(self.t - 1.0) * self.wide))
-
-    @property
-    def half_size(self) -> float:
-        """Half the diagonal of the undisplaced shell's bounding box."""
-        m = max(1.0, self.t)
-        return 0.5 * math.sqrt((2 * self.A * m) ** 2 + (self.B * (1 + m)) ** 2
-                               + (self.C + self.H) ** 2)
-
-
-def noise_bound(noise) -> float:
-    """|noise_1/f| <= |amp|·Σ_o 2^−o = |amp|·(2 − 2^(1−octaves)): noise() is proven to lie in
-    [0, 1] (hairgen.noise), so each of its three forms in [−1, 1]."""
-    return abs(noise.amp) * (2.0 - 2.0 ** (1 - noise.octaves))
-
-
-def _times(a: float, b: float) -> float:
-    """a·b for a, b >= 0 that is 0 where either is (never inf·0 = nan)."""
-    return 0.0 if a == 0.0 or b == 0.0 else a * b
-
-
-@dataclass(frozen=True)
-class Terms:
-    """Each term's bound on the displacement: {key path: metres}, the key being the config
-    value that sets the term (the flow term's is displacement.alpha's coefficient, under
-    ("displacement", "flow"))."""
-
-    along_n: dict[KeyPath, float]
-    flow: float
-    sway: dict[KeyPath, float]
-
-    @staticmethod
-    def of(d: Displacement, shell: Shell) -> Terms:
-        a = abs(d.alpha)
-        along_n = {("displacement", "waves", i, "amp"): _times(a, abs(t.amp))
-                   for i, t in enumerate(d.waves)}
-        along_n.update({("displacement", "locks", j, "amp"): _times(a, abs(t.amp))
-                        for j, t in enumerate(d.locks)})
-        along_n[("displacement", "noise", "amp")] = _times(a, noise_bound(d.noise))
-        sway = {("displacement", "sway", k, "amp"): _times(_times(a, abs(t.amp)), shell.du_max)
-                for k, t in enumerate(d.sway)}
-        return Terms(along_n, _times(a, shell.dv_max) if d.flow else 0.0, sway)
-
-    @property
-    def reach(self) -> float:
-        """The reach along N, metres."""
-        return sum(self.along_n.values())
-
-    @property
-    def total(self) -> float:
-        return self.reach + self.flow + sum(self.sway.values())
-
-
-def twist(d: Displacement) -> tuple[float, float]:
-    """(swing, rate): the sway's shift around the rings |τ| <= |α|·Σ|f_k|·min(1, 2π|e_k|) (a
-    sine that starts at v = 0 is at most 2π|e|·v) and its rate along the strands
-    |τ′| <= 2π·|α|·Σ|f_k·e_k|, in turns (u) and turns per unit of v."""
-    a = abs(d.alpha)
-    swing = sum(_times(a, _times(abs(t.amp), min(1.0, 2 * math.pi * abs(t.freq))))
-                for t in d.sway)
-    rate = sum(_times(a, _times(abs(t.amp), 2 * math.pi * abs(t.freq))) for t in d.sway)
-    return swing, rate
-
-
-# --- the checks: each (cfg, shell, terms) -> why it folds, or None ---------------------------
-
-Check = Callable[[Config, Shell, Terms], "str | None"]
-
-
-def _size(cfg: Config, shell: Shell, terms: Terms) -> str | None:
-    if terms.total <= shell.half_size:
-        return None
-    return (f"the displacement's bound |α|·(|dPdv| + Σ|amp| of waves and locks + Σ|sway amp|·"
-            f"|dPdu| + noise) = {_mm(terms.total)} must stay within half the shell's size, "
-            f"{_mm(shell.half_size)}, or parts of the shell pass through each other")
-
-
-def sway_ellipse(d: Displacement, shell: Shell) -> float:
-    """The sway's overtaking around an elliptic rim (`folds`): |τ|·π(1 − q²)/q, q = min(A, B)/
-    max(A, B), which the shift τ turns into a relative stretch of the rings."""
-    q = min(shell.A, shell.B) / shell.wide
-    return _times(twist(d)[0], math.pi * (1.0 - q * q) / q)
-
-
-def ring_turn(d: Displacement) -> float:
-    """The sway's unevenly widened rings (`_bends`): 2·|τ′|·min(½, h(2π·|τ|)), h(x) = x/(1+x²)."""
-    swing, rate = twist(d)
-    x = 2.0 * math.pi * swing
-    return 2.0 * _times(rate, min(0.5, x / (1.0 + x * x)))
-
-
-def flow_stretch(d: Displacement, shell: Shell) -> float:
-    """The flow term's overtaking along the strands, α·(ln|dPdv|)′ where it is negative: on
-    the cap, where the meridian of radius ρ at the rim slows toward the rim (ρ > C) for α > 0
-    and speeds up (ρ < C) for α < 0, at most (π/2)(1 − q²)/(2q), q = C/max(A, B) or
-    min(A, B)/C (`folds`); on the back |ρ·r″|/H <= 6·|t − 1|·max(A, B)/H, of either sign."""
-    if not d.flow or d.alpha == 0.0:
-        return 0.0
-    q = (shell.C / shell.wide if d.alpha > 0.0 else min(shell.A, shell.B) / shell.C)
-    cap = 0.5 * math.pi * (1.0 - q * q) / (2.0 * q) if q < 1.0 else 0.0
-    back = 6.0 * abs(shell.t - 1.0) * shell.wide / shell.H
-    return _times(abs(d.alpha), max(cap, back))
-
-
-def fold_shares(cfg: Config) -> tuple[float, float]:
-    """(shared, sway_room) for `folds._fold`: what the flow and the sway take of the stretch
-    the reach along N bends, and what the rest leaves to the sway's overtaking on the rim's
-    ellipse."""
-    shell, d = Shell.of(cfg), cfg.displacement
-    bend, _ = folds.sharpest_bend(cfg.shape)
-    others = flow_stretch(d, shell) + ring_turn(d)
-    reach = Terms.of(d, shell).reach / bend
-    return others + sway_ellipse(d, shell), 1.0 - others - reach
-
-
-def _bends(cfg: Config, shell: Shell, terms: Terms) -> str | None:
-    """The shell's first-order stretch (SPEC §3: no fold): where a term shrinks the shell's
-    tangent plane by a fraction, the terms that can meet add their fractions, which must stay
-    below 1 -- the reach along N over the sharpest bend, the flow's and the sway's overtaking,
-    the sway's rings turning over. (Each is checked at its worst place and phase.)"""
-    bend, words = folds.sharpest_bend(cfg.shape)
-    d = cfg.displacement
-    parts = {"the reach along N over the sharpest bend": terms.reach / bend,
-             "the flow's overtaking": flow_stretch(d, shell),
-             "the sway's overtaking on an elliptic rim": sway_ellipse(d, shell),
-             "the sway's rings turning over": ring_turn(d)}
-    total = sum(parts.values())
-    if total < 1.0:
-        return None
-    along_n = parts.pop("the reach along N over the sharpest bend")
-    shared = sum(parts.values())
-    if along_n == 0.0:
-        return (f"the flow and the sway stretch the shell by {shared:.3g} of itself "
-                f"({_parts(parts)}), which must stay below 1, or the shell folds")
-    others = (f"; with the {shared:.2g} the flow and the sway take ({_parts(parts)}) the sum"
-              if shared > 1e-6 else ", which")
-    return (f"the displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = "
-            f"{_mm(terms.reach)}, is {along_n:.3g} times {words} ({_mm(bend)}){others} must "
-            f"stay below 1, or the shell folds")
-
-
-def _parts(parts: dict[str, float]) -> str:
-    """'name 0.1 + name 0.2' of the parts that count (none below 1e-6: rounding)."""
-    named = [f"{k} {v:.2g}" for k, v in parts.items() if v > 1e-6]
-    return " + ".join(named) or "none"
-
-
-def crown_limit(cfg: Config) -> float:
-    """The most negative α the crown takes with the flow term: it pulls a ring at v toward the
-    pole by |α|·(1 − w(v)) of the meridian's speed, w the weld's ease toward the pole, which is
-    regular while |α| < 2·blend/3 (|w′| <= 1.5/blend) and keeps the first ring, at v = 1/cap_rings,
-    off the axis while |α| < (2/π)·tan(π/(2·cap_rings))."""
-    v1 = 1.0 / cfg.sampling.cap_rings
-    return max(2.0 * cfg.seam.blend / 3.0, (2.0 / math.pi) * math.tan(0.5 * math.pi * v1))
-
-
-def _crown(cfg: Config, shell: Shell, terms: Terms) -> str | None:
-    """A negative α pulls the crown's rings toward the pole (`crown_limit`), while the reach
-    along N may already shrink them by up to reach/bend: the two fractions add."""
-    d = cfg.displacement
-    if not d.flow or d.alpha >= 0.0:
-        return None
-    limit = crown_limit(cfg)
-    bend, _ = folds.sharpest_bend(cfg.shape)
-    pulled = -d.alpha / limit
-    if pulled + terms.reach / bend < MARGIN:
-        return None
-    return (f"a negative α pulls the rings around the crown toward the pole by |α| of the "
-            f"meridian, and they cross it beyond max(2·seam.blend/3, (2/π)·tan(π/(2·"
-            f"cap_rings))) = {limit:.3g}: |α| is {pulled:.3g} of that, and with the "
-            f"{terms.reach / bend:.2g} the reach along N takes it must stay below {MARGIN:g}")
-
-
-def _weld_band(cfg: Config, shell: Shell, terms: Terms) -> str | None:
-    """The cap's rim moves by α·(π/2)·C along −z and the back's top by α·H: the weld closes the
-    difference G, half on each side, within its band (seam.blend of v, or one grid row): where
-    G squeezes the band, the ease's slope 1.5/band times G/2 must stay below 1."""
-    d = cfg.displacement
-    gap = _times(abs(d.alpha), abs(0.5 * math.pi * shell.C - shell.H))
-    if not d.flow or gap == 0.0 or d.alpha * (0.5 * math.pi * shell.C - shell.H) < 0.0:
-        return None  # no gap, or the rim hangs above the back's top: both bands stretch
-    blend, s = cfg.seam.blend, cfg.sampling
-    bands = {"the cap": max(blend, 1.0 / s.cap_rings) * 0.5 * math.pi * shell.C,
-             "the back": max(blend, 1.0 / s.back_rings) * shell.H}
-    side, band = min(bands.items(), key=lambda kv: kv[1])
-    if 1.5 * 0.5 * gap < MARGIN * band:
-        return None
-    return (f"the flow term moves the cap's rim |α|·|π/2·height·R − H| = {_mm(gap)} lower "
-            f"than the back's top, and the weld squeezes half of that into the blend band of "
-            f"{side}, max(seam.blend, 1/rings) of its length = {_mm(band)}, which folds it "
-            f"beyond 2/3 of the band")
-
-
-def rim_swing(d: Displacement) -> float:
-    """The sway's shift at the cap's rim, |α·Σ f_k·sin(2π·e_k)| turns: the back's top has none
-    (sin 0), so the weld closes this mismatch around the rim (0 for whole sway freqs)."""
-    # sin of the fractional part: exactly 0 for a whole freq (sin(2π·k) rounds to 1e-16)
-    return abs(d.alpha * sum(t.amp * math.sin(2.0 * math.pi * (t.freq - round(t.freq)))
-                             for t in d.sway)) if d.alpha != 0.0 else 0.0
-
-
-# Where the flow's mismatch at the rim, faded in around the rim, meets the sway's shear down
-# the meridian, beside the open front, the shell folds from about this much of the cross
-# measure of `_front_corners` (measured on fine grids: 1.6 to 1.9 over blends 0 to 0.15 and
-# backs 0.3 to 2 m long), and the stretch around the rim weighs about a fifth as much there.
-CROSS_FOLDS = 1.5
-CROSS_STRETCH = 0.2
-
-
-def _front_corners(cfg: Config, shell: Shell, terms: Terms) -> str | None:
-    """Beside the open front, at the ends of the joint (u = 0 and ½), the weld's blend band
-    tapers off in u over a quarter of seam.blend of a turn (or one grid step where that is
-    wider: `width`), and there the rim's corrections fade in around the rim:
-
-    - around the rim, the taper turns the sway's change across the band into a shift that
-      varies around the rim, FRONT_TAPER·|τ′| (or 12·|τ|/blend), and the rim's half of the
-      sway's mismatch |α·Σ f_k·sin(2π·e_k)| (the back's top has none) fades in,
-      1.5·(mismatch/2)/width (1 for a grid step); with the sway's overtaking on an elliptic
-      rim, this stretch must stay below MARGIN;
-    - down the meridian, half the flow's mismatch of the rim and the back's top, G =
-      |α|·|π/2·C − H|, fades in around the rim too, and the sway's shear down the meridian
-      tilts it into a fold: the cross measure |τ′|·(G/2)/(width·(π/2)·C), over CROSS_FOLDS,
-      plus CROSS_STRETCH times the stretch around the rim, must stay below MARGIN."""
-    d, blend = cfg.displacement, cfg.seam.blend
-    swing, rate = twist(d)
-    mismatch = rim_swing(d)
-    if not math.isfinite(rate + mismatch):
-        return "the sway's twist is not a finite number"
-    step = 1.0 / cfg.sampling.segments
-    width, slope = (blend / 4.0, 1.5) if blend / 4.0 >= step else (step, 1.0)
-    taper = min(FRONT_TAPER * rate, 12.0 * swing / blend) if blend > 0.0 else 0.0
-    around = taper + slope * 0.5 * mismatch / width + sway_ellipse(d, shell)
-    gap = _times(abs(d.alpha), abs(0.5 * math.pi * shell.C - shell.H)) if d.flow else 0.0
-    cross = _times(rate, 0.5 * gap) / (width * 0.5 * math.pi * shell.C) / CROSS_FOLDS
-    if around < MARGIN and cross + CROSS_STRETCH * around < MARGIN:
-        return None
-    within_ = (f"seam.blend/4 = {width:.3g} of a turn" if slope == 1.5
-               else f"one grid step, 1/segments = {width:.3g} of a turn")
-    where = (f"beside the open front, where the weld's blend tapers off within {within_}, the "
-             f"sway's twist along the strands (2π·|α|·Σ|amp·freq| = {rate:.3g} turns per unit "
-             f"of v)")
-    if around >= MARGIN:
-        return (f"{where} and its shift of the rim ({mismatch:.2g} of a turn; none for whole "
-                f"freqs) stretch the rim around by {around:.3g} times its length, which must "
-                f"stay below {MARGIN:g}, or the rim folds there")
-    return (f"{where} tilts the flow's mismatch of the rim and the back's top, G = |α|·|π/2·"
-            f"height·R − H| = {_mm(gap)}, faded in there, into a fold: twist·(G/2)/(width·π/2·"
-            f"height·R)/{CROSS_FOLDS:g} = {cross:.3g} (with {CROSS_STRETCH:g} of the stretch "
-            f"around the rim, {around:.2g}) must stay below {MARGIN:g}; a wider seam.blend "
-            f"eases it")
-
-
-CHECKS: tuple[Check, ...] = (_size, _bends, _crown, _weld_band, _front_corners)
-
-
-def problems(cfg: Config) -> list[tuple[Check, str]]:
-    """(check, why) of every budget check the config fails."""
-    shell = Shell.of(cfg)
-    terms = Terms.of(cfg.displacement, shell)
-    return [(check, why) for check in CHECKS if (why := check(cfg, shell, terms)) is not None]
-
-
-def within(cfg: Config) -> bool:
-    return not problems(cfg) and folds._fold(cfg, *fold_shares(cfg)) is None
 
 
 # --- what to name: the key contributing most, and the largest value that builds -------------
@@ -536,13 +219,11 @@ def _round_down(x: float) -> float:
     return value if value <= x else folds.round3(x * (1.0 - 2e-9), up=False)
 
 
-def _mm(metres: float) -> str:
-    if not math.isfinite(metres):
-        return "more than float64 holds"
-    return f"{metres * 1000:.3g} mm" if metres < 1.0 else f"{metres:.3g} m"
-
-
 # --- the grid: float64 at the grid spacing ---------------------------------------------------
+
+# the smallest undisplaced grid edge, in metres and relative to the shell
+MIN_EDGE_M = 1e-8
+MIN_EDGE_FRACTION = 1e-9
 
 
 def grid_edges(cfg: Config) -> list[tuple[float, tuple[KeyPath, ...]]]:
