@@ -193,18 +193,8 @@ def _build(cfg, args, own_process: bool = False) -> int:
         else:
             print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
 
-    # pipeline.build, with a mark between the build in memory and its writing; in `hairgen
-    # serve`'s child, with the preview worker the server started ahead of it
-    worker = None
-    if own_process and not args.no_preview:
-        from hairgen import serve
-
-        worker = serve.spare_worker(cfg.preview)
-    try:
-        made = make(cfg, preview=not args.no_preview, progress=progress, worker=worker)
-    finally:
-        if worker is not None:
-            worker.close()
+    # pipeline.build, with a mark between the build in memory and its writing
+    made = make(cfg, preview=not args.no_preview, progress=progress)
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")

@@ -18,10 +18,6 @@ The files are the bytes a cold build writes: the same code runs on the same conf
 - A client uses a server only if it runs the same hairgen (the same files of the same version:
   `fingerprint()`); otherwise, or where there is no server, `hairgen build` builds in its own
   process as before. HAIRGEN_SERVE=0 makes it always build in its own process.
-- The preview worker (pyrender's import and GL context, ~0.5 s of CPU, SPEC §7) is started
-  ahead of each request: the server keeps one ready, hands it to the request's child
-  (`spare_worker`) and starts the next one. A build whose preview the spare cannot render
-  (another size, or the spare died) starts its own, as a cold build does.
 - Ctrl-C on the client interrupts its build in the server (SIGINT to the child): exit 130, no
   partial folder, as in a process of its own.
 
@@ -46,10 +42,6 @@ _LENGTH = struct.Struct(">I")
 SOCKET_ENV = "HAIRGEN_SOCKET"  # the socket's path, to override the default
 SERVE_ENV = "HAIRGEN_SERVE"  # "0": never hand a build to a server
 COMMANDS = ("build",)  # the commands a client hands over
-
-# In the server: the preview worker started for the next request; in a request's child: the one
-# the server started for it (taken by `spare_worker`); None anywhere else.
-_spare = None
 
 
 def default_socket() -> Path:
@@ -204,7 +196,6 @@ def serve(path: Path | None = None, say=None) -> int:
         warm()
         import hairgen.cli  # noqa: F401 -- the children run it
         import hairgen.preview  # noqa: F401 -- the children start their preview workers here
-        _start_spare()
         mine = fingerprint()
         listener.listen(16)
         if say:
@@ -218,38 +209,11 @@ def serve(path: Path | None = None, say=None) -> int:
     except KeyboardInterrupt:
         return 0
     finally:
-        if _spare is not None:
-            _spare.close()
         listener.close()
         try:
             path.unlink()
         except OSError:
             pass
-
-
-def _start_spare() -> None:
-    """Start the preview worker of the next request, warmed at the default preview's size."""
-    global _spare
-    from hairgen.config import Preview
-    from hairgen.preview import PreviewWorker
-
-    _spare = PreviewWorker(Preview()).start()
-    if _spare.inline:  # no child process to be had: each build renders as a cold one does
-        _spare = None
-
-
-def spare_worker(preview_cfg):
-    """In a request's child: the preview worker the server started for it, if it is alive and
-    `preview_cfg` (config.Preview) is enabled; None otherwise (the build starts its own). The
-    caller closes it."""
-    global _spare
-    worker, _spare = _spare, None
-    if worker is None:
-        return None
-    if preview_cfg.enabled and worker.alive():
-        return worker
-    worker.close()
-    return None
 
 
 def _stop(signum, frame) -> None:
@@ -288,11 +252,6 @@ def _handle(conn: socket.socket, listener: socket.socket, mine: str, say=None) -
         return
     pid = os.fork()
     if pid:
-        global _spare
-        if _spare is not None:  # the child has it now: the next request gets a new one
-            _spare.detach()
-            _spare = None
-        _start_spare()
         try:
             _send(conn, {"accepted": True, "pid": pid})
         except OSError:

@@ -68,30 +68,6 @@ def test_a_served_build_writes_the_bytes_of_a_build_in_its_own_process(server, t
     assert manifest["preview"]["status"] == "written"
 
 
-def preview_children(pid: int) -> list[int]:
-    """The server's child processes that are preview workers (`python -m hairgen.preview.child`)."""
-    children = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        children += (task / "children").read_text().split()
-    return [int(c) for c in children
-            if b"hairgen.preview.child" in Path(f"/proc/{c}/cmdline").read_bytes()]
-
-
-def test_the_server_keeps_a_preview_worker_ready_for_the_next_build(server, tmp_path):
-    """Waiting, the server has one preview worker started (pyrender imported before a request
-    comes); a served build takes it, and the server starts the next."""
-    sock, log, proc = server
-    wait_for(lambda: len(preview_children(proc.pid)) == 1, 60, "the spare preview worker")
-    (spare,) = preview_children(proc.pid)
-    before = len(served(log))
-    done = client(sock, "build", write_config(tmp_path, SMALL), "--out", tmp_path / "a")
-    assert done.returncode == 0, done.stderr
-    assert len(served(log)) == before + 1
-    wait_for(lambda: len(preview_children(proc.pid)) == 1 and
-             preview_children(proc.pid) != [spare], 60, "the next spare")
-    wait_for(lambda: not Path(f"/proc/{spare}").exists(), 30, "the used worker to end")
-
-
 def test_relative_paths_are_the_clients(server, tmp_path):
     sock, _, _ = server
     write_config(tmp_path, SMALL, "here.yaml")
@@ -181,4 +157,3 @@ def test_a_second_server_on_the_same_socket_is_refused(server, tmp_path):
     assert done.returncode == 1
     assert done.stderr.strip().splitlines()[-1] == (
         f"hairgen: serve: another hairgen server is serving on {sock}")
-

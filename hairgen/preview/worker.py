@@ -221,25 +221,6 @@ class PreviewWorker:
             except OSError:
                 pass
 
-    def alive(self) -> bool:
-        """Whether the worker's process is running and has failed nothing yet."""
-        return (self._process is not None and self._process.poll() is None
-                and self._failure is None and self._unanswered == 0)
-
-    def detach(self) -> None:
-        """Let go of the worker in this process without stopping it: a process that forked
-        hands the worker to its child, which goes on using it (`hairgen serve`). Only this
-        process's ends of the pipes close; the worker ends when the child closes it (or exits)."""
-        process, self._process = self._process, None
-        if process is None:
-            return
-        process.returncode = 0  # never waited for here: no warning that it is still running
-        for stream in (process.stdin, process.stdout, self._stderr):
-            try:
-                stream.close()
-            except OSError:
-                pass
-
     def close(self) -> None:
         """Stop the worker at once; safe to call twice.
 
