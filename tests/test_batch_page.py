@@ -70,6 +70,10 @@ def test_sorting_by_a_varied_value_reorders_the_cards(browser, grid_batch):
     page, _ = open_page(browser, batch_dir)
     ids = [r["id"] for r in doc["variants"]]
     freq = {r["id"]: r["values"]["displacement.waves[0].freq"] for r in doc["variants"]}
+    # the page opens in batch order, and its sort control says so
+    assert card_ids(page) == ids
+    assert page.eval_on_selector("#sort-key", "s => s.options[s.selectedIndex].text") == \
+        "batch order"
     page.select_option("#sort-key", label="displacement.waves[0].freq")
     expected = sorted(ids, key=lambda i: (freq[i], ids.index(i)))
     assert card_ids(page) == expected != ids
@@ -77,6 +81,8 @@ def test_sorting_by_a_varied_value_reorders_the_cards(browser, grid_batch):
     assert card_ids(page) == sorted(ids, key=lambda i: (-freq[i], ids.index(i)))
     page.select_option("#sort-key", label="id")
     assert card_ids(page) == sorted(ids, reverse=True)
+    page.select_option("#sort-key", label="batch order")
+    assert card_ids(page) == ids[::-1]
 
 
 def test_a_failed_variant_shows_its_error(browser, failing_batch):

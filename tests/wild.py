@@ -28,6 +28,7 @@ from hypothesis import strategies as st
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "configs").glob("*.yaml"))
 SMALL = {"segments": 32, "cap_rings": 8, "back_rings": 12}
+SMALL_MAPS = 64  # texels along a side of a baked map, where a config bakes them
 
 TINY = 5e-324  # the smallest float64 above 0
 HUGE = 1.7976931348623157e308
@@ -229,6 +230,8 @@ def mutated(path: Path, key: tuple, value) -> dict:
     data["preview"]["enabled"] = False
     if key[:1] != ("sampling",):
         data["sampling"] = dict(SMALL)
+    if key[:1] != ("bake",) and data.get("bake", {}).get("maps"):
+        data["bake"]["resolution"] = SMALL_MAPS  # small maps too, for small sampling
     node = data
     for part in key[:-1]:
         node = node[part]

@@ -87,13 +87,14 @@ def _links(record: dict) -> list[tuple[str, str]]:
 
 def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
     """The page's bytes for `records` (in batch order) varied over `keys`."""
-    sort_keys = [("id", "id")] + [(f"k{i}", k) for i, k in enumerate(keys)] + [
+    # the cards come in batch order: the first choice says so
+    sort_keys = [("n", "batch order"), ("id", "id")] + [(f"k{i}", k) for i, k in enumerate(keys)] + [
         ("status", "status"), ("faces", "faces"), ("seconds", "seconds")]
     options = "".join(f'<option value="{_e(v)}">{_e(label)}</option>' for v, label in sort_keys)
     failed = sum(r["status"] == "failed" for r in records)
     cards = []
     for n, rec in enumerate(records):
-        data = {"n": n, "sid": rec["id"], "sstatus": rec["status"],
+        data = {"n": n, "sn": n, "sid": rec["id"], "sstatus": rec["status"],
                 "sfaces": "" if rec["faces"] is None else rec["faces"],
                 "sseconds": "" if rec["seconds"] is None else rec["seconds"]}
         for i, k in enumerate(keys):
