@@ -5,9 +5,9 @@ crown as a fraction of the strand) at `uv.FlowLayout.place`(U, s), U = `surfaces
 (rebuilt from the uv stage's report by `FlowLayout.of_report`). A texel's centre (column c, row
 r, row 0 the image's top, V up) is at x = (c + ½)/n, y = 1 − (r + ½)/n; from it U, s follow by
 the layout's affine inverse (`FlowLayout.locate`, which also says which chart of `packed` holds
-it), u by inverting the rim's arc length (the identity on a round rim), then the part and v by inverting the strand's arc
-length (`surfaces.strand_coordinate`): s up to the cap's share of the strand is the cap, the rest
-the back. Where U passes 1 (faces straddling the cut) the cap's u wraps.
+it), u by inverting the rim's arc length (the identity on a round rim), then the part and v
+by inverting the strand's arc length (`surfaces.strand_coordinate`): s up to the cap's share
+of the strand is the cap, the rest the back. Where U passes 1 (faces straddling the cut) the cap's u wraps.
 """
 
 from __future__ import annotations

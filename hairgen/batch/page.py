@@ -88,7 +88,8 @@ def _links(record: dict) -> list[tuple[str, str]]:
 def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
     """The page's bytes for `records` (in batch order) varied over `keys`."""
     # the cards come in batch order: the first choice says so
-    sort_keys = [("n", "batch order"), ("id", "id")] + [(f"k{i}", k) for i, k in enumerate(keys)] + [
+    sort_keys = [("n", "batch order"), ("id", "id")] + [
+        (f"k{i}", k) for i, k in enumerate(keys)] + [
         ("status", "status"), ("faces", "faces"), ("seconds", "seconds")]
     options = "".join(f'<option value="{_e(v)}">{_e(label)}</option>' for v, label in sort_keys)
     failed = sum(r["status"] == "failed" for r in records)

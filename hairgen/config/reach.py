@@ -1,8 +1,8 @@
-"""The displacement budget's reach and limits (SPEC §2, §3): from the config alone, how far each term of
-the displacement can move a point (`Terms` on the undisplaced `Shell`), and the checks of where
-the shell would fold, each (cfg, shell, terms) -> why it folds, or None. `config.budget` runs
-them and names, in the config's words, the key to change. The derivation is the README's ("The
-displacement budget"); the checks, in the order they are made (`CHECKS`):
+"""The displacement budget's reach and limits (SPEC §2, §3): from the config alone, how far
+each term of the displacement can move a point (`Terms` on the undisplaced `Shell`), and the
+checks of where the shell would fold, each (cfg, shell, terms) -> why it folds, or None.
+`config.budget` runs them and names, in the config's words, the key to change. The derivation
+is the README's ("The displacement budget"); the checks, in the order they are made (`CHECKS`):
 
 - size (`_size`): the bound |D| <= |α|·(|dPdv|max [flow] + Σ|b_i| + Σ|d_j| + Σ|f_k|·|dPdu|max
   + noise) within half the undisplaced shell's bounding-box diagonal;
