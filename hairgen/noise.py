@@ -218,7 +218,8 @@ def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, ha
                     out):
     """out[i] = amp · Σ_o weights[o]·g(noise(scales[o]·p[i] + offsets[o])); see fractal().
     The octave loop of `_fractal_at`, written out here: a parallel loop calling that helper
-    runs at half the speed."""
+    runs at half the speed, and 15-20 % slower even with the helper inlined (`Kernel(inline=
+    ...)`, measured on 525k points, 5 octaves: 0.083 s against 0.069 s, the same bytes)."""
     n_octaves = scales.shape[0]
     for i in prange(p.shape[0]):  # parallel over points once compiled
         total = 0.0
