@@ -21,6 +21,13 @@ NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 NAME_WORDS = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
 
 
+def _each_once(items: tuple[str, ...], names: str) -> tuple[str, ...]:
+    """`items` (a list key's values), refused where one comes twice; names: the allowed ones."""
+    if len(set(items)) != len(items):
+        raise _invalid(f"a list of {names}, each at most once")
+    return items
+
+
 def _invalid(expected: str, **ctx: Any) -> PydanticCustomError:
     """A validation error in our own words: the formatter prints ctx['expected'] as is."""
     return PydanticCustomError("hairgen", "expected {expected}", {"expected": expected, **ctx})
@@ -250,12 +257,7 @@ class Bake(_Model):
     normal_convention: Literal["opengl", "directx"] = Field("opengl", description=(
         "green up (glTF, Blender, Unity) or down (Unreal) in the normal map file"))
 
-    @field_validator("maps")
-    @classmethod
-    def _unique(cls, maps: tuple[str, ...]) -> tuple[str, ...]:
-        if len(set(maps)) != len(maps):
-            raise _invalid("a list of normal, displacement, each at most once")
-        return maps
+    _unique = field_validator("maps")(lambda maps: _each_once(maps, "normal, displacement"))
 
 
 class Export(_Model):
@@ -265,12 +267,7 @@ class Export(_Model):
         ("obj", "glb", "usd"), strict=False, json_schema_extra={"uniqueItems": True})
     usd_format: Literal["usda", "usdc", "usdz"] = "usda"
 
-    @field_validator("formats")
-    @classmethod
-    def _unique(cls, formats: tuple[str, ...]) -> tuple[str, ...]:
-        if len(set(formats)) != len(formats):
-            raise _invalid("a list of obj, glb, usd, each at most once")
-        return formats
+    _unique = field_validator("formats")(lambda formats: _each_once(formats, "obj, glb, usd"))
 
 
 class Preview(_Model):
