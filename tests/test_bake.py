@@ -191,6 +191,32 @@ def test_a_packed_layout_is_rebuilt_from_its_report():
     assert np.abs(U - U2).max() < 1e-12 and np.abs(s - s2).max() < 1e-12
 
 
+def test_the_fill_past_the_chart_takes_the_nearest_chart_texel():
+    """SPEC §10: the maps are dilated past the chart's edge. Every texel outside the chart holds
+    the value of a chart texel at the least chessboard distance from it (texels inside keep
+    theirs), so a mipmap of the chart's edge mixes only chart values."""
+    from hairgen.bake.raster import fill_outside
+
+    rng = np.random.default_rng(5)
+    n = 24
+    inside = np.zeros((n, n), bool)
+    inside[5:11, 3:9] = True  # two charts and a stray texel
+    inside[14:20, 12:22] = True
+    inside[2, 20] = True
+    image = rng.integers(0, 65535, (n, n, 3)).astype(np.uint16)
+    filled = fill_outside(image.copy(), inside)
+    assert np.array_equal(filled[inside], image[inside])
+    rows, cols = np.nonzero(inside)
+    for r in range(n):
+        for c in range(n):
+            if inside[r, c]:
+                continue
+            distance = np.maximum(np.abs(rows - r), np.abs(cols - c))
+            nearest = distance == distance.min()
+            assert any(np.array_equal(filled[r, c], image[i, j])
+                       for i, j in zip(rows[nearest], cols[nearest])), (r, c)
+
+
 # --- a real build -------------------------------------------------------------------------
 
 SMOOTH = {**WAVY, "noise": {"amp": 0.2, "freq": 2.0, "octaves": 2, "signed": True,
