@@ -25,7 +25,7 @@ CONNECT_SECONDS = 20.0
 # preview worker kept for all of them.
 _lock = threading.Lock()
 _preview = {}
-_heap = []  # [done]: whether `_heap_as_a_process_of_its_own` has run in this worker
+_heap_done = False  # whether `_heap_as_a_process_of_its_own` has run in this worker
 
 
 # glibc's mallopt parameters, and the largest mmap threshold its dynamic adjustment reaches
@@ -55,10 +55,12 @@ def _remote(variant, preview: bool):
     worker runs a build per process and a process per core: README)."""
     from hairgen.jit import numba
 
+    global _heap_done
     with _lock:
         numba().set_num_threads(1)  # this thread's parallel kernels
-        if not _heap:
-            _heap.append(_heap_as_a_process_of_its_own())
+        if not _heap_done:
+            _heap_as_a_process_of_its_own()
+            _heap_done = True
         worker = None
         if preview and variant.config.preview.enabled:
             from hairgen.preview import PreviewWorker
