@@ -27,6 +27,11 @@ from hairgen import marks
 
 _lock = threading.Lock()
 _kernels: list["Kernel"] = []  # every kernel made, for `cache_folders`
+# `numba()` selects the fork-safe threading layer (the batch forks a process pool, SPEC §9):
+# TBB if installed, else workqueue, which aborts the process if two Python threads launch
+# parallel kernels at once (a Dask worker runs builds in threads, a bake its levels): every
+# parallel kernel's run holds this lock (a Kernel(parallel=True) called takes it itself).
+parallel_launch = threading.Lock()
 
 
 def prange(*args):
@@ -153,13 +158,20 @@ class Kernel:
         if self._compiled is None and marks.enabled():
             self._load_marked(args)
         try:
-            return self._dispatcher()(*args)
+            return self._run(args)
         except OSError:  # a cache that cannot be written (prebuilt, read-only): compile here
             with self._lock:
                 if self._cache is False:
                     raise
                 self._cache, self._compiled = False, None
-            return self._dispatcher()(*args)
+            return self._run(args)
+
+    def _run(self, args):
+        dispatcher = self._dispatcher()
+        if not self._options.get("parallel"):
+            return dispatcher(*args)
+        with parallel_launch:
+            return dispatcher(*args)
 
     def compiled(self):
         """The numba dispatcher, compiled (or loaded from the on-disk cache) on first use."""

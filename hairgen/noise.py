@@ -23,12 +23,11 @@ threads), so results are bit-identical for any thread count.
 from __future__ import annotations
 
 import math
-import threading
 
 import numpy as np
 
 from hairgen.errors import BuildError
-from hairgen.jit import Kernel, prange
+from hairgen.jit import Kernel, parallel_launch, prange
 
 # The permutation: numpy.random.Generator(numpy.random.PCG64(1999)).permutation(256), generated
 # once with numpy 2.4 and frozen here, because numpy does not promise that Generator streams stay
@@ -319,16 +318,12 @@ def _signature(t):
 
 _fractal = Kernel(_fractal_kernel, _signature, helpers=FRACTAL_HELPERS, parallel=True,
                   fastmath=False, nogil=True)
-# jit.numba() selects the fork-safe threading layer (the batch forks a process pool, SPEC §9):
-# TBB if installed, else workqueue, which aborts the process if two Python threads launch
-# parallel kernels at once (a Dask worker runs tasks in threads): launches are serialised.
-_run_lock = threading.Lock()
 
 
 def _run(p, scales, weights, offsets, mode, amp) -> np.ndarray:
     out = np.empty(p.shape[0], dtype=np.float64)
     kernel = _fractal.compiled()
-    with _run_lock:
+    with parallel_launch:  # (jit.parallel_launch says why)
         kernel(p, scales, weights, offsets, mode, float(amp), _P, _GX, _GY, _GZ, _HALF_OVER_BOUND,
                out)
     return out

@@ -345,6 +345,8 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
     levels: export frame, with the flow chart, LOD0 first; chain: they are a LOD chain's
     (files named `_LOD<n>`; else one level, named without). The surface is evaluated once per
     texel for all of them (`bake.Texels`)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from hairgen import bake
     from hairgen.material import Texture, with_maps
     from hairgen.uv.layout import FlowLayout
@@ -353,12 +355,11 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
                            stage_rng(cfg.seed, "displace"))
     layout = FlowLayout.of_report(uv_report["layout"], cfg.shape)
     texels = bake.Texels(surface, layout, cfg.shape, cfg.bake.resolution)
-    files, materials, reports = [], [], {}
-    for i, level in enumerate(levels):
+
+    def one(i: int, level: Mesh):
         lod = i if chain else None
         made = bake.maps(level, texels, cfg.bake)
         names = {m: bake.file_name(cfg.name, m, lod) for m in made.files}
-        files.append({names[m]: data for m, data in made.files.items()})
         refs = {}
         if "normal" in made.files:
             refs["normal"] = Texture(names["normal"], made.files["normal"],
@@ -366,9 +367,21 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
                                      gltf_data=made.gltf_normal)
         if "displacement" in made.files:
             refs["displacement"] = Texture(names["displacement"], made.files["displacement"])
-        materials.append(with_maps(plastic, **refs))
-        reports[f"LOD{i}" if lod is not None else "level"] = {"files": sorted(names.values()),
-                                                               **made.report}
+        report = {"files": sorted(names.values()), **made.report}
+        return ({names[m]: data for m, data in made.files.items()}, with_maps(plastic, **refs),
+                report)
+
+    # Two levels at once: much of a level's bake runs on one core (the raster, the fill, numpy
+    # between the kernels) while the parallel kernels take turns (`jit.parallel_launch`). The
+    # bytes do not depend on it.
+    if len(levels) == 1:
+        done = [one(0, levels[0])]
+    else:
+        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="hairgen-bake") as pool:
+            done = list(pool.map(one, range(len(levels)), levels))
+    files = [d[0] for d in done]
+    materials = [d[1] for d in done]
+    reports = {(f"LOD{i}" if chain else "level"): d[2] for i, d in enumerate(done)}
     return files, materials, reports
 
 

@@ -93,6 +93,39 @@ def test_first_calls_from_many_threads_compile_once():
     assert len({id(d) for d in seen}) == 1
 
 
+_CONCURRENT = """
+import threading
+import numpy as np
+from hairgen import jit, noise
+from tests.test_jit import _squares_kernel
+squares = jit.Kernel(_squares_kernel, parallel=True)
+x, out = np.random.rand(100_000), np.empty(100_000)
+p, offsets = np.random.rand(5_000, 3), np.zeros((2, 3))
+def kernels():
+    for _ in range(200):
+        squares(x, out)
+def the_noise():
+    for _ in range(200):
+        noise.fractal(p, 1.0, 2.0, 2, False, False, offsets)
+threads = [threading.Thread(target=f) for f in (kernels, kernels, the_noise)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+print(jit.numba().threading_layer())
+"""
+
+
+def test_parallel_kernels_launched_from_many_threads_take_turns():
+    """numba's fork-safe layer here is workqueue, which aborts the process when two threads
+    launch parallel kernels at once (a bake's two levels, a Dask worker's two builds): every
+    parallel kernel's run, a Kernel's and the noise's, holds `jit.parallel_launch`."""
+    run = subprocess.run([sys.executable, "-c", _CONCURRENT], cwd=ROOT, capture_output=True,
+                         text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.strip() in ("workqueue", "tbb", "omp")
+
+
 def test_compiles_in_memory_where_no_cache_location_is_writable():
     # A function with no source file has nowhere to cache: numba refuses cache=True for it.
     namespace = {"prange": prange}

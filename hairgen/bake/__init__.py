@@ -27,6 +27,7 @@ computed for one level for the next.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -62,13 +63,21 @@ class Texels:
     def __init__(self, surface: Surface, layout, shape, resolution: int):
         self.resolution = n = int(resolution)
         self._surface, self._shape, self._layout = surface, shape, layout
+        self._lock = threading.Lock()  # levels may be baked at once (`pipeline._bake`)
         self._done = np.zeros(n * n, bool)
         self._points = np.empty((n * n, 3))
         self._normals = np.empty((n * n, 3))
 
     def at(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(points (m, 3) metres, unit normals (m, 3)) of the surface at the texels of flat
-        index (m,) (row · n + column), export frame."""
+        """(points (n², 3) metres, unit normals (n², 3)) of the surface at every texel, export
+        frame, computed at the texels of flat index (m,) (row · n + column) where not yet; the
+        rest is unset. Whole arrays, not the m rows: a caller reads them through index (a
+        copy of m rows of each would cost as much as the rest of a level's normal map)."""
+        with self._lock:
+            self._compute(index)
+        return self._points, self._normals
+
+    def _compute(self, index: np.ndarray) -> None:
         todo = index[~self._done[index]]
         if len(todo):
             part, key, v, azimuths = texel_chart(self._layout, self._shape, self.resolution,
@@ -78,15 +87,17 @@ class Texels:
             table = np.concatenate([np.mod(azimuths, 1.0), azimuths])
             col = key + np.where(cap, 0, len(azimuths))
             p, normal = self._surface.at_columns(part, col, v, table)
-            self._points[todo] = _export(p)
-            self._normals[todo] = _export(normal)
+            _export_into(self._points, todo, p)
+            _export_into(self._normals, todo, normal)
             self._done[todo] = True
-        return self._points[index], self._normals[index]
 
 
-def _export(a: np.ndarray) -> np.ndarray:
-    """Design frame -> export frame, (x, y, z) -> (x, z, −y) (SPEC §6, `mesh.to_export_frame`)."""
-    return np.stack([a[:, 0], a[:, 2], -a[:, 1]], axis=1)
+def _export_into(out: np.ndarray, rows: np.ndarray, a: np.ndarray) -> None:
+    """out[rows] = a (m, 3) taken from the design frame to the export frame, (x, y, z) ->
+    (x, z, −y) (SPEC §6, `mesh.to_export_frame`)."""
+    out[rows, 0] = a[:, 0]
+    out[rows, 1] = a[:, 2]
+    out[rows, 2] = -a[:, 1]
 
 
 @dataclass(frozen=True)
@@ -116,11 +127,11 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
     inside = face.ravel() >= 0
     index = np.flatnonzero(inside)
     face, weights = face.ravel()[index], weights.reshape(-1, 3)[index]
-    target, normal_star = texels.at(index)
+    points_star, normals_star = texels.at(index)
     report = {"resolution": n, "texels": int(len(index))}
     files, gltf_normal = {}, None
     if "normal" in cfg.maps:
-        encoded, angles = normal_texels(frames, face, weights, normal_star)
+        encoded, angles = normal_texels(frames, face, weights, normals_star, index)
         image = np.empty((n * n, 3), np.uint16)
         image[:] = empty_texel()
         image[index] = encoded
@@ -138,7 +149,7 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
                             "per_fragment_mean_angle_deg": float(angles[:, 1].mean())}
     if "displacement" in cfg.maps:
         flat = interpolate(frames["points"], corners, face, weights)
-        offset = target - flat
+        offset = points_star[index] - flat
         image = np.zeros((n * n, 3), np.float32)
         image[index] = offset
         image = fill_outside(image.reshape(n, n, 3), inside.reshape(n, n))

@@ -30,10 +30,23 @@ def texel_chart(layout: FlowLayout, shape, resolution: int, index: np.ndarray
     azimuth, so there are at most two per column: the rim's inverse is taken once for each."""
     n = int(resolution)
     rows, cols = np.divmod(index, n)
-    centres = np.column_stack([(cols + 0.5) / n, 1.0 - (rows + 0.5) / n])
-    U, s, second = layout.locate(centres)
-    keys, first, key = np.unique(cols + n * second, return_index=True, return_inverse=True)
-    azimuths = rim_azimuth(U[first], shape)
+    # `layout.locate` of the texel centres, by its separable halves: once per column and row
+    centre = (np.arange(n) + 0.5) / n
+    U1, U2, across = layout.locate_x(centre)
+    s1, s2, along = layout.locate_y(1.0 - centre)
+    second = across[cols] & along[rows]
+    U = np.where(second, U2[cols], U1[cols])
+    s = np.where(second, s2[rows], s1[rows])
+    # the (column, chart) groups by a table of the 2n possible ones, not a sort; U is the same
+    # for every texel of a group (it depends on the column and the chart only), so any
+    # member's U is the group's
+    group = cols + n * second
+    present = np.zeros(2 * n, bool)
+    present[group] = True
+    key = np.cumsum(present)[group] - 1
+    member = np.empty(2 * n, np.int64)
+    member[group] = np.arange(len(group))
+    azimuths = rim_azimuth(U[member[present]], shape)
     part, v = strand_point(shape, azimuths[key], np.clip(s, 0.0, 1.0))
     return part, key.astype(np.int64), v, azimuths
 

@@ -36,7 +36,6 @@ of a texel grid (`at_columns`), the v-dependent ones once per row.
 from __future__ import annotations
 
 import math
-import threading
 
 import numpy as np
 
@@ -292,8 +291,6 @@ _kernel = Kernel(_surface_kernel,
                  helpers=(*_HELPERS, _welded, *noise.FRACTAL_GRADIENT_HELPERS),
                  inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded),
                  parallel=True, fastmath=False, nogil=True)
-# the fork-safe threading layer serialises parallel launches (noise._run_lock says why)
-_run_lock = threading.Lock()
 
 
 class Surface:
@@ -352,10 +349,9 @@ class Surface:
         points = np.empty((len(part), 3))
         normals = np.empty((len(part), 3))
         table = np.empty((len(columns), 2, 10))
-        with _run_lock:
-            _columns(columns, self._shape, self._alpha, self._flow, *self._terms,
-                     self._noise_args, self._blend, self._ends, STEP, table)
-            _kernel(part, col, v, table, self._shape, self._alpha, self._flow, self._terms[0],
-                    self._terms[2], self._noise_args, self._blend, self.pole, STEP, points,
-                    normals)
+        _columns(columns, self._shape, self._alpha, self._flow, *self._terms,
+                 self._noise_args, self._blend, self._ends, STEP, table)
+        _kernel(part, col, v, table, self._shape, self._alpha, self._flow, self._terms[0],
+                self._terms[2], self._noise_args, self._blend, self.pole, STEP, points,
+                normals)
         return points, normals

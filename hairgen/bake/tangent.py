@@ -36,10 +36,10 @@ def _quantise(value):
     return np.uint16(q), q / 65535.0 * 2.0 - 1.0
 
 
-def _texels_kernel(corners, face, weights, normals, tangents, target, texels, angles):
+def _texels_kernel(corners, face, weights, normals, tangents, target, row, texels, angles):
     """texels[i] (uint16 RGB) and angles[i] = (glTF frame, per-fragment frame) in degrees of
-    the texel with face[i], weights[i] (3,) and the surface's unit normal target[i]. Scalars
-    only: an array allocated per texel would cost more than the arithmetic."""
+    the texel with face[i], weights[i] (3,) and the surface's unit normal target[row[i]].
+    Scalars only: an array allocated per texel would cost more than the arithmetic."""
     for i in prange(face.shape[0]):
         nx = ny = nz = tx = ty = tz = bx = by = bz = sign = 0.0
         for k in range(3):
@@ -65,7 +65,8 @@ def _texels_kernel(corners, face, weights, normals, tangents, target, texels, an
         r10, r11, r12 = c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0   # N̂ × T̂
         r20, r21, r22 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0   # T̂ × B̂
         det = a0 * r00 + a1 * r01 + a2 * r02
-        g0, g1, g2 = target[i, 0], target[i, 1], target[i, 2]
+        t = row[i]
+        g0, g1, g2 = target[t, 0], target[t, 1], target[t, 2]
         x, y, z = _unit3((r00 * g0 + r01 * g1 + r02 * g2) / det,
                          (r10 * g0 + r11 * g1 + r12 * g2) / det,
                          (r20 * g0 + r21 * g1 + r22 * g2) / det)
@@ -84,17 +85,19 @@ _texels = Kernel(_texels_kernel, helpers=(_angle, _unit3, _quantise),
                  inline=(_angle, _unit3, _quantise), parallel=True, nogil=True)
 
 
-def normal_texels(frames: dict, face: np.ndarray, weights: np.ndarray, target: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def normal_texels(frames: dict, face: np.ndarray, weights: np.ndarray, target: np.ndarray,
+                  row: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(texels (m, 3) uint16, angles (m, 2) degrees: glTF frame, per-fragment frame) of the m
     texels of face (m,) with barycentric weights (m, 3) where the surface's unit normal is
-    target (m, 3); frames: `exporters.gltf.tangent_frames` of the level."""
+    target[row] (row None: target (m, 3) itself); frames: `exporters.gltf.tangent_frames` of
+    the level."""
     m = len(face)
     texels = np.empty((m, 3), np.uint16)
     angles = np.empty((m, 2))
+    row = np.arange(m) if row is None else row
     _texels(np.ascontiguousarray(frames["corners"], np.int64), np.ascontiguousarray(face),
             np.ascontiguousarray(weights), frames["normals"], frames["tangents"],
-            np.ascontiguousarray(target), texels, angles)
+            np.ascontiguousarray(target), np.ascontiguousarray(row, np.int64), texels, angles)
     return texels, angles
 
 

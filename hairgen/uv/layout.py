@@ -93,20 +93,38 @@ class FlowLayout:
         """The inverse of `place`, for a baker: (U, s, second) of texture points uv (n, 2);
         second where the point lies in the second chart's box. U of the first chart may be
         below 0 (`left`: the cap's U − 1)."""
-        k, width, length = self.k, self.width, self.length
-        second = np.zeros(len(uv), bool)
-        if self.kind == "packed":
-            u_lo, u_hi, s_lo, s_hi = self.second_box
-            U2 = (uv[:, 0] - self.dx - self.x0) / (k * width)
-            s2 = 1.0 - (uv[:, 1] - self.dy - self.y0) / (k * length)
-            # the charts lie padding texels apart: a hair's breadth past the box's edge (its
-            # corners, rounded to a file's float32) is still the second chart's
-            eps = 1e-6
-            second = ((U2 >= u_lo - eps) & (U2 <= u_hi + eps) & (s2 >= s_lo - eps)
-                      & (s2 <= s_hi + eps))
-        x = np.where(second, uv[:, 0] - self.dx, uv[:, 0])
-        y = np.where(second, uv[:, 1] - self.dy, uv[:, 1])
-        return (x - self.x0) / (k * width), 1.0 - (y - self.y0) / (k * length), second
+        U1, U2, across = self.locate_x(uv[:, 0])
+        s1, s2, along = self.locate_y(uv[:, 1])
+        second = across & along
+        return np.where(second, U2, U1), np.where(second, s2, s1), second
+
+    # `locate` is separable: U and whether a point lies within the second chart's box across
+    # follow from x alone, s and within it along from y alone; a texel grid's n columns and n
+    # rows are located once each so (`bake.chart`), with the same values as `locate`'s.
+    _EPS = 1e-6  # the charts lie padding texels apart: a hair's breadth past the box's edge
+    #              (its corners, rounded to a file's float32) is still the second chart's
+
+    def locate_x(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(U were x in the first chart, U were it in the second, whether that U is within
+        the second chart's box) of texture coordinates x (n,)."""
+        k, width = self.k, self.width
+        U1 = (x - self.x0) / (k * width)
+        if self.kind != "packed":
+            return U1, U1, np.zeros(len(x), bool)
+        u_lo, u_hi = self.second_box[:2]
+        U2 = (x - self.dx - self.x0) / (k * width)
+        return U1, U2, (U2 >= u_lo - self._EPS) & (U2 <= u_hi + self._EPS)
+
+    def locate_y(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s were y in the first chart, s were it in the second, whether that s is within the
+        second chart's box) of texture coordinates y (n,)."""
+        k, length = self.k, self.length
+        s1 = 1.0 - (y - self.y0) / (k * length)
+        if self.kind != "packed":
+            return s1, s1, np.zeros(len(y), bool)
+        s_lo, s_hi = self.second_box[2:]
+        s2 = 1.0 - (y - self.dy - self.y0) / (k * length)
+        return s1, s2, (s2 >= s_lo - self._EPS) & (s2 <= s_hi + self._EPS)
 
     def report(self) -> dict:
         """The manifest's uv.layout, for shader authors: where the strands start and end in V
