@@ -194,7 +194,10 @@ def _build(cfg, args, own_process: bool = False) -> int:
             print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
 
     # pipeline.build, with a mark between the build in memory and its writing
-    made = make(cfg, preview=not args.no_preview, progress=progress)
+    from hairgen.serve import preview_worker
+
+    made = make(cfg, preview=not args.no_preview, progress=progress,
+                worker=preview_worker())  # a served build's: the server's, lent
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")

@@ -20,6 +20,13 @@ The files are the bytes a cold build writes: the same code runs on the same conf
   process as before. HAIRGEN_SERVE=0 makes it always build in its own process.
 - Ctrl-C on the client interrupts its build in the server (SIGINT to the child): exit 130, no
   partial folder, as in a process of its own.
+- The server keeps one preview worker (`preview.PreviewWorker`: pyrender imported, its GL
+  context and a renderer of the default size made) and lends it to one build at a time (a
+  lock file beside the socket, which a child holds until it ends); a build that finds it lent
+  out, not ready, or not answering starts its own, as a cold build does, and a lent worker that
+  fails under a build is replaced by the build's own for that render. A killed build leaves
+  at most an answer nobody collects, which the next one skips (jobs are tagged). The PNG is the
+  same either way: the same renderer renders the same mesh.
 
 Messages on the socket are length-prefixed JSON: the client's request {fingerprint, argv, cwd,
 tty}; the server's answers {accepted, pid} or {refused}, then {out | err: text}..., {exit: code}.
@@ -42,6 +49,16 @@ _LENGTH = struct.Struct(">I")
 SOCKET_ENV = "HAIRGEN_SOCKET"  # the socket's path, to override the default
 SERVE_ENV = "HAIRGEN_SERVE"  # "0": never hand a build to a server
 COMMANDS = ("build",)  # the commands a client hands over
+# How long a build waits for the lent preview worker to answer before starting its own (it may
+# be finishing the render of a build killed before it collected it).
+PING_TIMEOUT = 5.0
+_lent = None  # in a served build's process: the server's preview worker, lent to it
+
+
+def preview_worker():
+    """The preview worker a build in this process renders with: the server's, where this
+    process is a served build it was lent to (`_Lent`), else None (the build starts its own)."""
+    return _lent
 
 
 def default_socket() -> Path:
@@ -183,6 +200,7 @@ def serve(path: Path | None = None, say=None) -> int:
     if not _private(path.parent):
         raise OSError(f"{path.parent} is not this user's alone (owner and mode 0700)")
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    shared = None
     # Children are reaped by the kernel (the server never waits for one); SIGTERM stops it as
     # Ctrl-C does, removing the socket.
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)
@@ -196,6 +214,10 @@ def serve(path: Path | None = None, say=None) -> int:
         warm()
         import hairgen.cli  # noqa: F401 -- the children run it
         import hairgen.preview  # noqa: F401 -- the children start their preview workers here
+        shared = _Shared(path.with_name(path.name + ".preview.lock"))
+        shared.keep()
+        if say:
+            say(f"preview worker: {shared.state()}")
         mine = fingerprint()
         listener.listen(16)
         if say:
@@ -203,12 +225,14 @@ def serve(path: Path | None = None, say=None) -> int:
         while True:
             conn, _ = listener.accept()
             try:
-                _handle(conn, listener, mine, say)
+                _handle(conn, listener, mine, shared, say)
             finally:
                 conn.close()
     except KeyboardInterrupt:
         return 0
     finally:
+        if shared is not None:
+            shared.close()
         listener.close()
         try:
             path.unlink()
@@ -237,7 +261,8 @@ def _bind(listener: socket.socket, path: Path) -> None:
         raise OSError(f"another hairgen server is serving on {path}") from None
 
 
-def _handle(conn: socket.socket, listener: socket.socket, mine: str, say=None) -> None:
+def _handle(conn: socket.socket, listener: socket.socket, mine: str, shared: "_Shared",
+            say=None) -> None:
     """Answer one request: refuse it, or fork the child that runs it."""
     try:
         request = _receive(conn)
@@ -250,6 +275,7 @@ def _handle(conn: socket.socket, listener: socket.socket, mine: str, say=None) -
         except OSError:
             pass
         return
+    lendable = shared.keep(say)
     pid = os.fork()
     if pid:
         try:
@@ -270,6 +296,9 @@ def _handle(conn: socket.socket, listener: socket.socket, mine: str, say=None) -
         tty = request.get("tty", {})
         sys.stdout = _Forward(conn, "out", bool(tty.get("stdout")))
         sys.stderr = _Forward(conn, "err", bool(tty.get("stderr")))
+        if lendable:
+            global _lent
+            _lent = shared.borrow()
         from hairgen.cli import main
 
         code = main(request["argv"], own_process=True)
@@ -285,3 +314,129 @@ def _handle(conn: socket.socket, listener: socket.socket, mine: str, say=None) -
         except OSError:
             pass
         os._exit(code)
+
+
+class _Shared:
+    """The server's preview worker and the lock file that lends it to one build at a time."""
+
+    def __init__(self, lock: Path):
+        self.lock = lock
+        self.worker = None
+
+    def keep(self, say=None) -> bool:
+        """Start the worker where there is none or it has ended (its first start waited for);
+        whether it is ready to be lent (a restarted one: once it is)."""
+        from hairgen.preview import PreviewUnavailable, PreviewWorker
+
+        first = self.worker is None
+        if not first and not self.worker.alive():
+            if say:
+                say(f"preview worker: pid {self.worker.pid} has ended; starting another")
+            self.worker.close()
+            self.worker = None
+        if self.worker is None:
+            from hairgen.config.models import Preview
+
+            self.worker = PreviewWorker(Preview()).start()
+        was = bool(self.worker.info)
+        try:
+            ready = self.worker.ready(None if first else 0.0) and not self.worker.inline
+        except PreviewUnavailable:
+            return False
+        if ready and not was and not first and say:
+            say(f"preview worker: {self.state()}")
+        return ready
+
+    def state(self) -> str:
+        if self.worker.info:
+            return f"ready ({self.worker.info.get('platform')}, pid {self.worker.pid})"
+        return "none (each build starts its own)"
+
+    def borrow(self) -> "_Lent | None":
+        """In a build's child: the worker, lent to it until it ends, or None where another
+        build holds it or it does not answer (the build then starts its own)."""
+        import fcntl
+
+        from hairgen.preview import PreviewUnavailable
+
+        try:
+            fd = os.open(self.lock, os.O_RDWR | os.O_CREAT, 0o600)
+        except OSError:
+            return None
+        try:  # held until this process ends (its own open file, not the server's)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            return None
+        pid = self.worker.pid
+        try:
+            self.worker.ping(PING_TIMEOUT)
+        except PreviewUnavailable:
+            _discard(pid)
+            return None
+        return _Lent(self.worker, pid)
+
+    def close(self) -> None:
+        if self.worker is not None:
+            self.worker.close()
+
+
+class _Lent:
+    """The server's preview worker as a build's own (`pipeline.make`'s worker): its render, or,
+    where it fails as a worker (PreviewUnavailable), the same render by a worker of the
+    build's own -- the same PNG a cold build writes, not a skipped preview."""
+
+    def __init__(self, shared, pid: int):
+        self.shared, self.pid = shared, pid
+        self.own = None
+        self.job = None
+
+    @property
+    def _used(self):
+        return self.own or self.shared
+
+    @property
+    def info(self) -> dict:
+        return self._used.info
+
+    @property
+    def render_seconds(self):
+        return self._used.render_seconds
+
+    def submit(self, mesh, plastic, preview_cfg) -> None:
+        from hairgen.preview import PreviewUnavailable
+
+        self.job = (mesh, plastic, preview_cfg)
+        try:
+            self.shared.submit(mesh, plastic, preview_cfg)
+        except PreviewUnavailable:
+            _discard(self.pid)
+            self._own()
+
+    def result(self) -> bytes:
+        from hairgen.preview import PreviewUnavailable
+
+        if self.own is None:
+            try:
+                return self.shared.result()
+            except PreviewUnavailable:
+                _discard(self.pid)
+                self._own()
+        return self.own.result()
+
+    def _own(self) -> None:
+        from hairgen.preview import PreviewWorker
+
+        if self.own is None:
+            self.own = PreviewWorker(self.job[2]).start()
+            self.own.submit(*self.job)
+
+
+def _discard(pid: int) -> None:
+    """Kill the lent worker that failed under a build: the build's child cannot reap it (the
+    server's child, not its own), and the server starts another for the next build when it
+    sees it gone."""
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except OSError:
+        pass

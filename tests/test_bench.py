@@ -260,6 +260,12 @@ def test_report_targets(tiny):
     for name in ("decimate", "uv", "preview"):
         assert targets[name]["measured"] is None and targets[name]["ok"] is None
     assert not any("finishes" in name for name in targets)  # no 16M-triangle scale here
+    # Issue 12's limit of a cold process over the in-process build, for the served one too
+    served = tiny[0]["served"]
+    assert served["served"] is True
+    over = targets["served build over the in-process build"]
+    assert over["target"] == targets["cold process over the in-process build"]["target"] == 0.5
+    assert over["measured"] == pytest.approx(served["seconds"] - tiny[0]["in_process_seconds"])
 
 
 def test_format_text_names_every_stage_and_target(tiny):

@@ -308,6 +308,35 @@ def test_a_job_never_collected_does_not_answer_for_the_next(shell):
     assert img[hair_mask(img)].mean(axis=0).argmax() == 2
 
 
+def test_a_job_of_another_process_sharing_the_worker_is_skipped(shell):
+    """`hairgen serve` lends its worker to its builds' forked children: one killed after its
+    submit leaves an answer the next build must not take for its own (jobs are tagged with the
+    process and its count, which a forked copy of the worker would repeat), and a ping gets its
+    round trip after it."""
+    cfg = Preview(width=96, height=96)
+    red, blue = plastic(Material(color=(0.8, 0.1, 0.1))), plastic(Material(color=(0.1, 0.2, 0.8)))
+    with preview.PreviewWorker(cfg) as worker:
+        assert worker.ready()
+        pid = os.fork()
+        if pid == 0:  # a build that submits and dies without collecting
+            try:
+                worker.submit(shell, red, cfg)
+                worker._sender.join()
+            finally:
+                os._exit(0)
+        os.waitpid(pid, 0)
+        worker.ping(30.0)  # answered after the dead process's render
+        png = worker.render(shell, blue, cfg)
+        assert worker.alive()
+    assert not worker.alive()
+    if worker.info["platform"] == Renderer.get().platform:
+        assert png == preview.render(shell, blue, cfg)
+    img = pixels(png)
+    assert img[hair_mask(img)].mean(axis=0).argmax() == 2
+    with pytest.raises(preview.PreviewUnavailable):
+        worker.ping(1.0)
+
+
 def test_a_stalled_worker_is_given_up(shell):
     cfg = Preview(width=64, height=64)
     with preview.PreviewWorker(cfg, start_timeout=0.01) as worker:

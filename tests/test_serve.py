@@ -68,6 +68,45 @@ def test_a_served_build_writes_the_bytes_of_a_build_in_its_own_process(server, t
     assert manifest["preview"]["status"] == "written"
 
 
+def lent_worker(log: Path) -> int:
+    """The pid of the preview worker the server lends now (its log's last word on it)."""
+    said = [line for line in log.read_text().splitlines() if "preview worker: ready" in line]
+    return int(said[-1].rsplit("pid ", 1)[1].rstrip(")"))
+
+
+def test_builds_at_once_and_after_a_lent_preview_worker_died_write_the_same_bytes(server,
+                                                                                  tmp_path):
+    """The server lends its warm preview worker to one build at a time: two builds at once
+    (one borrows it, the other starts its own), then a build after the lent worker was killed
+    (the server starts another; the build renders with its own meanwhile), then one with the
+    new worker, all write the bytes of a build in its own process."""
+    sock, log, proc = server
+    path = write_config(tmp_path, SMALL)
+    alone = client(sock, "build", path, "--out", tmp_path / "alone", HAIRGEN_SERVE="0")
+    assert alone.returncode == 0, alone.stderr
+    expected = asset_bytes(tmp_path / "alone" / "served")
+    both = [subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(path), "--out",
+                              str(tmp_path / f"at-once-{k}")], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)))
+            for k in range(2)]
+    for k, build in enumerate(both):
+        _, err = build.communicate(timeout=600)
+        assert build.returncode == 0, err
+        assert asset_bytes(tmp_path / f"at-once-{k}" / "served") == expected
+    first = lent_worker(log)
+    os.kill(first, signal.SIGKILL)
+    for k in range(3):
+        done = client(sock, "build", path, "--out", tmp_path / f"after-{k}")
+        assert done.returncode == 0, done.stderr
+        assert asset_bytes(tmp_path / f"after-{k}" / "served") == expected
+        manifest = json.loads((tmp_path / f"after-{k}" / "served" / "manifest.json").read_text())
+        assert manifest["preview"]["status"] == "written"
+        time.sleep(1.0 if k == 0 else 0.0)
+    assert f"preview worker: pid {first} has ended; starting another" in log.read_text()
+    wait_for(lambda: lent_worker(log) != first, 60, "the new preview worker")
+    assert proc.poll() is None
+
+
 def test_relative_paths_are_the_clients(server, tmp_path):
     sock, _, _ = server
     write_config(tmp_path, SMALL, "here.yaml")

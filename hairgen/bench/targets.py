@@ -82,6 +82,14 @@ def targets_of(report: dict) -> list[dict]:
         add("cold process over the in-process build", cold["extra_seconds"],
             TARGETS["cold_extra_seconds"], "s", note=f"process {cold['cold_seconds']:.3f} s, "
             f"in-process {cold['in_process_seconds']:.3f} s")
+    served = report.get("served")
+    if served and served.get("served") and report.get("in_process_seconds"):
+        # the same limit for a build handed to `hairgen serve` (issue 12: a warm process for
+        # pipelines that run the command line many times)
+        add("served build over the in-process build",
+            served["seconds"] - report["in_process_seconds"], TARGETS["cold_extra_seconds"], "s",
+            note=f"served {served['seconds']:.3f} s, in-process "
+                 f"{report['in_process_seconds']:.3f} s")
     add("hairgen --help", report["help"]["seconds"], TARGETS["help_seconds"], "s")
     noise = None if cfg["noise_octaves"] == 5 and cfg["noise_amp"] else (
         f"the target is for 5-octave noise; this config has {cfg['noise_octaves']} "

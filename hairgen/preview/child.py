@@ -3,9 +3,11 @@
 `PreviewWorker` starts it and talks to it over its stdin and stdout (`pipe`'s messages). It
 imports pyrender and makes the GL context (and, given a size, the renderer of that size with
 its shader compiled), then says ("ready", info) | ("unavailable", reason) | ("error", message);
-then it answers each ("render", vertices, faces, normals, plastic, width, height, view, head)
-with ("png", (bytes, seconds it took)) | ("unavailable", reason) | ("error", message), until
-None or the end of its stdin (its parent gone). Anything else written to stdout goes to stderr,
+then it answers each ("render", tag, vertices, faces, normals, plastic, width, height, view,
+head) with ("png", (bytes, seconds it took), tag) | ("unavailable", reason, tag) | ("error",
+message, tag), and each ("ping", tag) with ("pong", None, tag), until None or the end of its
+stdin (its parent gone). The tag is the job's, echoed so that a caller tells its answer from
+those of jobs never collected (a build that failed, or another process's that shares it). Anything else written to stdout goes to stderr,
 which the parent captures.
 """
 
@@ -56,11 +58,11 @@ def _serve(jobs, answers, warm_size) -> None:
             gl.warm_up(*warm_size)
         send(answers, ("ready", {"platform": gl.platform, "import_seconds": imported - start,
                                  "warm_up_seconds": time.perf_counter() - imported,
-                                 "scipy_loaded": "scipy" in sys.modules}))
+                                 "scipy_loaded": "scipy" in sys.modules}, None))
     except PreviewUnavailable as exc:
-        send(answers, ("unavailable", exc.reason))
+        send(answers, ("unavailable", exc.reason, None))
     except Exception as exc:
-        send(answers, ("error", f"{type(exc).__name__}: {exc}"))
+        send(answers, ("error", f"{type(exc).__name__}: {exc}", None))
     while True:
         try:
             job = receive(jobs)
@@ -68,18 +70,22 @@ def _serve(jobs, answers, warm_size) -> None:
             return
         if job is None:
             return
+        tag = job[1]
+        if job[0] == "ping":
+            send(answers, ("pong", None, tag))
+            continue
         try:
             started = time.perf_counter()
-            _, vertices, faces, normals, plastic, width, height, view, head = job
+            _, _, vertices, faces, normals, plastic, width, height, view, head = job
             png = encode_png(Renderer.get().rgb(vertices, faces, normals, plastic, width,
                                                 height, view, head=head))
-            send(answers, ("png", (png, time.perf_counter() - started)))
+            send(answers, ("png", (png, time.perf_counter() - started), tag))
         except PreviewUnavailable as exc:
-            send(answers, ("unavailable", exc.reason))
+            send(answers, ("unavailable", exc.reason, tag))
         except BrokenPipeError:
             raise
         except Exception as exc:
-            send(answers, ("error", f"{type(exc).__name__}: {exc}"))
+            send(answers, ("error", f"{type(exc).__name__}: {exc}", tag))
 
 
 if __name__ == "__main__":

@@ -59,7 +59,7 @@ class PreviewWorker:
         self.inline: str | None = None  # why it renders in this process, where it does
         self.info: dict = {}  # the worker's ready message: platform, import and warm-up seconds
         self._pending = None  # what `result()` collects after `submit()`
-        self._unanswered = 0  # jobs sent whose answers have not been read
+        self._jobs = 0  # jobs sent from this process: with its pid, the tag of the next
         self._sender: threading.Thread | None = None  # the thread writing the last job
         # How long the last render took where it ran, from its job to its PNG (the preview's
         # own cost; `result()` may wait less, or longer, for it).
@@ -89,8 +89,55 @@ class PreviewWorker:
             self.inline = f"cannot start the preview worker: {exc}"
             return self
         self._process = process
-        self._unanswered, self._sender = 0, None
+        self._sender = None
         return self
+
+    @property
+    def pid(self) -> int | None:
+        """The worker's process id (None: not started, or rendering in this process)."""
+        return None if self._process is None else self._process.pid
+
+    def alive(self) -> bool:
+        """Whether the worker is started and has not failed or ended (as far as is known)."""
+        return (self._failure is None and not self.inline and self._process is not None
+                and self._process.poll() is None)
+
+    def ready(self, timeout: float | None = None) -> bool:
+        """Whether the worker has imported pyrender and made its context: its ready message
+        read, waiting for it at most `timeout` seconds (None: start_timeout; 0: not at all).
+        Raises PreviewUnavailable where it cannot (its failure kept, as `result` would)."""
+        if self.info or self.inline:
+            return True
+        if self._failure is not None:
+            raise self._failure
+        if self._process is None:
+            self.start()
+            if self.inline:
+                return True
+        wait = self.start_timeout if timeout is None else timeout
+        ready, _, _ = select.select([self._process.stdout], [], [], wait)
+        if not ready:
+            return False
+        self.info = self._check(self._receive(0.0, "while importing pyrender"))
+        return True
+
+    def ping(self, timeout: float) -> None:
+        """Make sure the worker answers: a round trip, within `timeout` seconds after whatever
+        it is still doing. For a worker another process used before (`hairgen serve` lends one
+        to its builds), which may have been killed in the middle of a job. Raises
+        PreviewUnavailable (the worker stopped) where it does not answer."""
+        if self.inline:
+            return
+        if self._failure is not None:
+            raise self._failure
+        if self._process is None:
+            raise PreviewUnavailable("the preview worker is not running")
+        tag = self._next_tag()
+        try:
+            pipe.send(self._process.stdin, ("ping", tag))
+        except (OSError, ValueError):
+            raise self._died("when pinged") from None
+        self._answer(tag, timeout, "when pinged")
 
     def _died(self, when: str) -> PreviewUnavailable:
         """The worker's end as a reason; the worker is gone afterwards."""
@@ -130,7 +177,7 @@ class PreviewWorker:
 
     def _check(self, answer) -> object:
         """The payload of an answer; the errors it carries raised."""
-        kind, payload = answer
+        kind, payload = answer[:2]
         if kind == "unavailable":
             raise self._fail(PreviewUnavailable(payload))
         if kind == "error":
@@ -157,8 +204,9 @@ class PreviewWorker:
             return
         width, height, view = size_view(preview_cfg)
         vertices, faces, normals = mesh_arrays(mesh)
-        job = ("render", np.asarray(vertices), np.asarray(faces), np.asarray(normals), plastic,
-               width, height, view, bool(preview_cfg.head))
+        tag = self._next_tag()
+        job = ("render", tag, np.asarray(vertices), np.asarray(faces), np.asarray(normals),
+               plastic, width, height, view, bool(preview_cfg.head))
         # A job larger than the pipe's buffer blocks its write until the worker reads it, which
         # it does only once pyrender is imported: write from a thread so that submit never waits.
         stdin, failed, previous = self._process.stdin, [], self._sender
@@ -173,8 +221,19 @@ class PreviewWorker:
 
         self._sender = threading.Thread(target=send, name="hairgen-preview-send", daemon=True)
         self._sender.start()
-        self._pending = (self._sender, failed)
-        self._unanswered += 1
+        self._pending = (self._sender, failed, tag)
+
+    def _next_tag(self) -> tuple[int, int]:
+        self._jobs += 1
+        return os.getpid(), self._jobs
+
+    def _answer(self, tag, timeout: float, when: str):
+        """The payload of the answer to the job of `tag`; the answers before it, to jobs never
+        collected (here or in a process the worker was lent to), skipped."""
+        while True:
+            answer = self._receive(timeout, when)
+            if len(answer) > 2 and answer[2] == tag:
+                return self._check(answer)
 
     def result(self) -> bytes:
         """The PNG of the last `submit`, waiting for it within the timeouts."""
@@ -186,23 +245,18 @@ class PreviewWorker:
             png = render(*pending)
             self.render_seconds = time.perf_counter() - started
             return png
-        if not self.info:
-            self.info = self._check(self._receive(self.start_timeout, "while importing pyrender"))
-        sender, failed = pending
+        if not self.info and not self.ready():
+            raise self._fail(PreviewUnavailable(
+                f"the preview worker gave no answer within {self.start_timeout:g} s while "
+                "importing pyrender"))
+        sender, failed, tag = pending
         sender.join(self.render_timeout)
         if sender.is_alive():
             raise self._fail(PreviewUnavailable(
                 f"the preview worker took no job within {self.render_timeout:g} s"))
         if failed:
             raise self._died("before rendering")
-        # Answers come in the order of the jobs: those of jobs never collected (a build that
-        # failed after its submit) come first and are not this job's.
-        while self._unanswered > 1:
-            self._receive(self.render_timeout, "while rendering")
-            self._unanswered -= 1
-        answer = self._receive(self.render_timeout, "while rendering")
-        self._unanswered -= 1
-        png, self.render_seconds = self._check(answer)
+        png, self.render_seconds = self._answer(tag, self.render_timeout, "while rendering")
         return png
 
     def _kill(self) -> None:
