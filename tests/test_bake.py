@@ -149,7 +149,15 @@ def test_texels_map_back_to_the_surface_coordinates_they_came_from(shape):
     s = surfaces.strand_coordinate(part, u, v, cfg.shape)
     back_part, back_v = strand_point(cfg.shape, u, s)
     assert (back_part == part).all()
-    assert np.abs(back_v - v).max() < 1e-9
+    # the table's first guess and two Newton steps on the exact arc length: to rounding
+    assert np.abs(back_v - v).max() < 1e-12
+    # points sharing an azimuth, given once per group (texels of one column)
+    groups = np.array([0.1, 0.3, 0.45])
+    key = rng.integers(0, 3, n)
+    part = (rng.random(n) < 0.5).astype(np.int8)
+    s = surfaces.strand_coordinate(part, groups[key], v, cfg.shape)
+    back_part, back_v = strand_point(cfg.shape, groups, s, key)
+    assert (back_part == part).all() and np.abs(back_v - v).max() < 1e-12
     U = surfaces.rim_coordinate(u, cfg.shape)
     assert np.abs(rim_azimuth(U, cfg.shape) - u).max() < 1e-12
     assert np.abs(rim_azimuth(U + 1.0, cfg.shape) - (u + 1.0)).max() < 1e-12

@@ -187,7 +187,8 @@ def test_simplify_gives_the_final_geometry_and_finish_the_rest(monkeypatch, two_
         assert np.array_equal(getattr(geometry, field), getattr(out, field)), field
     assert geometry.part is None and out.part is not None
     if simplified.helper is not None:
-        assert not simplified.helper.child.is_alive()  # finish closed it
+        simplified.helper.child.join(timeout=10)  # finish closed it: it ends on its own
+        assert simplified.helper.child.exitcode == 0
     same, same_report = dec.decimate(full, cfg, SHAPE, np.random.default_rng(5))
     for field in ("vertices", "faces", "normals", "part", "u", "v"):
         assert np.array_equal(getattr(out, field), getattr(same, field)), field

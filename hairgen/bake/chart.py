@@ -47,7 +47,7 @@ def texel_chart(layout: FlowLayout, shape, resolution: int, index: np.ndarray
     member = np.empty(2 * n, np.int64)
     member[group] = np.arange(len(group))
     azimuths = rim_azimuth(U[member[present]], shape)
-    part, v = strand_point(shape, azimuths[key], np.clip(s, 0.0, 1.0))
+    part, v = strand_point(shape, azimuths, np.clip(s, 0.0, 1.0), key)
     return part, key.astype(np.int64), v, azimuths
 
 
@@ -68,40 +68,78 @@ def rim_azimuth(U: np.ndarray, shape) -> np.ndarray:
     return turns + u
 
 
-def strand_point(shape, u: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(part (n,) int8, v (n,)) of the points at azimuth u (n,) and strand coordinate s (n,) in
-    [0, 1]: the inverse of `surfaces.strand_coordinate`. u is the unwrapped azimuth."""
-    u, s = np.broadcast_arrays(np.asarray(u, float), np.asarray(s, float))
+def strand_point(shape, u: np.ndarray, s: np.ndarray, key: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(part (n,) int8, v (n,)) of the points at azimuth u and strand coordinate s (n,) in
+    [0, 1]: the inverse of `surfaces.strand_coordinate`. u is the unwrapped azimuth, one per
+    point, or with key (n,) one per group of points (k,), point i's being u[key[i]] (the
+    texels of a column share theirs).
+
+    The arc lengths of a group's meridian and generator are taken once per group. Off the
+    paper's shape (an elliptic cap, a flared back) v inverts an arc length: a table of it per
+    group at TABLE_NODES values of v gives each point's first guess by linear interpolation,
+    which Newton's method, on the exact arc length, refines in NEWTON_POLISH steps (each
+    squares the guess's error of ~1e-5) -- per point, the arc length's quadrature is the cost.
+    """
+    s = np.asarray(s, float)
+    if key is None:
+        u, key = np.unique(np.asarray(u, float), return_inverse=True)
+        key = key.reshape(s.shape)
+    u = np.asarray(u, float)
     a, b, c = (f * shape.radius for f in (shape.cap.width, shape.cap.depth, shape.cap.height))
     h, flared = shape.height, shape.back.tip_scale != 1.0
-    um = np.mod(u, 1.0)
-    cap_len = np.broadcast_to(cap_arc(shape, um, np.ones_like(um)), um.shape)
-    back_len = back_arc(shape, um, np.ones_like(um)) if flared else np.full(um.shape, h)
-    arc = s * (cap_len + back_len)
-    on_cap = arc <= cap_len
+    um = np.mod(u, 1.0)  # per group
+    ones = np.ones_like(um)
+    cap_len = np.broadcast_to(cap_arc(shape, um, ones), um.shape)
+    back_len = back_arc(shape, um, ones) if flared else np.full(um.shape, h)
+    arc = s * (cap_len + back_len)[key]
+    on_cap = arc <= cap_len[key]
     part = np.where(on_cap, CAP, BACK).astype(np.int8)
-    v = np.empty(u.shape)
+    v = np.empty(s.shape)
     # the cap: arc = cap_arc(v), |dPdv| = (π/2)·√(ρ²cos²(πv/2) + C²sin²(πv/2))
-    target, uc = arc[on_cap], um[on_cap]
+    target, kc = arc[on_cap], key[on_cap]
     if a == b == c:
-        v[on_cap] = target / cap_len[on_cap]
+        v[on_cap] = target / cap_len[kc]
     else:
-        rho = np.hypot(a * np.cos(TAU * uc), b * np.sin(TAU * uc))
-        vc = target / cap_len[on_cap]
-        for _ in range(NEWTON_STEPS):
+        rho = np.hypot(a * np.cos(TAU * um), b * np.sin(TAU * um))[kc]
+        vc = _first_guess(lambda uu, vv: cap_arc(shape, uu, vv), um, kc, target)
+        for _ in range(NEWTON_POLISH):
             speed = 0.5 * np.pi * np.hypot(rho * np.cos(0.5 * np.pi * vc),
                                            c * np.sin(0.5 * np.pi * vc))
-            vc = np.clip(vc - (cap_arc(shape, uc, vc) - target) / speed, 0.0, 1.0)
+            vc = np.clip(vc - (cap_arc(shape, um[kc], vc) - target) / speed, 0.0, 1.0)
         v[on_cap] = vc
     # the back: arc − cap = back_arc(v), |dPdv| = √((ρ·r′(v))² + H²)
-    target, ub = (arc - cap_len)[~on_cap], um[~on_cap]
+    kb = key[~on_cap]
+    target = arc[~on_cap] - cap_len[kb]
     if not flared:
         v[~on_cap] = target / h
     else:
-        rho = np.hypot(a * np.cos(TAU * ub), b * np.sin(TAU * ub))
-        vb = target / back_len[~on_cap]
-        for _ in range(NEWTON_STEPS):
+        rho = np.hypot(a * np.cos(TAU * um), b * np.sin(TAU * um))[kb]
+        vb = _first_guess(lambda uu, vv: back_arc(shape, uu, vv), um, kb, target)
+        for _ in range(NEWTON_POLISH):
             speed = np.hypot(rho * back_scale(vb, shape.back.tip_scale)[1], h)
-            vb = np.clip(vb - (back_arc(shape, ub, vb) - target) / speed, 0.0, 1.0)
+            vb = np.clip(vb - (back_arc(shape, um[kb], vb) - target) / speed, 0.0, 1.0)
         v[~on_cap] = vb
     return part, np.clip(v, 0.0, 1.0)
+
+
+TABLE_NODES = 65
+NEWTON_POLISH = 2
+
+
+def _first_guess(arc_of, um: np.ndarray, key: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """v (m,) with arc_of(um[key], v) ≈ target (m,), by linear interpolation in a table of
+    arc_of per group at TABLE_NODES values of v in [0, 1] (arc_of increases with v)."""
+    if not len(target):
+        return np.zeros(0)
+    nodes = np.linspace(0.0, 1.0, TABLE_NODES)
+    table = arc_of(np.repeat(um, TABLE_NODES), np.tile(nodes, len(um))).reshape(len(um), -1)
+    # one sorted row after another: each row lifted above the one before by more than its rise
+    lift = (np.arange(len(um)) * (2.0 * table[:, -1].max() + 1.0))[:, None]
+    row = (table + lift).ravel()
+    at = target + lift[key, 0]
+    j = np.clip(np.searchsorted(row, at) - 1, key * TABLE_NODES,
+                key * TABLE_NODES + TABLE_NODES - 2)
+    lo, hi = row[j], row[j + 1]
+    t = np.clip((at - lo) / np.where(hi > lo, hi - lo, 1.0), 0.0, 1.0)
+    return (j - key * TABLE_NODES + t) / (TABLE_NODES - 1)

@@ -130,6 +130,7 @@ class Helper:
         self.context = context
         self.pending = (fn, args)
         self.child = None
+        self.busy = False  # a task sent whose result has not been read
         if parallel and "fork" in multiprocessing.get_all_start_methods() \
                 and not multiprocessing.current_process().daemon \
                 and threading.active_count() == 1:
@@ -139,6 +140,7 @@ class Helper:
                                      name="hairgen-decimate", daemon=True)
             self.child.start()
             theirs.close()
+            self.busy = True
 
     def submit(self, fn, *args):
         """Start fn(context, *args) (after the task before it has been collected)."""
@@ -146,6 +148,7 @@ class Helper:
             self.pending = (fn, (self.context,) + args)
         else:
             self.conn.send((fn, args))
+            self.busy = True
 
     def result(self):
         """The last task's result; its error raised as a BuildError."""
@@ -157,6 +160,7 @@ class Helper:
             return value
         try:
             ok, value = self.conn.recv()
+            self.busy = False
         except EOFError:
             self.child.join()
             raise BuildError("decimate: the helper process died (exit code "
@@ -166,16 +170,21 @@ class Helper:
         return value
 
     def close(self):
+        """Stop the helper. An idle one is told to end and not waited for: its exit (unmapping
+        a copy of this process's memory) takes a few hundredths of a second the build need not
+        spend, and multiprocessing reaps it when the next helper starts. One still at a task
+        (the stage failed here meanwhile) is terminated."""
         if self.child is None:
             return
-        try:
-            self.conn.send(None)
-        except OSError:
-            pass
-        self.conn.close()
-        self.child.join(timeout=5)
-        if self.child.is_alive():
+        if self.busy:
             self.child.terminate()
+        else:
+            try:
+                self.conn.send(None)
+            except OSError:
+                pass
+        self.conn.close()
+        if self.busy:
             self.child.join()
 
 
