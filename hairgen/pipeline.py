@@ -354,7 +354,8 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
     surface = bake.Surface(cfg.shape, cfg.displacement, cfg.seam, cfg.sampling,
                            stage_rng(cfg.seed, "displace"))
     layout = FlowLayout.of_report(uv_report["layout"], cfg.shape)
-    texels = bake.Texels(surface, layout, cfg.shape, cfg.bake.resolution)
+    texels = bake.Texels(surface, layout, cfg.shape, cfg.bake.resolution,
+                         points="displacement" in cfg.bake.maps)
 
     def one(i: int, level: Mesh):
         lod = i if chain else None

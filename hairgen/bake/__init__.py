@@ -58,19 +58,20 @@ class Texels:
     computed where first asked for and kept (the levels of an asset share them).
 
     surface: `Surface`; layout: `uv.FlowLayout` (the uv stage's, `FlowLayout.of_report`);
-    shape: `config.Shape`."""
+    shape: `config.Shape`; points: keep the points too (a displacement map needs them; a
+    normal map only the normals: 24 bytes a texel, 100 MB at 2048², not kept)."""
 
-    def __init__(self, surface: Surface, layout, shape, resolution: int):
+    def __init__(self, surface: Surface, layout, shape, resolution: int, points: bool = True):
         self.resolution = n = int(resolution)
         self._surface, self._shape, self._layout = surface, shape, layout
         self._lock = threading.Lock()  # levels may be baked at once (`pipeline._bake`)
         self._done = np.zeros(n * n, bool)
-        self._points = np.empty((n * n, 3))
+        self._points = np.empty((n * n, 3)) if points else None
         self._normals = np.empty((n * n, 3))
 
-    def at(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(points (n², 3) metres, unit normals (n², 3)) of the surface at every texel, export
-        frame, computed at the texels of flat index (m,) (row · n + column) where not yet; the
+    def at(self, index: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+        """(points (n², 3) metres (None: not kept), unit normals (n², 3)) of the surface at
+        every texel, export frame, computed at the texels of flat index (m,) (row · n + column) where not yet; the
         rest is unset. Whole arrays, not the m rows: a caller reads them through index (a
         copy of m rows of each would cost as much as the rest of a level's normal map)."""
         with self._lock:
@@ -87,7 +88,8 @@ class Texels:
             table = np.concatenate([np.mod(azimuths, 1.0), azimuths])
             col = key + np.where(cap, 0, len(azimuths))
             p, normal = self._surface.at_columns(part, col, v, table)
-            _export_into(self._points, todo, p)
+            if self._points is not None:
+                _export_into(self._points, todo, p)
             _export_into(self._normals, todo, normal)
             self._done[todo] = True
 
@@ -123,10 +125,9 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
     n = texels.resolution
     frames = tangent_frames(level)
     corners = frames["corners"]
-    face, weights = rasterise(frames["uv"], corners, n)
-    inside = face.ravel() >= 0
-    index = np.flatnonzero(inside)
-    face, weights = face.ravel()[index], weights.reshape(-1, 3)[index]
+    index, face, weights = rasterise(frames["uv"], corners, n)
+    inside = np.zeros(n * n, bool)
+    inside[index] = True
     points_star, normals_star = texels.at(index)
     report = {"resolution": n, "texels": int(len(index))}
     files, gltf_normal = {}, None
@@ -148,6 +149,9 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
                             "per_fragment_max_angle_deg": float(angles[:, 1].max()),
                             "per_fragment_mean_angle_deg": float(angles[:, 1].mean())}
     if "displacement" in cfg.maps:
+        if points_star is None:
+            raise BuildError("bake: a displacement map needs the texels' points (Texels(points="
+                             "True))")
         flat = interpolate(frames["points"], corners, face, weights)
         offset = points_star[index] - flat
         image = np.zeros((n * n, 3), np.float32)

@@ -12,16 +12,30 @@ import numpy as np
 from hairgen.jit import Kernel
 
 
-def _raster_kernel(uv, corners, n, face, bary):
-    """face[r, c] = the first triangle holding texel (r, c)'s centre (−1: none), bary[r, c] its
-    barycentric weights. uv (S, 2), corners (F, 3)."""
+def _corners(uv, i0, i1, i2, n):
+    """A triangle's corners in texel units, y down the image, and twice its signed area."""
+    x0, y0 = uv[i0, 0] * n, (1.0 - uv[i0, 1]) * n
+    x1, y1 = uv[i1, 0] * n, (1.0 - uv[i1, 1]) * n
+    x2, y2 = uv[i2, 0] * n, (1.0 - uv[i2, 1]) * n
+    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    return x0, y0, x1, y1, x2, y2, det
+
+
+def _barycentric(x0, y0, x1, y1, x2, y2, det, r, c):
+    """(b1, b2): texel (r, c)'s centre's weights of the second and third corner."""
+    px, py = c + 0.5, r + 0.5
+    b1 = ((px - x0) * (y2 - y0) - (x2 - x0) * (py - y0)) / det
+    b2 = ((x1 - x0) * (py - y0) - (px - x0) * (y1 - y0)) / det
+    return b1, b2
+
+
+def _raster_kernel(uv, corners, n, face):
+    """face[r, c] = the first triangle holding texel (r, c)'s centre (−1: none). uv (S, 2),
+    corners (F, 3)."""
     eps = 1e-12
     for f in range(corners.shape[0]):
-        i0, i1, i2 = corners[f, 0], corners[f, 1], corners[f, 2]
-        x0, y0 = uv[i0, 0] * n, (1.0 - uv[i0, 1]) * n  # texel units, y down the image
-        x1, y1 = uv[i1, 0] * n, (1.0 - uv[i1, 1]) * n
-        x2, y2 = uv[i2, 0] * n, (1.0 - uv[i2, 1]) * n
-        det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        x0, y0, x1, y1, x2, y2, det = _corners(uv, corners[f, 0], corners[f, 1],
+                                               corners[f, 2], n)
         if det == 0.0:
             continue
         c_lo = max(int(np.floor(min(x0, x1, x2) - 0.5)), 0)
@@ -29,18 +43,24 @@ def _raster_kernel(uv, corners, n, face, bary):
         r_lo = max(int(np.floor(min(y0, y1, y2) - 0.5)), 0)
         r_hi = min(int(np.ceil(max(y0, y1, y2) - 0.5)), n - 1)
         for r in range(r_lo, r_hi + 1):
-            py = r + 0.5
             for c in range(c_lo, c_hi + 1):
                 if face[r, c] >= 0:
                     continue
-                px = c + 0.5
-                b1 = ((px - x0) * (y2 - y0) - (x2 - x0) * (py - y0)) / det
-                b2 = ((x1 - x0) * (py - y0) - (px - x0) * (y1 - y0)) / det
+                b1, b2 = _barycentric(x0, y0, x1, y1, x2, y2, det, r, c)
                 if b1 >= -eps and b2 >= -eps and b1 + b2 <= 1.0 + eps:
                     face[r, c] = f
-                    bary[r, c, 0] = 1.0 - b1 - b2
-                    bary[r, c, 1] = b1
-                    bary[r, c, 2] = b2
+
+
+def _weights_kernel(uv, corners, n, index, face, bary):
+    """bary[i] = the barycentric weights of texel index[i]'s centre in its triangle face[i]."""
+    for i in range(index.shape[0]):
+        f = face[i]
+        x0, y0, x1, y1, x2, y2, det = _corners(uv, corners[f, 0], corners[f, 1],
+                                               corners[f, 2], n)
+        b1, b2 = _barycentric(x0, y0, x1, y1, x2, y2, det, index[i] // n, index[i] % n)
+        bary[i, 0] = 1.0 - b1 - b2
+        bary[i, 1] = b1
+        bary[i, 2] = b2
 
 
 def _fill_kernel(inside, order, source):
@@ -70,20 +90,30 @@ def _fill_kernel(inside, order, source):
                     tail += 1
 
 
-_raster = Kernel(_raster_kernel, nogil=True)
+_raster = Kernel(_raster_kernel, helpers=(_corners, _barycentric),
+                 inline=(_corners, _barycentric), nogil=True)
+_weights = Kernel(_weights_kernel, helpers=(_corners, _barycentric),
+                  inline=(_corners, _barycentric), nogil=True)
 _fill = Kernel(_fill_kernel, nogil=True)
 
 
 def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
-              ) -> tuple[np.ndarray, np.ndarray]:
-    """(face (n, n) int64, −1 outside every triangle; weights (n, n, 3) barycentric) of the
-    triangles corners (F, 3) over uv (S, 2) at n = resolution."""
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(index (m,) the flat ids (row · n + column) of the texels inside a triangle, ascending;
+    face (m,) the first triangle holding each; weights (m, 3) its barycentric weights there)
+    of the triangles corners (F, 3) over uv (S, 2) at n = resolution. The weights are
+    computed for those texels only, after the raster (an (n, n, 3) array of them would be
+    100 MB at 2048²)."""
     n = int(resolution)
+    uv = np.ascontiguousarray(uv, np.float64)
+    corners = np.ascontiguousarray(corners, np.int64)
     face = np.full((n, n), -1, np.int64)
-    weights = np.zeros((n, n, 3))
-    _raster(np.ascontiguousarray(uv, np.float64), np.ascontiguousarray(corners, np.int64), n,
-            face, weights)
-    return face, weights
+    _raster(uv, corners, n, face)
+    index = np.flatnonzero(face.ravel() >= 0)
+    face = face.ravel()[index]
+    weights = np.empty((len(index), 3))
+    _weights(uv, corners, n, index, face, weights)
+    return index, face, weights
 
 
 def interpolate(values: np.ndarray, corners: np.ndarray, face: np.ndarray,
