@@ -322,14 +322,25 @@ class _Shared:
     def __init__(self, lock: Path):
         self.lock = lock
         self.worker = None
+        self.given_up = False  # a worker never got ready here (no GL): builds start their own
 
     def keep(self, say=None) -> bool:
-        """Start the worker where there is none or it has ended (its first start waited for);
-        whether it is ready to be lent (a restarted one: once it is)."""
+        """Start the worker where there is none or one that was ready has ended (the first
+        start waited for); whether it is ready to be lent (a restarted one: once it is). One
+        that never got ready (this machine has no GL context to give it) is not started again:
+        each build starts its own, which says why its preview is skipped."""
         from hairgen.preview import PreviewUnavailable, PreviewWorker
 
+        if self.given_up:
+            return False
         first = self.worker is None
         if not first and not self.worker.alive():
+            if not self.worker.info:
+                self.given_up = True
+                self.worker.close()
+                if say:
+                    say("preview worker: never got ready; each build starts its own")
+                return False
             if say:
                 say(f"preview worker: pid {self.worker.pid} has ended; starting another")
             self.worker.close()
@@ -379,6 +390,10 @@ class _Shared:
     def close(self) -> None:
         if self.worker is not None:
             self.worker.close()
+        try:
+            self.lock.unlink()
+        except OSError:
+            pass
 
 
 class _Lent:

@@ -196,3 +196,31 @@ def test_a_second_server_on_the_same_socket_is_refused(server, tmp_path):
     assert done.returncode == 1
     assert done.stderr.strip().splitlines()[-1] == (
         f"hairgen: serve: another hairgen server is serving on {sock}")
+
+
+def test_a_server_whose_preview_worker_cannot_start_lets_each_build_say_why(tmp_path):
+    """Where this machine gives the preview no GL context, the server's worker never gets
+    ready: it is not started again for every request, and each build starts its own, whose
+    preview is skipped with the reason a build in its own process gives."""
+    sock, log = tmp_path / "run" / "serve.sock", tmp_path / "serve.log"
+    broken = env(PYOPENGL_PLATFORM="nonexistent")
+    proc = subprocess.Popen([sys.executable, "-m", "hairgen", "serve", "--socket", str(sock)],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=open(log, "wb"), env=broken)
+    try:
+        wait_for(lambda: "serving builds on" in log.read_text(), 180, "the server to warm up")
+        assert "preview worker: none (each build starts its own)" in log.read_text()
+        path = write_config(tmp_path, SMALL)
+        for k in range(2):
+            done = client(sock, "build", path, "--out", tmp_path / f"out-{k}",
+                          PYOPENGL_PLATFORM="nonexistent")
+            assert done.returncode == 0, done.stderr
+            assert done.stderr == ("hairgen: preview skipped: PYOPENGL_PLATFORM='nonexistent' is "
+                                   "not an offscreen platform (unset it, or set egl or osmesa)\n")
+        said = log.read_text()
+        assert said.count("preview worker: never got ready; each build starts its own") == 1
+        assert "starting another" not in said
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+    assert not sock.exists() and not sock.with_name("serve.sock.preview.lock").exists()
