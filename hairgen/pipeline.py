@@ -431,14 +431,23 @@ class _Preview:
 
 
 def warm() -> list[str]:
-    """Compile, or load from numba's disk cache, every kernel a build uses, by one small build
-    in memory (every stage, every format, no preview); the folders the kernels are cached in."""
+    """Compile, or load from numba's disk cache, every kernel a build uses, by small builds in
+    memory (every stage, every format, no preview): one mesh, then a LOD chain with both baked
+    maps (SPEC §4, §10: the bake's kernels, and a coarse level's deviation); the folders the
+    kernels are cached in."""
     from hairgen import jit
     from hairgen.config import parse_config
 
-    cfg = parse_config("name: warm-up\nsampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
-                       "decimate: {target_faces: 400}\n", "warm-up")
-    make(cfg, preview=False)
+    grid = "sampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
+    for extra in ("decimate: {target_faces: 400}\n",
+                  "decimate: {lods: [400, 100]}\n"
+                  "bake: {resolution: 32, maps: [normal, displacement]}\n"):
+        make(parse_config("name: warm-up\n" + grid + extra, "warm-up"), preview=False)
+    # a coarse level's deviation starts from the nearest full vertex only where the full mesh
+    # has over 64 vertices to its every one (decimate.deviation), which so small a chain has not
+    from hairgen.decimate.grid import VertexGrid
+
+    VertexGrid(np.zeros((1, 3)), 1.0).nearest(np.zeros((1, 3)))
     return jit.cache_folders()
 
 

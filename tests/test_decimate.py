@@ -823,3 +823,28 @@ def test_the_unfold_rederives_azimuths_winding_round_the_crown():
                 assert max_coverage(out.uv, out.uv_faces)[0] == 1
             outcomes.add("repaired")
     assert "repaired" in outcomes
+
+
+# --- the nearest-vertex grid a coarse level's deviation starts from -----------------------------
+
+
+def test_the_vertex_grid_finds_the_nearest_vertex_compiled_as_in_numpy():
+    """VertexGrid.nearest (compiled, one query at a time, ring shells) gives what its numpy
+    reference (all queries, whole cubes) and brute force give: the nearest vertex, the lowest
+    index among equally near ones (vertices given twice), also for queries beyond the rings
+    searched (by brute force)."""
+    from hairgen.decimate.grid import VertexGrid
+
+    rng = np.random.default_rng(11)
+    X = rng.normal(size=(3000, 3)) * [0.1, 0.1, 0.02]
+    X = np.concatenate([X, X[:300]])  # ties: vertex i and 3000 + i
+    grid = VertexGrid(X, 0.01)
+    pts = np.concatenate([X[:200] + rng.normal(scale=0.002, size=(200, 3)), X[:50],
+                          rng.normal(size=(100, 3)) * 0.2,
+                          [[5.0, 0.0, 0.0], [-3.0, 2.0, 1.0]]])  # far off: brute force
+    d2 = ((pts[:, None, :] - X[None, :, :]) ** 2).sum(axis=2)
+    brute = np.argmin(d2, axis=1)  # the lowest index among the nearest
+    compiled, reference = grid.nearest(pts), grid.nearest_reference(pts)
+    assert np.array_equal(reference, brute)
+    assert np.array_equal(compiled, brute)
+    assert (compiled[200:250] == np.arange(50)).all()  # a vertex given twice: the lower index

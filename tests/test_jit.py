@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -177,8 +178,9 @@ from hairgen import jit
 from hairgen.pipeline import warm
 folders = warm()
 stats = [k._compiled.stats for k in jit._kernels if k._compiled is not None]
+compiled = [k._fn.__qualname__ for k in jit._kernels if k._compiled is not None]
 print(json.dumps([sum(sum(s.cache_hits.values()) for s in stats),
-                  sum(sum(s.cache_misses.values()) for s in stats), folders]))
+                  sum(sum(s.cache_misses.values()) for s in stats), folders, compiled]))
 """
 
 
@@ -219,6 +221,11 @@ def test_a_read_only_install_warmed_once_loads_every_kernel(tmp_path):
                              capture_output=True, text=True, timeout=900, check=True).stdout
     finally:
         release()
-    hits, misses, folders = json.loads(out)
-    assert misses == 0 and hits >= 11  # every kernel of a build (some in two signatures) loaded
+    hits, misses, folders, compiled = json.loads(out)
+    kernels = [m.group(1) for path in (ROOT / "hairgen").rglob("*.py")
+               for m in re.finditer(r"^_\w+ = Kernel\((\w+)", path.read_text(), re.M)]
+    assert len(kernels) >= 18
+    # every kernel of a build, the bake's and a LOD chain's too (some in two signatures)
+    assert misses == 0 and hits >= 19
+    assert not [k for k in kernels if k not in compiled]  # every kernel hairgen has
     assert folders and all(f.startswith(str(view)) for f in folders)
