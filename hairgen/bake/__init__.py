@@ -71,9 +71,10 @@ class Texels:
 
     def at(self, index: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
         """(points (n², 3) metres (None: not kept), unit normals (n², 3)) of the surface at
-        every texel, export frame, computed at the texels of flat index (m,) (row · n + column) where not yet; the
-        rest is unset. Whole arrays, not the m rows: a caller reads them through index (a
-        copy of m rows of each would cost as much as the rest of a level's normal map)."""
+        every texel, export frame, computed at the texels of flat index (m,) (row · n +
+        column) where not yet; the rest is unset. Whole arrays, not the m rows: a caller reads
+        them through index (a copy of m rows of each would cost as much as the rest of a
+        level's normal map)."""
         with self._lock:
             self._compute(index)
         return self._points, self._normals
