@@ -296,7 +296,7 @@ def _handle(conn: socket.socket, listener: socket.socket, mine: str, shared: "_S
         tty = request.get("tty", {})
         sys.stdout = _Forward(conn, "out", bool(tty.get("stdout")))
         sys.stderr = _Forward(conn, "err", bool(tty.get("stderr")))
-        if lendable:
+        if lendable and "--no-preview" not in request["argv"]:
             global _lent
             _lent = shared.borrow()
         from hairgen.cli import main
