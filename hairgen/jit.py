@@ -29,8 +29,8 @@ _lock = threading.Lock()
 _kernels: list["Kernel"] = []  # every kernel made, for `cache_folders`
 # `numba()` selects the fork-safe threading layer (the batch forks a process pool, SPEC §9):
 # TBB if installed, else workqueue, which aborts the process if two Python threads launch
-# parallel kernels at once (a Dask worker runs builds in threads, a bake its levels): every
-# parallel kernel's run holds this lock (a Kernel(parallel=True) called takes it itself).
+# parallel kernels at once (a Dask worker runs builds in threads, a bake its levels): a
+# Kernel(parallel=True) holds this lock while it runs.
 parallel_launch = threading.Lock()
 
 

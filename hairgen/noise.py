@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from hairgen.errors import BuildError
-from hairgen.jit import Kernel, parallel_launch, prange
+from hairgen.jit import Kernel, prange
 
 # The permutation: numpy.random.Generator(numpy.random.PCG64(1999)).permutation(256), generated
 # once with numpy 2.4 and frozen here, because numpy does not promise that Generator streams stay
@@ -322,10 +322,8 @@ _fractal = Kernel(_fractal_kernel, _signature, helpers=FRACTAL_HELPERS, parallel
 
 def _run(p, scales, weights, offsets, mode, amp) -> np.ndarray:
     out = np.empty(p.shape[0], dtype=np.float64)
-    kernel = _fractal.compiled()
-    with parallel_launch:  # (jit.parallel_launch says why)
-        kernel(p, scales, weights, offsets, mode, float(amp), _P, _GX, _GY, _GZ, _HALF_OVER_BOUND,
-               out)
+    _fractal(p, scales, weights, offsets, mode, float(amp), _P, _GX, _GY, _GZ, _HALF_OVER_BOUND,
+             out)  # a parallel Kernel: its call holds jit.parallel_launch
     return out
 
 
