@@ -293,12 +293,15 @@ def _handle(conn: socket.socket, listener: socket.socket, mine: str, shared: "_S
                          (signal.SIGINT, signal.default_int_handler)):
             signal.signal(sig, how)
         os.chdir(request["cwd"])
-        tty = request.get("tty", {})
-        sys.stdout = _Forward(conn, "out", bool(tty.get("stdout")))
-        sys.stderr = _Forward(conn, "err", bool(tty.get("stderr")))
         if lendable and "--no-preview" not in request["argv"]:
             global _lent
             _lent = shared.borrow()
+            if say:  # (still the server's log: stderr is the client's from here on)
+                say(f"pid {os.getpid()}: " + ("preview worker lent" if _lent else
+                    "preview worker not lent (another build has it, or it did not answer)"))
+        tty = request.get("tty", {})
+        sys.stdout = _Forward(conn, "out", bool(tty.get("stdout")))
+        sys.stderr = _Forward(conn, "err", bool(tty.get("stderr")))
         from hairgen.cli import main
 
         code = main(request["argv"], own_process=True)

@@ -45,7 +45,19 @@ def client(sock: Path, *args, **extra) -> subprocess.CompletedProcess:
 
 def served(log: Path) -> list[str]:
     """The requests the server took, in order (its log lines 'pid N: hairgen ...')."""
-    return [line.split(": ", 2)[2] for line in log.read_text().splitlines() if ": pid " in line]
+    return [said for said in _by_pid(log) if said.startswith("hairgen ")]
+
+
+def _by_pid(log: Path) -> list[str]:
+    """What the server's log says of its children, in order (its lines 'pid N: ...')."""
+    return [line.split(": ", 2)[2] for line in log.read_text().splitlines()
+            if line.startswith("hairgen serve: pid ")]
+
+
+def lent(log: Path) -> list[bool]:
+    """For each build that asked for the server's preview worker, in order: whether it got it."""
+    return [said == "preview worker lent" for said in _by_pid(log)
+            if said.startswith("preview worker")]
 
 
 def asset_bytes(folder: Path) -> dict[str, bytes]:
@@ -89,10 +101,12 @@ def test_builds_at_once_and_after_a_lent_preview_worker_died_write_the_same_byte
                               str(tmp_path / f"at-once-{k}")], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)))
             for k in range(2)]
+    asked = len(lent(log))
     for k, build in enumerate(both):
         _, err = build.communicate(timeout=600)
         assert build.returncode == 0, err
         assert asset_bytes(tmp_path / f"at-once-{k}" / "served") == expected
+    assert len(lent(log)) == asked + 2 and any(lent(log)[asked:])  # at least one borrowed it
     first = lent_worker(log)
     os.kill(first, signal.SIGKILL)
     for k in range(3):
@@ -104,6 +118,10 @@ def test_builds_at_once_and_after_a_lent_preview_worker_died_write_the_same_byte
         time.sleep(1.0 if k == 0 else 0.0)
     assert f"preview worker: pid {first} has ended; starting another" in log.read_text()
     wait_for(lambda: lent_worker(log) != first, 60, "the new preview worker")
+    done = client(sock, "build", path, "--out", tmp_path / "with-the-new-one")
+    assert done.returncode == 0, done.stderr
+    assert asset_bytes(tmp_path / "with-the-new-one" / "served") == expected
+    assert lent(log)[-1] is True  # the new worker, lent
     assert proc.poll() is None
 
 
