@@ -581,6 +581,27 @@ def test_maps_are_byte_identical_on_rebuild(baked, tmp_path):
         assert again.files[name] == result.files[name], name
 
 
+def test_a_chain_baked_two_levels_at_once_writes_the_bytes_of_one_at_a_time(tmp_path,
+                                                                           monkeypatch):
+    """A LOD chain's levels are baked on two threads (`pipeline._bake`), sharing the surface's
+    texels and taking turns at the parallel kernels: every file (maps and what references
+    them) is the same as a rebuild's and as a bake of one level after the other."""
+    import concurrent.futures
+
+    cfg = Config.model_validate({**CHAIN, "bake": {"resolution": 256,
+                                                   "maps": ["normal", "displacement"]}},
+                                strict=False)
+    first, again = build(cfg, tmp_path / "first"), build(cfg, tmp_path / "again")
+    pool = concurrent.futures.ThreadPoolExecutor
+    monkeypatch.setattr(concurrent.futures, "ThreadPoolExecutor",
+                        lambda max_workers=None, **kw: pool(max_workers=1, **kw))
+    serial = build(cfg, tmp_path / "serial")
+    names = [n for n in first.files if n != "manifest.json"]
+    assert sum(n.endswith("_normal.png") for n in names) == len(cfg.decimate.lods)
+    for name in names:
+        assert again.files[name] == first.files[name] == serial.files[name], name
+
+
 def test_directx_flips_green_in_the_file_only(baked, tmp_path):
     cfg, result = baked
     flipped = build(cfg.model_copy(update={"bake": cfg.bake.model_copy(
