@@ -35,7 +35,7 @@ import numpy as np
 
 from hairgen.bake.chart import texel_chart
 from hairgen.bake.images import exr_rgb, png16
-from hairgen.bake.raster import fill_outside, interpolate, rasterise
+from hairgen.bake.raster import fill_outside, interpolate, rasterise, weights
 from hairgen.bake.surface import Surface
 from hairgen.bake.tangent import empty_texel, normal_texels
 from hairgen.errors import BuildError
@@ -88,19 +88,8 @@ class Texels:
             # columns of the table: the cap's wrapped azimuths, then the back's own
             table = np.concatenate([np.mod(azimuths, 1.0), azimuths])
             col = key + np.where(cap, 0, len(azimuths))
-            p, normal = self._surface.at_columns(part, col, v, table)
-            if self._points is not None:
-                _export_into(self._points, todo, p)
-            _export_into(self._normals, todo, normal)
+            self._surface.into(part, col, v, table, todo, self._points, self._normals)
             self._done[todo] = True
-
-
-def _export_into(out: np.ndarray, rows: np.ndarray, a: np.ndarray) -> None:
-    """out[rows] = a (m, 3) taken from the design frame to the export frame, (x, y, z) ->
-    (x, z, −y) (SPEC §6, `mesh.to_export_frame`)."""
-    out[rows, 0] = a[:, 0]
-    out[rows, 1] = a[:, 2]
-    out[rows, 2] = -a[:, 1]
 
 
 @dataclass(frozen=True)
@@ -126,38 +115,35 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
     n = texels.resolution
     frames = tangent_frames(level)
     corners = frames["corners"]
-    index, face, weights = rasterise(frames["uv"], corners, n)
-    inside = np.zeros(n * n, bool)
-    inside[index] = True
+    index, face = rasterise(frames["uv"], corners, n)
+    inside = np.zeros((n, n), bool)
+    inside.flat[index] = True
     points_star, normals_star = texels.at(index)
     report = {"resolution": n, "texels": int(len(index))}
     files, gltf_normal = {}, None
     if "normal" in cfg.maps:
-        encoded, angles = normal_texels(frames, face, weights, normals_star, index)
         image = np.empty((n * n, 3), np.uint16)
-        image[:] = empty_texel()
-        image[index] = encoded
-        image = fill_outside(image.reshape(n, n, 3), inside.reshape(n, n))
+        if not len(index):
+            image[:] = empty_texel()
+        angles = normal_texels(frames, n, index, face, normals_star, image)
+        image = fill_outside(image.reshape(n, n, 3), inside)  # every texel outside written
         gltf_normal = png16(image)
         if cfg.normal_convention == "directx":
             image[:, :, 1] = 65535 - image[:, :, 1]
             files["normal"] = png16(image)
         else:
             files["normal"] = gltf_normal
-        report["normal"] = {"convention": cfg.normal_convention,
-                            "max_angle_deg": float(angles[:, 0].max()),
-                            "mean_angle_deg": float(angles[:, 0].mean()),
-                            "per_fragment_max_angle_deg": float(angles[:, 1].max()),
-                            "per_fragment_mean_angle_deg": float(angles[:, 1].mean())}
+        report["normal"] = {"convention": cfg.normal_convention, **angles}
     if "displacement" in cfg.maps:
         if points_star is None:
             raise BuildError("bake: a displacement map needs the texels' points (Texels(points="
                              "True))")
-        flat = interpolate(frames["points"], corners, face, weights)
+        flat = interpolate(frames["points"], corners, face,
+                           weights(frames["uv"], corners, n, index, face))
         offset = points_star[index] - flat
         image = np.zeros((n * n, 3), np.float32)
         image[index] = offset
-        image = fill_outside(image.reshape(n, n, 3), inside.reshape(n, n))
+        image = fill_outside(image.reshape(n, n, 3), inside)
         files["displacement"] = exr_rgb(image)
         length = np.sqrt(np.einsum("ij,ij->i", offset, offset))
         report["displacement"] = {"max_m": float(length.max()),

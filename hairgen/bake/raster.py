@@ -54,66 +54,87 @@ def _raster_kernel(uv, corners, n, face):
 def _weights_kernel(uv, corners, n, index, face, bary):
     """bary[i] = the barycentric weights of texel index[i]'s centre in its triangle face[i]."""
     for i in range(index.shape[0]):
-        f = face[i]
-        x0, y0, x1, y1, x2, y2, det = _corners(uv, corners[f, 0], corners[f, 1],
-                                               corners[f, 2], n)
-        b1, b2 = _barycentric(x0, y0, x1, y1, x2, y2, det, index[i] // n, index[i] % n)
-        bary[i, 0] = 1.0 - b1 - b2
-        bary[i, 1] = b1
-        bary[i, 2] = b2
+        bary[i, 0], bary[i, 1], bary[i, 2] = texel_weights(uv, corners, n, index[i], face[i])
 
 
-def _fill_kernel(inside, order, source):
-    """source[t] = the inside texel whose value texel t takes: itself inside, else the one a
-    breadth-first search from every inside texel at once reaches it from (8 neighbours, in a
-    fixed order): the chessboard-nearest inside texel, ties by scan order. order (n²,) is
-    scratch for the queue."""
+def texel_weights(uv, corners, n, texel, f):
+    """The barycentric weights (w0, w1, w2) of texel (flat id) texel's centre in triangle f."""
+    x0, y0, x1, y1, x2, y2, det = _corners(uv, corners[f, 0], corners[f, 1], corners[f, 2], n)
+    b1, b2 = _barycentric(x0, y0, x1, y1, x2, y2, det, texel // n, texel % n)
+    return 1.0 - b1 - b2, b1, b2
+
+
+def _fill_kernel(inside, queue, reached, image):
+    """image (n², k) uint16 (a view of the map's bytes) with every texel outside (inside (n, n)
+    False) set to the value of the inside texel a breadth-first search from every inside texel
+    at once reaches it from (8 neighbours, in a fixed order): the chessboard-nearest inside
+    texel, ties by scan order. A texel reached takes the value of the one it is reached from,
+    which holds its own source's. The search starts from the inside texels with an outside
+    neighbour only: from the others it reaches nothing that is not reached already, so every
+    texel gets the same source. queue (n²,), reached (n, n) bool: scratch."""
     n = inside.shape[0]
-    head = tail = 0
-    for t in range(n * n):
-        if inside.flat[t]:
-            source[t] = t
-            order[tail] = t
-            tail += 1
-        else:
-            source[t] = -1
+    k = image.shape[1]
+    tail = 0
+    for r in range(n):
+        for c in range(n):
+            reached[r, c] = inside[r, c]
+            if not inside[r, c]:
+                continue
+            edge = False
+            for rr in range(max(r - 1, 0), min(r + 2, n)):
+                for cc in range(max(c - 1, 0), min(c + 2, n)):
+                    edge = edge or not inside[rr, cc]
+            if edge:
+                queue[tail] = r * n + c
+                tail += 1
+    head = 0
     while head < tail:
-        t = order[head]
+        t = queue[head]
         head += 1
         r, c = t // n, t % n
         for dr in (-1, 0, 1):
             for dc in (-1, 0, 1):
                 rr, cc = r + dr, c + dc
-                if 0 <= rr < n and 0 <= cc < n and source[rr * n + cc] < 0:
-                    source[rr * n + cc] = source[t]
-                    order[tail] = rr * n + cc
+                if 0 <= rr < n and 0 <= cc < n and not reached[rr, cc]:
+                    reached[rr, cc] = True
+                    u = rr * n + cc
+                    for j in range(k):
+                        image[u, j] = image[t, j]
+                    queue[tail] = u
                     tail += 1
 
 
 _raster = Kernel(_raster_kernel, helpers=(_corners, _barycentric),
                  inline=(_corners, _barycentric), nogil=True)
-_weights = Kernel(_weights_kernel, helpers=(_corners, _barycentric),
-                  inline=(_corners, _barycentric), nogil=True)
+# the helpers a kernel needs to call `texel_weights`
+WEIGHT_HELPERS = (_corners, _barycentric, texel_weights)
+_weights = Kernel(_weights_kernel, helpers=WEIGHT_HELPERS, inline=WEIGHT_HELPERS, nogil=True)
 _fill = Kernel(_fill_kernel, nogil=True)
 
 
 def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              ) -> tuple[np.ndarray, np.ndarray]:
     """(index (m,) the flat ids (row · n + column) of the texels inside a triangle, ascending;
-    face (m,) the first triangle holding each; weights (m, 3) its barycentric weights there)
-    of the triangles corners (F, 3) over uv (S, 2) at n = resolution. The weights are
-    computed for those texels only, after the raster (an (n, n, 3) array of them would be
-    100 MB at 2048²)."""
+    face (m,) the first triangle holding each) of the triangles corners (F, 3) over uv (S, 2)
+    at n = resolution. Their barycentric weights: `weights`, or computed where used (an
+    (n, n, 3) array of them would be 100 MB at 2048²)."""
     n = int(resolution)
     uv = np.ascontiguousarray(uv, np.float64)
     corners = np.ascontiguousarray(corners, np.int64)
     face = np.full((n, n), -1, np.int64)
     _raster(uv, corners, n, face)
     index = np.flatnonzero(face.ravel() >= 0)
-    face = face.ravel()[index]
-    weights = np.empty((len(index), 3))
-    _weights(uv, corners, n, index, face, weights)
-    return index, face, weights
+    return index, face.ravel()[index]
+
+
+def weights(uv: np.ndarray, corners: np.ndarray, resolution: int, index: np.ndarray,
+            face: np.ndarray) -> np.ndarray:
+    """(m, 3) the barycentric weights of the centres of the texels index (m,) in their
+    triangles face (m,) (`rasterise`'s)."""
+    out = np.empty((len(index), 3))
+    _weights(np.ascontiguousarray(uv, np.float64), np.ascontiguousarray(corners, np.int64),
+             int(resolution), index, face, out)
+    return out
 
 
 def interpolate(values: np.ndarray, corners: np.ndarray, face: np.ndarray,
@@ -125,13 +146,14 @@ def interpolate(values: np.ndarray, corners: np.ndarray, face: np.ndarray,
 
 
 def fill_outside(image: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """The image (n, n, k) with every texel outside the chart (inside False) set to its nearest
-    inside texel's value (`_fill_kernel`: chessboard distance, ties by scan order): the
-    dilation, to the whole square, that keeps mipmaps of the chart's edge from mixing in the
-    empty background."""
+    """The image (n, n, k), changed in place and returned, with every texel outside the chart
+    (inside False) set to its nearest inside texel's value (`_fill_kernel`: chessboard
+    distance, ties by scan order): the dilation, to the whole square, that keeps mipmaps of the
+    chart's edge from mixing in the empty background. Only the texels outside are written."""
+    image = np.ascontiguousarray(image)  # itself if it is (a reshape of it is then a view)
     if inside.all() or not inside.any():
         return image
     n = inside.shape[0]
-    source = np.empty(n * n, np.int64)
-    _fill(np.ascontiguousarray(inside), np.empty(n * n, np.int64), source)
-    return image.reshape(n * n, -1)[source].reshape(image.shape)
+    _fill(np.ascontiguousarray(inside), np.empty(n * n, np.int64), np.empty((n, n), bool),
+          image.reshape(n * n, -1).view(np.uint16))
+    return image

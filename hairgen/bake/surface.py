@@ -222,11 +222,12 @@ def _welded(part, table, c, at, vt, along_v, sway_v, shape, alpha, flow, noise0,
 
 
 def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_args, blend,
-                    pole, step, points, normals):
-    """points[i] = X(part[i], u, v[i]) with u the column col[i] of `table`, and normals[i] the
-    unit X_v × X_u by forward differences (backward in v past v = 1); see the module docstring.
-    The v factors are reused while consecutive points share (part, v), as a row of texels does.
-    """
+                    pole, step, rows, export, points, normals):
+    """points[rows[i]] = X(part[i], u, v[i]) with u the column col[i] of `table`, and
+    normals[rows[i]] the unit X_v × X_u by forward differences (backward in v past v = 1); see
+    the module docstring. export: both in the export frame, (x, y, z) -> (x, z, −y) (SPEC §6),
+    else the design frame; points of shape (0, 3): not written. The v factors are reused while
+    consecutive points share (part, v), as a row of texels does."""
     n = part.shape[0]
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         f = np.empty(12)
@@ -272,15 +273,23 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
             ny = dv2 * du0 - dv0 * du2
             nz = dv0 * du1 - dv1 * du0
             length = math.sqrt(nx * nx + ny * ny + nz * nz)
-            for k in range(3):
-                points[i, k] = x[0, k]
             if length > 0.0:
-                normals[i, 0] = nx / length
-                normals[i, 1] = ny / length
-                normals[i, 2] = nz / length
+                nx, ny, nz = nx / length, ny / length, nz / length
             else:  # the crown itself, where X_u vanishes: the base surface's normal there
                 _frame(p, table[c, 0, 0], table[c, 0, 1], vt, shape, f)
-                normals[i, 0], normals[i, 1], normals[i, 2] = f[9], f[10], f[11]
+                nx, ny, nz = f[9], f[10], f[11]
+            out = rows[i]
+            _store(points, normals, out, export, x[0, 0], x[0, 1], x[0, 2], nx, ny, nz)
+
+
+def _store(points, normals, row, export, x, y, z, nx, ny, nz):
+    """points[row], normals[row] = (x, y, z), (nx, ny, nz), in the export frame (x, z, −y) if
+    export; points of shape (0, 3) are not written."""
+    if export:
+        y, z, ny, nz = z, -y, nz, -ny
+    if points.shape[0]:
+        points[row, 0], points[row, 1], points[row, 2] = x, y, z
+    normals[row, 0], normals[row, 1], normals[row, 2] = nx, ny, nz
 
 
 _HELPERS = (_ease, _sines, _unit3, _vterms, _frame, _displace, _noise_of,
@@ -288,8 +297,8 @@ _HELPERS = (_ease, _sines, _unit3, _vterms, _frame, _displace, _noise_of,
 _columns = Kernel(_columns_kernel, helpers=_HELPERS, parallel=True, fastmath=False,
                   nogil=True)
 _kernel = Kernel(_surface_kernel,
-                 helpers=(*_HELPERS, _welded, *noise.FRACTAL_GRADIENT_HELPERS),
-                 inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded),
+                 helpers=(*_HELPERS, _welded, _store, *noise.FRACTAL_GRADIENT_HELPERS),
+                 inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded, _store),
                  parallel=True, fastmath=False, nogil=True)
 
 
@@ -342,16 +351,25 @@ class Surface:
     def at_columns(self, part, col, v, columns) -> tuple[np.ndarray, np.ndarray]:
         """`at` for points that share few distinct u: u = columns[col], col (n,) int64 (a
         texel grid's columns); the u-dependent terms are computed once per column."""
+        points = np.empty((len(part), 3))
+        normals = np.empty((len(part), 3))
+        self.into(part, col, v, columns, np.arange(len(part)), points, normals, export=False)
+        return points, normals
+
+    def into(self, part, col, v, columns, rows, points: np.ndarray | None,
+             normals: np.ndarray, export: bool = True) -> None:
+        """`at_columns` written in place: points[rows], normals[rows] (points None: not
+        computed into anything), in the export frame (SPEC §6) unless export is False. A
+        caller that keeps the surface at a whole texel grid gives its arrays and the texels'
+        rows, and no (m, 3) arrays are made and copied."""
         part = np.ascontiguousarray(part, np.int8)
         col = np.ascontiguousarray(col, np.int64)
         v = np.array(v, np.float64)
         columns = np.array(columns, np.float64)
-        points = np.empty((len(part), 3))
-        normals = np.empty((len(part), 3))
         table = np.empty((len(columns), 2, 10))
         _columns(columns, self._shape, self._alpha, self._flow, *self._terms,
                  self._noise_args, self._blend, self._ends, STEP, table)
         _kernel(part, col, v, table, self._shape, self._alpha, self._flow, self._terms[0],
-                self._terms[2], self._noise_args, self._blend, self.pole, STEP, points,
-                normals)
-        return points, normals
+                self._terms[2], self._noise_args, self._blend, self.pole, STEP,
+                np.ascontiguousarray(rows, np.int64), bool(export),
+                np.empty((0, 3)) if points is None else points, normals)

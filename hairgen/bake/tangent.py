@@ -15,14 +15,26 @@ import math
 
 import numpy as np
 
+from hairgen.bake.raster import WEIGHT_HELPERS, texel_weights
 from hairgen.jit import Kernel, prange
 
 
 def _angle(x, y, z, n0, n1, n2):
-    """The angle in degrees between (x, y, z) and the unit (n0, n1, n2)."""
-    length = math.sqrt(x * x + y * y + z * z)
-    cos = (x * n0 + y * n1 + z * n2) / length
-    return math.degrees(math.acos(min(1.0, max(-1.0, cos))))
+    """The angle in degrees between (x, y, z) and the unit (n0, n1, n2): atan2(|a × n|, a·n),
+    accurate at every angle (an arccosine of the cosine loses half the digits near 0). Below
+    0.01 rad, nearly every texel, by the arcsine's series in sin = |a × n|/|a| instead (the
+    first terms s + s³/6 + 3s⁵/40 + 5s⁷/112; the next is below double precision), a third of
+    libm's time."""
+    cx, cy, cz = y * n2 - z * n1, z * n0 - x * n2, x * n1 - y * n0
+    cross = math.sqrt(cx * cx + cy * cy + cz * cz)
+    dot = x * n0 + y * n1 + z * n2
+    if cross < 0.01 * dot:
+        sin = cross / math.sqrt(x * x + y * y + z * z)
+        s2 = sin * sin
+        angle = sin * (1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0))))
+    else:
+        angle = math.atan2(cross, dot)
+    return math.degrees(angle)
 
 
 def _unit3(x, y, z):
@@ -36,69 +48,88 @@ def _quantise(value):
     return np.uint16(q), q / 65535.0 * 2.0 - 1.0
 
 
-def _texels_kernel(corners, face, weights, normals, tangents, target, row, texels, angles):
-    """texels[i] (uint16 RGB) and angles[i] = (glTF frame, per-fragment frame) in degrees of
-    the texel with face[i], weights[i] (3,) and the surface's unit normal target[row[i]].
-    Scalars only: an array allocated per texel would cost more than the arithmetic."""
-    for i in prange(face.shape[0]):
-        nx = ny = nz = tx = ty = tz = bx = by = bz = sign = 0.0
-        for k in range(3):
-            v = corners[face[i], k]
-            w = weights[i, k]
-            n0, n1, n2 = normals[v, 0], normals[v, 1], normals[v, 2]
-            t0, t1, t2, tw = tangents[v, 0], tangents[v, 1], tangents[v, 2], tangents[v, 3]
-            nx += w * n0
-            ny += w * n1
-            nz += w * n2
-            tx += w * t0
-            ty += w * t1
-            tz += w * t2
-            bx += w * (n1 * t2 - n2 * t1) * tw
-            by += w * (n2 * t0 - n0 * t2) * tw
-            bz += w * (n0 * t1 - n1 * t0) * tw
-            sign += w * tw
-        # M = [T̂ B̂ N̂] (columns); M⁻¹ by the adjugate: its rows are cross products of columns
-        a0, a1, a2 = _unit3(tx, ty, tz)
-        b0, b1, b2 = _unit3(bx, by, bz)
-        c0, c1, c2 = _unit3(nx, ny, nz)
-        r00, r01, r02 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0   # B̂ × N̂
-        r10, r11, r12 = c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0   # N̂ × T̂
-        r20, r21, r22 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0   # T̂ × B̂
-        det = a0 * r00 + a1 * r01 + a2 * r02
-        t = row[i]
-        g0, g1, g2 = target[t, 0], target[t, 1], target[t, 2]
-        x, y, z = _unit3((r00 * g0 + r01 * g1 + r02 * g2) / det,
-                         (r10 * g0 + r11 * g1 + r12 * g2) / det,
-                         (r20 * g0 + r21 * g1 + r22 * g2) / det)
-        texels[i, 0], sx = _quantise(x)
-        texels[i, 1], sy = _quantise(y)
-        texels[i, 2], sz = _quantise(z)
-        angles[i, 0] = _angle(a0 * sx + b0 * sy + c0 * sz, a1 * sx + b1 * sy + c1 * sz,
-                              a2 * sx + b2 * sy + c2 * sz, g0, g1, g2)
-        sg = 1.0 if sign >= 0.0 else -1.0
-        f0, f1, f2 = sg * (ny * tz - nz * ty), sg * (nz * tx - nx * tz), sg * (nx * ty - ny * tx)
-        angles[i, 1] = _angle(sx * tx + sy * f0 + sz * nx, sx * ty + sy * f1 + sz * ny,
-                              sx * tz + sy * f2 + sz * nz, g0, g1, g2)
+# texels per task of the parallel loop, each task's angles summed apart (a fixed split: the
+# report's means are the same on every machine)
+BLOCK = 4096
 
 
-_texels = Kernel(_texels_kernel, helpers=(_angle, _unit3, _quantise),
-                 inline=(_angle, _unit3, _quantise), parallel=True, nogil=True)
+def _texels_kernel(uv, n, corners, index, face, normals, tangents, target, image, partial):
+    """image[index[i]] (uint16 RGB) the texel of flat id index[i], whose centre lies in face[i],
+    where the surface's unit normal is target[index[i]]; partial[b] = (max, sum) of the angles
+    to it in degrees in the glTF frame, then in the per-fragment frame, over block b of BLOCK
+    texels. Scalars only: an array allocated per texel would cost more than the arithmetic."""
+    m = index.shape[0]
+    for b in prange((m + BLOCK - 1) // BLOCK):
+        max0 = sum0 = max1 = sum1 = 0.0
+        for i in range(b * BLOCK, min(m, (b + 1) * BLOCK)):
+            t, f = index[i], face[i]
+            w0, w1, w2 = texel_weights(uv, corners, n, t, f)
+            nx = ny = nz = tx = ty = tz = bx = by = bz = sign = 0.0
+            for k in range(3):
+                v = corners[f, k]
+                w = w0 if k == 0 else w1 if k == 1 else w2
+                n0, n1, n2 = normals[v, 0], normals[v, 1], normals[v, 2]
+                t0, t1, t2, tw = tangents[v, 0], tangents[v, 1], tangents[v, 2], tangents[v, 3]
+                nx += w * n0
+                ny += w * n1
+                nz += w * n2
+                tx += w * t0
+                ty += w * t1
+                tz += w * t2
+                bx += w * (n1 * t2 - n2 * t1) * tw
+                by += w * (n2 * t0 - n0 * t2) * tw
+                bz += w * (n0 * t1 - n1 * t0) * tw
+                sign += w * tw
+            # M = [T̂ B̂ N̂] (columns); M⁻¹ by the adjugate: its rows are cross products of columns
+            a0, a1, a2 = _unit3(tx, ty, tz)
+            b0, b1, b2 = _unit3(bx, by, bz)
+            c0, c1, c2 = _unit3(nx, ny, nz)
+            r00, r01, r02 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0  # B̂ × N̂
+            r10, r11, r12 = c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0  # N̂ × T̂
+            r20, r21, r22 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0  # T̂ × B̂
+            det = a0 * r00 + a1 * r01 + a2 * r02
+            g0, g1, g2 = target[t, 0], target[t, 1], target[t, 2]
+            x, y, z = _unit3((r00 * g0 + r01 * g1 + r02 * g2) / det,
+                             (r10 * g0 + r11 * g1 + r12 * g2) / det,
+                             (r20 * g0 + r21 * g1 + r22 * g2) / det)
+            image[t, 0], sx = _quantise(x)
+            image[t, 1], sy = _quantise(y)
+            image[t, 2], sz = _quantise(z)
+            angle = _angle(a0 * sx + b0 * sy + c0 * sz, a1 * sx + b1 * sy + c1 * sz,
+                           a2 * sx + b2 * sy + c2 * sz, g0, g1, g2)
+            max0 = max(max0, angle)
+            sum0 += angle
+            sg = 1.0 if sign >= 0.0 else -1.0
+            f0, f1, f2 = (sg * (ny * tz - nz * ty), sg * (nz * tx - nx * tz),
+                          sg * (nx * ty - ny * tx))
+            angle = _angle(sx * tx + sy * f0 + sz * nx, sx * ty + sy * f1 + sz * ny,
+                           sx * tz + sy * f2 + sz * nz, g0, g1, g2)
+            max1 = max(max1, angle)
+            sum1 += angle
+        partial[b, 0], partial[b, 1], partial[b, 2], partial[b, 3] = max0, sum0, max1, sum1
 
 
-def normal_texels(frames: dict, face: np.ndarray, weights: np.ndarray, target: np.ndarray,
-                  row: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(texels (m, 3) uint16, angles (m, 2) degrees: glTF frame, per-fragment frame) of the m
-    texels of face (m,) with barycentric weights (m, 3) where the surface's unit normal is
-    target[row] (row None: target (m, 3) itself); frames: `exporters.gltf.tangent_frames` of
-    the level."""
-    m = len(face)
-    texels = np.empty((m, 3), np.uint16)
-    angles = np.empty((m, 2))
-    row = np.arange(m) if row is None else row
-    _texels(np.ascontiguousarray(frames["corners"], np.int64), np.ascontiguousarray(face),
-            np.ascontiguousarray(weights), frames["normals"], frames["tangents"],
-            np.ascontiguousarray(target), np.ascontiguousarray(row, np.int64), texels, angles)
-    return texels, angles
+_texels = Kernel(_texels_kernel, helpers=(_angle, _unit3, _quantise, *WEIGHT_HELPERS),
+                 inline=(_angle, _unit3, _quantise, *WEIGHT_HELPERS), parallel=True,
+                 nogil=True)
+
+
+def normal_texels(frames: dict, resolution: int, index: np.ndarray, face: np.ndarray,
+                  target: np.ndarray, image: np.ndarray) -> dict[str, float]:
+    """Write the normal map's texels index (m,) (flat ids, `raster.rasterise`, in triangles
+    face (m,)) into image (n², 3) uint16, the surface's unit normal at texel t being target[t]
+    (n², 3); frames: `exporters.gltf.tangent_frames` of the level. Returns the angles to the
+    surface's normal of what a reader decodes, in degrees: max and mean in the glTF frame
+    ("max_angle_deg", "mean_angle_deg") and in the per-fragment one ("per_fragment_...")."""
+    m = len(index)
+    partial = np.empty(((m + BLOCK - 1) // BLOCK, 4))
+    _texels(frames["uv"], int(resolution), np.ascontiguousarray(frames["corners"], np.int64),
+            np.ascontiguousarray(index, np.int64), np.ascontiguousarray(face, np.int64),
+            frames["normals"], frames["tangents"], target, image, partial)
+    return {"max_angle_deg": float(partial[:, 0].max()),
+            "mean_angle_deg": float(partial[:, 1].sum() / m),
+            "per_fragment_max_angle_deg": float(partial[:, 2].max()),
+            "per_fragment_mean_angle_deg": float(partial[:, 3].sum() / m)}
 
 
 def empty_texel() -> np.ndarray:
