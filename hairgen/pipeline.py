@@ -357,9 +357,9 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
     texels = bake.Texels(surface, layout, cfg.shape, cfg.bake.resolution,
                          points="displacement" in cfg.bake.maps)
 
-    def one(i: int, level: Mesh):
+    def one(i: int, level: Mesh, raster=None):
         lod = i if chain else None
-        made = bake.maps(level, texels, cfg.bake)
+        made = bake.maps(level, texels, cfg.bake, raster and raster.result())
         names = {m: bake.file_name(cfg.name, m, lod) for m in made.files}
         refs = {}
         if "normal" in made.files:
@@ -374,12 +374,20 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
 
     # Two levels at once: much of a level's bake runs on one core (the raster, the fill, numpy
     # between the kernels) while the parallel kernels take turns (`jit.parallel_launch`). The
-    # bytes do not depend on it.
+    # later levels are rasterised while the first level's texels are located on the chart (one
+    # core) and the surface is computed there for all of them; each then waits only for its own
+    # raster, which was taken up before it (the queue is first in, first out). The bytes do not
+    # depend on it.
     if len(levels) == 1:
         done = [one(0, levels[0])]
     else:
         with ThreadPoolExecutor(max_workers=2, thread_name_prefix="hairgen-bake") as pool:
-            done = list(pool.map(one, range(len(levels)), levels))
+            first = pool.submit(one, 0, levels[0])
+            rasters = [pool.submit(bake.rasterised, level, cfg.bake.resolution)
+                       for level in levels[1:]]
+            rest = [pool.submit(one, i, level, raster)
+                    for i, (level, raster) in enumerate(zip(levels[1:], rasters), 1)]
+            done = [first.result()] + [f.result() for f in rest]
     files = [d[0] for d in done]
     materials = [d[1] for d in done]
     reports = {(f"LOD{i}" if chain else "level"): d[2] for i, d in enumerate(done)}

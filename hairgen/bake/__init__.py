@@ -41,7 +41,8 @@ from hairgen.bake.tangent import empty_texel, normal_texels
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh
 
-__all__ = ["FILE_TYPES", "Maps", "Surface", "Texels", "file_name", "maps"]
+__all__ = ["FILE_TYPES", "Maps", "Raster", "Surface", "Texels", "file_name", "maps",
+           "rasterised"]
 
 # map name -> file extension (SPEC §10: `<name>[_LOD<n>]_<map>.<ext>`)
 FILE_TYPES = {"normal": "png", "displacement": "exr"}
@@ -103,19 +104,43 @@ class Maps:
     report: dict
 
 
-def maps(level: Mesh, texels: Texels, cfg) -> Maps:
-    """Bake `cfg.maps` (`config.Bake`) of one level: `level` in the export frame with the flow
-    chart's uv and its tangents (the mesh its GLB is written from), `texels` the surface on
-    that chart at cfg.resolution."""
+@dataclass(frozen=True)
+class Raster:
+    """A level's triangles rasterised on the map (`rasterised`): frames
+    (`exporters.gltf.tangent_frames` of the level), index (m,) the texels inside a triangle
+    (flat ids, ascending), face (m,) the first triangle holding each, and the seconds it took."""
+
+    frames: dict = field(repr=False)
+    index: np.ndarray = field(repr=False)
+    face: np.ndarray = field(repr=False)
+    seconds: float
+
+
+def rasterised(level: Mesh, resolution: int) -> Raster:
+    """`Raster` of `level` (export frame, flow uv and tangents) at n = resolution: the part of a
+    level's bake that needs neither the surface nor another level (a LOD chain's are made
+    while the first level's texels are computed, `pipeline._bake`)."""
     from hairgen.exporters.gltf import tangent_frames
 
     if level.uv is None or level.tangents is None:
         raise BuildError("bake: the level has no flow UVs and tangents to bake on (SPEC §10)")
     start = time.perf_counter()
-    n = texels.resolution
     frames = tangent_frames(level)
+    index, face = rasterise(frames["uv"], frames["corners"], resolution)
+    return Raster(frames, index, face, time.perf_counter() - start)
+
+
+def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None) -> Maps:
+    """Bake `cfg.maps` (`config.Bake`) of one level: `level` in the export frame with the flow
+    chart's uv and its tangents (the mesh its GLB is written from), `texels` the surface on
+    that chart at cfg.resolution; raster: `rasterised(level, cfg.resolution)` if made already.
+    The report's seconds count the raster's."""
+    start = time.perf_counter()
+    n = texels.resolution
+    earlier = 0.0 if raster is None else raster.seconds  # the raster's, made before this call
+    raster = raster or rasterised(level, n)
+    frames, index, face = raster.frames, raster.index, raster.face
     corners = frames["corners"]
-    index, face = rasterise(frames["uv"], corners, n)
     inside = np.zeros((n, n), bool)
     inside.flat[index] = True
     points_star, normals_star = texels.at(index)
@@ -148,5 +173,5 @@ def maps(level: Mesh, texels: Texels, cfg) -> Maps:
         length = np.sqrt(np.einsum("ij,ij->i", offset, offset))
         report["displacement"] = {"max_m": float(length.max()),
                                   "rms_m": float(np.sqrt(np.mean(length**2)))}
-    report["seconds"] = round(time.perf_counter() - start, 4)
+    report["seconds"] = round(time.perf_counter() - start + earlier, 4)
     return Maps(files=files, gltf_normal=gltf_normal, report=report)

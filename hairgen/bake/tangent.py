@@ -53,11 +53,13 @@ def _quantise(value):
 BLOCK = 4096
 
 
-def _texels_kernel(uv, n, corners, index, face, normals, tangents, target, image, partial):
+def _texels_kernel(uv, n, corners, index, face, normals, tangents, bitangents, target, image,
+                   partial):
     """image[index[i]] (uint16 RGB) the texel of flat id index[i], whose centre lies in face[i],
     where the surface's unit normal is target[index[i]]; partial[b] = (max, sum) of the angles
     to it in degrees in the glTF frame, then in the per-fragment frame, over block b of BLOCK
-    texels. Scalars only: an array allocated per texel would cost more than the arithmetic."""
+    texels. bitangents (S, 3): cross(N, T)·w per vertex (`_bitangents`). Scalars only: an
+    array allocated per texel would cost more than the arithmetic."""
     m = index.shape[0]
     for b in prange((m + BLOCK - 1) // BLOCK):
         max0 = sum0 = max1 = sum1 = 0.0
@@ -68,18 +70,16 @@ def _texels_kernel(uv, n, corners, index, face, normals, tangents, target, image
             for k in range(3):
                 v = corners[f, k]
                 w = w0 if k == 0 else w1 if k == 1 else w2
-                n0, n1, n2 = normals[v, 0], normals[v, 1], normals[v, 2]
-                t0, t1, t2, tw = tangents[v, 0], tangents[v, 1], tangents[v, 2], tangents[v, 3]
-                nx += w * n0
-                ny += w * n1
-                nz += w * n2
-                tx += w * t0
-                ty += w * t1
-                tz += w * t2
-                bx += w * (n1 * t2 - n2 * t1) * tw
-                by += w * (n2 * t0 - n0 * t2) * tw
-                bz += w * (n0 * t1 - n1 * t0) * tw
-                sign += w * tw
+                nx += w * normals[v, 0]
+                ny += w * normals[v, 1]
+                nz += w * normals[v, 2]
+                tx += w * tangents[v, 0]
+                ty += w * tangents[v, 1]
+                tz += w * tangents[v, 2]
+                bx += w * bitangents[v, 0]
+                by += w * bitangents[v, 1]
+                bz += w * bitangents[v, 2]
+                sign += w * tangents[v, 3]
             # M = [T̂ B̂ N̂] (columns); M⁻¹ by the adjugate: its rows are cross products of columns
             a0, a1, a2 = _unit3(tx, ty, tz)
             b0, b1, b2 = _unit3(bx, by, bz)
@@ -123,13 +123,22 @@ def normal_texels(frames: dict, resolution: int, index: np.ndarray, face: np.nda
     ("max_angle_deg", "mean_angle_deg") and in the per-fragment one ("per_fragment_...")."""
     m = len(index)
     partial = np.empty(((m + BLOCK - 1) // BLOCK, 4))
+    normals, tangents = frames["normals"], frames["tangents"]
     _texels(frames["uv"], int(resolution), np.ascontiguousarray(frames["corners"], np.int64),
             np.ascontiguousarray(index, np.int64), np.ascontiguousarray(face, np.int64),
-            frames["normals"], frames["tangents"], target, image, partial)
+            normals, tangents, _bitangents(normals, tangents), target, image, partial)
     return {"max_angle_deg": float(partial[:, 0].max()),
             "mean_angle_deg": float(partial[:, 1].sum() / m),
             "per_fragment_max_angle_deg": float(partial[:, 2].max()),
             "per_fragment_mean_angle_deg": float(partial[:, 3].sum() / m)}
+
+
+def _bitangents(normals: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """(S, 3) glTF's bitangent per vertex, cross(N, T)·w, w = ±1 the handedness (so that
+    interpolating w·B is interpolating B·w to the last bit)."""
+    n, t = normals.T, tangents.T
+    return np.ascontiguousarray(np.stack([n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2],
+                                          n[0] * t[1] - n[1] * t[0]], axis=1) * t[3][:, None])
 
 
 def empty_texel() -> np.ndarray:
