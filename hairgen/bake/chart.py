@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgen.jit import Kernel
 from hairgen.mesh import BACK, CAP
 from hairgen.uv.layout import FlowLayout
 from hairgen.surfaces import TAU, back_arc, back_scale, cap_arc, rim_length
@@ -29,26 +30,47 @@ def texel_chart(layout: FlowLayout, shape, resolution: int, index: np.ndarray
     wrapped; the cap's is wrapped by the caller). Texels of one column and chart share an
     azimuth, so there are at most two per column: the rim's inverse is taken once for each."""
     n = int(resolution)
-    rows, cols = np.divmod(index, n)
     # `layout.locate` of the texel centres, by its separable halves: once per column and row
     centre = (np.arange(n) + 0.5) / n
     U1, U2, across = layout.locate_x(centre)
     s1, s2, along = layout.locate_y(1.0 - centre)
-    second = across[cols] & along[rows]
-    U = np.where(second, U2[cols], U1[cols])
-    s = np.where(second, s2[rows], s1[rows])
-    # the (column, chart) groups by a table of the 2n possible ones, not a sort; U is the same
-    # for every texel of a group (it depends on the column and the chart only), so any
-    # member's U is the group's
-    group = cols + n * second
+    # each texel's (column, chart) group, by a table of the 2n possible ones, not a sort; U is
+    # the same for every texel of a group (it depends on the column and the chart only)
+    index = np.ascontiguousarray(index, np.int64)
+    group, s = np.empty(len(index), np.int64), np.empty(len(index))
     present = np.zeros(2 * n, bool)
-    present[group] = True
-    key = np.cumsum(present)[group] - 1
-    member = np.empty(2 * n, np.int64)
-    member[group] = np.arange(len(group))
-    azimuths = rim_azimuth(U[member[present]], shape)
-    part, v = strand_point(shape, azimuths, np.clip(s, 0.0, 1.0), key)
-    return part, key.astype(np.int64), v, azimuths
+    _groups(index, n, across, s1, s2, along, group, s, present)
+    key = (np.cumsum(present) - 1)[group]
+    azimuths = rim_azimuth(np.concatenate([U1, U2])[present], shape)
+    part, v = strand_point(shape, azimuths, s, key)
+    return part, key, v, azimuths
+
+
+def _groups_kernel(index, n, across, s1, s2, along, group, s, present):
+    """Per texel of flat id index[i]: group[i] = column + n·(in the second chart), s[i] its
+    strand coordinate there clipped to [0, 1], and present[group[i]] = True."""
+    for i in range(index.shape[0]):
+        row, col = index[i] // n, index[i] % n
+        second = across[col] and along[row]
+        group[i] = col + n * second
+        s[i] = min(max(s2[row] if second else s1[row], 0.0), 1.0)
+        present[group[i]] = True
+
+
+def _round_kernel(s, key, cap_len, total, height, part, v):
+    """strand_point on the paper's shape (a hemisphere cap, a straight back): v is linear in
+    the arc length on each part, arc = s·total[key], the cap up to cap_len[key]."""
+    for i in range(s.shape[0]):
+        k = key[i]
+        arc = s[i] * total[k]
+        if arc <= cap_len[k]:
+            part[i], v[i] = CAP, min(max(arc / cap_len[k], 0.0), 1.0)
+        else:
+            part[i], v[i] = BACK, min(max((arc - cap_len[k]) / height, 0.0), 1.0)
+
+
+_groups = Kernel(_groups_kernel, nogil=True)
+_round = Kernel(_round_kernel, nogil=True)
 
 
 def rim_azimuth(U: np.ndarray, shape) -> np.ndarray:
@@ -92,6 +114,12 @@ def strand_point(shape, u: np.ndarray, s: np.ndarray, key: np.ndarray | None = N
     ones = np.ones_like(um)
     cap_len = np.broadcast_to(cap_arc(shape, um, ones), um.shape)
     back_len = back_arc(shape, um, ones) if flared else np.full(um.shape, h)
+    if a == b == c and not flared:  # one compiled pass: the same operations
+        part, v = np.empty(s.shape, np.int8), np.empty(s.shape)
+        _round(np.ascontiguousarray(s.ravel()), np.ascontiguousarray(key.ravel(), np.int64),
+               np.ascontiguousarray(cap_len), cap_len + back_len, float(h), part.ravel(),
+               v.ravel())
+        return part, v
     arc = s * (cap_len + back_len)[key]
     on_cap = arc <= cap_len[key]
     part = np.where(on_cap, CAP, BACK).astype(np.int8)
