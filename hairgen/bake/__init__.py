@@ -3,12 +3,14 @@ computed from the exact displaced surface on the flow chart, not by ray casting.
 
 `maps` is the stage, one call per level. Beside it:
 
-    surface.py  the full-resolution displaced, welded surface at any (part, u, v): points and
-                normals (a compiled kernel)
-    chart.py    texels of the flow chart back to (part, u, v)
-    raster.py   the level's triangles rasterised in UV, interpolated, and the fill past the chart
-    tangent.py  the normal map's texels in the level's interpolated tangent frame
-    images.py   16-bit PNG and OpenEXR
+    surface.py       the full-resolution displaced, welded surface at any (part, u, v): points
+                     and normals (a compiled kernel)
+    chart.py         texels of the flow chart back to (part, u, v)
+    raster.py        the level's triangles rasterised in UV, and the fill past the chart
+    tangent.py       the normal map's texels in the level's interpolated tangent frame
+    displacement.py  the displacement map's texels: the surface's point minus the level's flat
+                     one
+    images.py        16-bit PNG and OpenEXR
 
 At each texel of the level's chart:
 
@@ -35,7 +37,8 @@ import numpy as np
 
 from hairgen.bake.chart import texel_chart
 from hairgen.bake.images import exr_rgb, png16
-from hairgen.bake.raster import fill_outside, interpolate, rasterise, weights
+from hairgen.bake.displacement import displacement_texels
+from hairgen.bake.raster import fill_outside, rasterise
 from hairgen.bake.surface import Surface
 from hairgen.bake.tangent import empty_texel, normal_texels
 from hairgen.errors import BuildError
@@ -140,7 +143,6 @@ def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None) -> Maps
     earlier = 0.0 if raster is None else raster.seconds  # the raster's, made before this call
     raster = raster or rasterised(level, n)
     frames, index, face = raster.frames, raster.index, raster.face
-    corners = frames["corners"]
     inside = np.zeros((n, n), bool)
     inside.flat[index] = True
     points_star, normals_star = texels.at(index)
@@ -163,15 +165,11 @@ def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None) -> Maps
         if points_star is None:
             raise BuildError("bake: a displacement map needs the texels' points (Texels(points="
                              "True))")
-        flat = interpolate(frames["points"], corners, face,
-                           weights(frames["uv"], corners, n, index, face))
-        offset = points_star[index] - flat
         image = np.zeros((n * n, 3), np.float32)
-        image[index] = offset
-        image = fill_outside(image.reshape(n, n, 3), inside)
+        lengths = displacement_texels(frames, n, index, face, points_star, image) \
+            if len(index) else {"max_m": 0.0, "rms_m": 0.0}
+        image = fill_outside(image.reshape(n, n, 3), inside)  # every texel outside written
         files["displacement"] = exr_rgb(image)
-        length = np.sqrt(np.einsum("ij,ij->i", offset, offset))
-        report["displacement"] = {"max_m": float(length.max()),
-                                  "rms_m": float(np.sqrt(np.mean(length**2)))}
+        report["displacement"] = lengths
     report["seconds"] = round(time.perf_counter() - start + earlier, 4)
     return Maps(files=files, gltf_normal=gltf_normal, report=report)

@@ -74,6 +74,11 @@ def exr_rgb(rgb: np.ndarray) -> bytes:
     only to a path, so through a temporary directory that is removed again."""
     import OpenEXR
 
+    # OpenEXR compresses a file's blocks on its global thread pool, which has no threads by
+    # default: one per core (the bytes do not depend on it; 0.41 s instead of 0.8 at 2048²)
+    cores = os.cpu_count() or 1
+    if OpenEXR.global_thread_count() < cores:
+        OpenEXR.set_global_thread_count(cores)
     data = np.ascontiguousarray(rgb, dtype=np.float32)
     channels = {name: np.ascontiguousarray(data[:, :, k]) for k, name in enumerate("RGB")}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}

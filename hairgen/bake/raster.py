@@ -1,4 +1,5 @@
-"""A level's triangles rasterised in UV, interpolated per texel, and the fill past the chart.
+"""A level's triangles rasterised in UV, the weights of a texel in its triangle, and the fill past
+the chart.
 
 Texel (row r, column c) of an n × n map has its centre at UV (x, y) = ((c + ½)/n, 1 − (r + ½)/n)
 (row 0 the image's top, hairgen's V up). A texel belongs to the first triangle (in face order)
@@ -49,12 +50,6 @@ def _raster_kernel(uv, corners, n, face):
                 b1, b2 = _barycentric(x0, y0, x1, y1, x2, y2, det, r, c)
                 if b1 >= -eps and b2 >= -eps and b1 + b2 <= 1.0 + eps:
                     face[r, c] = f
-
-
-def _weights_kernel(uv, corners, n, index, face, bary):
-    """bary[i] = the barycentric weights of texel index[i]'s centre in its triangle face[i]."""
-    for i in range(index.shape[0]):
-        bary[i, 0], bary[i, 1], bary[i, 2] = texel_weights(uv, corners, n, index[i], face[i])
 
 
 def texel_weights(uv, corners, n, texel, f):
@@ -108,7 +103,6 @@ _raster = Kernel(_raster_kernel, helpers=(_corners, _barycentric),
                  inline=(_corners, _barycentric), nogil=True)
 # the helpers a kernel needs to call `texel_weights`
 WEIGHT_HELPERS = (_corners, _barycentric, texel_weights)
-_weights = Kernel(_weights_kernel, helpers=WEIGHT_HELPERS, inline=WEIGHT_HELPERS, nogil=True)
 _fill = Kernel(_fill_kernel, nogil=True)
 
 
@@ -116,8 +110,8 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
               ) -> tuple[np.ndarray, np.ndarray]:
     """(index (m,) the flat ids (row · n + column) of the texels inside a triangle, ascending;
     face (m,) the first triangle holding each) of the triangles corners (F, 3) over uv (S, 2)
-    at n = resolution. Their barycentric weights: `weights`, or computed where used (an
-    (n, n, 3) array of them would be 100 MB at 2048²)."""
+    at n = resolution. Their barycentric weights are computed where used (`texel_weights`:
+    an (n, n, 3) array of them would be 100 MB at 2048²)."""
     n = int(resolution)
     uv = np.ascontiguousarray(uv, np.float64)
     corners = np.ascontiguousarray(corners, np.int64)
@@ -125,24 +119,6 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
     _raster(uv, corners, n, face)
     index = np.flatnonzero(face.ravel() >= 0)
     return index, face.ravel()[index]
-
-
-def weights(uv: np.ndarray, corners: np.ndarray, resolution: int, index: np.ndarray,
-            face: np.ndarray) -> np.ndarray:
-    """(m, 3) the barycentric weights of the centres of the texels index (m,) in their
-    triangles face (m,) (`rasterise`'s)."""
-    out = np.empty((len(index), 3))
-    _weights(np.ascontiguousarray(uv, np.float64), np.ascontiguousarray(corners, np.int64),
-             int(resolution), index, face, out)
-    return out
-
-
-def interpolate(values: np.ndarray, corners: np.ndarray, face: np.ndarray,
-                weights: np.ndarray) -> np.ndarray:
-    """(m, k) the per-vertex values (S, k) interpolated at the m texels of face (m,) with
-    barycentric weights (m, 3)."""
-    tri = corners[face]
-    return sum(weights[:, j, None] * values[tri[:, j]] for j in range(3))
 
 
 def fill_outside(image: np.ndarray, inside: np.ndarray) -> np.ndarray:
