@@ -51,9 +51,9 @@ def _deflate(rows: np.ndarray) -> bytes:
     into one stream, as pigz does), with the zlib header and the whole data's Adler-32."""
     from concurrent.futures import ThreadPoolExecutor
 
-    parts = [p.tobytes() for p in np.array_split(rows, PIECES)]
-
     from zlib_ng import zlib_ng
+
+    parts = [p.reshape(-1) for p in np.array_split(rows, PIECES)]  # views, not copies
 
     def piece(k: int) -> bytes:
         packer = zlib_ng.compressobj(6, zlib_ng.DEFLATED, -15, 9, zlib_ng.Z_RLE)
