@@ -70,16 +70,17 @@ def _fill_kernel(inside, queue, reached, image):
     n = inside.shape[0]
     k = image.shape[1]
     tail = 0
+    # an inside texel is a seed unless its 3 x 3 block (within the image) is inside: per row,
+    # column[c] = the block's column c is, then three of them side by side
+    column = np.empty(n + 2, np.bool_)
+    column[0] = column[n + 1] = True
     for r in range(n):
+        above, below = max(r - 1, 0), min(r + 1, n - 1)
         for c in range(n):
+            column[c + 1] = inside[above, c] and inside[r, c] and inside[below, c]
             reached[r, c] = inside[r, c]
-            if not inside[r, c]:
-                continue
-            edge = False
-            for rr in range(max(r - 1, 0), min(r + 2, n)):
-                for cc in range(max(c - 1, 0), min(c + 2, n)):
-                    edge = edge or not inside[rr, cc]
-            if edge:
+        for c in range(n):
+            if inside[r, c] and not (column[c] and column[c + 1] and column[c + 2]):
                 queue[tail] = r * n + c
                 tail += 1
     head = 0
