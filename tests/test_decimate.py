@@ -560,6 +560,34 @@ def test_a_failure_on_the_second_core_is_a_build_error(parallel):
         helper.close()
 
 
+def remember(context, value):
+    context.append(value)
+    return "dropped"
+
+
+def recall(context):
+    return list(context)
+
+
+@pytest.mark.parametrize("parallel", [True, False])
+def test_a_task_ahead_leaves_its_effect_and_the_next_result_is_the_next_tasks(parallel):
+    """`Helper.ahead` runs a task for what it leaves in the helper's context (the LOD chain's
+    nearest-vertex grid), its result dropped: the task after it returns its own result, on the
+    helper's core or, where nothing was forked, without the task ahead."""
+    helper = two_cores.Helper(recall, ([],), [], parallel)
+    try:
+        assert (helper.child is not None) == parallel
+        assert helper.result() == []
+        helper.ahead(remember, 1)
+        helper.ahead(remember, 2)
+        helper.submit(recall)
+        assert helper.result() == ([1, 2] if parallel else [])
+        helper.submit(recall)
+        assert helper.result() == ([1, 2] if parallel else [])
+    finally:
+        helper.close()
+
+
 def test_pymeshlab_is_immune_to_parameters_left_by_an_earlier_call():
     """pymeshlab keeps a filter's last parameter values for the next call in the process: after
     qualitythr=0 a call on defaults stops far short of its target. decimate spells out every

@@ -341,7 +341,8 @@ def finish(simplified: Simplified, shape, rng: np.random.Generator, *,
     """The rest of the stage after `simplify` (or `simplify_next`): (part, u, v) carried over
     and unfolded, the disk checked and the deviation measured; the helper process closed
     (keep_helper: left open in `simplified.helper`, for the next level of a LOD chain, which
-    `simplify_next` hands it).
+    `simplify_next` hands it; the helper then prepares that level's deviation meanwhile,
+    `deviation.prepare_coarse`).
 
     shape is `config.Shape` (the flow chart's plane the (u, v) are unfolded in); rng the
     generator `simplify` (or `simplify_next`) drew from (the deviation samples come next in its
@@ -392,6 +393,8 @@ def finish(simplified: Simplified, shape, rng: np.random.Generator, *,
         report.update(boundary_report(full, dec))
         report["unfold"] = unfolded
         report.update(deviation.report(full, proj, helper.result()))
+        if keep_helper:  # the next level's decimation here, its deviation's start there
+            helper.ahead(deviation.prepare_coarse)
         return out, report
     finally:
         if helper is not None and not keep_helper:

@@ -52,6 +52,12 @@ def sampled_distances(full: Full, P: np.ndarray, G: np.ndarray, owner: np.ndarra
     return {"d_dec": d_dec, "area_d": area_d, "d_full": d_full, "area_f": area_f}
 
 
+def prepare_coarse(full: Full) -> None:
+    """Make what `sampled_distances` of a coarse level (of a LOD chain) starts from: the full
+    mesh's nearest-vertex grid (`Full.nearest_vertex`), ahead of it on the helper's core."""
+    full.nearest_vertex(np.zeros((0, 3)))
+
+
 def report(full: Full, proj: Projection, distances: dict) -> dict:
     """The report of SPEC §4: max and RMS of the `sampled_distances` in both directions (plus
     every decimated vertex's distance, proj) in metres and as a fraction of the full mesh's

@@ -131,6 +131,7 @@ class Helper:
         self.pending = (fn, args)
         self.child = None
         self.busy = False  # a task sent whose result has not been read
+        self.ahead_of = 0  # results of `ahead` tasks to drop before the next one's
         if parallel and "fork" in multiprocessing.get_all_start_methods() \
                 and not multiprocessing.current_process().daemon \
                 and threading.active_count() == 1:
@@ -143,12 +144,23 @@ class Helper:
             self.busy = True
 
     def submit(self, fn, *args):
-        """Start fn(context, *args) (after the task before it has been collected)."""
+        """Start fn(context, *args) (after the task before it has been collected; `ahead`
+        tasks need not be)."""
         if self.child is None:
             self.pending = (fn, (self.context,) + args)
         else:
             self.conn.send((fn, args))
             self.busy = True
+
+    def ahead(self, fn, *args):
+        """Start fn(context, *args) for what it leaves in the helper's context (a cache a later
+        task reads), on the helper's core while this one goes on; its result, and its error,
+        are dropped. Where nothing was forked, nothing is done: the later task makes the cache
+        itself."""
+        if self.child is not None:
+            self.conn.send((fn, args))
+            self.busy = True
+            self.ahead_of += 1
 
     def result(self):
         """The last task's result; its error raised as a BuildError."""
@@ -159,6 +171,9 @@ class Helper:
                 raise BuildError(value)
             return value
         try:
+            for _ in range(self.ahead_of):  # in the order sent
+                self.conn.recv()
+            self.ahead_of = 0
             ok, value = self.conn.recv()
             self.busy = False
         except EOFError:
