@@ -709,6 +709,21 @@ def test_xatlas_padding(noisy_xatlas):
         min(gap, out.uv.min() * res, (1 - out.uv.max()) * res), abs=1e-3)
 
 
+def test_the_padding_is_the_same_by_every_pair_and_by_k_d_trees(noisy_xatlas, monkeypatch):
+    """The gap between charts is taken over every (boundary vertex, boundary edge) pair where
+    they are few (the flow layout's), else searched by k-d trees: both give the same value."""
+    from hairgen.uv import stats
+
+    cfg, _, out, _ = noisy_xatlas
+    labels, charts = stats._uv_charts(out.uv_faces, len(out.uv))
+    assert charts > 1
+    uv_ = 0.25 + 0.5 * out.uv  # a quarter of the square from the border: the gap is the charts'
+    every = stats._padding_texels(uv_, out.uv_faces, labels, charts, 1024)
+    monkeypatch.setattr(stats, "BRUTE_FORCE_PAIRS", 0)
+    searched = stats._padding_texels(uv_, out.uv_faces, labels, charts, 1024)
+    assert every == searched < 0.25 * 1024
+
+
 def test_xatlas_tangents_are_the_strands(noisy_xatlas):
     _, mesh, out, _ = noisy_xatlas
     assert np.all(np.isfinite(out.tangents))

@@ -172,15 +172,19 @@ def _padding_texels(uv: np.ndarray, uv_faces: np.ndarray, labels: np.ndarray, ch
     border = float(min(uv.min(), 1.0 - uv.max())) * resolution
     if charts <= 1:
         return border
-    from scipy.spatial import cKDTree
-
     edges, counts = edges_with_counts(uv_faces)
     edges = edges[counts == 1]
     a, b = uv[edges[:, 0]], uv[edges[:, 1]]
-    mid = 0.5 * (a + b)
-    half = 0.5 * float(np.linalg.norm(b - a, axis=1).max())
     edge_chart = labels[edges[:, 0]]
     verts = np.unique(edges)
+    if len(verts) * len(edges) <= BRUTE_FORCE_PAIRS:  # the flow layout's two charts
+        gap = min(_vertex_edge_gap(uv[i], labels[i], a, b, edge_chart)
+                  for i in np.array_split(verts, max(1, len(verts) // 256)))
+        return min(border, gap * resolution)
+    from scipy.spatial import cKDTree  # (0.2-0.5 s to import: for many charts only)
+
+    mid = 0.5 * (a + b)
+    half = 0.5 * float(np.linalg.norm(b - a, axis=1).max())
     vtree, etree = cKDTree(uv[verts]), cKDTree(mid)
     radius = 2.0 / resolution
     while True:
@@ -203,3 +207,20 @@ def _padding_texels(uv: np.ndarray, uv_faces: np.ndarray, labels: np.ndarray, ch
         radius *= 2.0
     gap *= resolution
     return min(border, gap)
+
+
+# Up to this many (boundary vertex, boundary edge) pairs the gap between charts is taken over
+# all of them (the flow layout's: a few hundred of each), else searched by k-d trees
+BRUTE_FORCE_PAIRS = 4_000_000
+
+
+def _vertex_edge_gap(p: np.ndarray, chart: np.ndarray, a: np.ndarray, b: np.ndarray,
+                     edge_chart: np.ndarray) -> float:
+    """The least distance from the points p (k, 2) of charts chart (k,) to the edges a-b (m, 2)
+    of the other charts (edge_chart (m,)); inf where there are none."""
+    p, a, d = p[:, None], a[None], (b - a)[None]
+    t = np.clip(np.sum((p - a) * d, axis=2) / np.maximum(np.sum(d * d, axis=2), 1e-300),
+                0.0, 1.0)
+    dist = np.linalg.norm(p - (a + t[..., None] * d), axis=2)  # the k-d tree search's formula
+    other = chart[:, None] != edge_chart[None]
+    return float(dist[other].min()) if other.any() else np.inf
