@@ -560,6 +560,23 @@ def test_a_failure_on_the_second_core_is_a_build_error(parallel):
         helper.close()
 
 
+@pytest.mark.parametrize("target", [2000, 200])  # a fine level; a coarse one
+def test_the_nearest_members_compiled_are_the_references(target):
+    """`Decimated.nearest_original` and `nearest_member`, compiled, answer what their numpy
+    references do (the nearest original vertex merged into a point, or into a face's corners;
+    the last in run order among equals)."""
+    full = full_mesh("wavy")
+    _, work = dec.simplify(full, Decimate(target_faces=target), np.random.default_rng(0),
+                           parallel=False)
+    d, X = work.dec, work.full.X
+    assert np.array_equal(d.nearest_original(X), d.nearest_original_reference(X))
+    rng = np.random.default_rng(1)
+    faces = d.faces[rng.integers(0, len(d.faces), 500)]
+    pts = d.points[faces].mean(axis=1) + rng.normal(0, 1e-3, (500, 3))
+    assert np.array_equal(d.nearest_member(X, pts, faces),
+                          d.nearest_member_reference(X, pts, faces))
+
+
 def remember(context, value):
     context.append(value)
     return "dropped"

@@ -11,6 +11,7 @@ import numpy as np
 
 from hairgen.closest import Surface
 from hairgen.errors import BuildError
+from hairgen.jit import Kernel
 from hairgen.mesh import Mesh, face_normals, scatter_sum, vertex_normals
 
 if TYPE_CHECKING:
@@ -214,13 +215,40 @@ class Decimated:
         """The original vertices grouped by the point they merged into: (order (V,), their
         positions in that order (V, 3), start (n + 1,) of each point's run). Candidate runs are
         then contiguous: a random gather from a million vertices is the slow part."""
-        n = len(self.points)
-        order = np.argsort(self.owner.astype(np.uint16 if n < 65536 else np.int64), kind="stable")
-        start = np.concatenate([[0], np.cumsum(np.bincount(self.owner, minlength=n))])
+        order, start = self._runs()
         return order, X[order], start
 
     def nearest_original(self, X: np.ndarray) -> np.ndarray:
-        """(n,) for each point the nearest original vertex (of X) among those merged into it."""
+        """(n,) for each point the nearest original vertex (of X) among those merged into it
+        (the last in `_members`' order among equals): `nearest_original_reference`, compiled."""
+        order, start = self._runs()
+        guess = np.empty(len(self.points), np.int64)
+        _nearest_in_runs(np.ascontiguousarray(X, np.float64), order, start,
+                         np.ascontiguousarray(self.points, np.float64),
+                         np.arange(len(self.points)).reshape(-1, 1), guess)
+        return _nearest_where_none(guess, X, self.points)
+
+    def nearest_member(self, X: np.ndarray, pts: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(q,) for each of pts (q, 3) the nearest original vertex (of X) among those merged
+        into any of its decimated points (q, k) (the last, corner after corner, among equals):
+        `nearest_member_reference`, compiled."""
+        order, start = self._runs()
+        guess = np.empty(len(pts), np.int64)
+        _nearest_in_runs(np.ascontiguousarray(X, np.float64), order, start,
+                         np.ascontiguousarray(pts, np.float64),
+                         np.ascontiguousarray(points, np.int64), guess)
+        return _nearest_where_none(guess, X, pts)
+
+    def _runs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(order (V,), start (n + 1,)): the original vertices grouped by the point they merged
+        into, point p's being order[start[p]:start[p + 1]]."""
+        n = len(self.points)
+        order = np.argsort(self.owner.astype(np.uint16 if n < 65536 else np.int64), kind="stable")
+        start = np.concatenate([[0], np.cumsum(np.bincount(self.owner, minlength=n))])
+        return order, start
+
+    def nearest_original_reference(self, X: np.ndarray) -> np.ndarray:
+        """`nearest_original` in numpy: every point's run of candidates at once."""
         order, grouped, start = self._members(X)
         n = len(self.points)
         diff = grouped - np.repeat(self.points, np.diff(start), axis=0)
@@ -234,9 +262,9 @@ class Decimated:
         guess[np.searchsorted(start, hit, side="right") - 1] = order[hit]
         return _nearest_where_none(guess, X, self.points)
 
-    def nearest_member(self, X: np.ndarray, pts: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(q,) for each of pts (q, 3) the nearest original vertex (of X) among those merged
-        into any of its decimated points (q, k)."""
+    def nearest_member_reference(self, X: np.ndarray, pts: np.ndarray, points: np.ndarray
+                                 ) -> np.ndarray:
+        """`nearest_member` in numpy: every query's candidates at once."""
         order, grouped, start = self._members(X)
         count = (start[points + 1] - start[points]).ravel()
         q = np.repeat(np.repeat(np.arange(len(pts)), points.shape[1]), count)
@@ -250,6 +278,26 @@ class Decimated:
         hit = d == best[q]
         guess[q[hit]] = order[at[hit]]
         return _nearest_where_none(guess, X, pts)
+
+
+def _nearest_in_runs_kernel(X, order, start, pts, points, guess):
+    """guess[i] = the vertex of X nearest pts[i] among the runs order[start[p]:start[p + 1]]
+    of the points p = points[i, :], the last among equals (−1: the runs are empty); squared
+    distances summed x, y, z as the references' einsum does."""
+    for i in range(pts.shape[0]):
+        best, arg = np.inf, -1
+        for c in range(points.shape[1]):
+            p = points[i, c]
+            for k in range(start[p], start[p + 1]):
+                v = order[k]
+                dx, dy, dz = X[v, 0] - pts[i, 0], X[v, 1] - pts[i, 1], X[v, 2] - pts[i, 2]
+                d = dx * dx + dy * dy + dz * dz
+                if d <= best:
+                    best, arg = d, v
+        guess[i] = arg
+
+
+_nearest_in_runs = Kernel(_nearest_in_runs_kernel, nogil=True)
 
 
 def _nearest_where_none(guess: np.ndarray, X: np.ndarray, pts: np.ndarray) -> np.ndarray:
