@@ -166,8 +166,7 @@ def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None) -> Maps
             raise BuildError("bake: a displacement map needs the texels' points (Texels(points="
                              "True))")
         image = np.zeros((n * n, 3), np.float32)
-        lengths = displacement_texels(frames, n, index, face, points_star, image) \
-            if len(index) else {"max_m": 0.0, "rms_m": 0.0}
+        lengths = displacement_texels(frames, n, index, face, points_star, image)
         image = fill_outside(image.reshape(n, n, 3), inside)  # every texel outside written
         files["displacement"] = exr_rgb(image)
         report["displacement"] = lengths

@@ -54,6 +54,8 @@ def displacement_texels(frames: dict, resolution: int, index: np.ndarray, face: 
     target[t] (n², 3); frames: `exporters.gltf.tangent_frames` of the level. Returns the
     offsets' max and RMS length in metres ("max_m", "rms_m")."""
     m = len(index)
+    if not m:
+        return {"max_m": 0.0, "rms_m": 0.0}
     partial = np.empty(((m + BLOCK - 1) // BLOCK, 2))
     _offsets(frames["uv"], int(resolution), np.ascontiguousarray(frames["corners"], np.int64),
              np.ascontiguousarray(index, np.int64), np.ascontiguousarray(face, np.int64),

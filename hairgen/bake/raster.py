@@ -70,8 +70,8 @@ def _fill_kernel(inside, queue, reached, image):
     n = inside.shape[0]
     k = image.shape[1]
     tail = 0
-    # an inside texel is a seed unless its 3 x 3 block (within the image) is inside: per row,
-    # column[c] = the block's column c is, then three of them side by side
+    # an inside texel is a seed unless its 3 x 3 block (within the image) is inside: per row r,
+    # column[c + 1] = whether column c of rows r - 1..r + 1 is, then three columns side by side
     column = np.empty(n + 2, np.bool_)
     column[0] = column[n + 1] = True
     for r in range(n):

@@ -122,6 +122,9 @@ def normal_texels(frames: dict, resolution: int, index: np.ndarray, face: np.nda
     surface's normal of what a reader decodes, in degrees: max and mean in the glTF frame
     ("max_angle_deg", "mean_angle_deg") and in the per-fragment one ("per_fragment_...")."""
     m = len(index)
+    if not m:
+        return dict.fromkeys(("max_angle_deg", "mean_angle_deg", "per_fragment_max_angle_deg",
+                              "per_fragment_mean_angle_deg"), 0.0)
     partial = np.empty(((m + BLOCK - 1) // BLOCK, 4))
     normals, tangents = frames["normals"], frames["tangents"]
     _texels(frames["uv"], int(resolution), np.ascontiguousarray(frames["corners"], np.int64),
