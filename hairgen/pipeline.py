@@ -440,15 +440,15 @@ class _Preview:
 
 def warm() -> list[str]:
     """Compile, or load from numba's disk cache, every kernel a build uses, by small builds in
-    memory (every stage, every format, no preview): one mesh, then a LOD chain with both baked
-    maps (SPEC §4, §10: the bake's kernels, and a coarse level's deviation); the folders the
-    kernels are cached in."""
+    memory (every stage, every format, no preview): one mesh, then a LOD chain on the packed
+    layout (its two charts' gap) with both baked maps (SPEC §4, §10: the bake's kernels, and a
+    coarse level's deviation); the folders the kernels are cached in."""
     from hairgen import jit
     from hairgen.config import parse_config
 
     grid = "sampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
     for extra in ("decimate: {target_faces: 400}\n",
-                  "decimate: {lods: [400, 100]}\n"
+                  "decimate: {lods: [400, 100]}\nuv: {layout: packed}\n"
                   "bake: {resolution: 32, maps: [normal, displacement]}\n"):
         make(parse_config("name: warm-up\n" + grid + extra, "warm-up"), preview=False)
     # a coarse level's deviation starts from the nearest full vertex only where the full mesh

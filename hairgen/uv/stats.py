@@ -6,6 +6,8 @@ what only it knows (the repair's counts, the flow layout).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hairgen.jit import Kernel
@@ -178,8 +180,8 @@ def _padding_texels(uv: np.ndarray, uv_faces: np.ndarray, labels: np.ndarray, ch
     edge_chart = labels[edges[:, 0]]
     verts = np.unique(edges)
     if len(verts) * len(edges) <= BRUTE_FORCE_PAIRS:  # the flow layout's two charts
-        gap = min(_vertex_edge_gap(uv[i], labels[i], a, b, edge_chart)
-                  for i in np.array_split(verts, max(1, len(verts) // 256)))
+        gap = _vertex_edge_gap(np.ascontiguousarray(uv[verts]), labels[verts],
+                               np.ascontiguousarray(a), np.ascontiguousarray(b), edge_chart)
         return min(border, gap * resolution)
     from scipy.spatial import cKDTree  # (0.2-0.5 s to import: for many charts only)
 
@@ -214,13 +216,22 @@ def _padding_texels(uv: np.ndarray, uv_faces: np.ndarray, labels: np.ndarray, ch
 BRUTE_FORCE_PAIRS = 4_000_000
 
 
-def _vertex_edge_gap(p: np.ndarray, chart: np.ndarray, a: np.ndarray, b: np.ndarray,
-                     edge_chart: np.ndarray) -> float:
+def _vertex_edge_gap_kernel(p, chart, a, b, edge_chart):
     """The least distance from the points p (k, 2) of charts chart (k,) to the edges a-b (m, 2)
-    of the other charts (edge_chart (m,)); inf where there are none."""
-    p, a, d = p[:, None], a[None], (b - a)[None]
-    t = np.clip(np.sum((p - a) * d, axis=2) / np.maximum(np.sum(d * d, axis=2), 1e-300),
-                0.0, 1.0)
-    dist = np.linalg.norm(p - (a + t[..., None] * d), axis=2)  # the k-d tree search's formula
-    other = chart[:, None] != edge_chart[None]
-    return float(dist[other].min()) if other.any() else np.inf
+    of the other charts (edge_chart (m,)); inf where there are none. Per pair the k-d tree
+    search's formula: t = clamp((p − a)·d / max(d·d, 1e-300)), |p − (a + t·d)|, d = b − a."""
+    best = np.inf
+    for i in range(p.shape[0]):
+        for j in range(a.shape[0]):
+            if chart[i] == edge_chart[j]:
+                continue
+            dx, dy = b[j, 0] - a[j, 0], b[j, 1] - a[j, 1]
+            t = ((p[i, 0] - a[j, 0]) * dx + (p[i, 1] - a[j, 1]) * dy) / max(dx * dx + dy * dy,
+                                                                          1e-300)
+            t = min(max(t, 0.0), 1.0)
+            ex, ey = p[i, 0] - (a[j, 0] + t * dx), p[i, 1] - (a[j, 1] + t * dy)
+            best = min(best, math.sqrt(ex * ex + ey * ey))
+    return best
+
+
+_vertex_edge_gap = Kernel(_vertex_edge_gap_kernel, nogil=True)
