@@ -11,13 +11,8 @@ import math
 
 import numpy as np
 
-from hairgen.bake.raster import WEIGHT_HELPERS, texel_weights
+from hairgen.bake.raster import BLOCK, WEIGHT_HELPERS, texel_weights
 from hairgen.jit import Kernel, prange
-
-# texels per task of the parallel loop, each task's lengths summed apart (a fixed split: the
-# report is the same on every machine)
-BLOCK = 4096
-
 
 def _offsets_kernel(uv, n, corners, index, face, points, target, image, partial):
     """image[index[i]] (float32 xyz) = target[index[i]] − the level's interpolated point at

@@ -104,6 +104,9 @@ _raster = Kernel(_raster_kernel, helpers=(_corners, _barycentric),
                  inline=(_corners, _barycentric), nogil=True)
 # the helpers a kernel needs to call `texel_weights`
 WEIGHT_HELPERS = (_corners, _barycentric, texel_weights)
+# texels per task of a map kernel's parallel loop (`tangent`, `displacement`), each task's
+# report sums kept apart: a fixed split, so that a report is the same on every machine
+BLOCK = 4096
 _fill = Kernel(_fill_kernel, nogil=True)
 
 

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from hairgen.bake.raster import WEIGHT_HELPERS, texel_weights
+from hairgen.bake.raster import BLOCK, WEIGHT_HELPERS, texel_weights
 from hairgen.jit import Kernel, prange
 
 
@@ -46,11 +46,6 @@ def _quantise(value):
     """A component in [−1, 1] -> its 16-bit texel, and what a reader decodes from it."""
     q = np.rint((min(1.0, max(-1.0, value)) + 1.0) * 32767.5)
     return np.uint16(q), q / 65535.0 * 2.0 - 1.0
-
-
-# texels per task of the parallel loop, each task's angles summed apart (a fixed split: the
-# report's means are the same on every machine)
-BLOCK = 4096
 
 
 def _texels_kernel(uv, n, corners, index, face, normals, tangents, bitangents, target, image,
