@@ -54,8 +54,8 @@ def sampled_distances(full: Full, P: np.ndarray, G: np.ndarray, owner: np.ndarra
 
 def prepare_coarse(full: Full) -> None:
     """Make what `sampled_distances` of a coarse level (of a LOD chain) starts from: the full
-    mesh's nearest-vertex grid (`Full.nearest_vertex`), ahead of it on the helper's core."""
-    full.nearest_vertex(np.zeros((0, 3)))
+    mesh's nearest-vertex grid (`Full.vertex_grid`), ahead of it on the helper's core."""
+    full.vertex_grid()
 
 
 def report(full: Full, proj: Projection, distances: dict) -> dict:

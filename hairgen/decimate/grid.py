@@ -30,9 +30,11 @@ class VertexGrid:
         self.dims = ijk.max(axis=0) + 2  # one empty layer of cells on every side
         ids = self._ids(ijk)
         self.order = np.argsort(ids, kind="stable")
-        self.keys, self.start, counts = np.unique(ids[self.order], return_index=True,
-                                                  return_counts=True)
-        self.end = self.start + counts
+        # the runs of equal ids in sorted order (np.unique would sort them again)
+        ordered = ids[self.order]
+        self.start = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
+        self.keys = ordered[self.start]
+        self.end = np.append(self.start[1:], len(ordered))
 
     def _cells(self, P: np.ndarray) -> np.ndarray:
         return np.floor((P - self.lo) / self.cell).astype(np.int64)

@@ -79,14 +79,18 @@ class Full:
         return float(np.linalg.norm(extent(self.X)))
 
     def nearest_vertex(self, pts: np.ndarray) -> np.ndarray:
-        """(q,) the vertex of X nearest each of pts (q, 3), by a grid of cells twice the mean
-        vertex spacing, made once (the levels of a LOD chain share it)."""
+        """(q,) the vertex of X nearest each of pts (q, 3), by `vertex_grid`."""
+        return self.vertex_grid().nearest(pts)
+
+    def vertex_grid(self):
+        """The `grid.VertexGrid` of X, cells twice the mean vertex spacing, made once (the
+        levels of a LOD chain share it)."""
         if self._grid is None:
             from hairgen.decimate.grid import VertexGrid
 
             spacing = np.sqrt(0.5 * sampled_area2(self.X, self.F) / len(self.X))
             self._grid = VertexGrid(self.X, 2.0 * spacing)
-        return self._grid.nearest(pts)
+        return self._grid
 
 
 def boundary_loop(F: np.ndarray, n: int) -> np.ndarray:
