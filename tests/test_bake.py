@@ -199,6 +199,47 @@ def test_a_packed_layout_is_rebuilt_from_its_report():
     assert np.abs(U - U2).max() < 1e-12 and np.abs(s - s2).max() < 1e-12
 
 
+def test_the_maps_files_do_not_depend_on_the_encoders_threads():
+    """The 16-bit PNG is deflated in pieces by zlib-ng: one zlib stream, which inflates back
+    to the filtered rows and is the very one the standard zlib module writes for those pieces
+    (level 6, run-length). The EXR's bytes are the same whatever OpenEXR's thread pool
+    (`exr_rgb` gives it one thread per core)."""
+    import struct
+    import zlib
+
+    import OpenEXR
+
+    from hairgen.bake.images import PIECES, exr_rgb, png16
+
+    rng = np.random.default_rng(2)
+    rgb = rng.integers(0, 65535, (64, 48, 3)).astype(np.uint16)
+    data = png16(rgb)
+    length = struct.unpack(">I", data[33:37])[0]  # after the signature and IHDR
+    assert data[37:41] == b"IDAT"
+    stream = data[41:41 + length]
+    rows = zlib.decompress(stream)
+    filtered = np.frombuffer(rows, np.uint8).reshape(64, -1)
+    raw = np.cumsum(filtered[:, 1:], axis=0, dtype=np.uint8)  # undo the Up filter
+    assert np.array_equal(raw.view(">u2").reshape(64, 48, 3), rgb)
+    pieces = np.array_split(filtered, PIECES)
+    body = b""
+    for k, piece in enumerate(pieces):
+        packer = zlib.compressobj(6, zlib.DEFLATED, -15, 9, zlib.Z_RLE)
+        body += packer.compress(piece.tobytes()) + packer.flush(
+            zlib.Z_FINISH if k == len(pieces) - 1 else zlib.Z_SYNC_FLUSH)
+    assert stream == b"\x78\x01" + body + struct.pack(">I", zlib.adler32(rows))
+
+    image = rng.normal(0, 1e-3, (40, 40, 3)).astype(np.float32)
+    before = OpenEXR.global_thread_count()
+    try:
+        first = exr_rgb(image)
+        OpenEXR.set_global_thread_count(max(8, before))
+        assert exr_rgb(image) == first
+    finally:
+        OpenEXR.set_global_thread_count(before)
+    assert np.array_equal(read_exr_rgb(first), image)
+
+
 def test_the_fill_past_the_chart_takes_the_nearest_chart_texel():
     """SPEC §10: the maps are dilated past the chart's edge. Every texel outside the chart holds
     the value of a chart texel at the least chessboard distance from it (texels inside keep
