@@ -9,6 +9,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 from pathlib import Path
 
@@ -184,6 +185,7 @@ def test_report_processes(tiny):
     report, folder, _ = tiny
     e = report["end_to_end"]
     assert e["seconds"] > 0 and e["cpu_seconds"] > 0 and len(e["samples"]) == 1
+    assert report["in_process_cpu_seconds"] > 0
     assert isinstance(e["peak_rss_bytes"], int) and e["peak_rss_bytes"] > 20 * 2**20  # numpy alone
     assert e["tree_rss_bytes"] >= e["peak_rss_bytes"]
     assert report["help"]["seconds"] > 0
@@ -229,6 +231,38 @@ def test_timed_process_measures_the_child_not_the_parent():
     assert child["peak_rss_bytes"] > 2**28  # 256 MiB of ones
     assert bench.timed_process([sys.executable, "-c", "import sys; sys.exit(3)"])["returncode"] == 3
     del ballast
+
+
+def test_build_cpu_seconds_counts_this_process_ended_children_and_the_worker():
+    from types import SimpleNamespace
+
+    from hairgen.bench.processes import build_cpu_seconds
+
+    def spin(seconds):  # CPU, not sleep
+        end = time.process_time() + seconds
+        while time.process_time() < end:
+            pass
+
+    # a stand-in for the preview worker: a process that lives on and burns 0.4 s of CPU
+    worker = subprocess.Popen([sys.executable, "-c",
+                               "import sys, time\nend = time.process_time() + 0.4\n"
+                               "while time.process_time() < end: pass\nsys.stdin.read()"],
+                              stdin=subprocess.PIPE)
+    try:
+        start = build_cpu_seconds(SimpleNamespace(pid=worker.pid))
+        start_own = build_cpu_seconds(None)
+        spin(0.3)
+        subprocess.run([sys.executable, "-c", "import time\nend = time.process_time() + 0.3\n"
+                        "while time.process_time() < end: pass"], check=True)  # an ended child
+        deadline = time.monotonic() + 30
+        while build_cpu_seconds(SimpleNamespace(pid=worker.pid)) - start < 0.95:
+            assert time.monotonic() < deadline, "the worker's CPU was not counted"
+            time.sleep(0.05)
+        own = build_cpu_seconds(None) - start_own
+        assert 0.55 < own < 5  # this process's 0.3 s and the ended child's 0.3 s, not the worker's
+    finally:
+        worker.communicate(b"")
+    assert build_cpu_seconds(SimpleNamespace(pid=None)) > 0
 
 
 def test_report_targets(tiny):

@@ -24,28 +24,28 @@ def _angle(x, y, z, n0, n1, n2):
     accurate at every angle (an arccosine of the cosine loses half the digits near 0). Below
     0.01 rad, nearly every texel, by the arcsine's series in sin = |a × n|/|a| instead (the
     first terms s + s³/6 + 3s⁵/40 + 5s⁷/112; the next is below double precision), a third of
-    libm's time."""
+    libm's time, sin² taken first so that one square root serves."""
     cx, cy, cz = y * n2 - z * n1, z * n0 - x * n2, x * n1 - y * n0
-    cross = math.sqrt(cx * cx + cy * cy + cz * cz)
+    cross2 = cx * cx + cy * cy + cz * cz
     dot = x * n0 + y * n1 + z * n2
-    if cross < 0.01 * dot:
-        sin = cross / math.sqrt(x * x + y * y + z * z)
-        s2 = sin * sin
-        angle = sin * (1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0))))
+    if dot > 0.0 and cross2 < 1e-4 * (dot * dot):  # |a × n| < 0.01·(a·n): under 0.01 rad
+        s2 = cross2 / (x * x + y * y + z * z)
+        angle = math.sqrt(s2) * (1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0))))
     else:
-        angle = math.atan2(cross, dot)
+        angle = math.atan2(math.sqrt(cross2), dot)
     return math.degrees(angle)
 
 
 def _unit3(x, y, z):
-    length = math.sqrt(x * x + y * y + z * z)
-    return x / length, y / length, z / length
+    """(x, y, z) scaled to unit length, by one division (a reciprocal) and three products."""
+    inverse = 1.0 / math.sqrt(x * x + y * y + z * z)
+    return x * inverse, y * inverse, z * inverse
 
 
 def _quantise(value):
     """A component in [−1, 1] -> its 16-bit texel, and what a reader decodes from it."""
     q = np.rint((min(1.0, max(-1.0, value)) + 1.0) * 32767.5)
-    return np.uint16(q), q / 65535.0 * 2.0 - 1.0
+    return np.uint16(q), q * (2.0 / 65535.0) - 1.0
 
 
 def _texels_kernel(uv, n, corners, index, face, normals, tangents, bitangents, target, image,

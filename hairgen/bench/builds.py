@@ -13,7 +13,8 @@ from typing import Callable
 
 from hairgen.bench import cold
 from hairgen.bench.baking import bake_rate
-from hairgen.bench.processes import load_average, machine, preview_worker, timed_process
+from hairgen.bench.processes import (build_cpu_seconds, load_average, machine, preview_worker,
+                                     timed_process)
 from hairgen.bench.scales import growth, scale_rows
 from hairgen.bench.targets import STAGES, THROUGHPUT_BASIS, median, per_second, targets_of
 from hairgen.errors import ConfigError
@@ -67,11 +68,13 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve)
     try:
         warmed, _ = _marked_build(cfg, out / "warm-up", worker)
         warm = warmed.manifest
-        manifests, timelines = [], []
+        manifests, timelines, cpus = [], [], []
         for i in range(repeat):
             gc.collect()
             say(f"in-process build {i + 1}/{repeat}")
+            before = build_cpu_seconds(worker)
             result, timeline = _marked_build(cfg, out / "in-process", worker)
+            cpus.append(build_cpu_seconds(worker) - before)
             manifests.append(result.manifest)
             timelines.append(timeline)
         bake = bake_rate(cfg, sets, repeat, out, say, worker=worker)
@@ -91,6 +94,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve)
     counts = {"vertices": full["vertices"], "input faces": full["faces"], "faces": final_faces}
     report["stages"] = _stage_table(manifests, counts)
     report["in_process_seconds"] = median([m["seconds"] for m in manifests])
+    report["in_process_cpu_seconds"] = median(cpus)
     report["bake"] = bake
 
     # End-to-end: whole processes, as a user or a build farm runs them.

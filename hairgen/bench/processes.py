@@ -17,6 +17,29 @@ from pathlib import Path
 
 from hairgen.errors import BuildError
 
+def build_cpu_seconds(worker=None) -> float:
+    """CPU seconds (user + system) used so far by what an in-process build runs on: this
+    process's threads, its children that have ended (decimation's forked helper, xatlas's
+    worker) and the preview worker `worker`, which lives on between builds (read from
+    /proc/<pid>/stat; 0 where that cannot be read). The difference over one build is its CPU."""
+    import resource
+
+    total = 0.0
+    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN):
+        usage = resource.getrusage(who)
+        total += usage.ru_utime + usage.ru_stime
+    pid = None if worker is None else worker.pid
+    if pid is not None:
+        try:
+            # the fields after the command's closing parenthesis: utime and stime are the 12th
+            # and 13th of them, in clock ticks
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, ValueError, IndexError):
+            pass
+    return total
+
+
 def machine() -> dict:
     """CPU count and model, memory, load average, Python and library versions."""
     from hairgen.pipeline import library_versions

@@ -76,7 +76,11 @@ def format_text(report: dict) -> str:
         beside = f"  (beside {', '.join(s['overlapped'])})" if s.get("overlapped") else ""
         lines.append(f"  {name:<16} {s['seconds']:9.4f} {rate:>22}  "
                      f"{_target(t) if t else '':<12} {ok_word(t['ok']) if t else ''}".rstrip() + beside)
-    lines.append(f"  {'build (total)':<16} {report['in_process_seconds']:9.4f}")
+    cpu = report.get("in_process_cpu_seconds")
+    cores = report["machine"].get("cpus_usable") or report["machine"].get("cpu_count") or 1
+    busy = (f"  ({cpu:.3f} s CPU: {cpu / report['in_process_seconds']:.2f} of {cores} cores busy)"
+            if cpu else "")
+    lines.append(f"  {'build (total)':<16} {report['in_process_seconds']:9.4f}{busy}")
     b = report["bake"]
     if "skipped" in b:
         lines.append(f"  bake             skipped: {b['skipped']}")
