@@ -24,9 +24,13 @@ error of the partial of ~4·10⁻⁷, rounding ~5·10⁻⁹, so the normal's dir
 ~4·10⁻⁷ rad, five orders below the 2° a map is held to (tests/test_bake.py measures < 10⁻³°
 against central differences). The noise is C² with bounded second derivatives of smaller size
 (its finest octave, 2⁴·freq cycles per R, has 1/16 of the amplitude) and is not differenced
-at all: it is evaluated once per point with its analytic gradient (`noise._fractal_grad_at`)
-and extrapolated to the other two points, so its share of the partials is exact and the
-kernel pays one noise evaluation per point instead of three. Near the crown |X_u|
+at all: it is evaluated once per point with its analytic gradient and extrapolated to the
+other two points, so its share of the partials is exact and the kernel pays one noise
+evaluation per point instead of three. That evaluation is `noise._fractal_grad_row`'s (inlined):
+a row of texels shares the undisplaced point's z (the cap's c·cos(πv/2), the back's −H·v), so
+each octave's lattice cell is folded to its four columns once per row and cell, not per point
+(half the kernel's time; `noise._fractal_grad_at`'s value and gradient to rounding). Near the
+crown |X_u|
 shrinks like v, and so do X_uu and the rounding's share: texel centres keep v > 10⁻⁴.
 Forward differences need three evaluations of X per point where central ones need five; the
 u-dependent terms (and the joint's displacement, noise included) are computed once per column
@@ -42,7 +46,7 @@ import numpy as np
 from hairgen import noise
 from hairgen.displace import displacement
 from hairgen.jit import Kernel, prange
-from hairgen.noise import _fractal_at, _fractal_grad_at
+from hairgen.noise import ROW_CACHE, _fractal_at, _fractal_grad_row
 from hairgen.surfaces import TAU, back_of, cap_of
 
 # the differencing step in u and v (a power of two; see the module docstring)
@@ -237,6 +241,8 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
         vt2 = np.empty(3)
         p0 = np.empty(3)
         noise0 = np.zeros(4)
+        # the noise's per-octave cells along the chunk's rows (`noise._fractal_grad_row`)
+        cells = np.full(noise_args[0].shape[0] * ROW_CACHE, np.nan)
         last_part, last_v = -1, -1.0
         along_v = sway_v = along_2 = sway_2 = 0.0
         sign = 1.0
@@ -257,9 +263,9 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
             if noise_args[4] != 0.0:
                 r = shape[_R]
                 scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob = noise_args
-                noise0[0], noise0[1], noise0[2], noise0[3] = _fractal_grad_at(
+                noise0[0], noise0[1], noise0[2], noise0[3] = _fractal_grad_row(
                     f[0] / r, f[1] / r, f[2] / r, scales, weights, offsets, mode, amp, perm, gx,
-                    gy, gz, hob)
+                    gy, gz, hob, cells)
             for j in range(3):  # X at (u, v), (u + h, v), (u, v ± h): one call site, inlined
                 at, vj = (j, vt) if j < 2 else (0, vt2)
                 along, swayed = (along_v, sway_v) if j < 2 else (along_2, sway_2)
@@ -298,7 +304,8 @@ _columns = Kernel(_columns_kernel, helpers=_HELPERS, parallel=True, fastmath=Fal
                   nogil=True)
 _kernel = Kernel(_surface_kernel,
                  helpers=(*_HELPERS, _welded, _store, *noise.FRACTAL_GRADIENT_HELPERS),
-                 inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded, _store),
+                 inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded, _store,
+                         *noise.ROW_INLINE),
                  parallel=True, fastmath=False, nogil=True)
 
 
