@@ -30,14 +30,19 @@ def png16(rgb: np.ndarray) -> bytes:
     rows[:, 1:] = raw
     rows[1:, 1:] -= raw[:-1]  # uint8 arithmetic wraps: exactly PNG's mod-256 difference
 
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + kind + data
-                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+    def chunk(kind: bytes, *data: bytes) -> list[bytes]:
+        # the data in pieces, joined once with the rest of the file (a 2048² map's IDAT is
+        # 15 MB: each copy of it would cost as much as the Up filter)
+        crc = zlib.crc32(kind)
+        for piece in data:
+            crc = zlib.crc32(piece, crc)
+        return [struct.pack(">I", sum(map(len, data))), kind, *data,
+                struct.pack(">I", crc & 0xFFFFFFFF)]
 
-    return (b"\x89PNG\r\n\x1a\n"
-            + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 16, 2, 0, 0, 0))
-            + chunk(b"IDAT", _deflate(rows))
-            + chunk(b"IEND", b""))
+    return b"".join([b"\x89PNG\r\n\x1a\n",
+                     *chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 16, 2, 0, 0, 0)),
+                     *chunk(b"IDAT", *_deflate(rows)),
+                     *chunk(b"IEND")])
 
 
 # a zlib stream is deflated in this many pieces at once (threads: zlib lets go of the GIL);
@@ -45,10 +50,11 @@ def png16(rgb: np.ndarray) -> bytes:
 PIECES = 4
 
 
-def _deflate(rows: np.ndarray) -> bytes:
+def _deflate(rows: np.ndarray) -> list[bytes]:
     """One zlib stream of the rows' bytes, level 6, run-length strategy, deflated as PIECES
     raw deflate streams side by side (each but the last ended by a sync flush, so they join
-    into one stream, as pigz does), with the zlib header and the whole data's Adler-32."""
+    into one stream, as pigz does), with the zlib header and the whole data's Adler-32: the
+    stream's pieces in order, to be joined."""
     from concurrent.futures import ThreadPoolExecutor
 
     from zlib_ng import zlib_ng
@@ -61,11 +67,11 @@ def _deflate(rows: np.ndarray) -> bytes:
             zlib_ng.Z_FINISH if k == len(parts) - 1 else zlib_ng.Z_SYNC_FLUSH)
 
     with ThreadPoolExecutor(max_workers=PIECES) as pool:
-        body = b"".join(pool.map(piece, range(len(parts))))
+        body = list(pool.map(piece, range(len(parts))))
     adler = 1
     for p in parts:
         adler = zlib.adler32(p, adler)
-    return b"\x78\x01" + body + struct.pack(">I", adler & 0xFFFFFFFF)
+    return [b"\x78\x01", *body, struct.pack(">I", adler & 0xFFFFFFFF)]
 
 
 def exr_rgb(rgb: np.ndarray) -> bytes:
