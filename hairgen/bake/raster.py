@@ -100,6 +100,20 @@ def _fill_kernel(inside, queue, reached, image):
                     tail += 1
 
 
+def _listed_kernel(face, index, faces):
+    """The texels holding a face, in flat order: index[k], faces[k] the k-th's flat id and
+    face, where index has room (pass empty arrays to count them); returns how many."""
+    m = 0
+    room = index.shape[0]
+    for t in range(face.shape[0]):
+        if face[t] >= 0:
+            if m < room:
+                index[m], faces[m] = t, face[t]
+            m += 1
+    return m
+
+
+_listed = Kernel(_listed_kernel, nogil=True)
 _raster = Kernel(_raster_kernel, helpers=(_corners, _barycentric),
                  inline=(_corners, _barycentric), nogil=True)
 # the helpers a kernel needs to call `texel_weights`
@@ -119,10 +133,13 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
     n = int(resolution)
     uv = np.ascontiguousarray(uv, np.float64)
     corners = np.ascontiguousarray(corners, np.int64)
-    face = np.full((n, n), -1, np.int64)
+    face = np.full((n, n), -1, np.int32)  # a face id per texel: 16 MB at 2048², not 32
     _raster(uv, corners, n, face)
-    index = np.flatnonzero(face.ravel() >= 0)
-    return index, face.ravel()[index]
+    flat = face.reshape(-1)
+    index = np.empty(_listed(flat, np.empty(0, np.int64), np.empty(0, np.int64)), np.int64)
+    faces = np.empty(len(index), np.int64)
+    _listed(flat, index, faces)
+    return index, faces
 
 
 def fill_outside(image: np.ndarray, inside: np.ndarray) -> np.ndarray:
