@@ -277,7 +277,7 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
         **({"bake": bake_report} if bake_report is not None else {}),
         "preview": preview.report,
         "full_resolution": full_size,
-        "files": {name: manifest.file_entry(data) for name, data in sorted(files.items())},
+        "files": manifest.file_entries(files),
         "seconds": round(time.perf_counter() - started, 4),
     }
     if levels is not None:

@@ -9,6 +9,7 @@ import importlib.metadata
 import json
 import time
 
+import numpy as np
 import pytest
 
 from hairgen.config import parse_config
@@ -105,3 +106,16 @@ def test_manifest_is_written_after_every_other_file(observed):
     for name, entry in listed.items():
         assert entry == {"bytes": len(staged[name]),
                          "sha256": hashlib.sha256(staged[name]).hexdigest()}
+
+
+def test_file_entries_hash_every_file_by_name_on_one_thread_or_two():
+    from hairgen.exporters.manifest import THREADED_FROM, file_entries
+
+    rng = np.random.default_rng(3)
+    small = {"b.obj": b"v 0 0 0\n", "a.mtl": b"", "c.glb": rng.bytes(1000)}
+    big = {**small, "d_normal.png": rng.bytes(THREADED_FROM), "e.usda": rng.bytes(5000)}
+    for files in (small, big):  # below and above the size hashed on two threads
+        entries = file_entries(files)
+        assert list(entries) == sorted(files)
+        assert entries == {name: {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+                           for name, data in files.items()}
