@@ -88,6 +88,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="also a cold build process of every build config in CONFIG's folder")
     bn.add_argument("--no-serve", action="store_true",
                     help="skip the builds handed to a `hairgen serve` started for them")
+    bn.add_argument("--against", default=None, metavar="CONFIG",
+                    help="also build CONFIG in-process between the builds, and give the ratio "
+                    "of the two (e.g. configs/game-ready.yaml --against configs/default.yaml)")
     return p
 
 
@@ -324,7 +327,7 @@ def _bench(args) -> int:
     else:
         report = bench.run(args.config, repeat=args.repeat, scales=scales,
                            overrides=args.overrides, progress=say, configs=args.configs,
-                           serve=not args.no_serve)
+                           serve=not args.no_serve, against=args.against)
         text = bench.format_text
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))

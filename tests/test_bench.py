@@ -48,9 +48,12 @@ def tiny(tmp_path_factory):
     path = folder / "tiny.yaml"
     path.write_text(TINY)
     (folder / "tiny-batch.yaml").write_text(TINY + "variants: {count: 2}\n")  # skipped
+    (folder / "other").mkdir()  # not one of the folder's configs (configs=True builds those)
+    other = folder / "other" / "other.yaml"
+    other.write_text(TINY.replace("name: bench-tiny", "name: bench-other"))
     messages = []
     report = bench.run(str(path), repeat=1, scales=SCALES, out_dir=folder / "out",
-                       progress=messages.append, configs=True)
+                       progress=messages.append, configs=True, against=str(other))
     return report, folder, messages
 
 
@@ -263,6 +266,23 @@ def test_build_cpu_seconds_counts_this_process_ended_children_and_the_worker():
     finally:
         worker.communicate(b"")
     assert build_cpu_seconds(SimpleNamespace(pid=None)) > 0
+
+
+def test_report_sets_the_build_against_another_config_built_between(tiny):
+    report, folder, messages = tiny
+    a = report["against"]
+    assert a["name"] == "bench-other" and a["path"] == str(folder / "other" / "other.yaml")
+    assert len(a["samples"]) == 1 and a["in_process_seconds"] == a["samples"][0] > 0
+    assert a["ratio"] == pytest.approx(report["in_process_seconds"] / a["in_process_seconds"])
+    assert (folder / "out" / "against" / "bench-other" / "manifest.json").is_file()
+    assert messages.index("in-process build 1/1") < messages.index(
+        "in-process build of bench-other 1/1 (--against)")
+    row = {t["name"]: t for t in report["targets"]}["in-process build against bench-other"]
+    assert (row["measured"], row["target"], row["unit"]) == (a["ratio"], 2.0, "x")
+    assert row["ok"] is (a["ratio"] <= 2.0)
+    text = bench.format_text(report)
+    assert f"against bench-other (other.yaml): {a['in_process_seconds']:.4f} s" in text
+    assert f"{a['ratio']:.2f}x  <= 2x" in text
 
 
 def test_report_targets(tiny):

@@ -24,7 +24,7 @@ DEFAULT_CONFIG = "configs/default.yaml"
 
 def run(config_path: str = DEFAULT_CONFIG, repeat: int = 3, scales: tuple[float, ...] = (),
         overrides=(), out_dir=None, progress: Callable[[str], None] | None = None,
-        configs: bool = False, serve: bool = True) -> dict:
+        configs: bool = False, serve: bool = True, against: str | None = None) -> dict:
     """Benchmark the build of `config_path` on this machine; returns the report (plain data).
 
     repeat: in-process builds (after one warm-up) and end-to-end processes to take medians of.
@@ -34,6 +34,9 @@ def run(config_path: str = DEFAULT_CONFIG, repeat: int = 3, scales: tuple[float,
     progress(message) is told what runs next (the CLI shows it on a terminal).
     configs: also a cold build process of every build config in the config's folder (`configs`
     in the report). serve: also `repeat` builds handed to a `hairgen serve` (`served`).
+    against: another config's path, built in this process between this one's builds (each with
+    its own preview worker), to set their times side by side (`against`: a LOD chain's build
+    against the default's, SPEC §4's target).
     Raises ConfigError for a bad config, repeat or scale, BuildError when a build fails (a scaled
     build that fails is recorded in the report instead: whether it finishes is a target)."""
     # usage errors are ConfigErrors: exit status 2, nothing run (SPEC §9)
@@ -46,13 +49,15 @@ def run(config_path: str = DEFAULT_CONFIG, repeat: int = 3, scales: tuple[float,
     if out_dir is None:
         with tempfile.TemporaryDirectory(prefix="hairgen-bench-") as tmp:
             return _run(config_path, repeat, tuple(scales), list(overrides), Path(tmp), say,
-                        configs, serve)
+                        configs, serve, against)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return _run(config_path, repeat, tuple(scales), list(overrides), out, say, configs, serve)
+    return _run(config_path, repeat, tuple(scales), list(overrides), out, say, configs, serve,
+                against)
 
 
-def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve) -> dict:
+def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve, against
+         ) -> dict:
     from hairgen.config import estimate_vertices, load_config
 
     config_path = str(Path(config_path).resolve())
@@ -63,12 +68,18 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve)
     # In-process: the warm-up pays numba's compile (or cache load) and the imports, the
     # preview worker's too: the builds share one worker (as a batch would), so that no stage
     # is timed beside a pyrender import, which only a cold process pays (end-to-end, below).
+    other = None if against is None else load_config(str(Path(against).resolve()))
     say(f"warm-up build of {cfg.name}")
     worker = preview_worker(cfg)
+    other_worker = None
     try:
         warmed, _ = _marked_build(cfg, out / "warm-up", worker)
         warm = warmed.manifest
-        manifests, timelines, cpus = [], [], []
+        if other is not None:
+            say(f"warm-up build of {other.name} (--against)")
+            other_worker = preview_worker(other)
+            _marked_build(other, out / "against-warm-up", other_worker)
+        manifests, timelines, cpus, others = [], [], [], []
         for i in range(repeat):
             gc.collect()
             say(f"in-process build {i + 1}/{repeat}")
@@ -77,10 +88,16 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve)
             cpus.append(build_cpu_seconds(worker) - before)
             manifests.append(result.manifest)
             timelines.append(timeline)
+            if other is not None:  # interleaved, so that both see the machine alike
+                gc.collect()
+                say(f"in-process build of {other.name} {i + 1}/{repeat} (--against)")
+                others.append(_marked_build(other, out / "against", other_worker)[0]
+                              .manifest["seconds"])
         bake = bake_rate(cfg, sets, repeat, out, say, worker=worker)
     finally:
-        if worker is not None:
-            worker.close()
+        for w in (worker, other_worker):
+            if w is not None:
+                w.close()
     full = warm["full_resolution"]
     final_faces = len(warmed.mesh.faces)
     report["config"] = {
@@ -95,6 +112,10 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve)
     report["stages"] = _stage_table(manifests, counts)
     report["in_process_seconds"] = median([m["seconds"] for m in manifests])
     report["in_process_cpu_seconds"] = median(cpus)
+    report["against"] = None if other is None else {
+        "path": str(Path(against).resolve()), "name": other.name,
+        "in_process_seconds": median(others), "samples": [round(t, 4) for t in others],
+        "ratio": report["in_process_seconds"] / median(others)}
     report["bake"] = bake
 
     # End-to-end: whole processes, as a user or a build farm runs them.

@@ -32,6 +32,8 @@ TARGETS = {
     "export_seconds": 0.4,            # every format together
     "preview_seconds": 0.7,
     "peak_rss_bytes": 1e9,            # 1 GB, of the build process
+    "against_ratio": 2.0,             # a LOD chain with its maps (configs/game-ready.yaml)
+                                      # against the default build, in-process (--against)
     "time_growth_exponent": 1.0,      # time ~ vertices^p with p <= 1 (at most linear)
     "memory_growth_exponent": 1.0,
 }
@@ -90,6 +92,11 @@ def targets_of(report: dict) -> list[dict]:
             served["seconds"] - report["in_process_seconds"], TARGETS["cold_extra_seconds"], "s",
             note=f"served {served['seconds']:.3f} s, in-process "
                  f"{report['in_process_seconds']:.3f} s")
+    other = report.get("against")
+    if other:
+        add(f"in-process build against {other['name']}", other["ratio"],
+            TARGETS["against_ratio"], "x", note=f"{report['in_process_seconds']:.3f} s against "
+            f"{other['in_process_seconds']:.3f} s, interleaved")
     add("hairgen --help", report["help"]["seconds"], TARGETS["help_seconds"], "s")
     noise = None if cfg["noise_octaves"] == 5 and cfg["noise_amp"] else (
         f"the target is for 5-octave noise; this config has {cfg['noise_octaves']} "

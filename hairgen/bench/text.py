@@ -35,13 +35,16 @@ def _measured(t: dict) -> str:
         return f"{m:.3f} s"
     if t["unit"] == "":
         return f"{m:.3f}"
+    if t["unit"] == "x":
+        return f"{m:.2f}x"
     return f"exit {m}"
 
 
 def _target(t: dict) -> str:
     op = "==" if t["unit"] == "exit status" else "<=" if t["at_most"] else ">="
     limit = {"bytes": lambda v: f"{v / 1e9:g} GB", "vertices/s": lambda v: _si(v, "vert/s"),
-             "s": lambda v: f"{v:g} s", "exit status": lambda v: f"exit {v}"}.get(
+             "s": lambda v: f"{v:g} s", "exit status": lambda v: f"exit {v}",
+             "x": lambda v: f"{v:g}x"}.get(
                  t["unit"], lambda v: f"{v:g}")(t["target"])
     return f"{op} {limit}"
 
@@ -81,6 +84,11 @@ def format_text(report: dict) -> str:
     busy = (f"  ({cpu:.3f} s CPU: {cpu / report['in_process_seconds']:.2f} of {cores} cores busy)"
             if cpu else "")
     lines.append(f"  {'build (total)':<16} {report['in_process_seconds']:9.4f}{busy}")
+    other = report.get("against")
+    if other:
+        lines.append(f"  against {other['name']} ({Path(other['path']).name}): "
+                     f"{other['in_process_seconds']:.4f} s in-process, built between these: "
+                     f"{other['ratio']:.2f}x")
     b = report["bake"]
     if "skipped" in b:
         lines.append(f"  bake             skipped: {b['skipped']}")
