@@ -413,7 +413,7 @@ FRACTAL_HELPERS = (_fractal_at, _noise_at)
 # and of those that need its gradient too, at any points or along rows that share z
 FRACTAL_GRADIENT_HELPERS = (_fractal_grad_at, _noise_grad_at, _add_octave, _fractal_grad_row,
                             _noise_grad_row, _row_columns, _column)
-# what a kernel inlines of them for the row's points (`bake.surface`: twice the speed of calls)
+# what a kernel inlines of them for the row's points (`bake.surface`: faster inlined than called)
 ROW_INLINE = (_fractal_grad_row, _noise_grad_row, _column, _add_octave)
 
 

@@ -26,12 +26,12 @@ against central differences). The noise is C² with bounded second derivatives o
 (its finest octave, 2⁴·freq cycles per R, has 1/16 of the amplitude) and is not differenced
 at all: it is evaluated once per point with its analytic gradient and extrapolated to the
 other two points, so its share of the partials is exact and the kernel pays one noise
-evaluation per point instead of three. That evaluation is `noise._fractal_grad_row`'s (inlined):
-a row of texels shares the undisplaced point's z (the cap's c·cos(πv/2), the back's −H·v), so
-each octave's lattice cell is folded to its four columns once per row and cell, not per point
-(half the kernel's time; `noise._fractal_grad_at`'s value and gradient to rounding). Near the
-crown |X_u|
-shrinks like v, and so do X_uu and the rounding's share: texel centres keep v > 10⁻⁴.
+evaluation per point instead of three. It is `noise._fractal_grad_row`'s, inlined: a row of
+texels shares the undisplaced point's z (the cap's c·cos(πv/2), the back's −H·v), so each
+octave's lattice cell is folded to its four columns once per row and cell, not per point (which
+halved the kernel's time; the value and gradient are `noise._fractal_grad_at`'s to rounding).
+Near the crown |X_u| shrinks like v, and so do X_uu and the rounding's share: texel centres
+keep v > 10⁻⁴.
 Forward differences need three evaluations of X per point where central ones need five; the
 u-dependent terms (and the joint's displacement, noise included) are computed once per column
 of a texel grid (`at_columns`), the v-dependent ones once per row.

@@ -35,8 +35,8 @@ def run(config_path: str = DEFAULT_CONFIG, repeat: int = 3, scales: tuple[float,
     configs: also a cold build process of every build config in the config's folder (`configs`
     in the report). serve: also `repeat` builds handed to a `hairgen serve` (`served`).
     against: another config's path, built in this process between this one's builds (each with
-    its own preview worker), to set their times side by side (`against`: a LOD chain's build
-    against the default's, SPEC §4's target).
+    its own preview worker), to set their times side by side (`against`: the game-ready LOD
+    chain with its maps against the default build, held to 2x).
     Raises ConfigError for a bad config, repeat or scale, BuildError when a build fails (a scaled
     build that fails is recorded in the report instead: whether it finishes is a target)."""
     # usage errors are ConfigErrors: exit status 2, nothing run (SPEC §9)
