@@ -357,9 +357,13 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
     texels = bake.Texels(surface, layout, cfg.shape, cfg.bake.resolution,
                          points="displacement" in cfg.bake.maps)
 
-    def one(i: int, level: Mesh, raster=None):
+    def one(i: int, level: Mesh, held: list | None = None):
         lod = i if chain else None
-        made = bake.maps(level, texels, cfg.bake, raster and raster.result())
+        # the level's raster, made ahead (held: [its future]), let go of once used: a LOD
+        # chain's three would otherwise stay till the last level is baked (50 MB each at 2048²)
+        raster = held.pop().result() if held else None
+        made = bake.maps(level, texels, cfg.bake, raster)
+        del raster
         names = {m: bake.file_name(cfg.name, m, lod) for m in made.files}
         refs = {}
         if "normal" in made.files:
@@ -383,10 +387,11 @@ def _bake(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool):
     else:
         with ThreadPoolExecutor(max_workers=2, thread_name_prefix="hairgen-bake") as pool:
             first = pool.submit(one, 0, levels[0])
-            rasters = [pool.submit(bake.rasterised, level, cfg.bake.resolution)
-                       for level in levels[1:]]
-            rest = [pool.submit(one, i, level, raster)
-                    for i, (level, raster) in enumerate(zip(levels[1:], rasters), 1)]
+            held = [[pool.submit(bake.rasterised, level, cfg.bake.resolution)]
+                    for level in levels[1:]]
+            rest = [pool.submit(one, i, level, h)
+                    for i, (level, h) in enumerate(zip(levels[1:], held), 1)]
+            del held
             done = [first.result()] + [f.result() for f in rest]
     files = [d[0] for d in done]
     materials = [d[1] for d in done]

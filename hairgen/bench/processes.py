@@ -17,6 +17,7 @@ from pathlib import Path
 
 from hairgen.errors import BuildError
 
+
 def build_cpu_seconds(worker=None) -> float:
     """CPU seconds (user + system) used so far by what an in-process build runs on: this
     process's threads, its children that have ended (decimation's forked helper, xatlas's
