@@ -91,7 +91,7 @@ class Texels:
             cap = part == 0
             # columns of the table: the cap's wrapped azimuths, then the back's own
             table = np.concatenate([np.mod(azimuths, 1.0), azimuths])
-            col = key + np.where(cap, 0, len(azimuths))
+            col = np.where(cap, key, key + len(azimuths))  # key's dtype (TEXEL_ID)
             self._surface.into(part, col, v, table, todo, self._points, self._normals)
             self._done[todo] = True
 

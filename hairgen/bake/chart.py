@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgen.bake.raster import TEXEL_ID
 from hairgen.jit import Kernel
 from hairgen.mesh import BACK, CAP
 from hairgen.uv.layout import FlowLayout
@@ -36,11 +37,11 @@ def texel_chart(layout: FlowLayout, shape, resolution: int, index: np.ndarray
     s1, s2, along = layout.locate_y(1.0 - centre)
     # each texel's (column, chart) group, by a table of the 2n possible ones, not a sort; U is
     # the same for every texel of a group (it depends on the column and the chart only)
-    index = np.ascontiguousarray(index, np.int64)
-    group, s = np.empty(len(index), np.int64), np.empty(len(index))
+    index = np.ascontiguousarray(index, TEXEL_ID)
+    group, s = np.empty(len(index), TEXEL_ID), np.empty(len(index))
     present = np.zeros(2 * n, bool)
     _groups(index, n, across, s1, s2, along, group, s, present)
-    key = (np.cumsum(present) - 1)[group]
+    key = (np.cumsum(present) - 1).astype(TEXEL_ID)[group]
     azimuths = rim_azimuth(np.concatenate([U1, U2])[present], shape)
     part, v = strand_point(shape, azimuths, s, key)
     return part, key, v, azimuths
@@ -116,7 +117,7 @@ def strand_point(shape, u: np.ndarray, s: np.ndarray, key: np.ndarray | None = N
     back_len = back_arc(shape, um, ones) if flared else np.full(um.shape, h)
     if a == b == c and not flared:  # one compiled pass: the same operations
         part, v = np.empty(s.shape, np.int8), np.empty(s.shape)
-        _round(np.ascontiguousarray(s.ravel()), np.ascontiguousarray(key.ravel(), np.int64),
+        _round(np.ascontiguousarray(s.ravel()), np.ascontiguousarray(key.ravel(), TEXEL_ID),
                np.ascontiguousarray(cap_len), cap_len + back_len, float(h), part.ravel(),
                v.ravel())
         return part, v

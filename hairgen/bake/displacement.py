@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from hairgen.bake.raster import BLOCK, WEIGHT_HELPERS, texel_weights
+from hairgen.bake.raster import BLOCK, TEXEL_ID, WEIGHT_HELPERS, texel_weights
 from hairgen.jit import Kernel, prange
 
 def _offsets_kernel(uv, n, corners, index, face, points, target, image, partial):
@@ -53,6 +53,6 @@ def displacement_texels(frames: dict, resolution: int, index: np.ndarray, face: 
         return {"max_m": 0.0, "rms_m": 0.0}
     partial = np.empty(((m + BLOCK - 1) // BLOCK, 2))
     _offsets(frames["uv"], int(resolution), np.ascontiguousarray(frames["corners"], np.int64),
-             np.ascontiguousarray(index, np.int64), np.ascontiguousarray(face, np.int64),
+             np.ascontiguousarray(index, TEXEL_ID), np.ascontiguousarray(face, TEXEL_ID),
              frames["points"], target, image, partial)
     return {"max_m": float(partial[:, 0].max()), "rms_m": float(np.sqrt(partial[:, 1].sum() / m))}

@@ -11,6 +11,7 @@ import zlib
 import numpy as np
 
 from hairgen.errors import BuildError
+from hairgen.jit import Kernel
 
 
 def png16(rgb: np.ndarray) -> bytes:
@@ -22,13 +23,13 @@ def png16(rgb: np.ndarray) -> bytes:
     once (`_deflate`), by zlib-ng: twice zlib's speed on these rows (whose low bytes are
     noise), the same stream.
     """
-    rgb = np.ascontiguousarray(rgb, dtype=">u2")
     height, width, _ = rgb.shape
-    raw = rgb.view(np.uint8).reshape(height, 6 * width)
+    # the rows' samples big-endian, written straight into them (no 25 MB copy of a 2048² map
+    # in between), then Up-filtered in place
     rows = np.empty((height, 1 + 6 * width), dtype=np.uint8)
     rows[:, 0] = 2  # filter type Up
-    rows[:, 1:] = raw
-    rows[1:, 1:] -= raw[:-1]  # uint8 arithmetic wraps: exactly PNG's mod-256 difference
+    rows[:, 1:].view(">u2").reshape(height, width, 3)[...] = rgb
+    _up_filter(rows)
 
     def chunk(kind: bytes, *data: bytes) -> list[bytes]:
         # the data in pieces, joined once with the rest of the file (a 2048² map's IDAT is
@@ -43,6 +44,18 @@ def png16(rgb: np.ndarray) -> bytes:
                      *chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 16, 2, 0, 0, 0)),
                      *chunk(b"IDAT", *_deflate(rows)),
                      *chunk(b"IEND")])
+
+
+def _up_filter_kernel(rows):
+    """PNG's Up filter in place on rows (H, 1 + row bytes) uint8 (column 0 the filter type):
+    each byte less the one above it, mod 256, from the last row up, so that the row above is
+    still the image's when a row is filtered."""
+    for r in range(rows.shape[0] - 1, 0, -1):
+        for c in range(1, rows.shape[1]):
+            rows[r, c] = rows[r, c] - rows[r - 1, c]  # stored as uint8: mod 256
+
+
+_up_filter = Kernel(_up_filter_kernel, nogil=True)
 
 
 # a zlib stream is deflated in this many pieces at once (threads: zlib lets go of the GIL);

@@ -118,6 +118,9 @@ _raster = Kernel(_raster_kernel, helpers=(_corners, _barycentric),
                  inline=(_corners, _barycentric), nogil=True)
 # the helpers a kernel needs to call `texel_weights`
 WEIGHT_HELPERS = (_corners, _barycentric, texel_weights)
+# a raster's flat texel ids and face ids (and the fill's queue of texels): int32, half the
+# memory of int64 at every resolution the config allows (n² < 2³¹ up to n = 46340)
+TEXEL_ID = np.int32
 # texels per task of a map kernel's parallel loop (`tangent`, `displacement`), each task's
 # report sums kept apart: a fixed split, so that a report is the same on every machine
 BLOCK = 4096
@@ -136,8 +139,8 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
     face = np.full((n, n), -1, np.int32)  # a face id per texel: 16 MB at 2048², not 32
     _raster(uv, corners, n, face)
     flat = face.reshape(-1)
-    index = np.empty(_listed(flat, np.empty(0, np.int64), np.empty(0, np.int64)), np.int64)
-    faces = np.empty(len(index), np.int64)
+    index = np.empty(_listed(flat, np.empty(0, TEXEL_ID), np.empty(0, TEXEL_ID)), TEXEL_ID)
+    faces = np.empty(len(index), TEXEL_ID)
     _listed(flat, index, faces)
     return index, faces
 
@@ -151,6 +154,6 @@ def fill_outside(image: np.ndarray, inside: np.ndarray) -> np.ndarray:
     if inside.all() or not inside.any():
         return image
     n = inside.shape[0]
-    _fill(np.ascontiguousarray(inside), np.empty(n * n, np.int64), np.empty((n, n), bool),
+    _fill(np.ascontiguousarray(inside), np.empty(n * n, TEXEL_ID), np.empty((n, n), bool),
           image.reshape(n * n, -1).view(np.uint16))
     return image

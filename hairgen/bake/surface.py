@@ -44,6 +44,7 @@ import math
 import numpy as np
 
 from hairgen import noise
+from hairgen.bake.raster import TEXEL_ID
 from hairgen.displace import displacement
 from hairgen.jit import Kernel, prange
 from hairgen.noise import ROW_CACHE, _fractal_at, _fractal_grad_row
@@ -370,7 +371,7 @@ class Surface:
         caller that keeps the surface at a whole texel grid gives its arrays and the texels'
         rows, and no (m, 3) arrays are made and copied."""
         part = np.ascontiguousarray(part, np.int8)
-        col = np.ascontiguousarray(col, np.int64)
+        col = np.ascontiguousarray(col, TEXEL_ID)
         v = np.array(v, np.float64)
         columns = np.array(columns, np.float64)
         table = np.empty((len(columns), 2, 10))
@@ -378,5 +379,5 @@ class Surface:
                  self._noise_args, self._blend, self._ends, STEP, table)
         _kernel(part, col, v, table, self._shape, self._alpha, self._flow, self._terms[0],
                 self._terms[2], self._noise_args, self._blend, self.pole, STEP,
-                np.ascontiguousarray(rows, np.int64), bool(export),
+                np.ascontiguousarray(rows, TEXEL_ID), bool(export),
                 np.empty((0, 3)) if points is None else points, normals)

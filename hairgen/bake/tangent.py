@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from hairgen.bake.raster import BLOCK, WEIGHT_HELPERS, texel_weights
+from hairgen.bake.raster import BLOCK, TEXEL_ID, WEIGHT_HELPERS, texel_weights
 from hairgen.jit import Kernel, prange
 
 
@@ -123,7 +123,7 @@ def normal_texels(frames: dict, resolution: int, index: np.ndarray, face: np.nda
     partial = np.empty(((m + BLOCK - 1) // BLOCK, 4))
     normals, tangents = frames["normals"], frames["tangents"]
     _texels(frames["uv"], int(resolution), np.ascontiguousarray(frames["corners"], np.int64),
-            np.ascontiguousarray(index, np.int64), np.ascontiguousarray(face, np.int64),
+            np.ascontiguousarray(index, TEXEL_ID), np.ascontiguousarray(face, TEXEL_ID),
             normals, tangents, _bitangents(normals, tangents), target, image, partial)
     return {"max_angle_deg": float(partial[:, 0].max()),
             "mean_angle_deg": float(partial[:, 1].sum() / m),
