@@ -246,6 +246,7 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
 
     bake_report, baked, textured = None, [], [plastic] * len(exported)
     if cfg.bake.maps:
+        release_freed_memory()  # the bake's peak is the build's: start it from what is in use
         baked, textured, bake_report = timer.run("bake", _bake, cfg, exported, uv_report,
                                                  plastic, levels is not None)
 
@@ -284,6 +285,22 @@ def _make(cfg, timer: "_Timer", worker, started: float, parallel: bool) -> Made:
         doc["lods"] = _lods_summary(cfg.name, levels, decimate_report, uv_report, files)
     return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started,
                 levels=levels)
+
+
+def release_freed_memory() -> None:
+    """Hand the heap's free pages back to the system (glibc's malloc_trim; nothing where the C
+    library has none). glibc keeps what the stages before the bake freed: once an array of
+    tens of MB has been freed it serves smaller big arrays from the heap (its dynamic mmap
+    threshold), whose freed pages stay resident, and the bake's arrays, of other sizes, do not
+    reuse them all. Before the bake this takes game-ready's peak from about 790 to 700 MiB
+    (cold `hairgen build`, three runs each), in a few milliseconds."""
+    import ctypes
+
+    try:
+        trim = ctypes.CDLL(None).malloc_trim  # the C library this process runs on
+    except (OSError, AttributeError):  # none to be had, or not glibc (musl, macOS)
+        return
+    trim(0)
 
 
 def _decimate_chain(mesh: Mesh, cfg, shape, seed: int, preview: "_Preview", parallel: bool
