@@ -169,8 +169,10 @@ def test_failing_requests_fail_alone_and_the_server_goes_on(server, tmp_path):
 
 def test_ctrl_c_interrupts_the_build_in_the_server(server, tmp_path):
     sock, log, proc = server
+    # the default's sampling: a build of a second or more, still running half a second after
+    # its request is logged (512 segments could finish first on a fast machine)
     big = write_config(tmp_path, SMALL.replace("segments: 32, cap_rings: 8, back_rings: 12",
-                                               "segments: 512, cap_rings: 128, back_rings: 256"))
+                                               "segments: 1024, cap_rings: 256, back_rings: 512"))
     before = len(served(log))
     build = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(big), "--out",
                               str(tmp_path / "out")], stdout=subprocess.PIPE,
