@@ -257,12 +257,13 @@ def test_build_cpu_seconds_counts_this_process_ended_children_and_the_worker():
         spin(0.3)
         subprocess.run([sys.executable, "-c", "import time\nend = time.process_time() + 0.3\n"
                         "while time.process_time() < end: pass"], check=True)  # an ended child
-        deadline = time.monotonic() + 30
-        while build_cpu_seconds(SimpleNamespace(pid=worker.pid)) - start < 0.95:
-            assert time.monotonic() < deadline, "the worker's CPU was not counted"
-            time.sleep(0.05)
         own = build_cpu_seconds(None) - start_own
         assert 0.55 < own < 5  # this process's 0.3 s and the ended child's 0.3 s, not the worker's
+        deadline = time.monotonic() + 30
+        # with the worker: its 0.4 s (less what it had used when `start` was read) on top
+        while build_cpu_seconds(SimpleNamespace(pid=worker.pid)) - start - own < 0.3:
+            assert time.monotonic() < deadline, "the worker's CPU was not counted"
+            time.sleep(0.05)
     finally:
         worker.communicate(b"")
     assert build_cpu_seconds(SimpleNamespace(pid=None)) > 0
