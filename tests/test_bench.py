@@ -449,6 +449,16 @@ def test_bad_repeat_or_scale_is_a_usage_error_before_any_build(tmp_path, kwargs)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
+def test_a_missing_against_config_is_a_usage_error_before_any_build(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    missing = tmp_path / "missing.yaml"
+    with pytest.raises(ConfigError, match=r"^bench: --against: .*missing\.yaml: expected a "
+                                          r"config file, found no such file$"):
+        bench.run(str(path), out_dir=tmp_path / "out", against=str(missing))
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
 def test_batch_rates_time_the_local_pool_and_a_dask_cluster(tmp_path):
     """`hairgen bench --batch N` (run as the command line: its Dask cluster's threads must not
     stay in this test process, where decimation's helper forks only without other threads)."""

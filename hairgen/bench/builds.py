@@ -68,7 +68,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve,
     # In-process: the warm-up pays numba's compile (or cache load) and the imports, the
     # preview worker's too: the builds share one worker (as a batch would), so that no stage
     # is timed beside a pyrender import, which only a cold process pays (end-to-end, below).
-    other = None if against is None else load_config(str(Path(against).resolve()))
+    other = None if against is None else _against_config(against)
     say(f"warm-up build of {cfg.name}")
     worker = preview_worker(cfg)
     other_worker = None
@@ -148,6 +148,16 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve,
     report["targets"] = targets_of(report)
     report["machine"]["load_average_after"] = load_average()
     return report
+
+
+def _against_config(path: str):
+    """The `--against` config, loaded before any build; its error names the option."""
+    from hairgen.config import load_config
+
+    try:
+        return load_config(str(Path(path).resolve()))
+    except ConfigError as exc:
+        raise ConfigError(f"bench: --against: {exc}") from None
 
 
 def _marked_build(cfg, out: Path, worker):
