@@ -14,6 +14,7 @@ import numpy as np
 from hairgen.bake.raster import BLOCK, TEXEL_ID, WEIGHT_HELPERS, texel_weights
 from hairgen.jit import Kernel, prange
 
+
 def _offsets_kernel(uv, n, corners, index, face, points, target, image, partial):
     """image[index[i]] (float32 xyz) = target[index[i]] − the level's interpolated point at
     the centre of texel index[i] in face[i]; partial[b] = (max, sum of squares) of the

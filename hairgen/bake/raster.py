@@ -102,15 +102,12 @@ def _fill_kernel(inside, queue, reached, image):
 
 def _listed_kernel(face, index, faces):
     """The texels holding a face, in flat order: index[k], faces[k] the k-th's flat id and
-    face, where index has room (pass empty arrays to count them); returns how many."""
+    face (index and faces sized to their count)."""
     m = 0
-    room = index.shape[0]
     for t in range(face.shape[0]):
         if face[t] >= 0:
-            if m < room:
-                index[m], faces[m] = t, face[t]
+            index[m], faces[m] = t, face[t]
             m += 1
-    return m
 
 
 _listed = Kernel(_listed_kernel, nogil=True)
@@ -139,8 +136,8 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
     face = np.full((n, n), -1, np.int32)  # a face id per texel: 16 MB at 2048², not 32
     _raster(uv, corners, n, face)
     flat = face.reshape(-1)
-    index = np.empty(_listed(flat, np.empty(0, TEXEL_ID), np.empty(0, TEXEL_ID)), TEXEL_ID)
-    faces = np.empty(len(index), TEXEL_ID)
+    count = int(np.count_nonzero(flat >= 0))
+    index, faces = np.empty(count, TEXEL_ID), np.empty(count, TEXEL_ID)
     _listed(flat, index, faces)
     return index, faces
 
