@@ -6,6 +6,7 @@ Exit status: 0 success, 2 invalid config or usage (nothing written), 1 a failure
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -101,6 +102,7 @@ def run() -> None:
     a second after every file is written and closed; a command-line process has nothing left
     to do then, so it flushes its streams and exits without it.
     """
+    gc.disable()  # for the start-up's imports: see _collector_on
     from hairgen import marks, serve
 
     marks.mark("main")
@@ -131,6 +133,8 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
     from hairgen.errors import ConfigError, HairgenError
 
     try:
+        if own_process and args.command != "build":
+            _collector_on()
         if args.command == "schema":
             from hairgen.config import config_schema
 
@@ -174,6 +178,18 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
         return 1
 
 
+def _collector_on() -> None:
+    """Turn Python's cyclic garbage collector back on after the start-up, whose objects it
+    then leaves alone (frozen). `run` turns it off before the imports: the start-up makes some
+    110,000 long-lived objects (pydantic's models, numba's registries), and the collector's
+    passes over them while they are made, and after them at the first import a build makes
+    (numba types its first array argument by importing numpy.ma), freed nothing and cost a cold
+    build about 0.05-0.09 s. A command that runs long (serve, batch, bench) collects from its
+    start as usual."""
+    gc.freeze()
+    gc.enable()
+
+
 def _build(cfg, args, own_process: bool = False) -> int:
     from hairgen import marks
     from hairgen.pipeline import make, write
@@ -182,6 +198,7 @@ def _build(cfg, args, own_process: bool = False) -> int:
         from hairgen.jit import without_blas
 
         without_blas()
+        _collector_on()
     marks.mark("build")
 
     tty = sys.stderr.isatty() and not args.quiet

@@ -205,6 +205,25 @@ def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):
         "cli-hair.glb", "cli-hair.mtl", "cli-hair.obj", "cli-hair.usda", "manifest.json"]
 
 
+def test_the_collector_is_back_on_after_the_start_up(small_yaml, tmp_path):
+    """`run` turns the cyclic garbage collector off for the start-up's imports; the command
+    turns it back on, the start-up's objects frozen: a build once numba is imported, any other
+    command (serve, batch, bench run long) before it starts. A process left without it would
+    grow with every cycle it makes."""
+    probe = ("import gc, sys\nfrom hairgen import cli\nseen = []\n"
+             "for argv in (['build', %r, '--out', %r, '-q'], ['validate', %r], ['schema']):\n"
+             "    gc.disable(); gc.unfreeze()\n"
+             "    code = cli.main(argv, own_process=True)\n"
+             "    seen.append(f'{argv[0]} {code} {gc.isenabled()} {gc.get_freeze_count() > 0}')\n"
+             "print('\\n'.join(seen), file=sys.stderr)\n"
+             % (str(small_yaml), str(tmp_path), str(small_yaml)))
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.splitlines() == [
+        "build 0 True True", "validate 0 True True", "schema 0 True True"], done.stderr
+
+
 def test_a_config_file_with_a_nul_byte_exits_2_with_one_line(tmp_path, capsys):
     path = tmp_path / "nul.yaml"
     path.write_bytes(b"name: x\x00y\n")
