@@ -316,8 +316,10 @@ _duplicates = Kernel(_duplicates_kernel)
 
 
 def _duplicate_vertices(vertices: np.ndarray) -> int:
-    """How many vertices repeat an earlier one's exact coordinates."""
-    return int(_duplicates(vertices, np.argsort(vertices[:, 0], kind="stable")))
+    """How many vertices repeat an earlier one's exact coordinates (k vertices at one point count
+    k - 1, so the order within a run of equal x does not matter: numpy's quicksort, half the
+    time of its stable sort)."""
+    return int(_duplicates(vertices, np.argsort(vertices[:, 0])))
 
 
 def topology(mesh: Mesh) -> dict:

@@ -65,6 +65,19 @@ def test_duplicates_degenerates_unused_and_non_finite():
     assert stats["degenerate_faces"] >= 1
 
 
+def test_duplicate_vertices_count_every_repeat_whatever_the_order():
+    """k vertices at one point count k - 1, however the points sharing an x (or -0.0 and 0.0)
+    are shuffled among each other: the count equals the rows' distinct count's shortfall."""
+    rng = np.random.default_rng(3)
+    x = rng.choice([-0.0, 0.0, 1.0, 2.0], 4000)  # long runs of equal x
+    points = np.stack([x, rng.integers(0, 9, 4000) * 0.5, rng.integers(0, 3, 4000) * 1.0], 1)
+    points = np.concatenate([points, rng.random((500, 3))])[rng.permutation(4500)]
+    faces = np.array([[0, 1, 2]])
+    distinct = len(np.unique(points + 0.0, axis=0))  # + 0.0: -0.0 and 0.0 the same point
+    assert topology(Mesh(points, faces))["duplicate_vertices"] == len(points) - distinct
+    assert 4000 - 4 * 9 * 3 <= len(points) - distinct < 4000
+
+
 def test_vertex_normals_are_area_weighted_unit():
     v, f = _grid()
     np.testing.assert_allclose(vertex_normals(v, f), np.tile([0, 0, 1.0], (len(v), 1)))

@@ -78,6 +78,7 @@ class Simplified:
     pole: str = "none"
     crown_removed: int = 0
     boundary_removed: int = 0
+    disk_checked: bool = False  # `_require_disk` passed: `finish` need not check it again
 
 
 def simplify(mesh: Mesh, cfg, rng: np.random.Generator, *, parallel: bool = True
@@ -138,18 +139,27 @@ def _keeping_the_disk(attempts, attempt, first_error: str | None = None
 
 
 def _require_disk(s: Simplified) -> None:
-    """What `finish` checks of the decimated mesh, checked where a fallback can still follow:
+    """What `finish` requires of the decimated mesh, checked where a fallback can still follow:
     one disk (SPEC §3), no face turned inward. Closes the helper where it fails."""
     if s.done is not None:
         return
-    stats = topology(Mesh(vertices=s.dec.points, faces=s.dec.faces))
-    inward = int(np.count_nonzero(inverted(s.dec.points, s.dec.faces, s.dec.owner,
-                                           s.full.reference_normals)))
-    if not is_disk(stats) or inward:
+    problem = _disk_problem(s.dec, s.full)
+    if problem is not None:
         if s.helper is not None:
             s.helper.close()
-        raise BuildError(f"{s.method} could not keep the hair one sheet facing outward: "
-                         f"{_outward_words(stats, inward)}")
+        raise BuildError(f"{s.method} {problem}")
+    s.disk_checked = True
+
+
+def _disk_problem(dec: Decimated, full: Full) -> str | None:
+    """What keeps `dec` from being one disk facing outward (the words after the method's
+    name), or None."""
+    stats = topology(Mesh(vertices=dec.points, faces=dec.faces))
+    inward = int(np.count_nonzero(inverted(dec.points, dec.faces, dec.owner,
+                                           full.reference_normals)))
+    if is_disk(stats) and not inward:
+        return None
+    return f"could not keep the hair one sheet facing outward: {_outward_words(stats, inward)}"
 
 
 def _outward_words(stats: dict, inward: int) -> str:
@@ -378,12 +388,12 @@ def finish(simplified: Simplified, shape, rng: np.random.Generator, *,
         unfolded = dict(_NOTHING_FOLDED)
         if part is not None:
             part, u, v, unfolded = unfold(P, G, part, u, v, crown_vertex(dec, full), shape)
-        inward = int(np.count_nonzero(inverted(P, G, dec.owner, full.reference_normals)))
         out = Mesh(vertices=P, faces=G, normals=s.normals, part=part, u=u, v=v)
-        stats = topology(out)
-        if not is_disk(stats) or inward:  # (`simplify` checked it: a guard)
-            raise BuildError(f"decimate: {s.method} could not keep the hair one sheet facing "
-                             f"outward: {_outward_words(stats, inward)}")
+        # `simplify` checked its mesh (`_require_disk`); a level `simplify_next` made from the
+        # one before is checked here
+        problem = None if s.disk_checked else _disk_problem(dec, full)
+        if problem is not None:
+            raise BuildError(f"decimate: {s.method} {problem}")
 
         report = dict(s.report)
         report.update(faces=len(G), vertices=len(P), library_passes=s.passes, pole=s.pole,

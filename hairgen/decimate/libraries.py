@@ -57,10 +57,17 @@ def fast_simplification_pass(prep: Prepared, target: int) -> Decimated:
     points[still] = prep.X[clusters.survivors[still]]
     output_of = clusters.output_of()
     dec = Decimated(points, faces, prep.keep[clusters.survivors], output_of[prep.to_prep])
-    if (fold_vertices(faces, len(points)).size
-            or inverted(points, faces, output_of, prep.reference_normals).any()):
-        dec = _undo_folds(prep, clusters, dec)
+    bad = _defects(points, faces, output_of, prep)
+    if bad.size:
+        dec = _undo_folds(prep, clusters, dec, bad)
     return dec
+
+
+def _defects(points: np.ndarray, faces: np.ndarray, output_of: np.ndarray,
+             prep: Prepared) -> np.ndarray:
+    """The vertices of folds (`fold_vertices`) and of faces turned inward (`inverted`)."""
+    flipped = faces[inverted(points, faces, output_of, prep.reference_normals)].ravel()
+    return np.union1d(fold_vertices(faces, len(points)), flipped)
 
 
 # The fast-simplification releases whose collapse record hairgen reads (pyproject.toml)
@@ -148,22 +155,18 @@ class _Clusters:
         return np.unique(np.concatenate([old, c[chosen, 1]]))
 
 
-def _undo_folds(prep: Prepared, clusters: _Clusters, dec: Decimated,
+def _undo_folds(prep: Prepared, clusters: _Clusters, dec: Decimated, bad: np.ndarray,
                 rounds: int = 64) -> Decimated:
     """Split the clusters around each fold or turned-over face until none is left (SPEC §3),
     the split clusters placed at the minimum of their summed face-plane quadrics -- where the
-    library placed that cluster when it made it."""
+    library placed that cluster when it made it. bad: dec's `_defects`."""
     placed = np.zeros((len(prep.X), 3))  # position of each cluster, by root
     placed[clusters.survivors] = dec.points
     faces = dec.faces
 
     def defects():
-        points = placed[clusters.survivors]
-        flipped = faces[inverted(points, faces, clusters.output_of(),
-                                 prep.reference_normals)].ravel()
-        return np.union1d(fold_vertices(faces, len(points)), flipped)
+        return _defects(placed[clusters.survivors], faces, clusters.output_of(), prep)
 
-    bad = defects()
     for _ in range(rounds):
         # Both sides of the fold: every vertex of a face that touches it.
         near = faces[np.isin(faces, bad).any(axis=1)].ravel()
