@@ -108,7 +108,12 @@ def run() -> None:
     marks.mark("main")
     code = serve.delegate(sys.argv[1:])  # a running `hairgen serve` builds it, if there is one
     if code is None:
-        code = main(own_process=True)
+        worker = _first_preview_worker(sys.argv[1:])
+        try:
+            code = main(own_process=True, preview_worker=worker)
+        finally:
+            if worker is not None:
+                worker.close()
     else:
         marks.mark("served")
     sys.stdout.flush()
@@ -117,9 +122,30 @@ def run() -> None:
     os._exit(code)
 
 
-def main(argv: list[str] | None = None, own_process: bool = False) -> int:
+def _first_preview_worker(argv: list[str]):
+    """For `hairgen build` (unless --no-preview or --help): the preview worker, started first
+    thing, before the config is read, and told its size once it is (`_build`). Its import of
+    pyrender (~0.6 s of CPU) then runs on the second core while this process reads the config
+    and imports numba on the first, the second core idle otherwise. Started with the build
+    instead, it is ready only after a cold build's exports (it yields to decimation's two
+    cores), and the preview renders after everything else, not beside the UV and export
+    stages: ~0.2 s longer."""
+    if not argv or argv[0] != "build" or {"--no-preview", "-h", "--help"} & set(argv):
+        return None
+    from hairgen import marks
+    from hairgen.preview import PreviewWorker
+
+    worker = PreviewWorker().start()
+    marks.mark("preview worker")
+    return worker
+
+
+def main(argv: list[str] | None = None, own_process: bool = False,
+         preview_worker=None) -> int:
     """Run one command; the exit status. own_process: this process is the command's alone (the
-    console entry point), so process-wide settings may be made for speed (`_build`)."""
+    console entry point), so process-wide settings may be made for speed (`_build`).
+    preview_worker: a `PreviewWorker` started for a build before its config was read (the
+    caller closes it), for `_build` to render with."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = _parser().parse_args(argv)
@@ -160,7 +186,7 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
             return 0
         if args.command == "batch":
             return _batch(cfg, args, own_process)
-        return _build(cfg, args, own_process)
+        return _build(cfg, args, own_process, preview_worker)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
         return 2
@@ -190,9 +216,16 @@ def _collector_on() -> None:
     gc.enable()
 
 
-def _build(cfg, args, own_process: bool = False) -> int:
+def _build(cfg, args, own_process: bool = False, first_worker=None) -> int:
     from hairgen import marks
     from hairgen.pipeline import make, write
+
+    if first_worker is not None:
+        if cfg.preview.enabled and not args.no_preview:
+            first_worker.warm(cfg.preview)
+        else:  # the config has no preview: the second core is the build's
+            first_worker.close()
+            first_worker = None
 
     if own_process:
         from hairgen.jit import without_blas
@@ -217,7 +250,7 @@ def _build(cfg, args, own_process: bool = False) -> int:
     from hairgen.serve import preview_worker
 
     made = make(cfg, preview=not args.no_preview, progress=progress,
-                worker=preview_worker())  # a served build's: the server's, lent
+                worker=preview_worker() or first_worker)  # a served build's: the server's, lent
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")

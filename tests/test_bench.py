@@ -383,12 +383,24 @@ def test_parts_split_the_wall_between_marks_and_count_kernel_loads_once():
     assert cold.parts([("main", 1.0, 3)]) == {}  # no build: nothing to split
 
 
+def test_a_preview_worker_started_first_thing_is_a_part_before_the_config():
+    """`hairgen build` starts its worker before it reads the config (cli.run marks `preview
+    worker`): main -> that mark is the worker's start (with the little the build spends between
+    its `build` mark and the first stage), and the config's load runs from there."""
+    found = _timeline()
+    found.insert(1, ("preview worker", 1000.35, 7))
+    p = cold.parts(found, spawned=1000.0, reaped=1003.2)
+    assert p["preview worker start"] == pytest.approx(0.05 + 0.1)
+    assert p["config"] == pytest.approx(0.15) and p["start"] == pytest.approx(0.3)
+    assert sum(p.values()) == pytest.approx(3.2, abs=1e-6)
+
+
 def test_breakdown_sets_cold_against_in_process_by_part():
     c = cold.parts(_timeline(), spawned=1000.0, reaped=1003.2)
     i = cold.parts([(n, t, p) for n, t, p in _timeline() if not n.startswith("kernel")])
     b = cold.breakdown([c], [i], 3.2, 2.1)
     rows = {r["part"]: r for r in b["parts"]}
-    assert list(rows) == ["start", "config", "numba", "preview worker start", "kernels",
+    assert list(rows) == ["start", "preview worker start", "config", "numba", "kernels",
                           "stage sample", "stage decimate", "between", "write", "exit"]
     assert rows["start"]["in_process_seconds"] is None and rows["start"]["extra_seconds"] == 0.3
     assert rows["stage sample"]["in_process_seconds"] == pytest.approx(0.5)

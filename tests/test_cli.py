@@ -224,6 +224,42 @@ def test_the_collector_is_back_on_after_the_start_up(small_yaml, tmp_path):
         "build 0 True True", "validate 0 True True", "schema 0 True True"], done.stderr
 
 
+def test_the_command_line_starts_the_preview_worker_before_the_config(tmp_path):
+    """`hairgen build` starts its preview worker first thing (its pyrender import then overlaps
+    the config's load and numba's import) and tells it the config's size: the entry point's
+    build has the config's preview; --no-preview, --help and the other commands start none, and
+    a bad config exits 2 with nothing written."""
+    assert cli._first_preview_worker(["build", "a.yaml", "--no-preview"]) is None
+    assert cli._first_preview_worker(["build", "--help"]) is None
+    assert cli._first_preview_worker(["validate", "a.yaml"]) is None
+    assert cli._first_preview_worker([]) is None
+    worker = cli._first_preview_worker(["build", "a.yaml"])
+    try:
+        assert worker is not None and worker.alive()
+    finally:
+        worker.close()
+    config = tmp_path / "small.yaml"
+    config.write_text(SMALL.replace("preview: {enabled: false}",
+                                    "preview: {width: 72, height: 40, head: false}"))
+    env = {**os.environ, "HAIRGEN_SERVE": "0"}
+    done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(config), "--out",
+                           str(tmp_path / "out"), "-q"], capture_output=True, text=True,
+                          timeout=300, env=env, check=False)
+    assert done.returncode == 0, done.stderr
+    from PIL import Image
+
+    folder = tmp_path / "out" / "cli-hair"
+    assert json.loads((folder / "manifest.json").read_text())["preview"]["status"] == "written"
+    assert Image.open(folder / "preview.png").size == (72, 40)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(SMALL.replace("seed: 11", "seed: eleven"))
+    done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(bad), "--out",
+                           str(tmp_path / "bad")], capture_output=True, text=True, timeout=300,
+                          env=env, check=False)
+    assert done.returncode == 2 and len(done.stderr.splitlines()) == 1, done.stderr
+    assert not (tmp_path / "bad").exists()
+
+
 def test_a_config_file_with_a_nul_byte_exits_2_with_one_line(tmp_path, capsys):
     path = tmp_path / "nul.yaml"
     path.write_bytes(b"name: x\x00y\n")

@@ -17,6 +17,7 @@ import sys
 import textwrap
 import threading
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -335,6 +336,24 @@ def test_a_job_of_another_process_sharing_the_worker_is_skipped(shell):
     assert img[hair_mask(img)].mean(axis=0).argmax() == 2
     with pytest.raises(preview.PreviewUnavailable):
         worker.ping(1.0)
+
+
+def test_a_worker_started_without_a_size_is_warmed_by_message(shell):
+    """`hairgen build` starts its worker before the config is read and tells it the size once it
+    is (`warm`): the message gets no answer, so the next ping and render get theirs (a ping
+    before the worker is ready waits for its ready message, not skipping it as another
+    process's answer); a size it cannot make leaves the worker rendering the next job."""
+    cfg = Preview(width=120, height=90)
+    with preview.PreviewWorker() as worker:
+        worker.warm(SimpleNamespace(width=0, height=0, view="back"))  # no pixels: dropped
+        worker.warm(cfg)
+        worker.ping(60.0)
+        png = worker.render(shell, BROWN, cfg)
+        assert worker.alive()
+    img = pixels(png)
+    assert img.shape == (90, 120, 3)
+    if worker.info["platform"] == Renderer.get().platform:
+        assert png == preview.render(shell, BROWN, cfg)
 
 
 def test_a_stalled_worker_is_given_up(shell):

@@ -7,11 +7,15 @@ warm-up has put them there). Its parts, in the order they run, each the time bet
 less the kernel loads within it (which are a part of their own):
 
     start     the launcher's spawn -> `main` (cli.run): the interpreter's start and imports
-    config    `main` -> `config`: argument parsing, the config's load and validation
+    preview worker start   `main` -> `preview worker`: the worker process started, first thing
+              (it imports pyrender on the other core while this one reads the config and
+              imports numba, and the geometry is built: what of that is on the critical path
+              shows in the preview stage's wait, and as contention in the stages); and
+              `build` -> the first stage (where the build starts its own worker, without
+              that mark)
+    config    `preview worker` (or `main`) -> `config`: argument parsing, the config's load and
+              validation
     numba     `config` -> `build`: numba's import (jit.without_blas)
-    preview worker start   `build` -> the first stage: the worker process started (it imports
-              pyrender on the other core while the geometry is built: what of that is on the
-              critical path shows in the preview stage's wait, and as contention in the stages)
     kernels   every kernel's first call in this process: its load from the cache (jit.Kernel)
     stage <s> each stage, from its start to its end (the preview's: the wait for its PNG)
     between   the first stage's start -> `made`, less the stages: the mesh checks after each
@@ -36,8 +40,8 @@ from hairgen.bench.processes import COLD, build_argv, child_env, timed_process
 from hairgen.bench.targets import median
 from hairgen.errors import BuildError
 
-BEFORE = (("start", "interpreter start + imports"), ("config", "config load + validate"),
-          ("numba", "numba import"), ("preview worker start", "preview worker start"),
+BEFORE = (("start", "interpreter start + imports"), ("preview worker start", "preview worker start"),
+          ("config", "config load + validate"), ("numba", "numba import"),
           ("kernels", "kernel loads (first calls)"))
 AFTER = (("between", "between the stages"), ("write", "write"), ("exit", "process exit"))
 
@@ -89,12 +93,15 @@ def parts(found: list[tuple[str, float, int]], spawned: float | None = None,
 
     out = {}
     first = stages[0][1] if stages else at.get("made")
-    for key, a, b in (("start", "spawn", "main"), ("config", "main", "config"),
+    early = "preview worker" in at and "main" in at  # started first thing (cli.run)
+    for key, a, b in (("start", "spawn", "main"),
+                      ("config", "preview worker" if early else "main", "config"),
                       ("numba", "config", "build")):
         if a in at and b in at:
             out[key] = net(at[a], at[b])
     if first is not None:
-        out["preview worker start"] = net(at["build"], first)
+        out["preview worker start"] = net(at["build"], first) + (
+            net(at["main"], at["preview worker"]) if early else 0.0)
     out["kernels"] = sum(e - b for _, b, e in loads)
     for stage, b, e in stages:
         out[f"stage {stage}"] = net(b, e)

@@ -5,8 +5,9 @@ imports pyrender and makes the GL context (and, given a size, the renderer of th
 its shader compiled), then says ("ready", info) | ("unavailable", reason) | ("error", message);
 then it answers each ("render", tag, vertices, faces, normals, plastic, width, height, view,
 head) with ("png", (bytes, seconds it took), tag) | ("unavailable", reason, tag) | ("error",
-message, tag), and each ("ping", tag) with ("pong", None, tag), until None or the end of its
-stdin (its parent gone). The tag is the job's, echoed so that a caller tells its answer from
+message, tag), and each ("ping", tag) with ("pong", None, tag), and makes the renderer of each
+("warm", tag, width, height) without an answer, until None or the end of its stdin (its parent
+gone). The tag is the job's, echoed so that a caller tells its answer from
 those of jobs never collected (a build that failed, or another process's that shares it).
 Anything else written to stdout goes to stderr, which the parent captures.
 """
@@ -73,6 +74,12 @@ def _serve(jobs, answers, warm_size) -> None:
         tag = job[1]
         if job[0] == "ping":
             send(answers, ("pong", None, tag))
+            continue
+        if job[0] == "warm":
+            try:
+                Renderer.get().warm_up(*job[2:4])
+            except Exception:  # noqa: BLE001 -- the render that follows reports it
+                pass
             continue
         try:
             started = time.perf_counter()

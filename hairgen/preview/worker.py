@@ -121,6 +121,23 @@ class PreviewWorker:
         self.info = self._check(self._receive(0.0, "while importing pyrender"))
         return True
 
+    def warm(self, preview_cfg) -> None:
+        """Have the worker make the renderer of `preview_cfg`'s size and compile its shader as
+        soon as pyrender is imported, ahead of the first render: for a worker started before
+        the config was read (`hairgen build` starts it first thing, without a size). No answer
+        is waited for; a failure shows in the render that follows."""
+        if self.inline or self._failure is not None:
+            return
+        if self._process is None:
+            self.start()
+            if self.inline:
+                return
+        width, height, _ = size_view(preview_cfg)
+        try:
+            pipe.send(self._process.stdin, ("warm", self._next_tag(), width, height))
+        except (OSError, ValueError):  # gone: the render that follows says why
+            pass
+
     def ping(self, timeout: float) -> None:
         """Make sure the worker answers: a round trip, within `timeout` seconds after whatever
         it is still doing. For a worker another process used before (`hairgen serve` lends one
@@ -132,6 +149,10 @@ class PreviewWorker:
             raise self._failure
         if self._process is None:
             raise PreviewUnavailable("the preview worker is not running")
+        if not self.info and not self.ready(timeout):  # its ready message first, not skipped
+            raise self._fail(PreviewUnavailable(
+                f"the preview worker gave no answer within {timeout:g} s while importing "
+                "pyrender"))
         tag = self._next_tag()
         try:
             pipe.send(self._process.stdin, ("ping", tag))
