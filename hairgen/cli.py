@@ -113,7 +113,7 @@ def run() -> None:
             code = main(own_process=True, preview_worker=worker)
         finally:
             if worker is not None:
-                worker.close()
+                worker.close(wait=False)  # this process exits next
     else:
         marks.mark("served")
     sys.stdout.flush()

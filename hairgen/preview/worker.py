@@ -280,14 +280,15 @@ class PreviewWorker:
         png, self.render_seconds = self._answer(tag, self.render_timeout, "while rendering")
         return png
 
-    def _kill(self) -> None:
+    def _kill(self, wait: bool = True) -> None:
         process, self._process = self._process, None
         if process is None:
             return
         if process.poll() is None:
             process.kill()
             try:
-                process.wait(timeout=5.0)
+                if wait:
+                    process.wait(timeout=5.0)
             except subprocess.TimeoutExpired:
                 pass
         for stream in (process.stdin, process.stdout, self._stderr):
@@ -296,14 +297,15 @@ class PreviewWorker:
             except OSError:
                 pass
 
-    def close(self) -> None:
+    def close(self, wait: bool = True) -> None:
         """Stop the worker at once; safe to call twice.
 
         It holds nothing worth a graceful exit (the PNG is already here), and tearing down
         pyrender and the GL context politely would cost the build a noticeable fraction of a
-        second.
+        second. wait False: killed but not waited for (its exit, unmapping its memory, takes
+        0.02-0.03 s), for a process that exits next, whose end hands the child to init.
         """
-        self._kill()
+        self._kill(wait)
 
     def __enter__(self) -> "PreviewWorker":
         return self.start()
