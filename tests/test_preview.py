@@ -12,6 +12,7 @@ import json
 import math
 import os
 import select
+import signal
 import subprocess
 import sys
 import textwrap
@@ -354,6 +355,17 @@ def test_a_worker_started_without_a_size_is_warmed_by_message(shell):
     assert img.shape == (90, 120, 3)
     if worker.info["platform"] == Renderer.get().platform:
         assert png == preview.render(shell, BROWN, cfg)
+
+
+def test_closing_without_waiting_still_kills_the_worker():
+    """close(wait=False), for a process that exits next (the command line): the worker is
+    killed, only not reaped here."""
+    worker = preview.PreviewWorker().start()
+    pid = worker.pid
+    worker.close(wait=False)
+    assert not worker.alive()
+    _, status = os.waitpid(pid, 0)  # still this process's child: reap it
+    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGKILL
 
 
 def test_a_stalled_worker_is_given_up(shell):
