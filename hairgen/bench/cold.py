@@ -40,7 +40,8 @@ from hairgen.bench.processes import COLD, build_argv, child_env, timed_process
 from hairgen.bench.targets import median
 from hairgen.errors import BuildError
 
-BEFORE = (("start", "interpreter start + imports"), ("preview worker start", "preview worker start"),
+BEFORE = (("start", "interpreter start + imports"),
+          ("preview worker start", "preview worker start"),
           ("config", "config load + validate"), ("numba", "numba import"),
           ("kernels", "kernel loads (first calls)"))
 AFTER = (("between", "between the stages"), ("write", "write"), ("exit", "process exit"))

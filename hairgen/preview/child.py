@@ -7,9 +7,9 @@ then it answers each ("render", tag, vertices, faces, normals, plastic, width, h
 head) with ("png", (bytes, seconds it took), tag) | ("unavailable", reason, tag) | ("error",
 message, tag), and each ("ping", tag) with ("pong", None, tag), and makes the renderer of each
 ("warm", tag, width, height) without an answer, until None or the end of its stdin (its parent
-gone). The tag is the job's, echoed so that a caller tells its answer from
-those of jobs never collected (a build that failed, or another process's that shares it).
-Anything else written to stdout goes to stderr, which the parent captures.
+gone). The tag is the job's, echoed so that a caller tells its answer from those of jobs never
+collected (a build that failed, or another process's that shares it). Anything else written to
+stdout goes to stderr, which the parent captures.
 """
 
 from __future__ import annotations
