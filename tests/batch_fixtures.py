@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -47,6 +48,13 @@ def write_config(folder: Path, text: str, name: str = "batch.yaml") -> Path:
     path = folder / name
     path.write_text(text)
     return path
+
+
+def interruptible() -> None:
+    """`preexec_fn` of a child a test sends Ctrl-C to: SIGINT at its default, which Python then
+    turns into KeyboardInterrupt, even where the tests run with it ignored (a shell starts a
+    background job so, and its children inherit it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def env(**extra) -> dict[str, str]:

@@ -23,8 +23,8 @@ from hairgen.batch import expand, sheet
 from hairgen.cli import main
 from hairgen.config import load_config, resolved_dict
 from tests.batch_fixtures import (GRID, RANDOM, asset_hashes, batch_doc, complete_folders, env,
-                                  hairgen as run_hairgen, processes_marked, temporary_folders,
-                                  wait_for, write_config)
+                                  hairgen as run_hairgen, interruptible, processes_marked,
+                                  temporary_folders, wait_for, write_config)
 
 ASSET_SUFFIXES = (".obj", ".mtl", ".glb", ".usda")
 
@@ -198,7 +198,7 @@ def _start_batch(path: Path, out: Path, mark: str, workers: int = 1) -> subproce
     return subprocess.Popen([sys.executable, "-m", "hairgen", "batch", str(path), "--out",
                              str(out), "--workers", str(workers), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env(HAIRGEN_TEST_MARK=mark))
+                            env=env(HAIRGEN_TEST_MARK=mark), preexec_fn=interruptible)
 
 
 def _slow_grid() -> str:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from hairgen import serve
-from tests.batch_fixtures import BASE, env, wait_for, write_config
+from tests.batch_fixtures import BASE, env, interruptible, wait_for, write_config
 
 SMALL = BASE.replace("name: fam", "name: served")
 
@@ -176,7 +176,8 @@ def test_ctrl_c_interrupts_the_build_in_the_server(server, tmp_path):
     before = len(served(log))
     build = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(big), "--out",
                               str(tmp_path / "out")], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)))
+                             stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)),
+                             preexec_fn=interruptible)
     wait_for(lambda: len(served(log)) > before, 60, "the request")
     time.sleep(0.5)
     build.send_signal(signal.SIGINT)
