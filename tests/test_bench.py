@@ -236,6 +236,19 @@ def test_timed_process_measures_the_child_not_the_parent():
     del ballast
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a Linux subreaper")
+def test_timed_process_counts_the_cpu_of_children_left_to_exit_on_their_own():
+    """A build leaves its preview worker killed and its decimation helper ending, unwaited: the
+    process's wall ends at its own exit, its CPU counts theirs (the launcher reaps them)."""
+    orphan = ("import time\nend = time.process_time() + 0.4\n"
+              "while time.process_time() < end:\n    pass\n")
+    r = bench.timed_process([sys.executable, "-c", "import subprocess, sys; "
+                             f"subprocess.Popen([sys.executable, '-c', {orphan!r}])"],
+                            sample_memory=False)
+    assert r["returncode"] == 0
+    assert r["cpu_seconds"] >= 0.4 > r["seconds"]
+
+
 def test_build_cpu_seconds_counts_this_process_ended_children_and_the_worker():
     from types import SimpleNamespace
 

@@ -94,16 +94,28 @@ def child_env() -> dict[str, str]:
 # and just after wait4 returned.
 _LAUNCHER = """\
 import os, sys, time
+try:  # Linux: the build's orphans (children it does not wait for) come here, to be counted
+    import ctypes
+    ctypes.CDLL(None).prctl(36, 1, 0, 0, 0)  # PR_SET_CHILD_SUBREAPER
+except (OSError, AttributeError):
+    pass
 spawned = time.time()
 start = time.perf_counter()
 pid = os.posix_spawn(sys.argv[2], sys.argv[2:], os.environ)
 _, status, ru = os.wait4(pid, 0)
 wall = time.perf_counter() - start
 reaped = time.time()
+maxrss, utime, stime = ru.ru_maxrss, ru.ru_utime, ru.ru_stime
+while True:  # the rest of its tree: the processes it ended but left to exit on their own
+    try:
+        _, _, ru = os.wait4(-1, 0)
+    except ChildProcessError:
+        break
+    maxrss, utime, stime = max(maxrss, ru.ru_maxrss), utime + ru.ru_utime, stime + ru.ru_stime
 code = os.waitstatus_to_exitcode(status)
 code = code if code >= 0 else 128 - code
 with open(sys.argv[1], "w") as f:
-    f.write(f"{code} {wall} {ru.ru_maxrss} {ru.ru_utime} {ru.ru_stime} {spawned} {reaped}")
+    f.write(f"{code} {wall} {maxrss} {utime} {stime} {spawned} {reaped}")
 """
 
 _POLL_SECONDS = 0.05
@@ -144,9 +156,11 @@ def _resident_bytes(pids) -> int:
 
 
 def timed_process(argv: list[str], sample_memory: bool = True, env: dict | None = None) -> dict:
-    """Run argv (argv[0] a path) to completion and measure it: wall and CPU seconds, exit status,
-    the tail of stderr, when it was spawned and reaped (time.time(), `spawned`, `reaped`), and its
-    memory two ways:
+    """Run argv (argv[0] a path) to completion and measure it: wall seconds (to its exit), CPU
+    seconds of its whole tree (the launcher is a subreaper on Linux: the processes it leaves to
+    exit on their own, a killed preview worker, an idle decimation helper told to end, are
+    waited for there and counted), exit status, the tail of stderr, when it was spawned and
+    reaped (time.time(), `spawned`, `reaped`), and its memory two ways:
 
     - peak_rss_bytes: the exact peak resident size of the largest single process of its tree
       (ru_maxrss from wait4: the process, or the largest of the children it waited for);
