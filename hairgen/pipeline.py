@@ -13,6 +13,7 @@ them under `lods`; the preview renders LOD0.
 from __future__ import annotations
 
 import functools
+import math
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -461,18 +462,28 @@ class _Preview:
 
 
 def warm() -> list[str]:
-    """Compile, or load from numba's disk cache, every kernel a build uses, by small builds in
-    memory (every stage, every format, no preview): one mesh, then a LOD chain on the packed
+    """Compile, or load from numba's disk cache, every kernel a build uses, by builds in memory
+    (every stage, every format, no preview): one small mesh, a small LOD chain on the packed
     layout (its two charts' gap) with both baked maps (SPEC §4, §10: the bake's kernels, and a
-    coarse level's deviation); the folders the kernels are cached in."""
+    coarse level's deviation), and a LOD chain big enough to be decimated on two cores; the
+    folders the kernels are cached in."""
     from hairgen import jit
     from hairgen.config import parse_config
+    from hairgen.decimate.two_cores import FROM_FACES
 
     grid = "sampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
-    for extra in ("decimate: {target_faces: 400}\n",
-                  "decimate: {lods: [400, 100]}\nuv: {layout: packed}\n"
-                  "bake: {resolution: 32, maps: [normal, displacement]}\n"):
-        make(parse_config("name: warm-up\n" + grid + extra, "warm-up"), preview=False)
+    # segments s, cap_rings s/4, back_rings s/2: about s² faces, from FROM_FACES on. There the
+    # forked helper searches closest points and a coarse level's nearest vertices on arrays it
+    # unpickled, writable where this process's are a frozen Mesh's: signatures of their own,
+    # which the first such build would otherwise compile (1.4 s, in a fresh clone's first
+    # default build)
+    s = 8 * math.ceil(math.sqrt(FROM_FACES) / 8) + 8
+    two_cores = f"sampling: {{segments: {s}, cap_rings: {s // 4}, back_rings: {s // 2}}}\n"
+    for extra in (grid + "decimate: {target_faces: 400}\n",
+                  grid + "decimate: {lods: [400, 100]}\nuv: {layout: packed}\n"
+                  "bake: {resolution: 32, maps: [normal, displacement]}\n",
+                  two_cores + "decimate: {lods: [2000, 500]}\nexport: {formats: [obj]}\n"):
+        make(parse_config("name: warm-up\n" + extra, "warm-up"), preview=False)
     # a coarse level's deviation starts from the nearest full vertex only where the full mesh
     # has over 64 vertices to its every one (decimate.deviation), which so small a chain has not
     from hairgen.decimate.grid import VertexGrid

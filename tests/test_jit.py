@@ -229,3 +229,27 @@ def test_a_read_only_install_warmed_once_loads_every_kernel(tmp_path):
     assert misses == 0 and hits >= 19
     assert not [k for k in kernels if k not in compiled]  # every kernel hairgen has
     assert folders and all(f.startswith(str(view)) for f in folders)
+
+
+def test_after_warm_a_build_on_two_cores_compiles_nothing(tmp_path):
+    """A build decimated on two cores (from two_cores.FROM_FACES faces) runs closest-point and
+    a coarse level's nearest-vertex searches in its forked helper, on arrays of other kinds than
+    this process's (unpickled, writable): `hairgen warm` compiles those signatures too, so the
+    first such build after it waits for no compile (it waited 1.4 s in a fresh clone's first
+    default build). Into an empty cache: warm, then a chain of another size; no file added."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(ROOT))
+    subprocess.run([sys.executable, "-m", "hairgen", "warm"], env=env, cwd=tmp_path,
+                   capture_output=True, text=True, timeout=1200, check=True)
+    warmed = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.nb*")}
+    config = tmp_path / "two-cores.yaml"
+    config.write_text("name: two-cores\nsampling: {segments: 640, cap_rings: 160, "
+                      "back_rings: 320}\ndecimate: {lods: [3000, 700]}\n"
+                      "export: {formats: [glb]}\npreview: {enabled: false}\n")
+    done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(config), "--out",
+                           str(tmp_path / "out"), "-q"], env=dict(env, HAIRGEN_SERVE="0"),
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    manifest = json.loads((tmp_path / "out" / "two-cores" / "manifest.json").read_text())
+    assert manifest["stages"]["weld"]["mesh"]["faces"] >= 300_000  # decimated on two cores
+    after = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.nb*")}
+    assert {p.name for p in after if warmed.get(p) != after[p]} == set()
