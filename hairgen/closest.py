@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hairgen.jit import Kernel
+from hairgen.jit import Kernel, read_only
 from hairgen.mesh import faces_round
 
 
@@ -118,8 +118,9 @@ class Surface:
     vertex (CSR, made on first use)."""
 
     def __init__(self, X: np.ndarray, F: np.ndarray):
-        self.X = np.ascontiguousarray(X, np.float64)
-        self.F = np.ascontiguousarray(F, np.int64)
+        # read-only views: one signature of the search, whatever arrays it is made of
+        self.X = read_only(np.ascontiguousarray(X, np.float64))
+        self.F = read_only(np.ascontiguousarray(F, np.int64))
         self._round = None
 
     def faces_round(self) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +143,8 @@ def closest(surface: Surface, queries: np.ndarray, start: np.ndarray,
     bary = np.zeros((n, 3))
     dist2 = np.full(n, np.inf)
     first, faces = surface.faces_round()
-    _search(surface.X, surface.F, first, faces, np.ascontiguousarray(queries, np.float64),
+    _search(surface.X, surface.F, first, faces,
+            read_only(np.ascontiguousarray(queries, np.float64)),
             np.ascontiguousarray(start, np.int64), int(rounds), face, bary, dist2)
     return Projection(face, bary, np.sqrt(dist2))
 

@@ -23,6 +23,8 @@ import sys
 import threading
 import types
 
+import numpy as np
+
 from hairgen import marks
 
 _lock = threading.Lock()
@@ -32,6 +34,17 @@ _kernels: list["Kernel"] = []  # every kernel made, for `cache_folders`
 # parallel kernels at once (a Dask worker runs builds in threads, a bake its levels): a
 # Kernel(parallel=True) holds this lock while it runs.
 parallel_launch = threading.Lock()
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of `a` (no copy), for a kernel's input: numba compiles a kernel without
+    a signature once per argument types, and a read-only array is another type than a writable
+    one. Whether a caller's array is writable depends on its path (a Mesh freezes the arrays it
+    is made of; a forked helper's, unpickled, are writable), so a kernel fed both would compile
+    twice, the second time in the middle of some build rather than in `hairgen warm`."""
+    view = a.view()
+    view.flags.writeable = False
+    return view
 
 
 def prange(*args):

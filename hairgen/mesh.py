@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hairgen.jit import Kernel
+from hairgen.jit import Kernel, read_only
 
 CAP, BACK = 0, 1  # values of Mesh.part
 
@@ -172,7 +172,7 @@ def faces_round(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     vertex i being face[start[i]:start[i + 1]], ascending (a face listed once per corner)."""
     start = np.zeros(n + 1, np.int64)
     face = np.empty(3 * len(faces), np.int64)
-    _faces_round(np.ascontiguousarray(faces, np.int64), start, face)
+    _faces_round(read_only(np.ascontiguousarray(faces, np.int64)), start, face)
     return start, face
 
 

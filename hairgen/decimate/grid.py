@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from hairgen.jit import Kernel
+from hairgen.jit import Kernel, read_only
 
 # Give up widening the search around a query after this many rings of cells: the rest are
 # found by brute force (a query far off the surface; none are).
@@ -45,10 +45,10 @@ class VertexGrid:
     def nearest(self, pts: np.ndarray) -> np.ndarray:
         """(q,) the index of the vertex nearest each of pts (q, 3) (the lowest index where
         several are as near): `nearest_reference`, compiled."""
-        pts = np.ascontiguousarray(pts, np.float64)
+        pts = read_only(np.ascontiguousarray(pts, np.float64))
         arg = np.empty(len(pts), np.int64)
-        _nearest(np.ascontiguousarray(self.X, np.float64), self.order, self.keys, self.start,
-                 self.end, self.lo, self.cell, self.dims, _MAX_RINGS, pts, arg)
+        _nearest(read_only(np.ascontiguousarray(self.X, np.float64)), self.order, self.keys,
+                 self.start, self.end, self.lo, self.cell, self.dims, _MAX_RINGS, pts, arg)
         return arg
 
     def nearest_reference(self, pts: np.ndarray) -> np.ndarray:
