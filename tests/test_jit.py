@@ -253,3 +253,13 @@ def test_after_warm_a_build_on_two_cores_compiles_nothing(tmp_path):
     assert manifest["stages"]["weld"]["mesh"]["faces"] >= 300_000  # decimated on two cores
     after = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.nb*")}
     assert {p.name for p in after if warmed.get(p) != after[p]} == set()
+
+
+def test_read_only_is_a_view_that_leaves_the_array_writable():
+    from hairgen.jit import read_only
+
+    a = np.arange(6.0).reshape(2, 3)
+    v = read_only(a)
+    assert not v.flags.writeable and a.flags.writeable and np.shares_memory(a, v)
+    a[0, 0] = 7.0
+    assert v[0, 0] == 7.0
