@@ -474,9 +474,10 @@ def warm() -> list[str]:
     grid = "sampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
     # segments s, cap_rings s/4, back_rings s/2: about s² faces, from FROM_FACES on. There the
     # forked helper searches closest points and a coarse level's nearest vertices on arrays it
-    # unpickled, writable where this process's are a frozen Mesh's: signatures of their own,
-    # which the first such build would otherwise compile (1.4 s, in a fresh clone's first
-    # default build)
+    # unpickled, writable where this process's are a frozen Mesh's (the searches take
+    # read-only views, `jit.read_only`, so that their signatures are the same); whatever of
+    # that path is left to compile is compiled here, not in a build (a fresh clone's first
+    # default build once spent 1.4 s so)
     s = 8 * math.ceil(math.sqrt(FROM_FACES) / 8) + 8
     two_cores = f"sampling: {{segments: {s}, cap_rings: {s // 4}, back_rings: {s // 2}}}\n"
     for extra in (grid + "decimate: {target_faces: 400}\n",
