@@ -108,12 +108,7 @@ def run() -> None:
     marks.mark("main")
     code = serve.delegate(sys.argv[1:])  # a running `hairgen serve` builds it, if there is one
     if code is None:
-        worker = _first_preview_worker(sys.argv[1:])
-        try:
-            code = main(own_process=True, preview_worker=worker)
-        finally:
-            if worker is not None:
-                worker.close(wait=False)  # this process exits next
+        code = main(own_process=True)
     else:
         marks.mark("served")
     sys.stdout.flush()
@@ -122,15 +117,18 @@ def run() -> None:
     os._exit(code)
 
 
-def _first_preview_worker(argv: list[str]):
-    """For `hairgen build` (unless --no-preview or --help): the preview worker, started first
-    thing, before the config is read, and told its size once it is (`_build`). Its import of
-    pyrender (~0.6 s of CPU) then runs on the second core while this process reads the config
-    and imports numba on the first, the second core idle otherwise. Started with the build
+def _first_preview_worker(args):
+    """For a build in a process of its own (unless --no-preview, or a served build has the
+    server's worker lent): the preview worker, started as soon as the command line is parsed,
+    before the config is read, and told its size once it is (`_build`). Its import of pyrender
+    (~0.6 s of CPU) then runs on the second core while this process reads the config and
+    imports numba on the first, the second core idle otherwise. Started with the build
     instead, it is ready only after a cold build's exports (it yields to decimation's two
     cores), and the preview renders after everything else, not beside the UV and export
     stages: ~0.2 s longer."""
-    if not argv or argv[0] != "build" or {"--no-preview", "-h", "--help"} & set(argv):
+    from hairgen import serve
+
+    if args.command != "build" or args.no_preview or serve.preview_worker() is not None:
         return None
     from hairgen import marks
     from hairgen.preview import PreviewWorker
@@ -140,12 +138,10 @@ def _first_preview_worker(argv: list[str]):
     return worker
 
 
-def main(argv: list[str] | None = None, own_process: bool = False,
-         preview_worker=None) -> int:
+def main(argv: list[str] | None = None, own_process: bool = False) -> int:
     """Run one command; the exit status. own_process: this process is the command's alone (the
-    console entry point), so process-wide settings may be made for speed (`_build`).
-    preview_worker: a `PreviewWorker` started for a build before its config was read (the
-    caller closes it), for `_build` to render with."""
+    console entry point, a served build's child), so process-wide settings may be made for
+    speed (`_build`), and a build's preview worker is started before its config is read."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = _parser().parse_args(argv)
@@ -154,7 +150,16 @@ def main(argv: list[str] | None = None, own_process: bool = False,
         return 2
     except SystemExit as exc:  # --help / --version
         return int(exc.code or 0)
+    worker = _first_preview_worker(args) if own_process else None
+    try:
+        return _command(args, own_process, worker)
+    finally:
+        if worker is not None:
+            worker.close(wait=False)  # a process of its own: it exits next
 
+
+def _command(args, own_process: bool, first_worker) -> int:
+    """`main`'s command, parsed: its exit status, every error one line."""
     from hairgen import marks
     from hairgen.errors import ConfigError, HairgenError
 
@@ -186,7 +191,7 @@ def main(argv: list[str] | None = None, own_process: bool = False,
             return 0
         if args.command == "batch":
             return _batch(cfg, args, own_process)
-        return _build(cfg, args, own_process, preview_worker)
+        return _build(cfg, args, own_process, first_worker)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
         return 2

@@ -225,15 +225,18 @@ def test_the_collector_is_back_on_after_the_start_up(small_yaml, tmp_path):
 
 
 def test_the_command_line_starts_the_preview_worker_before_the_config(tmp_path):
-    """`hairgen build` starts its preview worker first thing (its pyrender import then overlaps
-    the config's load and numba's import) and tells it the config's size: the entry point's
-    build has the config's preview; --no-preview, --help and the other commands start none, and
-    a bad config exits 2 with nothing written."""
-    assert cli._first_preview_worker(["build", "a.yaml", "--no-preview"]) is None
-    assert cli._first_preview_worker(["build", "--help"]) is None
-    assert cli._first_preview_worker(["validate", "a.yaml"]) is None
-    assert cli._first_preview_worker([]) is None
-    worker = cli._first_preview_worker(["build", "a.yaml"])
+    """`hairgen build` starts its preview worker as soon as its command line is parsed (its
+    pyrender import then overlaps the config's load and numba's import: the `preview worker`
+    mark comes before the `config` one) and tells it the config's size; --no-preview (or an
+    abbreviation argparse takes for it) and the other commands start none, and a bad config
+    exits 2 with nothing written."""
+    def first(*argv):
+        return cli._first_preview_worker(cli._parser().parse_args(list(argv)))
+
+    assert first("build", "a.yaml", "--no-preview") is None
+    assert first("build", "a.yaml", "--no-prev") is None
+    assert first("validate", "a.yaml") is None
+    worker = first("build", "a.yaml")
     try:
         assert worker is not None and worker.alive()
     finally:
@@ -241,13 +244,18 @@ def test_the_command_line_starts_the_preview_worker_before_the_config(tmp_path):
     config = tmp_path / "small.yaml"
     config.write_text(SMALL.replace("preview: {enabled: false}",
                                     "preview: {width: 72, height: 40, head: false}"))
-    env = {**os.environ, "HAIRGEN_SERVE": "0"}
+    marks = tmp_path / "marks.tsv"
+    env = {**os.environ, "HAIRGEN_SERVE": "0", "HAIRGEN_BENCH_MARKS": str(marks)}
     done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(config), "--out",
                            str(tmp_path / "out"), "-q"], capture_output=True, text=True,
                           timeout=300, env=env, check=False)
     assert done.returncode == 0, done.stderr
     from PIL import Image
 
+    from hairgen import marks as marks_file
+
+    order = [name for name, _, _ in marks_file.read(marks)]
+    assert order.index("preview worker") < order.index("config")
     folder = tmp_path / "out" / "cli-hair"
     assert json.loads((folder / "manifest.json").read_text())["preview"]["status"] == "written"
     assert Image.open(folder / "preview.png").size == (72, 40)
@@ -255,7 +263,7 @@ def test_the_command_line_starts_the_preview_worker_before_the_config(tmp_path):
     bad.write_text(SMALL.replace("seed: 11", "seed: eleven"))
     done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(bad), "--out",
                            str(tmp_path / "bad")], capture_output=True, text=True, timeout=300,
-                          env=env, check=False)
+                          env={**os.environ, "HAIRGEN_SERVE": "0"}, check=False)
     assert done.returncode == 2 and len(done.stderr.splitlines()) == 1, done.stderr
     assert not (tmp_path / "bad").exists()
 
