@@ -6,7 +6,6 @@ Exit status: 0 success, 2 invalid config or usage (nothing written), 1 a failure
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import os
 import sys
@@ -96,13 +95,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def run() -> None:
-    """The console entry point: `main`, then a fast exit.
-
-    Interpreter shutdown (numba's and USD's teardown, freeing the big arrays) costs about half
-    a second after every file is written and closed; a command-line process has nothing left
-    to do then, so it flushes its streams and exits without it.
-    """
-    gc.disable()  # for the start-up's imports: see _collector_on
+    """The console entry point: `main`, or a running `hairgen serve`; exits with its status."""
     from hairgen import marks, serve
 
     marks.mark("main")
@@ -111,10 +104,8 @@ def run() -> None:
         code = main(own_process=True)
     else:
         marks.mark("served")
-    sys.stdout.flush()
-    sys.stderr.flush()
     marks.mark("exit")
-    os._exit(code)
+    sys.exit(code)
 
 
 def _first_preview_worker(args):
@@ -140,8 +131,8 @@ def _first_preview_worker(args):
 
 def main(argv: list[str] | None = None, own_process: bool = False) -> int:
     """Run one command; the exit status. own_process: this process is the command's alone (the
-    console entry point, a served build's child), so process-wide settings may be made for
-    speed (`_build`), and a build's preview worker is started before its config is read."""
+    console entry point, a served build's child), so a build's preview worker is started
+    before its config is read."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = _parser().parse_args(argv)
@@ -152,20 +143,18 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
         return int(exc.code or 0)
     worker = _first_preview_worker(args) if own_process else None
     try:
-        return _command(args, own_process, worker)
+        return _command(args, worker)
     finally:
         if worker is not None:
             worker.close(wait=False)  # a process of its own: it exits next
 
 
-def _command(args, own_process: bool, first_worker) -> int:
+def _command(args, first_worker) -> int:
     """`main`'s command, parsed: its exit status, every error one line."""
     from hairgen import marks
     from hairgen.errors import ConfigError, HairgenError
 
     try:
-        if own_process and args.command != "build":
-            _collector_on()
         if args.command == "schema":
             from hairgen.config import config_schema
 
@@ -190,8 +179,8 @@ def _command(args, own_process: bool, first_worker) -> int:
             print(f"{args.config}: valid ({cfg.name})")
             return 0
         if args.command == "batch":
-            return _batch(cfg, args, own_process)
-        return _build(cfg, args, own_process, first_worker)
+            return _batch(cfg, args)
+        return _build(cfg, args, first_worker)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
         return 2
@@ -209,19 +198,7 @@ def _command(args, own_process: bool, first_worker) -> int:
         return 1
 
 
-def _collector_on() -> None:
-    """Turn Python's cyclic garbage collector back on after the start-up, whose objects it
-    then leaves alone (frozen). `run` turns it off before the imports: the start-up makes some
-    110,000 long-lived objects (pydantic's models, numba's registries), and the collector's
-    passes over them while they are made, and after them at the first import a build makes
-    (numba types its first array argument by importing numpy.ma), freed nothing and cost a cold
-    build about 0.05-0.09 s. A command that runs long (serve, batch, bench) collects from its
-    start as usual."""
-    gc.freeze()
-    gc.enable()
-
-
-def _build(cfg, args, own_process: bool = False, first_worker=None) -> int:
+def _build(cfg, args, first_worker=None) -> int:
     from hairgen import marks
     from hairgen.pipeline import make, write
 
@@ -232,11 +209,6 @@ def _build(cfg, args, own_process: bool = False, first_worker=None) -> int:
             first_worker.close()
             first_worker = None
 
-    if own_process:
-        from hairgen.jit import without_blas
-
-        without_blas()
-        _collector_on()
     marks.mark("build")
 
     tty = sys.stderr.isatty() and not args.quiet
@@ -303,7 +275,7 @@ def _positive(text: str) -> int:
     return n
 
 
-def _batch(cfg, args, own_process: bool = False) -> int:
+def _batch(cfg, args) -> int:
     from hairgen.batch import batch, plan, variants as variant_words
 
     if args.dry_run:
@@ -318,10 +290,6 @@ def _batch(cfg, args, own_process: bool = False) -> int:
         print(f"{len(found)} variants, {sum(m is None for m in reusable)} to build "
               f"(dry run: nothing built)")
         return 0
-    if own_process:
-        from hairgen.jit import without_blas
-
-        without_blas()
     bar = _progress_bar(cfg, args) if sys.stderr.isatty() and not args.quiet else None
     try:
         records = batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,

@@ -5,11 +5,11 @@
   helper, and `prange`, is replaced by its compiled form. No module is changed: the plain
   functions stay plain Python everywhere else (readable, testable without numba), and kernels
   that share a helper do not depend on which one compiled first.
-- Kernels are cached on disk (numba's chain: $NUMBA_CACHE_DIR, else the package's __pycache__
-  when writable, else the user's cache dir). `hairgen warm` fills the cache ahead of the first
-  build (at install, or in a container image); a package whose __pycache__ was filled that way
-  and is read-only afterwards is still read from (`_prebuilt_locator`). Where nothing is
-  writable they compile in memory, slower to start, with the same results.
+- Kernels are cached on disk by numba's own rules: $NUMBA_CACHE_DIR, else the package's
+  __pycache__ when writable, else the user's cache dir; numba uses only a folder it may write.
+  `hairgen warm` fills the cache ahead of the first build (at install, or in a container image
+  with NUMBA_CACHE_DIR set). Where nothing is writable they compile in memory, slower to start,
+  with the same results.
 - numba's default threading layer here (GNU OpenMP) kills a child forked after a parallel
   region, and the batch runs a process pool (SPEC §9): unless the user chose a layer, the
   fork-safe one is selected before the first kernel compiles.
@@ -17,9 +17,6 @@
 
 from __future__ import annotations
 
-import importlib
-import os
-import sys
 import threading
 import types
 
@@ -66,79 +63,14 @@ class Refused:
         return None
 
 
-def without_blas() -> None:
-    """Import numba for a process that is hairgen's own (the command line), skipping numba's
-    BLAS probe: its first compile or cache load imports scipy.linalg to find BLAS (~0.12 s),
-    and no hairgen kernel calls BLAS (np.dot, np.linalg). No kernel compiled later in the same
-    process can, which is why only the command line does this: a library caller's numba keeps
-    its BLAS. scipy.linalg itself stays importable."""
-    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
-        return  # probed already, or nothing to save
-    refused = Refused("scipy.linalg")
-    sys.meta_path.insert(0, refused)
-    try:
-        numba()
-        importlib.import_module("numba.np.arraymath")  # the module that probes, once
-    finally:
-        sys.meta_path.remove(refused)
-
-
 def numba():
-    """The numba module, configured (threading layer, the prebuilt cache) on first import."""
+    """The numba module, the fork-safe threading layer chosen on first import (see above)."""
     import numba as nb
 
     with _lock:
         if nb.config.THREADING_LAYER == "default":
             nb.config.THREADING_LAYER = "forksafe"
-        _use_prebuilt_caches()
     return nb
-
-
-_PACKAGE = os.path.dirname(os.path.abspath(__file__))
-
-
-def _use_prebuilt_caches() -> None:
-    """Let numba read hairgen's kernels from a read-only __pycache__ that `hairgen warm` filled
-    (a container image's site-packages; numba's own in-tree locator takes writable ones only):
-    its locator goes before numba's in-tree and user-wide ones, once, unless the user
-    chose the locators (NUMBA_CACHE_LOCATOR_CLASSES)."""
-    from numba.core import caching, config
-
-    impl = caching.CacheImpl
-    if config.CACHE_LOCATOR_CLASSES or any(c.__name__ == "PrebuiltLocator"
-                                           for c in impl._locator_classes):
-        return
-    impl._locator_classes = [caching.UserProvidedCacheLocator, _prebuilt_locator(),
-                             *(c for c in impl._locator_classes
-                               if c is not caching.UserProvidedCacheLocator)]
-
-
-def _prebuilt_locator():
-    """The locator class (made once numba is imported)."""
-    from numba.core import caching, config
-
-    class PrebuiltLocator(caching.InTreeCacheLocator):
-        """hairgen's own functions, in a __pycache__ that holds their cache but that this
-        process may not write (numba's in-tree locator takes writable ones only). Saving there
-        fails: `Kernel` then compiles in memory (a prebuilt cache made for another CPU)."""
-
-        @classmethod
-        def from_function(cls, py_func, py_file):
-            folder = os.path.join(os.path.dirname(py_file), "__pycache__")
-            if config.CACHE_DIR or not os.path.abspath(py_file).startswith(_PACKAGE + os.sep) \
-                    or not os.path.isdir(folder) or os.access(folder, os.W_OK):
-                return None
-            module = os.path.splitext(os.path.basename(py_file))[0]
-            stem = f"{module}.{py_func.__qualname__}-{py_func.__code__.co_firstlineno}."
-            if not any(n.startswith(stem) and n.endswith(".nbi") for n in os.listdir(folder)):
-                return None
-            return cls(py_func, py_file)
-
-        def ensure_cache_path(self):
-            if not os.path.isdir(self.get_cache_path()):
-                raise OSError(f"no cache folder {self.get_cache_path()}")
-
-    return PrebuiltLocator
 
 
 class Kernel:
@@ -163,21 +95,13 @@ class Kernel:
         self._helpers = tuple(helpers)
         self._inline = {id(f) for f in inline}
         self._compiled = None
-        self._cache = True  # False once a cache failed to be written: compile in memory
         self._lock = threading.Lock()
         _kernels.append(self)
 
     def __call__(self, *args):
         if self._compiled is None and marks.enabled():
             self._load_marked(args)
-        try:
-            return self._run(args)
-        except OSError:  # a cache that cannot be written (prebuilt, read-only): compile here
-            with self._lock:
-                if self._cache is False:
-                    raise
-                self._cache, self._compiled = False, None
-            return self._run(args)
+        return self._run(args)
 
     def _run(self, args):
         dispatcher = self._dispatcher()
@@ -226,8 +150,7 @@ class Kernel:
             # No signature: numba compiles a helper when the kernel's typing first calls it,
             # after every namespace below has been filled in.
             inline = {"inline": "always"} if id(helper) in self._inline else {}
-            compiled[id(helper)] = _njit(_bound_to(helper, namespace), cache=self._cache,
-                                         **inline)
+            compiled[id(helper)] = _njit(_bound_to(helper, namespace), **inline)
             namespaces.append(namespace)
         kernel_namespace = dict(self._fn.__globals__)
         for namespace in [*namespaces, kernel_namespace]:
@@ -236,19 +159,14 @@ class Kernel:
         signature = self._signature
         if callable(signature):
             signature = signature(nb.types)
-        return _njit(_bound_to(self._fn, kernel_namespace), signature, cache=self._cache,
-                     **self._options)
+        return _njit(_bound_to(self._fn, kernel_namespace), signature, **self._options)
 
 
 def cache_folders() -> list[str]:
     """The folders numba caches the kernels compiled so far in (none: compiled in memory)."""
-    folders = set()
-    for kernel in _kernels:
-        cache = getattr(kernel._compiled, "_cache", None)
-        folder = getattr(cache, "_cache_path", None)
-        if isinstance(folder, str):
-            folders.add(folder)
-    return sorted(folders)
+    folders = {kernel._compiled.stats.cache_path for kernel in _kernels
+               if kernel._compiled is not None}
+    return sorted(f for f in folders if f is not None)
 
 
 def _bound_to(fn, namespace: dict):
@@ -262,13 +180,11 @@ def _bound_to(fn, namespace: dict):
     return bound
 
 
-def _njit(fn, signature=None, cache: bool = True, **options):
-    """`numba.njit(signature, cache=cache, **options)(fn)`, compiled in memory where no cache
+def _njit(fn, signature=None, **options):
+    """`numba.njit(signature, cache=True, **options)(fn)`, compiled in memory where no cache
     location is writable (numba's "no locator available")."""
     nb = numba()
     args = () if signature is None else (signature,)
-    if not cache:
-        return nb.njit(*args, cache=False, **options)(fn)
     try:
         return nb.njit(*args, cache=True, **options)(fn)
     except RuntimeError as exc:

@@ -184,44 +184,21 @@ def test_progress_is_shown_on_a_terminal(small_yaml, tmp_path):
         assert re.search(rf"{stage}\s+\d+\.\d{{3}} s", text), text
 
 
-def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):
-    """The process `hairgen build` runs in loads no scipy.linalg (numba's BLAS probe is
-    skipped, the flow UV needs no scipy.sparse) and no pxr (usda is hairgen's own text): imports
-    the default build does not use cost ~0.3 s (issue 5). A library caller's process keeps
-    numba's BLAS (`own_process` is the entry point's alone)."""
+def test_the_command_line_builds_without_scipy_sparse_or_pxr(tmp_path):
+    """The process `hairgen build` runs in loads no scipy.sparse (the flow UV needs none) and
+    no pxr (usda is hairgen's own text)."""
     config = tmp_path / "flow.yaml"
     config.write_text(FLOW.replace("formats: [obj]", "formats: [obj, glb, usd]"))
     probe = ("import sys\nfrom hairgen import cli\n"
              f"code = cli.main(['build', {str(config)!r}, '--out', {str(tmp_path)!r}, '-q'], "
              "own_process=True)\n"
-             "print(code, sorted(m for m in ('scipy.linalg', 'scipy.sparse', 'pxr') "
-             "if m in sys.modules))\n"
-             "import scipy.linalg\nprint('importable', scipy.linalg.norm([3.0, 4.0]))\n")
+             "print(code, sorted(m for m in ('scipy.sparse', 'pxr') if m in sys.modules))\n")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=300, check=False)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines() == ["0 []", "importable 5.0"], done.stdout + done.stderr
+    assert done.stdout.splitlines() == ["0 []"], done.stdout + done.stderr
     assert sorted(p.name for p in (tmp_path / "cli-hair").iterdir()) == [
         "cli-hair.glb", "cli-hair.mtl", "cli-hair.obj", "cli-hair.usda", "manifest.json"]
-
-
-def test_the_collector_is_back_on_after_the_start_up(small_yaml, tmp_path):
-    """`run` turns the cyclic garbage collector off for the start-up's imports; the command
-    turns it back on, the start-up's objects frozen: a build once numba is imported, any other
-    command (serve, batch, bench run long) before it starts. A process left without it would
-    grow with every cycle it makes."""
-    probe = ("import gc, sys\nfrom hairgen import cli\nseen = []\n"
-             "for argv in (['build', %r, '--out', %r, '-q'], ['validate', %r], ['schema']):\n"
-             "    gc.disable(); gc.unfreeze()\n"
-             "    code = cli.main(argv, own_process=True)\n"
-             "    seen.append(f'{argv[0]} {code} {gc.isenabled()} {gc.get_freeze_count() > 0}')\n"
-             "print('\\n'.join(seen), file=sys.stderr)\n"
-             % (str(small_yaml), str(tmp_path), str(small_yaml)))
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                          timeout=300, check=False)
-    assert done.returncode == 0, done.stderr
-    assert done.stderr.splitlines() == [
-        "build 0 True True", "validate 0 True True", "schema 0 True True"], done.stderr
 
 
 def test_the_command_line_starts_the_preview_worker_before_the_config(tmp_path):

@@ -184,43 +184,37 @@ print(json.dumps([sum(sum(s.cache_hits.values()) for s in stats),
 """
 
 
-def _read_only(folder: Path):
-    """A read-only view of `folder`: a read-only bind mount where this process may mount (root in
-    a container), else the folder itself made unwritable (which binds a user other than root)."""
-    if os.geteuid() == 0:
-        view = folder.parent / f"{folder.name}-ro"
-        view.mkdir()
-        done = subprocess.run(["mount", "--bind", str(folder), str(view)], capture_output=True)
-        if done.returncode == 0 and subprocess.run(
-                ["mount", "-o", "remount,ro,bind", str(view)]).returncode == 0:
-            return view, lambda: subprocess.run(["umount", str(view)], check=True)
-        pytest.skip(f"root, but no read-only bind mount here: {done.stderr.decode().strip()}")
-    for path in [folder, *folder.rglob("*")]:
-        path.chmod(path.stat().st_mode & ~0o222)
-    return folder, lambda: None
-
-
-def test_a_read_only_install_warmed_once_loads_every_kernel(tmp_path):
-    """`hairgen warm` at install fills the package's __pycache__; a process that may not write
-    there (a container's read-only site-packages, another user) still loads every kernel from
-    it instead of compiling them (numba's own in-tree locator takes writable folders only)."""
+@pytest.fixture(scope="module")
+def warmed(tmp_path_factory):
+    """An install as a container image makes it: the package copied without caches (as pip
+    installs it), then `hairgen warm` with NUMBA_CACHE_DIR naming an empty folder. The
+    environment of a process of that image, the cache folder, and its files' mtimes."""
     import shutil
 
-    install = tmp_path / "site"
-    shutil.copytree(ROOT / "hairgen", install / "hairgen")  # sources and their caches so far
+    image = tmp_path_factory.mktemp("image")
+    install, cache = image / "site", image / "numba-cache"
+    shutil.copytree(ROOT / "hairgen", install / "hairgen",
+                    ignore=shutil.ignore_patterns("__pycache__"))
     env = dict(os.environ, PYTHONPATH=str(install), PYTHONDONTWRITEBYTECODE="1",
-               XDG_CACHE_HOME=str(tmp_path / "no-user-cache"))
-    env.pop("NUMBA_CACHE_DIR", None)
-    warm = subprocess.run([sys.executable, "-m", "hairgen", "warm"], env=env, cwd=tmp_path,
-                          capture_output=True, text=True, timeout=900)
-    assert warm.returncode == 0 and str(install / "hairgen" / "__pycache__") in warm.stdout
-    view, release = _read_only(install)
-    try:
-        env["PYTHONPATH"] = str(view)
-        out = subprocess.run([sys.executable, "-c", _WARM_PROBE], env=env, cwd=tmp_path,
-                             capture_output=True, text=True, timeout=900, check=True).stdout
-    finally:
-        release()
+               NUMBA_CACHE_DIR=str(cache), XDG_CACHE_HOME=str(image / "no-user-cache"))
+    warm = subprocess.run([sys.executable, "-m", "hairgen", "warm"], env=env, cwd=image,
+                          capture_output=True, text=True, timeout=1200)
+    assert warm.returncode == 0, warm.stderr[-2000:]
+    assert str(cache) in warm.stdout
+    return env, cache, _mtimes(cache)
+
+
+def _mtimes(folder: Path) -> dict[Path, int]:
+    return {p: p.stat().st_mtime_ns for p in folder.rglob("*.nb*")}
+
+
+def test_a_cache_warm_filled_in_numba_cache_dir_is_loaded_by_the_next_process(warmed):
+    """`hairgen warm` with NUMBA_CACHE_DIR set (a container image's build) fills that folder
+    with every kernel; the next process with it set loads every kernel from there and compiles
+    none: no cache file written or rewritten, none next to the package's sources."""
+    env, cache, warm_files = warmed
+    out = subprocess.run([sys.executable, "-c", _WARM_PROBE], env=env, cwd=cache.parent,
+                         capture_output=True, text=True, timeout=900, check=True).stdout
     hits, misses, folders, compiled = json.loads(out)
     kernels = [m.group(1) for path in (ROOT / "hairgen").rglob("*.py")
                for m in re.finditer(r"^_\w+ = Kernel\((\w+)", path.read_text(), re.M)]
@@ -228,31 +222,33 @@ def test_a_read_only_install_warmed_once_loads_every_kernel(tmp_path):
     # every kernel of a build, the bake's and a LOD chain's too (some in two signatures)
     assert misses == 0 and hits >= 19
     assert not [k for k in kernels if k not in compiled]  # every kernel hairgen has
-    assert folders and all(f.startswith(str(view)) for f in folders)
+    assert folders and all(f.startswith(str(cache)) for f in folders)
+    assert _mtimes(cache) == warm_files
+    install = Path(env["PYTHONPATH"])
+    assert not list(install.rglob("*.nb*"))
 
 
-def test_after_warm_a_build_on_two_cores_compiles_nothing(tmp_path):
+def test_after_warm_a_build_on_two_cores_compiles_nothing(warmed):
     """A build decimated on two cores (from two_cores.FROM_FACES faces) runs closest-point and
     a coarse level's nearest-vertex searches in its forked helper, on arrays of other kinds than
     this process's (unpickled, writable): `hairgen warm` compiles those signatures too, so the
-    first such build after it waits for no compile (it waited 1.4 s in a fresh clone's first
-    default build). Into an empty cache: warm, then a chain of another size; no file added."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(ROOT))
-    subprocess.run([sys.executable, "-m", "hairgen", "warm"], env=env, cwd=tmp_path,
-                   capture_output=True, text=True, timeout=1200, check=True)
-    warmed = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.nb*")}
-    config = tmp_path / "two-cores.yaml"
+    first such build after it waits for no compile. A chain of another size than warm's: no
+    cache file added or rewritten."""
+    env, cache, warm_files = warmed
+    work = cache.parent / "two-cores"
+    work.mkdir()
+    config = work / "two-cores.yaml"
     config.write_text("name: two-cores\nsampling: {segments: 640, cap_rings: 160, "
                       "back_rings: 320}\ndecimate: {lods: [3000, 700]}\n"
                       "export: {formats: [glb]}\npreview: {enabled: false}\n")
     done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(config), "--out",
-                           str(tmp_path / "out"), "-q"], env=dict(env, HAIRGEN_SERVE="0"),
-                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+                           str(work / "out"), "-q"], env=dict(env, HAIRGEN_SERVE="0"),
+                          cwd=work, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    manifest = json.loads((tmp_path / "out" / "two-cores" / "manifest.json").read_text())
+    manifest = json.loads((work / "out" / "two-cores" / "manifest.json").read_text())
     assert manifest["stages"]["weld"]["mesh"]["faces"] >= 300_000  # decimated on two cores
-    after = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.nb*")}
-    assert {p.name for p in after if warmed.get(p) != after[p]} == set()
+    after = _mtimes(cache)
+    assert {p.name for p in after if warm_files.get(p) != after[p]} == set()
 
 
 def test_read_only_is_a_view_that_leaves_the_array_writable():

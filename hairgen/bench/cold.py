@@ -15,7 +15,7 @@ less the kernel loads within it (which are a part of their own):
               that mark)
     config    `preview worker` (or `main`) -> `config`: argument parsing, the config's load and
               validation
-    numba     `config` -> `build`: numba's import (jit.without_blas)
+    numba     `config` -> `build`: numba's import
     kernels   every kernel's first call in this process: its load from the cache (jit.Kernel)
     stage <s> each stage, from its start to its end (the preview's: the wait for its PNG)
     between   the first stage's start -> `made`, less the stages: the mesh checks after each
