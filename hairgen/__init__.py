@@ -1,13 +1,13 @@
 """hairgen: procedural wave-hair assets after Kimoto's displaced hemisphere + half-cylinder.
 
-Public API: build, batch, load_config, Mesh. Heavy modules load on first use, so `import hairgen`
-and `hairgen --help` stay fast.
+Public API: build, build_batch, load_config, Mesh. Heavy modules load on first use, so
+`import hairgen` and `hairgen --help` stay fast.
 """
 
 from __future__ import annotations
 
 __version__ = "0.1.0"
-__all__ = ["Mesh", "batch", "build", "load_config", "__version__"]
+__all__ = ["Mesh", "build", "build_batch", "load_config", "__version__"]
 
 
 def __getattr__(name):
@@ -15,10 +15,10 @@ def __getattr__(name):
         from hairgen.pipeline import build
 
         return build
-    if name == "batch":
-        from hairgen.batch import batch
+    if name == "build_batch":
+        from hairgen.batch import build_batch
 
-        return batch
+        return build_batch
     if name == "load_config":
         from hairgen.config import load_config
 
@@ -28,3 +28,7 @@ def __getattr__(name):
 
         return Mesh
     raise AttributeError(f"module 'hairgen' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

@@ -276,7 +276,7 @@ def _positive(text: str) -> int:
 
 
 def _batch(cfg, args) -> int:
-    from hairgen.batch import batch, plan, variants as variant_words
+    from hairgen.batch import build_batch, plan, variants as variant_words
 
     if args.dry_run:
         found, reusable = plan(cfg, args.config, args.force, args.out)
@@ -292,9 +292,9 @@ def _batch(cfg, args) -> int:
         return 0
     bar = _progress_bar(cfg, args) if sys.stderr.isatty() and not args.quiet else None
     try:
-        records = batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
-                        force=args.force, preview=not args.no_preview,
-                        progress=bar.update if bar else None, source=args.config)
+        records = build_batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
+                              force=args.force, preview=not args.no_preview,
+                              progress=bar.update if bar else None, source=args.config)
     finally:
         if bar:
             bar.close()

@@ -138,17 +138,17 @@ def test_a_rerun_reuses_complete_variants_and_force_rebuilds(tmp_path):
     batch_dir = out / "fam"
     first = asset_hashes(batch_dir)
     stamps = {p.name: (p / "manifest.json").stat().st_mtime_ns for p in complete_folders(batch_dir)}
-    records = hairgen.batch(path, out, workers=1, preview=False)
+    records = hairgen.build_batch(path, out, workers=1, preview=False)
     assert [r["status"] for r in records] == ["reused"] * 4
     assert {p.name: (p / "manifest.json").stat().st_mtime_ns
             for p in complete_folders(batch_dir)} == stamps
     # a folder that is not complete for the same config is built again
     victim = complete_folders(batch_dir)[1]
     (victim / f"{victim.name}.glb").write_bytes(b"truncated")
-    records = hairgen.batch(path, out, workers=1, preview=False)
+    records = hairgen.build_batch(path, out, workers=1, preview=False)
     assert sorted(r["status"] for r in records) == ["built", "reused", "reused", "reused"]
     assert asset_hashes(batch_dir) == first
-    records = hairgen.batch(path, out, workers=2, force=True, preview=False)
+    records = hairgen.build_batch(path, out, workers=2, force=True, preview=False)
     assert [r["status"] for r in records] == ["built"] * 4
     assert asset_hashes(batch_dir) == first
 
@@ -232,7 +232,7 @@ def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path
         manifest = json.loads((folder / "manifest.json").read_text())
         for name, entry in manifest["files"].items():
             assert hashlib.sha256((folder / name).read_bytes()).hexdigest() == entry["sha256"]
-    records = hairgen.batch(path, out, workers=2)
+    records = hairgen.build_batch(path, out, workers=2)
     statuses = {r["name"]: r["status"] for r in records}
     assert sorted(n for n, s in statuses.items() if s == "reused") == [f.name for f in done]
     assert list(statuses.values()).count("built") == 6 - len(done)
@@ -250,19 +250,19 @@ def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
     batch.wait(timeout=10)
     wait_for(lambda: processes_marked(mark) == [], 10, "the workers to die with the batch")
     done = [f.name for f in complete_folders(batch_dir)]
-    records = hairgen.batch(path, out, workers=2)
+    records = hairgen.build_batch(path, out, workers=2)
     assert sorted(r["name"] for r in records if r["status"] == "reused") == done
     assert temporary_folders(batch_dir) == []  # a killed worker's staging folder is gone
     resumed = asset_hashes(batch_dir)
     fresh = tmp_path / "fresh"
-    hairgen.batch(path, fresh, workers=2)
+    hairgen.build_batch(path, fresh, workers=2)
     assert resumed == asset_hashes(fresh / "fam")
 
 
 def test_the_python_api_takes_a_parsed_dict_and_returns_the_records(tmp_path):
     import yaml
 
-    records = hairgen.batch(yaml.safe_load(GRID), tmp_path, workers=1, preview=False)
+    records = hairgen.build_batch(yaml.safe_load(GRID), tmp_path, workers=1, preview=False)
     assert [r["status"] for r in records] == ["built"] * 4
     assert [r["values"] for r in records] == [v.values for v in expand(
         hairgen.load_config(write_config(tmp_path, GRID)))]
@@ -292,3 +292,13 @@ def test_a_build_on_one_core_writes_the_same_files(tmp_path, monkeypatch):
     assert both.manifest["decimate"] == one.manifest["decimate"]
     for name in (f"{cfg.name}{s}" for s in ASSET_SUFFIXES):
         assert (both.folder / name).read_bytes() == (one.folder / name).read_bytes(), name
+
+
+def test_the_public_function_is_build_batch_and_the_package_stays_a_package():
+    """`hairgen.build_batch` is the batch function whether or not a module of the package
+    `hairgen.batch` was imported; `dir(hairgen)` lists the public API."""
+    import hairgen.batch.local  # noqa: F401  (binds the package as `hairgen.batch`)
+
+    assert hairgen.build_batch is hairgen.batch.build_batch
+    assert not callable(hairgen.batch)
+    assert {"build", "build_batch", "load_config", "Mesh"} <= set(dir(hairgen))

@@ -19,16 +19,14 @@ next run resumes.
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
-import types
 from contextlib import closing
 from pathlib import Path
 from typing import Callable
 
 from hairgen.batch.variants import Variant, expand, varied_keys
 
-__all__ = ["Variant", "batch", "expand", "plan", "varied_keys"]
+__all__ = ["Variant", "build_batch", "expand", "plan", "varied_keys"]
 
 
 def plan(cfg, source: str = "config", force: bool = False, out: str | Path = "out"
@@ -42,10 +40,10 @@ def plan(cfg, source: str = "config", force: bool = False, out: str | Path = "ou
     return variants, [None if force else complete(batch_dir / v.name, v) for v in variants]
 
 
-def batch(cfg, out: str | Path = "out", *, workers: int | None = None,
-          scheduler: str | None = None, force: bool = False, preview: bool = True,
-          progress: Callable[[dict, int], None] | None = None, source: str | None = None
-          ) -> list[dict]:
+def build_batch(cfg, out: str | Path = "out", *, workers: int | None = None,
+                scheduler: str | None = None, force: bool = False, preview: bool = True,
+                progress: Callable[[dict, int], None] | None = None,
+                source: str | None = None) -> list[dict]:
     """Build every variant of `cfg` (a `Config`, a config file's path, or a config's parsed
     YAML as a dict) into `<out>/<cfg.name>/`; the per-variant records, in batch order.
 
@@ -119,13 +117,3 @@ def _write(path: Path, data: bytes) -> None:
         Path(tmp).unlink(missing_ok=True)
         raise
 
-
-class _Module(types.ModuleType):
-    """`hairgen.batch(...)` is the function even once this package is imported (an import of
-    `hairgen.batch.x` binds the package itself as the attribute `batch` of `hairgen`)."""
-
-    def __call__(self, *args, **kwargs):
-        return batch(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _Module

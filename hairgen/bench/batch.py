@@ -17,7 +17,7 @@ def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
     each). Each run starts its workers cold, as a batch does; the Dask cluster is started before
     its run is timed (an existing cluster, SPEC §9), its workers importing hairgen on their first
     variant as the local ones do."""
-    from hairgen.batch import batch
+    from hairgen.batch import build_batch
     from hairgen.config import load_config, resolved_dict, validate_data
 
     say = progress or (lambda message: None)
@@ -32,7 +32,7 @@ def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
         def timed(label, **how):
             say(f"batch of {count} variants: {label}")
             start = time.perf_counter()
-            records = batch(cfg, out / label.replace(" ", "-"), force=True, **how)
+            records = build_batch(cfg, out / label.replace(" ", "-"), force=True, **how)
             seconds = time.perf_counter() - start
             failed = [r for r in records if r["status"] != "built"]
             if failed:
