@@ -25,29 +25,6 @@ CONNECT_SECONDS = 20.0
 # preview worker kept for all of them.
 _lock = threading.Lock()
 _preview = {}
-_heap_done = False  # whether `_heap_as_a_process_of_its_own` has run in this worker
-
-
-# glibc's mallopt parameters, and the largest mmap threshold its dynamic adjustment reaches
-# on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX)
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-_MMAP_THRESHOLD_MAX = 32 * 1024 * 1024
-
-
-def _heap_as_a_process_of_its_own() -> bool:
-    """Give this worker process the heap a build has in a process of its own. A Dask nanny
-    starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which also fixes glibc's mmap
-    threshold at 128 KiB: every array between 128 KiB and 32 MiB a build allocates is then
-    mapped afresh and faulted in page by page. These are the values glibc's own adjustment
-    reaches after a build's first frees. True where it was done (Linux glibc), else False."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None)
-        return bool(libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
-                    and libc.mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_MAX))
-    except (OSError, AttributeError):
-        return False
 
 
 def _remote(variant, preview: bool):
@@ -55,12 +32,8 @@ def _remote(variant, preview: bool):
     worker runs a build per process and a process per core: README)."""
     from hairgen.jit import numba
 
-    global _heap_done
     with _lock:
         numba().set_num_threads(1)  # this thread's parallel kernels
-        if not _heap_done:
-            _heap_as_a_process_of_its_own()
-            _heap_done = True
         worker = None
         if preview and variant.config.preview.enabled:
             from hairgen.preview import PreviewWorker
