@@ -20,6 +20,10 @@ from hairgen.errors import BuildError
 
 IN_FLIGHT_PER_WORKER = 2  # queued beside the running one, so a worker never waits for the client
 CONNECT_SECONDS = 20.0
+# For a Dask nanny's `distributed.nanny.pre-spawn-environ` (README): glibc's heap thresholds as
+# a process of its own reaches them, in place of the nanny's MALLOC_TRIM_THRESHOLD_=65536, which
+# fixes the mmap threshold at 128 KiB and has a build fault its mid-sized arrays in afresh.
+WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 64 * 2**20, "MALLOC_MMAP_THRESHOLD_": 32 * 2**20}
 
 # One build at a time per worker process (a Dask worker may run several threads), with one
 # preview worker kept for all of them.

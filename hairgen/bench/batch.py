@@ -45,10 +45,16 @@ def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
         timed("local 2 workers", workers=2)
         import logging
 
+        from dask import config as dask_config
         from distributed import LocalCluster
 
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+        from hairgen.batch.cluster import WORKER_ENVIRON
+
+        environ = {f"distributed.nanny.pre-spawn-environ.{k}": v
+                   for k, v in WORKER_ENVIRON.items()}
+        with dask_config.set(environ), LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                silence_logs=logging.ERROR) as cluster:  # workers set up as the README says
             timed("dask 2 workers", scheduler=cluster.scheduler_address)
     best_local = max(runs["local 1 worker"]["per_minute"], runs["local 2 workers"]["per_minute"])
     dask = runs["dask 2 workers"]["per_minute"]
