@@ -17,7 +17,7 @@ def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
     each). Each run starts its workers cold, as a batch does; the Dask cluster is started before
     its run is timed (an existing cluster, SPEC §9), its workers importing hairgen on their first
     variant as the local ones do."""
-    from hairgen.batch import batch
+    from hairgen.batch import build_batch
     from hairgen.config import load_config, resolved_dict, validate_data
 
     say = progress or (lambda message: None)
@@ -32,7 +32,7 @@ def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
         def timed(label, **how):
             say(f"batch of {count} variants: {label}")
             start = time.perf_counter()
-            records = batch(cfg, out / label.replace(" ", "-"), force=True, **how)
+            records = build_batch(cfg, out / label.replace(" ", "-"), force=True, **how)
             seconds = time.perf_counter() - start
             failed = [r for r in records if r["status"] != "built"]
             if failed:
@@ -45,10 +45,16 @@ def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
         timed("local 2 workers", workers=2)
         import logging
 
+        from dask import config as dask_config
         from distributed import LocalCluster
 
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+        from hairgen.batch.cluster import WORKER_ENVIRON
+
+        environ = {f"distributed.nanny.pre-spawn-environ.{k}": v
+                   for k, v in WORKER_ENVIRON.items()}
+        with dask_config.set(environ), LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                silence_logs=logging.ERROR) as cluster:  # workers set up as the README says
             timed("dask 2 workers", scheduler=cluster.scheduler_address)
     best_local = max(runs["local 1 worker"]["per_minute"], runs["local 2 workers"]["per_minute"])
     dask = runs["dask 2 workers"]["per_minute"]
