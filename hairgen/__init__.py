@@ -6,7 +6,7 @@ and `hairgen --help` stay fast.
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from hairgen.version import __version__
 __all__ = ["Mesh", "batch", "build", "load_config", "__version__"]
 
 

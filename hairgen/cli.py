@@ -12,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from hairgen import __version__
+from hairgen.version import __version__
 
 
 class _Parser(argparse.ArgumentParser):

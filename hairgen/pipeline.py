@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from hairgen import __version__
+from hairgen.version import __version__
 from hairgen.errors import BuildError, HairgenError
 from hairgen.mesh import Mesh, disk_words, is_disk, to_export_frame, topology
 

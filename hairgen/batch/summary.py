@@ -9,7 +9,7 @@ import csv
 import io
 import json
 
-from hairgen import __version__
+from hairgen.version import __version__
 from hairgen.batch.variants import format_value
 from hairgen.config import resolved_dict
 

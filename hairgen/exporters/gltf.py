@@ -34,7 +34,7 @@ import struct
 
 import numpy as np
 
-from hairgen import __version__
+from hairgen.version import __version__
 from hairgen.errors import ExportError
 from hairgen.mesh import Mesh, vertex_normals
 

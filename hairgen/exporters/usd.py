@@ -26,7 +26,7 @@ import zlib
 
 import numpy as np
 
-from hairgen import __version__
+from hairgen.version import __version__
 from hairgen.errors import ExportError
 from hairgen.exporters.text import FLOAT32_HELPERS, put_float32, put_int, put_signed
 from hairgen.jit import Kernel
