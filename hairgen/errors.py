@@ -1,5 +1,6 @@
 """The exceptions hairgen raises. The library never prints or exits; cli.py turns these into
-one stderr line and an exit status (2 for ConfigError, 1 for the rest)."""
+one stderr line and an exit status (2 for ConfigError, 1 for the rest); PreviewUnavailable is
+never fatal: the build says it and goes on."""
 
 
 class HairgenError(Exception):
@@ -16,3 +17,15 @@ class BuildError(HairgenError):
 
 class ExportError(BuildError):
     """Encoding or writing an output file failed."""
+
+
+class PreviewUnavailable(HairgenError):
+    """No OpenGL context can be made here, so there is no preview (SPEC §7).
+
+    str(exc) is one line saying what is missing and what installs it; the build goes on, says
+    that line and records it in the manifest.
+    """
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason

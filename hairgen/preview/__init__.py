@@ -1,6 +1,6 @@
 """preview.png (SPEC §7): the asset rendered offscreen with pyrender, EGL else OSMesa.
 
-    gl.py        which offscreen OpenGL this process can have; PreviewUnavailable where none
+    gl.py        which offscreen OpenGL this process can have (errors.PreviewUnavailable where none)
     scene.py     the camera and lights as plain numpy values (no OpenGL)
     head.py      the mannequin head inside the shell (`preview.head`), plain numpy
     renderer.py  pyrender in this process: the image of one mesh
@@ -14,7 +14,7 @@ GL context happen on the second core while the geometry is built, and submits th
 it as soon as it exists.
 """
 
-from hairgen.preview.gl import PreviewUnavailable
+from hairgen.errors import PreviewUnavailable
 from hairgen.preview.png import encode_png
 from hairgen.preview.renderer import render
 from hairgen.preview.worker import PreviewWorker

@@ -46,7 +46,7 @@ def main(argv: list[str]) -> None:
 
 
 def _serve(jobs, answers, warm_size) -> None:
-    from hairgen.preview.gl import PreviewUnavailable
+    from hairgen.errors import PreviewUnavailable
     from hairgen.preview.pipe import receive, send
     from hairgen.preview.png import encode_png
     from hairgen.preview.renderer import Renderer

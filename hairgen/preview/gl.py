@@ -14,20 +14,7 @@ import ctypes
 import os
 import sys
 
-from hairgen.errors import HairgenError
-
-
-class PreviewUnavailable(HairgenError):
-    """No OpenGL context can be made here, so there is no preview (SPEC §7).
-
-    str(exc) is one line saying what is missing and what installs it; the build goes on, says
-    that line and records it in the manifest.
-    """
-
-    def __init__(self, reason: str):
-        super().__init__(reason)
-        self.reason = reason
-
+from hairgen.errors import PreviewUnavailable
 
 NO_GL = "no OpenGL for the preview: "  # how every such reason starts
 LABEL = {"egl": "EGL", "osmesa": "OSMesa"}  # the platforms' names in reasons

@@ -20,10 +20,10 @@ import threading
 
 import numpy as np
 
-from hairgen.errors import BuildError
+from hairgen.errors import BuildError, PreviewUnavailable
 from hairgen.mesh import Mesh, vertex_normals
 from hairgen.preview import scene
-from hairgen.preview.gl import LABEL, NO_GL, PreviewUnavailable, choose_platform
+from hairgen.preview.gl import LABEL, NO_GL, choose_platform
 from hairgen.preview.head import COLOR as HEAD_COLOR
 from hairgen.preview.head import ROUGHNESS as HEAD_ROUGHNESS
 from hairgen.preview.head import Head, make_head

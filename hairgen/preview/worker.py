@@ -23,7 +23,7 @@ import numpy as np
 from hairgen.errors import BuildError, HairgenError
 from hairgen.mesh import Mesh
 from hairgen.preview import pipe
-from hairgen.preview.gl import PreviewUnavailable
+from hairgen.errors import PreviewUnavailable
 from hairgen.preview.renderer import mesh_arrays, render, size_view
 
 _STDERR_TAIL = 4096  # bytes of the worker's stderr kept for the reason it failed
