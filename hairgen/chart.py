@@ -2,19 +2,19 @@
 
 The flow chart's plane, before packing, is x = W·U, y = −L·s (`FlowPlane`, W x L =
 `flow_extent`) with U round the rim and s along the strand (`flow_coordinates`, and back to
-(part, u, v): `flow_parameters`). `_flow_corners` lays a mesh's per-vertex (U, s) out per face
+(part, u, v): `flow_parameters`). `flow_corners` lays a mesh's per-vertex (U, s) out per face
 corner as the flow chart does: cut along the u = 0 meridian, the pole split into one corner per
 face. Both the decimation, which hands on (u, v) that do not fold in that plane
 (`decimate.transfer`), and the flow chart (`uv.flow`), which asserts it, read the plane through
 these, so that the two stages see one plane on every shape.
 
-`_repair` unfolds a chart: it moves the chart's vertices -- never the outline: the mesh
+`repair_chart` unfolds a chart: it moves the chart's vertices -- never the outline: the mesh
 boundary, or a chart's outline in an atlas, stays where it is -- by the least motion that
 unfolds every triangle (`_project`), falling back to re-deriving a growing region from its ring
 by Tutte's barycentric map (`_Tutte`). Its counts go to the stage's report: how many triangles
 came folded, how many vertices moved and how far at most. The chart itself is the caller's
 (`decimate.transfer.unfold`: the transferred (u, v) in the flow chart's plane;
-`uv.atlas._repair_uv`: xatlas's output), given as a `_Chart`; the caller's final check stays
+`uv.atlas.repair_uv`: xatlas's output), given as a `Chart`; the caller's final check stays
 the judge.
 """
 
@@ -31,7 +31,7 @@ from hairgen.surfaces import (mean_strand_length, rim_coordinate, rim_length, ri
 # A chart triangle whose doubled area is at most this times its longest edge squared (the sine
 # of its smallest angle, about) counts as degenerate: rounding in the packing could turn it.
 _DEGENERATE = 1e-12
-# Rounds of `_repair`'s re-derivation, each a ring wider than the last; iterations without
+# Rounds of `repair_chart`'s re-derivation, each a ring wider than the last; iterations without
 # progress after which `_project` gives up.
 _RELAX_ROUNDS = 12
 _PROJECT_PATIENCE = 30
@@ -100,7 +100,7 @@ def flow_parameters(U: np.ndarray, s: np.ndarray, shape, near=None):
     return part, u, v
 
 
-def _flow_corners(faces: np.ndarray, u: np.ndarray, s: np.ndarray, pole: int):
+def flow_corners(faces: np.ndarray, u: np.ndarray, s: np.ndarray, pole: int):
     """Per-vertex chart (u (V,) azimuth, s (V,) strand coordinate) -> per-corner U, s (F, 3),
     wrapped (F, 3) bool and around (F,) bool: the cut along u = 0 and the split pole of SPEC §5.
 
@@ -128,7 +128,7 @@ def _flow_corners(faces: np.ndarray, u: np.ndarray, s: np.ndarray, pole: int):
     return U, s[faces], wrapped, around
 
 
-class _Chart:
+class Chart:
     """A 2-D chart to repair: xy (n, 2) positions of its n vertices (UV-oriented: every valid
     triangle is counter-clockwise), faces (F, 3) into them, free (n,) the vertices that may
     move, points (n, 3) the vertices in space (metres, for the weights); corners(xy, rows) ->
@@ -145,10 +145,10 @@ class _Chart:
         """(k,) bool: faces[rows] (all faces if None) flipped, degenerate or not chartable."""
         if rows is None:
             rows = np.arange(len(self.faces))
-        return _folded(*self.corners(xy, rows))
+        return folded_triangles(*self.corners(xy, rows))
 
 
-def _folded(p: np.ndarray, invalid: np.ndarray) -> np.ndarray:
+def folded_triangles(p: np.ndarray, invalid: np.ndarray) -> np.ndarray:
     """(k,) bool: triangles p (k, 3, 2) clockwise or degenerate, or `invalid` (k,) (no straight
     triangle holds them)."""
     a2, big = _area2_and_span(p)
@@ -167,7 +167,7 @@ def _area2_and_span(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a2, big
 
 
-def _repair(chart: _Chart, bad: np.ndarray) -> tuple[np.ndarray, dict]:
+def repair_chart(chart: Chart, bad: np.ndarray) -> tuple[np.ndarray, dict]:
     """Unfold what is folded in a chart, moving as little as it can; (xy repaired, counts).
 
     First the least motion (`_project`): the free vertices of the folded triangles, and of any
@@ -222,7 +222,7 @@ def _faces_round_some(round_: tuple[np.ndarray, np.ndarray], verts: np.ndarray) 
     return np.unique(face[at])
 
 
-def _project(chart: _Chart, xy: np.ndarray, bad: np.ndarray, margin: float = 1e-3,
+def _project(chart: Chart, xy: np.ndarray, bad: np.ndarray, margin: float = 1e-3,
              iterations: int = 300, most: int = 4000) -> tuple[np.ndarray, bool]:
     """Least-motion unfolding: (xy, settled).
 
@@ -302,7 +302,7 @@ class _Tutte:
     its line y = 0, not sideways (it is the whole line above them). With a period, each edge
     spans the short way round, as the chart has it."""
 
-    def __init__(self, chart: _Chart):
+    def __init__(self, chart: Chart):
         faces, points = chart.faces, chart.points
         self.chart = chart
         hi, hj, hw = [], [], []
@@ -357,7 +357,7 @@ class _Tutte:
         return out
 
 
-def _inside(faces: np.ndarray, n: int) -> np.ndarray:
+def interior_vertices(faces: np.ndarray, n: int) -> np.ndarray:
     """(n,) bool: the vertices of faces (F, 3) off their boundary (edges used once)."""
     out = np.ones(n, bool)
     edges, counts = edges_with_counts(faces)

@@ -191,7 +191,8 @@ def edges_with_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([key[0] // n, key[0] % n], axis=1), key[1]
 
 
-def _find(parent, i):
+def find_root(parent, i):
+    """The root of i in the union-find forest parent (n,) int64, compressing i's path to it."""
     root = i
     while parent[root] != root:
         root = parent[root]
@@ -257,14 +258,14 @@ def _topology_kernel(vertices, faces, out):
                 nonmanifold += 1
             if forward > 1 or count - forward > 1:
                 misoriented += 1
-            ra, rb = _find(parent, lo), _find(parent, hi)
+            ra, rb = find_root(parent, lo), find_root(parent, hi)
             if ra != rb:
                 parent[ra] = rb
             if count == 1:
                 boundary += 1
                 bdegree[lo] += 1
                 bdegree[hi] += 1
-                ra, rb = _find(bparent, lo), _find(bparent, hi)
+                ra, rb = find_root(bparent, lo), find_root(bparent, hi)
                 if ra != rb:
                     bparent[ra] = rb
             j = run
@@ -273,10 +274,10 @@ def _topology_kernel(vertices, faces, out):
         if not used[v]:
             unused += 1
             continue
-        if _find(parent, v) == v:
+        if find_root(parent, v) == v:
             components += 1
         if bdegree[v] > 0:
-            if _find(bparent, v) == v:
+            if find_root(bparent, v) == v:
                 loops += 1
             if bdegree[v] != 2:
                 bad_boundary += 1
@@ -290,7 +291,7 @@ def _topology_kernel(vertices, faces, out):
     out[4], out[5], out[6], out[7], out[8] = components, loops, bad_boundary, unused, degenerate
 
 
-_topology = Kernel(_topology_kernel, helpers=(_find, _face_normal))
+_topology = Kernel(_topology_kernel, helpers=(find_root, _face_normal))
 
 
 def _duplicates_kernel(vertices, order):

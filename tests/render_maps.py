@@ -23,7 +23,7 @@ def render(arrays: dict) -> dict:
     from hairgen.material import plastic
     from hairgen.preview import scene
     from hairgen.preview.gl import choose_platform
-    from hairgen.preview.renderer import _pyrender_scene
+    from hairgen.preview.renderer import build_scene
 
     choose_platform()
     import pyrender
@@ -51,7 +51,7 @@ def render(arrays: dict) -> dict:
     while f"positions_{k}" in arrays:
         positions, normals, faces = (arrays[f"{key}_{k}"] for key in
                                      ("positions", "normals", "faces"))
-        built = _pyrender_scene(pyrender, positions, faces, normals, grey, shot)
+        built = build_scene(pyrender, positions, faces, normals, grey, shot)
         if f"normal_map_{k}" in arrays:
             # the same scene, its primitive swapped for one with TANGENT, UV and the map
             node = next(iter(built.mesh_nodes))

@@ -205,7 +205,7 @@ def test_a_packed_layout_is_rebuilt_from_its_report():
     """The baker's layout (FlowLayout.of_report of the manifest's uv.layout) is the uv stage's:
     every texel lands in the same chart at the same (U, s)."""
     from hairgen import decimate, uv
-    from hairgen.uv import _flow_chart
+    from hairgen.uv import flow_chart
     from hairgen.uv.layout import fit_layout
 
     cfg = small_config(uv={"layout": "packed"}, decimate={"target_faces": 1500})
@@ -213,7 +213,7 @@ def test_a_packed_layout_is_rebuilt_from_its_report():
                                 stage_rng(cfg.seed, "decimate"))
     _, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
     rebuilt = FlowLayout.of_report(report["layout"], cfg.shape)
-    fitted = fit_layout(cfg.shape, cfg.uv, [_flow_chart(mesh, cfg.shape)])
+    fitted = fit_layout(cfg.shape, cfg.uv, [flow_chart(mesh, cfg.shape)])
     assert rebuilt.kind == fitted.kind == "packed" and rebuilt.side == fitted.side
     assert rebuilt.cuts == fitted.cuts and rebuilt.greedy == fitted.greedy
     n = 256

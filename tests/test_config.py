@@ -162,7 +162,7 @@ BAD = [
      "found 1.2"),
     # shapes the default displacement (reach along N 0.02·(0.25 + 0.145 + 0.1·1.9375) = 11.8 mm)
     # or the given one folds (config.folds): the key, its limit and why; the reach
-    # counts what the flow and the sway take of the shell's stretch (config.budget._bends),
+    # counts what the flow and the sway take of the shell's stretch (config.budget.bends),
     # and the limit is raised where the rest of the budget needs more
     ("cap_too_flat", "shape:\n  cap:\n    height: 0.3\n",  # R·h² = 9 mm; h > √(13/100)
      "bad.yaml: shape.cap.height (line 3): expected at least 0.36 for this shape and "

@@ -12,7 +12,7 @@ import threading
 import pytest
 
 from hairgen.errors import BuildError
-from hairgen.exporters import _HOST, remove_stale_staging, write_folder
+from hairgen.exporters import HOST, remove_stale_staging, write_folder
 from tests.batch_fixtures import BASE, env, write_config
 
 
@@ -69,11 +69,11 @@ def _dead_pid() -> int:
 
 def test_staging_folders_of_killed_builds_are_removed_by_the_next_build(tmp_path):
     dead = _dead_pid()
-    stale = [tmp_path / f".a.{dead}@{_HOST}.x1y2z3.partial",
-             tmp_path / f".a.{dead}@{_HOST}.q9w8e7.old"]
-    live = tmp_path / f".a.{os.getpid()}@{_HOST}.k4j5h6.partial"  # a build running beside
+    stale = [tmp_path / f".a.{dead}@{HOST}.x1y2z3.partial",
+             tmp_path / f".a.{dead}@{HOST}.q9w8e7.old"]
+    live = tmp_path / f".a.{os.getpid()}@{HOST}.k4j5h6.partial"  # a build running beside
     elsewhere = tmp_path / f".a.{dead}@otherhost.m1n2b3.partial"  # another machine's
-    other_asset = tmp_path / f".b.{dead}@{_HOST}.p0o9i8.partial"
+    other_asset = tmp_path / f".b.{dead}@{HOST}.p0o9i8.partial"
     for d in [*stale, live, elsewhere, other_asset]:
         d.mkdir()
         (d / "a.obj").write_bytes(b"half")

@@ -21,7 +21,7 @@ from hairgen.config import Decimate, Material, Preview, load_config
 from hairgen.material import plastic
 from hairgen.mesh import Mesh, face_normals, to_export_frame
 from hairgen.preview import head as mannequin
-from hairgen.preview.renderer import Renderer, _pyrender_scene
+from hairgen.preview.renderer import Renderer, build_scene
 from tests.conftest import welded
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,7 +124,7 @@ def test_the_head_fills_the_cap_close_to_the_margin(shell):
     is as wide, deep and tall as the cap less the hair's thickness."""
     head = mannequin.make_head(shell.vertices)
     toward, reach = unit(shell.vertices)
-    inside = mannequin._inside(
+    inside = mannequin.inside(
         shell.vertices * ((reach - head.margin * 1.001) / reach)[:, None] / head.axes
         / head.scale)
     assert inside.any()  # 0.1 % less margin and the fit fails: the head is as big as it may be
@@ -139,7 +139,7 @@ def test_the_head_and_neck_are_star_shaped_about_the_caps_centre():
     rays = np.random.default_rng(4).normal(size=(3000, 3))
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)
     t = np.linspace(0.0, 3.0, 1500)
-    inside = mannequin._inside((t[None, :, None] * rays[:, None, :]).reshape(-1, 3))
+    inside = mannequin.inside((t[None, :, None] * rays[:, None, :]).reshape(-1, 3))
     inside = inside.reshape(len(rays), len(t))
     assert inside[:, 0].all() and not inside[:, -1].any()
     assert np.all(np.diff(inside.astype(int), axis=1) <= 0)  # never outside, then in again
@@ -208,12 +208,12 @@ def test_head_false_draws_the_shell_alone_and_head_true_adds_the_matte_head(bob)
     shell, material = bob
     shot = preview.scene.shot(shell.vertices, "front", 64, 64)
     renderer = Renderer.get()
-    alone = _pyrender_scene(renderer.pyrender, shell.vertices, shell.faces, shell.normals,
+    alone = build_scene(renderer.pyrender, shell.vertices, shell.faces, shell.normals,
                             material, shot)
     [mesh] = alone.meshes
     assert len(mesh.primitives) == 1
     head = mannequin.make_head(shell.vertices)
-    both = _pyrender_scene(renderer.pyrender, shell.vertices, shell.faces, shell.normals,
+    both = build_scene(renderer.pyrender, shell.vertices, shell.faces, shell.normals,
                            material, shot, head)
     [mesh] = both.meshes  # one mesh: its primitives are drawn in list order, run after run
     hair, matte = mesh.primitives

@@ -645,7 +645,7 @@ def test_atlas_repair_keeps_outlines(wavy):
     before = signed_areas(uvs, out.uv_faces)
     assert (before <= 0).any()
     spoilt = Mesh(vertices=mesh.vertices, faces=mesh.faces, uv=uvs, uv_faces=out.uv_faces)
-    fixed, repair = atlas._repair_uv(spoilt.uv, spoilt.uv_faces, spoilt, cfg.uv.resolution)
+    fixed, repair = atlas.repair_uv(spoilt.uv, spoilt.uv_faces, spoilt, cfg.uv.resolution)
     assert np.all(signed_areas(fixed, out.uv_faces) > 0)
     assert max_coverage(fixed, out.uv_faces)[0] == 1
     assert repair["folded_faces"] == int((before <= 0).sum()) and repair["unresolved"] == 0
@@ -715,12 +715,12 @@ def test_the_padding_is_the_same_by_every_pair_and_by_k_d_trees(noisy_xatlas, mo
     from hairgen.uv import stats
 
     cfg, _, out, _ = noisy_xatlas
-    labels, charts = stats._uv_charts(out.uv_faces, len(out.uv))
+    labels, charts = stats.uv_charts(out.uv_faces, len(out.uv))
     assert charts > 1
     uv_ = 0.25 + 0.5 * out.uv  # a quarter of the square from the border: the gap is the charts'
-    every = stats._padding_texels(uv_, out.uv_faces, labels, charts, 1024)
+    every = stats.padding_texels(uv_, out.uv_faces, labels, charts, 1024)
     monkeypatch.setattr(stats, "BRUTE_FORCE_PAIRS", 0)
-    searched = stats._padding_texels(uv_, out.uv_faces, labels, charts, 1024)
+    searched = stats.padding_texels(uv_, out.uv_faces, labels, charts, 1024)
     assert every == searched < 0.25 * 1024
 
 
@@ -868,10 +868,10 @@ def test_xatlas_base_shape_is_the_widened_shell(name):
     unflipped and not overlapping (the rays from the centre and the axis are off the normal
     there: projected along them, the narrowed shell's atlas overlapped)."""
     cfg, flat = build(64, 16, 32, displacement={"alpha": 0.0}, shape=ELLIPTIC[name])
-    np.testing.assert_allclose(atlas._base_positions(flat, cfg.shape), flat.vertices, atol=1e-15)
+    np.testing.assert_allclose(atlas.base_positions(flat, cfg.shape), flat.vertices, atol=1e-15)
     cfg, mesh = build(64, 16, 32, displacement={**WAVY, "noise": {"amp": 0.5, "freq": 8.0}},
                       shape=ELLIPTIC[name])
-    base = atlas._base_positions(mesh, cfg.shape)
+    base = atlas.base_positions(mesh, cfg.shape)
     s = cfg.shape
     a, b, c = (np.array([s.cap.width, s.cap.depth, s.cap.height]) * s.radius)
     on_cap = mesh.part == CAP

@@ -191,7 +191,7 @@ def test_the_fold_check_limits_are_where_the_shell_folds(key, limit):
     α = 0.02): 25 % inside the config check's limit (R·min²/max > 6 mm: height > √0.06 = 0.245
     under width 1; width > √(0.06·1.3) = 0.279 under height 1.3) the welded shell has folded
     faces, facing into the head; 10 % outside it none."""
-    from hairgen.config.folds import _fold
+    from hairgen.config.folds import first_fold
 
     extra = {"height": 1.3} if key == "width" else {}
     disp = {"alpha": 0.02, "flow": False, "waves": [{"freq": 0.25, "amp": -0.3}], "locks": [],
@@ -204,7 +204,7 @@ def test_the_fold_check_limits_are_where_the_shell_folds(key, limit):
         mesh, *_ = welded(cfg)
         normals = face_normals(mesh.vertices, mesh.faces)
         base = _base_normals(cfg, mesh)[mesh.faces[:, 1]]  # corner 1: never the pole
-        return _fold(cfg) is not None, int(np.sum(np.einsum("ij,ij->i", normals, base) < 0))
+        return first_fold(cfg) is not None, int(np.sum(np.einsum("ij,ij->i", normals, base) < 0))
 
     refused, flipped = folded(0.75 * limit)
     assert refused and flipped > 100

@@ -22,7 +22,7 @@ import re
 from hairgen.config import folds
 from hairgen.config.messages import issue_text, lookup
 from hairgen.config.models import Config
-from hairgen.config.reach import (Check, Shell, Terms, _bends, _front_corners, _size,
+from hairgen.config.reach import (Check, Shell, Terms, bends, front_corners, size_bound,
                                   fold_shares, problems, ring_turn, sway_ellipse, twist, within)
 from hairgen.config.schema import KeyPath, number_words
 from hairgen.errors import ConfigError
@@ -46,10 +46,10 @@ def _first_problem(cfg: Config) -> tuple[KeyPath, str] | None:
     found = problems(cfg)
     shares = fold_shares(cfg)
     if not found:
-        return folds._fold(cfg, *shares)
+        return folds.first_fold(cfg, *shares)
     check, _ = found[0]
-    if check is _bends and _shape_is_unusual(cfg):
-        shape_fold = folds._fold(cfg, *shares)
+    if check is bends and _shape_is_unusual(cfg):
+        shape_fold = folds.first_fold(cfg, *shares)
         if shape_fold is not None:
             cured = _cure(cfg, *shape_fold)
             if cured is not None:
@@ -58,7 +58,7 @@ def _first_problem(cfg: Config) -> tuple[KeyPath, str] | None:
         answer = _limit_text(cfg, path)
         if answer is not None:
             return path, answer
-    return folds._fold(cfg, *shares)  # (not reached: α = 0 passes all but the shape's checks)
+    return folds.first_fold(cfg, *shares)  # (not reached: α = 0 passes all but the shape's checks)
 
 
 def _cure(cfg: Config, path: KeyPath, text: str) -> tuple[KeyPath, str] | None:
@@ -110,16 +110,16 @@ def _candidates(cfg: Config, check: Check) -> list[KeyPath]:
     shell = Shell.of(cfg)
     terms, d = Terms.of(cfg.displacement, shell), cfg.displacement
     sway_keys = {("displacement", "sway", k, "amp"): t for k, t in enumerate(d.sway)}
-    if check is _size:
+    if check is size_bound:
         sized = {**terms.along_n, **terms.sway}
-    elif check is _bends:
+    elif check is bends:
         bend, _ = folds.sharpest_bend(cfg.shape)
         sized = {p: m / bend for p, m in terms.along_n.items()}
         rate = max(twist(d)[1], 1e-300)
         moved = sway_ellipse(d, shell) + ring_turn(d)
         sized.update({p: moved * abs(t.amp * t.freq) * 2 * math.pi * abs(d.alpha) / rate
                       for p, t in sway_keys.items()})
-    elif check is _front_corners:
+    elif check is front_corners:
         sized = {p: abs(t.amp) * (abs(t.freq) + abs(math.sin(2 * math.pi * t.freq)))
                  for p, t in sway_keys.items()}
     else:
@@ -206,7 +206,7 @@ def _why_beyond(cfg: Config, path: KeyPath, x: float) -> str:
         why = failing[0](cfg, shell, Terms.of(cfg.displacement, shell))
         if why is not None:
             return why
-    shape_fold = folds._fold(moved, *fold_shares(moved))
+    shape_fold = folds.first_fold(moved, *fold_shares(moved))
     return ("the shell folds" if shape_fold is None
             else shape_fold[1].split(", as ", 1)[-1].rsplit(", found ", 1)[0])
 
@@ -303,7 +303,7 @@ def _grid(cfg: Config) -> tuple[KeyPath, str] | None:
             continue
         needed = _first_building(cfg, path, floor / per_unit)
         if needed <= _SHAPE_MAX.get(path, 1.0):
-            return path, (f"expected at least {folds._round(needed, up=True)} for this "
+            return path, (f"expected at least {folds.rounded_limit(needed, up=True)} for this "
                           f"sampling and displacement, {why} (and the displacement must not "
                           f"fold it), found {number_words(found)}")
     path = ("sampling", "segments") if keys[0] != ("shape", "height") else ("sampling",

@@ -1,6 +1,6 @@
 """The fold check (SPEC §1's shapes; SPEC §3: the shell stays a disk with outward normals): a
 shape that the config's displacement would fold is refused up front, naming the key and its
-limit (`_fold`, called by `budget.check_budget` with the share of the stretch the flow and the
+limit (`first_fold`, called by `budget.check_budget` with the share of the stretch the flow and the
 sway take).
 
 The undisplaced shell never folds. The half-ellipsoid is convex and regular but at the pole,
@@ -10,7 +10,7 @@ no flat cap flips its crown. The back is a stack of ellipses r(v)·(A cos, B sin
 the horizontal part 2πrH·(B cos 2πu, A sin 2πu) ≠ 0; at the joint r′ = 0 and its normal is
 the rim's. A grid of it is a convex polyhedron (cap) or a stack of convex rings: a coarse one
 is faceted, not folded. What folds is the displacement; each of its terms is bounded alone,
-to first order (A, B, C = width·R, depth·R, height·R), and `budget._bends` adds them up:
+to first order (A, B, C = width·R, depth·R, height·R), and `reach.bends` adds them up:
 
 - Along N (waves, locks, noise), by at most D = |α|·(Σ|b_i| + Σ|d_j| + |amp|·(2 − 2^(1−o)))
   whatever their phase (noise and |2·noise − 1| are at most 1; octave k weighs 2^−k).
@@ -67,13 +67,13 @@ def sharpest_bend(shape) -> tuple[float, str]:
     return min(bends)
 
 
-def _fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
+def first_fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
           ) -> tuple[KeyPath, str] | None:
     """The first fold the module's docstring describes, as (key path, 'expected ..., found
     ...'), or None.
 
     shared: the fraction of the shell's stretch the flow and the sway take where the reach
-    along N bends it (`budget._bends`): the bend must be wider than reach/(1 − shared). Where
+    along N bends it (`reach.bends`): the bend must be wider than reach/(1 − shared). Where
     they take it all, no shape cures the reach: only the flow's and the sway's own limits are
     looked for. sway_room: the fraction the rest leaves to the sway's overtaking on the rim's
     ellipse (which must stay below it rather than below 1)."""
@@ -104,19 +104,21 @@ def _fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
                 else f"the cap's radius of curvature R·{low}")
         if r * big <= reach:  # no factor alone can: the radius must grow
             return ("shape", "radius"), along_n(
-                f"at least {_round(reach * big / (m * m), up=True)}", bend, r * m * m / big, r)
+                f"at least {rounded_limit(reach * big / (m * m), up=True)}", bend,
+                r * m * m / big, r)
         return ("shape", "cap", low), along_n(
-            f"at least {_round(math.sqrt(reach * big / r), up=True)}", bend, r * m * m / big, m)
+            f"at least {rounded_limit(math.sqrt(reach * big / r), up=True)}", bend,
+            r * m * m / big, m)
     if tip < 1.0 and r * tip * side * side / wide <= reach:
         return ("shape", "back", "tip_scale"), along_n(
-            f"at least {_round(reach * wide / (r * side * side), up=True)}",
+            f"at least {rounded_limit(reach * wide / (r * side * side), up=True)}",
             "the tips' sharpest bend R·tip_scale·min(width, depth)²/max(width, depth)",
             r * tip * side * side / wide, tip)
     profile = h * h / (6.0 * abs(tip - 1.0) * r * wide) if tip != 1.0 else math.inf
     if profile <= reach:
         room = h * h / (6.0 * r * wide * reach)  # |tip_scale − 1| must stay below it
-        limit = (f"at most {_round(1.0 + room, up=False)}" if tip > 1.0
-                 else f"at least {_round(1.0 - room, up=True)}")
+        limit = (f"at most {rounded_limit(1.0 + room, up=False)}" if tip > 1.0
+                 else f"at least {rounded_limit(1.0 - room, up=True)}")
         return ("shape", "back", "tip_scale"), along_n(
             limit, "the back's bend at the joint and the tips H²/(6·|tip_scale − 1|·R·"
             "max(width, depth))", profile, tip)
@@ -129,7 +131,7 @@ def _fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
         q = overtaking(4.0 / (math.pi * d.alpha))
         if cap.height / wide <= q:
             return ("shape", "cap", "height"), overtakes(
-                f"at least {_round(q * wide, up=True)}", "flow term shifts points by α in v "
+                f"at least {rounded_limit(q * wide, up=True)}", "flow term shifts points by α in v "
                 "and the meridian slows toward the rim of a cap this flat", cap.height)
     sway = abs(d.alpha) * sum(abs(t.amp) for t in d.sway)
     if sway > 0.0:
@@ -139,7 +141,7 @@ def _fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
     if side / wide <= q:
         narrow = "width" if cap.width <= cap.depth else "depth"
         return ("shape", "cap", narrow), overtakes(
-            f"at least {_round(q * wide, up=True)}", f"sway shifts points by up to "
+            f"at least {rounded_limit(q * wide, up=True)}", f"sway shifts points by up to "
             f"|α|·Σ|sway amp| = {sway:.3g} in u and the rim's ellipse is this narrow",
             factors[narrow])
     return None
@@ -151,7 +153,7 @@ def overtaking(beta: float) -> float:
     return (math.sqrt(beta * beta + 4.0) - beta) / 2.0
 
 
-def _round(x: float, up: bool) -> str:
+def rounded_limit(x: float, up: bool) -> str:
     """x to 3 significant digits, rounded away from the refused side (up for a lower bound)."""
     if x <= 0 or not math.isfinite(x):
         return number_words(x)

@@ -4,14 +4,14 @@ checks of where the shell would fold, each (cfg, shell, terms) -> why it folds, 
 `config.budget` runs them and names, in the config's words, the key to change. The derivation
 is the README's ("The displacement budget"); the checks, in the order they are made (`CHECKS`):
 
-- size (`_size`): the bound |D| <= |α|·(|dPdv|max [flow] + Σ|b_i| + Σ|d_j| + Σ|f_k|·|dPdu|max
+- size (`size_bound`): the bound |D| <= |α|·(|dPdv|max [flow] + Σ|b_i| + Σ|d_j| + Σ|f_k|·|dPdu|max
   + noise) within half the undisplaced shell's bounding-box diagonal;
-- the stretch (`_bends`): the reach along N over the sharpest bend (`folds`), the flow's and the
+- the stretch (`bends`): the reach along N over the sharpest bend (`folds`), the flow's and the
   sway's overtaking and the sway's rings turning over add up to less than 1;
 - the crown (`_crown`): a negative α with the flow term pulls no ring across the pole;
 - the weld's band (`_weld_band`): the rim's mismatch with the back's top squeezes no band past
   folding;
-- the front corners (`_front_corners`): beside the open front, where the weld's blend tapers
+- the front corners (`front_corners`): beside the open front, where the weld's blend tapers
   off, the sway's twist and mismatch and the flow's mismatch fold no face.
 """
 
@@ -142,7 +142,8 @@ def _mm(metres: float) -> str:
 Check = Callable[[Config, Shell, Terms], "str | None"]
 
 
-def _size(cfg: Config, shell: Shell, terms: Terms) -> str | None:
+def size_bound(cfg: Config, shell: Shell, terms: Terms) -> str | None:
+    """The displacement's bound must stay within half the shell's size (SPEC §3: no fold)."""
     if terms.total <= shell.half_size:
         return None
     return (f"the displacement's bound |α|·(|dPdv| + Σ|amp| of waves and locks + Σ|sway amp|·"
@@ -158,7 +159,7 @@ def sway_ellipse(d: Displacement, shell: Shell) -> float:
 
 
 def ring_turn(d: Displacement) -> float:
-    """The sway's unevenly widened rings (`_bends`): 2·|τ′|·min(½, h(2π·|τ|)), h(x) = x/(1+x²)."""
+    """The sway's unevenly widened rings (`bends`): 2·|τ′|·min(½, h(2π·|τ|)), h(x) = x/(1+x²)."""
     swing, rate = twist(d)
     x = 2.0 * math.pi * swing
     return 2.0 * _times(rate, min(0.5, x / (1.0 + x * x)))
@@ -178,7 +179,7 @@ def flow_stretch(d: Displacement, shell: Shell) -> float:
 
 
 def fold_shares(cfg: Config) -> tuple[float, float]:
-    """(shared, sway_room) for `folds._fold`: what the flow and the sway take of the stretch
+    """(shared, sway_room) for `folds.first_fold`: what the flow and the sway take of the stretch
     the reach along N bends, and what the rest leaves to the sway's overtaking on the rim's
     ellipse."""
     shell, d = Shell.of(cfg), cfg.displacement
@@ -188,7 +189,7 @@ def fold_shares(cfg: Config) -> tuple[float, float]:
     return others + sway_ellipse(d, shell), 1.0 - others - reach
 
 
-def _bends(cfg: Config, shell: Shell, terms: Terms) -> str | None:
+def bends(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     """The shell's first-order stretch (SPEC §3: no fold): where a term shrinks the shell's
     tangent plane by a fraction, the terms that can meet add their fractions, which must stay
     below 1 -- the reach along N over the sharpest bend, the flow's and the sway's overtaking,
@@ -276,13 +277,13 @@ def rim_swing(d: Displacement) -> float:
 
 # Where the flow's mismatch at the rim, faded in around the rim, meets the sway's shear down
 # the meridian, beside the open front, the shell folds from about this much of the cross
-# measure of `_front_corners` (measured on fine grids: 1.6 to 1.9 over blends 0 to 0.15 and
+# measure of `front_corners` (measured on fine grids: 1.6 to 1.9 over blends 0 to 0.15 and
 # backs 0.3 to 2 m long), and the stretch around the rim weighs about a fifth as much there.
 CROSS_FOLDS = 1.5
 CROSS_STRETCH = 0.2
 
 
-def _front_corners(cfg: Config, shell: Shell, terms: Terms) -> str | None:
+def front_corners(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     """Beside the open front, at the ends of the joint (u = 0 and ½), the weld's blend band
     tapers off in u over a quarter of seam.blend of a turn (or one grid step where that is
     wider: `width`), and there the rim's corrections fade in around the rim:
@@ -325,7 +326,7 @@ def _front_corners(cfg: Config, shell: Shell, terms: Terms) -> str | None:
             f"eases it")
 
 
-CHECKS: tuple[Check, ...] = (_size, _bends, _crown, _weld_band, _front_corners)
+CHECKS: tuple[Check, ...] = (size_bound, bends, _crown, _weld_band, front_corners)
 
 
 def problems(cfg: Config) -> list[tuple[Check, str]]:
@@ -336,4 +337,4 @@ def problems(cfg: Config) -> list[tuple[Check, str]]:
 
 
 def within(cfg: Config) -> bool:
-    return not problems(cfg) and folds._fold(cfg, *fold_shares(cfg)) is None
+    return not problems(cfg) and folds.first_fold(cfg, *fold_shares(cfg)) is None

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hairgen.chart import (FlowPlane, _Chart, _flow_corners, _inside, _repair, flow_coordinates,
-                           flow_parameters)
+from hairgen.chart import (Chart, FlowPlane, flow_coordinates, flow_corners, flow_parameters,
+                           interior_vertices, repair_chart)
 from hairgen.closest import Projection
 from hairgen.decimate.meshes import Full
 from hairgen.mesh import BACK, CAP
@@ -63,8 +63,8 @@ def _off_the_pole(points: np.ndarray, part, v, pole: int, shape) -> None:
 
 def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, shape):
     """The transferred (part, u, v) (V,) of the decimated mesh with what folds in the flow
-    chart's plane (SPEC §5) unfolded, and the counts of `chart._repair` (max_move_m: the largest
-    move, metres of that plane). points (V, 3) m, faces (F, 3); pole the vertex decimation
+    chart's plane (SPEC §5) unfolded, and the counts of `chart.repair_chart` (max_move_m: the
+    largest move, metres of that plane). points (V, 3) m, faces (F, 3); pole the vertex decimation
     kept at the crown (`crown.keep_pole`), which gets the pole's parameters here, or None where
     the mesh has no pole.
 
@@ -74,7 +74,7 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     the surface's there). A folded chart triangle overlaps its neighbours. The plane is the flow
     chart's before packing, on every shape (`chart.FlowPlane` of `chart.flow_coordinates`):
     x = W·U round the rim (periodic: the cut is no boundary), y = −L·s along the strand, per
-    face corner as the chart lays it out (`chart._flow_corners`: across the cut, the pole
+    face corner as the chart lays it out (`chart.flow_corners`: across the cut, the pole
     split). The mesh boundary stays fixed and so does the pole.
 
     The unfolded plane is read back as the repair read it, so that the chart made from the
@@ -89,17 +89,17 @@ def unfold(points: np.ndarray, faces: np.ndarray, part, u, v, pole: int | None, 
     plane = FlowPlane.of(shape)
 
     def corners(xy, rows):
-        U, S, _, around = _flow_corners(faces[rows], *plane.coordinates(xy), pole)
+        U, S, _, around = flow_corners(faces[rows], *plane.coordinates(xy), pole)
         return plane.xy(U, S), around
 
     U, s0 = flow_coordinates(part, u, v, shape)
-    chart = _Chart(plane.xy(U, s0), faces, None, points, corners, period=plane.width, pole=pole)
+    chart = Chart(plane.xy(U, s0), faces, None, points, corners, period=plane.width, pole=pole)
     bad = chart.bad(chart.xy)
     if bad.any():
-        chart.free = _inside(faces, len(u))  # the mesh boundary is the chart's outline
+        chart.free = interior_vertices(faces, len(u))  # the mesh boundary is the chart's outline
         if pole >= 0:
             chart.free[pole] = False
-    out, report = _repair(chart, bad)
+    out, report = repair_chart(chart, bad)
     report["max_move_m"] = report.pop("max_move")
     if out is chart.xy:
         if pole >= 0:

@@ -82,13 +82,13 @@ def _write(staging: Path, files: dict[str, bytes]) -> None:
 # Staging and replaced folders are named `.<asset>.<pid>@<host>.<random>.partial|.old`, so that
 # a later build can tell those of a build that was killed (its process gone from this host)
 # from those of one still running beside it (SPEC §9: builds and batches run at once).
-_HOST = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname().split(".")[0]) or "host"
+HOST = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname().split(".")[0]) or "host"
 _TEMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>[0-9]+)@(?P<host>[A-Za-z0-9-]+)\.[^.]+"
                    r"\.(?:partial|old)$")
 
 
 def _prefix(name: str) -> str:
-    return f".{name}.{os.getpid()}@{_HOST}."
+    return f".{name}.{os.getpid()}@{HOST}."
 
 
 def remove_stale_staging(parent: Path, name: str | None = None) -> None:
@@ -100,7 +100,7 @@ def remove_stale_staging(parent: Path, name: str | None = None) -> None:
         return
     for entry in entries:
         m = _TEMP.match(entry.name)
-        if not m or (name is not None and m["name"] != name) or m["host"] != _HOST:
+        if not m or (name is not None and m["name"] != name) or m["host"] != HOST:
             continue
         if not _alive(int(m["pid"])):
             shutil.rmtree(entry.path, ignore_errors=True)

@@ -90,7 +90,7 @@ def make_head(shell: np.ndarray) -> Head | None:
     # every shell vertex moved `margin` toward the origin must stay outside the scaled head
     probe = shell * ((distance - margin) / np.maximum(distance, 1e-300))[:, None] / axes
     scale = 1.0
-    near = probe[_inside(probe)]  # the vertices the head at scale 1 would swallow
+    near = probe[inside(probe)]  # the vertices the head at scale 1 would swallow
     if len(near):
         # Bisect for the largest scale that swallows none. The head is star-shaped about the
         # origin, so a vertex outside it at one scale is outside at every smaller one: only
@@ -98,7 +98,7 @@ def make_head(shell: np.ndarray) -> Head | None:
         low, high = 0.0, 1.0
         for _ in range(40):
             mid = 0.5 * (low + high)
-            swallowed = _inside(near / mid)
+            swallowed = inside(near / mid)
             if swallowed.any():
                 high, near = mid, near[swallowed]
             else:
@@ -130,7 +130,7 @@ def _nose(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return depth * np.exp(-(x / wide) ** 2 - ((y - yn) / tall) ** 2)
 
 
-def _inside(q: np.ndarray) -> np.ndarray:
+def inside(q: np.ndarray) -> np.ndarray:
     """(n,) bool: whether points q (n, 3), head units, are inside the head or the neck."""
     return _in_head(q) | _in_neck(q)
 

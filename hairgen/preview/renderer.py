@@ -121,7 +121,7 @@ class Renderer:
         framed = vertices if mannequin is None else np.concatenate(
             [vertices, mannequin.vertices[:mannequin.neck]])
         shot = scene.shot(framed, view, width, height)
-        pyrender_scene = _pyrender_scene(self.pyrender, vertices, faces, normals, plastic, shot,
+        pyrender_scene = build_scene(self.pyrender, vertices, faces, normals, plastic, shot,
                                          mannequin)
         try:
             color, _depth = renderer.render(pyrender_scene)
@@ -144,7 +144,7 @@ class Renderer:
         self.rgb(tri, np.array([[0, 1, 2]]), normals, grey, width, height, "back")
 
 
-def _pyrender_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot,
+def build_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot,
                     mannequin: Head | None = None):
     """The pyrender Scene of the preview: the plastic shell (and the mannequin head, matte), the
     camera and lights of `shot`."""

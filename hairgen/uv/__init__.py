@@ -33,11 +33,11 @@ from __future__ import annotations
 from hairgen.chart import flow_extent
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh, vertex_normals
-from hairgen.uv.atlas import _base_positions, _repair_uv, _xatlas_uv
-from hairgen.uv.flow import _flow_chart
-from hairgen.uv.layout import FlowLayout, _pack_flow, fit_layout, flow_layout
-from hairgen.uv.stats import _Faces, uv_report
-from hairgen.uv.tangents import _strand_tangents
+from hairgen.uv.atlas import base_positions, repair_uv, xatlas_uv
+from hairgen.uv.flow import flow_chart
+from hairgen.uv.layout import FlowLayout, pack_flow, fit_layout, flow_layout
+from hairgen.uv.stats import Faces, uv_report
+from hairgen.uv.tangents import strand_tangents
 
 __all__ = ["FlowLayout", "flow_extent", "flow_layout", "unwrap", "unwrap_levels", "uv_report"]
 
@@ -64,11 +64,11 @@ def unwrap(mesh: Mesh, cfg, shape, *, timeout_s: float | None = None) -> tuple[M
     normals, flow = _chart(mesh, cfg, shape)
     layout = None
     if cfg.method == "flow":
-        uv, uv_faces, layout = _pack_flow(flow, shape, cfg)
+        uv, uv_faces, layout = pack_flow(flow, shape, cfg)
         repair = dict(_NOTHING_REPAIRED)  # the chart is the mesh's (u, v) as they are
     else:
-        uv, uv_faces = _xatlas_uv(_base_positions(mesh, shape), mesh.faces, cfg, timeout_s)
-        uv, repair = _repair_uv(uv, uv_faces, mesh, cfg.resolution)
+        uv, uv_faces = xatlas_uv(base_positions(mesh, shape), mesh.faces, cfg, timeout_s)
+        uv, repair = repair_uv(uv, uv_faces, mesh, cfg.resolution)
     return _finish(mesh, normals, flow, uv, uv_faces, layout, repair, cfg, shape)
 
 
@@ -88,7 +88,7 @@ def unwrap_levels(levels: list[Mesh], cfg, shape) -> tuple[list[Mesh], dict]:
     layout = fit_layout(shape, cfg, [flow for _, flow in charts])
     out, reports = [], []
     for level, (normals, flow) in zip(levels, charts):
-        uv, uv_faces, _ = _pack_flow(flow, shape, cfg, layout)
+        uv, uv_faces, _ = pack_flow(flow, shape, cfg, layout)
         mesh, report = _finish(level, normals, flow, uv, uv_faces, layout,
                                dict(_NOTHING_REPAIRED), cfg, shape)
         out.append(mesh)
@@ -104,7 +104,7 @@ def _chart(mesh: Mesh, cfg, shape):
         raise BuildError(f"uv: unknown method {cfg.method!r}")
     normals = mesh.normals if mesh.normals is not None else vertex_normals(mesh.vertices,
                                                                           mesh.faces)
-    flow = _flow_chart(mesh, shape)
+    flow = flow_chart(mesh, shape)
     if cfg.method == "flow" and flow.folded:
         raise BuildError(f"uv: {flow.folded} triangles of the flow chart fold "
                          f"({flow.around} of them round the crown): the mesh's (u, v) must "
@@ -118,8 +118,8 @@ def _finish(mesh: Mesh, normals, flow, uv, uv_faces, layout, repair, cfg, shape
             ) -> tuple[Mesh, dict]:
     """The tangents and the report of an unwrapped mesh; a map out of range or flipped is a
     BuildError."""
-    geo = _Faces(mesh.vertices, mesh.faces)
-    tangents = _strand_tangents(mesh, normals, flow, geo, shape)
+    geo = Faces(mesh.vertices, mesh.faces)
+    tangents = strand_tangents(mesh, normals, flow, geo, shape)
     out = mesh.replace(normals=normals, uv=uv, uv_faces=uv_faces, tangents=tangents)
     strand = flow.s.mean(axis=1) if cfg.method == "flow" else None
     report = uv_report(out, cfg.resolution, cfg.method, strand=strand, geo=geo)

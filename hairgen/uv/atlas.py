@@ -4,7 +4,7 @@ xatlas segments and parameterizes the **undisplaced** base shape (each vertex pr
 its part's ellipsoid or back, same faces), so charts follow the smooth shell, not the noise;
 its face-varying result is used for our welded vertices. xatlas runs in a child process
 (`atlas_worker`), since it can crash or hang on some inputs: a crash or a hang is a
-BuildError, never a dead interpreter. What the child leaves flipped, `_repair_uv` unfolds.
+BuildError, never a dead interpreter. What the child leaves flipped, `repair_uv` unfolds.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import tempfile
 import numpy as np
 
 import hairgen
-from hairgen.chart import _Chart, _inside, _repair
+from hairgen.chart import Chart, interior_vertices, repair_chart
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh, face_normals
 from hairgen.surfaces import back_of, back_scale
@@ -37,7 +37,7 @@ XATLAS_TIMEOUT_BASE_S = 120.0
 XATLAS_TIMEOUT_PER_FACE_S = 2e-3
 
 
-def _base_positions(mesh: Mesh, shape) -> np.ndarray:
+def base_positions(mesh: Mesh, shape) -> np.ndarray:
     """(V, 3) metres: each vertex moved to the closest point of the undisplaced shell of its part
     (SPEC §1): on the paper's sphere and cylinder radially (from the centre, from the axis); on
     the widened shapes by `_closest_points`. This is the smooth shape xatlas segments.
@@ -107,7 +107,7 @@ def _shell_normals(p: np.ndarray, on_cap: np.ndarray, shape) -> np.ndarray:
     return np.where(on_cap[:, None], cap, back)
 
 
-def _xatlas_uv(positions: np.ndarray, faces: np.ndarray, cfg, timeout_s: float | None = None
+def xatlas_uv(positions: np.ndarray, faces: np.ndarray, cfg, timeout_s: float | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
     """uv (T, 2), uv_faces (F, 3) from xatlas run on (positions, faces) in a child process, which
     gets timeout_s seconds (default: XATLAS_TIMEOUT_BASE_S + XATLAS_TIMEOUT_PER_FACE_S a face).
@@ -171,9 +171,9 @@ def _child_env() -> dict:
     return env
 
 
-def _repair_uv(uv: np.ndarray, uv_faces: np.ndarray, mesh: Mesh, resolution: int
+def repair_uv(uv: np.ndarray, uv_faces: np.ndarray, mesh: Mesh, resolution: int
                ) -> tuple[np.ndarray, dict]:
-    """Unfold flipped triangles of a face-varying atlas (xatlas's) by `_repair` on its UV
+    """Unfold flipped triangles of a face-varying atlas (xatlas's) by `repair_chart` on its UV
     vertices, the charts' outlines fixed (so packing and padding stay); (uv, counts)."""
     where = np.empty(len(uv), np.int64)
     where[uv_faces.ravel()] = mesh.faces.ravel()  # each UV vertex's mesh vertex
@@ -181,10 +181,10 @@ def _repair_uv(uv: np.ndarray, uv_faces: np.ndarray, mesh: Mesh, resolution: int
     def corners(xy, rows):
         return xy[uv_faces[rows]], np.zeros(len(rows), bool)
 
-    chart = _Chart(uv, uv_faces, None, mesh.vertices[where], corners)
+    chart = Chart(uv, uv_faces, None, mesh.vertices[where], corners)
     bad = chart.bad(uv)
     if bad.any():
-        chart.free = _inside(uv_faces, len(uv))
-    out, report = _repair(chart, bad)
+        chart.free = interior_vertices(uv_faces, len(uv))
+    out, report = repair_chart(chart, bad)
     report["max_move_texels"] = round(report.pop("max_move") * resolution, 4)
     return out, report

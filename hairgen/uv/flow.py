@@ -11,13 +11,13 @@
   in metres (`chart.flow_extent`); `uv.layout` places it in the texture by one uniform scale.
 - The pole is one vertex (`_pole_vertex`) but a whole edge of the chart (s = 0, U in [0, 1]):
   each fan triangle gets its own UV corner there, at the mean U of its other two corners
-  (`chart._flow_corners`, the cut and the split pole).
+  (`chart.flow_corners`, the cut and the split pole).
 
 The chart is the mesh's (u, v) as they are: (U, s) = `chart.flow_coordinates`(part, u, v), V =
 1 − s, exactly at every vertex. The mesh comes with one vertex at the crown, at v = 0 exactly,
 and with (u, v) that do not fold in the chart's plane (`chart.FlowPlane`) -- the weld's grid,
 or decimation's transferred (u, v), which it unfolds in that same plane where they fold
-(`decimate.transfer.unfold`). The chart asserts both (`_flow_chart`'s `folded`, `unwrap`'s
+(`decimate.transfer.unfold`). The chart asserts both (`flow_chart`'s `folded`, `unwrap`'s
 BuildError) rather than repairing what it is given.
 """
 
@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from hairgen.chart import FlowPlane, _flow_corners, _folded, flow_coordinates
+from hairgen.chart import FlowPlane, flow_coordinates, flow_corners, folded_triangles
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh
 
 
-class _FlowChart:
+class FlowChart:
     """The flow chart, per face corner: U (F, 3) the unwrapped azimuth (in [0, 1] on a grid
     mesh; up to a face's width past 1 where faces straddle the cut), s (F, 3) the strand
     coordinate in [0, 1], key (F, 3) int64 the UV vertex's identity (vertex·2 + wrapped for
@@ -56,18 +56,18 @@ def _pole_vertex(mesh: Mesh) -> int:
     return int(at[0])
 
 
-def _flow_chart(mesh: Mesh, shape) -> _FlowChart:
+def flow_chart(mesh: Mesh, shape) -> FlowChart:
     """Unwrap (u, strand coordinate) per face corner: cut along u = 0, split the pole, and
     count what folds."""
     faces = mesh.faces
     n = len(mesh.vertices)
     pole = _pole_vertex(mesh)
-    U, S, wrapped, around = _flow_corners(faces, *flow_coordinates(mesh.part, mesh.u, mesh.v,
+    U, S, wrapped, around = flow_corners(faces, *flow_coordinates(mesh.part, mesh.u, mesh.v,
                                                                    shape), pole)
-    folded = _folded(FlowPlane.of(shape).xy(U, S), around)
+    folded = folded_triangles(FlowPlane.of(shape).xy(U, S), around)
     key = faces * 2 + wrapped
     fpole = faces == pole
     key[fpole] = 2 * n + np.arange(int(np.count_nonzero(fpole)))
-    return _FlowChart(U, S, key, pole, int(np.count_nonzero(folded)),
+    return FlowChart(U, S, key, pole, int(np.count_nonzero(folded)),
                       int(np.count_nonzero(around)), n)
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hairgen.chart import flow_extent
-from hairgen.uv.flow import _FlowChart
+from hairgen.uv.flow import FlowChart
 
 # The second chart of `packed`, per arrangement: the cap's faces between the cuts at U = a and
 # b (the first chart takes the rest, those beyond b moved by a turn to U − 1); the cut at a,
@@ -217,7 +217,7 @@ def _assign(r: _Ranges, cuts: tuple[float, float], greedy: tuple[bool, bool]
     return second, ~second & (r.hi > b)
 
 
-def fit_layout(shape, cfg, flows: list[_FlowChart]) -> FlowLayout:
+def fit_layout(shape, cfg, flows: list[FlowChart]) -> FlowLayout:
     """The layout of `cfg.layout` (config.UV) with room for the charts of every mesh in
     `flows` (one mesh, or the levels of a LOD chain), inside `padding` texels of the border at
     `resolution`."""
@@ -307,7 +307,7 @@ def _packed(width: float, length: float, p: float, side: str, cuts: tuple[float,
                       (u2_lo, u2_hi, s2_lo, s2_hi))
 
 
-def _pack_flow(flow: _FlowChart, shape, cfg, layout: FlowLayout | None = None
+def pack_flow(flow: FlowChart, shape, cfg, layout: FlowLayout | None = None
                ) -> tuple[np.ndarray, np.ndarray, FlowLayout]:
     """uv (T, 2), uv_faces (F, 3) and the layout: the chart placed by `layout` (else by the one
     `cfg` (config.UV) fits to this chart alone), uniform in scale, inside [p, 1 − p]²."""

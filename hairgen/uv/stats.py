@@ -11,10 +11,10 @@ import math
 import numpy as np
 
 from hairgen.jit import Kernel
-from hairgen.mesh import Mesh, _find, edges_with_counts
+from hairgen.mesh import Mesh, find_root, edges_with_counts
 
 
-class _Faces:
+class Faces:
     """Per-face edge vectors e1 = q1 − q0, e2 = q2 − q0 (F, 3), metres; their metric
     E = e1·e1, F = e1·e2, G = e2·e2 (F,), m²; area2 (F,) twice the face area, m²."""
 
@@ -29,7 +29,7 @@ class _Faces:
 
 
 def uv_report(mesh: Mesh, resolution: int, method: str, strand: np.ndarray | None = None,
-              geo: _Faces | None = None) -> dict:
+              geo: Faces | None = None) -> dict:
     """The manifest's UV statistics (SPEC §5, §6) of a mesh with uv/uv_faces.
 
     charts                 connected components of the UV triangles (sharing UV vertices)
@@ -56,7 +56,7 @@ def uv_report(mesh: Mesh, resolution: int, method: str, strand: np.ndarray | Non
     """
     uv, uvf = mesh.uv, mesh.uv_faces
     if geo is None:
-        geo = _Faces(mesh.vertices, mesh.faces)
+        geo = Faces(mesh.vertices, mesh.faces)
     report = {"method": method}
     report.update(_layout_stats(uv, uvf, resolution))
     report.update(_area_stats(uv, uvf, geo, resolution, strand))
@@ -66,16 +66,16 @@ def uv_report(mesh: Mesh, resolution: int, method: str, strand: np.ndarray | Non
 def _layout_stats(uv: np.ndarray, uvf: np.ndarray, resolution: int) -> dict:
     """charts, uv_vertices, padding_texels_min, uv_in_range (see `uv_report`): what depends on
     the charts' outlines only."""
-    labels, charts = _uv_charts(uvf, len(uv))
+    labels, charts = uv_charts(uvf, len(uv))
     return {
         "charts": charts,
         "uv_vertices": int(len(uv)),
-        "padding_texels_min": round(_padding_texels(uv, uvf, labels, charts, resolution), 4),
+        "padding_texels_min": round(padding_texels(uv, uvf, labels, charts, resolution), 4),
         "uv_in_range": bool(np.all((uv >= 0.0) & (uv <= 1.0))),
     }
 
 
-def _area_stats(uv: np.ndarray, uvf: np.ndarray, geo: _Faces, resolution: int,
+def _area_stats(uv: np.ndarray, uvf: np.ndarray, geo: Faces, resolution: int,
                 strand: np.ndarray | None) -> dict:
     """flipped_faces, uv_area_stretch, texel_density(_along_strands), uv_utilization (see
     `uv_report`)."""
@@ -118,14 +118,14 @@ def _charts_kernel(uv_faces, labels):
     parent = np.arange(labels.shape[0])
     for i in range(uv_faces.shape[0]):
         for k in range(1, 3):
-            ra, rb = _find(parent, uv_faces[i, 0]), _find(parent, uv_faces[i, k])
+            ra, rb = find_root(parent, uv_faces[i, 0]), find_root(parent, uv_faces[i, k])
             if ra < rb:
                 parent[rb] = ra
             elif rb < ra:
                 parent[ra] = rb
     charts = 0
     for v in range(labels.shape[0]):
-        root = _find(parent, v)
+        root = find_root(parent, v)
         if root == v:
             labels[v] = charts
             charts += 1
@@ -134,10 +134,10 @@ def _charts_kernel(uv_faces, labels):
     return charts
 
 
-_charts = Kernel(_charts_kernel, helpers=(_find,))
+_charts = Kernel(_charts_kernel, helpers=(find_root,))
 
 
-def _uv_charts(uv_faces: np.ndarray, n_uv: int) -> tuple[np.ndarray, int]:
+def uv_charts(uv_faces: np.ndarray, n_uv: int) -> tuple[np.ndarray, int]:
     """Chart label per UV vertex (n_uv,) and the number of charts (the connected components of
     the UV vertices joined by the faces' edges)."""
     labels = np.empty(n_uv, np.int64)
@@ -163,7 +163,7 @@ def _along_strands(strand: np.ndarray, sv2: np.ndarray, a3: np.ndarray, good: np
             "spread": round(float(mean.max() / mean.min()), 6), "bands": int(used.sum())}
 
 
-def _padding_texels(uv: np.ndarray, uv_faces: np.ndarray, labels: np.ndarray, charts: int,
+def padding_texels(uv: np.ndarray, uv_faces: np.ndarray, labels: np.ndarray, charts: int,
                     resolution: int) -> float:
     """The smallest gap, in texels, from a chart to the texture's border or to another chart.
 

@@ -14,11 +14,11 @@ import numpy as np
 
 from hairgen.mesh import CAP, Mesh, scatter_sum
 from hairgen.surfaces import back_of, cap_of
-from hairgen.uv.flow import _FlowChart
-from hairgen.uv.stats import _Faces
+from hairgen.uv.flow import FlowChart
+from hairgen.uv.stats import Faces
 
 
-def _strand_tangents(mesh: Mesh, normals: np.ndarray, flow: _FlowChart, geo: _Faces,
+def strand_tangents(mesh: Mesh, normals: np.ndarray, flow: FlowChart, geo: Faces,
                      shape) -> np.ndarray:
     """(V, 3) unit tangents along the strands (root -> tip), orthogonal to the normals.
 
