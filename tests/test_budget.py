@@ -43,45 +43,31 @@ def limits(message: str) -> tuple[float, float]:
 ISSUE = [
     # (key, value, the exact message)
     ("displacement.sway.0.amp", "64",
-     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for the "
-     "rest of this config, as beside the open front, where the weld's blend tapers off "
-     "within seam.blend/4 = 0.0375 of a turn, the sway's twist along the strands "
-     "(2π·|α|·Σ|amp·freq| = 8.04 turns per unit of v) and its shift of the rim (0 of a "
-     "turn; none for whole freqs) stretch the rim around by 12.5 times its length, which "
-     "must stay below 0.9, or the rim folds there, found 64"),
+     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for this config "
+     "(beyond, the rim folds beside the open front), found 64"),
     ("displacement.locks.1.amp", "-1e30",
-     "--set: displacement.locks[1].amp: expected a number between -4.18 and 4.18 for the "
-     "rest of this config, as the displacement's reach along N, |α|·(Σ|amp| of waves and "
-     "locks + noise) = 2e+28 m, is 2e+29 times the cap's sharpest bend R·min²/max of its "
-     "width, depth and height (100 mm); with the 0.052 the flow and the sway take (the "
-     "sway's rings turning over 0.052) the sum must stay below 1, or the shell folds, found "
-     "-1e+30"),
+     "--set: displacement.locks[1].amp: expected a number between -4.18 and 4.18 for this config "
+     "(beyond, the shell folds at its sharpest bend), found -1e+30"),
     ("displacement.sway.0.amp", "18446744073709551616",
-     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for the "
-     "rest of this config, as beside the open front, where the weld's blend tapers off "
-     "within seam.blend/4 = 0.0375 of a turn, the sway's twist along the strands "
-     "(2π·|α|·Σ|amp·freq| = 2.32e+18 turns per unit of v) and its shift of the rim (0 of a "
-     "turn; none for whole freqs) stretch the rim around by 3.6e+18 times its length, which "
-     "must stay below 0.9, or the rim folds there, found 2^64"),
+     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for this config "
+     "(beyond, the rim folds beside the open front), found 2^64"),
     ("displacement.noise.amp", "7",
-     "--set: displacement.noise.amp: expected a number between -2.24 and 2.24 for the rest "
-     "of this config, as the displacement's reach along N, |α|·(Σ|amp| of waves and locks + "
-     "noise) = 279 mm, is 2.79 times the cap's sharpest bend R·min²/max of its width, depth "
-     "and height (100 mm); with the 0.052 the flow and the sway take (the sway's rings "
-     "turning over 0.052) the sum must stay below 1, or the shell folds, found 7"),
+     "--set: displacement.noise.amp: expected a number between -2.24 and 2.24 for this config "
+     "(beyond, the shell folds at its sharpest bend), found 7"),
     ("displacement.alpha", "7",
-     "--set: displacement.alpha: expected a number between -0.0566 and 0.0709 for the rest "
-     "of this config, as beside the open front, where the weld's blend tapers off within "
-     "seam.blend/4 = 0.0375 of a turn, the sway's twist along the strands "
-     "(2π·|α|·Σ|amp·freq| = 57.2 turns per unit of v) and its shift of the rim (0 of a "
-     "turn; none for whole freqs) stretch the rim around by 88.8 times its length, which "
-     "must stay below 0.9, or the rim folds there, found 7"),
+     "--set: displacement.alpha: expected a number between -0.0566 and 0.0709 for this config "
+     "(beyond, the rim folds beside the open front), found 7"),
 ]
 
 
 @pytest.mark.parametrize("key, value, message", ISSUE, ids=[f"{k}={v}" for k, v, _ in ISSUE])
 def test_the_issues_configs_are_refused_in_the_configs_words(key, value, message):
     assert refusal([f"{key}={value}"]) == message
+
+
+def test_each_refusal_is_one_line_of_at_most_200_characters():
+    for key, value, message in ISSUE:
+        assert "\n" not in message and len(message) <= 200, message
 
 
 @pytest.mark.parametrize("key, value, message", ISSUE[:3], ids=[k for k, _, _ in ISSUE[:3]])
@@ -215,7 +201,7 @@ def test_a_shape_too_fine_for_float64_is_refused_with_the_value_that_builds(key,
     (3 digits, rounded up), which then validates; 3 % below it is still refused."""
     message = refusal([f"{key}={value}"])
     printed = float(re.match(rf"--set: {re.escape(key)}: expected at least (\S+) for this "
-                             r"sampling and displacement, as the shortest edge", message)[1])
+                             r"sampling and displacement, as the shortest grid edge", message)[1])
     assert "float64" in message and printed > float(value)
     parse_config(DEFAULT, "default.yaml", overrides=[f"{key}={printed}"])
     refusal([f"{key}={printed * 0.97}"])  # (by this check or, for H, the weld's band)

@@ -166,50 +166,39 @@ BAD = [
     # and the limit is raised where the rest of the budget needs more
     ("cap_too_flat", "shape:\n  cap:\n    height: 0.3\n",  # R·h² = 9 mm; h > √(13/100)
      "bad.yaml: shape.cap.height (line 3): expected at least 0.36 for this shape and "
-     "displacement, as the cap's sharpest bend R·height²/width = 9 mm must be wider than the "
-     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (13.1 mm "
-     "with the 0.1 of the shell's stretch the flow and the sway take), or the shell folds "
-     "there, found 0.3"),
+     "displacement, as the cap's sharpest bend (9 mm) must exceed the reach along N (13.1 mm) or "
+     "the shell folds, found 0.3"),
     ("cap_too_narrow", "shape:\n  cap: {width: 0.2, height: 1.2}\n",  # R·0.2²/1.2 = 3.33 mm
      "bad.yaml: shape.cap.width (line 2): expected at least 0.424 for this shape and "
-     "displacement, as the cap's sharpest bend R·width²/height = 3.33 mm must be wider than the "
-     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (21.2 mm "
-     "with the 0.44 of the shell's stretch the flow and the sway take), or the shell folds "
-     "there, found 0.2"),
+     "displacement, as the cap's sharpest bend (3.33 mm) must exceed the reach along N (21.2 mm) "
+     "or the shell folds, found 0.2"),
     ("radius_within_reach", "shape: {radius: 0.01}\n",  # the paper's sphere, 10 mm < 11.8 mm
-     "bad.yaml: shape.radius (line 1): expected at least 0.0125 for this shape and "
-     "displacement, as the cap's radius of curvature R·height = 10 mm must be wider than the "
-     "displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (12.4 mm "
-     "with the 0.052 of the shell's stretch the flow and the sway take), or the shell folds "
-     "there, found 0.01"),
+     "bad.yaml: shape.radius (line 1): expected at least 0.0125 for this shape and displacement, "
+     "as the cap's sharpest bend (10 mm) must exceed the reach along N (12.4 mm) or the shell "
+     "folds, found 0.01"),
     ("tips_too_narrow", "shape:\n  back: {tip_scale: 0.1}\n",  # R·0.1 = 10 mm
      "bad.yaml: shape.back.tip_scale (line 2): expected at least 0.129 for this shape and "
-     "displacement, as the tips' sharpest bend R·tip_scale·min(width, depth)²/max(width, depth) "
-     "= 10 mm must be wider than the displacement's reach along N, |α|·(Σ|amp| of waves and "
-     "locks + noise) = 11.8 mm (12.9 mm with the 0.088 of the shell's stretch the flow and the "
-     "sway take), or the shell folds there, found 0.1"),
+     "displacement, as the tips' bend (10 mm) must exceed the reach along N (12.9 mm) or the "
+     "shell folds, found 0.1"),
     ("back_flares_too_fast", "shape:\n  height: 0.05\n  back: {tip_scale: 2.5}\n",
      # H²/(6·1.5·R) = 2.78 mm; |t − 1| < H²/(6·R·20 mm) = 0.208, raised where the flow's share
      # of the stretch shrinks with |t − 1|
      "bad.yaml: shape.back.tip_scale (line 3): expected at most 1.3 for this shape and "
-     "displacement, as the back's bend at the joint and the tips H²/(6·|tip_scale − "
-     "1|·R·max(width, depth)) = 2.78 mm must be wider than the displacement's reach along N, "
-     "|α|·(Σ|amp| of waves and locks + noise) = 11.8 mm (20 mm with the 0.41 of the shell's "
-     "stretch the flow and the sway take), or the shell folds there, found 2.5"),
+     "displacement, as the back's bend (2.78 mm) must exceed the reach along N (20 mm) or the "
+     "shell folds, found 2.5"),
     ("flow_folds_a_flat_cap",  # q* = (√(β² + 4) − β)/2 = 0.3459, β = 4/(0.5π)
      "displacement: {alpha: 0.5, waves: [], locks: [], sway: [], noise: {amp: 0}}\n"
      "shape: {cap: {height: 0.1}}\n",
-     "bad.yaml: shape.cap.height (line 2): expected at least 0.346 for this displacement, as "
-     "its flow term shifts points by α in v and the meridian slows toward the rim of a cap this "
-     "flat, points overtake those ahead and the shell folds, found 0.1"),
+     "bad.yaml: shape.cap.height (line 2): expected at least 0.346 for this displacement, as its "
+     "flow shifts points along a cap this flat, points overtake and the shell folds, found 0.1"),
     # q* = 0.288 for β = 1/(0.1π), raised as the sway also turns the rings over
     ("sway_folds_a_narrow_rim",
      "displacement:\n  alpha: 0.1\n  flow: false\n  waves: []\n  locks: []\n"
      "  sway: [{freq: 0.5, amp: 1}]\n  noise: {amp: 0}\nseam: {blend: 0}\n"
      "shape: {cap: {depth: 0.25, height: 0.5}}\n",
      "bad.yaml: shape.cap.depth (line 9): expected at least 0.377 for this displacement, as its "
-     "sway shifts points by up to |α|·Σ|sway amp| = 0.1 in u and the rim's ellipse is this "
-     "narrow, points overtake those ahead and the shell folds, found 0.25"),
+     "sway shifts points around a rim this narrow, points overtake and the shell folds, found "
+     "0.25"),
     ("blend_too_wide", "seam: {blend: 0.6}\n",
      "bad.yaml: seam.blend (line 1): expected a number >= 0 and <= 0.5, found 0.6"),
     ("negative_seed", "seed: -1\n",
@@ -347,6 +336,12 @@ BAD = [
 @pytest.mark.parametrize("text, message", [pytest.param(t, m, id=i) for i, t, m in BAD])
 def test_bad_config_message(text, message):
     assert error_of(text) == message
+
+
+def test_every_message_is_one_line_of_at_most_200_characters():
+    """STYLE "Config and errors": the key, the value, the limit and a hint, read at a glance."""
+    for _, _, message in BAD:
+        assert "\n" not in message and len(message) <= 200, message
 
 
 def test_brief_examples_with_their_file_names():
@@ -488,6 +483,11 @@ BAD_SET = [
 @pytest.mark.parametrize("overrides, message", [pytest.param(o, m, id=i) for i, o, m in BAD_SET])
 def test_bad_set_message(overrides, message):
     assert error_of("name: x\n", "x.yaml", overrides=overrides) == message
+
+
+def test_every_set_message_is_one_line_of_at_most_200_characters():
+    for _, _, message in BAD_SET:
+        assert "\n" not in message and len(message) <= 200, message
 
 
 def test_file_errors_come_before_set_errors():

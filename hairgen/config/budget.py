@@ -192,8 +192,8 @@ def _limit_text(cfg: Config, path: KeyPath) -> str | None:
     why = _why_beyond(cfg, path, beyond * (1.0 + 1e-9) + math.copysign(1e-300, beyond))
     # 3 significant digits toward 0, so that the printed limits themselves build
     hi, lo = _round_down(hi), _round_down(lo)
-    return (f"expected a number between {number_words(-lo)} and {number_words(hi)} for the rest "
-            f"of this config, as {why}, found {number_words(found)}")
+    return (f"expected a number between {number_words(-lo)} and {number_words(hi)} for this "
+            f"config (beyond, {why}), found {number_words(found)}")
 
 
 def _why_beyond(cfg: Config, path: KeyPath, x: float) -> str:
@@ -206,9 +206,7 @@ def _why_beyond(cfg: Config, path: KeyPath, x: float) -> str:
         why = failing[0](cfg, shell, Terms.of(cfg.displacement, shell))
         if why is not None:
             return why
-    shape_fold = folds.first_fold(moved, *fold_shares(moved))
-    return ("the shell folds" if shape_fold is None
-            else shape_fold[1].split(", as ", 1)[-1].rsplit(", found ", 1)[0])
+    return "the shell folds"
 
 
 def _round_down(x: float) -> float:
@@ -291,8 +289,7 @@ def _grid(cfg: Config) -> tuple[KeyPath, str] | None:
     edges = grid_edges(cfg)
     which = min(range(len(edges)), key=lambda i: edges[i][0])
     shortest, keys = edges[which]
-    why = (f"as the shortest edge of the grid, {shortest:.3g} m, must stay above {floor:.3g} m "
-           f"(10 nm, and 1e-9 of the shell's size) for float64 to keep its vertices apart")
+    why = f"as the shortest grid edge ({shortest:.3g} m) must exceed {floor:.3g} m for float64"
     for path in keys:
         found = _value(cfg, path)
         if path not in _SHAPE_MAX and found >= 1.0:
@@ -304,8 +301,7 @@ def _grid(cfg: Config) -> tuple[KeyPath, str] | None:
         needed = _first_building(cfg, path, floor / per_unit)
         if needed <= _SHAPE_MAX.get(path, 1.0):
             return path, (f"expected at least {folds.rounded_limit(needed, up=True)} for this "
-                          f"sampling and displacement, {why} (and the displacement must not "
-                          f"fold it), found {number_words(found)}")
+                          f"sampling and displacement, {why}, found {number_words(found)}")
     path = ("sampling", "segments") if keys[0] != ("shape", "height") else ("sampling",
                                                                             "back_rings")
     return path, (f"expected a coarser sampling for this shape, {why}, found "

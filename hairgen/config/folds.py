@@ -86,13 +86,10 @@ def first_fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
     alone = abs(d.alpha) * (sum(abs(t.amp) for t in d.waves) + sum(abs(t.amp) for t in d.locks)
                             + noise)
     reach = alone / (1.0 - shared) if shared < 1.0 else 0.0
-    counted = (f" ({_mm(reach)} with the {shared:.2g} of the shell's stretch the flow and the "
-               f"sway take)" if shared > 0.0 and alone > 0.0 else "")
 
     def along_n(limit: str, bend: str, radius: float, found: float) -> str:
-        return (f"expected {limit} for this shape and displacement, as {bend} = {_mm(radius)} "
-                f"must be wider than the displacement's reach along N, |α|·(Σ|amp| of waves and "
-                f"locks + noise) = {_mm(alone)}{counted}, or the shell folds there, found "
+        return (f"expected {limit} for this shape and displacement, as {bend} ({_mm(radius)}) "
+                f"must exceed the reach along N ({_mm(reach)}) or the shell folds, found "
                 f"{number_words(found)}")
 
     # the cap's sharpest bend, R·min²/max: raising the smallest factor (height first) cures it
@@ -100,8 +97,7 @@ def first_fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
     high = max(factors, key=factors.get)
     m, big = factors[low], factors[high]
     if r * m * m / big <= reach:
-        bend = (f"the cap's sharpest bend R·{low}²/{high}" if m < big
-                else f"the cap's radius of curvature R·{low}")
+        bend = "the cap's sharpest bend"
         if r * big <= reach:  # no factor alone can: the radius must grow
             return ("shape", "radius"), along_n(
                 f"at least {rounded_limit(reach * big / (m * m), up=True)}", bend,
@@ -112,27 +108,25 @@ def first_fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
     if tip < 1.0 and r * tip * side * side / wide <= reach:
         return ("shape", "back", "tip_scale"), along_n(
             f"at least {rounded_limit(reach * wide / (r * side * side), up=True)}",
-            "the tips' sharpest bend R·tip_scale·min(width, depth)²/max(width, depth)",
+            "the tips' bend",
             r * tip * side * side / wide, tip)
     profile = h * h / (6.0 * abs(tip - 1.0) * r * wide) if tip != 1.0 else math.inf
     if profile <= reach:
         room = h * h / (6.0 * r * wide * reach)  # |tip_scale − 1| must stay below it
         limit = (f"at most {rounded_limit(1.0 + room, up=False)}" if tip > 1.0
                  else f"at least {rounded_limit(1.0 - room, up=True)}")
-        return ("shape", "back", "tip_scale"), along_n(
-            limit, "the back's bend at the joint and the tips H²/(6·|tip_scale − 1|·R·"
-            "max(width, depth))", profile, tip)
+        return ("shape", "back", "tip_scale"), along_n(limit, "the back's bend", profile, tip)
 
     def overtakes(limit: str, term: str, found: float) -> str:
         return (f"expected {limit} for this displacement, as its {term}, points overtake "
-                f"those ahead and the shell folds, found {number_words(found)}")
+                f"and the shell folds, found {number_words(found)}")
 
     if d.flow and d.alpha > 0.0:
         q = overtaking(4.0 / (math.pi * d.alpha))
         if cap.height / wide <= q:
             return ("shape", "cap", "height"), overtakes(
-                f"at least {rounded_limit(q * wide, up=True)}", "flow term shifts points by α in v "
-                "and the meridian slows toward the rim of a cap this flat", cap.height)
+                f"at least {rounded_limit(q * wide, up=True)}", "flow shifts points along a cap this "
+                "flat", cap.height)
     sway = abs(d.alpha) * sum(abs(t.amp) for t in d.sway)
     if sway > 0.0:
         q = overtaking(sway_room / (math.pi * sway)) if sway_room > 0.0 else 1.0
@@ -141,9 +135,8 @@ def first_fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
     if side / wide <= q:
         narrow = "width" if cap.width <= cap.depth else "depth"
         return ("shape", "cap", narrow), overtakes(
-            f"at least {rounded_limit(q * wide, up=True)}", f"sway shifts points by up to "
-            f"|α|·Σ|sway amp| = {sway:.3g} in u and the rim's ellipse is this narrow",
-            factors[narrow])
+            f"at least {rounded_limit(q * wide, up=True)}", "sway shifts points around a rim this "
+            "narrow", factors[narrow])
     return None
 
 

@@ -131,12 +131,6 @@ def twist(d: Displacement) -> tuple[float, float]:
     return swing, rate
 
 
-def _mm(metres: float) -> str:
-    if not math.isfinite(metres):
-        return "more than float64 holds"
-    return f"{metres * 1000:.3g} mm" if metres < 1.0 else f"{metres:.3g} m"
-
-
 # --- the checks: each (cfg, shell, terms) -> why it folds, or None ---------------------------
 
 Check = Callable[[Config, Shell, Terms], "str | None"]
@@ -146,9 +140,7 @@ def size_bound(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     """The displacement's bound must stay within half the shell's size (SPEC §3: no fold)."""
     if terms.total <= shell.half_size:
         return None
-    return (f"the displacement's bound |α|·(|dPdv| + Σ|amp| of waves and locks + Σ|sway amp|·"
-            f"|dPdu| + noise) = {_mm(terms.total)} must stay within half the shell's size, "
-            f"{_mm(shell.half_size)}, or parts of the shell pass through each other")
+    return "parts of the shell pass through each other"
 
 
 def sway_ellipse(d: Displacement, shell: Shell) -> float:
@@ -194,31 +186,15 @@ def bends(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     tangent plane by a fraction, the terms that can meet add their fractions, which must stay
     below 1 -- the reach along N over the sharpest bend, the flow's and the sway's overtaking,
     the sway's rings turning over. (Each is checked at its worst place and phase.)"""
-    bend, words = folds.sharpest_bend(cfg.shape)
+    bend, _ = folds.sharpest_bend(cfg.shape)
     d = cfg.displacement
-    parts = {"the reach along N over the sharpest bend": terms.reach / bend,
-             "the flow's overtaking": flow_stretch(d, shell),
-             "the sway's overtaking on an elliptic rim": sway_ellipse(d, shell),
-             "the sway's rings turning over": ring_turn(d)}
-    total = sum(parts.values())
-    if total < 1.0:
+    along_n = terms.reach / bend
+    # summed in this order, as the bisection's limits were found with
+    if along_n + flow_stretch(d, shell) + sway_ellipse(d, shell) + ring_turn(d) < 1.0:
         return None
-    along_n = parts.pop("the reach along N over the sharpest bend")
-    shared = sum(parts.values())
     if along_n == 0.0:
-        return (f"the flow and the sway stretch the shell by {shared:.3g} of itself "
-                f"({_parts(parts)}), which must stay below 1, or the shell folds")
-    others = (f"; with the {shared:.2g} the flow and the sway take ({_parts(parts)}) the sum"
-              if shared > 1e-6 else ", which")
-    return (f"the displacement's reach along N, |α|·(Σ|amp| of waves and locks + noise) = "
-            f"{_mm(terms.reach)}, is {along_n:.3g} times {words} ({_mm(bend)}){others} must "
-            f"stay below 1, or the shell folds")
-
-
-def _parts(parts: dict[str, float]) -> str:
-    """'name 0.1 + name 0.2' of the parts that count (none below 1e-6: rounding)."""
-    named = [f"{k} {v:.2g}" for k, v in parts.items() if v > 1e-6]
-    return " + ".join(named) or "none"
+        return "the flow and the sway fold the shell"
+    return "the shell folds at its sharpest bend"
 
 
 def crown_limit(cfg: Config) -> float:
@@ -241,10 +217,7 @@ def _crown(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     pulled = -d.alpha / limit
     if pulled + terms.reach / bend < MARGIN:
         return None
-    return (f"a negative α pulls the rings around the crown toward the pole by |α| of the "
-            f"meridian, and they cross it beyond max(2·seam.blend/3, (2/π)·tan(π/(2·"
-            f"cap_rings))) = {limit:.3g}: |α| is {pulled:.3g} of that, and with the "
-            f"{terms.reach / bend:.2g} the reach along N takes it must stay below {MARGIN:g}")
+    return "the crown's rings cross the pole"
 
 
 def _weld_band(cfg: Config, shell: Shell, terms: Terms) -> str | None:
@@ -261,10 +234,7 @@ def _weld_band(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     side, band = min(bands.items(), key=lambda kv: kv[1])
     if 1.5 * 0.5 * gap < MARGIN * band:
         return None
-    return (f"the flow term moves the cap's rim |α|·|π/2·height·R − H| = {_mm(gap)} lower "
-            f"than the back's top, and the weld squeezes half of that into the blend band of "
-            f"{side}, max(seam.blend, 1/rings) of its length = {_mm(band)}, which folds it "
-            f"beyond 2/3 of the band")
+    return f"the weld folds the blend band of {side}"
 
 
 def rim_swing(d: Displacement) -> float:
@@ -301,7 +271,7 @@ def front_corners(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     swing, rate = twist(d)
     mismatch = rim_swing(d)
     if not math.isfinite(rate + mismatch):
-        return "the sway's twist is not a finite number"
+        return "the sway's twist is not finite"
     step = 1.0 / cfg.sampling.segments
     width, slope = (blend / 4.0, 1.5) if blend / 4.0 >= step else (step, 1.0)
     taper = min(FRONT_TAPER * rate, 12.0 * swing / blend) if blend > 0.0 else 0.0
@@ -310,20 +280,9 @@ def front_corners(cfg: Config, shell: Shell, terms: Terms) -> str | None:
     cross = _times(rate, 0.5 * gap) / (width * 0.5 * math.pi * shell.C) / CROSS_FOLDS
     if around < MARGIN and cross + CROSS_STRETCH * around < MARGIN:
         return None
-    within_ = (f"seam.blend/4 = {width:.3g} of a turn" if slope == 1.5
-               else f"one grid step, 1/segments = {width:.3g} of a turn")
-    where = (f"beside the open front, where the weld's blend tapers off within {within_}, the "
-             f"sway's twist along the strands (2π·|α|·Σ|amp·freq| = {rate:.3g} turns per unit "
-             f"of v)")
     if around >= MARGIN:
-        return (f"{where} and its shift of the rim ({mismatch:.2g} of a turn; none for whole "
-                f"freqs) stretch the rim around by {around:.3g} times its length, which must "
-                f"stay below {MARGIN:g}, or the rim folds there")
-    return (f"{where} tilts the flow's mismatch of the rim and the back's top, G = |α|·|π/2·"
-            f"height·R − H| = {_mm(gap)}, faded in there, into a fold: twist·(G/2)/(width·π/2·"
-            f"height·R)/{CROSS_FOLDS:g} = {cross:.3g} (with {CROSS_STRETCH:g} of the stretch "
-            f"around the rim, {around:.2g}) must stay below {MARGIN:g}; a wider seam.blend "
-            f"eases it")
+        return "the rim folds beside the open front"
+    return "the front's rim folds: widen seam.blend"
 
 
 CHECKS: tuple[Check, ...] = (size_bound, bends, _crown, _weld_band, front_corners)
