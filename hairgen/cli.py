@@ -121,11 +121,8 @@ def _first_preview_worker(args):
     """For a build in a process of its own (unless --no-preview, or a served build has the
     server's worker lent): the preview worker, started as soon as the command line is parsed,
     before the config is read, and told its size once it is (`_build`). Its import of pyrender
-    (~0.6 s of CPU) then runs on the second core while this process reads the config and
-    imports numba on the first, the second core idle otherwise. Started with the build
-    instead, it is ready only after a cold build's exports (it yields to decimation's two
-    cores), and the preview renders after everything else, not beside the UV and export
-    stages: ~0.2 s longer."""
+    then runs on the second core while this process reads the config and imports numba on the
+    first, so that the preview renders beside the UV and export stages, not after them."""
     from hairgen import serve
 
     if args.command != "build" or args.no_preview or serve.preview_worker() is not None:
@@ -214,9 +211,8 @@ def _collector_on() -> None:
     then leaves alone (frozen). `run` turns it off before the imports: the start-up makes some
     110,000 long-lived objects (pydantic's models, numba's registries), and the collector's
     passes over them while they are made, and after them at the first import a build makes
-    (numba types its first array argument by importing numpy.ma), freed nothing and cost a cold
-    build about 0.05-0.09 s. A command that runs long (serve, batch, bench) collects from its
-    start as usual."""
+    (numba types its first array argument by importing numpy.ma), free nothing. A command that
+    runs long (serve, batch, bench) collects from its start as usual."""
     gc.freeze()
     gc.enable()
 

@@ -20,8 +20,8 @@ CAP, BACK = 0, 1  # values of Mesh.part
 
 def _frozen(a, dtype, shape, name):
     """`a` as a read-only C-contiguous array of `dtype`: the caller's array itself where it
-    already is one, else a converted copy. Not a defensive copy: copying every array of the
-    full-resolution mesh cost ~0.1 s of the weld."""
+    already is one, else a converted copy. Not a defensive copy: every stage would pay for
+    copying every array of the full-resolution mesh."""
     if a is None:
         return None
     arr = np.asarray(a, dtype=dtype, order="C")

@@ -20,20 +20,20 @@ def png16(rgb: np.ndarray) -> bytes:
 
     Every row uses the Up filter (the byte above subtracted, mod 256, on the big-endian
     samples), deflated at level 6 with the run-length strategy, as preview.png is, in pieces at
-    once (`_deflate`), by zlib-ng: twice zlib's speed on these rows (whose low bytes are
-    noise), the same stream.
+    once (`_deflate`), by zlib-ng, which writes zlib's own stream at less cost on these rows
+    (whose low bytes are noise).
     """
     height, width, _ = rgb.shape
-    # the rows' samples big-endian, written straight into them (no 25 MB copy of a 2048² map
-    # in between), then Up-filtered in place
+    # the rows' samples big-endian, written straight into them so that no copy of the map is
+    # made in between, then Up-filtered in place
     rows = np.empty((height, 1 + 6 * width), dtype=np.uint8)
     rows[:, 0] = 2  # filter type Up
     rows[:, 1:].view(">u2").reshape(height, width, 3)[...] = rgb
     _up_filter(rows)
 
     def chunk(kind: bytes, *data: bytes) -> list[bytes]:
-        # the data in pieces, joined once with the rest of the file (a 2048² map's IDAT is
-        # 15 MB: each copy of it would cost as much as the Up filter)
+        # the data in pieces, joined once with the rest of the file: a large map's IDAT costs as
+        # much to copy as to filter
         crc = zlib.crc32(kind)
         for piece in data:
             crc = zlib.crc32(piece, crc)
@@ -94,7 +94,7 @@ def exr_rgb(rgb: np.ndarray) -> bytes:
     import OpenEXR
 
     # OpenEXR compresses a file's blocks on its global thread pool, which has no threads by
-    # default: one per core (the bytes do not depend on it; 0.41 s instead of 0.8 at 2048²)
+    # default: one per core, since the bytes do not depend on it
     cores = os.cpu_count() or 1
     if OpenEXR.global_thread_count() < cores:
         OpenEXR.set_global_thread_count(cores)

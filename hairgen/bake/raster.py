@@ -133,7 +133,7 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
     n = int(resolution)
     uv = np.ascontiguousarray(uv, np.float64)
     corners = np.ascontiguousarray(corners, np.int64)
-    face = np.full((n, n), -1, np.int32)  # a face id per texel: 16 MB at 2048², not 32
+    face = np.full((n, n), -1, np.int32)  # a face id per texel: int32 halves a large map's memory
     _raster(uv, corners, n, face)
     flat = face.reshape(-1)
     count = int(np.count_nonzero(flat >= 0))

@@ -86,8 +86,8 @@ def targets_of(report: dict) -> list[dict]:
             f"in-process {cold['in_process_seconds']:.3f} s")
     served = report.get("served")
     if served and served.get("served") and report.get("in_process_seconds"):
-        # the same limit for a build handed to `hairgen serve` (issue 12: a warm process for
-        # pipelines that run the command line many times)
+        # the same limit for a build handed to `hairgen serve`, the warm process for pipelines
+        # that run the command line many times
         add("served build over the in-process build",
             served["seconds"] - report["in_process_seconds"], TARGETS["cold_extra_seconds"], "s",
             note=f"served {served['seconds']:.3f} s, in-process "

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 
 
 def rows_where(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """a[mask] for a 2-D a, several times faster on a million rows than boolean indexing."""
+    """a[mask] for a 2-D a: np.compress copies the rows at less cost than boolean indexing."""
     return np.compress(mask, a, axis=0)
 
 

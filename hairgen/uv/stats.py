@@ -183,7 +183,7 @@ def padding_texels(uv: np.ndarray, uv_faces: np.ndarray, labels: np.ndarray, cha
         gap = _vertex_edge_gap(np.ascontiguousarray(uv[verts]), labels[verts],
                                np.ascontiguousarray(a), np.ascontiguousarray(b), edge_chart)
         return min(border, gap * resolution)
-    from scipy.spatial import cKDTree  # (0.2-0.5 s to import: for many charts only)
+    from scipy.spatial import cKDTree  # imported here: only many charts need its slow import
 
     mid = 0.5 * (a + b)
     half = 0.5 * float(np.linalg.norm(b - a, axis=1).max())
