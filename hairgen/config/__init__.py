@@ -40,9 +40,13 @@ from hairgen.config.messages import Where, show, validation_issue
 from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate, Displacement,
                                    Export, Limits, Lock, Material, Noise, Preview, Sampling, Seam,
                                    Shape, Term, Variants)
-from hairgen.config.overrides import apply_override, replace
+from hairgen.config.overrides import apply_override, replace, split_path, walk_path
 from hairgen.config.schema import config_schema
 from hairgen.errors import ConfigError
+
+# The validation context of every config: the variants keys' check (`models.Variants`) walks
+# the JSON Schema of the models themselves, which models.py cannot import without a cycle.
+KEY_PATHS = {"key_paths": (split_path, walk_path)}
 
 __all__ = [
     "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
@@ -102,7 +106,7 @@ def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] 
         replace(where, ("seed",), Where("--seed", None, len(overrides) + 1))
         data["seed"] = seed
     try:
-        cfg = Config.model_validate(data)
+        cfg = Config.model_validate(data, context=KEY_PATHS)
     except ValidationError as exc:
         cfg = None
         issues += [i for err in exc.errors(include_url=False)
@@ -124,7 +128,7 @@ def validate_data(data, source: str) -> Config:
                           f"{show(data, strings=False)}")
     where = {(): Where(source, None)}
     try:
-        cfg = Config.model_validate(data)
+        cfg = Config.model_validate(data, context=KEY_PATHS)
     except ValidationError as exc:
         issues = [i for err in exc.errors(include_url=False)
                   if (i := validation_issue(err, where, set()))]

@@ -288,11 +288,14 @@ class Limits(_Model):
         "refuse a config whose full-resolution mesh would have more vertices"))
 
 
-def _variant_key(key: str) -> str:
-    """A variants key names a config value by the --set syntax (SPEC §9)."""
-    # Imported here: key paths are checked against the JSON Schema of the models of this module.
-    from hairgen.config.overrides import split_path, walk_path
-
+def _variant_key(key: str, info: ValidationInfo) -> str:
+    """A variants key names a config value by the --set syntax (SPEC §9). The key-path walk
+    reads the JSON Schema of this module's models, so the validation is given it as its context
+    ({"key_paths": (split_path, walk_path)}, as `config` validates every config); without
+    it the key is taken as written."""
+    if not info.context or "key_paths" not in info.context:
+        return key
+    split_path, walk_path = info.context["key_paths"]
     parts = split_path(key)
     if parts is None:
         raise _invalid("a dotted key path like sampling.segments")
