@@ -26,7 +26,8 @@ class _UsageError(Exception):
     pass
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of the `hairgen` command line: its commands and their options."""
     p = _Parser(prog="hairgen", description="Procedural wave-hair assets (OBJ, glTF, USD) "
                 "from a YAML config, after Kimoto's displaced hemisphere + half-cylinder.")
     p.add_argument("--version", action="version", version=f"hairgen {__version__}")
@@ -117,7 +118,7 @@ def run() -> None:
     os._exit(code)
 
 
-def _first_preview_worker(args):
+def first_preview_worker(args):
     """For a build in a process of its own (unless --no-preview, or a served build has the
     server's worker lent): the preview worker, started as soon as the command line is parsed,
     before the config is read, and told its size once it is (`_build`). Its import of pyrender
@@ -141,13 +142,13 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
     speed (`_build`), and a build's preview worker is started before its config is read."""
     argv = sys.argv[1:] if argv is None else argv
     try:
-        args = _parser().parse_args(argv)
+        args = parser().parse_args(argv)
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)
         return 2
     except SystemExit as exc:  # --help / --version
         return int(exc.code or 0)
-    worker = _first_preview_worker(args) if own_process else None
+    worker = first_preview_worker(args) if own_process else None
     try:
         return _command(args, own_process, worker)
     finally:

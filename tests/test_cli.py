@@ -231,7 +231,7 @@ def test_the_command_line_starts_the_preview_worker_before_the_config(tmp_path):
     abbreviation argparse takes for it) and the other commands start none, and a bad config
     exits 2 with nothing written."""
     def first(*argv):
-        return cli._first_preview_worker(cli._parser().parse_args(list(argv)))
+        return cli.first_preview_worker(cli.parser().parse_args(list(argv)))
 
     assert first("build", "a.yaml", "--no-preview") is None
     assert first("build", "a.yaml", "--no-prev") is None

@@ -405,7 +405,7 @@ def test_folds_fast_simplification_makes_are_undone():
 
     full = welded(FOLDING)[0]
     prep = prepared(full, 100)
-    scale = libraries._edge_length_scale(prep.X, prep.faces, 100)
+    scale = libraries.edge_length_scale(prep.X, prep.faces, 100)
     points, faces = fast_simplification.simplify(
         np.ascontiguousarray(prep.X * scale), prep.faces.astype(np.int32), target_count=100,
         preserve_border=True)
@@ -420,9 +420,9 @@ def test_folds_fast_simplification_makes_are_undone():
 def test_when_folds_cannot_be_mended_the_build_fails(monkeypatch):
     full = welded(FOLDING)[0]
     prep = prepared(full, 100)
-    original = libraries._undo_folds
+    original = libraries.undo_folds
     # The same mending, allowed no rounds.
-    monkeypatch.setattr(libraries, "_undo_folds", lambda *args: original(*args, rounds=0))
+    monkeypatch.setattr(libraries, "undo_folds", lambda *args: original(*args, rounds=0))
     with pytest.raises(BuildError, match="fast-simplification folded"):
         libraries.fast_simplification_pass(prep, 100)
 

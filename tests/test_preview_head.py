@@ -183,7 +183,7 @@ def test_the_head_faces_the_open_face_and_is_a_closed_outward_mesh(shell):
     open_ends = v[edges[counts == 1].ravel()]
     assert np.all(edges[counts == 1] >= head.neck)
     top = open_ends[:, 1] > open_ends[:, 1].min() + 1e-12
-    assert mannequin._in_head(open_ends[top] / head.axes / head.scale).all()
+    assert mannequin.in_head(open_ends[top] / head.axes / head.scale).all()
     assert np.allclose(open_ends[~top, 1], neck[:, 1].min())
 
 

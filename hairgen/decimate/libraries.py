@@ -6,7 +6,7 @@ keeps every boundary vertex where it is.
   around rather than papered over:
   * it checks no link condition and tests flips against the normals triangles had before any
     collapse, so it can fold two triangles onto each other or turn one over. Its collapse
-    record says which original vertices merged into each output vertex, so `_undo_folds` undoes
+    record says which original vertices merged into each output vertex, so `undo_folds` undoes
     the collapses that made them -- what the missing checks would have refused -- and places the
     split clusters at their quadric optimum.
   * its error thresholds are absolute, so the mesh is scaled to a unit target edge length first
@@ -34,7 +34,7 @@ def fast_simplification_pass(prep: Prepared, target: int) -> Decimated:
     cannot be mended."""
     import fast_simplification
 
-    scale = _edge_length_scale(prep.X, prep.faces, target)
+    scale = edge_length_scale(prep.X, prep.faces, target)
     try:
         points, faces, collapses = fast_simplification.simplify(
             np.ascontiguousarray(prep.X * scale), prep.faces.astype(np.int32),
@@ -59,7 +59,7 @@ def fast_simplification_pass(prep: Prepared, target: int) -> Decimated:
     dec = Decimated(points, faces, prep.keep[clusters.survivors], output_of[prep.to_prep])
     bad = _defects(points, faces, output_of, prep)
     if bad.size:
-        dec = _undo_folds(prep, clusters, dec, bad)
+        dec = undo_folds(prep, clusters, dec, bad)
     return dec
 
 
@@ -89,7 +89,7 @@ def _unexpected_version() -> str:
     return f" (fast-simplification {text} is not a version hairgen was tested with)"
 
 
-def _edge_length_scale(X: np.ndarray, F: np.ndarray, target: int) -> float:
+def edge_length_scale(X: np.ndarray, F: np.ndarray, target: int) -> float:
     """1 / (the edge length of `target` equilateral triangles covering the surface)."""
     area = 0.5 * sampled_area2(X, F)
     return 1.0 / np.sqrt(4.0 * area / (np.sqrt(3.0) * target))
@@ -155,7 +155,7 @@ class _Clusters:
         return np.unique(np.concatenate([old, c[chosen, 1]]))
 
 
-def _undo_folds(prep: Prepared, clusters: _Clusters, dec: Decimated, bad: np.ndarray,
+def undo_folds(prep: Prepared, clusters: _Clusters, dec: Decimated, bad: np.ndarray,
                 rounds: int = 64) -> Decimated:
     """Split the clusters around each fold or turned-over face until none is left (SPEC §3),
     the split clusters placed at the minimum of their summed face-plane quadrics -- where the

@@ -132,10 +132,10 @@ def _nose(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def inside(q: np.ndarray) -> np.ndarray:
     """(n,) bool: whether points q (n, 3), head units, are inside the head or the neck."""
-    return _in_head(q) | _in_neck(q)
+    return in_head(q) | _in_neck(q)
 
 
-def _in_head(q: np.ndarray) -> np.ndarray:
+def in_head(q: np.ndarray) -> np.ndarray:
     """(n,) bool: whether points q (n, 3), head units, are inside the head (the shaping of
     `_head` undone at each point's height, then the ellipsoid's test)."""
     yc, zc = HEAD_CENTRE
