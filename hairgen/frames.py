@@ -48,7 +48,7 @@ def split_vertices(mesh: Mesh):
 
 
 def tangent_frames(mesh: Mesh) -> dict[str, np.ndarray]:
-    """The tangent frames a glTF reader gets from the GLB of `mesh` (`exporters.gltf`) (which has UVs),
+    """The tangent frames a glTF reader gets from the GLB of `mesh` (which has UVs),
     as the float32 values written, in float64: {"corners" (F, 3) GLB vertex per face corner,
     "uv" (S, 2) (hairgen's convention, V up), "points", "normals" (S, 3), "tangents" (S, 4)}
     (S GLB vertices; tangents' w the handedness). What a baked tangent-space map is relative to.

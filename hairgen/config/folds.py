@@ -125,8 +125,8 @@ def first_fold(cfg: Config, shared: float = 0.0, sway_room: float = 1.0
         q = overtaking(4.0 / (math.pi * d.alpha))
         if cap.height / wide <= q:
             return ("shape", "cap", "height"), overtakes(
-                f"at least {rounded_limit(q * wide, up=True)}", "flow shifts points along a cap this "
-                "flat", cap.height)
+                f"at least {rounded_limit(q * wide, up=True)}",
+                "flow shifts points along a cap this flat", cap.height)
     sway = abs(d.alpha) * sum(abs(t.amp) for t in d.sway)
     if sway > 0.0:
         q = overtaking(sway_room / (math.pi * sway)) if sway_room > 0.0 else 1.0
