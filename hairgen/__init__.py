@@ -6,7 +6,8 @@ Public API: build, build_batch, load_config, Mesh. Heavy modules load on first u
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from hairgen.version import __version__
+
 __all__ = ["Mesh", "build", "build_batch", "load_config", "__version__"]
 
 

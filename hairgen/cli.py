@@ -11,7 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-from hairgen import __version__
+from hairgen.version import __version__
 
 
 class _Parser(argparse.ArgumentParser):
@@ -25,7 +25,8 @@ class _UsageError(Exception):
     pass
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of the `hairgen` command line: its commands and their options."""
     p = _Parser(prog="hairgen", description="Procedural wave-hair assets (OBJ, glTF, USD) "
                 "from a YAML config, after Kimoto's displaced hemisphere + half-cylinder.")
     p.add_argument("--version", action="version", version=f"hairgen {__version__}")
@@ -108,15 +109,12 @@ def run() -> None:
     sys.exit(code)
 
 
-def _first_preview_worker(args):
+def first_preview_worker(args):
     """For a build in a process of its own (unless --no-preview, or a served build has the
     server's worker lent): the preview worker, started as soon as the command line is parsed,
     before the config is read, and told its size once it is (`_build`). Its import of pyrender
-    (~0.6 s of CPU) then runs on the second core while this process reads the config and
-    imports numba on the first, the second core idle otherwise. Started with the build
-    instead, it is ready only after a cold build's exports (it yields to decimation's two
-    cores), and the preview renders after everything else, not beside the UV and export
-    stages: ~0.2 s longer."""
+    then runs on the second core while this process reads the config and imports numba on the
+    first, so that the preview renders beside the UV and export stages, not after them."""
     from hairgen import serve
 
     if args.command != "build" or args.no_preview or serve.preview_worker() is not None:
@@ -135,13 +133,13 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
     before its config is read."""
     argv = sys.argv[1:] if argv is None else argv
     try:
-        args = _parser().parse_args(argv)
+        args = parser().parse_args(argv)
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)
         return 2
     except SystemExit as exc:  # --help / --version
         return int(exc.code or 0)
-    worker = _first_preview_worker(args) if own_process else None
+    worker = first_preview_worker(args) if own_process else None
     try:
         return _command(args, worker)
     finally:
