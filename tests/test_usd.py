@@ -270,7 +270,7 @@ def test_usda_is_the_layer_pxr_writes(tmp_path, shell, mat):
 def float_text_round_trip(values: np.ndarray) -> tuple[list[str], np.ndarray]:
     """values (N,) float32 written by the usda text kernel into a float[] attribute, read with
     pxr: (the N tokens, the N float32 values pxr parsed)."""
-    text = usd._floats(values[:, None]).decode()
+    text = usd.arrays.floats(values[:, None]).decode()
     layer = Sdf.Layer.CreateAnonymous(".usda")
     assert layer.ImportFromString(f'#usda 1.0\ndef "p"\n{{\n    float[] f = [{text}]\n}}\n')
     parsed = np.asarray(layer.GetAttributeAtPath("/p.f").default, dtype=np.float32)
