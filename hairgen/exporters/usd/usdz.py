@@ -1,18 +1,22 @@
-"""USDZ (SPEC §6): the root layer and the files it references in one zip archive."""
+"""USDZ (SPEC §6): the root layer and the files it references in one zip archive.
+
+Every file stored (no compression), its data 64-byte aligned, the root layer first, as USD's
+package format requires. Not `UsdUtils.CreateNewUsdzPackage` nor `Sdf.ZipFileWriter`: both
+stamp the current time into each entry, so the same asset would not give the same bytes.
+"""
 
 from __future__ import annotations
 
+import io
 import struct
-import zlib
+import zipfile
 
 from hairgen.errors import ExportError
 
-# USDZ: a zip with every file stored (no compression) and its data 64-byte aligned, the root
-# layer first. UsdUtils.CreateNewUsdzPackage stamps the current time into each entry, which breaks
-# byte-identical output, so hairgen writes the zip itself with a fixed time (1980-01-01 00:00).
-_ALIGN = 64
-_PAD_ID = 0x1986  # the extra-field id USD's own zip writer uses for its alignment padding
-_DOS_TIME, _DOS_DATE = 0, (0 << 9) | (1 << 5) | 1
+ALIGN = 64
+PAD_ID = 0x1986  # the extra-field id USD's own zip writer uses for its alignment padding
+DATE_TIME = (1980, 1, 1, 0, 0, 0)  # the earliest a zip entry can say: no build's clock
+LIMIT = 2**32  # the classic zip's offsets and sizes (no zip64)
 
 
 def usdz_package(entries: list[tuple[str, bytes]]) -> bytes:
@@ -21,28 +25,27 @@ def usdz_package(entries: list[tuple[str, bytes]]) -> bytes:
     Stored entries, data offsets multiples of 64, fixed time stamps: the same entries always give
     the same bytes. Raises ExportError past the classic zip's 4 GiB limits (no zip64).
     """
-    out = bytearray()
-    central = bytearray()
-    for arcname, data in entries:
-        raw = arcname.encode("utf-8")
-        offset = len(out)
-        pad = -(offset + 30 + len(raw)) % _ALIGN
-        if 0 < pad < 4:  # an extra field needs 4 bytes of header
-            pad += _ALIGN
-        extra = struct.pack("<HH", _PAD_ID, pad - 4) + bytes(pad - 4) if pad else b""
-        crc = zlib.crc32(data)
-        if len(data) >= 2**32 or offset >= 2**32:
-            raise ExportError("USDZ export: the package exceeds the zip format's 4 GiB")
-        flags = 0x800 if not raw.isascii() else 0  # UTF-8 names
-        out += struct.pack("<IHHHHHIIIHH", 0x04034B50, 10, flags, 0, _DOS_TIME, _DOS_DATE, crc,
-                           len(data), len(data), len(raw), len(extra))
-        out += raw + extra
-        out += data
-        central += struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 10, 10, flags, 0, _DOS_TIME,
-                               _DOS_DATE, crc, len(data), len(data), len(raw), 0, 0, 0, 0, 0,
-                               offset)
-        central += raw
-    out += central
-    out += struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, len(entries), len(entries), len(central),
-                       len(out) - len(central), 0)
-    return bytes(out)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED, allowZip64=False) as archive:
+        for name, data in entries:
+            offset = buf.tell()
+            if len(data) >= LIMIT or offset >= LIMIT:
+                raise ExportError("USDZ export: the package exceeds the zip format's 4 GiB")
+            info = zipfile.ZipInfo(name, date_time=DATE_TIME)
+            info.create_system = 0  # MS-DOS: no Unix permissions in the entry
+            info.create_version = info.extract_version = 10  # stored files need no more
+            info.extra = _padding(offset + 30 + len(name.encode("utf-8")))
+            archive.writestr(info, data)
+        # The padding places the data, in the local headers; the central directory's records,
+        # written at the close, need none, nor the Unix permissions zipfile gives a new entry.
+        for info in archive.infolist():
+            info.extra, info.external_attr = b"", 0
+    return buf.getvalue()
+
+
+def _padding(data_at: int) -> bytes:
+    """The extra field that moves data starting at `data_at` to the next multiple of ALIGN."""
+    pad = -data_at % ALIGN
+    if 0 < pad < 4:  # an extra field needs 4 bytes of header
+        pad += ALIGN
+    return struct.pack("<HH", PAD_ID, pad - 4) + bytes(pad - 4) if pad else b""
