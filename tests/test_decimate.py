@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from hairgen import decimate as dec
 from hairgen import surfaces, uv
 from hairgen.config import Decimate, load_config
-from hairgen.decimate import crown, libraries, transfer, two_cores
+from hairgen.decimate import crown, libraries, passes, transfer, two_cores
 from hairgen.decimate.boundary import require_boundary_kept
 from hairgen.decimate.crown import thin_crown
 from hairgen.decimate.meshes import Decimated, Full, boundary_loop, prepare
@@ -432,7 +432,7 @@ def test_where_fast_simplification_cannot_keep_the_disk_pymeshlab_takes_over(mon
     same budget, and the report says which did and why the first could not."""
     def folds(prep, target):
         raise BuildError("decimate: fast-simplification folded the hair's surface (forced)")
-    monkeypatch.setattr(dec, "fast_simplification_pass", folds)
+    monkeypatch.setattr(passes, "fast_simplification_pass", folds)
     out, report = dec.decimate(full_mesh("wavy"), Decimate(target_faces=1000), SHAPE,
                                np.random.default_rng(0))
     assert is_disk(topology(out))
@@ -449,21 +449,21 @@ def test_where_no_library_keeps_the_disk_the_stage_takes_smaller_steps(monkeypat
     nothing smaller keeps the disk."""
     full = full_mesh("wavy")
     for name in ("fast_simplification_pass", "pymeshlab_pass"):
-        real = getattr(dec, name)
+        real = getattr(passes, name)
 
         def failing(prep, target, real=real):
             if target < 800:
                 raise BuildError("decimate: forced to fail")
             return real(prep, target)
-        monkeypatch.setattr(dec, name, failing)
+        monkeypatch.setattr(passes, name, failing)
     out, report = dec.decimate(full, Decimate(target_faces=300), SHAPE, np.random.default_rng(0))
     assert report["fallback"] == {"method": "fast-simplification", "target_faces": 1200,
                                   "reason": "decimate: forced to fail"}
     assert is_disk(topology(out)) and len(out.faces) <= 1.01 * 1200
     # and where every step fails, the full-resolution mesh, as welded
-    monkeypatch.setattr(dec, "fast_simplification_pass", lambda prep, target: (_ for _ in ()).throw(
+    monkeypatch.setattr(passes, "fast_simplification_pass", lambda prep, target: (_ for _ in ()).throw(
         BuildError("decimate: forced to fail")))
-    monkeypatch.setattr(dec, "pymeshlab_pass", dec.fast_simplification_pass)
+    monkeypatch.setattr(passes, "pymeshlab_pass", passes.fast_simplification_pass)
     out, report = dec.decimate(full, Decimate(target_faces=300), SHAPE, np.random.default_rng(0))
     assert report["fallback"]["method"] == "none"
     assert report["fallback"]["target_faces"] == len(full.faces)
