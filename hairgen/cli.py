@@ -271,7 +271,7 @@ def _build(cfg, args, own_process: bool = False, first_worker=None) -> int:
 def _warm() -> int:
     import time
 
-    from hairgen.pipeline import warm
+    from hairgen.warm import warm
 
     start = time.perf_counter()
     folders = warm()

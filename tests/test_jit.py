@@ -175,7 +175,7 @@ def test_importing_kernel_modules_does_not_import_numba():
 _WARM_PROBE = """
 import json
 from hairgen import jit
-from hairgen.pipeline import warm
+from hairgen.warm import warm
 folders = warm()
 stats = [k._compiled.stats for k in jit._kernels if k._compiled is not None]
 compiled = [k._fn.__qualname__ for k in jit._kernels if k._compiled is not None]

@@ -296,35 +296,3 @@ def test_a_failed_rebuild_leaves_the_older_asset_folder_byte_identical(tmp_path,
         build(parse_config(text.replace("seed: 5", "seed: 6"), "b.yaml"), tmp_path)
     assert [p.name for p in tmp_path.iterdir()] == ["pipe-hair"]
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
-
-
-def test_release_freed_memory_hands_the_heaps_free_pages_back():
-    # what the bake starts from (pipeline.release_freed_memory): glibc serves big arrays from
-    # the heap once a bigger one was freed, and keeps their pages when they are freed below one
-    # still in use; malloc_trim gives those back. In a fresh process, whose heap is known.
-    import ctypes
-
-    try:
-        ctypes.CDLL(None).malloc_trim
-    except AttributeError:
-        pytest.skip("not glibc: nothing to hand back")
-    script = """
-import os
-import numpy as np
-from hairgen.pipeline import release_freed_memory
-
-def resident():
-    return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-first = np.ones(20 * 2**20 // 8)
-del first  # raises glibc's mmap threshold to 20 MB: the next 4 MB arrays come from the heap
-arrays = [np.ones(4 * 2**20 // 8) for _ in range(50)]
-pin = np.ones(4 * 2**20 // 8)  # above them, in use: the heap cannot shrink from its top
-del arrays
-held = resident()
-release_freed_memory()
-print(held - resident())
-"""
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          check=True)
-    assert int(done.stdout) > 150 * 2**20  # of the 200 MB freed

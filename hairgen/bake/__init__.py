@@ -11,6 +11,7 @@ computed from the exact displaced surface on the flow chart, not by ray casting.
     displacement.py  the displacement map's texels: the surface's point minus the level's flat
                      one
     images.py        16-bit PNG and OpenEXR
+    levels.py        a build's levels baked, two at once, into files and materials
 
 At each texel of the level's chart:
 
@@ -68,7 +69,7 @@ class Texels:
     def __init__(self, surface: Surface, layout, shape, resolution: int, points: bool = True):
         self.resolution = n = int(resolution)
         self._surface, self._shape, self._layout = surface, shape, layout
-        self._lock = threading.Lock()  # levels may be baked at once (`pipeline._bake`)
+        self._lock = threading.Lock()  # levels may be baked at once (`levels.bake_levels`)
         self._done = np.zeros(n * n, bool)
         self._points = np.empty((n * n, 3)) if points else None
         self._normals = np.empty((n * n, 3))
@@ -122,7 +123,7 @@ class Raster:
 def rasterised(level: Mesh, resolution: int) -> Raster:
     """`Raster` of `level` (export frame, flow uv and tangents) at n = resolution: the part of a
     level's bake that needs neither the surface nor another level (a LOD chain's are made
-    while the first level's texels are computed, `pipeline._bake`)."""
+    while the first level's texels are computed, `levels.bake_levels`)."""
     from hairgen.exporters.gltf import tangent_frames
 
     if level.uv is None or level.tangents is None:

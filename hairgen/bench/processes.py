@@ -43,7 +43,7 @@ def build_cpu_seconds(worker=None) -> float:
 
 def machine() -> dict:
     """CPU count and model, memory, load average, Python and library versions."""
-    from hairgen.pipeline import library_versions
+    from hairgen.exporters.manifest import library_versions
 
     model = None
     try:

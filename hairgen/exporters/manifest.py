@@ -5,6 +5,7 @@ Written last, after every other file, so its presence means the asset is complet
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 
@@ -33,3 +34,77 @@ def file_entries(files: dict[str, bytes]) -> dict[str, dict]:
 def encode(manifest: dict) -> bytes:
     """Stable JSON: sorted keys, two-space indent, a final newline."""
     return (json.dumps(manifest, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
+
+
+# distributions whose versions the manifest records, by stage that uses them
+LIBRARIES = ("numpy", "numba", "scipy", "pydantic", "PyYAML", "fast-simplification",
+             "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL", "OpenEXR")
+
+
+def document(cfg, version: str, stages: dict, reports: dict, preview: dict,
+             full_resolution: dict, files: dict[str, bytes], seconds: float,
+             levels: list | None = None) -> dict:
+    """The manifest's content (SPEC §6) of a build of `cfg` (`config.Config`) by hairgen
+    `version`: its config resolved and hashed, the libraries' versions, each stage's seconds
+    and mesh statistics (`stages`), the stages' reports ({"weld": ..., "decimate": ..., "uv":
+    ..., and "bake" where it baked}), the preview's entry, the welded mesh's size, every file's
+    size and hash, the seconds so far; and `lods` where `levels` (a LOD chain's meshes, LOD0
+    first) are given."""
+    from hairgen.config import config_sha256, resolved_dict
+
+    doc = {
+        "hairgen": version,
+        "name": cfg.name,
+        "seed": cfg.seed,
+        "config": resolved_dict(cfg),
+        "config_sha256": config_sha256(cfg),
+        "libraries": library_versions(),
+        "stages": stages,
+        **reports,
+        "preview": preview,
+        "full_resolution": full_resolution,
+        "files": file_entries(files),
+        "seconds": seconds,
+    }
+    if levels is not None:
+        doc["lods"] = lods_summary(cfg.name, levels, reports["decimate"], reports["uv"], files)
+    return doc
+
+
+def lods_summary(name: str, levels: list, decimate_report: dict, uv_report: dict,
+                 files: dict[str, bytes]) -> list[dict]:
+    """The manifest's `lods`: per level (a `Mesh`) its name, faces, vertices, budget, deviation
+    from the full-resolution surface, UV use and texel density, and the files that hold it (the
+    USD file holds every level, in its variantSet LOD)."""
+    out = []
+    uv_levels = uv_report.get("levels") or [{} for _ in levels]
+    for k, (level, dec, uv) in enumerate(zip(levels, decimate_report["levels"], uv_levels)):
+        stem = f"{name}_LOD{k}"
+        out.append({
+            "level": k, "name": stem, "faces": len(level.faces), "vertices": len(level.vertices),
+            "target_faces": dec["target_faces"],
+            **{key: dec[key] for key in ("deviation_max_m", "deviation_rms_m",
+                                          "deviation_max_fraction", "deviation_rms_fraction")},
+            **{key: uv[key] for key in ("uv_utilization", "texel_density") if key in uv},
+            "files": sorted(f for f in files
+                            if f.startswith((stem + ".", stem + "_"))
+                            or f in (f"{name}.usda", f"{name}.usdc", f"{name}.usdz")),
+        })
+    return out
+
+
+def library_versions(dists=LIBRARIES) -> dict[str, str]:
+    """{distribution: version} of the installed ones among `dists` (the manifest's list by
+    default), looked up once per process."""
+    return {dist: v for dist in dists if (v := installed_version(dist)) is not None}
+
+
+@functools.cache
+def installed_version(dist: str) -> str | None:
+    """The installed version of distribution `dist`, or None."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return None

@@ -1,0 +1,124 @@
+"""What `pipeline.build` keeps track of while the stages run: each stage's seconds and mesh
+statistics, a stage that breaks the disk failing the build (`Timer`), and the preview render
+that runs beside the stages, in its worker (`PreviewJob`, SPEC §7).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from hairgen.errors import BuildError, HairgenError
+from hairgen.mesh import Mesh, disk_words, is_disk, to_export_frame, topology
+
+# The config keys most likely behind a stage that breaks the disk (`Timer.check`).
+CHECK_HINTS = {
+    "weld": "the displacement folds it where the config check could not see: lower "
+            "displacement.alpha, or widen seam.blend",
+    "decimate": "decimate.target_faces (or ratio) asks for fewer faces than keep it whole",
+    "uv": "try the other uv.method",
+}
+
+
+class Timer:
+    """Times stages, records mesh statistics after each and tells the progress callback."""
+
+    def __init__(self, progress):
+        self.stages: dict[str, dict] = {}
+        self.progress = progress
+        self.order: list[str] = []  # the stages in the order they started
+        self.running: str | None = None
+
+    def run(self, name: str, fn, *args, seconds: Callable[[], float] | None = None):
+        """fn(*args) as stage `name`, timed; seconds(), if given, says afterwards what the stage
+        took where that is not the time spent here (the preview, rendered in its worker)."""
+        start = time.perf_counter()
+        self.order.append(name)
+        self.running = name
+        if self.progress:
+            self.progress(name, None)
+        try:
+            out = fn(*args)
+        except HairgenError:
+            raise
+        except Exception as exc:  # a dependency failed: say which stage, keep the cause
+            raise BuildError(f"{name} failed: {type(exc).__name__}: {exc}") from exc
+        finally:
+            self.running = None
+        here = time.perf_counter() - start
+        self.stages[name] = {"seconds": round(here, 4)}
+        if seconds is not None:
+            self.stages[name] = {"seconds": round(seconds(), 4), "waited": round(here, 4)}
+        if self.progress:
+            self.progress(name, self.stages[name]["seconds"])
+        return out
+
+    def mark(self) -> int:
+        """Where in `order` the stage running now stands, else the next one to start: the
+        stages from there on run beside whatever was started now."""
+        return len(self.order) - (self.running is not None)
+
+    def check_levels(self, name: str, levels: list[Mesh]) -> None:
+        """`check` for a LOD chain: LOD0's statistics as the stage's mesh, every level's under
+        `levels`; a level that breaks the disk fails the build."""
+        stats = []
+        for level in levels:
+            self.check(name, level)
+            stats.append(self.stages[name]["mesh"])
+        self.stages[name]["mesh"] = stats[0]
+        self.stages[name].setdefault("levels", [{} for _ in levels])
+        for entry, st in zip(self.stages[name]["levels"], stats):
+            entry["mesh"] = st
+
+    def check(self, name: str, mesh: Mesh) -> None:
+        """Record the mesh statistics after a stage; a stage that breaks the disk fails the build."""
+        stats = topology(mesh)
+        self.stages[name]["mesh"] = stats
+        if not is_disk(stats):
+            hint = f"; {CHECK_HINTS[name]}" if name in CHECK_HINTS else ""
+            raise BuildError(f"{name}: the hair's surface is no longer one sheet (SPEC §3): "
+                             f"{disk_words(stats)}{hint}")
+
+
+class PreviewJob:
+    """The preview job of one build (SPEC §7): submitted to the worker once, as soon as the final
+    geometry exists, collected after the exports. Its manifest entry says whether preview.png was
+    written or skipped (and why); its stage's seconds are the render's own, in the worker, with
+    `waited` the time the build then still had to wait for it and `overlapped` the stages that
+    ran beside it."""
+
+    def __init__(self, worker, plastic, preview_cfg, timer: Timer):
+        self.worker, self.plastic, self.cfg, self.timer = worker, plastic, preview_cfg, timer
+        self.report = {"status": "disabled"}
+        self.submitted: int | None = None  # the timer's mark when the render was started
+
+    def submit(self, mesh: Mesh) -> None:
+        """Start the render of `mesh` (design frame) unless it was started already."""
+        if self.worker is None or self.submitted is not None:
+            return
+        from hairgen.preview import PreviewUnavailable
+
+        self.submitted = self.timer.mark()
+        try:
+            self.worker.submit(to_export_frame(mesh), self.plastic, self.cfg)
+        except PreviewUnavailable as exc:
+            self.report = {"status": "skipped", "reason": str(exc)}
+            self.worker = None
+
+    def collect(self) -> bytes | None:
+        """The PNG, or None where the preview is disabled or was skipped."""
+        if self.worker is None:
+            return None
+        from hairgen.preview import PreviewUnavailable
+
+        overlapped = self.timer.order[self.submitted:]
+        try:
+            png = self.timer.run("preview", self.worker.result,
+                                 seconds=lambda: self.worker.render_seconds)
+        except PreviewUnavailable as exc:
+            self.report = {"status": "skipped", "reason": str(exc)}
+            return None
+        self.timer.stages["preview"]["overlapped"] = overlapped
+        self.report = {"status": "written", "file": "preview.png",
+                       "platform": self.worker.info.get("platform", "in-process")}
+        return png
