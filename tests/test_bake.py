@@ -649,7 +649,7 @@ def test_maps_are_byte_identical_on_rebuild(baked, tmp_path):
 
 def test_a_chain_baked_two_levels_at_once_writes_the_bytes_of_one_at_a_time(tmp_path,
                                                                            monkeypatch):
-    """A LOD chain's levels are baked on two threads (`pipeline._bake`), sharing the surface's
+    """A LOD chain's levels are baked on two threads (`bake.levels.bake_levels`), sharing the surface's
     texels and taking turns at the parallel kernels: every file (maps and what references
     them) is the same as a rebuild's and as a bake of one level after the other."""
     import concurrent.futures

@@ -1,4 +1,4 @@
-"""hairgen/exporters/usd.py against SPEC §6, read back with pxr and checked with every registered
+"""hairgen/exporters/usd/ against SPEC §6, read back with pxr and checked with every registered
 USD validator.
 
 The test mesh is built here (no pipeline stages needed): the SPEC §1 cap (a pole, rings around a

@@ -1,4 +1,4 @@
-"""Number-to-text writers shared by the compiled text kernels of the exporters (obj.py, usd.py).
+"""Number-to-text writers shared by the compiled text kernels of the exporters (obj.py, usd/).
 
 Plain functions, compiled as `hairgen.jit.Kernel` helpers: a kernel lists every one it calls,
 directly or through another (put_float32 calls float32_digits and put_signed, which calls
