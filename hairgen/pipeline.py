@@ -101,8 +101,8 @@ def make(cfg, *, preview: bool = True,
     elif worker is None:
         from hairgen.preview import PreviewWorker
 
-        # pyrender's import (~0.5 s) and its GL context happen in this worker, on the second
-        # core, while the geometry is built here.
+        # pyrender's import and its GL context happen in this worker, on another core, while
+        # the geometry is built here.
         worker = own = PreviewWorker(cfg.preview).start()
     try:
         return _make(cfg, timer, worker, started, parallel=cores is None or cores > 1)

@@ -15,8 +15,8 @@ def file_entry(data: bytes) -> dict:
     return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
 
 
-# From this many bytes in all, the files are hashed on two threads (hashlib lets go of the GIL):
-# a LOD chain with its maps is ~100 MB, 0.08 s of SHA-256 on one core
+# From this many bytes in all (a LOD chain with its maps), the files are hashed on two threads,
+# since hashlib lets go of the GIL.
 THREADED_FROM = 16 * 2**20
 
 

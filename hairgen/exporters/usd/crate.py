@@ -10,7 +10,7 @@ from hairgen.errors import ExportError
 
 def usdc_bytes(layout: list, name: str) -> bytes:
     """A `layout` in USD's binary crate format. Sdf reads the text with its arrays left empty
-    (parsing 5 MB of numbers would cost ~70 ms, 8x the rest), then takes the arrays from numpy
+    (parsing the numbers would cost several times the rest), then takes the arrays from numpy
     as the Vt type each attribute's declared type holds; the values are the very float32 and
     int32 the usda text writes exactly. Sdf writes crate files only to a path, so through a
     temporary directory that is removed again; the crate stores no path of its own."""
