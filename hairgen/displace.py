@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hairgen import noise
-from hairgen.surfaces import TAU, Frame, Grid
+from hairgen import noise, shell
+from hairgen.surfaces import Frame, Grid
 
 
 @dataclass(frozen=True)
@@ -27,16 +27,8 @@ class Field:
     crown: np.ndarray
 
 
-def _sine_sum(terms, t) -> np.ndarray | float:
-    """Σ sin(2π·t·freq)·amp over config terms; t broadcastable."""
-    total = 0.0
-    for term in terms:
-        total = total + np.sin(TAU * term.freq * t) * term.amp
-    return total
-
-
 def displacement(frame: Frame, u, v, cfg, radius: float, offsets: np.ndarray) -> np.ndarray:
-    """D = α·(dPdv [if cfg.flow] + V_w + N·noise_1/f(P)), shape of frame.P.
+    """D = α·(dPdv [if cfg.flow] + V_w + N·noise_1/f(P)), shape of frame.P (`shell.displaced`).
 
     u, v broadcast against frame.P[..., 0]; cfg is `config.Displacement`; offsets (octaves, 3)
     are the noise's per-octave lattice offsets. The noise is evaluated on the undisplaced point
@@ -46,15 +38,17 @@ def displacement(frame: Frame, u, v, cfg, radius: float, offsets: np.ndarray) ->
     # them on u and v as given and let broadcasting spread them over the grid.
     u, v = np.asarray(u, float), np.asarray(v, float)
     shape = frame.P.shape[:-1]
-    along_n = np.broadcast_to(_sine_sum(cfg.waves, v) + _sine_sum(cfg.locks, u), shape)
-    along_n = along_n + _noise_term(frame.P, cfg.noise, radius, offsets)
-    d = (cfg.alpha * along_n)[..., None] * frame.N
-    if cfg.sway:
-        along_du = np.broadcast_to(cfg.alpha * _sine_sum(cfg.sway, v), shape)
-        d += along_du[..., None] * frame.dPdu
-    if cfg.flow:
-        d += cfg.alpha * frame.dPdv
-    return d
+    along = np.broadcast_to(shell.sines(shell.terms(cfg.waves), v)
+                            + shell.sines(shell.terms(cfg.locks), u), shape)
+    sway = shell.sines(shell.terms(cfg.sway), v)
+    f = tuple(frame.P[..., k] for k in range(3)) + tuple(frame.dPdu[..., k] for k in range(3)) \
+        + tuple(frame.dPdv[..., k] for k in range(3)) + tuple(frame.N[..., k] for k in range(3))
+    d = shell.displaced(f, along, sway, _noise_term(frame.P, cfg.noise, radius, offsets),
+                        cfg.alpha, cfg.flow, bool(cfg.sway))
+    out = np.empty(shape + (3,))
+    for k in range(3):
+        out[..., k] = d[k]
+    return out
 
 
 def _noise_term(points: np.ndarray, cfg, radius: float, offsets: np.ndarray):

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-TAU = 2.0 * np.pi
+from hairgen import shell
+from hairgen.shell import TAU
 
 # Gauss-Legendre nodes per panel of the back's arc length, and the most panels it is split into
 GAUSS_NODES = 16
@@ -58,75 +59,39 @@ def _vectors(shape, *components) -> np.ndarray:
     return out
 
 
-def _unit(a: np.ndarray) -> np.ndarray:
-    return a / np.sqrt(np.einsum("...k,...k->...", a, a))[..., None]
+def _frame(shape, f) -> Frame:
+    """The Frame of a `shell` frame tuple f, broadcast to shape."""
+    return Frame(*(_vectors(shape, *f[i:i + 3]) for i in (0, 3, 6, 9)))
 
 
 def cap(u, v, radius: float, *, width: float = 1.0, depth: float = 1.0,
         height: float = 1.0) -> Frame:
     """Half-ellipsoid (A·sin(πv/2)cos(2πu), B·sin(πv/2)sin(2πu), C·cos(πv/2)), (A, B, C) =
-    (width, depth, height)·R; u, v broadcastable.
+    (width, depth, height)·R; u, v broadcastable (`shell.cap_frame`).
 
-    N is dPdv × dPdu normalized: that cross product is (π²/2)·ABC·sin(πv/2) times
-    (sin(πv/2)cos(2πu)/A, sin(πv/2)sin(2πu)/B, cos(πv/2)/C), the ellipsoid's gradient, whose
-    direction stays defined at the pole. On a sphere (equal factors) it is the unit point itself.
     The trigonometry is evaluated on u and v as given and broadcast only in the products, so
     a grid passed as u (1, S), v (C, 1) costs S + C sines, not S·C.
     """
     u, v = np.asarray(u, float), np.asarray(v, float)
-    shape = np.broadcast_shapes(u.shape, v.shape)
-    a, b, c = width * radius, depth * radius, height * radius
-    su, cu = np.sin(TAU * u), np.cos(TAU * u)
-    sv, cv = np.sin(0.5 * np.pi * v), np.cos(0.5 * np.pi * v)
-    n = _vectors(shape, sv * cu, sv * su, cv)
-    if width == depth == height:
-        normal = n
-    else:
-        normal = _unit(_vectors(shape, sv * cu / width, sv * su / depth, cv / height))
-    return Frame(
-        P=n * np.array([a, b, c]),
-        dPdu=_vectors(shape, (-TAU * a) * sv * su, (TAU * b) * sv * cu, 0.0),
-        dPdv=_vectors(shape, (0.5 * np.pi * a) * cv * cu, (0.5 * np.pi * b) * cv * su,
-                      (-0.5 * np.pi * c) * sv),
-        N=normal,
-    )
+    k = shell.constants(radius, width=width, depth=depth, cap_height=height)
+    f = shell.cap_frame(*shell.turn(u), *shell.cap_factors(v), k)
+    return _frame(np.broadcast_shapes(u.shape, v.shape), f)
 
 
 def back_scale(v, tip_scale: float):
-    """r(v) = 1 + (tip_scale − 1)·(3v² − 2v³) and r′(v) = 6·(tip_scale − 1)·v(1 − v): the back's
-    width relative to the rim, 1 at the joint (with r′(0) = 0: no crease) and tip_scale at the
-    tips. Between 1 and tip_scale, so positive for tip_scale > 0."""
-    v = np.asarray(v, float)
-    k = tip_scale - 1.0
-    return 1.0 + k * (v * v * (3.0 - 2.0 * v)), (6.0 * k) * v * (1.0 - v)
+    """`shell.back_scale` of v, array-like."""
+    return shell.back_scale(np.asarray(v, float), tip_scale)
 
 
 def back(u, v, radius: float, height: float, *, width: float = 1.0, depth: float = 1.0,
          tip_scale: float = 1.0) -> Frame:
-    """(A·r(v)·cos(2πu), B·r(v)·sin(2πu), −H·v), u in [0, ½], v = 0 at the joint (`back_scale`).
-
-    N is dPdv × dPdu normalized: 2π·r·ABH times (cos(2πu)/A, sin(2πu)/B, r′(v)/H), away from
-    the axis; on a circular cylinder (width = depth, tip_scale 1) the unit (cos 2πu, sin 2πu, 0).
-    """
+    """(A·r(v)·cos(2πu), B·r(v)·sin(2πu), −H·v), u in [0, ½], v = 0 at the joint
+    (`shell.back_frame`)."""
     u, v = np.asarray(u, float), np.asarray(v, float)
-    shape = np.broadcast_shapes(u.shape, v.shape)
-    a, b = width * radius, depth * radius
-    su, cu = np.sin(TAU * u), np.cos(TAU * u)
-    if tip_scale == 1.0:  # the paper's cylinder, elliptic or not: r ≡ 1, r′ ≡ 0
-        return Frame(
-            P=_vectors(shape, a * cu, b * su, -height * v),
-            dPdu=_vectors(shape, (-TAU * a) * su, (TAU * b) * cu, 0.0),
-            dPdv=_vectors(shape, 0.0, 0.0, -height),
-            N=(_vectors(shape, cu, su, 0.0) if width == depth
-               else _unit(_vectors(shape, cu / width, su / depth, 0.0))),
-        )
-    r, dr = back_scale(v, tip_scale)
-    return Frame(
-        P=_vectors(shape, a * r * cu, b * r * su, -height * v),
-        dPdu=_vectors(shape, (-TAU * a) * r * su, (TAU * b) * r * cu, 0.0),
-        dPdv=_vectors(shape, a * dr * cu, b * dr * su, -height),
-        N=_unit(_vectors(shape, cu / width, su / depth, radius * dr / height)),
-    )
+    k = shell.constants(radius, height, width, depth, tip_scale=tip_scale)
+    r, dr = (1.0, 0.0) if tip_scale == 1.0 else shell.back_scale(v, tip_scale)
+    f = shell.back_frame(*shell.turn(u), r, dr, v, k)
+    return _frame(np.broadcast_shapes(u.shape, v.shape), f)
 
 
 def cap_of(shape, u, v) -> Frame:

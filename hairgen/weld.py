@@ -18,19 +18,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgen import shell
 from hairgen.displace import Field
 from hairgen.mesh import BACK, CAP, Mesh, vertex_normals
 from hairgen.surfaces import Grid
 
 
 def ease(distance: np.ndarray, blend: float) -> np.ndarray:
-    """C¹ blend weight: 1 at distance 0, 0 from distance `blend` on; 1 only at 0 when blend = 0."""
-    distance = np.asarray(distance, float)
-    if blend <= 0:
-        return (distance <= 0).astype(float)
+    """C¹ blend weight (`shell.ease`): 1 at distance 0, 0 from distance `blend` on; 1 only at 0
+    when blend = 0."""
     with np.errstate(over="ignore"):  # a blend of 1e-320 overflows the quotient: t = 1
-        t = np.clip(distance / blend, 0.0, 1.0)
-    return 1.0 - t * t * (3.0 - 2.0 * t)
+        return np.asarray(shell.ease(np.asarray(distance, float), blend), float)
 
 
 def weld(grid: Grid, field: Field, seam) -> tuple[Mesh, dict]:
@@ -49,36 +47,31 @@ def weld(grid: Grid, field: Field, seam) -> tuple[Mesh, dict]:
     gap = float(np.max(np.linalg.norm(rim - top, axis=-1)))
     joint = 0.5 * (rim + top)
 
-    # The cap's target along its whole rim: the shared value on the joint; on the open front,
-    # the rim's own displacement plus the two end corrections fading out over the same arc
-    # length as the v-band (a quarter of the fraction, the rim being 4x longer than a meridian).
+    # The cap's target along its whole rim: the shared value on the joint, on the open front
+    # the rim's own displacement with the two end corrections (`shell.rim_target`).
     target = d_cap[-1].copy()
     target[: h + 1] = joint
     reach = np.ones(s)
-    u_front = grid.cap_u[h + 1:]
-    fade_a = ease(u_front - 0.5, blend / 4)
-    fade_b = ease(1.0 - u_front, blend / 4)
-    target[h + 1:] += fade_a[:, None] * (joint[h] - d_cap[-1, h]) \
-        + fade_b[:, None] * (joint[0] - d_cap[-1, 0])
-    reach[h + 1:] = fade_a + fade_b
+    u_front = grid.cap_u[h + 1:, None]
+    with np.errstate(over="ignore"):
+        target[h + 1:], front = shell.rim_target(d_cap[-1, h + 1:], joint[h] - d_cap[-1, h],
+                                                 joint[0] - d_cap[-1, 0], u_front, blend)
+    reach[h + 1:] = front[:, 0]
 
-    # Points are P + D everywhere; the blends then touch only the rings inside their bands
-    # (the pole's band v < blend and the joint's v > 1 − blend do not overlap for blend <= ½).
-    cap_points = grid.cap.P + d_cap
-    w_cap = ease(1.0 - grid.cap_v, blend)[:, None] * reach[None, :]
-    for i in np.flatnonzero(w_cap.max(axis=1) > 0):
-        cap_points[i] += w_cap[i, :, None] * (target - d_cap[i])
-    cap_points[-1, : h + 1] = grid.cap.P[-1, : h + 1] + joint  # exactly shared, not merely close
-
+    w_cap = ease(1.0 - grid.cap_v, blend)[:, None, None] * reach[None, :, None]
+    w_pole = ease(grid.cap_v, blend)[:, None, None]
     pole = field.crown.mean(axis=0)
-    w_pole = ease(grid.cap_v, blend)
-    for i in np.flatnonzero(w_pole > 0):
-        cap_points[i] += w_pole[i] * (pole - d_cap[i])
-
+    # P + D is the welded point where both weights are 0: only the rings in a band are eased
+    cap_points = grid.cap.P + d_cap
+    for i in np.flatnonzero((w_cap.max(axis=(1, 2)) > 0) | (w_pole[:, 0, 0] > 0)):
+        cap_points[i] = shell.welded(grid.cap.P[i], d_cap[i], w_cap[i], target, w_pole[i], pole)
+    # the joint's vertices are one shared value each, exactly (and the pole, below)
+    cap_points[-1, : h + 1] = grid.cap.P[-1, : h + 1] + joint
     back_points = grid.back.P[1:] + d_back[1:]
     w_back = ease(grid.back_v[1:], blend)
     for k in np.flatnonzero(w_back > 0):
-        back_points[k] += w_back[k] * (joint - d_back[k + 1])
+        back_points[k] = shell.welded(grid.back.P[k + 1], d_back[k + 1], w_back[k], joint, 0.0,
+                                      0.0)
 
     vertices = np.concatenate([
         (grid.crown.P[0] + pole)[None],  # the crown (0, 0, C) of SPEC §1
