@@ -52,8 +52,8 @@ PERMUTATION.flags.writeable = False
 
 # Doubled so that P[P[P[i] + j] + k] needs no wrap for i, j, k in 0..256 (Perlin's trick);
 # uint8 keeps the kernel's table in 8 cache lines.
-_P = np.concatenate([PERMUTATION, PERMUTATION]).astype(np.uint8)
-_P.flags.writeable = False
+TABLE = np.concatenate([PERMUTATION, PERMUTATION]).astype(np.uint8)
+TABLE.flags.writeable = False
 
 # Perlin's 16 gradients: the 12 cube edges (±1, ±1, 0), (±1, 0, ±1), (0, ±1, ±1) in the order
 # his grad(hash & 15) uses, then four repeated to fill 16 slots. The four extras sum to zero, so
@@ -65,7 +65,7 @@ GRADIENTS = np.array([
     [1, 1, 0], [0, -1, 1], [-1, 1, 0], [0, -1, -1],
 ], dtype=np.float64)
 GRADIENTS.flags.writeable = False
-_GX, _GY, _GZ = (np.ascontiguousarray(GRADIENTS[:, k]) for k in range(3))
+GX, GY, GZ = (np.ascontiguousarray(GRADIENTS[:, k]) for k in range(3))
 
 # The range bound. Raw noise is n(p) = Σ_c w_c(p)·(g_c·(p − c)) over the cell's 8 corners c, with
 # fade-weighted trilinear weights w_c ≥ 0, Σ w_c = 1. Whatever gradient the permutation gives a
@@ -80,9 +80,9 @@ _GX, _GY, _GZ = (np.ascontiguousarray(GRADIENTS[:, k]) for k in range(3))
 # ⊂ [0, 1] with no clipping. The bound is tight for this table: a scan of all 256³ cells finds
 # n = −1.0363538 at (133.6447, 50.5, 204.5185), noise 2.23e-5 (the largest is 0.99971).
 NOISE_BOUND = 1.0364
-_HALF_OVER_BOUND = 0.5 / NOISE_BOUND
+HALF_OVER_BOUND = 0.5 / NOISE_BOUND
 
-_MODE_PLAIN, _MODE_SIGNED, _MODE_TURBULENCE = 0, 1, 2
+MODE_PLAIN, MODE_SIGNED, MODE_TURBULENCE = 0, 1, 2
 
 
 def fade(t: np.ndarray) -> np.ndarray:
@@ -115,7 +115,7 @@ def noise_reference(p) -> np.ndarray:
     f = fade(t)
 
     def corner(cx, cy, cz):
-        h = _P[_P[_P[i[:, 0] + cx] + i[:, 1] + cy] + i[:, 2] + cz] & 15
+        h = TABLE[TABLE[TABLE[i[:, 0] + cx] + i[:, 1] + cy] + i[:, 2] + cz] & 15
         g = GRADIENTS[h]
         d = t - np.array([cx, cy, cz], dtype=np.float64)
         return g[:, 0] * d[:, 0] + g[:, 1] * d[:, 1] + g[:, 2] * d[:, 2]
@@ -129,15 +129,15 @@ def noise_reference(p) -> np.ndarray:
     x01 = lerp(fx, corner(0, 0, 1), corner(1, 0, 1))
     x11 = lerp(fx, corner(0, 1, 1), corner(1, 1, 1))
     n = lerp(fz, lerp(fy, x00, x10), lerp(fy, x01, x11))
-    out = 0.5 + n * _HALF_OVER_BOUND
+    out = 0.5 + n * HALF_OVER_BOUND
     out[~finite] = np.nan
     return out
 
 
-def _noise_at(x, y, z, perm, gx, gy, gz, half_over_bound):
+def noise_at(x, y, z, perm, gx, gy, gz, half_over_bound):
     """noise() at one finite lattice point (x, y, z): the body of noise_reference for one point,
     in the same operation order. A helper of the compiled kernels (`_fractal_kernel`, and the
-    bake's surface, which evaluates the noise at points of its own).
+    bake's surface through `fractal_at`, which evaluates the noise at points of its own).
 
     Indices are uint64 so that numba emits no negative-index wraparound tests (a hot loop); the
     constants `one` and `m` are uint64 because numba, like numpy, turns uint64 + int64 into
@@ -192,7 +192,7 @@ def _noise_at(x, y, z, perm, gx, gy, gz, half_over_bound):
     return 0.5 + (y0 + fz * (y1 - y0)) * half_over_bound
 
 
-def _fractal_at(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, gz,
+def fractal_at(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, gz,
                 half_over_bound):
     """amp · Σ_o weights[o]·g(noise(scales[o]·p + offsets[o])) at one point p; NaN where a
     coordinate (or its scaling) is not finite. See fractal()."""
@@ -204,10 +204,10 @@ def _fractal_at(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, g
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
             total = math.nan                       # non-finite point (or overflow)
             break
-        v = _noise_at(x, y, z, perm, gx, gy, gz, half_over_bound)
-        if mode == _MODE_TURBULENCE:
+        v = noise_at(x, y, z, perm, gx, gy, gz, half_over_bound)
+        if mode == MODE_TURBULENCE:
             v = abs(2.0 * v - 1.0)
-        elif mode == _MODE_SIGNED:
+        elif mode == MODE_SIGNED:
             v = 2.0 * v - 1.0
         total += v * weights[o]
     return amp * total
@@ -216,9 +216,8 @@ def _fractal_at(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, g
 def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, half_over_bound,
                     out):
     """out[i] = amp · Σ_o weights[o]·g(noise(scales[o]·p[i] + offsets[o])); see fractal().
-    The octave loop of `_fractal_at`, written out here: a parallel loop calling that helper
-    runs at half the speed, and 15-20 % slower even with the helper inlined (`Kernel(inline=
-    ...)`, measured on 525k points, 5 octaves: 0.083 s against 0.069 s, the same bytes)."""
+    The octave loop of `fractal_at`, written out here because a parallel loop runs it faster
+    than one calling that helper, inlined or not."""
     n_octaves = scales.shape[0]
     for i in prange(p.shape[0]):  # parallel over points once compiled
         total = 0.0
@@ -229,192 +228,17 @@ def _fractal_kernel(p, scales, weights, offsets, mode, amp, perm, gx, gy, gz, ha
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 total = math.nan                       # non-finite point (or overflow)
                 break
-            v = _noise_at(x, y, z, perm, gx, gy, gz, half_over_bound)
-            if mode == _MODE_TURBULENCE:
+            v = noise_at(x, y, z, perm, gx, gy, gz, half_over_bound)
+            if mode == MODE_TURBULENCE:
                 v = abs(2.0 * v - 1.0)
-            elif mode == _MODE_SIGNED:
+            elif mode == MODE_SIGNED:
                 v = 2.0 * v - 1.0
             total += v * weights[o]
         out[i] = amp * total
 
 
-def _noise_grad_at(x, y, z, perm, gx, gy, gz, half_over_bound):
-    """(noise(), ∂/∂x, ∂/∂y, ∂/∂z) at one finite lattice point (x, y, z): noise() written as
-    Σ_c w_c·(g_c·(p − c)) over the cell's eight corners c, w_c the products of the fades
-    (1 − f or f per axis), differentiated: ∂/∂x = Σ_c (w_c·g_c,x + ∂w_c/∂x·(g_c·(p − c))),
-    fade′(t) = 30t²(t − 1)². The value equals `_noise_at`'s to rounding (its nested lerps sum
-    the same terms in another order). Corners hash as there: perm[perm[perm[i + ox] + j + oy]
-    + k + oz] & 15."""
-    cx, cy, cz = np.floor(x), np.floor(y), np.floor(z)
-    tx, ty, tz = x - cx, y - cy, z - cz
-    ix = np.uint64(cx - 256.0 * np.floor(cx * 0.00390625))     # cell mod 256, exact
-    iy = np.uint64(cy - 256.0 * np.floor(cy * 0.00390625))
-    iz = np.uint64(cz - 256.0 * np.floor(cz * 0.00390625))
-    fx = tx * tx * tx * (tx * (tx * 6.0 - 15.0) + 10.0)
-    fy = ty * ty * ty * (ty * (ty * 6.0 - 15.0) + 10.0)
-    fz = tz * tz * tz * (tz * (tz * 6.0 - 15.0) + 10.0)
-    dfx = 30.0 * tx * tx * (tx - 1.0) * (tx - 1.0)
-    dfy = 30.0 * ty * ty * (ty - 1.0) * (ty - 1.0)
-    dfz = 30.0 * tz * tz * (tz - 1.0) * (tz - 1.0)
-    value = nx = ny = nz = 0.0
-    for corner in range(8):
-        ox, oy, oz = corner & 1, (corner >> 1) & 1, (corner >> 2) & 1
-        h = np.uint64(perm[np.uint64(perm[np.uint64(perm[ix + np.uint64(ox)]) + iy
-                                          + np.uint64(oy)]) + iz + np.uint64(oz)]) & np.uint64(15)
-        dot = gx[h] * (tx - ox) + gy[h] * (ty - oy) + gz[h] * (tz - oz)
-        wx, sx = (fx, dfx) if ox else (1.0 - fx, -dfx)
-        wy, sy = (fy, dfy) if oy else (1.0 - fy, -dfy)
-        wz, sz = (fz, dfz) if oz else (1.0 - fz, -dfz)
-        w = wx * wy * wz
-        value += w * dot
-        nx += w * gx[h] + sx * wy * wz * dot
-        ny += w * gy[h] + wx * sy * wz * dot
-        nz += w * gz[h] + wx * wy * sz * dot
-    return (0.5 + value * half_over_bound, nx * half_over_bound, ny * half_over_bound,
-            nz * half_over_bound)
-
-
-def _add_octave(total, dx, dy, dz, v, vx, vy, vz, scale, weight, mode):
-    """(total, dx, dy, dz) with one octave's noise v and gradient (vx, vy, vz) at scale added:
-    weight·g(v) and weight·g′(v)·scale·gradient, g the mode's shaping (v; 2v − 1 signed;
-    |2v − 1| turbulence, whose kink, where 2v − 1 = 0, has measure 0)."""
-    k = 1.0
-    if mode == _MODE_TURBULENCE:
-        k = 2.0 if v >= 0.5 else -2.0
-        v = abs(2.0 * v - 1.0)
-    elif mode == _MODE_SIGNED:
-        k = 2.0
-        v = 2.0 * v - 1.0
-    k *= scale * weight
-    return total + v * weight, dx + k * vx, dy + k * vy, dz + k * vz
-
-
-def _fractal_grad_at(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, gz,
-                     half_over_bound):
-    """(`_fractal_at`, and its gradient with respect to p) at one finite point p."""
-    total = dx = dy = dz = 0.0
-    for o in range(scales.shape[0]):
-        s = scales[o]
-        v, vx, vy, vz = _noise_grad_at(px * s + offsets[o, 0], py * s + offsets[o, 1],
-                                       pz * s + offsets[o, 2], perm, gx, gy, gz,
-                                       half_over_bound)
-        total, dx, dy, dz = _add_octave(total, dx, dy, dz, v, vx, vy, vz, s, weights[o], mode)
-    return amp * total, amp * dx, amp * dy, amp * dz
-
-
-# Points that share z -- a row of a texel grid on the hair, whose z is the row's (the cap's
-# c·cos(πv/2), the back's −H·v) -- see noise() as a function of x and y only: in a cell, each
-# column (ox, oy) of its corners has its two corners (oz = 0, 1) folded into six numbers, which
-# the row's points in that cell share (`_row_columns`). An octave's row of the cache holds the
-# cell's x and y and the point's z, then column j = ox + 2·oy's six numbers from COLUMN[j];
-# offsets are uint64, as the noise's indices are (no wraparound tests in the hot loop).
-ROW_CACHE = 3 + 4 * 6
-_CX, _CY, _CZ = np.uint64(0), np.uint64(1), np.uint64(2)
-COLUMN = tuple(np.uint64(3 + 6 * j) for j in range(4))
-
-
-def _row_columns(cx, cy, z, perm, gx, gy, gz, cache, o):
-    """The octave's row of the cache from cache[o] on, for the cell (cx, cy, floor z) at z: per
-    column, with g0 and g1 its corners' gradients at oz = 0 and 1, tz = z − floor z, w =
-    fade(tz) and s = fade′(tz), the value's E = Ax·(tx − ox) + Ay·(ty − oy) + C (Σ over oz of
-    the fade's weight times g·(t − corner)) and its derivative in tz,
-    Z = Bx·(tx − ox) + By·(ty − oy) + Cz:
-
-        Ax = (1 − w)·g0x + w·g1x      Bx = s·(g1x − g0x)
-        Ay = (1 − w)·g0y + w·g1y      By = s·(g1y − g0y)
-        C  = (1 − w)·g0z·tz + w·g1z·(tz − 1)
-        Cz = (1 − w)·g0z + w·g1z + s·(g1z·(tz − 1) − g0z·tz)
-
-    Corners hash as in `_noise_grad_at`."""
-    cz = np.floor(z)
-    tz = z - cz
-    ix = np.uint64(cx - 256.0 * np.floor(cx * 0.00390625))     # cell mod 256, exact
-    iy = np.uint64(cy - 256.0 * np.floor(cy * 0.00390625))
-    iz = np.uint64(cz - 256.0 * np.floor(cz * 0.00390625))
-    w = tz * tz * tz * (tz * (tz * 6.0 - 15.0) + 10.0)
-    s = 30.0 * tz * tz * (tz - 1.0) * (tz - 1.0)
-    cache[o + _CX], cache[o + _CY], cache[o + _CZ] = cx, cy, z
-    for j in range(4):
-        ox, oy = np.uint64(j & 1), np.uint64(j >> 1)
-        bottom = np.uint64(perm[np.uint64(perm[ix + ox]) + iy + oy]) + iz
-        h0 = np.uint64(perm[bottom]) & np.uint64(15)
-        h1 = np.uint64(perm[bottom + np.uint64(1)]) & np.uint64(15)
-        at = o + COLUMN[j]
-        cache[at] = (1.0 - w) * gx[h0] + w * gx[h1]
-        cache[at + np.uint64(1)] = (1.0 - w) * gy[h0] + w * gy[h1]
-        cache[at + np.uint64(2)] = (1.0 - w) * gz[h0] * tz + w * gz[h1] * (tz - 1.0)
-        cache[at + np.uint64(3)] = s * (gx[h1] - gx[h0])
-        cache[at + np.uint64(4)] = s * (gy[h1] - gy[h0])
-        cache[at + np.uint64(5)] = ((1.0 - w) * gz[h0] + w * gz[h1]
-                                    + s * (gz[h1] * (tz - 1.0) - gz[h0] * tz))
-
-
-def _column(cache, at, dx, dy):
-    """(E, Z, Ax, Ay) of the column whose six numbers start at cache[at] (`_row_columns`), at
-    dx = tx − ox, dy = ty − oy."""
-    ax, ay = cache[at], cache[at + np.uint64(1)]
-    e = ax * dx + ay * dy + cache[at + np.uint64(2)]
-    z = cache[at + np.uint64(3)] * dx + cache[at + np.uint64(4)] * dy + cache[at + np.uint64(5)]
-    return e, z, ax, ay
-
-
-def _noise_grad_row(x, y, z, perm, gx, gy, gz, half_over_bound, cache, o):
-    """`_noise_grad_at` (x, y, z) through the octave's row of the cache from cache[o] on
-    (`_row_columns`, made anew where the cell's x or y or the point's z is not the last
-    point's): the same noise and gradient to rounding (the same terms, summed in another
-    order), a third of the arithmetic for the points after a row's first in each cell. The
-    columns' E, Ax, Ay and Z interpolated bilinearly in fx = fade(tx), fy = fade(ty):
-
-        noise = lerp(E), ∂/∂x = lerp(Ax) + fade′(tx)·lerp_y(E(1, ·) − E(0, ·)),
-        ∂/∂y = lerp(Ay) + fade′(ty)·lerp_x(E(·, 1) − E(·, 0)), ∂/∂z = lerp(Z)"""
-    cx, cy = np.floor(x), np.floor(y)
-    if cx != cache[o + _CX] or cy != cache[o + _CY] or z != cache[o + _CZ]:
-        _row_columns(cx, cy, z, perm, gx, gy, gz, cache, o)
-    tx, ty = x - cx, y - cy
-    ux, uy = tx - 1.0, ty - 1.0
-    fx = tx * tx * tx * (tx * (tx * 6.0 - 15.0) + 10.0)
-    fy = ty * ty * ty * (ty * (ty * 6.0 - 15.0) + 10.0)
-    sx = 30.0 * tx * tx * ux * ux
-    sy = 30.0 * ty * ty * uy * uy
-    e0, z0, ax0, ay0 = _column(cache, o + COLUMN[0], tx, ty)
-    e1, z1, ax1, ay1 = _column(cache, o + COLUMN[1], ux, ty)
-    e2, z2, ax2, ay2 = _column(cache, o + COLUMN[2], tx, uy)
-    e3, z3, ax3, ay3 = _column(cache, o + COLUMN[3], ux, uy)
-    d10, d32 = e1 - e0, e3 - e2                      # along x, at oy = 0 and 1
-    a0, a1 = e0 + fx * d10, e2 + fx * d32
-    value = a0 + fy * (a1 - a0)
-    p0, p1 = ax0 + fx * (ax1 - ax0), ax2 + fx * (ax3 - ax2)
-    q0, q1 = ay0 + fx * (ay1 - ay0), ay2 + fx * (ay3 - ay2)
-    r0, r1 = z0 + fx * (z1 - z0), z2 + fx * (z3 - z2)
-    dx = p0 + fy * (p1 - p0) + sx * (d10 + fy * (d32 - d10))
-    dy = q0 + fy * (q1 - q0) + sy * (a1 - a0)
-    dz = r0 + fy * (r1 - r0)
-    return (0.5 + value * half_over_bound, dx * half_over_bound, dy * half_over_bound,
-            dz * half_over_bound)
-
-
-def _fractal_grad_row(px, py, pz, scales, weights, offsets, mode, amp, perm, gx, gy, gz,
-                      half_over_bound, cache):
-    """`_fractal_grad_at` for points that share pz, one after another (a row of texels), by
-    `_noise_grad_row` per octave: cache (octaves · ROW_CACHE,) float64, octave o's row from
-    o · ROW_CACHE on, NaN before the first point (or any: it is only ever a cache)."""
-    total = dx = dy = dz = 0.0
-    for o in range(scales.shape[0]):
-        s = scales[o]
-        v, vx, vy, vz = _noise_grad_row(px * s + offsets[o, 0], py * s + offsets[o, 1],
-                                        pz * s + offsets[o, 2], perm, gx, gy, gz,
-                                        half_over_bound, cache, np.uint64(o * ROW_CACHE))
-        total, dx, dy, dz = _add_octave(total, dx, dy, dz, v, vx, vy, vz, s, weights[o], mode)
-    return amp * total, amp * dx, amp * dy, amp * dz
-
-
 # the helpers of every kernel that evaluates the 1/f noise (hairgen.jit.Kernel's helpers)
-FRACTAL_HELPERS = (_fractal_at, _noise_at)
-# and of those that need its gradient too, at any points or along rows that share z
-FRACTAL_GRADIENT_HELPERS = (_fractal_grad_at, _noise_grad_at, _add_octave, _fractal_grad_row,
-                            _noise_grad_row, _row_columns, _column)
-# what a kernel inlines of them for the row's points (`bake.surface`: faster inlined than called)
-ROW_INLINE = (_fractal_grad_row, _noise_grad_row, _column, _add_octave)
+FRACTAL_HELPERS = (fractal_at, noise_at)
 
 
 def _signature(t):
@@ -434,7 +258,7 @@ _fractal = Kernel(_fractal_kernel, _signature, helpers=FRACTAL_HELPERS, parallel
 
 def _run(p, scales, weights, offsets, mode, amp) -> np.ndarray:
     out = np.empty(p.shape[0], dtype=np.float64)
-    _fractal(p, scales, weights, offsets, mode, float(amp), _P, _GX, _GY, _GZ, _HALF_OVER_BOUND,
+    _fractal(p, scales, weights, offsets, mode, float(amp), TABLE, GX, GY, GZ, HALF_OVER_BOUND,
              out)  # a parallel Kernel: its call holds jit.parallel_launch
     return out
 
@@ -449,7 +273,7 @@ def noise(p) -> np.ndarray:
     p: (n, 3) float64, lattice units. Returns (n,) float64; NaN where a coordinate is not
     finite. Equal to noise_reference(p) (same operations in the same order).
     """
-    return _run(_points(p), _ONE, _ONE, _ZERO_OFFSET, _MODE_PLAIN, 1.0)
+    return _run(_points(p), _ONE, _ONE, _ZERO_OFFSET, MODE_PLAIN, 1.0)
 
 
 def octave_offsets(rng: np.random.Generator, octaves: int) -> np.ndarray:
@@ -482,11 +306,28 @@ def fractal(p_over_r, amp: float, freq: float, octaves: int, signed: bool, turbu
         raise BuildError(f"noise: offsets must have shape ({octaves}, 3), found {offsets.shape}")
     if not (math.isfinite(amp) and math.isfinite(freq) and np.isfinite(offsets).all()):
         raise BuildError("noise: amp, freq and offsets must be finite")
+    scales, weights, offsets, mode, amp = _octaves(amp, freq, octaves, signed, turbulence,
+                                                   offsets)
+    return _run(p, scales, weights, offsets, mode, amp)
+
+
+def _octaves(amp, freq, octaves, signed, turbulence, offsets):
+    """(scales, weights, offsets, mode, amp) of the octave loop: freq·2^o, 2^−o, offsets[:octaves]
+    contiguous, the mode of g and amp as a float."""
     o = np.arange(octaves, dtype=np.float64)
     scales = freq * 2.0**o                             # exact: powers of two
     weights = 0.5**o
-    mode = _MODE_TURBULENCE if turbulence else _MODE_SIGNED if signed else _MODE_PLAIN
-    return _run(p, scales, weights, np.ascontiguousarray(offsets[:octaves]), mode, amp)
+    mode = MODE_TURBULENCE if turbulence else MODE_SIGNED if signed else MODE_PLAIN
+    return scales, weights, np.ascontiguousarray(offsets[:octaves], np.float64), mode, float(amp)
+
+
+def fractal_args(noise_cfg, offsets) -> tuple:
+    """The arguments `fractal_at` (and `noise_gradient.fractal_grad_at`) take after the point,
+    for `displacement.noise` (hairgen.config.Noise) and its offsets: (scales, weights, offsets,
+    mode, amp, the permutation table, the gradients' x, y, z, HALF_OVER_BOUND)."""
+    n = noise_cfg
+    return (*_octaves(n.amp, n.freq, n.octaves, n.signed, n.turbulence, offsets), TABLE, GX,
+            GY, GZ, HALF_OVER_BOUND)
 
 
 def fractal_1f(p_over_r, noise_cfg, offsets) -> np.ndarray:

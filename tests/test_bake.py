@@ -94,23 +94,23 @@ def test_the_surface_normal_is_the_cross_product_of_its_partials(name):
 
 @pytest.mark.parametrize("mode", ["plain", "signed", "turbulence"])
 def test_the_noise_gradient_is_the_derivative_of_the_noise(mode):
-    # the surface extrapolates the 1/f noise by its analytic gradient (noise._fractal_grad_at,
-    # run here as plain Python): its value is noise.fractal's, its gradient the central
-    # difference of noise.fractal
-    from hairgen import noise
+    # the surface extrapolates the 1/f noise by its analytic gradient
+    # (noise_gradient.fractal_grad_at, run here as plain Python): its value is noise.fractal's,
+    # its gradient the central difference of noise.fractal
+    from hairgen import noise, noise_gradient
 
     rng = np.random.default_rng(8)
     offsets = noise.octave_offsets(rng, 4)
     points = rng.uniform(-2.0, 2.0, (40, 3))
     flags = {"plain": (False, False), "signed": (True, False), "turbulence": (False, True)}[mode]
-    kind = {"plain": noise._MODE_PLAIN, "signed": noise._MODE_SIGNED,
-            "turbulence": noise._MODE_TURBULENCE}[mode]
+    kind = {"plain": noise.MODE_PLAIN, "signed": noise.MODE_SIGNED,
+            "turbulence": noise.MODE_TURBULENCE}[mode]
     scales, weights = 3.0 * 2.0 ** np.arange(4), 0.5 ** np.arange(4)
     h = 1e-6
     for p in points:
-        value, *grad = noise._fractal_grad_at(*p, scales, weights, offsets, kind, 0.7, noise._P,
-                                              noise._GX, noise._GY, noise._GZ,
-                                              noise._HALF_OVER_BOUND)
+        value, *grad = noise_gradient.fractal_grad_at(*p, scales, weights, offsets, kind, 0.7,
+                                                      noise.TABLE, noise.GX, noise.GY, noise.GZ,
+                                                      noise.HALF_OVER_BOUND)
         assert value == pytest.approx(noise.fractal(p[None], 0.7, 3.0, 4, *flags, offsets)[0],
                                       abs=1e-12)
         steps = np.eye(3) * h
@@ -121,25 +121,27 @@ def test_the_noise_gradient_is_the_derivative_of_the_noise(mode):
 
 @pytest.mark.parametrize("mode", ["plain", "signed", "turbulence"])
 def test_the_noise_gradient_along_a_row_is_the_noise_gradient(mode):
-    # the surface's kernel takes the noise a row of texels at a time (noise._fractal_grad_row,
-    # its cells' columns kept while the row stays in them): the same value and gradient as
-    # noise._fractal_grad_at to rounding, on rows that share z, cross cells, and alternate with
-    # other rows (a texel row holds points of two parts, and of both charts of `packed`)
-    from hairgen import noise
+    # the surface's kernel takes the noise a row of texels at a time
+    # (noise_gradient.fractal_grad_row, its cells' columns kept while the row stays in them): the
+    # same value and gradient as noise_gradient.fractal_grad_at to rounding, on rows that share
+    # z, cross cells, and alternate with other rows (a texel row holds points of two parts, and
+    # of both charts of `packed`)
+    from hairgen import noise, noise_gradient
 
     rng = np.random.default_rng(9)
     offsets = noise.octave_offsets(rng, 4)
-    kind = {"plain": noise._MODE_PLAIN, "signed": noise._MODE_SIGNED,
-            "turbulence": noise._MODE_TURBULENCE}[mode]
+    kind = {"plain": noise.MODE_PLAIN, "signed": noise.MODE_SIGNED,
+            "turbulence": noise.MODE_TURBULENCE}[mode]
     scales, weights = 3.0 * 2.0 ** np.arange(4), 0.5 ** np.arange(4)
-    tables = (noise._P, noise._GX, noise._GY, noise._GZ, noise._HALF_OVER_BOUND)
-    cells = np.full(4 * noise.ROW_CACHE, np.nan)
+    tables = (noise.TABLE, noise.GX, noise.GY, noise.GZ, noise.HALF_OVER_BOUND)
+    cells = np.full(4 * noise_gradient.ROW_CACHE, np.nan)
     rows = [(z, rng.uniform(-2.0, 2.0, 2)) for z in rng.uniform(-2.0, 2.0, 6)]
     for step in range(60):
         z, start = rows[step % 3 if step < 30 else 3 + step % 3]
         p = (start[0] + 0.013 * step, start[1] - 0.007 * step, z)  # ~2.5 cells at scale 24
-        row = noise._fractal_grad_row(*p, scales, weights, offsets, kind, 0.7, *tables, cells)
-        at = noise._fractal_grad_at(*p, scales, weights, offsets, kind, 0.7, *tables)
+        row = noise_gradient.fractal_grad_row(*p, scales, weights, offsets, kind, 0.7, *tables,
+                                              cells)
+        at = noise_gradient.fractal_grad_at(*p, scales, weights, offsets, kind, 0.7, *tables)
         np.testing.assert_allclose(row, at, rtol=1e-12, atol=1e-12)
     assert cells.reshape(4, -1)[:, 2].tolist() == (rows[5][0] * scales + offsets[:, 2]).tolist()
 

@@ -33,7 +33,7 @@ def test_permutation_is_a_frozen_permutation_of_256():
     assert hn.PERMUTATION[:4].tolist() == [201, 227, 12, 120]
     assert not hn.PERMUTATION.flags.writeable
     # the doubled table that P[P[P[i] + j] + k] indexes
-    assert np.array_equal(hn._P, np.concatenate([hn.PERMUTATION, hn.PERMUTATION]))
+    assert np.array_equal(hn.TABLE, np.concatenate([hn.PERMUTATION, hn.PERMUTATION]))
 
 
 def test_gradients_are_the_12_cube_edges_with_zero_mean():
@@ -197,7 +197,7 @@ def test_range_bound_argument():
     # |raw noise| <= F for this table at random points (F is the worst case over all tables) ...
     p = rng(3).uniform(0, 1, (100_000, 3))
     cell = rng(4).integers(0, 256, (100_000, 3))
-    raw = (hn.noise_reference(cell + p) - 0.5) / hn._HALF_OVER_BOUND
+    raw = (hn.noise_reference(cell + p) - 0.5) / hn.HALF_OVER_BOUND
     assert np.all(np.abs(raw) <= _bound_F(p) + 1e-12)
     # ... F's maximum is 1.0363538 (at (1/2, 0.4815, 0.3553) and mirror images) ...
     star = np.array([[0.5, 0.48149221, 0.35525669]])

@@ -3,9 +3,10 @@ the function the pipeline samples on its grid, not the sampled mesh.
 
 `Surface(...)` holds a config's shape, displacement (with the noise's per-octave offsets, drawn
 as `displace.displace` draws them) and weld; `Surface.at(part, u, v)` returns points and unit
-normals, design frame. One compiled kernel (`hairgen.jit.Kernel`, parallel over points) does
-the SPEC's arithmetic in the order `surfaces`, `displace` and `weld` do it, so at the grid's
-(u, v) it gives the welded vertices to rounding (tests/test_bake.py holds it to 1e-12 m):
+normals, design frame. One compiled kernel (`hairgen.jit.Kernel`, parallel over points)
+evaluates `hairgen.shell`, the pointwise SPEC §1-§3 that `surfaces`, `displace` and `weld`
+evaluate on their grid, so at the grid's (u, v) it gives the welded vertices to rounding
+(tests/test_bake.py holds it to 1e-12 m):
 
     cap   X = P + D + w_j(v)·reach(u)·(target(u) − D) + w_p(v)·(pole − D)
     back  X = P + D + w_j(v)·(joint(u) − D)
@@ -26,10 +27,10 @@ against central differences). The noise is C² with bounded second derivatives o
 (its finest octave, 2⁴·freq cycles per R, has 1/16 of the amplitude) and is not differenced
 at all: it is evaluated once per point with its analytic gradient and extrapolated to the
 other two points, so its share of the partials is exact and the kernel pays one noise
-evaluation per point instead of three. It is `noise._fractal_grad_row`'s, inlined: a row of
-texels shares the undisplaced point's z (the cap's c·cos(πv/2), the back's −H·v), so each
-octave's lattice cell is folded to its four columns once per row and cell, not per point (which
-halved the kernel's time; the value and gradient are `noise._fractal_grad_at`'s to rounding).
+evaluation per point instead of three. It is `noise_gradient.fractal_grad_row`'s, inlined: a
+row of texels shares the undisplaced point's z (the cap's c·cos(πv/2), the back's −H·v), so
+each octave's lattice cell is folded to its four columns once per row and cell, not per point
+(the value and gradient are `noise_gradient.fractal_grad_at`'s to rounding).
 Near the crown |X_u| shrinks like v, and so do X_uu and the rounding's share: texel centres
 keep v > 10⁻⁴.
 Forward differences need three evaluations of X per point where central ones need five; the
@@ -43,206 +44,127 @@ import math
 
 import numpy as np
 
-from hairgen import noise
+from hairgen import noise, noise_gradient
 from hairgen.bake.raster import TEXEL_ID
 from hairgen.displace import displacement
 from hairgen.jit import Kernel, prange
-from hairgen.noise import ROW_CACHE, _fractal_at, _fractal_grad_row
-from hairgen.surfaces import TAU, back_of, cap_of
+from hairgen.noise import fractal_at
+from hairgen.noise_gradient import ROW_CACHE, fractal_grad_row
+from hairgen.shell import (TAU, TIP_SCALE, back_frame, back_scale, cap_factors, cap_frame,
+                           constants_of, displaced, ease, rim_target, sines, terms, turn, unit,
+                           welded)
+from hairgen.surfaces import back_of, cap_of
 
 # the differencing step in u and v (a power of two; see the module docstring)
 STEP = 2.0 ** -26
 
 # points per task of the parallel loop (each task allocates its scratch once)
 _CHUNK = 256
-# indices into the kernel's shape parameters
-_R, _A, _B, _C, _H, _WIDTH, _DEPTH, _HEIGHT, _TIP, _SPHERE, _ROUND_BACK = range(11)
 
 
-def _ease(distance, blend):
-    """weld.ease for one value."""
-    if blend <= 0.0:
-        return 1.0 if distance <= 0.0 else 0.0
-    t = min(max(distance / blend, 0.0), 1.0)
-    return 1.0 - t * t * (3.0 - 2.0 * t)
-
-
-def _sines(terms, t):
-    """Σ sin(2π·freq·t)·amp over terms (k, 2) = (freq, amp), as displace._sine_sum."""
-    total = 0.0
-    for i in range(terms.shape[0]):
-        total = total + math.sin(TAU * terms[i, 0] * t) * terms[i, 1]
-    return total
-
-
-def _unit3(x, y, z):
-    length = math.sqrt(x * x + y * y + z * z)
-    return x / length, y / length, z / length
-
-
-def _vterms(part, v, shape, out):
-    """out[0:4] the v-dependent factors of the frame at v: sin, cos of πv/2 (cap) or r, r′ and
-    v itself (back; `surfaces.back_scale`), then waves(v), sway(v) in out[4:6] (filled by the
-    caller)."""
+def _vterms(part, v, k, out):
+    """out[0:3] the v-dependent factors of the frame at v: sin, cos of πv/2 (cap) or r, r′
+    (back; `shell.back_scale`), and v itself."""
     if part == 0:
-        out[0], out[1] = math.sin(0.5 * math.pi * v), math.cos(0.5 * math.pi * v)
-    elif shape[_TIP] == 1.0:
+        out[0], out[1] = cap_factors(v)
+    elif k[TIP_SCALE] == 1.0:
         out[0], out[1] = 1.0, 0.0
     else:
-        k = shape[_TIP] - 1.0
-        out[0], out[1] = 1.0 + k * (v * v * (3.0 - 2.0 * v)), (6.0 * k) * v * (1.0 - v)
+        out[0], out[1] = back_scale(v, k[TIP_SCALE])
     out[2] = v
 
 
-def _frame(part, su, cu, vt, shape, out):
-    """out[0:3] P, [3:6] dPdu, [6:9] dPdv, [9:12] N of cap (part 0) or back (part 1) from
-    su, cu = sin, cos 2πu and the v factors vt (`_vterms`): surfaces.cap / surfaces.back for
-    one point, the same operations."""
-    a, b, c = shape[_A], shape[_B], shape[_C]
+def _frame(part, su, cu, vt, k):
+    """The frame (`shell`) of the cap (part 0) or the back (part 1) from su, cu = `turn(u)` and
+    the v factors vt (`_vterms`)."""
     if part == 0:
-        sv, cv = vt[0], vt[1]
-        nx, ny, nz = sv * cu, sv * su, cv
-        out[0], out[1], out[2] = nx * a, ny * b, nz * c
-        out[3], out[4], out[5] = (-TAU * a) * sv * su, (TAU * b) * sv * cu, 0.0
-        out[6], out[7], out[8] = ((0.5 * math.pi * a) * cv * cu, (0.5 * math.pi * b) * cv * su,
-                                  (-0.5 * math.pi * c) * sv)
-        if shape[_SPHERE] != 0.0:
-            out[9], out[10], out[11] = nx, ny, nz
-        else:
-            out[9], out[10], out[11] = _unit3(sv * cu / shape[_WIDTH], sv * su / shape[_DEPTH],
-                                              cv / shape[_HEIGHT])
-        return
-    height, v = shape[_H], vt[2]
-    if shape[_TIP] == 1.0:
-        out[0], out[1], out[2] = a * cu, b * su, -height * v
-        out[3], out[4], out[5] = (-TAU * a) * su, (TAU * b) * cu, 0.0
-        out[6], out[7], out[8] = 0.0, 0.0, -height
-        if shape[_ROUND_BACK] != 0.0:
-            out[9], out[10], out[11] = cu, su, 0.0
-        else:
-            out[9], out[10], out[11] = _unit3(cu / shape[_WIDTH], su / shape[_DEPTH], 0.0)
-        return
-    r, dr = vt[0], vt[1]
-    out[0], out[1], out[2] = a * r * cu, b * r * su, -height * v
-    out[3], out[4], out[5] = (-TAU * a) * r * su, (TAU * b) * r * cu, 0.0
-    out[6], out[7], out[8] = a * dr * cu, b * dr * su, -height
-    out[9], out[10], out[11] = _unit3(cu / shape[_WIDTH], su / shape[_DEPTH],
-                                      shape[_R] * dr / height)
+        return cap_frame(su, cu, vt[0], vt[1], k)
+    return back_frame(su, cu, vt[0], vt[1], vt[2], k)
 
 
-def _displace(f, along, sway, noise_value, alpha, flow, out):
-    """out[0:3] = D of SPEC §2 at the frame f (`_frame`), along = waves(v) + locks(u), sway =
-    sway(v) (0 without sway terms), noise_value = noise_1/f at the undisplaced point (0 without
-    noise): displace.displacement for one point, the same operations."""
-    along_n = alpha * (along + noise_value)
-    along_du = alpha * sway
-    for k in range(3):
-        d = along_n * f[9 + k]
-        d += along_du * f[3 + k]
-        if flow:
-            d += alpha * f[6 + k]
-        out[k] = d
-
-
-def _noise_of(f, shape, noise_args):
+def _noise_of(f, k, noise_args):
     """noise_1/f at the frame f's undisplaced point, in units of R (SPEC §2); 0 without noise."""
     scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob = noise_args
     if amp == 0.0:
         return 0.0
-    r = shape[_R]
-    return _fractal_at(f[0] / r, f[1] / r, f[2] / r, scales, weights, offsets, mode, amp, perm,
-                       gx, gy, gz, hob)
+    r = k[0]
+    return fractal_at(f[0] / r, f[1] / r, f[2] / r, scales, weights, offsets, mode, amp, perm,
+                      gx, gy, gz, hob)
 
 
-def _columns_kernel(cols_u, shape, alpha, flow, waves, locks, sway, noise_args, blend, ends,
-                    step, table):
-    """The u-dependent part of the weld per column u (and u + step): table[c, k] = su, cu,
-    locks(u), the cap's target (3), its reach, the back's joint (3); k = 0 at u, 1 at u + step
+def _columns_kernel(cols_u, k, alpha, flow, waves, locks, sway, noise_args, blend, ends, step,
+                    table):
+    """The u-dependent part of the weld per column u (and u + step): table[c, j] = su, cu,
+    locks(u), the cap's target (3), its reach, the back's joint (3); j = 0 at u, 1 at u + step
     (mod 1: a cap's meridian is shared; the back's formulas simply continue)."""
+    swayed = sway.shape[0] > 0
     for c in prange(cols_u.shape[0]):
-        f = np.empty(12)
         vt = np.empty(3)
-        rim = np.empty(3)
-        top = np.empty(3)
-        for k in range(2):
-            u = cols_u[c] + k * step
-            su, cu = math.sin(TAU * u), math.cos(TAU * u)
-            lock = _sines(locks, u)
-            _vterms(0, 1.0, shape, vt)
-            _frame(0, su, cu, vt, shape, f)
-            _displace(f, _sines(waves, 1.0) + lock, _sines(sway, 1.0),
-                      _noise_of(f, shape, noise_args), alpha, flow, rim)
-            _vterms(1, 0.0, shape, vt)
-            _frame(1, su, cu, vt, shape, f)
-            _displace(f, _sines(waves, 0.0) + lock, _sines(sway, 0.0),
-                      _noise_of(f, shape, noise_args), alpha, flow, top)
-            row = table[c, k]
+        for j in range(2):
+            u = cols_u[c] + j * step
+            su, cu = turn(u)
+            lock = sines(locks, u)
+            _vterms(0, 1.0, k, vt)
+            f = _frame(0, su, cu, vt, k)
+            rim = displaced(f, sines(waves, 1.0) + lock, sines(sway, 1.0),
+                            _noise_of(f, k, noise_args), alpha, flow, swayed)
+            _vterms(1, 0.0, k, vt)
+            f = _frame(1, su, cu, vt, k)
+            top = displaced(f, sines(waves, 0.0) + lock, sines(sway, 0.0),
+                            _noise_of(f, k, noise_args), alpha, flow, swayed)
+            row = table[c, j]
             row[0], row[1], row[2] = su, cu, lock
-            # joint(u) = ½(D_cap(u, 1) + D_back(u, 0)); on the open front (u in (½, 1)) the cap
-            # eases into its rim's own displacement plus the two end corrections
+            # joint(u) = ½(D_cap(u, 1) + D_back(u, 0)): the cap's target on u <= ½
             um = u % 1.0
-            for j in range(3):
-                row[7 + j] = 0.5 * (rim[j] + top[j])
-            if um > 0.5:
-                fa, fb = _ease(um - 0.5, blend / 4.0), _ease(1.0 - um, blend / 4.0)
-                for j in range(3):
-                    row[3 + j] = rim[j] + (fa * ends[0, j] + fb * ends[1, j])
-                row[6] = fa + fb
-            else:
-                for j in range(3):
-                    row[3 + j] = row[7 + j]
-                row[6] = 1.0
+            row[6] = 1.0
+            for i in range(3):
+                row[7 + i] = 0.5 * (rim[i] + top[i])
+                row[3 + i] = row[7 + i]
+                if um > 0.5:
+                    row[3 + i], row[6] = rim_target(rim[i], ends[0, i], ends[1, i], um, blend)
 
 
-def _welded(part, table, c, at, vt, along_v, sway_v, shape, alpha, flow, noise0, p0, blend,
-            pole, f, d, x, j):
+def _welded(part, table, c, at, vt, along_v, sway_v, k, alpha, flow, swayed, noise0, p0, blend,
+            pole, x, j):
     """x[j] = the welded point X (module docstring) from its column's table row table[c, at]
     and its v factors vt (`_vterms`), along_v = waves(v), sway_v = sway(v); noise0 (4,) the
     noise and its gradient (per unit of P/R) at the undisplaced point p0 (3,), from which the
-    noise here is extrapolated (exact at p0, and its derivative exact in the differences);
-    f (12,), d (3,) scratch. (Indices, not row views: a view of an array the threads share
-    takes an atomic reference count, which the threads then contend for.)"""
+    noise here is extrapolated (exact at p0, and its derivative exact in the differences).
+    (Indices, not row views: a view of an array the threads share takes an atomic reference
+    count, which the threads then contend for.)"""
     v = vt[2]
-    _frame(part, table[c, at, 0], table[c, at, 1], vt, shape, f)
-    r = shape[_R]
+    f = _frame(part, table[c, at, 0], table[c, at, 1], vt, k)
+    r = k[0]
     noise_value = noise0[0] + (noise0[1] * (f[0] - p0[0]) + noise0[2] * (f[1] - p0[1])
                                + noise0[3] * (f[2] - p0[2])) / r
-    _displace(f, along_v + table[c, at, 2], sway_v, noise_value, alpha, flow, d)
-    for k in range(3):
-        x[j, k] = f[k] + d[k]
+    d = displaced(f, along_v + table[c, at, 2], sway_v, noise_value, alpha, flow, swayed)
     if part == 0:
-        w = _ease(1.0 - v, blend) * table[c, at, 6]
-        if w > 0.0:
-            for k in range(3):
-                x[j, k] += w * (table[c, at, 3 + k] - d[k])
-        w = _ease(v, blend)
-        if w > 0.0:
-            for k in range(3):
-                x[j, k] += w * (pole[k] - d[k])
+        w_joint = ease(1.0 - v, blend) * table[c, at, 6]
+        w_pole = ease(v, blend)
+        for i in range(3):
+            x[j, i] = welded(f[i], d[i], w_joint, table[c, at, 3 + i], w_pole, pole[i])
     else:
-        w = _ease(v, blend)
-        if w > 0.0:
-            for k in range(3):
-                x[j, k] += w * (table[c, at, 7 + k] - d[k])
+        w_joint = ease(v, blend)
+        for i in range(3):
+            x[j, i] = welded(f[i], d[i], w_joint, table[c, at, 7 + i], 0.0, 0.0)
 
 
-def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_args, blend,
-                    pole, step, rows, export, points, normals):
+def _surface_kernel(part, col, v, table, k, alpha, flow, waves, sway, noise_args, blend, pole,
+                    step, rows, export, points, normals):
     """points[rows[i]] = X(part[i], u, v[i]) with u the column col[i] of `table`, and
     normals[rows[i]] the unit X_v × X_u by forward differences (backward in v past v = 1); see
     the module docstring. export: both in the export frame, (x, y, z) -> (x, z, −y) (SPEC §6),
     else the design frame; points of shape (0, 3): not written. The v factors are reused while
     consecutive points share (part, v), as a row of texels does."""
     n = part.shape[0]
+    swayed = sway.shape[0] > 0
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
-        f = np.empty(12)
-        d = np.empty(3)
         x = np.empty((3, 3))
         vt = np.empty(3)
         vt2 = np.empty(3)
         p0 = np.empty(3)
         noise0 = np.zeros(4)
-        # the noise's per-octave cells along the chunk's rows (`noise._fractal_grad_row`)
+        # the noise's per-octave cells along the chunk's rows (`noise_gradient.fractal_grad_row`)
         cells = np.full(noise_args[0].shape[0] * ROW_CACHE, np.nan)
         last_part, last_v = -1, -1.0
         along_v = sway_v = along_2 = sway_2 = 0.0
@@ -251,27 +173,27 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
             p, vi = part[i], v[i]
             if p != last_part or vi != last_v:
                 sign = 1.0 if vi + step <= 1.0 else -1.0
-                _vterms(p, vi, shape, vt)
-                _vterms(p, vi + sign * step, shape, vt2)
-                along_v, sway_v = _sines(waves, vi), _sines(sway, vi)
-                along_2 = _sines(waves, vi + sign * step)
-                sway_2 = _sines(sway, vi + sign * step)
+                _vterms(p, vi, k, vt)
+                _vterms(p, vi + sign * step, k, vt2)
+                along_v, sway_v = sines(waves, vi), sines(sway, vi)
+                along_2 = sines(waves, vi + sign * step)
+                sway_2 = sines(sway, vi + sign * step)
                 last_part, last_v = p, vi
             c = col[i]
             # the noise and its gradient once, at the undisplaced point of (u, v)
-            _frame(p, table[c, 0, 0], table[c, 0, 1], vt, shape, f)
+            f = _frame(p, table[c, 0, 0], table[c, 0, 1], vt, k)
             p0[0], p0[1], p0[2] = f[0], f[1], f[2]
             if noise_args[4] != 0.0:
-                r = shape[_R]
+                r = k[0]
                 scales, weights, offsets, mode, amp, perm, gx, gy, gz, hob = noise_args
-                noise0[0], noise0[1], noise0[2], noise0[3] = _fractal_grad_row(
+                noise0[0], noise0[1], noise0[2], noise0[3] = fractal_grad_row(
                     f[0] / r, f[1] / r, f[2] / r, scales, weights, offsets, mode, amp, perm, gx,
                     gy, gz, hob, cells)
             for j in range(3):  # X at (u, v), (u + h, v), (u, v ± h): one call site, inlined
                 at, vj = (j, vt) if j < 2 else (0, vt2)
-                along, swayed = (along_v, sway_v) if j < 2 else (along_2, sway_2)
-                _welded(p, table, c, at, vj, along, swayed, shape, alpha, flow, noise0, p0,
-                        blend, pole, f, d, x, j)
+                along, swayed_v = (along_v, sway_v) if j < 2 else (along_2, sway_2)
+                _welded(p, table, c, at, vj, along, swayed_v, k, alpha, flow, swayed, noise0, p0,
+                        blend, pole, x, j)
             du0, du1, du2 = x[1, 0] - x[0, 0], x[1, 1] - x[0, 1], x[1, 2] - x[0, 2]
             dv0 = sign * (x[2, 0] - x[0, 0])
             dv1 = sign * (x[2, 1] - x[0, 1])
@@ -283,10 +205,8 @@ def _surface_kernel(part, col, v, table, shape, alpha, flow, waves, sway, noise_
             if length > 0.0:
                 nx, ny, nz = nx / length, ny / length, nz / length
             else:  # the crown itself, where X_u vanishes: the base surface's normal there
-                _frame(p, table[c, 0, 0], table[c, 0, 1], vt, shape, f)
                 nx, ny, nz = f[9], f[10], f[11]
-            out = rows[i]
-            _store(points, normals, out, export, x[0, 0], x[0, 1], x[0, 2], nx, ny, nz)
+            _store(points, normals, rows[i], export, x[0, 0], x[0, 1], x[0, 2], nx, ny, nz)
 
 
 def _store(points, normals, row, export, x, y, z, nx, ny, nz):
@@ -299,14 +219,14 @@ def _store(points, normals, row, export, x, y, z, nx, ny, nz):
     normals[row, 0], normals[row, 1], normals[row, 2] = nx, ny, nz
 
 
-_HELPERS = (_ease, _sines, _unit3, _vterms, _frame, _displace, _noise_of,
-            *noise.FRACTAL_HELPERS)
+_SHELL = (turn, cap_factors, back_scale, cap_frame, back_frame, unit, sines, displaced, ease,
+          welded, rim_target)
+_HELPERS = (*_SHELL, _vterms, _frame, _noise_of, *noise.FRACTAL_HELPERS)
 _columns = Kernel(_columns_kernel, helpers=_HELPERS, parallel=True, fastmath=False,
                   nogil=True)
 _kernel = Kernel(_surface_kernel,
-                 helpers=(*_HELPERS, _welded, _store, *noise.FRACTAL_GRADIENT_HELPERS),
-                 inline=(_ease, _sines, _unit3, _vterms, _frame, _displace, _welded, _store,
-                         *noise.ROW_INLINE),
+                 helpers=(*_HELPERS, _welded, _store, *noise_gradient.GRADIENT_HELPERS),
+                 inline=(*_SHELL, _vterms, _frame, _welded, _store, *noise_gradient.ROW_INLINE),
                  parallel=True, fastmath=False, nogil=True)
 
 
@@ -322,20 +242,10 @@ class Surface:
     def __init__(self, shape, displacement_cfg, seam, sampling, rng: np.random.Generator):
         cfg = displacement_cfg
         self.offsets = noise.octave_offsets(rng, cfg.noise.octaves)
-        r, c = shape.radius, shape.cap
-        self._shape = np.array([r, c.width * r, c.depth * r, c.height * r, shape.height,
-                                c.width, c.depth, c.height, shape.back.tip_scale,
-                                float(c.width == c.depth == c.height),
-                                float(c.width == c.depth)])
-        self._terms = tuple(np.array([[t.freq, t.amp] for t in terms], float).reshape(-1, 2)
-                            for terms in (cfg.waves, cfg.locks, cfg.sway))
-        n = cfg.noise
-        o = np.arange(n.octaves, dtype=np.float64)
-        self._noise_args = (n.freq * 2.0**o, 0.5**o, np.ascontiguousarray(self.offsets),
-                            noise._MODE_TURBULENCE if n.turbulence else
-                            noise._MODE_SIGNED if n.signed else noise._MODE_PLAIN,
-                            float(n.amp), noise._P, noise._GX, noise._GY, noise._GZ,
-                            noise._HALF_OVER_BOUND)
+        r = shape.radius
+        self._shape = constants_of(shape)
+        self._terms = tuple(terms(t) for t in (cfg.waves, cfg.locks, cfg.sway))
+        self._noise_args = noise.fractal_args(cfg.noise, self.offsets)
         self._alpha, self._flow, self._blend = float(cfg.alpha), bool(cfg.flow), float(seam.blend)
         # the weld's pole: the mean of the crown ring's displacement, sampled as the grid is
         segments = sampling.segments
