@@ -15,7 +15,7 @@ computed from the exact displaced surface on the flow chart, not by ray casting.
 At each texel of the level's chart:
 
 - normal: the surface's normal n* in the level's interpolated tangent frame, the one a glTF
-  reader builds from this module's GLB (`exporters.gltf.tangent_frames`: TANGENT along the
+  reader builds from the level's GLB (`tangent_space.tangent_frames`: TANGENT along the
   strands, B = cross(N, T)·w per vertex), 16 bits, green up (OpenGL, glTF's convention) or
   down (`normal_convention: directx`); `tangent.py` says how, and what the report's angles are.
 - displacement: X* − P̄, the surface's point minus the level's flat (linearly interpolated)
@@ -43,6 +43,7 @@ from hairgen.bake.surface import Surface
 from hairgen.bake.tangent import empty_texel, normal_texels
 from hairgen.errors import BuildError
 from hairgen.mesh import Mesh
+from hairgen.tangent_space import tangent_frames
 
 __all__ = ["FILE_TYPES", "Maps", "Raster", "Surface", "Texels", "file_name", "maps",
            "rasterised"]
@@ -110,7 +111,7 @@ class Maps:
 @dataclass(frozen=True)
 class Raster:
     """A level's triangles rasterised on the map (`rasterised`): frames
-    (`exporters.gltf.tangent_frames` of the level), index (m,) the texels inside a triangle
+    (`tangent_space.tangent_frames` of the level), index (m,) the texels inside a triangle
     (flat ids, ascending), face (m,) the first triangle holding each, and the seconds it took."""
 
     frames: dict = field(repr=False)
@@ -123,8 +124,6 @@ def rasterised(level: Mesh, resolution: int) -> Raster:
     """`Raster` of `level` (export frame, flow uv and tangents) at n = resolution: the part of a
     level's bake that needs neither the surface nor another level (a LOD chain's are made
     while the first level's texels are computed, `pipeline._bake`)."""
-    from hairgen.exporters.gltf import tangent_frames
-
     if level.uv is None or level.tangents is None:
         raise BuildError("bake: the level has no flow UVs and tangents to bake on (SPEC §10)")
     start = time.perf_counter()

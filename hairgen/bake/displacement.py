@@ -47,7 +47,7 @@ def displacement_texels(frames: dict, resolution: int, index: np.ndarray, face: 
                         target: np.ndarray, image: np.ndarray) -> dict[str, float]:
     """Write the displacement map's texels index (m,) (flat ids, `raster.rasterise`, in
     triangles face (m,)) into image (n², 3) float32, the surface's point at texel t being
-    target[t] (n², 3); frames: `exporters.gltf.tangent_frames` of the level. Returns the
+    target[t] (n², 3); frames: `tangent_space.tangent_frames` of the level. Returns the
     offsets' max and RMS length in metres ("max_m", "rms_m")."""
     m = len(index)
     if not m:

@@ -113,7 +113,7 @@ def normal_texels(frames: dict, resolution: int, index: np.ndarray, face: np.nda
                   target: np.ndarray, image: np.ndarray) -> dict[str, float]:
     """Write the normal map's texels index (m,) (flat ids, `raster.rasterise`, in triangles
     face (m,)) into image (n², 3) uint16, the surface's unit normal at texel t being target[t]
-    (n², 3); frames: `exporters.gltf.tangent_frames` of the level. Returns the angles to the
+    (n², 3); frames: `tangent_space.tangent_frames` of the level. Returns the angles to the
     surface's normal of what a reader decodes, in degrees: max and mean in the glTF frame
     ("max_angle_deg", "mean_angle_deg") and in the per-fragment one ("per_fragment_...")."""
     m = len(index)
