@@ -6,7 +6,9 @@ mean of both sides, and within `seam.blend` (a fraction of v on each side) each 
 displacement eases into that value with the C¹ weight w(t) = 1 − (3t² − 2t³), t = distance/blend.
 At the joint w = 1 and w' = 0, so the displacement's v-derivative vanishes from both sides: no
 step, no crease. The pole is one vertex carrying the mean of its ring's limit, eased in the same
-way so the crown shows no spike. The meridian u = 0 ≡ u = 1 is one column of vertices.
+way so the crown shows no spike. The meridian u = 0 ≡ u = 1 is one column of vertices. The
+correction at a point is `shell.welded` (and `shell.ease`, `shell.rim_target`), the evaluation
+the bake shares; here it runs on the grid's rings.
 
 Vertex layout (S segments, C cap rings, B back rings, h = S/2):
     0                                   the pole

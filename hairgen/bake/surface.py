@@ -50,7 +50,7 @@ from hairgen.displace import displacement
 from hairgen.jit import Kernel, prange
 from hairgen.noise import fractal_at
 from hairgen.noise_gradient import ROW_CACHE, fractal_grad_row
-from hairgen.shell import (TAU, TIP_SCALE, back_frame, back_scale, cap_factors, cap_frame,
+from hairgen.shell import (TIP_SCALE, back_frame, back_scale, cap_factors, cap_frame,
                            constants_of, displaced, ease, rim_target, sines, terms, turn, unit,
                            welded)
 from hairgen.surfaces import back_of, cap_of
