@@ -19,8 +19,8 @@ def noise_grad_at(x, y, z, perm, gx, gy, gz, half_over_bound):
     Σ_c w_c·(g_c·(p − c)) over the cell's eight corners c, w_c the products of the fades
     (1 − f or f per axis), differentiated: ∂/∂x = Σ_c (w_c·g_c,x + ∂w_c/∂x·(g_c·(p − c))),
     fade′(t) = 30t²(t − 1)². The value equals `noise.noise_at`'s to rounding (its nested
-    lerps sum the same terms in another order). Corners hash as there: perm[perm[perm[i + ox] + j + oy]
-    + k + oz] & 15."""
+    lerps sum the same terms in another order). Corners hash as there:
+    perm[perm[perm[i + ox] + j + oy] + k + oz] & 15."""
     cx, cy, cz = np.floor(x), np.floor(y), np.floor(z)
     tx, ty, tz = x - cx, y - cy, z - cz
     ix = np.uint64(cx - 256.0 * np.floor(cx * 0.00390625))     # cell mod 256, exact

@@ -30,10 +30,11 @@ def vertex_attributes(mesh: Mesh):
 
 
 def tangent_frames(mesh: Mesh) -> dict[str, np.ndarray]:
-    """The tangent frames a glTF reader gets from `exporters.gltf`'s GLB of `mesh` (which has UVs),
-    as the float32 values written (`vertex_attributes`), in float64: {"corners" (F, 3) GLB vertex per face corner,
-    "uv" (S, 2) (hairgen's convention, V up), "points", "normals" (S, 3), "tangents" (S, 4)}
-    (S GLB vertices; tangents' w the handedness). What a baked tangent-space map is relative to.
+    """The tangent frames a glTF reader gets from `exporters.gltf`'s GLB of `mesh` (which has
+    UVs), as the float32 values written (`vertex_attributes`), in float64: {"corners" (F, 3) GLB
+    vertex per face corner, "uv" (S, 2) (hairgen's convention, V up), "points", "normals"
+    (S, 3), "tangents" (S, 4)} (S GLB vertices; tangents' w the handedness). What a baked
+    tangent-space map is relative to.
     """
     points, normals, tangents, src_uv, corners = vertex_attributes(mesh)
 
