@@ -187,4 +187,3 @@ def _check(mesh: Mesh) -> None:
                               f"[{uvf.min()}, {uvf.max()}]")
         if not np.all(np.isfinite(mesh.uv)):
             raise ExportError("glTF export: texture coordinates are not all finite")
-
