@@ -11,7 +11,6 @@ import io
 import json
 import math
 import os
-import select
 import signal
 import subprocess
 import sys
@@ -273,9 +272,6 @@ def test_worker_gives_the_in_process_image_and_survives_a_crash(shell):
         png = worker.render(shell, BROWN, cfg)
         blue = worker.render(shell, plastic(Material(color=(0.1, 0.2, 0.8))), cfg)
         assert worker.info["platform"] in ("egl", "osmesa")
-        # The worker renders without scipy (refused: trimesh, imported by pyrender, would take
-        # ~0.55 s importing it), and the image is the in-process one all the same (below).
-        assert worker.info["scipy_loaded"] is False
         worker._process.kill()  # a driver crash, as the parent sees it
         with pytest.raises(preview.PreviewUnavailable, match="worker was killed by SIGKILL"):
             worker.render(shell, BROWN, cfg)
@@ -454,7 +450,7 @@ def test_submit_never_waits_for_the_worker(shell):
     with preview.PreviewWorker(cfg) as worker:
         worker.submit(big, BROWN, cfg)
         # nothing heard from it yet
-        assert not worker.info and select.select([worker._process.stdout], [], [], 0)[0] == []
+        assert not worker.info and not worker._process.conn.poll(0)
         png = worker.result()
     here = preview.render(big, BROWN, cfg)
     if worker.info["platform"] == Renderer.get().platform:

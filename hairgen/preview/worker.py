@@ -1,20 +1,14 @@
 """`PreviewWorker`: pyrender in a child process of its own, imported while the geometry is built.
 
-The child is a program (`python -m hairgen.preview.child`) run by this process's own Python,
-talking over its stdin and stdout, and not a multiprocessing child: 'spawn' re-imports the
-caller's main module, so a script without a `__main__` guard would run again in the worker (and
-code read from stdin cannot be re-imported at all), and a daemonic pool worker may not start
-multiprocessing children. A fresh program also inherits none of this process's threads (numba's
-pool) or GL state, which is why the worker was never forked.
+The child is the program `python -m hairgen.preview.child`, started and talked to as every
+child of hairgen's is (`hairgen.processes`); a fresh program inherits none of this process's
+threads (numba's pool) or GL state, which is why the worker is never forked.
 """
 
 from __future__ import annotations
 
 import os
-import select
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 
@@ -22,11 +16,9 @@ import numpy as np
 
 from hairgen.errors import BuildError, HairgenError
 from hairgen.mesh import Mesh
-from hairgen.preview import pipe
 from hairgen.preview.gl import PreviewUnavailable
 from hairgen.preview.renderer import mesh_arrays, render, size_view
-
-_STDERR_TAIL = 4096  # bytes of the worker's stderr kept for the reason it failed
+from hairgen.processes import Child, module_argv
 
 
 class PreviewWorker:
@@ -53,8 +45,7 @@ class PreviewWorker:
         self._threads = threads  # Mesa llvmpipe's render threads (None: one per core)
         self.start_timeout = start_timeout
         self.render_timeout = render_timeout
-        self._process: subprocess.Popen | None = None
-        self._stderr = None  # the file the child's stderr goes to
+        self._process: Child | None = None
         self._failure: HairgenError | None = None
         self.inline: str | None = None  # why it renders in this process, where it does
         self.info: dict = {}  # the worker's ready message: platform, import and warm-up seconds
@@ -73,22 +64,15 @@ class PreviewWorker:
         if not sys.executable:  # an embedded Python that does not know its interpreter
             self.inline = "no Python executable to start the preview worker with"
             return self
-        argv = [sys.executable, "-P", "-m", "hairgen.preview.child"]  # -P: cwd not on sys.path
-        if self._warm:
-            argv += [str(n) for n in self._warm]
-        # No thread of ours outlives a call: the child's stderr goes to a file (read only for the
-        # reason it failed) and its answers are read when they are collected, so that this
-        # process may still fork (decimation's helper forks only a process with one thread).
-        self._stderr = tempfile.TemporaryFile(prefix="hairgen-preview-")
+        # No thread of ours outlives a call: the child's answers are read when they are
+        # collected, so that this process may still fork (decimation's helper, `may_fork`).
+        env = None if self._threads is None else {"LP_NUM_THREADS": str(self._threads)}
         try:
-            process = subprocess.Popen(argv, bufsize=0, stdin=subprocess.PIPE,
-                                       stdout=subprocess.PIPE, stderr=self._stderr,
-                                       env=_child_environment(self._threads))
+            self._process = Child(module_argv("hairgen.preview.child", *(self._warm or ())),
+                                  env=env)
         except OSError as exc:  # no process to be had (limits, no executable): render here
-            self._stderr.close()
             self.inline = f"cannot start the preview worker: {exc}"
             return self
-        self._process = process
         self._sender = None
         return self
 
@@ -100,7 +84,7 @@ class PreviewWorker:
     def alive(self) -> bool:
         """Whether the worker is started and has not failed or ended (as far as is known)."""
         return (self._failure is None and not self.inline and self._process is not None
-                and self._process.poll() is None)
+                and self._process.alive())
 
     def ready(self, timeout: float | None = None) -> bool:
         """Whether the worker has imported pyrender and made its context: its ready message
@@ -115,8 +99,7 @@ class PreviewWorker:
             if self.inline:
                 return True
         wait = self.start_timeout if timeout is None else timeout
-        ready, _, _ = select.select([self._process.stdout], [], [], wait)
-        if not ready:
+        if not self._process.conn.poll(wait):
             return False
         self.info = self._check(self._receive(0.0, "while importing pyrender"))
         return True
@@ -134,7 +117,7 @@ class PreviewWorker:
                 return
         width, height, _ = size_view(preview_cfg)
         try:
-            pipe.send(self._process.stdin, ("warm", self._next_tag(), width, height))
+            self._process.send(("warm", self._next_tag(), width, height))
         except (OSError, ValueError):  # gone: the render that follows says why
             pass
 
@@ -155,26 +138,15 @@ class PreviewWorker:
                 "pyrender"))
         tag = self._next_tag()
         try:
-            pipe.send(self._process.stdin, ("ping", tag))
+            self._process.send(("ping", tag))
         except (OSError, ValueError):
             raise self._died("when pinged") from None
         self._answer(tag, timeout, "when pinged")
 
     def _died(self, when: str) -> PreviewUnavailable:
         """The worker's end as a reason; the worker is gone afterwards."""
-        try:
-            code = self._process.wait(timeout=1.0)
-        except subprocess.TimeoutExpired:
-            code = None
-        if code is None:
-            how = "stopped answering"
-        elif code < 0:
-            import signal
-
-            how = f"was killed by {signal.Signals(-code).name}"
-        else:
-            how = f"exited with status {code}"
-        last = _last_line(self._stderr) if code is not None else ""
+        how = self._process.ending(timeout=1.0)
+        last = self._process.last_line() if how != "stopped answering" else ""
         return self._fail(PreviewUnavailable(
             f"the preview worker {how} {when}" + (f": {last}" if last else "")))
 
@@ -186,13 +158,11 @@ class PreviewWorker:
 
     def _receive(self, timeout: float, when: str):
         """The worker's next answer, waiting at most `timeout` seconds for it to begin."""
-        stdout = self._process.stdout
-        ready, _, _ = select.select([stdout], [], [], timeout)
-        if not ready:
-            raise self._fail(PreviewUnavailable(
-                f"the preview worker gave no answer within {timeout:g} s {when}"))
         try:
-            return pipe.receive(stdout)
+            return self._process.receive(timeout)
+        except TimeoutError:
+            raise self._fail(PreviewUnavailable(
+                f"the preview worker gave no answer within {timeout:g} s {when}")) from None
         except Exception:  # EOFError at its end; anything else is as bad: the worker is unusable
             raise self._died(when) from None
 
@@ -230,14 +200,14 @@ class PreviewWorker:
                plastic, width, height, view, bool(preview_cfg.head))
         # A job larger than the pipe's buffer blocks its write until the worker reads it, which
         # it does only once pyrender is imported: write from a thread so that submit never waits.
-        stdin, failed, previous = self._process.stdin, [], self._sender
+        child, failed, previous = self._process, [], self._sender
 
         def send():
             if previous is not None:
                 previous.join()  # the job before, never collected, may still be on its way
             try:
-                pipe.send(stdin, job)
-            except (OSError, ValueError) as exc:  # ValueError: closed under us (killed)
+                child.send(job)
+            except (OSError, ValueError) as exc:  # OSError: the worker gone, or killed under us
                 failed.append(exc)
 
         self._sender = threading.Thread(target=send, name="hairgen-preview-send", daemon=True)
@@ -281,21 +251,13 @@ class PreviewWorker:
         return png
 
     def _kill(self, wait: bool = True) -> None:
-        process, self._process = self._process, None
-        if process is None:
+        child, self._process = self._process, None
+        if child is None:
             return
-        if process.poll() is None:
-            process.kill()
-            try:
-                if wait:
-                    process.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                pass
-        for stream in (process.stdin, process.stdout, self._stderr):
-            try:
-                stream.close()  # a sender still writing gets BrokenPipeError, not a hang
-            except OSError:
-                pass
+        child.kill()  # a sender still writing gets an error at once, not a hang
+        if self._sender is not None:
+            self._sender.join()  # before the connection it writes to is closed
+        child.close(reap=wait)
 
     def close(self, wait: bool = True) -> None:
         """Stop the worker at once; safe to call twice.
@@ -313,26 +275,3 @@ class PreviewWorker:
     def __exit__(self, *exc) -> None:
         self.close()
 
-
-def _child_environment(threads: int | None = None) -> dict[str, str]:
-    """This environment with PYTHONPATH set to this process's sys.path (and hairgen's folder),
-    so that the child imports the same hairgen and libraries from a worktree, an editable or a
-    plain install, or a host application's own paths; LP_NUM_THREADS = threads where given."""
-    import hairgen
-
-    paths = [os.path.abspath(p) for p in sys.path if isinstance(p, str)]  # '' is the cwd
-    paths.append(os.path.dirname(os.path.dirname(os.path.abspath(hairgen.__file__))))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
-    if threads is not None:
-        env["LP_NUM_THREADS"] = str(threads)
-    return env
-
-
-def _last_line(file) -> str:
-    """The last non-empty line of what the worker wrote to its stderr file."""
-    try:
-        file.seek(max(0, os.fstat(file.fileno()).st_size - _STDERR_TAIL))
-        lines = file.read().decode("utf-8", "replace").strip().splitlines()
-    except (OSError, ValueError):
-        return ""
-    return lines[-1].strip() if lines else ""

@@ -10,17 +10,14 @@ BuildError, never a dead interpreter. What the child leaves flipped, `_repair_uv
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
 import tempfile
 
 import numpy as np
 
-import hairgen
 from hairgen.chart import _Chart, _inside, _repair
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, Mesh, face_normals
+from hairgen.processes import Child, module_argv, signal_name
 from hairgen.surfaces import back_of, back_scale
 
 # The child process's module (run with `python -m`).
@@ -126,49 +123,33 @@ def _xatlas_uv(positions: np.ndarray, faces: np.ndarray, cfg, timeout_s: float |
     with tempfile.TemporaryDirectory(prefix="hairgen-xatlas-") as folder:
         np.savez(os.path.join(folder, "in.npz"), positions=centred.astype(np.float32),
                  faces=faces.astype(np.uint32), inner=inner, padding=cfg.padding)
-        try:
-            # -P: the working directory stays off the child's sys.path (a stray numpy.py there
-            # must not shadow numpy); the environment is the parent's with this hairgen first
-            # on PYTHONPATH, so it finds the same hairgen, numpy, scipy and xatlas
-            done = subprocess.run([sys.executable, "-P", "-m", WORKER, folder, XATLAS_FAULT_ENV],
-                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, env=_child_env(), timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            raise BuildError(f"uv: xatlas timed out after {timeout_s:g} s "
-                             f"({len(faces)} faces); uv.method: flow unwraps the hair in a "
-                             f"fraction of that") from None
-        if done.returncode < 0:
+        # The job goes in a file, so that no write to a child that hangs can block; the
+        # answer comes over the connection, which the timeout bounds.
+        with Child(module_argv(WORKER, folder, XATLAS_FAULT_ENV)) as child:
             try:
-                name = signal.Signals(-done.returncode).name
-            except ValueError:
-                name = "unknown"
-            raise BuildError(f"uv: xatlas crashed (signal {-done.returncode}, {name}) on "
-                             f"{len(faces)} faces; uv.method: flow does without it")
-        if done.returncode != 0:
-            tail = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["?"]
-            hint = ("; raise uv.resolution or lower uv.padding" if "no single atlas" in tail[0]
-                    else "; uv.method: flow does without it")
-            raise BuildError(f"uv: xatlas failed (exit status {done.returncode}): {tail[0]}"
-                             f"{hint}")
-        with np.load(os.path.join(folder, "out.npz")) as out:
-            vmapping, indices = out["vmapping"].astype(np.int64), out["indices"].astype(np.int64)
-            raw, size = out["raw"], out["size"]
+                out = child.receive(timeout_s)
+            except TimeoutError:
+                raise BuildError(f"uv: xatlas timed out after {timeout_s:g} s "
+                                 f"({len(faces)} faces); uv.method: flow unwraps the hair in a "
+                                 f"fraction of that") from None
+            except (EOFError, OSError):
+                code = child.wait(5.0)
+                if code is not None and code < 0:
+                    raise BuildError(f"uv: xatlas crashed (signal {-code}, {signal_name(-code)})"
+                                     f" on {len(faces)} faces; uv.method: flow does without it"
+                                     ) from None
+                last = child.last_line() or "?"
+                hint = ("; raise uv.resolution or lower uv.padding" if "no single atlas" in last
+                        else "; uv.method: flow does without it")
+                raise BuildError(f"uv: xatlas failed (exit status {code}): {last}{hint}") from None
+    vmapping, indices = out["vmapping"].astype(np.int64), out["indices"].astype(np.int64)
+    raw, size = out["raw"], out["size"]
     if indices.shape != faces.shape or not np.array_equal(vmapping[indices], faces):
         raise BuildError("uv: xatlas changed the faces (dropped or reordered some)")
     fit = inner / float(max(size.max(), 1))
     uv = (cfg.padding + raw * fit) / cfg.resolution
     np.clip(uv, 0.0, 1.0, out=uv)
     return uv, indices
-
-
-def _child_env() -> dict:
-    """The parent's environment, with the folder holding this hairgen first on PYTHONPATH: the
-    child runs the hairgen the parent runs, even where the parent found it through its working
-    directory (which stays off the child's path) rather than an install."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(hairgen.__file__)))
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
-    return env
 
 
 def _repair_uv(uv: np.ndarray, uv_faces: np.ndarray, mesh: Mesh, resolution: int

@@ -1,11 +1,11 @@
 """The xatlas child process: `python -m hairgen.uv.atlas_worker FOLDER FAULT_ENV`.
 
 It reads FOLDER/in.npz (positions (V, 3) float32, faces (F, 3) uint32, inner, padding: texels),
-runs xatlas and writes FOLDER/out.npz (vmapping (T,) the source vertex of each UV vertex,
+runs xatlas and sends its parent (`hairgen.processes`) the dict (vmapping (T,) the source vertex of each UV vertex,
 indices (F, 3) the UV faces, raw (T, 2) UVs in texels, size the atlas's (width, height) in
 texels, charts, repacked: attempts of the repack, 0 if none). It is a process of its own
 because xatlas can crash or hang on some inputs; `atlas._xatlas_uv` starts it and turns either
-into a BuildError. It imports numpy, scipy and xatlas only.
+into a BuildError. It imports numpy, scipy, xatlas and `hairgen.processes` only.
 
 It packs at inner = resolution − 2·padding texels (the parent adds the border). If xatlas's
 estimated scale overshoots that, if the charts took several atlases, or if a chart came out
@@ -20,6 +20,8 @@ import sys
 
 import numpy as np
 
+from hairgen.processes import parent
+
 # Shrinking steps of the repack before it gives up.
 _REPACK_ATTEMPTS = 40
 
@@ -27,6 +29,7 @@ _REPACK_ATTEMPTS = 40
 def main(argv: list[str]) -> None:
     """argv: FOLDER, and the name of the fault-injection variable (`atlas.XATLAS_FAULT_ENV`)."""
     folder, fault_env = argv
+    conn = parent()
     _inject_fault(os.environ.get(fault_env))
     import xatlas
 
@@ -50,8 +53,8 @@ def main(argv: list[str]) -> None:
         raw = uvs.astype(np.float64) * [again.width, again.height]
         width, height = again.width, again.height
         vmapping = vmapping[vm2]
-    np.savez(os.path.join(folder, "out.npz"), vmapping=vmapping, indices=indices, raw=raw,
-             size=np.array([width, height]), charts=charts, repacked=repacked)
+    conn.send({"vmapping": vmapping, "indices": indices, "raw": raw,
+               "size": np.array([width, height]), "charts": charts, "repacked": repacked})
 
 
 def _inject_fault(fault: str | None) -> None:
