@@ -117,18 +117,16 @@ def run() -> None:
     os._exit(code)
 
 
-def _first_preview_worker(args):
+def _first_preview_worker(args, lent=None):
     """For a build in a process of its own (unless --no-preview, or a served build has the
-    server's worker lent): the preview worker, started as soon as the command line is parsed,
+    server's worker `lent`): the preview worker, started as soon as the command line is parsed,
     before the config is read, and told its size once it is (`_build`). Its import of pyrender
     (~0.6 s of CPU) then runs on the second core while this process reads the config and
     imports numba on the first, the second core idle otherwise. Started with the build
     instead, it is ready only after a cold build's exports (it yields to decimation's two
     cores), and the preview renders after everything else, not beside the UV and export
     stages: ~0.2 s longer."""
-    from hairgen import serve
-
-    if args.command != "build" or args.no_preview or serve.preview_worker() is not None:
+    if args.command != "build" or args.no_preview or lent is not None:
         return None
     from hairgen import marks
     from hairgen.preview import PreviewWorker
@@ -138,10 +136,12 @@ def _first_preview_worker(args):
     return worker
 
 
-def main(argv: list[str] | None = None, own_process: bool = False) -> int:
+def main(argv: list[str] | None = None, own_process: bool = False,
+         preview_worker=None) -> int:
     """Run one command; the exit status. own_process: this process is the command's alone (the
     console entry point, a served build's child), so process-wide settings may be made for
-    speed (`_build`), and a build's preview worker is started before its config is read."""
+    speed (`_build`), and a build's preview worker is started before its config is read.
+    preview_worker: the one a build renders with instead (`hairgen serve` lends its own)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = _parser().parse_args(argv)
@@ -150,15 +150,15 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
         return 2
     except SystemExit as exc:  # --help / --version
         return int(exc.code or 0)
-    worker = _first_preview_worker(args) if own_process else None
+    worker = _first_preview_worker(args, preview_worker) if own_process else None
     try:
-        return _command(args, own_process, worker)
+        return _command(args, own_process, worker, preview_worker)
     finally:
         if worker is not None:
             worker.close(wait=False)  # a process of its own: it exits next
 
 
-def _command(args, own_process: bool, first_worker) -> int:
+def _command(args, own_process: bool, first_worker, lent=None) -> int:
     """`main`'s command, parsed: its exit status, every error one line."""
     from hairgen import marks
     from hairgen.errors import ConfigError, HairgenError
@@ -191,7 +191,7 @@ def _command(args, own_process: bool, first_worker) -> int:
             return 0
         if args.command == "batch":
             return _batch(cfg, args, own_process)
-        return _build(cfg, args, own_process, first_worker)
+        return _build(cfg, args, own_process, first_worker, lent)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
         return 2
@@ -221,7 +221,7 @@ def _collector_on() -> None:
     gc.enable()
 
 
-def _build(cfg, args, own_process: bool = False, first_worker=None) -> int:
+def _build(cfg, args, own_process: bool = False, first_worker=None, lent=None) -> int:
     from hairgen import marks
     from hairgen.pipeline import make, write
 
@@ -252,10 +252,8 @@ def _build(cfg, args, own_process: bool = False, first_worker=None) -> int:
             print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
 
     # pipeline.build, with a mark between the build in memory and its writing
-    from hairgen.serve import preview_worker
-
     made = make(cfg, preview=not args.no_preview, progress=progress,
-                worker=preview_worker() or first_worker)  # a served build's: the server's, lent
+                worker=lent or first_worker)  # a served build's: the server's, lent
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")
@@ -281,13 +279,13 @@ def _warm() -> int:
 
 
 def _serve(args) -> int:
-    from hairgen import serve
+    from hairgen.serve import server
 
     def say(message):  # the server's log, on its own stderr
         print(f"hairgen serve: {message}", file=sys.stderr, flush=True)
 
     try:
-        return serve.serve(args.socket, say=say)
+        return server.run(args.socket, command=main, say=say)
     except OSError as exc:
         print(f"hairgen: serve: {exc}", file=sys.stderr)
         return 1

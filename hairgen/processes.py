@@ -30,9 +30,8 @@ import subprocess
 import sys
 import tempfile
 from multiprocessing.connection import Connection
-from pathlib import Path
 
-ROOT = str(Path(__file__).resolve().parents[1])  # the folder holding this hairgen package
+ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))  # holds this hairgen
 _LOG_TAIL = 4096  # bytes of a child's log read for its last line
 
 

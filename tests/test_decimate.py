@@ -893,3 +893,23 @@ def test_the_vertex_grid_finds_the_nearest_vertex_compiled_as_in_numpy():
     assert np.array_equal(reference, brute)
     assert np.array_equal(compiled, brute)
     assert (compiled[200:250] == np.arange(50)).all()  # a vertex given twice: the lower index
+
+
+def test_a_thread_running_at_the_fork_is_named_in_a_warning_not_a_silent_serial_run():
+    """The helper forks only a process without other threads; where one runs, the stage says
+    so (naming it) and runs its parts here, with the same result."""
+    import threading
+
+    release = threading.Event()
+    other = threading.Thread(target=release.wait, name="a-library-thread")
+    other.start()
+    try:
+        with pytest.warns(RuntimeWarning, match="other threads are running \\(a-library-thread\\)"):
+            helper = two_cores.Helper(recall, ([],), [], True)
+    finally:
+        release.set()
+        other.join()
+    try:
+        assert helper.child is None and helper.result() == []
+    finally:
+        helper.close()

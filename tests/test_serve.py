@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from hairgen import serve
+from hairgen.serve import client as serve
 from tests.batch_fixtures import BASE, env, interruptible, wait_for, write_config
 
 SMALL = BASE.replace("name: fam", "name: served")

@@ -11,9 +11,6 @@ complete variant folders remain.
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
 import tempfile
 from collections import deque
 from multiprocessing.connection import Connection, wait
@@ -24,6 +21,7 @@ from hairgen.batch.jobs import failure_text, record
 from hairgen.batch.worker import CORES_ENV
 from hairgen.errors import BuildError
 from hairgen.exporters import remove_stale_staging
+from hairgen.processes import Child, module_argv
 
 RETRIES = 1  # a variant whose worker died is built once more, on a fresh worker
 
@@ -37,68 +35,52 @@ def cores() -> int:
 
 
 class _Worker:
-    """One worker program and its pipes."""
+    """One worker program (a `Child` in a process group of its own: Ctrl-C is the batch's, and
+    killing it kills what it started, its preview worker and decimation's helper)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path, number: int):
         self.log = open(log_dir / f"worker-{number}.log", "w+b")
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "hairgen.batch.worker"], stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=self.log, env=env, close_fds=True,
-            start_new_session=True)  # its own group: killed with its children, not by Ctrl-C
-        self.jobs = Connection(os.dup(self.process.stdin.fileno()), readable=False)
-        self.answers = Connection(os.dup(self.process.stdout.fileno()), writable=False)
-        self.process.stdin.close()
-        self.process.stdout.close()
+        try:
+            self.child = Child(module_argv("hairgen.batch.worker"), env=env, log=self.log,
+                               own_group=True)
+        except BaseException:
+            self.log.close()
+            raise
+        self.answers = self.child.conn
         self.variant = None  # the variant it is building
 
     def give(self, variant, batch_dir: Path, preview: bool) -> None:
-        """Send a variant. A worker that is gone is noticed when its answer pipe ends."""
+        """Send a variant. A worker that is gone is noticed when its connection ends."""
         self.variant = variant
         try:
-            self.jobs.send(("build", variant, str(batch_dir), preview))
+            self.child.send(("build", variant, str(batch_dir), preview))
         except OSError:
             pass
 
     def death(self) -> str:
         """Why the worker ended, in words, with the last line it wrote."""
-        try:
-            code = self.process.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            code = None
+        how = self.child.ending(timeout=5.0)
         self.kill()  # whatever it left running too
-        code = self.process.returncode if code is None else code
-        how = (f"was killed by {signal.Signals(-code).name}" if code is not None and code < 0
-               else f"exited with status {code}")
-        self.log.seek(0)
-        lines = [line for line in self.log.read().decode("utf-8", "replace").splitlines()
-                 if line.strip()]
-        return f"the worker process {how}" + (f" ({lines[-1].strip()})" if lines else "")
+        last = self.child.last_line()
+        return f"the worker process {how}" + (f" ({last})" if last else "")
 
     def kill(self) -> None:
-        """Kill the worker and what it started (its preview worker, decimation's helper)."""
-        try:
-            os.killpg(self.process.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        self.process.wait()
+        """Kill the worker and what it started."""
+        self.child.kill()
 
     def close(self) -> None:
-        for conn in (self.jobs, self.answers):
-            conn.close()
+        self.child.close()
         self.log.close()
 
 
 def _env(workers: int) -> dict[str, str]:
-    """A worker's environment: this hairgen first on its path, and the cores shared out among
-    the workers: each build's own (decimation's parts one after the other where a worker has a
-    core), numba's threads and Mesa's (llvmpipe renders the preview on LP_NUM_THREADS)."""
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in [env.get("PYTHONPATH")] if p])
+    """What a worker's environment sets: the cores shared out among the workers: each build's
+    own (decimation's parts one after the other where a worker has a core), numba's threads
+    and Mesa's (llvmpipe renders the preview on LP_NUM_THREADS)."""
     share = str(max(1, cores() // workers))
-    env[CORES_ENV] = share
+    env = {CORES_ENV: share}
     for threads in ("NUMBA_NUM_THREADS", "LP_NUM_THREADS"):
-        env.setdefault(threads, share)
+        env[threads] = os.environ.get(threads, share)
     return env
 
 
@@ -150,7 +132,7 @@ def run(variants: list, batch_dir: Path, workers: int, preview: bool) -> Iterato
                     idle.append(worker)
                     yield rec
         finally:
-            for worker in pool:
+            for worker in pool:  # all killed first, then each reaped
                 worker.kill()
             for worker in pool:
                 worker.close()

@@ -29,16 +29,15 @@ from __future__ import annotations
 import os
 import signal
 import socket
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from hairgen import marks
-from hairgen.bench.processes import COLD, build_argv, child_env, timed_process
+from hairgen.bench.processes import COLD, build_argv, timed_process
 from hairgen.bench.targets import median
 from hairgen.errors import BuildError
+from hairgen.processes import Child, module_argv
 
 BEFORE = (("start", "interpreter start + imports"),
           ("preview worker start", "preview worker start"),
@@ -172,44 +171,39 @@ def served_builds(config_path: str, out: Path, sets: list[str], repeat: int, say
         say("hairgen serve: starting")
         with open(Path(tmp) / "server-stderr", "w+b") as log:
             start = time.perf_counter()
-            server = subprocess.Popen([sys.executable, "-m", "hairgen", "serve"],
-                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                      stderr=log, env={**child_env(), **env})
-            try:
-                _wait_for(sock, server, log)
-                ready = time.perf_counter() - start
-                runs = []
-                for i in range(repeat):
-                    say(f"served build {i + 1}/{repeat}")
-                    path = Path(tmp) / f"marks-{i}.tsv"
-                    r = timed_process(build_argv(config_path, out / "served", sets),
-                                      sample_memory=False, env={**env, marks.ENV: str(path)})
-                    if r["returncode"] != 0:
-                        raise BuildError(f"bench: served `hairgen build` exited "
-                                         f"{r['returncode']}: {r['stderr']}")
-                    r["served"] = path.exists() and any(
-                        name == "served" for name, _, _ in marks.read(path))
-                    runs.append(r)
-            finally:
-                server.send_signal(signal.SIGTERM)  # it stops as on Ctrl-C, removing the socket
+            with Child(module_argv("hairgen", "serve"), env=env, connect=False,
+                       log=log) as server:
                 try:
-                    server.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    server.kill()
-                    server.wait()
+                    _wait_for(sock, server, log)
+                    ready = time.perf_counter() - start
+                    runs = []
+                    for i in range(repeat):
+                        say(f"served build {i + 1}/{repeat}")
+                        path = Path(tmp) / f"marks-{i}.tsv"
+                        r = timed_process(build_argv(config_path, out / "served", sets),
+                                          sample_memory=False, env={**env, marks.ENV: str(path)})
+                        if r["returncode"] != 0:
+                            raise BuildError(f"bench: served `hairgen build` exited "
+                                             f"{r['returncode']}: {r['stderr']}")
+                        r["served"] = path.exists() and any(
+                            name == "served" for name, _, _ in marks.read(path))
+                        runs.append(r)
+                finally:
+                    server.signal(signal.SIGTERM)  # it stops as on Ctrl-C, removing the socket
+                    server.wait(timeout=30)  # (killed on leaving `with` where it has not)
     return {"seconds": median([r["seconds"] for r in runs]),
             "client_cpu_seconds": median([r["cpu_seconds"] for r in runs]),
             "samples": [round(r["seconds"], 4) for r in runs],
             "served": all(r["served"] for r in runs), "server_ready_seconds": round(ready, 3)}
 
 
-def _wait_for(sock: Path, server: subprocess.Popen, log, timeout: float = 300.0) -> None:
+def _wait_for(sock: Path, server: Child, log, timeout: float = 300.0) -> None:
     """Wait until the server at `sock` accepts connections (it listens once warmed up)."""
     deadline = time.perf_counter() + timeout
     while time.perf_counter() < deadline:
-        if server.poll() is not None:
+        if not server.alive():
             log.seek(0)
-            raise BuildError(f"bench: `hairgen serve` exited {server.returncode}: "
+            raise BuildError(f"bench: `hairgen serve` exited {server.wait()}: "
                              f"{log.read()[-2000:].decode('utf-8', 'replace').strip()}")
         probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         try:

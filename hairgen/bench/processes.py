@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 from hairgen.errors import BuildError
+from hairgen.processes import Child
 
 
 def build_cpu_seconds(worker=None) -> float:
@@ -77,13 +77,6 @@ def _maxrss_bytes(ru_maxrss: int) -> int:
     return ru_maxrss if sys.platform == "darwin" else ru_maxrss * 1024
 
 
-def child_env() -> dict[str, str]:
-    """The environment of a child `python -m hairgen`: this hairgen first on its path (the
-    package need not be installed)."""
-    root = str(Path(__file__).resolve().parents[2])
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in [env.get("PYTHONPATH")] if p])
-    return env
 
 # A launcher between the bench and the measured process. A process's ru_maxrss starts at the
 # high-water mark of the address space it replaced at exec, and a child of the bench replaces a
@@ -170,25 +163,25 @@ def timed_process(argv: list[str], sample_memory: bool = True, env: dict | None 
       fork's copy-on-write) are split between them, so each counts once. Reading Pss walks the
       processes' page tables, which takes CPU from the measured build: time it unsampled.
 
-    env: variables to set in its environment besides `child_env()`'s."""
+    env: variables to set in its environment besides `processes.child_env()`'s."""
     with tempfile.TemporaryDirectory(prefix="hairgen-bench-") as tmp:
         result = Path(tmp) / "rusage"
         with open(Path(tmp) / "stderr", "w+b") as err:
-            proc = subprocess.Popen([sys.executable, "-I", "-S", "-c", _LAUNCHER, str(result),
-                                     *argv], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                    stderr=err, env={**child_env(), **(env or {})})
-            tree = 0 if sample_memory and Path(f"/proc/{proc.pid}/task").is_dir() else None
-            while proc.poll() is None:
-                if tree is not None:
-                    tree = max(tree, _resident_bytes(_descendants(proc.pid)))
-                time.sleep(_POLL_SECONDS)
+            with Child([sys.executable, "-I", "-S", "-c", _LAUNCHER, str(result), *argv],
+                       env=env, connect=False, log=err) as launcher:
+                tree = 0 if sample_memory and Path(f"/proc/{launcher.pid}/task").is_dir() else None
+                while launcher.alive():
+                    if tree is not None:
+                        tree = max(tree, _resident_bytes(_descendants(launcher.pid)))
+                    time.sleep(_POLL_SECONDS)
+                exited = launcher.wait()
             err.seek(0)
             stderr = err.read()[-2000:].decode("utf-8", "replace").strip()
         try:
             code, wall, maxrss, utime, stime, spawned, reaped = result.read_text().split()
         except (OSError, ValueError):
             raise BuildError(f"bench: could not measure {' '.join(argv[:4])} ...: launcher exited "
-                             f"{proc.returncode}: {stderr}") from None
+                             f"{exited}: {stderr}") from None
     peak = _maxrss_bytes(int(maxrss))
     return {"seconds": float(wall), "cpu_seconds": float(utime) + float(stime),
             "peak_rss_bytes": peak, "tree_rss_bytes": None if tree is None else max(tree, peak),

@@ -12,6 +12,7 @@ from hairgen.decimate.crown import crown_estimate, thin_crown
 from hairgen.decimate.meshes import Decimated, Full, extent, prepare, sampled_area2
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP
+from hairgen.processes import may_fork
 
 # From this many faces the library runs on two parts at once, one in a forked process; each
 # part gets this much of its share of the faces, so that the last pass has the cut's full-
@@ -117,24 +118,22 @@ class Helper:
     `context` (shared by the fork, not sent) as first argument. Results are the same either
     way, so outputs do not depend on where a build ran.
 
-    Forked only from a process with no other Python thread (a fork keeps the locks other
-    threads hold but not the threads, e.g. in a threaded Dask worker) that is not daemonic (a
-    pool worker may not have children), where fork exists. numba's threads, made fork-safe by
-    hairgen.jit, and the libraries are imported before the fork.
+    Forked where `processes.may_fork` allows it: fork exists, this process is not a daemonic
+    pool worker (which may not have children), and no other Python thread runs (a fork keeps
+    the locks other threads hold but not the threads, e.g. in a threaded Dask worker) -- where
+    one does, a warning names it. numba's threads, made fork-safe by hairgen.jit, and the
+    libraries are imported before the fork.
     """
 
     def __init__(self, fn, args, context, parallel: bool = True):
-        import multiprocessing
-        import threading
-
         self.context = context
         self.pending = (fn, args)
         self.child = None
         self.busy = False  # a task sent whose result has not been read
         self.ahead_of = 0  # results of `ahead` tasks to drop before the next one's
-        if parallel and "fork" in multiprocessing.get_all_start_methods() \
-                and not multiprocessing.current_process().daemon \
-                and threading.active_count() == 1:
+        if parallel and may_fork("decimation's second core"):
+            import multiprocessing
+
             ctx = multiprocessing.get_context("fork")
             self.conn, theirs = ctx.Pipe()
             self.child = ctx.Process(target=_helper_main, args=(theirs, fn, args, context),
