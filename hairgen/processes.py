@@ -68,6 +68,7 @@ class Child:
                  connect: bool = True, log=None, own_group: bool = False):
         self.own_group = own_group
         self._killed = False
+        self._owner = os.getpid()  # a forked copy of this object is not the child's owner
         self._log = tempfile.TemporaryFile(prefix="hairgen-child-") if log is None else log
         self._own_log = log is None
         ours, theirs = socket.socketpair() if connect else (None, None)
@@ -89,6 +90,13 @@ class Child:
     @property
     def pid(self) -> int:
         return self.process.pid
+
+    @property
+    def owned(self) -> bool:
+        """Whether this process started the child. A forked copy of a Child (`hairgen serve`
+        lends its preview worker to its builds' children) may talk to it but leaves its end
+        to the owner: `kill` and `close` do nothing there."""
+        return os.getpid() == self._owner
 
     def alive(self) -> bool:
         return self.process.poll() is None
@@ -145,7 +153,7 @@ class Child:
     def kill(self) -> None:
         """Kill it (SIGKILL) and shut the connection, without waiting: a thread of this process
         blocked sending to it or receiving from it returns at once with an error."""
-        if self._killed:
+        if self._killed or not self.owned:
             return
         self._killed = True  # once: a second poll would reap a child `close` should not
         self.signal(signal.SIGKILL)
@@ -161,6 +169,8 @@ class Child:
         for, only for a process that exits next (its end hands the child to init, which reaps
         it), since a killed child's exit (unmapping its memory) still takes a few hundredths of
         a second."""
+        if not self.owned:
+            return
         self.kill()
         if reap:
             self.process.wait()

@@ -114,3 +114,18 @@ def test_a_fork_with_another_thread_running_is_refused_out_loud():
     finally:
         release.set()
         other.join()
+
+
+def test_a_forked_copy_leaves_the_child_to_the_process_that_started_it():
+    """`hairgen serve` lends its preview worker to forked builds: a build that gives up on the
+    worker (closing its copy) must not kill it or cut the server's connection to it."""
+    with Child(python(ECHO)) as child:
+        pid = os.fork()
+        if pid == 0:
+            try:
+                child.close()
+            finally:
+                os._exit(0)
+        os.waitpid(pid, 0)
+        child.send("still here")
+        assert child.receive(30.0) == ("echo", "still here")

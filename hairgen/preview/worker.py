@@ -255,7 +255,7 @@ class PreviewWorker:
         if child is None:
             return
         child.kill()  # a sender still writing gets an error at once, not a hang
-        if self._sender is not None:
+        if self._sender is not None and child.owned:
             self._sender.join()  # before the connection it writes to is closed
         child.close(reap=wait)
 
