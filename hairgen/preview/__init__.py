@@ -6,8 +6,8 @@
     renderer.py  pyrender in this process: the image of one mesh
     png.py       the image as PNG bytes, the same bytes for the same pixels
     worker.py    PreviewWorker: the renderer in a child process, started at launch
-    child.py     the program that child runs (python -m hairgen.preview.child)
-    pipe.py      the messages between them
+    child.py     the program that child runs (python -m hairgen.preview.child, a
+                 `hairgen.processes` child)
 
 The pipeline starts a `PreviewWorker` when the build starts, so that pyrender's import and the
 GL context happen on the second core while the geometry is built, and submits the final mesh to
