@@ -109,15 +109,13 @@ def run() -> None:
     sys.exit(code)
 
 
-def first_preview_worker(args):
+def first_preview_worker(args, lent=None):
     """For a build in a process of its own (unless --no-preview, or a served build has the
-    server's worker lent): the preview worker, started as soon as the command line is parsed,
+    server's worker `lent`): the preview worker, started as soon as the command line is parsed,
     before the config is read, and told its size once it is (`_build`). Its import of pyrender
     then runs on the second core while this process reads the config and imports numba on the
     first, so that the preview renders beside the UV and export stages, not after them."""
-    from hairgen import serve
-
-    if args.command != "build" or args.no_preview or serve.preview_worker() is not None:
+    if args.command != "build" or args.no_preview or lent is not None:
         return None
     from hairgen import marks
     from hairgen.preview import PreviewWorker
@@ -127,10 +125,12 @@ def first_preview_worker(args):
     return worker
 
 
-def main(argv: list[str] | None = None, own_process: bool = False) -> int:
+def main(argv: list[str] | None = None, own_process: bool = False,
+         preview_worker=None) -> int:
     """Run one command; the exit status. own_process: this process is the command's alone (the
     console entry point, a served build's child), so a build's preview worker is started
-    before its config is read."""
+    before its config is read. preview_worker: the one a build renders with instead (`hairgen
+    serve` lends its own)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = parser().parse_args(argv)
@@ -139,15 +139,15 @@ def main(argv: list[str] | None = None, own_process: bool = False) -> int:
         return 2
     except SystemExit as exc:  # --help / --version
         return int(exc.code or 0)
-    worker = first_preview_worker(args) if own_process else None
+    worker = first_preview_worker(args, preview_worker) if own_process else None
     try:
-        return _command(args, worker)
+        return _command(args, worker, preview_worker)
     finally:
         if worker is not None:
             worker.close(wait=False)  # a process of its own: it exits next
 
 
-def _command(args, first_worker) -> int:
+def _command(args, first_worker, lent=None) -> int:
     """`main`'s command, parsed: its exit status, every error one line."""
     from hairgen import marks
     from hairgen.errors import ConfigError, HairgenError
@@ -178,7 +178,7 @@ def _command(args, first_worker) -> int:
             return 0
         if args.command == "batch":
             return _batch(cfg, args)
-        return _build(cfg, args, first_worker)
+        return _build(cfg, args, first_worker, lent)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
         return 2
@@ -196,7 +196,7 @@ def _command(args, first_worker) -> int:
         return 1
 
 
-def _build(cfg, args, first_worker=None) -> int:
+def _build(cfg, args, first_worker=None, lent=None) -> int:
     from hairgen import marks
     from hairgen.pipeline import make, write
 
@@ -222,10 +222,8 @@ def _build(cfg, args, first_worker=None) -> int:
             print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
 
     # pipeline.build, with a mark between the build in memory and its writing
-    from hairgen.serve import preview_worker
-
     made = make(cfg, preview=not args.no_preview, progress=progress,
-                worker=preview_worker() or first_worker)  # a served build's: the server's, lent
+                worker=lent or first_worker)  # a served build's: the server's, lent
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")
@@ -251,13 +249,13 @@ def _warm() -> int:
 
 
 def _serve(args) -> int:
-    from hairgen import serve
+    from hairgen.serve import server
 
     def say(message):  # the server's log, on its own stderr
         print(f"hairgen serve: {message}", file=sys.stderr, flush=True)
 
     try:
-        return serve.serve(args.socket, say=say)
+        return server.run(args.socket, command=main, say=say)
     except OSError as exc:
         print(f"hairgen: serve: {exc}", file=sys.stderr)
         return 1
