@@ -7,7 +7,7 @@ import pytest
 from hairgen import chart, surfaces
 from hairgen.config import Shape
 from hairgen.mesh import BACK, CAP
-from tests.test_surfaces import INVERTED
+from tests.helpers.shapes import INVERTED
 
 
 def test_the_plane_of_the_paper_shapes():

@@ -3,7 +3,7 @@
 import numpy as np
 
 from hairgen.closest import Surface, closest
-from tests.conftest import WAVY, small_config, surface_samples, welded
+from tests.helpers.meshes import WAVY, small_config, surface_samples, welded
 
 
 def test_the_closest_point_search_finds_what_brute_force_finds():

@@ -5,7 +5,7 @@ import pytest
 
 from hairgen import displace, noise, surfaces
 from hairgen.config import Displacement
-from tests.conftest import vector_frame, vector_points
+from tests.helpers.meshes import vector_frame, vector_points
 
 NO_NOISE = np.zeros((5, 3))
 # The built-in defaults are default.yaml's look; these cases name every term they use.
@@ -108,8 +108,8 @@ def _stage_field(cfg):
 def test_field_at_random_grid_points_is_the_spec_formula(noisy, rng):
     """SPEC §1-§2 recomputed in tests/spec.py at random samples of the SPEC's uniform grid
     (cap ring i = 1..C at v = i/C, u = j/S; back row k = 0..B at v = k/B, u = j/S, j <= S/2)."""
-    from tests import spec
-    from tests.conftest import WAVY, small_config
+    from tests.helpers import spec
+    from tests.helpers.meshes import WAVY, small_config
 
     terms = WAVY if noisy else {**WAVY, "noise": {"amp": 0.0}}
     cfg = small_config(displacement={**terms, "sway": [{"freq": 2, "amp": 0.02},
@@ -133,8 +133,8 @@ def test_noise_term_is_the_same_on_the_caps_rim_and_the_backs_top_row():
     """The rim (cap v = 1, u <= 1/2) and the back's top row (v = 0) are the same undisplaced
     points with the same N: before the weld their noise terms agree, whatever the other terms
     (which differ there, SPEC §3)."""
-    from tests import spec
-    from tests.conftest import WAVY, small_config
+    from tests.helpers import spec
+    from tests.helpers.meshes import WAVY, small_config
 
     cfg = small_config(displacement=WAVY)
     grid, field, offsets = _stage_field(cfg)

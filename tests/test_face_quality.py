@@ -16,7 +16,7 @@ import pytest
 from hairgen import decimate, uv
 from hairgen.config import Decimate, load_config
 from hairgen.mesh import face_normals
-from tests.conftest import WAVY, small_config, welded
+from tests.helpers.meshes import WAVY, small_config, welded
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64"]

@@ -24,10 +24,10 @@ from hairgen.exporters import usd
 from hairgen.material import plastic
 from hairgen.mesh import CAP, face_normals, is_disk, to_export_frame, topology
 from hairgen.pipeline import make
-from tests.conftest import surface_samples, welded
-from tests.gltf_validator import summary, validate_bytes
-from tests.test_decimate import folds_in_the_chart_plane
-from tests.usd_validator import findings
+from tests.helpers.meshes import surface_samples, welded
+from tests.helpers.gltf_validator import summary, validate_bytes
+from tests.helpers.charts import folds_in_the_chart_plane
+from tests.helpers.usd_validator import findings
 
 LODS = (1200, 400, 150)
 NAME = "lod-hair"

@@ -12,8 +12,8 @@ from hairgen.config import Config, load_config, resolved_dict
 from hairgen.exporters import encode
 from hairgen.material import plastic
 from hairgen.mesh import to_export_frame
-from tests.conftest import small_config, welded
-from tests.test_gltf import read_glb
+from tests.helpers.meshes import small_config, welded
+from tests.helpers.glb import read_glb
 
 ROOT = Path(__file__).resolve().parents[1]
 KA, KD, KS, ROUGHNESS = 1.0, 0.5, 0.5, 0.1

@@ -132,7 +132,7 @@ def _reference(v, f):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_topology_matches_a_reference_on_punched_meshes(seed):
-    from tests.conftest import WAVY, small_config, welded
+    from tests.helpers.meshes import WAVY, small_config, welded
 
     mesh, *_ = welded(small_config(displacement=WAVY))
     rng = np.random.default_rng(seed)

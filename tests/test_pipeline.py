@@ -18,7 +18,7 @@ from hairgen import __version__
 from hairgen.config import parse_config, resolved_dict
 from hairgen.mesh import is_disk, topology
 from hairgen.pipeline import build
-from tests.gltf_validator import summary, validate_glb
+from tests.helpers.gltf_validator import summary, validate_glb
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -153,7 +153,7 @@ def test_glb_passes_the_khronos_validator_and_reads_back(built):
 def test_usd_validates_and_reads_back(built):
     from pxr import Usd, UsdGeom
 
-    from tests.usd_validator import validate
+    from tests.helpers.usd_validator import validate
 
     _, result, folder = built
     assert validate(str(folder / "pipe-hair.usda")) == []
@@ -179,7 +179,7 @@ def test_widened_shapes_build_through_every_stage(shape, tmp_path):
     """SPEC §1's widened shapes through decimation (fast-simplification and pymeshlab), the
     flow chart and every format: a disk after every stage (the build checks it), one chart
     in range, a clean glTF, a USD that validates, and the bytes again on a rebuild."""
-    from tests.usd_validator import validate
+    from tests.helpers.usd_validator import validate
 
     for method in ("fast-simplification", "pymeshlab"):
         cfg = parse_config(SMALL, "small.yaml", overrides=[
@@ -251,7 +251,7 @@ def test_a_failing_stage_leaves_nothing(tmp_path, monkeypatch):
 
 def test_decimate_none_passes_the_welded_mesh_through(tmp_path):
     """SPEC §4 `method: none`: the files carry the welded full-resolution mesh itself."""
-    from tests.conftest import welded
+    from tests.helpers.meshes import welded
 
     cfg = parse_config(SMALL.replace("decimate: {method: fast-simplification, target_faces: 2000}",
                                      "decimate: {method: none}")

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from hairgen import serve
-from tests.batch_fixtures import BASE, env, interruptible, wait_for, write_config
+from tests.helpers.batch_fixtures import BASE, env, interruptible, wait_for, write_config
 
 SMALL = BASE.replace("name: fam", "name: served")
 

@@ -7,14 +7,8 @@ from hairgen import surfaces
 from hairgen.config import Sampling, Shape
 
 
-from tests.conftest import vector_frame, vector_points
-
-# SPEC §1's widened shapes: an elliptic cap over a flared back, and a narrowed one
-FLARED = Shape.model_validate({"radius": 0.1, "height": 0.3, "cap": {
-    "width": 0.9, "depth": 1.15, "height": 1.1}, "back": {"tip_scale": 1.4}})
-NARROWED = Shape.model_validate({"radius": 0.12, "height": 0.25, "cap": {
-    "width": 1.2, "depth": 0.8, "height": 0.7}, "back": {"tip_scale": 0.6}})
-SHAPES = {"paper": Shape(), "flared": FLARED, "narrowed": NARROWED}
+from tests.helpers.meshes import vector_frame, vector_points
+from tests.helpers.shapes import FLARED, INVERTED, NARROWED, SHAPES
 
 
 @pytest.mark.parametrize("case,point", vector_points())
@@ -239,14 +233,6 @@ def test_mean_strand_length_is_the_mean_over_the_rim():
 
 
 # --- the arcs inverted (a point of the flow chart back to (u, v)) ---------------------------
-
-# the other code paths of the arcs: a round rim over a tall cap and a flared back; an elliptic
-# cap over a straight back
-INVERTED = {**SHAPES,
-            "round-tall": Shape.model_validate({"radius": 0.1, "height": 0.3, "cap": {
-                "height": 1.25}, "back": {"tip_scale": 1.3}}),
-            "elliptic-straight": Shape.model_validate({"radius": 0.1, "height": 0.3, "cap": {
-                "width": 1.15, "depth": 0.9}})}
 
 
 @pytest.mark.parametrize("name", INVERTED)

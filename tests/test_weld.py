@@ -5,7 +5,7 @@ import pytest
 
 from hairgen import displace, surfaces, weld
 from hairgen.mesh import BACK, CAP, face_normals, is_disk, topology
-from tests.conftest import WAVY, small_config, welded
+from tests.helpers.meshes import WAVY, small_config, welded
 
 CONFIGS = {
     "plain": {},
@@ -221,7 +221,7 @@ def test_inside_the_blend_bands_each_side_eases_into_the_shared_value(blend):
     its rim carries the joint's end corrections instead.)"""
     from hairgen import noise
     from hairgen.pipeline import stage_rng
-    from tests import spec
+    from tests.helpers import spec
 
     cfg = small_config(displacement=WAVY, seam={"blend": blend},
                        sampling={"segments": 16, "cap_rings": 20, "back_rings": 20})

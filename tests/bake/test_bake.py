@@ -24,11 +24,12 @@ from hairgen.config import Config
 from hairgen.mesh import to_export_frame
 from hairgen.pipeline import build, stage_rng
 from hairgen.uv.layout import FlowLayout
-from tests.conftest import WAVY, small_config, welded
-from tests.gltf_validator import validate_bytes
-from tests.png_reader import read_png
-from tests.test_gltf import accessor, read_glb
-from tests.usd_validator import findings
+from tests.helpers import ROOT
+from tests.helpers.glb import accessor, read_glb
+from tests.helpers.gltf_validator import validate_bytes
+from tests.helpers.meshes import WAVY, small_config, welded
+from tests.helpers.png_reader import read_png
+from tests.helpers.usd_validator import findings
 
 ELLIPTIC = {"width": 0.9, "depth": 1.15, "height": 1.1}
 SURFACES = {
@@ -573,9 +574,10 @@ def test_a_render_of_the_light_mesh_with_its_map_looks_like_the_full_mesh(baked,
              "tangents_2": attrs["TANGENT"], "texcoord_2": uv,
              "normal_map_2": (image / 65535.0).astype(np.float32)}
     np.savez(tmp_path / "in.npz", **given)
-    done = subprocess.run([sys.executable, "-m", "tests.render_maps", str(tmp_path / "in.npz"),
+    done = subprocess.run([sys.executable, "-m", "tests.helpers.render_maps",
+                           str(tmp_path / "in.npz"),
                            str(tmp_path / "out.npz")], capture_output=True, text=True,
-                          cwd=Path(__file__).resolve().parents[1], timeout=300)
+                          cwd=ROOT, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     with np.load(tmp_path / "out.npz") as out:
         fine, plain, mapped = (out[f"image_{k}"].astype(np.float64) for k in range(3))

@@ -14,9 +14,8 @@ import sys
 
 import pytest
 
-from tests.batch_fixtures import (asset_hashes, batch_doc, complete_folders, env, hairgen,
-                                  temporary_folders, wait_for, write_config)
-from tests.test_batch import _slow_grid
+from tests.helpers.batch_fixtures import (asset_hashes, batch_doc, complete_folders, env, hairgen,
+                                          slow_grid, temporary_folders, wait_for, write_config)
 
 
 def _client(address: str, code: str) -> str:
@@ -85,7 +84,7 @@ def test_twenty_random_variants_on_dask_match_the_local_run(cluster, random_batc
 
 
 def test_a_worker_killed_mid_batch_loses_no_variant(cluster, tmp_path):
-    path = write_config(tmp_path, _slow_grid())
+    path = write_config(tmp_path, slow_grid())
     local = tmp_path / "local"
     assert hairgen("batch", path, "--out", local, "--no-preview", "--quiet").returncode == 0
     out = tmp_path / "dask"
@@ -110,7 +109,7 @@ def test_a_worker_killed_mid_batch_loses_no_variant(cluster, tmp_path):
 
 
 def test_an_unreachable_scheduler_is_one_line_and_exit_1(tmp_path):
-    path = write_config(tmp_path, _slow_grid())
+    path = write_config(tmp_path, slow_grid())
     done = hairgen("batch", path, "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9",
                    "--quiet")
     assert done.returncode == 1

@@ -22,9 +22,10 @@ import hairgen
 from hairgen.batch import expand, sheet
 from hairgen.cli import main
 from hairgen.config import load_config, resolved_dict
-from tests.batch_fixtures import (GRID, RANDOM, asset_hashes, batch_doc, complete_folders, env,
-                                  hairgen as run_hairgen, interruptible, processes_marked,
-                                  temporary_folders, wait_for, write_config)
+from tests.helpers.batch_fixtures import (GRID, RANDOM, asset_hashes, batch_doc, complete_folders,
+                                          env, hairgen as run_hairgen, interruptible,
+                                          processes_marked, slow_grid, temporary_folders, wait_for,
+                                          write_config)
 
 ASSET_SUFFIXES = (".obj", ".mtl", ".glb", ".usda")
 
@@ -201,15 +202,8 @@ def _start_batch(path: Path, out: Path, mark: str, workers: int = 1) -> subproce
                             env=env(HAIRGEN_TEST_MARK=mark), preexec_fn=interruptible)
 
 
-def _slow_grid() -> str:
-    """A grid of 6 variants at a sampling that takes a while, so a batch can be stopped mid-way."""
-    return GRID.replace("segments: 32, cap_rings: 8, back_rings: 12",
-                        "segments: 192, cap_rings: 48, back_rings: 96").replace(
-        "[2.0, 4.5]", "[2.0, 3.0, 4.5]").replace("target_faces: 300", "target_faces: 3000")
-
-
 def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path):
-    path = write_config(tmp_path, _slow_grid())
+    path = write_config(tmp_path, slow_grid())
     out = tmp_path / "out"
     mark = uuid.uuid4().hex
     batch = _start_batch(path, out, mark, workers=2)
@@ -239,7 +233,7 @@ def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path
 
 
 def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
-    path = write_config(tmp_path, _slow_grid())
+    path = write_config(tmp_path, slow_grid())
     out = tmp_path / "out"
     mark = uuid.uuid4().hex
     batch = _start_batch(path, out, mark, workers=2)

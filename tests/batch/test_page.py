@@ -8,7 +8,7 @@ import shutil
 import pytest
 from playwright.sync_api import sync_playwright
 
-from tests.batch_fixtures import batch_doc
+from tests.helpers.batch_fixtures import batch_doc
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # As root in a container, with nothing reaching out to the network (the page needs none).

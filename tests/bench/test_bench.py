@@ -21,7 +21,8 @@ from hairgen import bench, marks
 from hairgen.bench import cold
 from hairgen.config import Config, estimate_vertices, load_config
 from hairgen.errors import ConfigError
-from tests.conftest import small_config, welded
+from tests.helpers import ROOT
+from tests.helpers.meshes import small_config, welded
 
 TINY = """\
 name: bench-tiny
@@ -489,7 +490,7 @@ def test_batch_rates_time_the_local_pool_and_a_dask_cluster(tmp_path):
     stay in this test process, where decimation's helper forks only without other threads)."""
     path = tmp_path / "tiny.yaml"
     path.write_text(TINY)
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run([sys.executable, "-m", "hairgen", "bench", str(path), "--batch", "3",
                            "--json"], capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr

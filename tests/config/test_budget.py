@@ -19,10 +19,9 @@ from hairgen.config import Config, parse_config
 from hairgen.config.budget import within
 from hairgen.errors import ConfigError
 from hairgen.mesh import CAP, face_normals, is_disk
-from tests import wild
-from tests.conftest import welded
+from tests.helpers import ROOT, wild
+from tests.helpers.meshes import welded
 
-ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = (ROOT / "configs" / "default.yaml").read_text()
 SMALL = ["sampling.segments=32", "sampling.cap_rings=8", "sampling.back_rings=12"]
 

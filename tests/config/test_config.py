@@ -8,7 +8,6 @@ import json
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pydantic
@@ -20,8 +19,8 @@ from hypothesis import strategies as st
 from hairgen.config import (Config, Material, config_schema, config_sha256, estimate_vertices,
                             load_config, parse_config, resolved_dict)
 from hairgen.errors import ConfigError
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 NAME = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
 TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, bake, "

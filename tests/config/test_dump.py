@@ -12,8 +12,8 @@ import yaml
 from hairgen.cli import main
 from hairgen.config import config_sha256, load_config, parse_config
 from hairgen.config.dump import asset_config_yaml, config_yaml
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 
 

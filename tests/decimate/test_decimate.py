@@ -2,7 +2,6 @@
 reports an honest deviation and carries part/u/v to the decimated vertices."""
 
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,13 +19,14 @@ from hairgen.errors import BuildError
 from hairgen.mesh import BACK, CAP, Mesh, edges_with_counts, face_normals, is_disk, topology
 from hairgen.pipeline import stage_rng
 from hairgen.uv import flow_extent
-from tests.conftest import WAVY, small_config, surface_samples, welded
-from tests.test_uv import (ELLIPTIC, assert_one_clean_chart, bad_transfer,
-                           corners_off_the_layout, folded_in_parameters, max_coverage,
-                           outline_vertices, ring_of, signed_areas, winding_faces)
-from tests.test_uv import build as uv_test_mesh
+from tests.helpers import CONFIGS
+from tests.helpers.charts import (ELLIPTIC, assert_one_clean_chart, bad_transfer, chart_plane,
+                                  corners_off_the_layout, folded_in_parameters,
+                                  folds_in_the_chart_plane, max_coverage, outline_vertices,
+                                  ring_of, signed_areas, winding_faces)
+from tests.helpers.charts import build as uv_test_mesh
+from tests.helpers.meshes import WAVY, small_config, surface_samples, welded
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 METHODS = ["fast-simplification", "pymeshlab"]
 FLAT = {"alpha": 0.0}
 SHAPES = {
@@ -694,38 +694,6 @@ def test_a_point_no_original_vertex_merged_into_still_gets_its_surface_parameter
 
 
 # --- the transferred (u, v) unfolded ----------------------------------------------------------
-
-
-def chart_plane(mesh, shape) -> np.ndarray:
-    """(V, 2) metres: each vertex's place in the flow chart's plane before packing, x = W·U,
-    y = −L·s (SPEC §5: U the rim's arc-length fraction, s the strand's)."""
-    width, length = flow_extent(shape)
-    s = surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
-    return np.column_stack([width * surfaces.rim_coordinate(mesh.u, shape), -length * s])
-
-
-def folds_in_the_chart_plane(mesh, shape) -> int:
-    """Faces that fold in the flow chart's plane, counted here from the mesh's own (u, v): off
-    the pole, the short-way steps of U round a face must add up to no turn (else it winds round
-    the crown) and the face must run counter-clockwise in (x, y) = (W·U, −L·s); at the pole,
-    the face's other two corners must follow in increasing U, taken the short way."""
-    width, length = flow_extent(shape)
-    s = surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, shape)
-    U = surfaces.rim_coordinate(mesh.u, shape)
-    (pole,) = np.flatnonzero((mesh.part == CAP) & (mesh.v == 0))
-    f = mesh.faces
-    at_pole = np.any(f == pole, axis=1)
-    # each face turned so that a pole corner comes first
-    first = np.argmax(f == pole, axis=1)
-    f = np.take_along_axis(f, (first[:, None] + np.arange(3)) % 3, axis=1)
-    du = U[f[:, [1, 2, 0]]] - U[f]
-    du -= np.rint(du)
-    ds = s[f[:, [1, 2, 0]]] - s[f]
-    x1, x2 = width * du[:, 0], width * (du[:, 0] + du[:, 1])
-    y1, y2 = -length * ds[:, 0], -length * (ds[:, 0] + ds[:, 1])
-    turn = np.abs(du.sum(axis=1)) > 0.5
-    folded = np.where(at_pole, du[:, 1] <= 0, turn | (x1 * y2 - x2 * y1 <= 0))
-    return int(np.count_nonzero(folded))
 
 
 # The shipped looks at small sampling and seeds of each whose transferred (u, v) fold.

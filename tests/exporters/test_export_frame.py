@@ -12,8 +12,8 @@ from hairgen.config import parse_config
 from hairgen.mesh import BACK, CAP, to_export_frame
 from hairgen.noise import octave_offsets
 from hairgen.pipeline import build, stage_rng
-from tests import spec
-from tests.test_gltf import decode
+from tests.helpers import spec
+from tests.helpers.glb import decode
 
 CONFIG = """\
 name: frame-hair

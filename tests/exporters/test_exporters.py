@@ -13,7 +13,7 @@ import pytest
 
 from hairgen.errors import BuildError
 from hairgen.exporters import _HOST, remove_stale_staging, write_folder
-from tests.batch_fixtures import BASE, env, write_config
+from tests.helpers.batch_fixtures import BASE, env, write_config
 
 
 def _files(tag: str) -> dict[str, bytes]:

@@ -10,9 +10,7 @@ image, the tips at the bottom), mapped to the export frame.
 from __future__ import annotations
 
 import io
-import json
 import math
-import struct
 
 import numpy as np
 import pytest
@@ -23,7 +21,8 @@ from hairgen.errors import ExportError
 from hairgen.exporters import gltf
 from hairgen.material import plastic
 from hairgen.mesh import Mesh, face_normals, to_export_frame
-from tests.gltf_validator import summary, validate_bytes
+from tests.helpers.glb import decode, read_glb
+from tests.helpers.gltf_validator import summary, validate_bytes
 
 R, H = 0.1, 0.15
 PLASTIC = plastic(Material())
@@ -132,54 +131,6 @@ def _back(u, v):
 
 def _back_normal(u):
     return np.stack([np.cos(2 * np.pi * u), np.sin(2 * np.pi * u), 0 * u], axis=1)
-
-
-# --- an independent GLB reader (glTF 2.0 §4.4, §3.6) -------------------------------------------
-
-def read_glb(data: bytes):
-    """(json dict, BIN chunk bytes), checking the container's lengths and alignment."""
-    magic, version, length = struct.unpack_from("<4sII", data, 0)
-    assert (magic, version, length) == (b"glTF", 2, len(data))
-    chunks, offset = [], 12
-    while offset < len(data):
-        assert offset % 4 == 0
-        size, kind = struct.unpack_from("<I4s", data, offset)
-        assert size % 4 == 0, "chunk lengths are multiples of 4"
-        chunks.append((kind, data[offset + 8:offset + 8 + size]))
-        offset += 8 + size
-    assert offset == len(data)
-    assert [kind for kind, _ in chunks] == [b"JSON", b"BIN\x00"]
-    text, binary = chunks[0][1], chunks[1][1]
-    stripped = text.rstrip(b" ")
-    assert len(text) - len(stripped) < 4, "JSON padding is at most 3 spaces"
-    doc = json.loads(stripped.decode("utf-8"))
-    declared = doc["buffers"][0]["byteLength"]
-    assert declared <= len(binary) < declared + 4 and set(binary[declared:]) <= {0}
-    return doc, binary
-
-
-def accessor(doc, binary, index):
-    """(count, width) array of one accessor, read through its bufferView's stride."""
-    acc = doc["accessors"][index]
-    view = doc["bufferViews"][acc["bufferView"]]
-    dtype = np.dtype({5126: "<f4", 5123: "<u2", 5125: "<u4"}[acc["componentType"]])
-    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
-    stride = view.get("byteStride", dtype.itemsize * width)
-    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
-    assert start % dtype.itemsize == 0
-    assert acc.get("byteOffset", 0) + stride * (acc["count"] - 1) + dtype.itemsize * width \
-        <= view["byteLength"]
-    return np.ndarray((acc["count"], width), dtype, buffer=binary, offset=start,
-                      strides=(stride, dtype.itemsize)).copy()
-
-
-def decode(data: bytes):
-    """doc and the primitive's arrays by semantic, plus 'indices' (F, 3)."""
-    doc, binary = read_glb(data)
-    prim = doc["meshes"][0]["primitives"][0]
-    arrays = {k: accessor(doc, binary, i) for k, i in prim["attributes"].items()}
-    arrays["indices"] = accessor(doc, binary, prim["indices"]).reshape(-1, 3)
-    return doc, arrays
 
 
 def glb(mesh, material=PLASTIC, name="test-hair"):

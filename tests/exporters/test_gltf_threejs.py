@@ -23,7 +23,7 @@ from hairgen.exporters import gltf
 from hairgen.material import plastic
 from hairgen.mesh import to_export_frame
 from hairgen.pipeline import make
-from tests import threejs
+from tests.helpers import threejs
 
 # A smooth shell (the waves only: crests across the strands) and a shiny plastic, so each
 # highlight is one clean blob.

@@ -9,7 +9,7 @@ from hairgen.config import Material
 from hairgen.exporters import obj
 from hairgen.material import plastic
 from hairgen.mesh import Mesh, to_export_frame
-from tests.conftest import welded
+from tests.helpers.meshes import welded
 
 
 def _with_seam_uv(mesh: Mesh) -> Mesh:

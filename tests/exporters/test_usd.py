@@ -27,7 +27,7 @@ from hairgen.material import plastic
 from hairgen.mesh import Mesh, face_normals, to_export_frame, vertex_normals
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from tests import usd_validator
+from tests.helpers import ROOT, usd_validator
 
 FORMATS = ("usda", "usdc", "usdz")
 R, H = 0.1, 0.3
@@ -332,7 +332,7 @@ def test_float_text_round_trips_exactly():
 
 def fresh_python(script: str, **env) -> str:
     """The stdout of `script` run by a fresh interpreter in the repository (env added)."""
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    repo = str(ROOT)
     return subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1])\n"
                            + script, repo], env=dict(os.environ, **env), cwd=repo,
                           capture_output=True, text=True, check=True).stdout
@@ -409,7 +409,7 @@ def test_byte_identical_across_processes(shell, mat):
     """Also in a fresh interpreter with another hash seed (nothing depends on process state)."""
     out = fresh_python(
         "import hashlib\n"
-        "import tests.test_usd as t\n"
+        "import tests.exporters.test_usd as t\n"
         "from hairgen.exporters import usd\n"
         "m = t.plastic(t.Material(color=(0.42, 0.21, 0.07), roughness=0.2, specular=0.6))\n"
         "for f in t.FORMATS:\n"

@@ -11,7 +11,8 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import ROOT
+
 
 BASE = """\
 name: fam
@@ -116,3 +117,10 @@ def wait_for(predicate, timeout: float, what: str) -> None:
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout} s waiting for {what}")
         time.sleep(0.05)
+
+
+def slow_grid() -> str:
+    """A grid of 6 variants at a sampling that takes a while, so a batch can be stopped mid-way."""
+    return GRID.replace("segments: 32, cap_rings: 8, back_rings: 12",
+                        "segments: 192, cap_rings: 48, back_rings: 96").replace(
+        "[2.0, 4.5]", "[2.0, 3.0, 4.5]").replace("target_faces: 300", "target_faces: 3000")

@@ -17,7 +17,9 @@ import shutil
 import subprocess
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers import ROOT
+
+REPO = ROOT
 INSTALL = "npm install --prefix .ci/node gltf-validator@2.0.0-dev.3.10"
 
 # Reads the asset from stdin and prints the report as JSON. No timestamp, so reports of the

@@ -19,7 +19,9 @@ import shutil
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers import ROOT
+
+REPO = ROOT
 THREE_VERSION = "0.187.0"
 INSTALL = f"npm install --prefix .ci/node three@{THREE_VERSION}"
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"

@@ -25,7 +25,8 @@ from pathlib import Path
 import yaml
 from hypothesis import strategies as st
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import ROOT
+
 SHIPPED = sorted((ROOT / "configs").glob("*.yaml"))
 SMALL = {"segments": 32, "cap_rings": 8, "back_rings": 12}
 SMALL_MAPS = 64  # texels along a side of a baked map, where a config bakes them

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,9 +21,9 @@ from hairgen.material import plastic
 from hairgen.mesh import Mesh, face_normals, to_export_frame
 from hairgen.preview import head as mannequin
 from hairgen.preview.renderer import Renderer, _pyrender_scene
-from tests.conftest import welded
+from tests.helpers import ROOT
+from tests.helpers.meshes import welded
 
-ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64"]
 # a hemisphere of the paper's, a flared and a narrowed back, the closest to the head, the longest
 LOOKS = ["paper-figure3", "a-line", "tight-curls", "tight-waves", "sleek-straight", "windswept"]

@@ -30,9 +30,9 @@ from hairgen.material import plastic
 from hairgen.mesh import Mesh, face_normals, vertex_normals
 from hairgen.preview import gl, scene
 from hairgen.preview.renderer import Renderer
+from tests.helpers import ROOT
 
 R, H = 0.1, 0.25  # metres: the cap's radius and the back's length
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _export(p: np.ndarray) -> np.ndarray:
