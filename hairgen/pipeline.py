@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from hairgen import __version__
+from hairgen import hold
 from hairgen.errors import BuildError, HairgenError
 from hairgen.mesh import Mesh, disk_words, is_disk, to_export_frame, topology
 
@@ -79,6 +80,7 @@ class _Timer:
     def run(self, name: str, fn, *args, seconds: Callable[[], float] | None = None):
         """fn(*args) as stage `name`, timed; seconds(), if given, says afterwards what the stage
         took where that is not the time spent here (the preview, rendered in its worker)."""
+        hold.at(name)  # a test's pause at the stage's start, where HAIRGEN_HOLD asks for one
         start = time.perf_counter()
         self.order.append(name)
         self.running = name

@@ -22,20 +22,28 @@ SMALL = BASE.replace("name: fam", "name: served")
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    """(socket path, the server's log file, its process) of a server started here."""
+    """(socket path, the server's log file, its process) of a server started here; a build it
+    serves waits at its decimation while the file held(log) names is there to take."""
     folder = tmp_path_factory.mktemp("serve")
     private = folder / "run"
     sock = private / "serve.sock"
     log = folder / "serve.log"
     proc = subprocess.Popen([sys.executable, "-m", "hairgen", "serve", "--socket", str(sock)],
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=open(log, "wb"), env=env())
+                            stderr=open(log, "wb"),
+                            env=env(HAIRGEN_HOLD=f"decimate:{held(log)}"))
     try:
         wait_for(lambda: "serving builds on" in log.read_text(), 180, "the server to warm up")
         yield sock, log, proc
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
+
+
+def held(log: Path) -> Path:
+    """The file whose presence holds the server's next build at its decimation (hairgen/hold.py):
+    the build renames it to <name>.held and goes on once that is removed."""
+    return log.with_name("hold")
 
 
 def client(sock: Path, *args, **extra) -> subprocess.CompletedProcess:
@@ -147,18 +155,20 @@ def test_failing_requests_fail_alone_and_the_server_goes_on(server, tmp_path):
     (tmp_path / "file").write_text("not a folder")
     done = client(sock, "build", path, "--out", tmp_path / "file", "--no-preview")
     assert done.returncode == 1 and done.stderr.startswith("hairgen: build failed: cannot write ")
-    # a build killed in the server: that request fails, the next one builds
-    big = write_config(tmp_path, SMALL.replace("segments: 32, cap_rings: 8, back_rings: 12",
-                                               "segments: 512, cap_rings: 128, back_rings: 256"),
-                       "big.yaml")
+    # a build killed in the server, held at its decimation: that request fails, the next builds
+    hold = held(log)
+    hold.touch()
     before = len(log.read_text().splitlines())
-    slow = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(big), "--out",
+    slow = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(path), "--out",
                              str(tmp_path / "big"), "--no-preview"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)))
-    wait_for(lambda: len(log.read_text().splitlines()) > before, 60, "the request")
-    child = int(log.read_text().splitlines()[before].split("pid ")[1].split(":")[0])
-    os.kill(child, signal.SIGKILL)
-    _, err = slow.communicate(timeout=60)
+    try:
+        wait_for(hold.with_name("hold.held").exists, 120, "the build to be held")
+        child = int(log.read_text().splitlines()[before].split("pid ")[1].split(":")[0])
+        os.kill(child, signal.SIGKILL)
+        _, err = slow.communicate(timeout=60)
+    finally:
+        hold.with_name("hold.held").unlink(missing_ok=True)
     assert slow.returncode == 1
     assert err == "hairgen: the build server's process ended without an exit status\n"
     assert not (tmp_path / "big").exists() or not list((tmp_path / "big").glob("served"))
@@ -169,19 +179,19 @@ def test_failing_requests_fail_alone_and_the_server_goes_on(server, tmp_path):
 
 def test_ctrl_c_interrupts_the_build_in_the_server(server, tmp_path):
     sock, log, proc = server
-    # the default's sampling: a build of a second or more, still running half a second after
-    # its request is logged (512 segments could finish first on a fast machine)
-    big = write_config(tmp_path, SMALL.replace("segments: 32, cap_rings: 8, back_rings: 12",
-                                               "segments: 1024, cap_rings: 256, back_rings: 512"))
-    before = len(served(log))
-    build = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(big), "--out",
+    hold = held(log)
+    hold.touch()  # the build stops at its decimation until Ctrl-C
+    path = write_config(tmp_path, SMALL)
+    build = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(path), "--out",
                               str(tmp_path / "out")], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)),
                              preexec_fn=interruptible)
-    wait_for(lambda: len(served(log)) > before, 60, "the request")
-    time.sleep(0.5)
-    build.send_signal(signal.SIGINT)
-    _, err = build.communicate(timeout=60)
+    try:
+        wait_for(hold.with_name("hold.held").exists, 120, "the build to be held")
+        build.send_signal(signal.SIGINT)
+        _, err = build.communicate(timeout=60)
+    finally:
+        hold.with_name("hold.held").unlink(missing_ok=True)
     assert build.returncode == 130 and err.endswith("hairgen: interrupted\n"), err
     out = tmp_path / "out"
     assert not out.exists() or [p.name for p in out.iterdir()] == []

@@ -22,10 +22,10 @@ import hairgen
 from hairgen.batch import expand, sheet
 from hairgen.cli import main
 from hairgen.config import load_config, resolved_dict
-from tests.helpers.batch_fixtures import (GRID, RANDOM, asset_hashes, batch_doc, complete_folders,
-                                          env, hairgen as run_hairgen, interruptible,
-                                          processes_marked, slow_grid, temporary_folders, wait_for,
-                                          write_config)
+from tests.helpers.batch_fixtures import (GRID, RANDOM, SIX, asset_hashes, batch_doc,
+                                          complete_folders, env, hairgen as run_hairgen,
+                                          interruptible, processes_marked, temporary_folders,
+                                          wait_for, write_config)
 
 ASSET_SUFFIXES = (".obj", ".mtl", ".glb", ".usda")
 
@@ -195,21 +195,26 @@ def test_dry_run_lists_the_variants_and_builds_nothing(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def _start_batch(path: Path, out: Path, mark: str, workers: int = 1) -> subprocess.Popen:
+def _start_batch(path: Path, out: Path, mark: str, hold: Path, workers: int = 1
+                 ) -> subprocess.Popen:
+    """The batch, whose first variant to start decimating waits there while `hold` is there to
+    take (hairgen/hold.py), so that a variant is mid-way whenever the test stops the batch."""
+    hold.touch()
     return subprocess.Popen([sys.executable, "-m", "hairgen", "batch", str(path), "--out",
                              str(out), "--workers", str(workers), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env(HAIRGEN_TEST_MARK=mark), preexec_fn=interruptible)
+                            env=env(HAIRGEN_TEST_MARK=mark, HAIRGEN_HOLD=f"decimate:{hold}"),
+                            preexec_fn=interruptible)
 
 
 def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path):
-    path = write_config(tmp_path, slow_grid())
+    path = write_config(tmp_path, SIX)
     out = tmp_path / "out"
     mark = uuid.uuid4().hex
-    batch = _start_batch(path, out, mark, workers=2)
+    batch = _start_batch(path, out, mark, tmp_path / "hold", workers=2)
     batch_dir = out / "fam"
-    wait_for(lambda: batch_dir.is_dir() and len(complete_folders(batch_dir)) >= 1, 240,
-             "the first variant")
+    wait_for(lambda: (tmp_path / "hold.held").exists() and batch_dir.is_dir()
+             and len(complete_folders(batch_dir)) >= 1, 240, "a variant held and one built")
     sent = time.monotonic()
     batch.send_signal(signal.SIGINT)
     _, err = batch.communicate(timeout=30)
@@ -233,13 +238,13 @@ def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path
 
 
 def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
-    path = write_config(tmp_path, slow_grid())
+    path = write_config(tmp_path, SIX)
     out = tmp_path / "out"
     mark = uuid.uuid4().hex
-    batch = _start_batch(path, out, mark, workers=2)
+    batch = _start_batch(path, out, mark, tmp_path / "hold", workers=2)
     batch_dir = out / "fam"
-    wait_for(lambda: batch_dir.is_dir() and len(complete_folders(batch_dir)) >= 2, 240,
-             "two variants")
+    wait_for(lambda: (tmp_path / "hold.held").exists() and batch_dir.is_dir()
+             and len(complete_folders(batch_dir)) >= 2, 240, "a variant held and two built")
     batch.kill()  # SIGKILL: no clean-up of its own
     batch.wait(timeout=10)
     wait_for(lambda: processes_marked(mark) == [], 10, "the workers to die with the batch")

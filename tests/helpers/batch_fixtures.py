@@ -35,6 +35,8 @@ variants:
     displacement.waves[0].freq: [2.0, 4.5]
 """
 
+SIX = GRID.replace("[2.0, 4.5]", "[2.0, 3.0, 4.5]")  # 6 variants
+
 RANDOM = BASE.replace("name: fam", "name: crowd") + """\
 variants:
   count: 20
