@@ -35,7 +35,8 @@ def rng() -> np.random.Generator:
 
 @pytest.fixture(scope="session")
 def grid_batch(tmp_path_factory):
-    """The 2×2 grid of tests/helpers/batch_fixtures.py built locally on 2 workers: (config, folder)."""
+    """The 2×2 grid of tests/helpers/batch_fixtures.py built locally on 2 workers: (config,
+    folder)."""
     from hairgen.cli import main
     from tests.helpers.batch_fixtures import GRID, write_config
 

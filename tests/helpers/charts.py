@@ -223,3 +223,10 @@ def folds_in_the_chart_plane(mesh, shape) -> int:
     turn = np.abs(du.sum(axis=1)) > 0.5
     folded = np.where(at_pole, du[:, 1] <= 0, turn | (x1 * y2 - x2 * y1 <= 0))
     return int(np.count_nonzero(folded))
+
+
+# The shipped looks at small sampling, decimated by the real stage: strongly displaced shells
+# whose transferred (u, v) fold a few thin triangles for most seeds (round the crown above all),
+# as the 50k-face builds do, and decimation unfolds.
+SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64",
+         "decimate.target_faces=3000"]

@@ -1,5 +1,5 @@
-"""hairgen/uv/ against SPEC §5: flow and xatlas UVs, strand tangents, the report, and the
-isolation of the xatlas worker.
+"""hairgen/uv/flow.py against SPEC §5: flow UVs, strand tangents and the report, on the paper's
+shapes, decimated shells and the widened shapes (xatlas: test_atlas.py; packed: test_layout.py).
 
 Meshes are built by the real stages (surfaces.sample -> displace.displace -> weld.weld) at a few
 hundred to a few thousand faces. The checks are independent of the code under test: chart counts
@@ -16,23 +16,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hairgen import decimate, displace, surfaces, uv, weld
-from hairgen.config import UV, Config, load_config
+from hairgen.config import UV, load_config
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, is_disk, topology
 from hairgen.pipeline import stage_rng
 from hairgen.uv import atlas, flow_extent
 from tests.helpers import CONFIGS
-from tests.helpers.charts import (ELLIPTIC, WAVY, assert_one_clean_chart, bad_transfer, build,
-                                  chart_of_face, corners_off_the_layout, folded_in_parameters,
-                                  max_coverage, outline_vertices, signed_areas, strand,
-                                  winding_faces)
-
-
-@pytest.fixture(scope="module")
-def wavy():
-    cfg, mesh = build()
-    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
-    return cfg, mesh, out, report
+from tests.helpers.charts import (ELLIPTIC, SMALL, WAVY, assert_one_clean_chart, bad_transfer,
+                                  build, chart_of_face, corners_off_the_layout,
+                                  folded_in_parameters, max_coverage, outline_vertices,
+                                  signed_areas, strand, winding_faces)
 
 
 @pytest.fixture(scope="module")
@@ -43,22 +36,7 @@ def smooth():
     return cfg, mesh, out, report
 
 
-@pytest.fixture(scope="module")
-def noisy_xatlas():
-    cfg, mesh = build(64, 16, 32, displacement={**WAVY, "noise": {"amp": 0.5, "freq": 8.0}})
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    return cfg, mesh, out, report
-
-
 # --- independent helpers --------------------------------------------------------------------
-
-
-def segment_distance(p, a, b):
-    """Distances from points p (n, 2) to segments a-b (m, 2) each: (n, m)."""
-    d = b - a
-    t = np.clip(np.einsum("nmk,mk->nm", p[:, None] - a[None], d) / np.sum(d * d, axis=1), 0, 1)
-    closest = a[None] + t[..., None] * d[None]
-    return np.linalg.norm(p[:, None] - closest, axis=2)
 
 
 def vertex_uv(out):
@@ -412,13 +390,6 @@ def test_flow_refuses_azimuths_winding_round_the_crown(smooth):
                 uv.unwrap(mesh.replace(u=u), cfg.uv, cfg.shape)
 
 
-# The shipped looks at small sampling, decimated by the real stage: strongly displaced shells
-# whose transferred (u, v) fold a few thin triangles for most seeds (round the crown above all),
-# as the 50k-face builds do, and decimation unfolds.
-SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64",
-         "decimate.target_faces=3000"]
-
-
 # SPEC §1's widened shapes, as config overrides
 WIDENED = {
     "flared": ["shape.cap.width=0.85", "shape.cap.depth=1.1", "shape.cap.height=1.15",
@@ -489,101 +460,6 @@ def test_needs_surface_parameters(wavy):
     cfg, mesh, _, _ = wavy
     with pytest.raises(BuildError, match="part/u/v"):
         uv.unwrap(mesh.replace(u=None), cfg.uv, cfg.shape)
-
-
-# --- xatlas ---------------------------------------------------------------------------------
-
-
-def test_xatlas_few_charts_on_a_noisy_mesh(noisy_xatlas):
-    _, mesh, out, report = noisy_xatlas
-    labels = chart_of_face(out.uv_faces, len(out.uv))
-    assert report["charts"] == labels.max() + 1
-    assert 1 <= report["charts"] <= 20
-    for name in ("vertices", "faces", "part", "u", "v"):
-        assert np.array_equal(getattr(out, name), getattr(mesh, name)), name
-    assert is_disk(topology(out))
-
-
-def test_xatlas_in_range_not_overlapping(noisy_xatlas):
-    _, _, out, report = noisy_xatlas
-    assert report["uv_in_range"] and out.uv.min() >= 0 and out.uv.max() <= 1
-    labels = chart_of_face(out.uv_faces, len(out.uv))
-    area = signed_areas(out.uv, out.uv_faces)
-    for chart in range(labels.max() + 1):
-        assert np.all(area[labels == chart] > 0)  # every chart unflipped (and not mirrored)
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1  # nor overlapping another chart
-
-
-def test_xatlas_padding(noisy_xatlas):
-    """Brute force: every chart stays `padding` texels from the border and from every other
-    chart (vertex-to-boundary-edge distances, both ways)."""
-    cfg, _, out, report = noisy_xatlas
-    res, pad = cfg.uv.resolution, cfg.uv.padding
-    assert out.uv.min() * res >= pad - 1e-6 and (1 - out.uv.max()) * res >= pad - 1e-6
-    labels = chart_of_face(out.uv_faces, len(out.uv))
-    edges = np.sort(np.concatenate([out.uv_faces[:, [0, 1]], out.uv_faces[:, [1, 2]],
-                                    out.uv_faces[:, [2, 0]]]), axis=1)
-    edge_chart = np.repeat(labels[None], 3, axis=0).ravel()
-    unique, first, counts = np.unique(edges, axis=0, return_index=True, return_counts=True)
-    boundary, boundary_chart = unique[counts == 1], edge_chart[first[counts == 1]]
-    gap = np.inf
-    for chart in range(labels.max() + 1):
-        mine = np.unique(boundary[boundary_chart == chart])
-        theirs = boundary[boundary_chart != chart]
-        if len(theirs):
-            d = segment_distance(out.uv[mine], out.uv[theirs[:, 0]], out.uv[theirs[:, 1]])
-            gap = min(gap, d.min() * res)
-    assert gap >= pad - 1e-6
-    assert report["padding_texels_min"] == pytest.approx(
-        min(gap, out.uv.min() * res, (1 - out.uv.max()) * res), abs=1e-3)
-
-
-def test_the_padding_is_the_same_by_every_pair_and_by_k_d_trees(noisy_xatlas, monkeypatch):
-    """The gap between charts is taken over every (boundary vertex, boundary edge) pair where
-    they are few (the flow layout's), else searched by k-d trees: both give the same value."""
-    from hairgen.uv import stats
-
-    cfg, _, out, _ = noisy_xatlas
-    labels, charts = stats._uv_charts(out.uv_faces, len(out.uv))
-    assert charts > 1
-    uv_ = 0.25 + 0.5 * out.uv  # a quarter of the square from the border: the gap is the charts'
-    every = stats._padding_texels(uv_, out.uv_faces, labels, charts, 1024)
-    monkeypatch.setattr(stats, "BRUTE_FORCE_PAIRS", 0)
-    searched = stats._padding_texels(uv_, out.uv_faces, labels, charts, 1024)
-    assert every == searched < 0.25 * 1024
-
-
-def test_xatlas_tangents_are_the_strands(noisy_xatlas):
-    _, mesh, out, _ = noisy_xatlas
-    assert np.all(np.isfinite(out.tangents))
-    assert np.abs(np.sum(out.tangents * out.normals, axis=1)).max() < 1e-12
-    flow, _ = uv.unwrap(mesh, UV(), Config().shape)
-    assert np.array_equal(flow.tangents, out.tangents)  # the same strands whatever the UVs
-
-
-def test_xatlas_is_deterministic(noisy_xatlas):
-    cfg, mesh, out, _ = noisy_xatlas
-    again, _ = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    assert np.array_equal(again.uv, out.uv) and np.array_equal(again.uv_faces, out.uv_faces)
-
-
-def test_xatlas_crash_is_a_build_error(wavy, monkeypatch):
-    """The worker really dies of SIGSEGV (the documented test hook); this interpreter lives on."""
-    cfg, mesh, _, _ = wavy
-    monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "segv")
-    with pytest.raises(BuildError, match=r"uv: xatlas crashed \(signal 11, SIGSEGV\)"):
-        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    monkeypatch.delenv(atlas.XATLAS_FAULT_ENV)
-    # (reaching here is the "lives on": the same interpreter then runs xatlas normally)
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    assert report["uv_in_range"]
-
-
-def test_xatlas_hang_is_a_build_error(wavy, monkeypatch):
-    cfg, mesh, _, _ = wavy
-    monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "hang")
-    with pytest.raises(BuildError, match=r"uv: xatlas timed out after 1.5 s"):
-        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, timeout_s=1.5)
 
 
 # --- SPEC §1's widened shapes: the flow chart on an ellipsoid over a flared or narrowed back ---
@@ -682,132 +558,3 @@ def test_flow_texels_square_at_the_joint_on_average(elliptic):
     # square as its length is from the mean (measured up to 2.2 % flared, 4.3 % narrowed)
     assert np.sum(rim * across / along) / np.sum(rim) == pytest.approx(1.0, rel=1e-4)
     assert np.abs(across / along - 1).max() < 0.05
-
-
-@pytest.mark.parametrize("name", ELLIPTIC)
-def test_xatlas_base_shape_is_the_widened_shell(name):
-    """xatlas sees the undisplaced shell of SPEC §1's widened shapes: its points stay where
-    they are, a displaced mesh's land on the ellipsoid (x/A)² + (y/B)² + (z/C)² = 1 and on the
-    back's ellipse of their height, at the closest point, and the atlas has few charts,
-    unflipped and not overlapping (the rays from the centre and the axis are off the normal
-    there: projected along them, the narrowed shell's atlas overlapped)."""
-    cfg, flat = build(64, 16, 32, displacement={"alpha": 0.0}, shape=ELLIPTIC[name])
-    np.testing.assert_allclose(atlas._base_positions(flat, cfg.shape), flat.vertices, atol=1e-15)
-    cfg, mesh = build(64, 16, 32, displacement={**WAVY, "noise": {"amp": 0.5, "freq": 8.0}},
-                      shape=ELLIPTIC[name])
-    base = atlas._base_positions(mesh, cfg.shape)
-    s = cfg.shape
-    a, b, c = (np.array([s.cap.width, s.cap.depth, s.cap.height]) * s.radius)
-    on_cap = mesh.part == CAP
-    np.testing.assert_allclose(np.sum((base[on_cap] / [a, b, c]) ** 2, axis=1), 1, atol=1e-12)
-    z = np.clip(-base[~on_cap, 2] / s.height, 0, 1)
-    r = 1 + (s.back.tip_scale - 1) * (3 * z**2 - 2 * z**3)
-    np.testing.assert_allclose(np.hypot(base[~on_cap, 0] / (a * r), base[~on_cap, 1] / (b * r)),
-                               1, atol=1e-12)
-    # the closest points: the displacement left is along the shell's normal there
-    u = np.arctan2(base[:, 1] / b, base[:, 0] / a) / (2 * np.pi)
-    height = np.arccos(np.clip(base[:, 2] / c, -1, 1)) * 2 / np.pi  # the cap's v
-    normal = np.where(on_cap[:, None], surfaces.cap_of(s, u, height).N,
-                      surfaces.back_of(s, u, np.clip(-base[:, 2] / s.height, 0, 1)).N)
-    off = mesh.vertices - base
-    assert np.abs(np.cross(off, normal)).max() < 1e-8 * s.radius
-    assert np.abs(off).max() > 1e-3  # the mesh was displaced
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    assert 1 <= report["charts"] <= 20 and report["flipped_faces"] == 0
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-
-
-# --- uv.layout packed (SPEC §5: a layout that uses more of the square) --------------------------
-
-
-PACKED = UV(layout="packed")
-
-
-def chart_place(lay, U, s, second):
-    """uv of chart points by the manifest's layout report: the first chart's mapping, the
-    second chart's offset where `second`."""
-    x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * U
-    y = lay["tip_v"] + (lay["root_v"] - lay["tip_v"]) * (1.0 - s)
-    uv = np.stack([x, y], axis=1)
-    uv[second] += lay["second_chart"]["offset"]
-    return uv
-
-
-@pytest.fixture(scope="module")
-def packed_grid():
-    """The default shape's undecimated shell, packed."""
-    cfg, mesh = build(96, 24, 32)
-    out, report = uv.unwrap(mesh, PACKED, cfg.shape)
-    return cfg, mesh, out, report
-
-
-def test_packed_is_two_charts_in_range_apart_and_not_overlapping(packed_grid):
-    cfg, mesh, out, report = packed_grid
-    assert report["charts"] == 2 and chart_of_face(out.uv_faces, len(out.uv)).max() == 1
-    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    margin = PACKED.padding / PACKED.resolution
-    assert out.uv.min() >= margin - 1e-12 and out.uv.max() <= 1 - margin + 1e-12
-    assert report["padding_texels_min"] >= PACKED.padding - 1e-6
-    assert report["layout"]["kind"] == "packed"
-
-
-def test_packed_uses_most_of_the_square_with_the_strands_vertical_and_texels_square(
-        packed_grid):
-    """One scale for U and V and both charts (square texels), x a function of the azimuth
-    alone (vertical strands), and on the default shape at least 80 % of the square (the
-    l-shape: under 50 %): every corner where the layout report says its (u, s) goes."""
-    cfg, mesh, out, report = packed_grid
-    assert report["uv_utilization"] >= 0.8
-    assert uv.unwrap(mesh, cfg.uv, cfg.shape)[1]["uv_utilization"] < 0.5
-    lay = report["layout"]
-    k = (lay["u_max"] - lay["u_min"]) / surfaces.rim_length(cfg.shape)
-    assert (lay["root_v"] - lay["tip_v"]) / surfaces.mean_strand_length(cfg.shape) == \
-        pytest.approx(k, rel=1e-12)
-    U = surfaces.rim_coordinate(mesh.u, cfg.shape)[out.faces]
-    s = strand(mesh, cfg)[out.faces]
-    got = out.uv[out.uv_faces]
-    pole = (mesh.part == CAP)[out.faces] & (mesh.v[out.faces] == 0)
-    best = np.full(pole.shape, np.inf)
-    for turn in (-1.0, 0.0, 1.0):
-        for second in (False, True):
-            want = chart_place(lay, (U + turn).ravel(), s.ravel(),
-                               np.full(U.size, second)).reshape(got.shape)
-            best = np.minimum(best, np.abs(got - want).max(axis=2))
-    assert best[~pole].max() < 1e-12
-
-
-def test_packed_locate_inverts_place():
-    """A baker's inverse (FlowLayout.locate) of the placement, both charts."""
-    from hairgen.uv.layout import FlowLayout
-
-    lay = FlowLayout("packed", 1.9, 0.35, 0.05, 0.6, 0.45, "left", (0.5, 0.75), (True, False),
-                     -0.4, -0.33, (0.48, 0.76, 0.0, 0.35))
-    rng = np.random.default_rng(2)
-    U1, s1 = rng.uniform(-0.2, 0.5, 50), rng.uniform(0.0, 0.3, 50)
-    U2, s2 = rng.uniform(0.5, 0.75, 50), rng.uniform(0.0, 0.34, 50)
-    U, s = np.r_[U1, U2], np.r_[s1, s2]
-    second = np.r_[np.zeros(50, bool), np.ones(50, bool)]
-    back_U, back_s, back_second = lay.locate(lay.place(U, s, second))
-    assert np.array_equal(back_second, second)
-    assert back_U == pytest.approx(U, abs=1e-12) and back_s == pytest.approx(s, abs=1e-12)
-
-
-@pytest.mark.parametrize("look,seed", [("default", 3), ("paper-figure3", 1),
-                                       ("tight-curls", 4)])
-def test_packed_on_decimated_shells(look, seed):
-    """Decimated shells (the crown's wide fan triangles across the cuts): two charts, no
-    triangle flipped, no point covered twice, the padding kept, more of the square than the
-    l-shape."""
-    cfg = load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL])
-    grid = surfaces.sample(cfg.shape, cfg.sampling)
-    field = displace.displace(grid, cfg.displacement, stage_rng(seed, "displace"))
-    mesh, _ = weld.weld(grid, field, cfg.seam)
-    mesh, _ = decimate.decimate(mesh, cfg.decimate, cfg.shape, stage_rng(seed, "decimate"))
-    out, report = uv.unwrap(mesh, PACKED, cfg.shape)
-    assert report["charts"] == 2 and report["flipped_faces"] == 0
-    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    assert report["padding_texels_min"] >= PACKED.padding - 1e-6
-    l_shape = uv.unwrap(mesh, cfg.uv, cfg.shape)[1]
-    assert report["uv_utilization"] > 1.3 * l_shape["uv_utilization"]
