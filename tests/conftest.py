@@ -19,6 +19,19 @@ settings.register_profile("ci", derandomize=True, database=None, print_blob=True
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
+# The fixtures that cost a batch, a bench run or a cluster: every test that uses one is slow.
+SLOW_FIXTURES = {"grid_batch", "random_batch", "failing_batch", "tiny", "server", "cluster"}
+
+
+def pytest_collection_modifyitems(items):
+    """Tests in processes of their own, browsers, clusters and users of SLOW_FIXTURES are slow
+    (pyproject.toml's markers), so that `pytest -m "not slow"` leaves them out."""
+    for item in items:
+        if (SLOW_FIXTURES & set(item.fixturenames)
+                or any(item.get_closest_marker(name) for name in ("subprocess", "browser",
+                                                                  "cluster"))):
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture
 def wavy_config() -> Config:

@@ -50,6 +50,7 @@ def test_help_runs_as_a_module_and_entry_point():
     assert done.returncode == 0 and "build" in done.stdout and done.stderr == ""
 
 
+@pytest.mark.subprocess
 def test_build_writes_a_complete_folder(small_yaml, tmp_path, capsys):
     out = tmp_path / "out"
     code, stdout, stderr = _run(["build", small_yaml, "--out", out], capsys)
@@ -109,6 +110,7 @@ def test_validate_refuses_a_bad_config_with_exit_2(tmp_path, capsys):
                    "found 9\n")
 
 
+@pytest.mark.subprocess
 def test_builds_in_fresh_processes_are_byte_identical(tmp_path):
     """SPEC §6: the same config gives the same OBJ, GLB and USDA bytes in any process, whatever
     its hash seed or numba's thread count; `--no-preview` writes no preview.png although the
@@ -131,6 +133,7 @@ def test_builds_in_fresh_processes_are_byte_identical(tmp_path):
     assert digests[0] == digests[1]
 
 
+@pytest.mark.subprocess
 def test_quiet_shows_nothing_on_a_terminal(small_yaml, tmp_path):
     assert _on_a_terminal(["build", str(small_yaml), "--out", str(tmp_path), "--quiet"]) == \
         (0, "")
@@ -177,6 +180,7 @@ def _on_a_terminal(argv) -> tuple[int, str]:
     return done.returncode, shown.decode()
 
 
+@pytest.mark.subprocess
 def test_progress_is_shown_on_a_terminal(small_yaml, tmp_path):
     code, text = _on_a_terminal(["build", str(small_yaml), "--out", str(tmp_path)])
     assert code == 0
@@ -184,6 +188,7 @@ def test_progress_is_shown_on_a_terminal(small_yaml, tmp_path):
         assert re.search(rf"{stage}\s+\d+\.\d{{3}} s", text), text
 
 
+@pytest.mark.subprocess
 def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):
     """The process `hairgen build` runs in loads no scipy.linalg (numba's BLAS probe is
     skipped, the flow UV needs no scipy.sparse) and no pxr (usda is hairgen's own text): imports
@@ -205,6 +210,7 @@ def test_the_command_line_builds_without_scipy_linalg_or_pxr(tmp_path):
         "cli-hair.glb", "cli-hair.mtl", "cli-hair.obj", "cli-hair.usda", "manifest.json"]
 
 
+@pytest.mark.subprocess
 def test_the_collector_is_back_on_after_the_start_up(small_yaml, tmp_path):
     """`run` turns the cyclic garbage collector off for the start-up's imports; the command
     turns it back on, the start-up's objects frozen: a build once numba is imported, any other
@@ -224,6 +230,7 @@ def test_the_collector_is_back_on_after_the_start_up(small_yaml, tmp_path):
         "build 0 True True", "validate 0 True True", "schema 0 True True"], done.stderr
 
 
+@pytest.mark.subprocess
 def test_the_command_line_starts_the_preview_worker_before_the_config(tmp_path):
     """`hairgen build` starts its preview worker as soon as its command line is parsed (its
     pyrender import then overlaps the config's load and numba's import: the `preview worker`

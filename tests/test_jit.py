@@ -41,6 +41,7 @@ def _squares_kernel(x, out):
         out[i] = x[i] * x[i]
 
 
+@pytest.mark.slow
 def test_a_helper_calling_a_helper_compiles_and_matches_plain_python():
     kernel = Kernel(_digits_kernel, helpers=(_twice_digits, text.put_int))
     values = np.array([0, 7, 42, 1234567890123], dtype=np.int64)
@@ -117,6 +118,7 @@ print(jit.numba().threading_layer())
 """
 
 
+@pytest.mark.subprocess
 def test_parallel_kernels_launched_from_many_threads_take_turns():
     """numba's fork-safe layer here is workqueue, which aborts the process when two threads
     launch parallel kernels at once (a bake's two levels, a Dask worker's two builds): every
@@ -150,6 +152,7 @@ print(json.dumps([sum(stats.cache_hits.values()), sum(stats.cache_misses.values(
 """
 
 
+@pytest.mark.subprocess
 def test_the_next_process_loads_kernels_from_the_disk_cache(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=str(ROOT))
 
@@ -200,6 +203,7 @@ def _read_only(folder: Path):
     return folder, lambda: None
 
 
+@pytest.mark.subprocess
 def test_a_read_only_install_warmed_once_loads_every_kernel(tmp_path):
     """`hairgen warm` at install fills the package's __pycache__; a process that may not write
     there (a container's read-only site-packages, another user) still loads every kernel from
@@ -231,6 +235,7 @@ def test_a_read_only_install_warmed_once_loads_every_kernel(tmp_path):
     assert folders and all(f.startswith(str(view)) for f in folders)
 
 
+@pytest.mark.subprocess
 def test_after_warm_a_build_on_two_cores_compiles_nothing(tmp_path):
     """A build decimated on two cores (from two_cores.FROM_FACES faces) runs closest-point and
     a coarse level's nearest-vertex searches in its forked helper, on arrays of other kinds than

@@ -270,6 +270,7 @@ def test_files_are_named_per_level_and_reference_their_own_names(chain):
         assert entry["uv_utilization"] == made.manifest["uv"]["levels"][k]["uv_utilization"]
 
 
+@pytest.mark.slow
 def test_every_level_glb_passes_the_validator_with_the_anisotropy(chain):
     _, made, _ = chain
     for k in range(len(LODS)):

@@ -193,6 +193,7 @@ def _prove_bound(bound, max_boxes=2_000_000):
     return True
 
 
+@pytest.mark.slow
 def test_range_bound_argument():
     # |raw noise| <= F for this table at random points (F is the worst case over all tables) ...
     p = rng(3).uniform(0, 1, (100_000, 3))

@@ -82,6 +82,7 @@ def test_folder_holds_every_file_and_the_manifest_hashes_them(built):
     assert {"numpy", "numba", "usd-core", "pyrender2"} <= set(manifest["libraries"])
 
 
+@pytest.mark.slow
 def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
     """Decimation hands the preview its final vertices, faces and normals before the transfer
     and the deviation report (issue 5); the PNG is the one rendered from the built mesh."""
@@ -105,6 +106,7 @@ def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
         assert diff.mean() < 1
 
 
+@pytest.mark.slow
 def test_builds_can_share_one_preview_worker(built, tmp_path):
     """A caller's worker renders every build and stays open for the next (one pyrender import
     for many assets); the PNGs are those of a build with its own worker."""
@@ -121,6 +123,7 @@ def test_builds_can_share_one_preview_worker(built, tmp_path):
     assert first.manifest["preview"]["status"] == "written"
 
 
+@pytest.mark.slow
 def test_without_decimation_the_preview_overlaps_the_stages_after_it(tmp_path):
     """Submitted between stages (no decimation to hand it over early), the render runs beside
     the stages that start after the submit, and only those."""
@@ -214,6 +217,7 @@ def test_rebuild_is_byte_identical_in_every_format(built, tmp_path):
         assert a == b, fmt
 
 
+@pytest.mark.slow
 def test_no_opengl_still_writes_every_asset_and_says_why(tmp_path):
     libs = tmp_path / "libs"
     libs.mkdir()

@@ -17,6 +17,8 @@ import pytest
 from hairgen import serve
 from tests.helpers.batch_fixtures import BASE, env, interruptible, wait_for, write_config
 
+pytestmark = pytest.mark.subprocess  # a server of its own for the module
+
 SMALL = BASE.replace("name: fam", "name: served")
 
 

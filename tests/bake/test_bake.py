@@ -400,6 +400,7 @@ CHAIN = {**BAKED, "name": "baked-chain", "decimate": {"lods": [1500, 400]},
                                                              "maps": ["normal"]}}
 
 
+@pytest.mark.slow
 def test_each_level_of_a_lod_chain_has_its_own_map_of_the_one_surface(tmp_path):
     """SPEC §4, §10: `<name>_LOD<n>_normal.png` per level, each within 2° in its own level's
     GLB frame, wired into that level's GLB and MTL; the one USD binds each variant's Mesh to a
@@ -516,6 +517,7 @@ def bilinear(image, uv):
             + (1 - fx) * fy * image[y0 + 1, x0] + fx * fy * image[y0 + 1, x0 + 1])
 
 
+@pytest.mark.slow
 def test_the_displacement_map_recovers_the_full_resolution_surface(baked):
     # SPEC §10, as a film renderer uses it: the light mesh subdivided linearly (Simple), each
     # point moved by the map sampled bilinearly at its UV, lands on the full-resolution surface.
@@ -557,6 +559,7 @@ def test_the_displacement_map_recovers_the_full_resolution_surface(baked):
     assert report["max_m"] == pytest.approx(np.abs(image).max(), rel=0.8)
 
 
+@pytest.mark.slow
 def test_a_render_of_the_light_mesh_with_its_map_looks_like_the_full_mesh(baked, tmp_path):
     # pyrender, the preview's view and lights: the decimated mesh with its normal map against
     # the full-resolution mesh without one; the same decimated mesh without the map is far off
@@ -649,6 +652,7 @@ def test_maps_are_byte_identical_on_rebuild(baked, tmp_path):
         assert again.files[name] == result.files[name], name
 
 
+@pytest.mark.slow
 def test_a_chain_baked_two_levels_at_once_writes_the_bytes_of_one_at_a_time(tmp_path,
                                                                            monkeypatch):
     """A LOD chain's levels are baked on two threads (`pipeline._bake`), sharing the surface's

@@ -17,6 +17,8 @@ import pytest
 from tests.helpers.batch_fixtures import (asset_hashes, batch_doc, complete_folders, env, hairgen,
                                           slow_grid, temporary_folders, wait_for, write_config)
 
+pytestmark = pytest.mark.cluster
+
 
 def _client(address: str, code: str) -> str:
     """Run `code` with a Dask client `c` of the scheduler at `address` in a child process; its

@@ -131,6 +131,7 @@ def test_twenty_random_variants_are_built_with_distinct_ids(random_batch):
     assert len(glbs) == 20  # every draw is its own asset
 
 
+@pytest.mark.slow
 def test_a_rerun_reuses_complete_variants_and_force_rebuilds(tmp_path):
     path = write_config(tmp_path, GRID)
     out = tmp_path / "out"
@@ -207,6 +208,7 @@ def _start_batch(path: Path, out: Path, mark: str, hold: Path, workers: int = 1
                             preexec_fn=interruptible)
 
 
+@pytest.mark.subprocess
 def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path):
     path = write_config(tmp_path, SIX)
     out = tmp_path / "out"
@@ -237,6 +239,7 @@ def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path
     assert list(statuses.values()).count("built") == 6 - len(done)
 
 
+@pytest.mark.subprocess
 def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
     path = write_config(tmp_path, SIX)
     out = tmp_path / "out"
@@ -258,6 +261,7 @@ def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
     assert resumed == asset_hashes(fresh / "fam")
 
 
+@pytest.mark.slow
 def test_the_python_api_takes_a_parsed_dict_and_returns_the_records(tmp_path):
     import yaml
 

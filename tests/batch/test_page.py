@@ -10,6 +10,8 @@ from playwright.sync_api import sync_playwright
 
 from tests.helpers.batch_fixtures import batch_doc
 
+pytestmark = pytest.mark.browser
+
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # As root in a container, with nothing reaching out to the network (the page needs none).
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -9,6 +9,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
 
 from pathlib import Path
@@ -225,6 +226,7 @@ def test_report_scales_and_growth(tiny):
         (rows[1]["tree_rss_bytes"] - rows[0]["tree_rss_bytes"]) / (sizes[1] - sizes[0]))
 
 
+@pytest.mark.slow
 def test_timed_process_measures_the_child_not_the_parent():
     # A child's ru_maxrss starts at the high-water mark of what it exec'd over, a copy of this
     # process: with 400 MB resident here, a bare `python -c pass` must still measure a few MB.
@@ -237,19 +239,30 @@ def test_timed_process_measures_the_child_not_the_parent():
     del ballast
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a Linux subreaper")
 def test_timed_process_counts_the_cpu_of_children_left_to_exit_on_their_own():
     """A build leaves its preview worker killed and its decimation helper ending, unwaited: the
-    process's wall ends at its own exit, its CPU counts theirs (the launcher reaps them)."""
-    orphan = ("import time\nend = time.process_time() + 0.4\n"
+    process's wall ends at its own exit, its CPU counts theirs (the launcher reaps them). The
+    orphan starts its 0.4 s of CPU only once its parent has exited, and says when."""
+    said = tempfile.NamedTemporaryFile(suffix=".txt", delete=False).name
+    orphan = ("import os, sys, time\nparent = int(sys.argv[1])\n"
+              "while os.getppid() == parent:\n    time.sleep(0.01)\n"
+              f"open({said!r}, 'w').write(repr(time.monotonic()))\n"
+              "end = time.process_time() + 0.4\n"
               "while time.process_time() < end:\n    pass\n")
-    r = bench.timed_process([sys.executable, "-c", "import subprocess, sys; "
-                             f"subprocess.Popen([sys.executable, '-c', {orphan!r}])"],
-                            sample_memory=False)
+    start = time.monotonic()
+    r = bench.timed_process([sys.executable, "-c", "import os, subprocess, sys; "
+                             f"subprocess.Popen([sys.executable, '-c', {orphan!r}, "
+                             "str(os.getpid())])"], sample_memory=False)
+    orphan_started = float(Path(said).read_text())
+    os.unlink(said)
     assert r["returncode"] == 0
-    assert r["cpu_seconds"] >= 0.4 > r["seconds"]
+    assert r["cpu_seconds"] >= 0.4  # the orphan's, all spent after its parent's exit
+    assert r["seconds"] <= orphan_started - start  # so the wall is the parent's alone
 
 
+@pytest.mark.slow
 def test_build_cpu_seconds_counts_this_process_ended_children_and_the_worker():
     from types import SimpleNamespace
 
@@ -356,6 +369,7 @@ def test_marks_are_written_only_where_asked_and_read_back(tmp_path, monkeypatch)
     marks.mark("nowhere")
     assert not marks.enabled() and not path.exists()
     monkeypatch.setenv(marks.ENV, str(path))
+    before = time.time()
     marks.mark("stage sample begin")
     marks.mark("stage sample end")
     with open(path, "a") as f:  # a line cut off by a killed process, and one with a bad time
@@ -363,7 +377,8 @@ def test_marks_are_written_only_where_asked_and_read_back(tmp_path, monkeypatch)
     found = marks.read(path)
     assert [(name, pid) for name, _, pid in found] == [("stage sample begin", os.getpid()),
                                                       ("stage sample end", os.getpid())]
-    assert found[0][1] <= found[1][1] and abs(found[0][1] - __import__("time").time()) < 60
+    # written now (to the microsecond the file keeps), and in order
+    assert before - 1e-6 <= found[0][1] <= found[1][1] <= time.time() + 1e-6
 
 
 def _timeline(pid=7, other=8):
@@ -485,6 +500,7 @@ def test_a_missing_against_config_is_a_usage_error_before_any_build(tmp_path):
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
+@pytest.mark.cluster
 def test_batch_rates_time_the_local_pool_and_a_dask_cluster(tmp_path):
     """`hairgen bench --batch N` (run as the command line: its Dask cluster's threads must not
     stay in this test process, where decimation's helper forks only without other threads)."""

@@ -99,6 +99,7 @@ def test_the_largest_value_named_builds_and_one_percent_more_is_refused(key, val
     assert refusal([f"{key}={low * 1.01}"]).startswith(f"--set: {_dotted(key)}: expected")
 
 
+@pytest.mark.slow
 def test_a_vertex_beside_the_crown_that_the_transfer_puts_on_the_pole_is_moved_off_it(tmp_path):
     """The mutation run's one exit 1 (gentle-wave.yaml, sampling.back_rings 1): decimation
     inserted the pole beside its cluster's vertex, 0.12 mm away, whose closest point on the full
@@ -238,6 +239,7 @@ def test_every_number_of_the_shape_and_displacement_at_float64s_extremes(key, tm
 # --- random configs within the schema --------------------------------------------------------
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
 @given(wild.configs())
 def test_a_random_config_within_the_schema_is_refused_up_front_or_builds_a_disk(config):

@@ -521,6 +521,7 @@ _VALUES = st.recursive(
 _PATHS = sorted(p for p in _key_paths(config_schema(), config_schema()))
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(path=st.sampled_from(_PATHS), value=_VALUES)
 @example(path="decimate", value="pydantic")  # found by Hypothesis in CI: the value is echoed

@@ -748,6 +748,7 @@ def test_decimated_parameters_never_fold(look):
     assert assert_parameters_never_fold(configs)  # the sweep does meet folds of the transfer
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", WIDENED)
 def test_decimated_parameters_never_fold_on_the_widened_shapes(shape):
     """The same over the shipped looks on an elliptic cap, flared and narrowed backs, where
@@ -811,6 +812,7 @@ def test_the_unfold_repairs_a_bad_transfer(kind, shape):
     assert np.array_equal(out.uv[outline], clean.uv[outline])
 
 
+@pytest.mark.slow
 def test_the_unfold_rederives_azimuths_winding_round_the_crown():
     """A face off the pole whose corners' azimuths wind round the crown is no chart triangle.
     The unfold re-derives such azimuths from the neighbours' where it can; where it cannot, its

@@ -43,6 +43,7 @@ def test_threads_publishing_one_folder_each_leave_it_whole(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]  # no staging or old folder left
 
 
+@pytest.mark.subprocess
 def test_concurrent_builds_of_one_asset_both_succeed_with_the_same_bytes(tmp_path):
     path = write_config(tmp_path, BASE)
     out = tmp_path / "out"

@@ -25,6 +25,8 @@ from hairgen.mesh import to_export_frame
 from hairgen.pipeline import make
 from tests.helpers import threejs
 
+pytestmark = pytest.mark.browser
+
 # A smooth shell (the waves only: crests across the strands) and a shiny plastic, so each
 # highlight is one clean blob.
 SMOOTH = {"name": "strands", "seed": 1,

@@ -405,6 +405,7 @@ def test_byte_identical(shell, mat):
         assert usd.encode(shell, mat, "hair", fmt) == usd.encode(shell, mat, "hair", fmt)
 
 
+@pytest.mark.subprocess
 def test_byte_identical_across_processes(shell, mat):
     """Also in a fresh interpreter with another hash seed (nothing depends on process state)."""
     out = fresh_python(

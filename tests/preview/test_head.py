@@ -98,6 +98,7 @@ def check_clear(shell: Mesh, head: mannequin.Head, every: int = 5) -> float:
     return float(gap)
 
 
+@pytest.mark.slow
 def test_the_head_is_inside_the_welded_shell_with_the_margin(shell):
     head = mannequin.make_head(shell.vertices)
     assert 0.5 < head.scale <= 1.0
@@ -110,6 +111,7 @@ def test_the_head_is_inside_the_welded_shell_with_the_margin(shell):
         check_clear(shell, dataclasses.replace(head, vertices=head.vertices * 1.1))
 
 
+@pytest.mark.slow
 def test_the_head_is_inside_the_decimated_shell_the_preview_renders(look, welded_shell):
     out, _ = decimate.decimate(welded_shell, Decimate(target_faces=3000), look.shape,
                                np.random.default_rng(0))
@@ -242,6 +244,7 @@ def test_the_head_shows_in_the_front_view_where_the_shell_leaves_the_face_open(b
     assert (shown & ~(alone[..., 2] > 1.3 * alone[..., 0])).mean() < 0.01  # no head: only hair
 
 
+@pytest.mark.slow
 def test_the_head_changes_only_the_picture_and_renders_the_same_twice(bob, tmp_path):
     shell, material = bob
     cfg = Preview(width=96, height=96, view="side")
@@ -256,6 +259,7 @@ def test_the_head_changes_only_the_picture_and_renders_the_same_twice(bob, tmp_p
                                                           head=False))
 
 
+@pytest.mark.slow
 def test_the_head_is_never_exported(tmp_path):
     """Every asset file is byte for byte the same with the head on and off; the preview and the
     manifest's copy of the config are what differ."""

@@ -266,6 +266,7 @@ def test_the_scene_needs_no_opengl():
     assert done.stdout.split() == ["3", "[]"]
 
 
+@pytest.mark.subprocess
 def test_worker_gives_the_in_process_image_and_survives_a_crash(shell):
     cfg = Preview(width=200, height=150)
     worker = preview.PreviewWorker(cfg).start()
@@ -292,6 +293,7 @@ def test_worker_gives_the_in_process_image_and_survives_a_crash(shell):
     assert pixels(blue)[hair_mask(pixels(blue))].mean(axis=0).argmax() == 2
 
 
+@pytest.mark.subprocess
 def test_a_job_never_collected_does_not_answer_for_the_next(shell):
     """A build that fails after its submit leaves its job in a worker the caller reuses: the
     next build's result is its own image, not the abandoned one's, and the two jobs (each
@@ -310,6 +312,7 @@ def test_a_job_never_collected_does_not_answer_for_the_next(shell):
     assert img[hair_mask(img)].mean(axis=0).argmax() == 2
 
 
+@pytest.mark.subprocess
 def test_a_job_of_another_process_sharing_the_worker_is_skipped(shell):
     """`hairgen serve` lends its worker to its builds' forked children: one killed after its
     submit leaves an answer the next build must not take for its own (jobs are tagged with the
@@ -339,6 +342,7 @@ def test_a_job_of_another_process_sharing_the_worker_is_skipped(shell):
         worker.ping(1.0)
 
 
+@pytest.mark.subprocess
 def test_a_worker_started_without_a_size_is_warmed_by_message(shell):
     """`hairgen build` starts its worker before the config is read and tells it the size once it
     is (`warm`): the message gets no answer, so the next ping and render get theirs (a ping
@@ -389,6 +393,7 @@ def _render_in_a_pool_worker():
                 png)
 
 
+@pytest.mark.subprocess
 def test_a_daemonic_process_renders_in_a_preview_worker():
     import multiprocessing
 
@@ -421,6 +426,7 @@ preview: {enabled: true, width: 64, height: 48}
 """
 
 
+@pytest.mark.subprocess
 def test_a_script_without_a_main_guard_gets_its_preview(tmp_path):
     """A script that calls hairgen.build at its top level (no `if __name__ == "__main__":`), as
     a notebook cell or a host application's Python does: the worker must not run it again."""
@@ -440,6 +446,7 @@ def test_a_script_without_a_main_guard_gets_its_preview(tmp_path):
     assert pixels((folder / "preview.png").read_bytes()).shape == (48, 64, 3)
 
 
+@pytest.mark.subprocess
 def test_submit_never_waits_for_the_worker(shell):
     """A job far larger than a pipe's buffer, submitted before the worker has imported pyrender:
     submit returns while the worker is still busy importing, and the PNG is the right one."""
@@ -463,6 +470,7 @@ def test_submit_never_waits_for_the_worker(shell):
         assert np.abs(pixels(png) - pixels(here)).mean() < 1
 
 
+@pytest.mark.subprocess
 def test_the_worker_leaves_no_thread_running_between_calls(shell):
     """Decimation forks its helper only from a process with one thread (a fork copies locks
     held by other threads): a preview worker started beside it must not keep threads."""
@@ -549,6 +557,7 @@ def test_no_opengl_says_which_libraries_are_missing(tmp_path):
     assert "libOSMesa.so.8" in out and "install libosmesa6" in out
 
 
+@pytest.mark.subprocess
 def test_pyrender_without_libgl_is_unavailable(tmp_path):
     out = run_isolated(tmp_path, ["libGL.so.1", "libGL.so"])
     assert out.startswith("UNAVAILABLE no OpenGL for the preview: cannot import pyrender")
@@ -561,6 +570,7 @@ def test_an_unusable_platform_name_is_unavailable(tmp_path):
                    "(unset it, or set egl or osmesa)")
 
 
+@pytest.mark.subprocess
 def test_osmesa_is_the_fallback_without_egl(tmp_path):
     out = run_isolated(tmp_path, ["libEGL.so.1"])
     assert out.split()[:2] == ["PNG", "osmesa"]

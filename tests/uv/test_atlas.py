@@ -14,6 +14,8 @@ from hairgen.mesh import CAP, is_disk, topology
 from hairgen.uv import atlas
 from tests.helpers.charts import ELLIPTIC, WAVY, build, chart_of_face, max_coverage, signed_areas
 
+pytestmark = pytest.mark.subprocess  # xatlas runs in a child process of its own
+
 
 @pytest.fixture(scope="module")
 def noisy_xatlas():

@@ -23,7 +23,7 @@ from hairgen.pipeline import stage_rng
 from hairgen.uv import atlas, flow_extent
 from tests.helpers import CONFIGS
 from tests.helpers.charts import (ELLIPTIC, SMALL, WAVY, assert_one_clean_chart, bad_transfer,
-                                  build, chart_of_face, corners_off_the_layout,
+                                  build, chart_of_face, column, corners_off_the_layout,
                                   folded_in_parameters, max_coverage, outline_vertices,
                                   signed_areas, strand, winding_faces)
 
@@ -399,6 +399,7 @@ WIDENED = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("look,seed,shape", [("default", 3, None), ("default", 5, None),
                                              ("paper-figure3", 1, None),
                                              ("paper-figure3", 4, None), ("tight-curls", 3, None),

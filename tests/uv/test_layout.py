@@ -87,6 +87,7 @@ def test_packed_locate_inverts_place():
     assert back_U == pytest.approx(U, abs=1e-12) and back_s == pytest.approx(s, abs=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("look,seed", [("default", 3), ("paper-figure3", 1),
                                        ("tight-curls", 4)])
 def test_packed_on_decimated_shells(look, seed):
