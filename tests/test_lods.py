@@ -24,10 +24,10 @@ from hairgen.exporters import usd
 from hairgen.material import plastic
 from hairgen.mesh import CAP, face_normals, is_disk, to_export_frame, topology
 from hairgen.pipeline import make
-from tests.conftest import surface_samples, welded
-from tests.gltf_validator import summary, validate_bytes
-from tests.test_decimate import folds_in_the_chart_plane
-from tests.usd_validator import findings
+from tests.helpers.meshes import surface_samples, welded
+from tests.helpers.gltf_validator import summary, validate_bytes
+from tests.helpers.charts import folds_in_the_chart_plane
+from tests.helpers.usd_validator import findings
 
 LODS = (1200, 400, 150)
 NAME = "lod-hair"
@@ -270,6 +270,7 @@ def test_files_are_named_per_level_and_reference_their_own_names(chain):
         assert entry["uv_utilization"] == made.manifest["uv"]["levels"][k]["uv_utilization"]
 
 
+@pytest.mark.slow
 def test_every_level_glb_passes_the_validator_with_the_anisotropy(chain):
     _, made, _ = chain
     for k in range(len(LODS)):

@@ -18,7 +18,7 @@ from hairgen import __version__
 from hairgen.config import parse_config, resolved_dict
 from hairgen.mesh import is_disk, topology
 from hairgen.pipeline import build
-from tests.gltf_validator import summary, validate_glb
+from tests.helpers.gltf_validator import summary, validate_glb
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -82,6 +82,7 @@ def test_folder_holds_every_file_and_the_manifest_hashes_them(built):
     assert {"numpy", "numba", "usd-core", "pyrender2"} <= set(manifest["libraries"])
 
 
+@pytest.mark.slow
 def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
     """Decimation hands the preview its final vertices, faces and normals before the transfer
     and the deviation report (issue 5); the PNG is the one rendered from the built mesh."""
@@ -105,6 +106,7 @@ def test_the_preview_starts_inside_decimation_and_shows_the_final_mesh(built):
         assert diff.mean() < 1
 
 
+@pytest.mark.slow
 def test_builds_can_share_one_preview_worker(built, tmp_path):
     """A caller's worker renders every build and stays open for the next (one pyrender import
     for many assets); the PNGs are those of a build with its own worker."""
@@ -121,6 +123,7 @@ def test_builds_can_share_one_preview_worker(built, tmp_path):
     assert first.manifest["preview"]["status"] == "written"
 
 
+@pytest.mark.slow
 def test_without_decimation_the_preview_overlaps_the_stages_after_it(tmp_path):
     """Submitted between stages (no decimation to hand it over early), the render runs beside
     the stages that start after the submit, and only those."""
@@ -153,7 +156,7 @@ def test_glb_passes_the_khronos_validator_and_reads_back(built):
 def test_usd_validates_and_reads_back(built):
     from pxr import Usd, UsdGeom
 
-    from tests.usd_validator import validate
+    from tests.helpers.usd_validator import validate
 
     _, result, folder = built
     assert validate(str(folder / "pipe-hair.usda")) == []
@@ -179,7 +182,7 @@ def test_widened_shapes_build_through_every_stage(shape, tmp_path):
     """SPEC §1's widened shapes through decimation (fast-simplification and pymeshlab), the
     flow chart and every format: a disk after every stage (the build checks it), one chart
     in range, a clean glTF, a USD that validates, and the bytes again on a rebuild."""
-    from tests.usd_validator import validate
+    from tests.helpers.usd_validator import validate
 
     for method in ("fast-simplification", "pymeshlab"):
         cfg = parse_config(SMALL, "small.yaml", overrides=[
@@ -214,6 +217,7 @@ def test_rebuild_is_byte_identical_in_every_format(built, tmp_path):
         assert a == b, fmt
 
 
+@pytest.mark.slow
 def test_no_opengl_still_writes_every_asset_and_says_why(tmp_path):
     libs = tmp_path / "libs"
     libs.mkdir()
@@ -251,7 +255,7 @@ def test_a_failing_stage_leaves_nothing(tmp_path, monkeypatch):
 
 def test_decimate_none_passes_the_welded_mesh_through(tmp_path):
     """SPEC §4 `method: none`: the files carry the welded full-resolution mesh itself."""
-    from tests.conftest import welded
+    from tests.helpers.meshes import welded
 
     cfg = parse_config(SMALL.replace("decimate: {method: fast-simplification, target_faces: 2000}",
                                      "decimate: {method: none}")

@@ -24,11 +24,12 @@ from hairgen.config import Config
 from hairgen.mesh import to_export_frame
 from hairgen.pipeline import build, stage_rng
 from hairgen.uv.layout import FlowLayout
-from tests.conftest import WAVY, small_config, welded
-from tests.gltf_validator import validate_bytes
-from tests.png_reader import read_png
-from tests.test_gltf import accessor, read_glb
-from tests.usd_validator import findings
+from tests.helpers import ROOT
+from tests.helpers.glb import accessor, read_glb
+from tests.helpers.gltf_validator import validate_bytes
+from tests.helpers.meshes import WAVY, small_config, welded
+from tests.helpers.png_reader import read_png
+from tests.helpers.usd_validator import findings
 
 ELLIPTIC = {"width": 0.9, "depth": 1.15, "height": 1.1}
 SURFACES = {
@@ -401,6 +402,7 @@ CHAIN = {**BAKED, "name": "baked-chain", "decimate": {"lods": [1500, 400]},
                                                              "maps": ["normal"]}}
 
 
+@pytest.mark.slow
 def test_each_level_of_a_lod_chain_has_its_own_map_of_the_one_surface(tmp_path):
     """SPEC §4, §10: `<name>_LOD<n>_normal.png` per level, each within 2° in its own level's
     GLB frame, wired into that level's GLB and MTL; the one USD binds each variant's Mesh to a
@@ -517,6 +519,7 @@ def bilinear(image, uv):
             + (1 - fx) * fy * image[y0 + 1, x0] + fx * fy * image[y0 + 1, x0 + 1])
 
 
+@pytest.mark.slow
 def test_the_displacement_map_recovers_the_full_resolution_surface(baked):
     # SPEC §10, as a film renderer uses it: the light mesh subdivided linearly (Simple), each
     # point moved by the map sampled bilinearly at its UV, lands on the full-resolution surface.
@@ -558,6 +561,7 @@ def test_the_displacement_map_recovers_the_full_resolution_surface(baked):
     assert report["max_m"] == pytest.approx(np.abs(image).max(), rel=0.8)
 
 
+@pytest.mark.slow
 def test_a_render_of_the_light_mesh_with_its_map_looks_like_the_full_mesh(baked, tmp_path):
     # pyrender, the preview's view and lights: the decimated mesh with its normal map against
     # the full-resolution mesh without one; the same decimated mesh without the map is far off
@@ -575,9 +579,10 @@ def test_a_render_of_the_light_mesh_with_its_map_looks_like_the_full_mesh(baked,
              "tangents_2": attrs["TANGENT"], "texcoord_2": uv,
              "normal_map_2": (image / 65535.0).astype(np.float32)}
     np.savez(tmp_path / "in.npz", **given)
-    done = subprocess.run([sys.executable, "-m", "tests.render_maps", str(tmp_path / "in.npz"),
+    done = subprocess.run([sys.executable, "-m", "tests.helpers.render_maps",
+                           str(tmp_path / "in.npz"),
                            str(tmp_path / "out.npz")], capture_output=True, text=True,
-                          cwd=Path(__file__).resolve().parents[1], timeout=300)
+                          cwd=ROOT, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     with np.load(tmp_path / "out.npz") as out:
         fine, plain, mapped = (out[f"image_{k}"].astype(np.float64) for k in range(3))
@@ -649,6 +654,7 @@ def test_maps_are_byte_identical_on_rebuild(baked, tmp_path):
         assert again.files[name] == result.files[name], name
 
 
+@pytest.mark.slow
 def test_a_chain_baked_two_levels_at_once_writes_the_bytes_of_one_at_a_time(tmp_path,
                                                                            monkeypatch):
     """A LOD chain's levels are baked on two threads (`bake.levels.bake_levels`), sharing the surface's

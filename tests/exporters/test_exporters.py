@@ -13,7 +13,7 @@ import pytest
 
 from hairgen.errors import BuildError
 from hairgen.exporters import HOST, remove_stale_staging, write_folder
-from tests.batch_fixtures import BASE, env, write_config
+from tests.helpers.batch_fixtures import BASE, env, write_config
 
 
 def _files(tag: str) -> dict[str, bytes]:
@@ -43,6 +43,7 @@ def test_threads_publishing_one_folder_each_leave_it_whole(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]  # no staging or old folder left
 
 
+@pytest.mark.subprocess
 def test_concurrent_builds_of_one_asset_both_succeed_with_the_same_bytes(tmp_path):
     path = write_config(tmp_path, BASE)
     out = tmp_path / "out"

@@ -1,5 +1,5 @@
-"""hairgen/uv/ against SPEC §5: flow and xatlas UVs, strand tangents, the report, and the
-isolation of the xatlas worker.
+"""hairgen/uv/flow.py against SPEC §5: flow UVs, strand tangents and the report, on the paper's
+shapes, decimated shells and the widened shapes (xatlas: test_atlas.py; packed: test_layout.py).
 
 Meshes are built by the real stages (surfaces.sample -> displace.displace -> weld.weld) at a few
 hundred to a few thousand faces. The checks are independent of the code under test: chart counts
@@ -9,7 +9,6 @@ by a union-find written here, overlap by point sampling the UV triangles, gaps b
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,41 +16,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hairgen import decimate, displace, surfaces, uv, weld
-from hairgen.config import UV, Config, load_config
+from hairgen.config import UV, load_config
 from hairgen.errors import BuildError
 from hairgen.mesh import CAP, is_disk, topology
 from hairgen.pipeline import stage_rng
 from hairgen.uv import atlas, flow_extent
-
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-
-WAVY = {
-    "waves": [{"freq": 5, "amp": 0.22}, {"freq": 11, "amp": 0.05}],
-    "locks": [{"freq": 24, "amp": 0.08}],
-    "sway": [{"freq": 1.5, "amp": 0.03}],
-    "noise": {"amp": 0.1, "freq": 6.0, "octaves": 4},
-}
-
-
-def build(segments=32, cap_rings=8, back_rings=12, displacement=None, shape=None, seed=3):
-    """(config, welded mesh) from the real stages."""
-    data = {"seed": seed,
-            "sampling": {"segments": segments, "cap_rings": cap_rings, "back_rings": back_rings},
-            "displacement": WAVY if displacement is None else displacement}
-    if shape is not None:
-        data["shape"] = shape
-    cfg = Config.model_validate(data)
-    grid = surfaces.sample(cfg.shape, cfg.sampling)
-    field = displace.displace(grid, cfg.displacement, stage_rng(cfg.seed, "displace"))
-    mesh, _ = weld.weld(grid, field, cfg.seam)
-    return cfg, mesh
-
-
-@pytest.fixture(scope="module")
-def wavy():
-    cfg, mesh = build()
-    out, report = uv.unwrap(mesh, cfg.uv, cfg.shape)
-    return cfg, mesh, out, report
+from tests.helpers import CONFIGS
+from tests.helpers.charts import (ELLIPTIC, SMALL, WAVY, assert_one_clean_chart, bad_transfer,
+                                  build, chart_of_face, column, corners_off_the_layout,
+                                  folded_in_parameters, max_coverage, outline_vertices,
+                                  signed_areas, strand, winding_faces)
 
 
 @pytest.fixture(scope="module")
@@ -62,77 +36,7 @@ def smooth():
     return cfg, mesh, out, report
 
 
-@pytest.fixture(scope="module")
-def noisy_xatlas():
-    cfg, mesh = build(64, 16, 32, displacement={**WAVY, "noise": {"amp": 0.5, "freq": 8.0}})
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    return cfg, mesh, out, report
-
-
 # --- independent helpers --------------------------------------------------------------------
-
-
-def signed_areas(uvs, uv_faces):
-    p = uvs[uv_faces]
-    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-
-
-def chart_of_face(uv_faces, n_uv):
-    """Union-find over UV vertices (faces sharing a UV vertex are one chart); label per face."""
-    parent = list(range(n_uv))
-
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    for a, b, c in uv_faces.tolist():
-        for x, y in ((a, b), (a, c)):
-            rx, ry = find(x), find(y)
-            if rx != ry:
-                parent[max(rx, ry)] = min(rx, ry)
-    roots = np.array([find(a) for a in uv_faces[:, 0].tolist()])
-    return np.unique(roots, return_inverse=True)[1]
-
-
-def max_coverage(uvs, uv_faces, n=384, eps=1e-9):
-    """The most UV triangles that cover one point of an n x n lattice of [0, 1]² (interiors only).
-    1 everywhere covered means no two triangles overlap."""
-    count = np.zeros((n, n), np.int32)
-    centres = (np.arange(n) + 0.5) / n
-    for tri in uvs[uv_faces]:
-        lo = np.clip(np.floor(tri.min(0) * n - 0.5).astype(int), 0, n - 1)
-        hi = np.clip(np.ceil(tri.max(0) * n - 0.5).astype(int), 0, n - 1)
-        xs, ys = np.meshgrid(centres[lo[0]:hi[0] + 1], centres[lo[1]:hi[1] + 1], indexing="ij")
-        a, b, c = tri
-        det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
-        l1 = ((xs - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (ys - a[1])) / det
-        l2 = ((b[0] - a[0]) * (ys - a[1]) - (xs - a[0]) * (b[1] - a[1])) / det
-        inside = (l1 > eps) & (l2 > eps) & (1 - l1 - l2 > eps)
-        count[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] += inside
-    return int(count.max()), int(np.count_nonzero(count))
-
-
-def outline_vertices(uv_faces):
-    """The UV vertices on some chart's outline: ends of UV edges used by one triangle only."""
-    edges = np.sort(np.concatenate([uv_faces[:, [0, 1]], uv_faces[:, [1, 2]],
-                                    uv_faces[:, [2, 0]]]), axis=1)
-    unique, counts = np.unique(edges, axis=0, return_counts=True)
-    return np.unique(unique[counts == 1])
-
-
-def segment_distance(p, a, b):
-    """Distances from points p (n, 2) to segments a-b (m, 2) each: (n, m)."""
-    d = b - a
-    t = np.clip(np.einsum("nmk,mk->nm", p[:, None] - a[None], d) / np.sum(d * d, axis=1), 0, 1)
-    closest = a[None] + t[..., None] * d[None]
-    return np.linalg.norm(p[:, None] - closest, axis=2)
-
-
-def strand(mesh, cfg):
-    return surfaces.strand_coordinate(mesh.part, mesh.u, mesh.v, cfg.shape)
 
 
 def vertex_uv(out):
@@ -420,58 +324,6 @@ def test_flow_cut_between_vertex_columns(smooth):
     assert out.uv[:, 0].max() == pytest.approx(lay["u_max"] + 0.3 * column, rel=1e-9)
 
 
-def unrepaired_uv(mesh, cfg, report):
-    """Per vertex, where the flow layout puts its own (U, strand coordinate): x = u_min +
-    (u_max − u_min)·U, y = tip_v + (root_v − tip_v)·(1 − s) (U the rim's arc-length fraction at
-    u) — what every vertex must have, the flow chart repairing nothing."""
-    lay = report["layout"]
-    x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * surfaces.rim_coordinate(mesh.u, cfg.shape)
-    y = lay["tip_v"] + (lay["root_v"] - lay["tip_v"]) * (1 - strand(mesh, cfg))
-    return np.column_stack([x, y])
-
-
-def folded_in_parameters(mesh, cfg):
-    """Faces clockwise in (U, 1 − s), counted here from the mesh's own u, v — faces at the
-    pole or across the u = 0 cut left out (the perturbations below stay away from both)."""
-    f = mesh.faces
-    pu, ps = surfaces.rim_coordinate(mesh.u, cfg.shape)[f], strand(mesh, cfg)[f]
-    plain = ~np.any(mesh.v[f] == 0, axis=1) & (np.ptp(pu, axis=1) < 0.5)
-    area = ((pu[:, 1] - pu[:, 0]) * (ps[:, 0] - ps[:, 2])
-            - (pu[:, 2] - pu[:, 0]) * (ps[:, 0] - ps[:, 1]))
-    return int(np.count_nonzero(plain & (area <= 0)))
-
-
-def ring_of(mesh, vertices, rings):
-    near = np.zeros(len(mesh.vertices), bool)
-    near[vertices] = True
-    for _ in range(rings):
-        near[mesh.faces[near[mesh.faces].any(axis=1)].ravel()] = True
-    return near
-
-
-def column(mesh, part, u):
-    rows = np.flatnonzero((mesh.part == part) & np.isclose(mesh.u, u))
-    return rows[np.argsort(mesh.v[rows])]
-
-
-def bad_transfer(mesh, kind):
-    """(u, v, vertices touched): (u, v) spoilt as a closest-point transfer spoils them on a
-    thin triangle -- two neighbours across the strands swapped, a vertex carried past its
-    neighbour along the strand, or several rings down (which only the re-derivation fixes)."""
-    u, v = mesh.u.copy(), mesh.v.copy()
-    if kind == "swapped":
-        i, j = column(mesh, 1, 0.25)[5], column(mesh, 1, 0.28125)[5]
-        u[i], u[j] = u[j], u[i]
-        return u, v, [i, j]
-    if kind == "past its neighbour":
-        k = column(mesh, CAP, 0.625)[3]
-        v[k] += 1.6 / 8
-        return u, v, [k]
-    k = column(mesh, 1, 0.25)[4]
-    v[k] += 3.5 / 12
-    return u, v, [k]
-
-
 @pytest.mark.parametrize("kind", ["swapped", "past its neighbour", "rings down"])
 def test_flow_refuses_parameters_that_fold(wavy, kind):
     """The flow chart is the mesh's (u, v) as they are: a mesh whose (u, v) fold the chart's
@@ -485,19 +337,6 @@ def test_flow_refuses_parameters_that_fold(wavy, kind):
     assert folded >= 1  # the case is honest: the parameters do fold
     with pytest.raises(BuildError, match=f"uv: {folded} triangles of the flow chart fold"):
         uv.unwrap(spoilt, cfg.uv, cfg.shape)
-
-
-def crown_vertex(mesh):
-    """The vertex at v = 0, else the least-v corner of the cap face whose corners' azimuths
-    wind once round the crown (the short-way steps of u round it add up to a turn)."""
-    on_cap = np.flatnonzero(mesh.part == CAP)
-    if mesh.v[on_cap].min() == 0:
-        return on_cap[np.argmin(mesh.v[on_cap])]
-    f = mesh.faces[(mesh.part[mesh.faces] == CAP).all(axis=1)]
-    steps = mesh.u[f][:, [1, 2, 0]] - mesh.u[f]
-    turn = (steps - np.round(steps)).sum(axis=1)
-    (around,) = np.flatnonzero(np.abs(turn) > 0.5)
-    return f[around][np.argmin(mesh.v[f[around]])]
 
 
 def without_pole(mesh, lid, nearest=0):
@@ -551,20 +390,6 @@ def test_flow_refuses_azimuths_winding_round_the_crown(smooth):
                 uv.unwrap(mesh.replace(u=u), cfg.uv, cfg.shape)
 
 
-def winding_faces(mesh, cfg):
-    """Two faces touching the cap's second ring, off the pole."""
-    ring2 = np.flatnonzero(np.isclose(mesh.v, 2 / cfg.sampling.cap_rings) & (mesh.part == CAP))
-    return np.flatnonzero(np.isin(mesh.faces, ring2).any(axis=1)
-                          & ~np.any(mesh.faces == 0, axis=1))[:2]
-
-
-# The shipped looks at small sampling, decimated by the real stage: strongly displaced shells
-# whose transferred (u, v) fold a few thin triangles for most seeds (round the crown above all),
-# as the 50k-face builds do, and decimation unfolds.
-SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64",
-         "decimate.target_faces=3000"]
-
-
 # SPEC §1's widened shapes, as config overrides
 WIDENED = {
     "flared": ["shape.cap.width=0.85", "shape.cap.depth=1.1", "shape.cap.height=1.15",
@@ -574,6 +399,7 @@ WIDENED = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("look,seed,shape", [("default", 3, None), ("default", 5, None),
                                              ("paper-figure3", 1, None),
                                              ("paper-figure3", 4, None), ("tight-curls", 3, None),
@@ -603,31 +429,6 @@ def test_flow_on_decimated_shells(look, seed, shape):
     lay = report["layout"]
     texels_per_m = (lay["u_max"] - lay["u_min"]) / flow_extent(cfg.shape)[0] * cfg.uv.resolution
     assert unfolded["max_move_m"] * texels_per_m < 10  # a few texels, where the chart folded
-
-
-def assert_one_clean_chart(out, report, cfg):
-    """One chart, every triangle counter-clockwise, no point covered twice, in range with the
-    padding, and the report agreeing."""
-    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-    assert chart_of_face(out.uv_faces, len(out.uv)).max() == 0
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    margin = cfg.uv.padding / cfg.uv.resolution
-    assert out.uv.min() >= margin - 1e-12 and out.uv.max() <= 1 - margin + 1e-12
-    assert report["flipped_faces"] == 0 and report["charts"] == 1
-
-
-def corners_off_the_layout(mesh, out, report, cfg):
-    """(F, 3) bool: UV corners not where the layout puts their vertex's own (u, s), up to a
-    period at the cut; the crown's vertex (its u means nothing) is never off."""
-    lay = report["layout"]
-    width = lay["u_max"] - lay["u_min"]
-    expect = unrepaired_uv(mesh, cfg, report)[out.faces]
-    got = out.uv[out.uv_faces]
-    dx = got[..., 0] - expect[..., 0]
-    dx -= width * np.rint(dx / width)
-    off = np.hypot(dx, got[..., 1] - expect[..., 1]) > 1e-12
-    off[out.faces == crown_vertex(mesh)] = False
-    return off
 
 
 def test_atlas_repair_keeps_outlines(wavy):
@@ -662,107 +463,7 @@ def test_needs_surface_parameters(wavy):
         uv.unwrap(mesh.replace(u=None), cfg.uv, cfg.shape)
 
 
-# --- xatlas ---------------------------------------------------------------------------------
-
-
-def test_xatlas_few_charts_on_a_noisy_mesh(noisy_xatlas):
-    _, mesh, out, report = noisy_xatlas
-    labels = chart_of_face(out.uv_faces, len(out.uv))
-    assert report["charts"] == labels.max() + 1
-    assert 1 <= report["charts"] <= 20
-    for name in ("vertices", "faces", "part", "u", "v"):
-        assert np.array_equal(getattr(out, name), getattr(mesh, name)), name
-    assert is_disk(topology(out))
-
-
-def test_xatlas_in_range_not_overlapping(noisy_xatlas):
-    _, _, out, report = noisy_xatlas
-    assert report["uv_in_range"] and out.uv.min() >= 0 and out.uv.max() <= 1
-    labels = chart_of_face(out.uv_faces, len(out.uv))
-    area = signed_areas(out.uv, out.uv_faces)
-    for chart in range(labels.max() + 1):
-        assert np.all(area[labels == chart] > 0)  # every chart unflipped (and not mirrored)
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1  # nor overlapping another chart
-
-
-def test_xatlas_padding(noisy_xatlas):
-    """Brute force: every chart stays `padding` texels from the border and from every other
-    chart (vertex-to-boundary-edge distances, both ways)."""
-    cfg, _, out, report = noisy_xatlas
-    res, pad = cfg.uv.resolution, cfg.uv.padding
-    assert out.uv.min() * res >= pad - 1e-6 and (1 - out.uv.max()) * res >= pad - 1e-6
-    labels = chart_of_face(out.uv_faces, len(out.uv))
-    edges = np.sort(np.concatenate([out.uv_faces[:, [0, 1]], out.uv_faces[:, [1, 2]],
-                                    out.uv_faces[:, [2, 0]]]), axis=1)
-    edge_chart = np.repeat(labels[None], 3, axis=0).ravel()
-    unique, first, counts = np.unique(edges, axis=0, return_index=True, return_counts=True)
-    boundary, boundary_chart = unique[counts == 1], edge_chart[first[counts == 1]]
-    gap = np.inf
-    for chart in range(labels.max() + 1):
-        mine = np.unique(boundary[boundary_chart == chart])
-        theirs = boundary[boundary_chart != chart]
-        if len(theirs):
-            d = segment_distance(out.uv[mine], out.uv[theirs[:, 0]], out.uv[theirs[:, 1]])
-            gap = min(gap, d.min() * res)
-    assert gap >= pad - 1e-6
-    assert report["padding_texels_min"] == pytest.approx(
-        min(gap, out.uv.min() * res, (1 - out.uv.max()) * res), abs=1e-3)
-
-
-def test_the_padding_is_the_same_by_every_pair_and_by_k_d_trees(noisy_xatlas, monkeypatch):
-    """The gap between charts is taken over every (boundary vertex, boundary edge) pair where
-    they are few (the flow layout's), else searched by k-d trees: both give the same value."""
-    from hairgen.uv import stats
-
-    cfg, _, out, _ = noisy_xatlas
-    labels, charts = stats.uv_charts(out.uv_faces, len(out.uv))
-    assert charts > 1
-    uv_ = 0.25 + 0.5 * out.uv  # a quarter of the square from the border: the gap is the charts'
-    every = stats.padding_texels(uv_, out.uv_faces, labels, charts, 1024)
-    monkeypatch.setattr(stats, "BRUTE_FORCE_PAIRS", 0)
-    searched = stats.padding_texels(uv_, out.uv_faces, labels, charts, 1024)
-    assert every == searched < 0.25 * 1024
-
-
-def test_xatlas_tangents_are_the_strands(noisy_xatlas):
-    _, mesh, out, _ = noisy_xatlas
-    assert np.all(np.isfinite(out.tangents))
-    assert np.abs(np.sum(out.tangents * out.normals, axis=1)).max() < 1e-12
-    flow, _ = uv.unwrap(mesh, UV(), Config().shape)
-    assert np.array_equal(flow.tangents, out.tangents)  # the same strands whatever the UVs
-
-
-def test_xatlas_is_deterministic(noisy_xatlas):
-    cfg, mesh, out, _ = noisy_xatlas
-    again, _ = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    assert np.array_equal(again.uv, out.uv) and np.array_equal(again.uv_faces, out.uv_faces)
-
-
-def test_xatlas_crash_is_a_build_error(wavy, monkeypatch):
-    """The worker really dies of SIGSEGV (the documented test hook); this interpreter lives on."""
-    cfg, mesh, _, _ = wavy
-    monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "segv")
-    with pytest.raises(BuildError, match=r"uv: xatlas crashed \(signal 11, SIGSEGV\)"):
-        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    monkeypatch.delenv(atlas.XATLAS_FAULT_ENV)
-    # (reaching here is the "lives on": the same interpreter then runs xatlas normally)
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    assert report["uv_in_range"]
-
-
-def test_xatlas_hang_is_a_build_error(wavy, monkeypatch):
-    cfg, mesh, _, _ = wavy
-    monkeypatch.setenv(atlas.XATLAS_FAULT_ENV, "hang")
-    with pytest.raises(BuildError, match=r"uv: xatlas timed out after 1.5 s"):
-        uv.unwrap(mesh, UV(method="xatlas"), cfg.shape, timeout_s=1.5)
-
-
 # --- SPEC §1's widened shapes: the flow chart on an ellipsoid over a flared or narrowed back ---
-
-ELLIPTIC = {
-    "flared": {"cap": {"width": 0.85, "depth": 1.1, "height": 1.15}, "back": {"tip_scale": 1.4}},
-    "narrowed": {"cap": {"width": 1.2, "depth": 0.8, "height": 0.7}, "back": {"tip_scale": 0.6}},
-}
 
 
 @pytest.fixture(scope="module", params=list(ELLIPTIC))
@@ -858,132 +559,3 @@ def test_flow_texels_square_at_the_joint_on_average(elliptic):
     # square as its length is from the mean (measured up to 2.2 % flared, 4.3 % narrowed)
     assert np.sum(rim * across / along) / np.sum(rim) == pytest.approx(1.0, rel=1e-4)
     assert np.abs(across / along - 1).max() < 0.05
-
-
-@pytest.mark.parametrize("name", ELLIPTIC)
-def test_xatlas_base_shape_is_the_widened_shell(name):
-    """xatlas sees the undisplaced shell of SPEC §1's widened shapes: its points stay where
-    they are, a displaced mesh's land on the ellipsoid (x/A)² + (y/B)² + (z/C)² = 1 and on the
-    back's ellipse of their height, at the closest point, and the atlas has few charts,
-    unflipped and not overlapping (the rays from the centre and the axis are off the normal
-    there: projected along them, the narrowed shell's atlas overlapped)."""
-    cfg, flat = build(64, 16, 32, displacement={"alpha": 0.0}, shape=ELLIPTIC[name])
-    np.testing.assert_allclose(atlas.base_positions(flat, cfg.shape), flat.vertices, atol=1e-15)
-    cfg, mesh = build(64, 16, 32, displacement={**WAVY, "noise": {"amp": 0.5, "freq": 8.0}},
-                      shape=ELLIPTIC[name])
-    base = atlas.base_positions(mesh, cfg.shape)
-    s = cfg.shape
-    a, b, c = (np.array([s.cap.width, s.cap.depth, s.cap.height]) * s.radius)
-    on_cap = mesh.part == CAP
-    np.testing.assert_allclose(np.sum((base[on_cap] / [a, b, c]) ** 2, axis=1), 1, atol=1e-12)
-    z = np.clip(-base[~on_cap, 2] / s.height, 0, 1)
-    r = 1 + (s.back.tip_scale - 1) * (3 * z**2 - 2 * z**3)
-    np.testing.assert_allclose(np.hypot(base[~on_cap, 0] / (a * r), base[~on_cap, 1] / (b * r)),
-                               1, atol=1e-12)
-    # the closest points: the displacement left is along the shell's normal there
-    u = np.arctan2(base[:, 1] / b, base[:, 0] / a) / (2 * np.pi)
-    height = np.arccos(np.clip(base[:, 2] / c, -1, 1)) * 2 / np.pi  # the cap's v
-    normal = np.where(on_cap[:, None], surfaces.cap_of(s, u, height).N,
-                      surfaces.back_of(s, u, np.clip(-base[:, 2] / s.height, 0, 1)).N)
-    off = mesh.vertices - base
-    assert np.abs(np.cross(off, normal)).max() < 1e-8 * s.radius
-    assert np.abs(off).max() > 1e-3  # the mesh was displaced
-    out, report = uv.unwrap(mesh, UV(method="xatlas"), cfg.shape)
-    assert 1 <= report["charts"] <= 20 and report["flipped_faces"] == 0
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-
-
-# --- uv.layout packed (SPEC §5: a layout that uses more of the square) --------------------------
-
-
-PACKED = UV(layout="packed")
-
-
-def chart_place(lay, U, s, second):
-    """uv of chart points by the manifest's layout report: the first chart's mapping, the
-    second chart's offset where `second`."""
-    x = lay["u_min"] + (lay["u_max"] - lay["u_min"]) * U
-    y = lay["tip_v"] + (lay["root_v"] - lay["tip_v"]) * (1.0 - s)
-    uv = np.stack([x, y], axis=1)
-    uv[second] += lay["second_chart"]["offset"]
-    return uv
-
-
-@pytest.fixture(scope="module")
-def packed_grid():
-    """The default shape's undecimated shell, packed."""
-    cfg, mesh = build(96, 24, 32)
-    out, report = uv.unwrap(mesh, PACKED, cfg.shape)
-    return cfg, mesh, out, report
-
-
-def test_packed_is_two_charts_in_range_apart_and_not_overlapping(packed_grid):
-    cfg, mesh, out, report = packed_grid
-    assert report["charts"] == 2 and chart_of_face(out.uv_faces, len(out.uv)).max() == 1
-    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    margin = PACKED.padding / PACKED.resolution
-    assert out.uv.min() >= margin - 1e-12 and out.uv.max() <= 1 - margin + 1e-12
-    assert report["padding_texels_min"] >= PACKED.padding - 1e-6
-    assert report["layout"]["kind"] == "packed"
-
-
-def test_packed_uses_most_of_the_square_with_the_strands_vertical_and_texels_square(
-        packed_grid):
-    """One scale for U and V and both charts (square texels), x a function of the azimuth
-    alone (vertical strands), and on the default shape at least 80 % of the square (the
-    l-shape: under 50 %): every corner where the layout report says its (u, s) goes."""
-    cfg, mesh, out, report = packed_grid
-    assert report["uv_utilization"] >= 0.8
-    assert uv.unwrap(mesh, cfg.uv, cfg.shape)[1]["uv_utilization"] < 0.5
-    lay = report["layout"]
-    k = (lay["u_max"] - lay["u_min"]) / surfaces.rim_length(cfg.shape)
-    assert (lay["root_v"] - lay["tip_v"]) / surfaces.mean_strand_length(cfg.shape) == \
-        pytest.approx(k, rel=1e-12)
-    U = surfaces.rim_coordinate(mesh.u, cfg.shape)[out.faces]
-    s = strand(mesh, cfg)[out.faces]
-    got = out.uv[out.uv_faces]
-    pole = (mesh.part == CAP)[out.faces] & (mesh.v[out.faces] == 0)
-    best = np.full(pole.shape, np.inf)
-    for turn in (-1.0, 0.0, 1.0):
-        for second in (False, True):
-            want = chart_place(lay, (U + turn).ravel(), s.ravel(),
-                               np.full(U.size, second)).reshape(got.shape)
-            best = np.minimum(best, np.abs(got - want).max(axis=2))
-    assert best[~pole].max() < 1e-12
-
-
-def test_packed_locate_inverts_place():
-    """A baker's inverse (FlowLayout.locate) of the placement, both charts."""
-    from hairgen.uv.layout import FlowLayout
-
-    lay = FlowLayout("packed", 1.9, 0.35, 0.05, 0.6, 0.45, "left", (0.5, 0.75), (True, False),
-                     -0.4, -0.33, (0.48, 0.76, 0.0, 0.35))
-    rng = np.random.default_rng(2)
-    U1, s1 = rng.uniform(-0.2, 0.5, 50), rng.uniform(0.0, 0.3, 50)
-    U2, s2 = rng.uniform(0.5, 0.75, 50), rng.uniform(0.0, 0.34, 50)
-    U, s = np.r_[U1, U2], np.r_[s1, s2]
-    second = np.r_[np.zeros(50, bool), np.ones(50, bool)]
-    back_U, back_s, back_second = lay.locate(lay.place(U, s, second))
-    assert np.array_equal(back_second, second)
-    assert back_U == pytest.approx(U, abs=1e-12) and back_s == pytest.approx(s, abs=1e-12)
-
-
-@pytest.mark.parametrize("look,seed", [("default", 3), ("paper-figure3", 1),
-                                       ("tight-curls", 4)])
-def test_packed_on_decimated_shells(look, seed):
-    """Decimated shells (the crown's wide fan triangles across the cuts): two charts, no
-    triangle flipped, no point covered twice, the padding kept, more of the square than the
-    l-shape."""
-    cfg = load_config(CONFIGS / f"{look}.yaml", [f"seed={seed}", *SMALL])
-    grid = surfaces.sample(cfg.shape, cfg.sampling)
-    field = displace.displace(grid, cfg.displacement, stage_rng(seed, "displace"))
-    mesh, _ = weld.weld(grid, field, cfg.seam)
-    mesh, _ = decimate.decimate(mesh, cfg.decimate, cfg.shape, stage_rng(seed, "decimate"))
-    out, report = uv.unwrap(mesh, PACKED, cfg.shape)
-    assert report["charts"] == 2 and report["flipped_faces"] == 0
-    assert np.all(signed_areas(out.uv, out.uv_faces) > 0)
-    assert max_coverage(out.uv, out.uv_faces)[0] == 1
-    assert report["padding_texels_min"] >= PACKED.padding - 1e-6
-    l_shape = uv.unwrap(mesh, cfg.uv, cfg.shape)[1]
-    assert report["uv_utilization"] > 1.3 * l_shape["uv_utilization"]
