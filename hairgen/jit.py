@@ -50,19 +50,6 @@ def prange(*args):
     return range(*args)
 
 
-class Refused:
-    """A meta path finder refusing one package and everything under it (for `sys.meta_path`):
-    an import of it raises ModuleNotFoundError, as if it were not installed."""
-
-    def __init__(self, package: str):
-        self.package = package
-
-    def find_spec(self, name, path=None, target=None):
-        if name == self.package or name.startswith(self.package + "."):
-            raise ModuleNotFoundError(f"No module named {name!r} (refused)", name=name)
-        return None
-
-
 def numba():
     """The numba module, the fork-safe threading layer chosen on first import (see above)."""
     import numba as nb
