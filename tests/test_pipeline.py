@@ -117,8 +117,8 @@ def test_builds_can_share_one_preview_worker(built, tmp_path):
         first = build(cfg, tmp_path / "a", worker=worker)
         process = worker._process
         second = build(cfg, tmp_path / "b", worker=worker)
-        assert worker._process is process and process.poll() is None
-    assert process.poll() is not None
+        assert worker._process is process and process.alive()
+    assert not process.alive()
     assert first.files["preview.png"] == second.files["preview.png"] == result.files["preview.png"]
     assert first.manifest["preview"]["status"] == "written"
 

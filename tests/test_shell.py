@@ -9,8 +9,8 @@ from hairgen.config import Displacement, Shape
 from hairgen.jit import Kernel, prange
 from hairgen.shell import (back_frame, back_scale, cap_factors, cap_frame, displaced, ease, sines,
                            turn, welded)
-from tests import spec
-from tests.conftest import vector_points
+from tests.helpers import spec
+from tests.helpers.meshes import vector_points
 
 BARE = {"waves": [], "locks": [], "sway": [], "noise": {"amp": 0.0}}
 

@@ -58,7 +58,7 @@ def run(path: Path | None = None, *, command, say=None) -> int:
         _bind(listener, path)
         if say:
             say("warming up: imports and compiled kernels")
-        from hairgen.pipeline import warm
+        from hairgen.warm import warm
 
         warm()
         import hairgen.preview  # noqa: F401 -- the children start their preview workers here

@@ -361,11 +361,10 @@ def test_closing_without_waiting_still_kills_the_worker():
     """close(wait=False), for a process that exits next (the command line): the worker is
     killed, only not reaped here."""
     worker = preview.PreviewWorker().start()
-    pid = worker.pid
+    process = worker._process.process
     worker.close(wait=False)
     assert not worker.alive()
-    _, status = os.waitpid(pid, 0)  # still this process's child: reap it
-    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGKILL
+    assert process.wait(timeout=30) == -signal.SIGKILL
 
 
 def test_a_stalled_worker_is_given_up(shell):
