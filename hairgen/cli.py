@@ -105,8 +105,13 @@ def run() -> None:
         code = main(own_process=True)
     else:
         marks.mark("served")
+    sys.stdout.flush()
+    sys.stderr.flush()
     marks.mark("exit")
-    sys.exit(code)
+    # Every file is written and closed and the streams flushed: the interpreter's finalization
+    # (its last collections, module teardown) has nothing left to do for this process, and no
+    # public API skips it but ending the process here.
+    os._exit(code)
 
 
 def first_preview_worker(args, lent=None):
