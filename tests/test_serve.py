@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -125,7 +124,6 @@ def test_builds_at_once_and_after_a_lent_preview_worker_died_write_the_same_byte
         assert asset_bytes(tmp_path / f"after-{k}" / "served") == expected
         manifest = json.loads((tmp_path / f"after-{k}" / "served" / "manifest.json").read_text())
         assert manifest["preview"]["status"] == "written"
-        time.sleep(1.0 if k == 0 else 0.0)
     assert f"preview worker: pid {first} has ended; starting another" in log.read_text()
     wait_for(lambda: lent_worker(log) != first, 60, "the new preview worker")
     done = client(sock, "build", path, "--out", tmp_path / "with-the-new-one")

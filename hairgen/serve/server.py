@@ -5,6 +5,7 @@ command line's `main`) and reports its output and exit status to the client."""
 from __future__ import annotations
 
 import os
+import select
 import signal
 import socket
 import sys
@@ -16,6 +17,7 @@ from hairgen.serve.lending import Shared
 
 # How long the server waits for a connected client's request (a client sends it at once).
 _REQUEST_TIMEOUT = 10.0
+_KEEP_EVERY = 1.0  # seconds between looks at the preview worker while no request comes
 
 
 class _Forward:
@@ -71,6 +73,10 @@ def run(path: Path | None = None, *, command, say=None) -> int:
         if say:
             say(f"serving builds on {path} (Ctrl-C to stop)")
         while True:
+            if not select.select([listener], [], [], _KEEP_EVERY)[0]:
+                # between requests too: a worker that ended is restarted, and says when ready
+                shared.keep(say)
+                continue
             sock, _ = listener.accept()
             conn = connection(sock)
             try:
