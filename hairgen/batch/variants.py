@@ -14,8 +14,9 @@ variant's seed, values, id and bytes as they were:
   t in [0, 1): `uniform` gives lo + t·(hi − lo) rounded to 6 significant digits (whole numbers
   where the key takes integers or whole numbers: lo + ⌊t·(hi − lo + 1)⌋), `choice` the item at
   ⌊t·len⌋. It does not depend on the grid point, so the same draw is compared across a grid;
-- the seed is the batch seed, the grid point and the draw number hashed (SHA-256) to 63 bits,
-  unless `seed` itself is a varied key;
+- the seed is the batch seed, the grid point and the draw number hashed (SHA-256) to 53 bits
+  (below 2^53, so that JSON readers holding numbers as doubles keep it exactly), unless `seed`
+  itself is a varied key;
 - the id is the first 10 hex digits of the variant's config SHA-256 (`config_sha256`: the
   canonical JSON of its resolved config, named as the batch, `variants` null). The asset is then
   named `<name>-<id>`.
@@ -34,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hairgen.config import Config, config_sha256
+from hairgen.config.models import SEED_LIMIT
 from hairgen.config.variants import canonical_key, schema_of, variant_config
 from hairgen.errors import ConfigError
 
@@ -107,7 +109,7 @@ def variant_seed(batch_seed: int, point: dict[str, Any], draw: int | None) -> in
     """The seed of the variant at grid point `point` and draw number `draw` (None: no draws)."""
     point = {canonical_key(k): v for k, v in point.items()}
     text = _canonical({"seed": batch_seed, "grid": point, "draw": draw})
-    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") & (2**63 - 1)
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") % SEED_LIMIT
 
 
 def _fraction(batch_seed: int, key: str, draw: int) -> float:

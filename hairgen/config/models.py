@@ -19,6 +19,9 @@ from pydantic_core import PydanticCustomError
 
 NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 NAME_WORDS = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
+# Every integer below 2^53 is a float64 exactly, so a seed survives JSON readers that hold
+# numbers as doubles (jq, JavaScript) and a config read back from batch.json rebuilds its asset.
+SEED_LIMIT = 2**53
 
 
 def _each_once(items: tuple[str, ...], names: str) -> tuple[str, ...]:
@@ -348,7 +351,7 @@ class Config(_Model):
     name: Annotated[str, AfterValidator(_name)] = Field(
         "wavy-hair", pattern=NAME_PATTERN, json_schema_extra={"not": {"pattern": r"^\.+$"}},
         description="asset name, also the output folder and file names")
-    seed: int = Field(7, ge=0, lt=2**63, description="seed of every random draw")
+    seed: int = Field(7, ge=0, lt=SEED_LIMIT, description="seed of every random draw")
     shape: Shape = Shape()
     sampling: Sampling = Sampling()
     displacement: Displacement = Displacement()

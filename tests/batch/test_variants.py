@@ -113,8 +113,9 @@ def test_seed_comes_from_the_batch_seed_grid_point_and_draw():
         point = {k: v.values[k] for k in ("shape.height", "displacement.waves[0].freq")}
         text = json.dumps({"seed": 21, "grid": point, "draw": v.draw}, sort_keys=True,
                           separators=(",", ":"))
-        expected = int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") & (2**63 - 1)
+        expected = int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") % 2**53
         assert v.seed == expected == v.config.seed == variant_seed(21, point, v.draw)
+        assert 0 <= v.seed < 2**53 and int(float(v.seed)) == v.seed  # a JSON double holds it
     other = expand(parse_config(BASE.replace("seed: 21", "seed: 22") + "variants:\n" + GRID,
                                 "fam.yaml"))
     assert {v.seed for v in other}.isdisjoint({v.seed for v in variants})

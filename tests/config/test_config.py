@@ -110,7 +110,7 @@ BAD = [
      "bad.yaml: material.color (line 2): expected a list of 3 items, each a number >= 0 and <= 1, "
      "found the string '0.3, 0.2, 0.1'"),
     ("date_as_seed", "seed: 2024-05-01\n",
-     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^63, found 2024-05-01"),
+     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^53, found 2024-05-01"),
     # out of range
     ("odd_segments", "shape: {radius: 0.1}\nsampling:\n  cap_rings: 8\n  segments: 9\n",
      "bad.yaml: sampling.segments (line 4): expected an even integer >= 8, found 9"),
@@ -193,9 +193,13 @@ BAD = [
     ("blend_too_wide", "seam: {blend: 0.6}\n",
      "bad.yaml: seam.blend (line 1): expected a number >= 0 and <= 0.5, found 0.6"),
     ("negative_seed", "seed: -1\n",
-     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^63, found -1"),
+     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^53, found -1"),
     ("huge_seed", "seed: 9223372036854775808\n",
-     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^63, found 9223372036854775808"),
+     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^53, found 9223372036854775808"),
+    ("seed_a_json_double_rounds", "seed: 9007199254740993\n",
+     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^53, found 9007199254740993"),
+    ("seed_at_the_json_double_limit", "seed: 9007199254740992\n",
+     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^53, found 9007199254740992"),
     ("color_too_short", "material:\n  color: [0.3, 0.2]\n",
      "bad.yaml: material.color (line 2): expected a list of 3 items, each a number >= 0 and <= 1, "
      "found [0.3, 0.2]"),
@@ -319,7 +323,7 @@ BAD = [
     ("errors_in_file_order", "sampling:\n  segments: 9\nshape:\n  radius: 0\n  height: true\n",
      "bad.yaml: sampling.segments (line 2): expected an even integer >= 8, found 9 (and 2 more)"),
     ("duplicate_and_type_error", "seed: x\nseed: 2\nname: a/b\n",
-     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^63, found the string 'x' "
+     "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^53, found the string 'x' "
      "(and 2 more)"),
 ]
 
@@ -494,7 +498,7 @@ def test_load_config_reads_a_bom_and_names_the_file_as_given(tmp_path):
     path.write_bytes(b"\xef\xbb\xbfname: bom\nseed: x\n")
     with pytest.raises(ConfigError) as info:
         load_config(path)
-    assert str(info.value) == f"{path}: seed (line 2): expected an integer >= 0 and < 2^63, " \
+    assert str(info.value) == f"{path}: seed (line 2): expected an integer >= 0 and < 2^53, " \
                               "found the string 'x'"
 
 

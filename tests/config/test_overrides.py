@@ -136,16 +136,16 @@ def test_every_set_message_is_one_line_of_at_most_200_characters():
 
 def test_file_errors_come_before_set_errors():
     assert error_of("seed: -1\n", overrides=["sampling.segments=7"]) == \
-        "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^63, found -1 (and 1 more)"
+        "bad.yaml: seed (line 1): expected an integer >= 0 and < 2^53, found -1 (and 1 more)"
 
 
 def test_seed_argument_overrides_and_is_validated():
     assert parse_config("seed: 3\n", "x.yaml", seed=11).seed == 11
     assert parse_config("seed: -3\n", "x.yaml", seed=11).seed == 11  # the file's is replaced
     assert error_of("seed: 3\n", "x.yaml", seed=-1) == \
-        "--seed: seed: expected an integer >= 0 and < 2^63, found -1"
+        "--seed: seed: expected an integer >= 0 and < 2^53, found -1"
     assert error_of("seed: 3\n", "x.yaml", seed=True) == \
-        "--seed: seed: expected an integer >= 0 and < 2^63, found true"
+        "--seed: seed: expected an integer >= 0 and < 2^53, found true"
 
 
 def test_size_error_cites_the_set_that_made_it_too_big():

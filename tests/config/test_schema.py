@@ -38,10 +38,13 @@ def test_schema_accepts_the_configs_and_rejects_what_the_models_reject():
                  "decimate: {ratio: 0.5, lods: [500, 200]}", "decimate: {lods: []}",
                  "uv: {layout: square}", "name: '..'", "name: a/b",
                  "export: {formats: [obj, obj]}", "material: {color: [0.1, 0.2]}",
-                 "shape: {radius: 0}", "colour: red", "uv: {method: XATLAS}"):
+                 "shape: {radius: 0}", "colour: red", "uv: {method: XATLAS}",
+                 f"seed: {2**53}", "seed: -1"):
         assert list(validator.iter_errors(yaml.safe_load(text))), text
         with pytest.raises(ConfigError):
             parse_config(text, "x.yaml")
+    assert not list(validator.iter_errors({"seed": 2**53 - 1}))
+    assert parse_config(f"seed: {2**53 - 1}", "x.yaml").seed == 2**53 - 1
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)

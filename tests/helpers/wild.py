@@ -122,7 +122,7 @@ def configs(draw, wild_keys: int = 2) -> dict:
     uv["padding"] = draw(st.sampled_from((0, 4, 31, 32, 64)))
     return {
         "name": "wild",
-        "seed": draw(st.integers(0, 2**63 - 1)),
+        "seed": draw(st.integers(0, 2**53 - 1)),
         "shape": {"radius": num("shape.radius"), "height": num("shape.height"),
                   "cap": {k: num(f"shape.cap.{k}") for k in ("width", "depth", "height")},
                   "back": {"tip_scale": num("shape.back.tip_scale")}},
