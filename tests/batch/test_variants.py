@@ -1,15 +1,22 @@
-"""SPEC §9 variants: expansion, seeds and ids that do not move, validation of every variant."""
+"""SPEC §9 variants: expansion, seeds and ids that do not move, seeds that JSON readers keep (a
+variant rebuilt from batch.json read by jq or JavaScript), validation of every variant."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import shutil
+import subprocess
+from pathlib import Path
 
 import pytest
 
 from hairgen.batch.variants import expand, variant_seed, varied_keys
 from hairgen.config import parse_config, resolved_dict
 from hairgen.errors import ConfigError
+from tests.helpers.batch_fixtures import BASE as BATCH_BASE
+from tests.helpers.batch_fixtures import env, write_config
+from tests.helpers.batch_fixtures import hairgen as run_hairgen
 
 BASE = """
 name: fam
@@ -179,3 +186,61 @@ def test_list_items_are_named_by_index_either_way():
     assert [v.config.displacement.waves[0].freq for v in dots] == [2.0, 3.5]
     # the key is kept as written (it names the column), the asset is the same
     assert [resolved_dict(v.config) for v in dots] == [resolved_dict(v.config) for v in brackets]
+
+
+# --- batch.json read by JSON readers that hold numbers as doubles ----------------------------
+
+ASSET_SUFFIXES = (".obj", ".mtl", ".glb", ".usda")
+PAIR = BATCH_BASE + """\
+variants:
+  grid:
+    shape.height: [0.2, 0.35]
+"""
+
+
+@pytest.fixture(scope="module")
+def pair_batch(tmp_path_factory):
+    """A 2-variant batch built by `hairgen batch` without previews: its batch.json's path."""
+    root = tmp_path_factory.mktemp("pair")
+    done = run_hairgen("batch", write_config(root, PAIR), "--out", root / "out", "--workers",
+                       "1", "--no-preview", "--quiet", env=env(HAIRGEN_SERVE="0"))
+    assert done.returncode == 0, done.stderr
+    return root / "out" / "fam" / "batch.json"
+
+
+def assert_rebuilds_the_variant(picked: Path, record: dict, batch_dir: Path, out: Path):
+    """`hairgen build picked` writes the variant's own OBJ, MTL, GLB and USD, byte for byte."""
+    done = run_hairgen("build", picked, "--out", out, "--no-preview", "--quiet",
+                       env=env(HAIRGEN_SERVE="0"))
+    assert done.returncode == 0, done.stderr
+    for name in (f"{record['name']}{s}" for s in ASSET_SUFFIXES):
+        assert (out / record["name"] / name).read_bytes() == \
+            (batch_dir / record["name"] / name).read_bytes(), name
+
+
+@pytest.mark.subprocess
+def test_the_readmes_jq_route_rebuilds_the_variant(pair_batch, tmp_path):
+    jq = shutil.which("jq")
+    assert jq, "jq is not on PATH: .ci/setup installs it (apt-get install jq)"
+    record = json.loads(pair_batch.read_text())["variants"][0]
+    picked = tmp_path / "picked.json"
+    with picked.open("w") as f:
+        subprocess.run([jq, f'.variants[] | select(.id == "{record["id"]}") | .config',
+                        str(pair_batch)], stdout=f, check=True)
+    assert json.loads(picked.read_text())["seed"] == record["seed"]
+    assert_rebuilds_the_variant(picked, record, pair_batch.parent, tmp_path / "out")
+
+
+@pytest.mark.subprocess
+def test_a_javascript_round_trip_rebuilds_the_variant(pair_batch, tmp_path):
+    """The review page's reader: JSON.parse, then JSON.stringify of the variant's config."""
+    node = shutil.which("node")
+    assert node, "node is not on PATH: .ci/setup installs it with npm"
+    record = json.loads(pair_batch.read_text())["variants"][1]
+    picked = tmp_path / "picked.json"
+    script = ("const fs = require('fs'); const doc = JSON.parse(fs.readFileSync(process.argv[1]));"
+              "const v = doc.variants.find(v => v.id === process.argv[2]);"
+              "fs.writeFileSync(process.argv[3], JSON.stringify(v.config));")
+    subprocess.run([node, "-e", script, str(pair_batch), record["id"], str(picked)], check=True)
+    assert json.loads(picked.read_text())["seed"] == record["seed"]
+    assert_rebuilds_the_variant(picked, record, pair_batch.parent, tmp_path / "out")
