@@ -32,8 +32,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"hairgen {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def config_options(sp):
-        sp.add_argument("config", help="YAML config file")
+    def config_options(sp, several=False):
+        sp.add_argument("config", nargs="+" if several else None, help="YAML config file")
         sp.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override one config key, e.g. sampling.segments=64")
         sp.add_argument("--seed", type=int, default=None, help="override the config's seed")
@@ -57,8 +57,9 @@ def parser() -> argparse.ArgumentParser:
     bt.add_argument("--no-preview", action="store_true", help="skip the previews")
     bt.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
 
-    v = sub.add_parser("validate", help="check a config and exit (0 valid, 2 invalid)")
-    config_options(v)
+    v = sub.add_parser("validate", help="check configs, every variant of a batch as `batch "
+                       "--dry-run` does, and exit (0 all valid, 2 any invalid)")
+    config_options(v, several=True)
 
     sub.add_parser("schema", help="print the JSON Schema of the config")
 
@@ -174,15 +175,19 @@ def _command(args, first_worker, lent=None) -> int:
             return _serve(args)
         if args.command == "warm":
             return _warm()
+        if args.command == "validate":
+            return _validate(args)
         from hairgen.config import load_config
 
         cfg = load_config(args.config, overrides=args.overrides, seed=args.seed)
         marks.mark("config")
-        if args.command == "validate":
-            print(f"{args.config}: valid ({cfg.name})")
-            return 0
         if args.command == "batch":
             return _batch(cfg, args)
+        if cfg.variants is not None:  # a batch built as one asset would be none of its variants
+            from hairgen.batch.variants import size
+
+            raise ConfigError(f"{args.config}: {_a_batch_of(size(cfg, args.config))}: use "
+                              "hairgen batch, or --set variants=null")
         return _build(cfg, args, first_worker, lent)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)
@@ -199,6 +204,33 @@ def _command(args, first_worker, lent=None) -> int:
         print(f"hairgen: internal error: {type(exc).__name__}: {exc} "
               "(set HAIRGEN_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
+
+
+def _validate(args) -> int:
+    """Each config checked as `build` and `batch` check it (a batch: every variant, as
+    `batch --dry-run` does), one line each; 2 if any is invalid."""
+    from hairgen.batch.variants import expand
+    from hairgen.config import load_config
+    from hairgen.errors import ConfigError
+
+    code = 0
+    for path in args.config:
+        try:
+            cfg = load_config(path, overrides=args.overrides, seed=args.seed)
+            if cfg.variants is None:
+                line = f"{path}: valid ({cfg.name})"
+            else:
+                line = f"{path}: valid: {_a_batch_of(len(expand(cfg, path)))}"
+            print(line, flush=True)
+        except ConfigError as exc:  # each line names its file, an error of --set or --seed too
+            text = str(exc) if str(exc).startswith(f"{path}:") else f"{path}: {exc}"
+            print(f"hairgen: {text}", file=sys.stderr, flush=True)
+            code = 2
+    return code
+
+
+def _a_batch_of(n: int) -> str:
+    return f"a batch of {n} variant{'' if n == 1 else 's'}"
 
 
 def _build(cfg, args, first_worker=None, lent=None) -> int:

@@ -277,3 +277,95 @@ def test_seed_option_changes_the_geometry(small_yaml, tmp_path, capsys):
     assert same == own
     assert len(other) == len(own)
     assert sum(a != b for a, b in zip(own, other)) > 0.9 * len(own)
+
+
+BATCH = SMALL + """\
+variants:
+  grid:
+    shape.height: [0.2, 0.35]
+    displacement.waves[0].freq: [2.0, 4.5]
+"""
+
+DRAWS = """\
+  count: 3
+  random:
+    displacement.noise.amp: {uniform: [0.0, 0.3]}
+"""
+
+
+@pytest.mark.parametrize("text, extra, code, out, err", [
+    pytest.param(BATCH, [], 0, "valid: a batch of 4 variants", "", id="grid"),
+    pytest.param(BATCH.replace("[0.2, 0.35]", "[0.2, 0.35, 0.5]") + DRAWS, [], 0,
+                 "valid: a batch of 18 variants", "", id="grid-and-draws"),
+    pytest.param(BATCH.replace("[0.2, 0.35]", "[0.2]").replace("[2.0, 4.5]", "[2.0]"), [], 0,
+                 "valid: a batch of 1 variant", "", id="one-variant"),
+    pytest.param(BATCH, ["--set", "variants=null"], 0, "valid (cli-hair)", "",
+                 id="variants-set-null"),
+    pytest.param(BATCH.replace("[0.2, 0.35]", "[0.2, -0.35]").replace("[2.0, 4.5]", "[2.0]"),
+                 [], 2, "", "variant {shape.height: -0.35, displacement.waves[0].freq: 2}: "
+                 "shape.height: expected a number > 0 and <= 1000, found -0.35", id="bad-variant"),
+    pytest.param(BATCH + DRAWS.replace("  count: 3\n", ""), [], 2, "", "variants.count: "
+                 "expected a number of draws >= 1 for the random keys, found 0",
+                 id="draws-without-count"),
+    pytest.param(SMALL + "variants: {}\n", [], 2, "", "variants: expected a grid and/or a "
+                 "count of random draws for a batch, found none", id="no-variant"),
+])
+def test_validate_checks_every_variant_of_a_batch(text, extra, code, out, err, tmp_path, capsys):
+    """SPEC §9: `hairgen validate` checks a batch's every variant as `hairgen batch` does before
+    it runs, and says how many there are; an invalid one exits 2 naming the variant and key."""
+    path = tmp_path / "batch.yaml"
+    path.write_text(text)
+    assert _run(["validate", path, *extra], capsys) == (
+        code, f"{path}: {out}\n" if out else "", f"hairgen: {path}: {err}\n" if err else "")
+
+
+def test_validate_checks_several_configs_one_line_each(tmp_path, capsys):
+    """`hairgen validate A B ...` checks each file, --set and --seed applying to each: a line
+    each, naming the file; exit 2 if any is invalid, 0 if all are valid."""
+    one, batch, bad = tmp_path / "one.yaml", tmp_path / "batch.yaml", tmp_path / "bad.yaml"
+    one.write_text(SMALL)
+    batch.write_text(BATCH)
+    bad.write_text(SMALL.replace("segments: 16", "segments: 9"))
+    assert _run(["validate", one, batch, bad], capsys) == (
+        2, f"{one}: valid (cli-hair)\n{batch}: valid: a batch of 4 variants\n",
+        f"hairgen: {bad}: sampling.segments (line 3): expected an even integer >= 8, found 9\n")
+    assert _run(["validate", one, batch, "--set", "name=other", "--seed", "3"], capsys) == (
+        0, f"{one}: valid (other)\n{batch}: valid: a batch of 4 variants\n", "")
+    assert _run(["validate", one, batch, "--seed", "-1"], capsys) == (2, "", "".join(
+        f"hairgen: {p}: --seed: seed: expected an integer >= 0 and < 2^63, found -1\n"
+        for p in (one, batch)))
+
+
+@pytest.mark.parametrize("variants, count", [
+    pytest.param(BATCH.split("variants:\n")[1], 4, id="grid"),
+    pytest.param(DRAWS, 3, id="draws"),
+    pytest.param("  grid:\n    shape.height: [0.2]\n", 1, id="one-variant"),
+])
+def test_build_refuses_a_batch_and_writes_nothing(variants, count, tmp_path, capsys):
+    """SPEC §9: a config with `variants:` is a batch: `hairgen build` refuses it in one line
+    (exit 2) rather than build one asset that is none of its variants."""
+    path = tmp_path / "batch.yaml"
+    path.write_text(SMALL + "variants:\n" + variants)
+    out = tmp_path / "out"
+    batch = f"a batch of {count} variant{'s' if count > 1 else ''}"
+    assert _run(["build", path, "--out", out], capsys) == (
+        2, "", f"hairgen: {path}: {batch}: use hairgen batch, or --set variants=null\n")
+    assert not out.exists()
+
+
+def test_build_with_variants_set_null_builds_the_base_config(tmp_path, capsys):
+    """The refusal's hint works: `--set variants=null` builds the batch's base config, the same
+    bytes as the config without its `variants:` section."""
+    batch, base = tmp_path / "batch.yaml", tmp_path / "base.yaml"
+    batch.write_text(BATCH)
+    base.write_text(SMALL)
+    assert _run(["build", batch, "--out", tmp_path / "a", "-q", "--set", "variants=null"],
+                capsys) == (0, "", "")
+    assert _run(["build", base, "--out", tmp_path / "b", "-q"], capsys) == (0, "", "")
+    a, b = tmp_path / "a/cli-hair", tmp_path / "b/cli-hair"
+    assert sorted(p.name for p in a.iterdir()) == ["cli-hair.mtl", "cli-hair.obj",
+                                                   "manifest.json"]
+    for name in ("cli-hair.obj", "cli-hair.mtl"):
+        assert (a / name).read_bytes() == (b / name).read_bytes()
+    manifests = [json.loads((f / "manifest.json").read_text()) for f in (a, b)]
+    assert manifests[0]["config_sha256"] == manifests[1]["config_sha256"]

@@ -64,11 +64,10 @@ def varied_keys(cfg: Config) -> list[str]:
     return list(dict.fromkeys([*spec.grid, *(spec.random if spec.count else ())]))
 
 
-def expand(cfg: Config, source: str = "config") -> list[Variant]:
-    """Every variant of `cfg.variants`, each validated like a config (SPEC §9).
+def size(cfg: Config, source: str = "config") -> int:
+    """How many variants `cfg.variants` describes (grid points × draws), their configs not made.
 
-    Raises ConfigError naming the variant's values and the key where one is invalid, where
-    the section describes no variant, or where two variants would be the same asset."""
+    Raises ConfigError where the config is no batch or its section describes no variant."""
     spec = cfg.variants
     if spec is not None and spec.random and not spec.count:
         raise ConfigError(f"{source}: variants.count: expected a number of draws >= 1 for the "
@@ -76,6 +75,16 @@ def expand(cfg: Config, source: str = "config") -> list[Variant]:
     if spec is None or (not spec.grid and not spec.count):
         raise ConfigError(f"{source}: variants: expected a grid and/or a count of random draws "
                           "for a batch, found none")
+    return math.prod(len(values) for values in spec.grid.values()) * (spec.count or 1)
+
+
+def expand(cfg: Config, source: str = "config") -> list[Variant]:
+    """Every variant of `cfg.variants`, each validated like a config (SPEC §9).
+
+    Raises ConfigError naming the variant's values and the key where one is invalid, where
+    the section describes no variant, or where two variants would be the same asset."""
+    size(cfg, source)
+    spec = cfg.variants
     base = cfg.model_copy(update={"variants": None})
     grid_keys = list(spec.grid)
     points = [dict(zip(grid_keys, combo)) for combo in itertools.product(*spec.grid.values())]
