@@ -332,7 +332,7 @@ def test_validate_checks_several_configs_one_line_each(tmp_path, capsys):
     assert _run(["validate", one, batch, "--set", "name=other", "--seed", "3"], capsys) == (
         0, f"{one}: valid (other)\n{batch}: valid: a batch of 4 variants\n", "")
     assert _run(["validate", one, batch, "--seed", "-1"], capsys) == (2, "", "".join(
-        f"hairgen: {p}: --seed: seed: expected an integer >= 0 and < 2^63, found -1\n"
+        f"hairgen: {p}: --seed: seed: expected an integer >= 0 and < 2^53, found -1\n"
         for p in (one, batch)))
 
 
