@@ -6,7 +6,7 @@ as `displace.displace` draws them) and weld; `Surface.at(part, u, v)` returns po
 normals, design frame. One compiled kernel (`hairgen.jit.Kernel`, parallel over points)
 evaluates `hairgen.shell`, the pointwise SPEC §1-§3 that `surfaces`, `displace` and `weld`
 evaluate on their grid, so at the grid's (u, v) it gives the welded vertices to rounding
-(tests/test_bake.py holds it to 1e-12 m):
+(tests/bake/test_bake.py holds it to 1e-12 m):
 
     cap   X = P + D + w_j(v)·reach(u)·(target(u) − D) + w_p(v)·(pole − D)
     back  X = P + D + w_j(v)·(joint(u) − D)
@@ -22,7 +22,7 @@ v + h passes a part's end: the joint, the tips). Accuracy: a forward difference 
 h/2·|X''| (truncation) and about ε·|X|/h (rounding). The most curved term of the shipped looks
 is a lock of 64 grooves, X'' ≈ (2π·64)²·α·d ≈ 32 m against |X_u| ≈ 2πR ≈ 0.6 m: a relative
 error of the partial of ~4·10⁻⁷, rounding ~5·10⁻⁹, so the normal's direction is right to
-~4·10⁻⁷ rad, five orders below the 2° a map is held to (tests/test_bake.py measures < 10⁻³°
+~4·10⁻⁷ rad, five orders below the 2° a map is held to (tests/bake/test_bake.py measures < 10⁻³°
 against central differences). The noise is C² with bounded second derivatives of smaller size
 (its finest octave, 2⁴·freq cycles per R, has 1/16 of the amplitude) and is not differenced
 at all: it is evaluated once per point with its analytic gradient and extrapolated to the

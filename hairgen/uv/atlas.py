@@ -23,7 +23,7 @@ from hairgen.surfaces import back_of, back_scale
 # The child process's module (run with `python -m`).
 WORKER = "hairgen.uv.atlas_worker"
 
-# Test hook (tests/test_uv.py only): when this environment variable is "segv" the xatlas child
+# Test hook (tests/uv/test_atlas.py only): when this environment variable is "segv" the xatlas child
 # kills itself with SIGSEGV, when "hang" it sleeps past any timeout, before doing any work. It
 # exists so the crash isolation can be tested against a real dying process; nothing else sets it.
 XATLAS_FAULT_ENV = "HAIRGEN_UV_XATLAS_FAULT"
