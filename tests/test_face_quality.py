@@ -8,7 +8,6 @@ leaves a needle or a UV chart pinched to a line is orders of magnitude below tha
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,8 +16,8 @@ from hairgen import decimate, uv
 from hairgen.config import Decimate, load_config
 from hairgen.mesh import face_normals
 from tests.helpers.meshes import WAVY, small_config, welded
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["sampling.segments=128", "sampling.cap_rings=32", "sampling.back_rings=64"]
 MIN_AREA_RATIO = 0.01  # faces in space, smallest / mean
 MIN_UV_AREA_RATIO = 0.001  # chart triangles, smallest / mean

@@ -20,8 +20,7 @@ from hairgen import jit, mesh, noise
 from hairgen.exporters import obj, text
 from hairgen.exporters.text import put_int as write_digits  # a helper under another name
 from hairgen.jit import Kernel, prange
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import ROOT
 
 
 def _twice_digits(buf, pos, n):

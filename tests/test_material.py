@@ -4,7 +4,6 @@ the resolved default config and in each format's material, read back from the fi
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pytest
 
@@ -14,8 +13,8 @@ from hairgen.material import plastic
 from hairgen.mesh import to_export_frame
 from tests.helpers.meshes import small_config, welded
 from tests.helpers.glb import read_glb
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 KA, KD, KS, ROUGHNESS = 1.0, 0.5, 0.5, 0.1
 # The metallic-roughness equivalent of roughness 0.1 (hairgen/material.py's match of the Phong
 # exponent Ns = 1/roughness = 10: alpha² = 2/(Ns + 2), perceptual roughness sqrt(alpha)).

@@ -7,7 +7,6 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,8 +18,8 @@ from hairgen.config import parse_config, resolved_dict
 from hairgen.mesh import is_disk, topology
 from hairgen.pipeline import build
 from tests.helpers.gltf_validator import summary, validate_glb
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 
 SMALL = """\
 name: pipe-hair

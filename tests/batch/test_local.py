@@ -6,7 +6,6 @@ import csv
 import hashlib
 import io
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -22,10 +21,9 @@ import hairgen
 from hairgen.batch import expand, sheet
 from hairgen.cli import main
 from hairgen.config import load_config, resolved_dict
-from tests.helpers.batch_fixtures import (GRID, RANDOM, SIX, asset_hashes, batch_doc,
-                                          complete_folders, env, hairgen as run_hairgen,
-                                          interruptible, processes_marked, temporary_folders,
-                                          wait_for, write_config)
+from tests.helpers.batch_fixtures import (GRID, SIX, asset_hashes, batch_doc, complete_folders,
+                                          env, interruptible, processes_marked,
+                                          temporary_folders, wait_for, write_config)
 
 ASSET_SUFFIXES = (".obj", ".mtl", ".glb", ".usda")
 
@@ -208,15 +206,23 @@ def _start_batch(path: Path, out: Path, mark: str, hold: Path, workers: int = 1
                             preexec_fn=interruptible)
 
 
-@pytest.mark.subprocess
-def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path):
+def _held_batch(tmp_path: Path, complete: int):
+    """SIX's batch on 2 workers, once one variant is held mid-way and `complete` are built:
+    (the running batch, the config's path, the output root, the batch folder, its mark)."""
     path = write_config(tmp_path, SIX)
     out = tmp_path / "out"
     mark = uuid.uuid4().hex
     batch = _start_batch(path, out, mark, tmp_path / "hold", workers=2)
     batch_dir = out / "fam"
     wait_for(lambda: (tmp_path / "hold.held").exists() and batch_dir.is_dir()
-             and len(complete_folders(batch_dir)) >= 1, 240, "a variant held and one built")
+             and len(complete_folders(batch_dir)) >= complete, 240,
+             f"a variant held and {complete} built")
+    return batch, path, out, batch_dir, mark
+
+
+@pytest.mark.subprocess
+def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path):
+    batch, path, out, batch_dir, mark = _held_batch(tmp_path, 1)
     sent = time.monotonic()
     batch.send_signal(signal.SIGINT)
     _, err = batch.communicate(timeout=30)
@@ -241,13 +247,7 @@ def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path
 
 @pytest.mark.subprocess
 def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
-    path = write_config(tmp_path, SIX)
-    out = tmp_path / "out"
-    mark = uuid.uuid4().hex
-    batch = _start_batch(path, out, mark, tmp_path / "hold", workers=2)
-    batch_dir = out / "fam"
-    wait_for(lambda: (tmp_path / "hold.held").exists() and batch_dir.is_dir()
-             and len(complete_folders(batch_dir)) >= 2, 240, "a variant held and two built")
+    batch, path, out, batch_dir, mark = _held_batch(tmp_path, 2)
     batch.kill()  # SIGKILL: no clean-up of its own
     batch.wait(timeout=10)
     wait_for(lambda: processes_marked(mark) == [], 10, "the workers to die with the batch")

@@ -235,7 +235,7 @@ def test_the_readmes_jq_route_rebuilds_the_variant(pair_batch, tmp_path):
 def test_a_javascript_round_trip_rebuilds_the_variant(pair_batch, tmp_path):
     """The review page's reader: JSON.parse, then JSON.stringify of the variant's config."""
     node = shutil.which("node")
-    assert node, "node is not on PATH: .ci/setup installs it with npm"
+    assert node, "node is not on PATH: the JavaScript round trip needs Node.js (npm comes with it)"
     record = json.loads(pair_batch.read_text())["variants"][1]
     picked = tmp_path / "picked.json"
     script = ("const fs = require('fs'); const doc = JSON.parse(fs.readFileSync(process.argv[1]));"
