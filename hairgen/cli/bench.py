@@ -1,0 +1,33 @@
+"""`hairgen bench`: the stage timings and rates, as text or JSON."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+
+def bench(args) -> int:
+    from hairgen import bench
+
+    try:
+        scales = bench.parse_scales(args.scale) if args.scale else ()
+    except ValueError as exc:
+        print(f"hairgen: bench: --scale: {exc}", file=sys.stderr)
+        return 2
+    say = None
+    if sys.stderr.isatty():
+        def say(message):
+            print(f"  {message} ...", file=sys.stderr, flush=True)
+    if args.batch:
+        report = bench.batch_rates(args.config, args.batch, args.overrides, progress=say)
+        text = bench.format_batch_text
+    else:
+        report = bench.run(args.config, repeat=args.repeat, scales=scales,
+                           overrides=args.overrides, progress=say, configs=args.configs,
+                           serve=not args.no_serve, against=args.against)
+        text = bench.format_text
+    if args.json:
+        print(json.dumps(report, indent=2, sort_keys=True))
+    else:
+        print(text(report), end="")
+    return 0

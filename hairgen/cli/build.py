@@ -1,0 +1,71 @@
+"""`hairgen build`, `warm` and `serve`: one asset, the kernels ahead of it, a warm process for them."""
+
+from __future__ import annotations
+
+import sys
+
+
+def build(cfg, args, first_worker=None, lent=None) -> int:
+    from hairgen import marks
+    from hairgen.pipeline import make, write
+
+    if first_worker is not None:
+        if cfg.preview.enabled and not args.no_preview:
+            first_worker.warm(cfg.preview)
+        else:  # the config has no preview: the second core is the build's
+            first_worker.close()
+            first_worker = None
+
+    marks.mark("build")
+
+    tty = sys.stderr.isatty() and not args.quiet
+
+    def progress(stage, seconds):
+        # the marks of `hairgen bench`'s breakdown of a cold process (hairgen/marks.py)
+        marks.mark(f"stage {stage} {'begin' if seconds is None else 'end'}")
+        if not tty:
+            return
+        if seconds is None:
+            print(f"  {stage:<10} ...", end="\r", file=sys.stderr, flush=True)
+        else:
+            print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
+
+    # pipeline.build, with a mark between the build in memory and its writing
+    made = make(cfg, preview=not args.no_preview, progress=progress,
+                worker=lent or first_worker)  # a served build's: the server's, lent
+    marks.mark("made")
+    result = write(made, args.out)
+    marks.mark("written")
+    preview = result.manifest["preview"]
+    if preview["status"] == "skipped":
+        print(f"hairgen: preview skipped: {preview['reason']}", file=sys.stderr)
+    if not args.quiet:
+        print(f"{result.folder}: {len(result.files)} files, {len(result.mesh.faces)} faces, "
+              f"{result.manifest['seconds']:.2f} s")
+    return 0
+
+
+def warm() -> int:
+    import time
+
+    from hairgen.warm import warm
+
+    start = time.perf_counter()
+    folders = warm()
+    where = ", ".join(folders) if folders else "memory only (no cache folder is writable)"
+    print(f"hairgen: kernels ready in {time.perf_counter() - start:.1f} s, cached in {where}")
+    return 0
+
+
+def serve(args, command) -> int:
+    """`hairgen serve`: runs `command` (the command line's `main`) for every build handed to it."""
+    from hairgen.serve import server
+
+    def say(message):  # the server's log, on its own stderr
+        print(f"hairgen serve: {message}", file=sys.stderr, flush=True)
+
+    try:
+        return server.run(args.socket, command=command, say=say)
+    except OSError as exc:
+        print(f"hairgen: serve: {exc}", file=sys.stderr)
+        return 1

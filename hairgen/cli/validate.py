@@ -1,0 +1,32 @@
+"""`hairgen validate`: configs checked as `build` and `batch` would check them."""
+
+from __future__ import annotations
+
+import sys
+
+
+def validate(args) -> int:
+    """Each config checked as `build` and `batch` check it (a batch: every variant, as
+    `batch --dry-run` does), one line each; 2 if any is invalid."""
+    from hairgen.batch.variants import expand
+    from hairgen.config import load_config
+    from hairgen.errors import ConfigError
+
+    code = 0
+    for path in args.config:
+        try:
+            cfg = load_config(path, overrides=args.overrides, seed=args.seed)
+            if cfg.variants is None:
+                line = f"{path}: valid ({cfg.name})"
+            else:
+                line = f"{path}: valid: {a_batch_of(len(expand(cfg, path)))}"
+            print(line, flush=True)
+        except ConfigError as exc:  # each line names its file, an error of --set or --seed too
+            text = str(exc) if str(exc).startswith(f"{path}:") else f"{path}: {exc}"
+            print(f"hairgen: {text}", file=sys.stderr, flush=True)
+            code = 2
+    return code
+
+
+def a_batch_of(n: int) -> str:
+    return f"a batch of {n} variant{'' if n == 1 else 's'}"
