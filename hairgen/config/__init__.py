@@ -41,7 +41,7 @@ from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate
                                    Export, Limits, Lock, Material, Noise, Preview, Sampling, Seam,
                                    Shape, Term, Variants)
 from hairgen.config.overrides import apply_override, replace, split_path, walk_path
-from hairgen.config.schema import config_schema
+from hairgen.config.schema import KeyPath, config_schema
 from hairgen.errors import ConfigError
 
 # The validation context of every config: the variants keys' check (`models.Variants`) walks
@@ -120,13 +120,15 @@ def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] 
     return cfg
 
 
-def validate_data(data, source: str) -> Config:
+def validate_data(data, source: str, varied: tuple[KeyPath, ...] = ()) -> Config:
     """A config from plain data (a config's parsed YAML), validated and size-checked like a
-    file; messages start with `source` and name the key path (no lines: there is no text)."""
+    file; messages start with `source` and name the key path (no lines: there is no text).
+    `varied`: the key paths set on a base config (a batch variant's), which a refusal of the
+    displacement budget names first, as the keys the user changed."""
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping of config keys, found "
                           f"{show(data, strings=False)}")
-    where = {(): Where(source, None)}
+    where = {(): Where(source, None)} | {path: Where(source, None, 1) for path in varied}
     try:
         cfg = Config.model_validate(data, context=KEY_PATHS)
     except ValidationError as exc:

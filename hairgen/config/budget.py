@@ -1,11 +1,14 @@
 """The displacement budget (SPEC §2, §3): from the config alone, how far each term of the
 displacement can move a point, and the limits the shell's geometry, the weld and the grid set on
-them. A config outside the budget is refused up front, in the config's words: the key that
-contributes most, its value and the largest value that builds (found by bisection over the whole
-budget, so that the value printed builds). The derivation is the README's ("The displacement
-budget"). This module runs the checks and names the key; in the order they are made:
+them. A config outside the budget is refused up front in one short line leading with the key to
+change and the fix: the key the user changed (a --set, a batch variant's varied key) where
+changing it alone brings the config within the budget, else the key that contributes most; its
+value, the other key that contributes most, and the largest value that builds (found by
+bisection over the whole budget, so that the value printed builds). The derivation is the
+README's ("The displacement budget"); `Refusal.derivation` says it for `hairgen validate
+--explain`. This module runs the checks and names the key; in the order they are made:
 
-- the grid (`_grid`, here): every undisplaced grid edge at least 10 nm and 1e-9 of the shell's
+- the grid (`config.grid`): every undisplaced grid edge at least 10 nm and 1e-9 of the shell's
   size, so that float64 keeps the vertices apart (named in the shape's words);
 - the limits of `config.reach` (`CHECKS`: size, the stretch, the crown, the weld's band, the
   front corners), the stretch named in the shape's words where the shape is the unusual side
@@ -18,9 +21,11 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 
 from hairgen.config import folds
-from hairgen.config.messages import issue_text, lookup
+from hairgen.config.grid import SHAPE_MAX, first_building, grid_problem, value, with_shape
+from hairgen.config.messages import Where, dotted, issue_text, lookup, one_line
 from hairgen.config.models import Config
 from hairgen.config.reach import (Check, Shell, Terms, bends, front_corners, size_bound,
                                   fold_shares, problems, ring_turn, sway_ellipse, twist, within)
@@ -32,17 +37,129 @@ from hairgen.errors import ConfigError
 
 
 def check_budget(cfg: Config, where: dict) -> None:
-    """Refuse a config outside the budget (ConfigError, one line), naming the key that
-    contributes most, its value and the largest value that builds; or, where the shape is the
-    unusual side of a fold, the shape's key and its limit (`folds`); or a grid too fine for
-    float64 (`grid`)."""
-    problem = _grid(cfg) or _first_problem(cfg)
+    """Refuse a config outside the budget (ConfigError, one line): a grid too fine for float64
+    (`grid`), or the `refusal`'s short line."""
+    problem = grid_problem(cfg)
     if problem is not None:
         path, text = problem
         raise ConfigError(issue_text(path, lookup(where, path), text).text)
+    found = refusal(cfg, where)
+    if found is not None:
+        raise ConfigError(found.line)
 
 
-def _first_problem(cfg: Config) -> tuple[KeyPath, str] | None:
+@dataclass(frozen=True)
+class Limits:
+    """The range of one key's values within the budget, the others as they are: [lo, hi]
+    rounded toward 0 (so that the printed limits build), and why the config fails beyond the
+    side `found` is on."""
+
+    found: float
+    lo: float
+    hi: float
+    why: str
+    check: Check | None
+
+    @property
+    def text(self) -> str:
+        return (f"expected a number between {number_words(self.lo)} and "
+                f"{number_words(self.hi)} for this config (beyond, {self.why}), found "
+                f"{number_words(self.found)}")
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """Why a config is outside the budget: the key to change (`path`, where it came from
+    `where`), the short line leading with it and the fix, and the derivation behind it (the
+    long 'expected ..., found ...' text, for `hairgen validate --explain`)."""
+
+    path: KeyPath
+    where: Where
+    short: str
+    derivation: str
+
+    @property
+    def line(self) -> str:
+        head = f"{self.where.source}: " + (f"line {self.where.line}: " if self.where.line
+                                            else "")
+        return one_line(head + self.short)
+
+
+def refusal(cfg: Config, where: dict) -> Refusal | None:
+    """None within the budget; else the key to name: the displacement key the user changed
+    (a --set, --seed or a batch variant's varied key: `where` rank > 0) that alone brings the
+    config back within the budget, the largest share first; else the key contributing most
+    (`_first_problem`). The short line reads '<key> = <value> is too large with <the other
+    key that contributes most> = <its value>: at most <limit>'."""
+    if within(cfg):
+        return None
+    check = problems(cfg)[0][0] if problems(cfg) else bends
+    for path in _touched(cfg, where, check):
+        limits = _limits(cfg, path)
+        if limits is not None:
+            return Refusal(path, lookup(where, path), _short(cfg, path, limits, touched=True),
+                           limits.text)
+    path, answer = _first_problem(cfg)
+    if isinstance(answer, Limits):
+        return Refusal(path, lookup(where, path), _short(cfg, path, answer, touched=False),
+                       answer.text)
+    return Refusal(path, lookup(where, path), _short_fold(cfg, path, answer), answer)
+
+
+def _touched(cfg: Config, where: dict, check: Check) -> list[KeyPath]:
+    """The displacement keys the user changed, the largest share first: those whose values came
+    from a --set or a batch variant (rank > 0); else, in a file that leaves some of them to
+    default.yaml, those it writes."""
+    ranked = _candidates(cfg, check)
+    keys = [p for p in ranked + [p for p in displacement_keys(cfg) if p not in ranked]
+            if value(cfg, p) != 0.0]
+    changed = [p for p in keys if lookup(where, p).rank > 0]
+    written = [p for p in keys if p in where]
+    return changed or (written if len(written) < len(keys) else [])
+
+
+def displacement_keys(cfg: Config) -> list[KeyPath]:
+    """Every key `largest` can move: α, each term's amp, the noise's amp."""
+    d = cfg.displacement
+    keys: list[KeyPath] = [("displacement", "alpha")]
+    for name in ("waves", "locks", "sway"):
+        keys += [("displacement", name, i, "amp") for i in range(len(getattr(d, name)))]
+    return keys + [("displacement", "noise", "amp")]
+
+
+def _short(cfg: Config, path: KeyPath, limits: Limits, touched: bool) -> str:
+    """'<key> = <value> is too large with <other> = <value>: at most <limit>' (touched), with
+    the other key that contributes most to the check that sets the limit; else, or where the
+    check has no other key, '<key> = <value> is too large (<why>): at most <limit>'."""
+    up = limits.found > 0
+    size = f"{dotted(path)} = {number_words(limits.found)} is too {'large' if up else 'small'}"
+    fix = f"at most {number_words(limits.hi)}" if up else f"at least {number_words(limits.lo)}"
+    others = [p for p in _candidates(cfg, limits.check or bends) if p != path]
+    if touched and others:
+        other = others[0]
+        return f"{size} with {dotted(other)} = {number_words(value(cfg, other))}: {fix}"
+    return f"{size} ({limits.why}): {fix}"
+
+
+_FOLD_LIMIT = re.compile(r"expected at (least|most) (\S+) for this (shape and displacement|"
+                         r"displacement)")
+
+
+def _short_fold(cfg: Config, path: KeyPath, text: str) -> str:
+    """A shape fold's message (`folds`, `_cure`) as '<key> = <value> is too small for this
+    displacement: at least <limit>'."""
+    limit = _FOLD_LIMIT.search(text)
+    if limit is None:  # every fold's text names its limit; this keeps any other one whole
+        return text
+    up = limit.group(1) == "least"
+    return (f"{dotted(path)} = {number_words(value(cfg, path))} is too "
+            f"{'small' if up else 'large'} for this displacement: at {limit.group(1)} "
+            f"{limit.group(2)}")
+
+
+def _first_problem(cfg: Config) -> tuple[KeyPath, Limits | str]:
+    """The key contributing most to the first check failed, with its limits; or, where the
+    shape is the unusual side of a fold, the shape's key and its fold's text (`folds`)."""
     found = problems(cfg)
     shares = fold_shares(cfg)
     if not found:
@@ -55,7 +172,7 @@ def _first_problem(cfg: Config) -> tuple[KeyPath, str] | None:
             if cured is not None:
                 return cured
     for path in _candidates(cfg, check):
-        answer = _limit_text(cfg, path)
+        answer = _limits(cfg, path)
         if answer is not None:
             return path, answer
     return folds.first_fold(cfg, *shares)  # (not reached: α = 0 passes all but the shape's checks)
@@ -72,16 +189,16 @@ def _cure(cfg: Config, path: KeyPath, text: str) -> tuple[KeyPath, str] | None:
     if limit is None:
         return None
     up = limit.group(1) == "least"
-    found, x = _value(cfg, path), float(limit.group(2))
+    found, x = value(cfg, path), float(limit.group(2))
 
     def ok(y: float) -> bool:
-        return within(_with_shape(cfg, path, y))
+        return within(with_shape(cfg, path, y))
 
     if not ok(x):
         if not up:
             return None
-        x = _first_building(cfg, path, x)
-        if not ok(x) or x > _SHAPE_MAX.get(path, 10.0):
+        x = first_building(cfg, path, x)
+        if not ok(x) or x > SHAPE_MAX.get(path, 10.0):
             return None
     bad, good = found, x
     for _ in range(50):
@@ -143,13 +260,6 @@ def _with(cfg: Config, path: KeyPath, x: float) -> Config:
     return cfg.model_copy(update={"displacement": d})
 
 
-def _value(cfg: Config, path: KeyPath) -> float:
-    node = cfg
-    for part in path:
-        node = node[part] if isinstance(part, int) else getattr(node, part)
-    return node
-
-
 def largest(cfg: Config, path: KeyPath, sign: float) -> float | None:
     """The largest x >= 0 (sign 1) or the largest −x <= 0 in size (sign −1) such that the config
     with `path` = sign·x is within the budget, or None if not even 0 is. Each check only grows
@@ -179,24 +289,22 @@ def largest(cfg: Config, path: KeyPath, sign: float) -> float | None:
     return a
 
 
-def _limit_text(cfg: Config, path: KeyPath) -> str | None:
-    """'expected ..., found ...' for the key at `path`, or None where no value of it alone
+def _limits(cfg: Config, path: KeyPath) -> Limits | None:
+    """The range of the key at `path` within the budget, or None where no value of it alone
     brings the config within the budget. The reason given is the check that sets the limit
     (the first one failed just beyond it), with this config's numbers."""
-    found = _value(cfg, path)
+    found = value(cfg, path)
     hi = largest(cfg, path, 1.0)
     lo = largest(cfg, path, -1.0) if path == ("displacement", "alpha") else hi
     if hi is None or lo is None:
         return None
     beyond = hi if found > 0 else -lo
-    why = _why_beyond(cfg, path, beyond * (1.0 + 1e-9) + math.copysign(1e-300, beyond))
+    check, why = _why_beyond(cfg, path, beyond * (1.0 + 1e-9) + math.copysign(1e-300, beyond))
     # 3 significant digits toward 0, so that the printed limits themselves build
-    hi, lo = _round_down(hi), _round_down(lo)
-    return (f"expected a number between {number_words(-lo)} and {number_words(hi)} for this "
-            f"config (beyond, {why}), found {number_words(found)}")
+    return Limits(found, -_round_down(lo), _round_down(hi), why, check)
 
 
-def _why_beyond(cfg: Config, path: KeyPath, x: float) -> str:
+def _why_beyond(cfg: Config, path: KeyPath, x: float) -> tuple[Check | None, str]:
     """Why the config fails with `path` = x: the first check it fails there, in the numbers of
     the config as it is (each check fails there too: they only grow with |x|)."""
     moved = _with(cfg, path, x)
@@ -205,8 +313,9 @@ def _why_beyond(cfg: Config, path: KeyPath, x: float) -> str:
         shell = Shell.of(cfg)
         why = failing[0](cfg, shell, Terms.of(cfg.displacement, shell))
         if why is not None:
-            return why
-    return "the shell folds"
+            return failing[0], why
+        return failing[0], "the shell folds"
+    return None, "the shell folds"
 
 
 def _round_down(x: float) -> float:
@@ -215,94 +324,3 @@ def _round_down(x: float) -> float:
         return x
     value = folds.round3(x, up=False)
     return value if value <= x else folds.round3(x * (1.0 - 2e-9), up=False)
-
-
-# --- the grid: float64 at the grid spacing ---------------------------------------------------
-
-# the smallest undisplaced grid edge, in metres and relative to the shell
-MIN_EDGE_M = 1e-8
-MIN_EDGE_FRACTION = 1e-9
-
-
-def grid_edges(cfg: Config) -> list[tuple[float, tuple[KeyPath, ...]]]:
-    """The shortest undisplaced grid edges, metres, each with the keys that lengthen it (the
-    factor that shortens it first, then the radius): around the first ring of the cap
-    (2π·min(A, B)·sin(π/(2·cap_rings))/segments, at most), down the cap's meridians
-    ((π/2)·min(A, B, C)/cap_rings), around the tips (2π·min(A, B)·tip_scale/segments) and down
-    the back (H/back_rings)."""
-    shell, s, cap = Shell.of(cfg), cfg.sampling, cfg.shape.cap
-    side = min(shell.A, shell.B)
-    narrow = ("shape", "cap", "width" if cap.width <= cap.depth else "depth")
-    flat = narrow if side <= shell.C else ("shape", "cap", "height")
-    radius = ("shape", "radius")
-    ring = 2.0 * math.pi * side * math.sin(0.5 * math.pi / s.cap_rings) / s.segments
-    meridian = 0.5 * math.pi * min(side, shell.C) / s.cap_rings
-    tips = 2.0 * math.pi * side * min(1.0, shell.t) / s.segments
-    return [(ring, (narrow, radius)), (meridian, (flat, radius)),
-            (tips, (("shape", "back", "tip_scale"), narrow, radius)),
-            (shell.H / s.back_rings, (("shape", "height"),))]
-
-
-def _with_shape(cfg: Config, path: KeyPath, x: float) -> Config:
-    """cfg with the shape value at `path` (shape.radius, shape.height, shape.cap.*,
-    shape.back.tip_scale) set to x, unvalidated."""
-    node = {path[-1]: x}
-    for i in range(len(path) - 2, 0, -1):
-        node = {path[i]: getattr(_value(cfg, path[:i + 1]), "model_copy")(update=node)}
-    return cfg.model_copy(update={"shape": cfg.shape.model_copy(update=node)})
-
-
-def _first_building(cfg: Config, path: KeyPath, x: float) -> float:
-    """The smallest y >= x at which the config with the shape value at `path` set to y is
-    within the budget (found by doubling, then bisection), or x where no y up to 2^64·x is."""
-    def ok(y: float) -> bool:
-        moved = _with_shape(cfg, path, y)
-        return _grid_floor_met(moved) and within(moved)
-
-    if ok(x):
-        return x
-    for k in range(1, 65):
-        if ok(x * 2.0 ** k):
-            lo, hi = x * 2.0 ** (k - 1), x * 2.0 ** k
-            for _ in range(40):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if ok(mid) else (mid, hi)
-            return hi
-    return x
-
-
-def _grid_floor_met(cfg: Config) -> bool:
-    floor = max(MIN_EDGE_M, MIN_EDGE_FRACTION * Shell.of(cfg).half_size)
-    return min(e for e, _ in grid_edges(cfg)) >= floor
-
-
-# The schema's largest shape values (config.models)
-_SHAPE_MAX = {("shape", "radius"): 100.0, ("shape", "height"): 1000.0}
-
-
-def _grid(cfg: Config) -> tuple[KeyPath, str] | None:
-    """A grid edge too short for float64, naming the first of its keys that (below 1 for a
-    factor, within the schema) can lengthen it enough, else the sampling."""
-    if _grid_floor_met(cfg):
-        return None
-    floor = max(MIN_EDGE_M, MIN_EDGE_FRACTION * Shell.of(cfg).half_size)
-    edges = grid_edges(cfg)
-    which = min(range(len(edges)), key=lambda i: edges[i][0])
-    shortest, keys = edges[which]
-    why = f"as the shortest grid edge ({shortest:.3g} m) must exceed {floor:.3g} m for float64"
-    for path in keys:
-        found = _value(cfg, path)
-        if path not in _SHAPE_MAX and found >= 1.0:
-            continue  # a factor of 1 or more is not what makes the edge short
-        # the edge is proportional to the key's value (the floor barely moves with it)
-        per_unit = grid_edges(_with_shape(cfg, path, 1.0))[which][0]
-        if not per_unit > 0.0:
-            continue
-        needed = _first_building(cfg, path, floor / per_unit)
-        if needed <= _SHAPE_MAX.get(path, 1.0):
-            return path, (f"expected at least {folds.rounded_limit(needed, up=True)} for this "
-                          f"sampling and displacement, {why}, found {number_words(found)}")
-    path = ("sampling", "segments") if keys[0] != ("shape", "height") else ("sampling",
-                                                                            "back_rings")
-    return path, (f"expected a coarser sampling for this shape, {why}, found "
-                  f"{number_words(_value(cfg, path))}")

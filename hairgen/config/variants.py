@@ -39,6 +39,7 @@ def variant_config(base: Config, values: dict[str, Any], source: str, label: str
 
     data = resolved_dict(base)
     here = Where(f"{source}: variant {label}", None)
+    varied = []
     for key, value in values.items():
         parts = split_path(key)
         path, problem = walk_path(parts) if parts is not None else ((), ((), "a key path"))
@@ -52,4 +53,5 @@ def variant_config(base: Config, values: dict[str, Any], source: str, label: str
                     f"expected an existing item (the list has {len(node)}), found index "
                     f"{path[i + 1]}")).text)
         node[path[-1]] = value
-    return validate_data(data, here.source)
+        varied.append(path)
+    return validate_data(data, here.source, tuple(varied))

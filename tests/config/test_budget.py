@@ -6,6 +6,7 @@ one at a time to extremes of float64 (tests/wild.py has the long runs)."""
 from __future__ import annotations
 
 import copy
+import math
 import re
 from pathlib import Path
 
@@ -32,57 +33,104 @@ def refusal(overrides: list[str], text: str = DEFAULT) -> str:
     return str(info.value)
 
 
-def limits(message: str) -> tuple[float, float]:
-    low, high = re.search(r"expected a number between (\S+) and (\S+) for", message).groups()
-    return float(low), float(high)
+def limit(message: str) -> tuple[str, float]:
+    """('at most' | 'at least', the limit) of a refusal."""
+    side, value = re.search(r"(at most|at least) (\S+)$", message).groups()
+    return side, float(value)
 
 
-# --- the issue's configs: each refused in the config's words --------------------------------
+# --- the issue's configs: each refused in one short line, leading with the key changed -------
 
 ISSUE = [
-    # (key, value, the exact message)
-    ("displacement.sway.0.amp", "64",
-     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for this config "
-     "(beyond, the rim folds beside the open front), found 64"),
-    ("displacement.locks.1.amp", "-1e30",
-     "--set: displacement.locks[1].amp: expected a number between -4.18 and 4.18 for this config "
-     "(beyond, the shell folds at its sharpest bend), found -1e+30"),
-    ("displacement.sway.0.amp", "18446744073709551616",
-     "--set: displacement.sway[0].amp: expected a number between -4.61 and 4.61 for this config "
-     "(beyond, the rim folds beside the open front), found 2^64"),
-    ("displacement.noise.amp", "7",
-     "--set: displacement.noise.amp: expected a number between -2.24 and 2.24 for this config "
-     "(beyond, the shell folds at its sharpest bend), found 7"),
-    ("displacement.alpha", "7",
-     "--set: displacement.alpha: expected a number between -0.0566 and 0.0709 for this config "
-     "(beyond, the rim folds beside the open front), found 7"),
+    # (--set overrides, the exact message)
+    (["displacement.sway.0.amp=64"],
+     "--set: displacement.sway[0].amp = 64 is too large with displacement.alpha = 0.02: at "
+     "most 4.61"),
+    (["displacement.locks.1.amp=-1e30"],
+     "--set: displacement.locks[1].amp = -1e+30 is too small with displacement.sway[0].amp = "
+     "1.3: at least -4.18"),
+    (["displacement.sway.0.amp=18446744073709551616"],
+     "--set: displacement.sway[0].amp = 2^64 is too large with displacement.alpha = 0.02: at "
+     "most 4.61"),
+    (["displacement.noise.amp=7"],
+     "--set: displacement.noise.amp = 7 is too large with displacement.sway[0].amp = 1.3: at "
+     "most 2.24"),
+    (["displacement.alpha=1"],  # the issue's: 468 characters of derivation before
+     "--set: displacement.alpha = 1 is too large with displacement.sway[0].amp = 1.3: at most "
+     "0.0709"),
+    (["displacement.alpha=0.1"],  # the issue's: blamed on sway[0].amp (line 41) before
+     "--set: displacement.alpha = 0.1 is too large with displacement.sway[0].amp = 1.3: at "
+     "most 0.0709"),
+    (["displacement.alpha=-0.1"],  # the crown's limit: no other key contributes
+     "--set: displacement.alpha = -0.1 is too small (the crown's rings cross the pole): at "
+     "least -0.0566"),
+    # two keys changed: the one with the largest share that alone cures it
+    (["displacement.alpha=0.04", "displacement.sway.0.amp=3"],
+     "--set: displacement.sway[0].amp = 3 is too large with displacement.alpha = 0.04: at most "
+     "2.3"),
 ]
 
 
-@pytest.mark.parametrize("key, value, message", ISSUE, ids=[f"{k}={v}" for k, v, _ in ISSUE])
-def test_the_issues_configs_are_refused_in_the_configs_words(key, value, message):
-    assert refusal([f"{key}={value}"]) == message
+@pytest.mark.parametrize("overrides, message", ISSUE, ids=[" ".join(o) for o, _ in ISSUE])
+def test_a_refusal_leads_with_the_key_changed_and_the_fix(overrides, message):
+    assert refusal(overrides) == message
 
 
-def test_each_refusal_is_one_line_of_at_most_200_characters():
-    for key, value, message in ISSUE:
-        assert "\n" not in message and len(message) <= 200, message
+def test_each_refusal_is_one_line_of_under_120_characters_past_its_source():
+    for _, message in ISSUE:
+        assert "\n" not in message and len(message.removeprefix("--set: ")) < 120, message
 
 
-@pytest.mark.parametrize("key, value, message", ISSUE[:3], ids=[k for k, _, _ in ISSUE[:3]])
-def test_the_largest_value_named_builds_and_one_percent_more_is_refused(key, value, message,
+@pytest.mark.parametrize("overrides, message", ISSUE[:3], ids=[o[0] for o, _ in ISSUE[:3]])
+def test_the_largest_value_named_builds_and_one_percent_more_is_refused(overrides, message,
                                                                         tmp_path):
     """The printed limit itself is within the budget and builds (a disk, exit 0); 1 % beyond
     it the same key is named again."""
-    low, high = limits(message)
+    key = overrides[0].partition("=")[0]
+    _, value = limit(message)
     data = yaml.safe_load(DEFAULT)
     path = tmp_path / "at-limit.yaml"
     path.write_text(yaml.safe_dump(data))
     args = ["build", str(path), "--out", str(tmp_path / "out"), "--no-preview", "--quiet",
-            "--set", f"{key}={high}", *sum((["--set", s] for s in SMALL), [])]
+            "--set", f"{key}={value}", *sum((["--set", s] for s in SMALL), [])]
     assert cli.main(args) == 0
-    assert refusal([f"{key}={high * 1.01}"]).startswith(f"--set: {_dotted(key)}: expected")
-    assert refusal([f"{key}={low * 1.01}"]).startswith(f"--set: {_dotted(key)}: expected")
+    assert refusal([f"{key}={value * 1.01}"]).startswith(f"--set: {_dotted(key)} = ")
+
+
+@pytest.mark.parametrize("overrides, message", ISSUE, ids=[" ".join(o) for o, _ in ISSUE])
+def test_the_limit_is_exact_to_its_printed_digits(overrides, message):
+    """The printed limit is within the budget and the next value of its 3 digits is not: the
+    real limit lies between them."""
+    key = re.search(r"--set: (\S+) = ", message).group(1)
+    side, value = limit(message)
+    step = 10.0 ** (math.floor(math.log10(abs(value))) - 2) * (1 if side == "at most" else -1)
+    others = [o for o in overrides if not _dotted(o.partition("=")[0]) == key]
+    parse_config(DEFAULT, "default.yaml", overrides=[*others, f"{key}={value}"])
+    assert refusal([*others, f"{key}={value + step:.3g}"]).startswith(f"--set: {key} = ")
+
+
+def test_a_batch_variant_is_refused_naming_its_varied_key(tmp_path):
+    """The variant's varied key (not the base config's sway) leads, with its variant named."""
+    path = tmp_path / "batch.yaml"
+    path.write_text(DEFAULT.replace("variants: null", "variants: {grid: {displacement.alpha: "
+                                    "[0.02, 0.1]}}", 1))
+    from hairgen.batch.variants import expand
+
+    with pytest.raises(ConfigError) as info:
+        expand(parse_config(path.read_text(), "batch.yaml"), "batch.yaml")
+    assert str(info.value) == (
+        "batch.yaml: variant {displacement.alpha: 0.1}: displacement.alpha = 0.1 is too large "
+        "with displacement.sway[0].amp = 1.3: at most 0.0709")
+
+
+def test_a_config_as_written_names_the_term_that_dominates(tmp_path):
+    """Every key written in the file, none changed: the term with the largest share, the
+    reason and its limit, with the file's line."""
+    text = DEFAULT.replace("- {freq: 1, amp: 1.3}", "- {freq: 1, amp: 5}", 1)
+    message = refusal([], text)
+    assert message == ("default.yaml: line 41: displacement.sway[0].amp = 5 is too large (the "
+                       "rim folds beside the open front): at most 4.61")
+    assert len(message.removeprefix("default.yaml: line 41: ")) < 120
 
 
 @pytest.mark.slow
@@ -104,7 +152,9 @@ def test_validate_applies_the_budget(capsys):
     assert cli.main(["validate", str(ROOT / "configs" / "default.yaml"), "--set",
                      "displacement.sway.0.amp=64"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "displacement.sway[0].amp: expected a number between" in err
+    assert err == ("hairgen: " + str(ROOT / "configs" / "default.yaml") + ": --set: "
+                   "displacement.sway[0].amp = 64 is too large with displacement.alpha = 0.02: "
+                   "at most 4.61\n")
 
 
 # --- what the budget admits: the shipped configs and head-shaped looks ---------------------

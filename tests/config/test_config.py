@@ -156,40 +156,37 @@ BAD = [
     # counts what the flow and the sway take of the shell's stretch (config.budget.bends),
     # and the limit is raised where the rest of the budget needs more
     ("cap_too_flat", "shape:\n  cap:\n    height: 0.3\n",  # R·h² = 9 mm; h > √(13/100)
-     "bad.yaml: shape.cap.height (line 3): expected at least 0.36 for this shape and "
-     "displacement, as the cap's sharpest bend (9 mm) must exceed the reach along N (13.1 mm) or "
-     "the shell folds, found 0.3"),
+     "bad.yaml: line 3: shape.cap.height = 0.3 is too small for this displacement: at least 0.36"),
     ("cap_too_narrow", "shape:\n  cap: {width: 0.2, height: 1.2}\n",  # R·0.2²/1.2 = 3.33 mm
-     "bad.yaml: shape.cap.width (line 2): expected at least 0.424 for this shape and "
-     "displacement, as the cap's sharpest bend (3.33 mm) must exceed the reach along N (21.2 mm) "
-     "or the shell folds, found 0.2"),
+     "bad.yaml: line 2: shape.cap.width = 0.2 is too small for this displacement: at least 0.424"),
     ("radius_within_reach", "shape: {radius: 0.01}\n",  # the paper's sphere, 10 mm < 11.8 mm
-     "bad.yaml: shape.radius (line 1): expected at least 0.0125 for this shape and displacement, "
-     "as the cap's sharpest bend (10 mm) must exceed the reach along N (12.4 mm) or the shell "
-     "folds, found 0.01"),
+     "bad.yaml: line 1: shape.radius = 0.01 is too small for this displacement: at least 0.0125"),
     ("tips_too_narrow", "shape:\n  back: {tip_scale: 0.1}\n",  # R·0.1 = 10 mm
-     "bad.yaml: shape.back.tip_scale (line 2): expected at least 0.129 for this shape and "
-     "displacement, as the tips' bend (10 mm) must exceed the reach along N (12.9 mm) or the "
-     "shell folds, found 0.1"),
+     "bad.yaml: line 2: shape.back.tip_scale = 0.1 is too small for this displacement: at "
+     "least 0.129"),
     ("back_flares_too_fast", "shape:\n  height: 0.05\n  back: {tip_scale: 2.5}\n",
      # H²/(6·1.5·R) = 2.78 mm; |t − 1| < H²/(6·R·20 mm) = 0.208, raised where the flow's share
      # of the stretch shrinks with |t − 1|
-     "bad.yaml: shape.back.tip_scale (line 3): expected at most 1.3 for this shape and "
-     "displacement, as the back's bend (2.78 mm) must exceed the reach along N (20 mm) or the "
-     "shell folds, found 2.5"),
+     "bad.yaml: line 3: shape.back.tip_scale = 2.5 is too large for this displacement: at "
+     "most 1.3"),
     ("flow_folds_a_flat_cap",  # q* = (√(β² + 4) − β)/2 = 0.3459, β = 4/(0.5π)
      "displacement: {alpha: 0.5, waves: [], locks: [], sway: [], noise: {amp: 0}}\n"
      "shape: {cap: {height: 0.1}}\n",
-     "bad.yaml: shape.cap.height (line 2): expected at least 0.346 for this displacement, as its "
-     "flow shifts points along a cap this flat, points overtake and the shell folds, found 0.1"),
+     "bad.yaml: line 2: shape.cap.height = 0.1 is too small for this displacement: at least 0.346"),
     # q* = 0.288 for β = 1/(0.1π), raised as the sway also turns the rings over
     ("sway_folds_a_narrow_rim",
      "displacement:\n  alpha: 0.1\n  flow: false\n  waves: []\n  locks: []\n"
      "  sway: [{freq: 0.5, amp: 1}]\n  noise: {amp: 0}\nseam: {blend: 0}\n"
      "shape: {cap: {depth: 0.25, height: 0.5}}\n",
-     "bad.yaml: shape.cap.depth (line 9): expected at least 0.377 for this displacement, as its "
-     "sway shifts points around a rim this narrow, points overtake and the shell folds, found "
-     "0.25"),
+     "bad.yaml: line 9: shape.cap.depth = 0.25 is too small for this displacement: at least 0.377"),
+    # the displacement outside the budget: the key the file writes (the rest default.yaml's)
+    # with the other that contributes most, and the largest value that builds
+    ("sway_too_strong", "displacement:\n  sway:\n    - {freq: 1, amp: 5}\n",
+     "bad.yaml: line 3: displacement.sway[0].amp = 5 is too large with displacement.alpha = "
+     "0.02: at most 4.61"),
+    ("alpha_too_large", "displacement:\n  alpha: 0.1\n",
+     "bad.yaml: line 2: displacement.alpha = 0.1 is too large with displacement.sway[0].amp = "
+     "1.3: at most 0.0709"),
     ("blend_too_wide", "seam: {blend: 0.6}\n",
      "bad.yaml: seam.blend (line 1): expected a number >= 0 and <= 0.5, found 0.6"),
     ("negative_seed", "seed: -1\n",
@@ -546,17 +543,17 @@ def test_any_value_gives_a_config_or_one_clean_line(path, value):
 
 # --- the fold check: its limits and the geometry they rest on -------------------------------
 
-FOLDS = [(i, t, m) for i, t, m in BAD if "the shell folds" in m]
+FOLDS = [(i, t, m) for i, t, m in BAD if "for this displacement: at" in m]
 
 
 @pytest.mark.parametrize("text, message", [pytest.param(t, m, id=i) for i, t, m in FOLDS])
 def test_a_fold_limit_is_the_boundary_it_names(text, message):
     """The key set to the printed limit is accepted, 1 % beyond it refused on the same key."""
-    key = re.match(r"bad\.yaml: ([\w.]+) ", message).group(1)
-    side, limit = re.search(r"expected (at least|at most) ([0-9.]+)", message).groups()
+    key = re.match(r"bad\.yaml: line \d+: ([\w.]+) = ", message).group(1)
+    side, limit = re.search(r"(at least|at most) ([0-9.]+)$", message).groups()
     parse_config(text, "bad.yaml", overrides=[f"{key}={limit}"])
     beyond = float(limit) * (0.99 if side == "at least" else 1.01)
-    assert error_of(text, overrides=[f"{key}={beyond}"]).startswith(f"--set: {key}: expected")
+    assert error_of(text, overrides=[f"{key}={beyond}"]).startswith(f"--set: {key} = ")
 
 
 def test_the_shipped_configs_and_moderate_shapes_do_not_fold():
