@@ -53,6 +53,9 @@ def parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check configs, every variant of a batch as `batch "
                        "--dry-run` does, and exit (0 all valid, 2 any invalid)")
     config_options(v, several=True)
+    v.add_argument("--explain", action="store_true", help="also print each config's "
+                   "displacement budget: its terms, bound and margin, each key's range, and "
+                   "for a refused config the derivation")
 
     sub.add_parser("schema", help="print the JSON Schema of the config")
 

@@ -7,14 +7,18 @@ import sys
 
 def validate(args) -> int:
     """Each config checked as `build` and `batch` check it (a batch: every variant, as
-    `batch --dry-run` does), one line each; 2 if any is invalid."""
+    `batch --dry-run` does), one line each; 2 if any is invalid. With --explain, each config's
+    displacement budget (`config.explain_config`) on stdout before its line."""
     from hairgen.batch.variants import expand
-    from hairgen.config import load_config
+    from hairgen.config import explain_config, load_config
     from hairgen.errors import ConfigError
 
     code = 0
     for path in args.config:
         try:
+            if args.explain:
+                print(explain_config(path, overrides=args.overrides, seed=args.seed), end="",
+                      flush=True)
             cfg = load_config(path, overrides=args.overrides, seed=args.seed)
             if cfg.variants is None:
                 line = f"{path}: valid ({cfg.name})"

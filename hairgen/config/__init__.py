@@ -51,7 +51,7 @@ KEY_PATHS = {"key_paths": (split_path, walk_path)}
 __all__ = [
     "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
     "Limits", "Lock", "Material", "Noise", "Preview", "Sampling", "Seam", "Shape", "Term",
-    "Variants", "as_config", "config_schema", "config_sha256", "estimate_vertices",
+    "Variants", "as_config", "config_schema", "config_sha256", "estimate_vertices", "explain_config",
     "load_config", "parse_config", "resolved_dict", "validate_data",
 ]
 
@@ -63,6 +63,22 @@ def load_config(path: str | os.PathLike, overrides: list[str] | tuple[str, ...] 
     `overrides` are `--set` arguments `KEY.PATH=VALUE` (VALUE a YAML scalar or flow value),
     applied in order; `seed`, when given, replaces the file's seed (`--seed`). Raises ConfigError
     with a one-line message naming the file, key path and line."""
+    return parse_config(_read(path), str(path), overrides, seed)
+
+
+def explain_config(path: str | os.PathLike, overrides: list[str] | tuple[str, ...] = (),
+                   seed: int | None = None) -> str:
+    """The displacement budget of the config file at `path` (`hairgen validate --explain`):
+    its terms, bound and margin, each check and each displacement key's range, and for a
+    config outside the budget the refusal and its derivation; lines of text. Raises
+    ConfigError as `load_config` does for every other problem."""
+    from hairgen.config.explain import explain
+
+    cfg, where = _validated(_read(path), str(path), overrides, seed)
+    return explain(cfg, where, str(path))
+
+
+def _read(path: str | os.PathLike) -> str:
     source = str(path)
     try:
         raw = Path(path).read_bytes()
@@ -74,11 +90,10 @@ def load_config(path: str | os.PathLike, overrides: list[str] | tuple[str, ...] 
         raise ConfigError(f"{source}: expected a readable config file, "
                           f"found {exc.strerror or exc}") from None
     try:
-        text = raw.decode("utf-8-sig")
+        return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{source}: expected UTF-8 text, found the byte "
                           f"0x{raw[exc.start]:02x} at offset {exc.start}") from None
-    return parse_config(text, source, overrides, seed)
 
 
 def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] = (),
@@ -91,6 +106,14 @@ def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] 
     `displacement.waves[0].freq`), each value YAML (JSON is YAML). Later overrides win; the
     result is validated and size-checked as a whole, and a bad override is reported as
     `--set: <key path>: ...`."""
+    cfg, where = _validated(text, source, overrides, seed)
+    check_budget(cfg, where)
+    return cfg
+
+
+def _validated(text: str, source: str, overrides, seed) -> tuple[Config, dict]:
+    """The config of YAML `text` with its overrides, validated and size-checked but not yet
+    checked against the displacement budget, and where each of its values came from."""
     loader = Loader(text, source, rank=0)
     data = loader.load()
     if data is EMPTY:
@@ -116,8 +139,7 @@ def parse_config(text: str, source: str, overrides: list[str] | tuple[str, ...] 
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more)
     check_size(cfg, where)
-    check_budget(cfg, where)
-    return cfg
+    return cfg, where
 
 
 def validate_data(data, source: str, varied: tuple[KeyPath, ...] = ()) -> Config:

@@ -95,7 +95,7 @@ def refusal(cfg: Config, where: dict) -> Refusal | None:
         return None
     check = problems(cfg)[0][0] if problems(cfg) else bends
     for path in _touched(cfg, where, check):
-        limits = _limits(cfg, path)
+        limits = key_limits(cfg, path)
         if limits is not None:
             return Refusal(path, lookup(where, path), _short(cfg, path, limits, touched=True),
                            limits.text)
@@ -172,7 +172,7 @@ def _first_problem(cfg: Config) -> tuple[KeyPath, Limits | str]:
             if cured is not None:
                 return cured
     for path in _candidates(cfg, check):
-        answer = _limits(cfg, path)
+        answer = key_limits(cfg, path)
         if answer is not None:
             return path, answer
     return folds.first_fold(cfg, *shares)  # (not reached: α = 0 passes all but the shape's checks)
@@ -289,7 +289,7 @@ def largest(cfg: Config, path: KeyPath, sign: float) -> float | None:
     return a
 
 
-def _limits(cfg: Config, path: KeyPath) -> Limits | None:
+def key_limits(cfg: Config, path: KeyPath) -> Limits | None:
     """The range of the key at `path` within the budget, or None where no value of it alone
     brings the config within the budget. The reason given is the check that sets the limit
     (the first one failed just beyond it), with this config's numbers."""

@@ -291,3 +291,30 @@ def test_a_random_config_within_the_schema_is_refused_up_front_or_builds_a_disk(
             for stage in ("weld", "decimate", "uv"):
                 if "mesh" in manifest["stages"].get(stage, {}):
                     assert is_disk(manifest["stages"][stage]["mesh"])
+
+
+# --- hairgen validate --explain: the derivation behind the short line -----------------------
+
+
+def test_explain_gives_a_valid_configs_terms_bound_margin_and_ranges(capsys):
+    assert cli.main(["validate", "--explain", str(ROOT / "configs" / "default.yaml")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "    displacement.waves[0].amp                     5 mm" in out  # 0.02·0.25
+    assert ("  bound |D| <= 34.1 mm, within half the shell's size 245 mm: 14 % of the limit"
+            in out)
+    assert "    displacement.alpha             0.02  -0.0566 .. 0.0709" in out
+    assert "    displacement.sway[0].amp        1.3  -4.61 .. 4.61" in out
+    assert out[-2:] == ["  within the budget", f"{ROOT / 'configs' / 'default.yaml'}: valid "
+                        "(wavy-hair)"]
+
+
+def test_explain_gives_a_refused_configs_derivation(capsys):
+    path = str(ROOT / "configs" / "default.yaml")
+    assert cli.main(["validate", "--explain", path, "--set", "displacement.alpha=0.1"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out.splitlines()[-1] == (
+        "  outside the budget: displacement.alpha: expected a number between -0.0566 and 0.0709 "
+        "for this config (beyond, the rim folds beside the open front), found 0.1")
+    assert "the stretch, below 1: 1.39, 139 % of the limit" in captured.out
+    assert captured.err == (f"hairgen: {path}: --set: displacement.alpha = 0.1 is too large "
+                            "with displacement.sway[0].amp = 1.3: at most 0.0709\n")
