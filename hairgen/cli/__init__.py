@@ -116,7 +116,9 @@ def _command(args, first_worker, lent=None) -> int:
             raise ConfigError(f"{args.config}: {a_batch_of(size(cfg, args.config))}: use "
                               "hairgen batch, or --set variants=null")
         from hairgen.cli.build import build
+        from hairgen.cli.validate import warn_unusual
 
+        warn_unusual(cfg)
         return build(cfg, args, first_worker, lent)
     except ConfigError as exc:
         print(f"hairgen: {exc}", file=sys.stderr)

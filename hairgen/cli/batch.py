@@ -8,6 +8,9 @@ from pathlib import Path
 
 def batch(cfg, args) -> int:
     from hairgen.batch import build_batch, plan, variants as variant_words
+    from hairgen.cli.validate import warn_unusual
+
+    warn_unusual(*(v.config for v in variant_words.expand(cfg, args.config)))
 
     if args.dry_run:
         found, reusable = plan(cfg, args.config, args.force, args.out)

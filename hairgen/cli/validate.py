@@ -21,9 +21,12 @@ def validate(args) -> int:
                       flush=True)
             cfg = load_config(path, overrides=args.overrides, seed=args.seed)
             if cfg.variants is None:
+                warn_unusual(cfg)
                 line = f"{path}: valid ({cfg.name})"
             else:
-                line = f"{path}: valid: {a_batch_of(len(expand(cfg, path)))}"
+                variants = expand(cfg, path)
+                warn_unusual(*(v.config for v in variants))
+                line = f"{path}: valid: {a_batch_of(len(variants))}"
             print(line, flush=True)
         except ConfigError as exc:  # each line names its file, an error of --set or --seed too
             text = str(exc) if str(exc).startswith(f"{path}:") else f"{path}: {exc}"
@@ -34,3 +37,13 @@ def validate(args) -> int:
 
 def a_batch_of(n: int) -> str:
     return f"a batch of {n} variant{'' if n == 1 else 's'}"
+
+
+def warn_unusual(*configs) -> None:
+    """One warning line on stderr per key whose value leaves the shipped looks' range
+    (`config.unusual_values`), across all of `configs` (a batch's variants); --quiet or not,
+    as a warning is not success output."""
+    from hairgen.config import unusual_values
+
+    for found in unusual_values(*configs):
+        print(f"hairgen: warning: {found}", file=sys.stderr, flush=True)

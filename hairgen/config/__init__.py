@@ -11,6 +11,9 @@
                   key to change and the largest value that builds
     reach.py      the budget's limits: how far each term can move a point, where the shell folds
     limits.py     the size check: a config too big for the machine is refused up front
+    grid.py       the budget's grid check: float64 at the grid's spacing
+    explain.py    the budget spelt out, for `hairgen validate --explain`
+    ranges.py     where the shipped looks live: values outside are legal, and warned of
     variants.py   a batch variant's config: a base config with key paths set (SPEC §9)
     dump.py       a built asset's resolved config back as YAML (`hairgen config FOLDER`)
 
@@ -41,6 +44,7 @@ from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate
                                    Export, Limits, Lock, Material, Noise, Preview, Sampling, Seam,
                                    Shape, Term, Variants)
 from hairgen.config.overrides import apply_override, replace, split_path, walk_path
+from hairgen.config.ranges import RANGES, Unusual, unusual_values
 from hairgen.config.schema import KeyPath, config_schema
 from hairgen.errors import ConfigError
 
@@ -52,7 +56,8 @@ __all__ = [
     "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
     "Limits", "Lock", "Material", "Noise", "Preview", "Sampling", "Seam", "Shape", "Term",
     "Variants", "as_config", "config_schema", "config_sha256", "estimate_vertices", "explain_config",
-    "load_config", "parse_config", "resolved_dict", "validate_data",
+    "load_config", "parse_config", "resolved_dict", "validate_data", "RANGES", "Unusual",
+    "unusual_values",
 ]
 
 
