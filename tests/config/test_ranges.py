@@ -3,6 +3,8 @@ outside builds if the budget admits it, with one warning line per key on stderr.
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from hairgen import cli
@@ -68,3 +70,18 @@ def test_a_batch_warns_once_per_key_across_its_variants(tmp_path, capsys):
         "range (-0.5..0.5) (in 15 of 36 variants); the result may not read as hair"]
     waves = [v.config.displacement.waves[0].amp for v in expand(load_config(path), str(path))]
     assert min(waves) == -0.652922 and sum(a < -0.5 for a in waves) == 15
+
+
+def test_the_readmes_table_is_the_ranges():
+    """README "What it admits" shows RANGES, every key once, so the two cannot drift."""
+    text = (ROOT / "README.md").read_text()
+    shown = dict(re.findall(r"\| `([\w.\[\]]+)` \| (-?[\d.]+\.\.-?[\d.]+) \|", text))
+    assert shown == {dotted_pattern(p): f"{_n(lo)}..{_n(hi)}" for p, (lo, hi) in RANGES.items()}
+
+
+def dotted_pattern(pattern) -> str:
+    return ".".join(pattern).replace(".*", "[]")
+
+
+def _n(x: float) -> str:
+    return str(int(x)) if x == int(x) else str(x)
