@@ -24,7 +24,8 @@ import re
 from dataclasses import dataclass
 
 from hairgen.config import folds
-from hairgen.config.grid import SHAPE_MAX, first_building, grid_problem, value, with_shape
+from hairgen.config.grid import (SHAPE_MAX, first_building, grid_problem, value, with_shape,
+                                 with_value)
 from hairgen.config.messages import Where, dotted, issue_text, lookup, one_line
 from hairgen.config.models import Config
 from hairgen.config.reach import (Check, Shell, Terms, bends, front_corners, size_bound,
@@ -89,21 +90,82 @@ def refusal(cfg: Config, where: dict) -> Refusal | None:
     """None within the budget; else the key to name: the displacement key the user changed
     (a --set, --seed or a batch variant's varied key: `where` rank > 0) that alone brings the
     config back within the budget, the largest share first; else the key contributing most
-    (`_first_problem`). The short line reads '<key> = <value> is too large with <the other
-    key that contributes most> = <its value>: at most <limit>'."""
+    (`_first_problem`), unless the user changed another number of the shape, the seam or the
+    displacement that alone brings it back (`_nearest_within`): then that one. The short
+    line reads '<key> = <value> is too large with <the other key that contributes most> =
+    <its value>: at most <limit>'; `derivation` is the long text of the key contributing
+    most."""
     if within(cfg):
         return None
-    check = problems(cfg)[0][0] if problems(cfg) else bends
+    failed = problems(cfg)
+    check = failed[0][0] if failed else bends
     for path in _touched(cfg, where, check):
         limits = key_limits(cfg, path)
         if limits is not None:
             return Refusal(path, lookup(where, path), _short(cfg, path, limits, touched=True),
-                           limits.text)
+                           f"{dotted(path)}: {limits.text}")
     path, answer = _first_problem(cfg)
     if isinstance(answer, Limits):
-        return Refusal(path, lookup(where, path), _short(cfg, path, answer, touched=False),
-                       answer.text)
-    return Refusal(path, lookup(where, path), _short_fold(cfg, path, answer), answer)
+        derivation = f"{dotted(path)}: {answer.text}"
+        short = _short(cfg, path, answer, touched=False)
+    else:
+        derivation, short = f"{dotted(path)}: {answer}", _short_fold(cfg, path, answer)
+    for other in [] if lookup(where, path).rank > 0 else _touched_elsewhere(cfg, where):
+        bound = _nearest_within(cfg, other)
+        if bound is not None:
+            found = value(cfg, other)
+            side = "small: at least" if bound > found else "large: at most"
+            size, fix = side.split(": ")
+            named = [p for p in _candidates(cfg, check) if p != other][:1]
+            beside = (f" with {dotted(named[0])} = {number_words(value(cfg, named[0]))}"
+                      if named else "")
+            return Refusal(other, lookup(where, other), f"{dotted(other)} = "
+                           f"{number_words(found)} is too {size}{beside}: {fix} "
+                           f"{number_words(bound)}", derivation)
+    return Refusal(path, lookup(where, path), short, derivation)
+
+
+def _touched_elsewhere(cfg: Config, where: dict) -> list[KeyPath]:
+    """The other numbers of the shape, the seam and the displacement (freqs, octaves) the user
+    changed (rank > 0), in the order given."""
+    moved = displacement_keys(cfg)
+    keys = []
+    for path, source in sorted(where.items(), key=lambda kv: kv[1].rank):
+        if source.rank == 0 or not path or path[0] not in ("shape", "seam", "displacement"):
+            continue
+        try:
+            found = value(cfg, path)
+        except (AttributeError, IndexError, TypeError):
+            continue
+        if type(found) is float and path not in moved and path not in keys:
+            keys.append(path)
+    return keys
+
+
+def _nearest_within(cfg: Config, path: KeyPath) -> float | None:
+    """The value of the key at `path` nearest its own at which the config is within the budget,
+    found by bisection toward default.yaml's value (where that is within), 3 digits rounded
+    toward it so that the value printed is within; None where default.yaml has no such key
+    or its value is not within either."""
+    found = value(cfg, path)
+    try:
+        good = value(Config(), path)
+    except IndexError:
+        return None
+    if not within(with_value(cfg, path, good)):
+        return None
+    bad = found
+    for _ in range(60):
+        mid = 0.5 * (bad + good)
+        bad, good = (bad, mid) if within(with_value(cfg, path, mid)) else (mid, good)
+    inward = 1.0 if good > bad else -1.0
+    step = 10.0 ** (math.floor(math.log10(abs(good))) - 2) if good else 1e-3
+    printed = float(f"{good:.3g}")
+    for _ in range(3):
+        if (printed - good) * inward >= 0.0 and within(with_value(cfg, path, printed)):
+            return printed
+        printed = float(f"{printed + inward * step:.3g}")
+    return None
 
 
 def _touched(cfg: Config, where: dict, check: Check) -> list[KeyPath]:

@@ -60,7 +60,7 @@ def explain(cfg: Config, where: dict, source: str) -> str:
     if grid is not None:
         lines.append(f"  outside the budget: {dotted(grid[0])}: {grid[1]}")
     elif refused is not None:
-        lines.append(f"  outside the budget: {dotted(refused.path)}: {refused.derivation}")
+        lines.append(f"  outside the budget: {refused.derivation}")
     else:
         lines.append("  within the budget")
     return "\n".join(lines) + "\n"

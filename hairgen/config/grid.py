@@ -45,6 +45,19 @@ def grid_edges(cfg: Config) -> list[tuple[float, tuple[KeyPath, ...]]]:
             (shell.H / s.back_rings, (("shape", "height"),))]
 
 
+def with_value(node, path: KeyPath, x: float):
+    """The config (or model, or tuple of models) `node` with the value at `path` set to x,
+    unvalidated (for the checks)."""
+    if not path:
+        return x
+    head, rest = path[0], path[1:]
+    if isinstance(head, int):
+        items = list(node)
+        items[head] = with_value(items[head], rest, x)
+        return tuple(items)
+    return node.model_copy(update={head: with_value(getattr(node, head), rest, x)})
+
+
 def with_shape(cfg: Config, path: KeyPath, x: float) -> Config:
     """cfg with the shape value at `path` (shape.radius, shape.height, shape.cap.*,
     shape.back.tip_scale) set to x, unvalidated."""

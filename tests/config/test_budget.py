@@ -64,6 +64,13 @@ ISSUE = [
     (["displacement.alpha=-0.1"],  # the crown's limit: no other key contributes
      "--set: displacement.alpha = -0.1 is too small (the crown's rings cross the pole): at "
      "least -0.0566"),
+    # a number of the shape or the seam changed: that key, its limit found toward default.yaml's
+    (["seam.blend=0"],  # the plain weld's corners beside the open front
+     "--set: seam.blend = 0 is too small with displacement.sway[0].amp = 1.3: at least 0.00467"),
+    (["shape.height=0.01"],  # the weld's band on a short back
+     "--set: shape.height = 0.01 is too small with displacement.alpha = 0.02: at least 0.0158"),
+    (["shape.cap.height=0.2"],  # a shape fold: its own closed form
+     "--set: shape.cap.height = 0.2 is too small for this displacement: at least 0.36"),
     # two keys changed: the one with the largest share that alone cures it
     (["displacement.alpha=0.04", "displacement.sway.0.amp=3"],
      "--set: displacement.sway[0].amp = 3 is too large with displacement.alpha = 0.04: at most "
