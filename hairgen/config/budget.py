@@ -114,8 +114,7 @@ def refusal(cfg: Config, where: dict) -> Refusal | None:
         bound = _nearest_within(cfg, other)
         if bound is not None:
             found = value(cfg, other)
-            side = "small: at least" if bound > found else "large: at most"
-            size, fix = side.split(": ")
+            size, fix = ("small", "at least") if bound > found else ("large", "at most")
             named = [p for p in _candidates(cfg, check) if p != other][:1]
             beside = (f" with {dotted(named[0])} = {number_words(value(cfg, named[0]))}"
                       if named else "")
@@ -126,8 +125,8 @@ def refusal(cfg: Config, where: dict) -> Refusal | None:
 
 
 def _touched_elsewhere(cfg: Config, where: dict) -> list[KeyPath]:
-    """The other numbers of the shape, the seam and the displacement (freqs, octaves) the user
-    changed (rank > 0), in the order given."""
+    """The other real numbers of the shape, the seam and the displacement (the freqs) the user
+    changed (rank > 0), in the order given: the keys `largest` does not move."""
     moved = displacement_keys(cfg)
     keys = []
     for path, source in sorted(where.items(), key=lambda kv: kv[1].rank):
