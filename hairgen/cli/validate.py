@@ -7,19 +7,26 @@ import sys
 
 def validate(args) -> int:
     """Each config checked as `build` and `batch` check it (a batch: every variant, as
-    `batch --dry-run` does), one line each; 2 if any is invalid."""
+    `batch --dry-run` does), one line each; 2 if any is invalid. With --explain, each config's
+    displacement budget (`config.explain_config`) on stdout before its line."""
     from hairgen.batch.variants import expand
-    from hairgen.config import load_config
+    from hairgen.config import explain_config, load_config
     from hairgen.errors import ConfigError
 
     code = 0
     for path in args.config:
         try:
+            if args.explain:
+                print(explain_config(path, overrides=args.overrides, seed=args.seed), end="",
+                      flush=True)
             cfg = load_config(path, overrides=args.overrides, seed=args.seed)
             if cfg.variants is None:
+                warn_unusual(cfg)
                 line = f"{path}: valid ({cfg.name})"
             else:
-                line = f"{path}: valid: {a_batch_of(len(expand(cfg, path)))}"
+                variants = expand(cfg, path)
+                warn_unusual(*(v.config for v in variants))
+                line = f"{path}: valid: {a_batch_of(len(variants))}"
             print(line, flush=True)
         except ConfigError as exc:  # each line names its file, an error of --set or --seed too
             text = str(exc) if str(exc).startswith(f"{path}:") else f"{path}: {exc}"
@@ -30,3 +37,13 @@ def validate(args) -> int:
 
 def a_batch_of(n: int) -> str:
     return f"a batch of {n} variant{'' if n == 1 else 's'}"
+
+
+def warn_unusual(*configs) -> None:
+    """One warning line on stderr per key whose value leaves the shipped looks' range
+    (`config.unusual_values`), across all of `configs` (a batch's variants); --quiet or not,
+    as a warning is not success output."""
+    from hairgen.config import unusual_values
+
+    for found in unusual_values(*configs):
+        print(f"hairgen: warning: {found}", file=sys.stderr, flush=True)
