@@ -81,6 +81,9 @@ preview:                  # SPEC §7
   view: side                 # three-quarter-back | back | side | front
   head: true              # a mannequin head inside the shell (the preview only)
 
+head: null                # SPEC §11: {mesh: a head file, units: auto, up, forward,
+                          #   clearance: 0.005, rim: 0}: fit the shell to a character
+
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000
 

@@ -1,6 +1,7 @@
 """YAML -> validated, frozen config objects (SPEC §8).
 
     models.py     the keys: one frozen pydantic model per section, defaults of default.yaml
+    head.py       the head section's keys (SPEC §11), the head's axes from them
     loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
@@ -34,6 +35,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from hairgen.config.budget import check_budget
+from hairgen.config.head import Head
 from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
 from hairgen.config.loader import EMPTY, Loader
 from hairgen.config.messages import Where, show, validation_issue
@@ -50,7 +52,7 @@ KEY_PATHS = {"key_paths": (split_path, walk_path)}
 
 __all__ = [
     "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
-    "Limits", "Lock", "Material", "Noise", "Preview", "Sampling", "Seam", "Shape", "Term",
+    "Head", "Limits", "Lock", "Material", "Noise", "Preview", "Sampling", "Seam", "Shape", "Term",
     "Variants", "as_config", "config_schema", "config_sha256", "estimate_vertices",
     "load_config", "parse_config", "resolved_dict", "validate_data",
 ]

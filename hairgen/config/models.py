@@ -17,6 +17,8 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationIn
                       WithJsonSchema, field_validator)
 from pydantic_core import PydanticCustomError
 
+from hairgen.config.head import Head
+
 NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 NAME_WORDS = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
 # Every integer below 2^53 is a float64 exactly, so a seed survives JSON readers that hold
@@ -362,6 +364,7 @@ class Config(_Model):
     bake: Bake = Bake()
     export: Export = Export()
     preview: Preview = Preview()
+    head: Head | None = Field(None, description="the character's head to fit (SPEC §11)")
     limits: Limits = Limits()
     variants: Variants | None = Field(None, description="batch only (SPEC §9)")
 

@@ -22,7 +22,7 @@ from tests.helpers.configs import NAME, error_of
 
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, bake, "
-            "export, preview, limits, variants")
+            "export, preview, head, limits, variants")
 
 
 # (failure, config text, the exact message)
@@ -319,6 +319,23 @@ BAD = [
     ("map_twice", "bake: {maps: [normal, normal]}\n",
      "bad.yaml: bake.maps (line 1): expected a list of normal, displacement, each at most once, "
      "found ['normal', 'normal']"),
+    # SPEC §11: the head's keys (the file itself is checked by hairgen.head, tests/head)
+    ("head_without_mesh", "head: {units: cm}\n",
+     "bad.yaml: head.mesh (line 1): expected a string, found nothing (the key is missing)"),
+    ("head_format_unread", "head: {mesh: heads/a.fbx}\n",
+     "bad.yaml: head.mesh (line 1): expected a head file ending .obj, .ply, .stl, .gltf, .glb, "
+     ".usd, .usda, .usdc, .usdz, found 'heads/a.fbx'"),
+    ("head_units_unknown", "head: {mesh: a.obj, units: inch}\n",
+     "bad.yaml: head.units (line 1): expected one of m, cm, mm, auto, found 'inch'"),
+    ("head_up_is_forward", "head:\n  mesh: a.obj\n  up: +z\n  forward: +z\n",
+     "bad.yaml: head.forward (line 4): expected an axis across head.up (+z), found +z"),
+    ("head_up_against_forward", "head:\n  mesh: a.obj\n  up: +y\n  forward: -y\n",
+     "bad.yaml: head.forward (line 4): expected an axis across head.up (+y), found -y"),
+    ("head_axis_without_sign", "head: {mesh: a.obj, up: y}\n",
+     "bad.yaml: head.up (line 1): expected one of +x, -x, +y, -y, +z, -z or null, found 'y'; "
+     "did you mean '-y'?"),
+    ("head_clearance_negative", "head: {mesh: a.obj, clearance: -0.001}\n",
+     "bad.yaml: head.clearance (line 1): expected a number >= 0 and <= 1, found -0.001"),
     # several problems: the first in file order (not in the models' field order), and a count
     ("errors_in_file_order", "sampling:\n  segments: 9\nshape:\n  radius: 0\n  height: true\n",
      "bad.yaml: sampling.segments (line 2): expected an even integer >= 8, found 9 (and 2 more)"),
@@ -422,9 +439,10 @@ def _yaml_paths(data, prefix: str = "") -> set[str]:
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
 def test_every_config_spells_out_every_key(path):
     schema = config_schema()
-    every = {p for p in _key_paths(schema, schema) if not p.startswith("variants.")}
+    # variants and head are null in the shipped looks, so their keys are not written
+    every = {p for p in _key_paths(schema, schema) if not p.startswith(("variants.", "head."))}
     written = _yaml_paths(yaml.safe_load(path.read_text()))
-    assert {p for p in written if not p.startswith("variants.")} == every
+    assert {p for p in written if not p.startswith(("variants.", "head."))} == every
 
 
 def test_the_built_in_defaults_are_default_yaml():
