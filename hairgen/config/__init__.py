@@ -1,7 +1,7 @@
 """YAML -> validated, frozen config objects (SPEC §8).
 
     models.py     the keys: one frozen pydantic model per section, defaults of default.yaml
-    head.py       the head section's keys (SPEC §11), the head's axes from them
+    head.py       the head section's keys (SPEC §11)
     loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message

@@ -50,11 +50,3 @@ class Head(BaseModel):
                 "expected": f"an axis across head.up ({up})", "found": forward})
         return forward
 
-
-def axes(head: Head, file_up: str | None) -> tuple[str, str]:
-    """(up, forward) of the head file: the section's, else the file's own up (USD's upAxis,
-    `file_up`, e.g. "+z") or +y, and +z forward, or -y where up is along z (Blender's and
-    USD's Z-up characters face -y)."""
-    up = head.up or file_up or "+y"
-    forward = head.forward or ("-y" if up[1] == "z" else "+z")
-    return up, forward
