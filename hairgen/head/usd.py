@@ -4,6 +4,7 @@ polygons split into triangles, and the stage's own up axis and metres per unit."
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,9 +33,11 @@ def read_usd(path: Path) -> StageMesh:
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
-        problem = " ".join(str(exc).split())[:120]
-        raise ConfigError(f"head.mesh: expected a USD stage pxr can open, found an error "
-                          f"({problem})") from None
+        # pxr's text names its C++ sources; only a syntax error's line helps the user
+        line = re.search(r":(\d+):\d+: parse error", str(exc))
+        where = f" (a syntax error on line {line.group(1)})" if line else ""
+        raise ConfigError(f"head.mesh: expected a USD stage, found a file pxr cannot open"
+                          f"{where}") from None
     root = stage.GetDefaultPrim() or stage.GetPseudoRoot()
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     points, faces, count = [], [], 0
