@@ -154,8 +154,10 @@ def as_config(cfg, source: str | None = None) -> tuple[Config, str]:
 
 def resolved_dict(cfg: Config) -> dict:
     """The fully resolved config as JSON-ready plain data (tuples as lists), for the manifest.
-    `Config.model_validate(resolved_dict(cfg)) == cfg`."""
-    return cfg.model_dump(mode="json")
+    `Config.model_validate(resolved_dict(cfg)) == cfg`. A null `head` is left out, so a config
+    without one has the data, digest and batch ids it had before the section (SPEC §11:
+    "exactly as before")."""
+    return cfg.model_dump(mode="json", exclude={"head"} if cfg.head is None else None)
 
 
 def config_sha256(cfg: Config) -> str:

@@ -76,9 +76,8 @@ def config_yaml(cfg: Config, header: str = "") -> str:
     """The config as YAML text: every key, nested in the models' (default.yaml's) order,
     sections as blocks, lists of numbers and list items in flow style; `header` lines written
     first as comments."""
-    from hairgen.config import resolved_dict
-
-    body = yaml.dump(_styled(resolved_dict(cfg)), Dumper=_Dumper, sort_keys=False,
+    # every key, a null head too (resolved_dict leaves that out of the manifest)
+    body = yaml.dump(_styled(cfg.model_dump(mode="json")), Dumper=_Dumper, sort_keys=False,
                      allow_unicode=True, width=100)
     lines = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
     return lines + ("\n" if lines else "") + body
