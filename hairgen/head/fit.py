@@ -63,6 +63,7 @@ def fit_cap(head: HeadMesh, rim: float = 0.0) -> CapFit:
     along up) or the rim leaves too little of it above."""
     points, weights = centroids(head)
     crown = float(head.vertices[:, 2].max())
+    # the first fit reaches a quarter of the skull's half-width past a round skull's equator
     top = crown - 1.25 * skull_width(head.vertices) / 2.0
     skull = None
     for _ in range(ROUNDS):

@@ -113,3 +113,16 @@ def test_fitted_shape_replaces_r_and_the_cap_only(head_a):
     assert (shape.cap.width, shape.cap.depth, shape.cap.height) == (
         fit.cap.width, fit.cap.depth, fit.cap.height)
     assert shape.back == Config().shape.back
+
+
+def test_a_head_whose_top_is_no_dome_is_refused(tmp_path):
+    # a saddle, z = (x² - y²)/2 over [-1, 1]², high enough to pass for a crown but no ellipsoid
+    x, y = (g.ravel() for g in np.meshgrid(np.linspace(-1, 1, 21), np.linspace(-1, 1, 21)))
+    faces = [(i * 21 + j, i * 21 + j + 1, i * 21 + j + 21) for i in range(20) for j in range(20)]
+    saddle = trimesh.Trimesh(np.c_[x * 0.1, y * 0.1, (x ** 2 - y ** 2) * 0.05], faces,
+                             process=False)
+    saddle.export(tmp_path / "saddle.ply")
+    with pytest.raises(ConfigError) as caught:
+        fit_cap(read_head(tmp_path / "saddle.ply", up="+z"))
+    assert str(caught.value) == ("head.mesh: expected a head whose top is a dome (its crown "
+                                 "along up), found no ellipsoid fits it")

@@ -105,7 +105,8 @@ def _flat():
 
 # (failure, file name, contents (None: no file), the exact message after "head.")
 BAD = [
-    ("missing", "none.obj", None, "mesh: expected a head mesh file, found no such file {dir}/none.obj"),
+    ("missing", "none.obj", None,
+     "mesh: expected a head mesh file, found no such file {dir}/none.obj"),
     ("no_faces", "points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n",
      "mesh: expected a mesh with faces, found a point cloud"),
     ("not_a_mesh", "words.obj", "hello\nthis is not a mesh\n",
