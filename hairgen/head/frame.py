@@ -32,7 +32,7 @@ def design_rotation(up: str, forward: str) -> np.ndarray:
         raise ConfigError(f"head.forward: expected an axis across the file's up ({up}), "
                           f"found {forward}")
     u, f = np.array(AXES[up]), np.array(AXES[forward])
-    return np.stack([np.cross(u, f), -f, u])
+    return np.stack([np.cross(u, f), -f, u]) + 0.0  # + 0.0: no negative zeros
 
 
 def to_file_matrix(rotation: np.ndarray, metres_per_unit: float,

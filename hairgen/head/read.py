@@ -106,7 +106,7 @@ def _read_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
     try:
-        scene = trimesh.load_scene(path, process=False)
+        scene = trimesh.load_scene(path, process=False, skip_materials=True)
     except Exception as exc:  # trimesh's loaders raise whatever their parsers do
         problem = " ".join(f"{type(exc).__name__}: {exc}".split())[:120]
         raise ConfigError(f"head.mesh: expected a mesh file trimesh can read, found an error "
