@@ -1,6 +1,7 @@
 """YAML -> validated, frozen config objects (SPEC §8).
 
     models.py     the keys: one frozen pydantic model per section, defaults of default.yaml
+    head.py       the head section's keys (SPEC §11)
     loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
@@ -37,6 +38,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from hairgen.config.budget import check_budget
+from hairgen.config.head import Head
 from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
 from hairgen.config.loader import EMPTY, Loader
 from hairgen.config.messages import Where, show, validation_issue
@@ -54,10 +56,10 @@ KEY_PATHS = {"key_paths": (split_path, walk_path)}
 
 __all__ = [
     "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
-    "Limits", "Lock", "Material", "Noise", "Preview", "Sampling", "Seam", "Shape", "Term",
-    "Variants", "as_config", "config_schema", "config_sha256", "estimate_vertices", "explain_config",
-    "load_config", "parse_config", "resolved_dict", "validate_data", "RANGES", "Unusual",
-    "unusual_values",
+    "Head", "Limits", "Lock", "Material", "Noise", "Preview", "RANGES", "Sampling", "Seam",
+    "Shape", "Term", "Unusual", "Variants", "as_config", "config_schema", "config_sha256",
+    "estimate_vertices", "explain_config", "load_config", "parse_config", "resolved_dict",
+    "unusual_values", "validate_data",
 ]
 
 
@@ -181,8 +183,10 @@ def as_config(cfg, source: str | None = None) -> tuple[Config, str]:
 
 def resolved_dict(cfg: Config) -> dict:
     """The fully resolved config as JSON-ready plain data (tuples as lists), for the manifest.
-    `Config.model_validate(resolved_dict(cfg)) == cfg`."""
-    return cfg.model_dump(mode="json")
+    `Config.model_validate(resolved_dict(cfg)) == cfg`. A null `head` is left out, so a config
+    without one has the data, digest and batch ids it had before the section (SPEC §11:
+    "exactly as before")."""
+    return cfg.model_dump(mode="json", exclude={"head"} if cfg.head is None else None)
 
 
 def config_sha256(cfg: Config) -> str:

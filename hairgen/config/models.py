@@ -17,6 +17,8 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationIn
                       WithJsonSchema, field_validator)
 from pydantic_core import PydanticCustomError
 
+from hairgen.config.head import Head
+
 NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 NAME_WORDS = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
 # Every integer below 2^53 is a float64 exactly, so a seed survives JSON readers that hold
@@ -362,8 +364,18 @@ class Config(_Model):
     bake: Bake = Bake()
     export: Export = Export()
     preview: Preview = Preview()
+    head: Head | None = Field(None, description="the character's head to fit (SPEC §11)")
     limits: Limits = Limits()
     variants: Variants | None = Field(None, description="batch only (SPEC §9)")
+
+    @field_validator("head")
+    @classmethod
+    def _head_not_built_yet(cls, head: Head | None) -> Head | None:
+        # hairgen.head reads and fits a head, but no build uses it yet: refused, not ignored
+        if head is not None:
+            raise _invalid("null: fitting the shell to a head (SPEC §11) is not built yet",
+                           found=f"head.mesh {head.mesh}")
+        return head
 
     @field_validator("bake")
     @classmethod
