@@ -93,6 +93,10 @@ def _command(args, first_worker, lent=None) -> int:
             from hairgen.cli.build import serve
 
             return serve(args, main)
+        if args.command == "init":
+            from hairgen.cli.init import init
+
+            return init(args)
         if args.command == "warm":
             from hairgen.cli.build import warm
 

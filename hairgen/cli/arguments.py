@@ -59,6 +59,12 @@ def parser() -> argparse.ArgumentParser:
     c = sub.add_parser("config", help="print the resolved config of a built asset (a batch "
                        "variant's folder) as YAML, ready to save and build")
     c.add_argument("folder", help="an asset folder (with manifest.json)")
+    i = sub.add_parser("init", help="write a shipped look's config to start from (--list: "
+                       "the looks)")
+    i.add_argument("look", nargs="?", default="default", help="the look (default: default)")
+    i.add_argument("path", nargs="?", default=None,
+                   help="the file to write (default: ./LOOK.yaml; a folder: LOOK.yaml in it)")
+    i.add_argument("--list", action="store_true", help="list the looks, one line each")
     sub.add_parser("warm", help="compile (or load) every kernel now, so that the first build "
                    "does not wait (run it after installing, e.g. in a container image)")
 
