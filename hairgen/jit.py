@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import threading
 import types
+from pathlib import Path
 
 import numpy as np
 
 from hairgen import marks
+from hairgen.version import __version__
 
 _lock = threading.Lock()
 _kernels: list["Kernel"] = []  # every kernel made, for `cache_folders`
@@ -154,6 +156,45 @@ def cache_folders() -> list[str]:
     folders = {kernel._compiled.stats.cache_path for kernel in _kernels
                if kernel._compiled is not None}
     return sorted(f for f in folders if f is not None)
+
+
+def warm_stamp() -> Path | None:
+    """The file that says hairgen's kernels are in numba's disk cache: in the folder numba caches
+    this module's kernels in (its own rules: $NUMBA_CACHE_DIR, the package's __pycache__, the
+    user's cache dir), named for this hairgen and numba, or None where nothing is cached.
+
+    numba has no public way to ask whether a function is cached without compiling it; a stamp
+    beside the cache, written once the kernels are there (`remember_warm`), goes with the cache
+    when it is deleted and is missed when either version changes, as the cache is."""
+    nb = numba()
+    try:
+        folder = nb.njit(cache=True)(_probe).stats.cache_path
+    except RuntimeError as exc:
+        if "locator" not in str(exc):
+            raise
+        return None
+    return Path(folder) / f"hairgen-{__version__}-numba-{nb.__version__}.warm"
+
+
+def kernels_cold() -> bool:
+    """Whether the next build compiles hairgen's kernels and caches them (the stamp is missing)."""
+    stamp = warm_stamp()
+    return stamp is not None and not stamp.exists()
+
+
+def remember_warm() -> None:
+    """Write the warm stamp, after a warm-up or a build whose kernels numba has cached."""
+    stamp = warm_stamp()
+    if stamp is not None:
+        try:
+            stamp.touch()
+        except OSError:  # the next build says it compiles once more, which is all this costs
+            pass
+
+
+def _probe(x):
+    """The function whose cache folder `warm_stamp` asks numba for (it is never compiled)."""
+    return x
 
 
 def _bound_to(fn, namespace: dict):

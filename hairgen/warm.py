@@ -28,4 +28,5 @@ def warm() -> list[str]:
                   in_parts + "decimate: {lods: [2000, 500]}\nexport: {formats: [obj]}\n"):
         make(parse_config("name: warm-up\n" + extra, "warm-up"), preview=False)
     decimate.warm()
+    jit.remember_warm()
     return jit.cache_folders()

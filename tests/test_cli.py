@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from hairgen import cli
+from hairgen.cli.build import COLD_NOTICE
 
 SMALL = """\
 name: cli-hair
@@ -61,7 +62,8 @@ def test_build_writes_a_complete_folder(small_yaml, tmp_path, capsys):
     manifest = json.loads((folder / "manifest.json").read_text())
     assert manifest["name"] == "cli-hair" and manifest["seed"] == 11
     assert set(manifest["files"]) == {"cli-hair.obj", "cli-hair.mtl"}
-    assert stderr == ""  # not a terminal: no progress
+    # not a terminal: no progress (on a cold kernel cache, the one line that says so)
+    assert stderr in ("", COLD_NOTICE + "\n")
     assert [p.name for p in out.iterdir()] == ["cli-hair"]  # no staging folder left
 
 
@@ -369,3 +371,21 @@ def test_build_with_variants_set_null_builds_the_base_config(tmp_path, capsys):
         assert (a / name).read_bytes() == (b / name).read_bytes()
     manifests = [json.loads((f / "manifest.json").read_text()) for f in (a, b)]
     assert manifests[0]["config_sha256"] == manifests[1]["config_sha256"]
+
+
+@pytest.mark.subprocess
+def test_a_build_on_a_cold_kernel_cache_says_so_in_one_line_once(small_yaml, tmp_path):
+    """A build that compiles hairgen's kernels says so before it does, in one line, and the next
+    build on that cache does not; --quiet says nothing, yet leaves the cache warm too."""
+    def build(cache, *extra):
+        env = {**os.environ, "HAIRGEN_SERVE": "0", "NUMBA_CACHE_DIR": str(tmp_path / cache)}
+        done = subprocess.run([sys.executable, "-m", "hairgen", "build", str(small_yaml),
+                               "--out", str(tmp_path / "out"), *extra], capture_output=True,
+                              text=True, env=env, timeout=600, check=False)
+        assert done.returncode == 0, done.stderr
+        return done.stderr
+
+    assert build("a") == COLD_NOTICE + "\n"
+    assert build("a") == ""
+    assert build("b", "--quiet") == ""
+    assert build("b") == ""

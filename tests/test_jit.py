@@ -263,3 +263,21 @@ def test_read_only_is_a_view_that_leaves_the_array_writable():
     assert not v.flags.writeable and a.flags.writeable and np.shares_memory(a, v)
     a[0, 0] = 7.0
     assert v[0, 0] == 7.0
+
+
+def test_a_cold_cache_is_told_apart_from_a_warm_one(tmp_path):
+    """The stamp's check, in processes of their own (numba reads NUMBA_CACHE_DIR when it is
+    imported): a fresh cache folder is cold, one with the stamp written is warm for the next
+    process, and another fresh folder is cold again. Nothing is compiled."""
+    probe = ("from hairgen import jit; cold = jit.kernels_cold(); jit.remember_warm(); "
+             "print(cold, jit.kernels_cold())")
+
+    def run(cache):
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / cache), "PYTHONPATH": str(ROOT)}
+        return subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                              env=env, timeout=120, check=True).stdout.split()
+
+    assert run("a") == ["True", "False"]
+    assert run("a") == ["False", "False"]
+    assert run("b") == ["True", "False"]
+    assert [p.name for p in (tmp_path / "a").rglob("*.warm")] == [jit.warm_stamp().name]

@@ -5,8 +5,13 @@ from __future__ import annotations
 import sys
 
 
+# Said before a build on a cold kernel cache: about what the default build then takes on an idle
+# machine (numba compiles on one core).
+COLD_NOTICE = "hairgen: compiling kernels once (~15 s); `hairgen warm` does it ahead"
+
+
 def build(cfg, args, first_worker=None, lent=None) -> int:
-    from hairgen import marks
+    from hairgen import jit, marks
     from hairgen.pipeline import make, write
 
     if first_worker is not None:
@@ -17,6 +22,9 @@ def build(cfg, args, first_worker=None, lent=None) -> int:
             first_worker = None
 
     marks.mark("build")
+    cold = lent is None and jit.kernels_cold()  # a served build's server has warmed them
+    if cold and not args.quiet:
+        print(COLD_NOTICE, file=sys.stderr, flush=True)
 
     tty = sys.stderr.isatty() and not args.quiet
 
@@ -36,6 +44,8 @@ def build(cfg, args, first_worker=None, lent=None) -> int:
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")
+    if cold:
+        jit.remember_warm()
     preview = result.manifest["preview"]
     if preview["status"] == "skipped":
         print(f"hairgen: preview skipped: {preview['reason']}", file=sys.stderr)
