@@ -1,5 +1,5 @@
 """`hairgen warm`: every kernel a build uses compiled, or loaded from numba's disk cache, ahead of
-the first build (`.ci/setup` runs it at install), by builds in memory."""
+the first build (`install.sh` runs it), by builds in memory."""
 
 from __future__ import annotations
 

@@ -7,7 +7,8 @@ import sys
 
 # Said before a build on a cold kernel cache: about what the default build then takes on an idle
 # machine (numba compiles on one core).
-COLD_NOTICE = "hairgen: compiling kernels once (~15 s); `hairgen warm` does it ahead"
+COLD_NOTICE = ("hairgen: compiling kernels once (~15 s, longer on a busy machine); `hairgen warm` "
+               "does it ahead")
 
 
 def build(cfg, args, first_worker=None, lent=None) -> int:
