@@ -1,5 +1,5 @@
 """`hairgen warm`: every kernel a build uses compiled, or loaded from numba's disk cache, ahead of
-the first build (`.ci/setup` runs it at install), by builds in memory."""
+the first build (`install.sh` runs it), by builds in memory."""
 
 from __future__ import annotations
 
@@ -28,4 +28,5 @@ def warm() -> list[str]:
                   in_parts + "decimate: {lods: [2000, 500]}\nexport: {formats: [obj]}\n"):
         make(parse_config("name: warm-up\n" + extra, "warm-up"), preview=False)
     decimate.warm()
+    jit.remember_warm()
     return jit.cache_folders()
