@@ -19,7 +19,11 @@ THROUGHPUT_BASIS = {"sample": "vertices", "displace": "vertices", "sample+displa
                     "weld": "vertices", "decimate": "input faces", "uv": "faces",
                     "export": "faces", "preview": "faces"}
 
-# The speed targets for configs/default.yaml on a 2-core machine.
+# The project's reference machine, on which its targets are set (a bench elsewhere compares
+# against them; it does not fail by them).
+REFERENCE_CORES = 2
+
+# The speed targets for configs/default.yaml on the reference machine.
 TARGETS = {
     "end_to_end_seconds": 3.0,        # a whole `hairgen build` process, median wall time
     "cold_extra_seconds": 0.5,        # ... at most this much over the in-process build

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hairgen.bench.targets import STAGES
+from hairgen.bench.targets import REFERENCE_CORES, STAGES
 
 def _si(x: float | None, unit: str) -> str:
     if x is None:
@@ -19,8 +19,24 @@ def _mib(n: float | None) -> str:
     return "-" if n is None else f"{n / 2**20:.0f} MiB"
 
 
-def ok_word(flag) -> str:
-    return {True: "ok", False: "FAIL", None: "-"}[flag]
+def ok_word(t: dict) -> str:
+    """A measure against its target: "ok", "over target" (a limit), "under target" (a rate),
+    "missed" (a build that should finish), "-" (not measured)."""
+    if t["ok"] is None:
+        return "-"
+    if t["ok"]:
+        return "ok"
+    if t["unit"] == "exit status":
+        return "missed"
+    return "over target" if t["at_most"] else "under target"
+
+
+def targets_heading(cores: int | None = None) -> str:
+    """What the targets are: the project's, set on its reference machine, so a miss on another
+    machine (or a loaded one) is a comparison, not an error."""
+    here = f"; this one has {cores}" if cores else ""
+    return (f"targets (the project's, on its reference machine with {REFERENCE_CORES} cores"
+            f"{here}; a miss here is not an error):")
 
 
 def _measured(t: dict) -> str:
@@ -66,7 +82,8 @@ def format_text(report: dict) -> str:
     if c["overrides"]:
         lines.append("overrides: " + " ".join(f"--set {s}" for s in c["overrides"]))
     lines += ["", f"in-process, median of {report['repeat']} after a warm-up:",
-              f"  {'stage':<16} {'median s':>9} {'throughput':>22}  {'target':<12} ok"]
+              f"  {'stage':<16} {'median s':>9} {'throughput':>22}  {'target':<12} "
+              "against the project's target"]
     targets = {t["name"]: t for t in report["targets"]}
     target_of = {"sample+displace": "sample + displace"}
     for name in (*STAGES[:2], "sample+displace", *STAGES[2:]):
@@ -78,7 +95,7 @@ def format_text(report: dict) -> str:
         rate = f"{_si(s['per_second'], '')}{_basis_unit(s['basis'])}"
         beside = f"  (beside {', '.join(s['overlapped'])})" if s.get("overlapped") else ""
         lines.append(f"  {name:<16} {s['seconds']:9.4f} {rate:>22}  "
-                     f"{_target(t) if t else '':<12} {ok_word(t['ok']) if t else ''}".rstrip() + beside)
+                     f"{_target(t) if t else '':<12} {ok_word(t) if t else ''}".rstrip() + beside)
     cpu = report.get("in_process_cpu_seconds")
     cores = report["machine"].get("cpus_usable") or report["machine"].get("cpu_count") or 1
     busy = (f"  ({cpu:.3f} s CPU: {cpu / report['in_process_seconds']:.2f} of {cores} cores busy)"
@@ -135,10 +152,10 @@ def format_text(report: dict) -> str:
             lines.append("  growth exponent p (value ~ vertices^p, least squares over the scales):")
             lines += [f"    {k:<40} {_exp(v)}" for k, v in growth.items()]
             lines.append(f"  marginal memory: {per_vertex:.0f} bytes per vertex")
-    lines += ["", "targets:"]
+    lines += ["", targets_heading(cores)]
     for t in report["targets"]:
         note = f"  ({t['note']})" if t["note"] else ""
-        lines.append(f"  {ok_word(t['ok']):<4} {t['name']:<44} {_measured(t):>16}  "
+        lines.append(f"  {ok_word(t):<12} {t['name']:<44} {_measured(t):>16}  "
                      f"{_target(t)}{note}")
     return "\n".join(lines) + "\n"
 
@@ -200,8 +217,8 @@ def format_batch_text(report: dict) -> str:
     for label, r in report["runs"].items():
         lines.append(f"  {label:<18} {r['variants']:8d} {r['seconds']:8.2f} {r['per_minute']:11.2f}"
                      f" {r['build_seconds']:15.3f}")
-    lines.append("targets:")
+    lines.append(targets_heading())
     for t in report["targets"]:
-        lines.append(f"  {ok_word(t['ok']):<4} {t['name']:<36} {t['measured']:10.2f} variants/min"
+        lines.append(f"  {ok_word(t):<12} {t['name']:<36} {t['measured']:10.2f} variants/min"
                      f"  >= {t['target']:g}")
     return "\n".join(lines) + "\n"

@@ -26,6 +26,12 @@ def batch(cfg, args) -> int:
         records = build_batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
                               force=args.force, preview=not args.no_preview,
                               progress=bar.update if bar else None, source=args.config)
+    except KeyboardInterrupt:
+        if bar:
+            bar.close()
+            bar = None
+        print(f"hairgen: interrupted: {_how_far(cfg, args)}", file=sys.stderr)
+        return 130
     finally:
         if bar:
             bar.close()
@@ -38,6 +44,17 @@ def batch(cfg, args) -> int:
         print(f"{Path(args.out) / cfg.name}: {len(records)} variants, {built} built, "
               f"{reused} reused, {len(failed)} failed")
     return 1 if failed else 0
+
+
+def _how_far(cfg, args) -> str:
+    """How far an interrupted batch got and how to go on: its variants whose folder is complete
+    (built by this run or reused), the ones a rerun reuses."""
+    from hairgen.batch import plan
+
+    found, reusable = plan(cfg, args.config, False, args.out)
+    done = sum(m is not None for m in reusable)
+    how = "rerun without --force to resume" if args.force else "rerun to resume"
+    return f"{done} of {len(found)} variants done; {how}"
 
 
 class _progress_bar:

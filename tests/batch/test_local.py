@@ -228,11 +228,12 @@ def test_ctrl_c_exits_130_keeping_complete_variants_and_a_rerun_resumes(tmp_path
     _, err = batch.communicate(timeout=30)
     stopped = time.monotonic() - sent
     assert batch.returncode == 130, err
-    assert err.strip().splitlines()[-1] == "hairgen: interrupted"
     print(f"Ctrl-C to exit: {stopped:.2f} s")
     wait_for(lambda: processes_marked(mark) == [], 10, "the workers to be gone")
     done = complete_folders(batch_dir)
     assert 1 <= len(done) < 6
+    assert err.strip().splitlines()[-1] == (
+        f"hairgen: interrupted: {len(done)} of 6 variants done; rerun to resume")
     assert temporary_folders(batch_dir) == []
     assert not (batch_dir / "batch.json").exists()
     for folder in done:

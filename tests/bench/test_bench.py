@@ -358,6 +358,25 @@ def test_format_text_names_every_stage_and_target(tiny):
     for t in report["targets"]:
         assert t["name"] in text
     assert "bench-tiny" in text and "FAILED (exit 2)" in text and "growth exponent" in text
+    cores = report["machine"]["cpus_usable"] or report["machine"]["cpu_count"]
+    assert (f"targets (the project's, on its reference machine with 2 cores; this one has "
+            f"{cores}; a miss here is not an error):") in text.splitlines()
+    assert "FAIL " not in text
+
+
+def test_a_missed_target_is_the_projects_target_not_an_error():
+    """A measure that misses its target is over (a limit) or under (a rate) the project's
+    target; "FAIL" is kept for a build that fails."""
+    def row(ok, unit="s", at_most=True):
+        return {"ok": ok, "unit": unit, "at_most": at_most}
+
+    assert [bench.text.ok_word(t) for t in (
+        row(True), row(None), row(False), row(False, "vertices/s", at_most=False),
+        row(False, "exit status"))] == ["ok", "-", "over target", "under target", "missed"]
+    assert bench.format_batch_text({"config": "c.yaml", "count": 3, "runs": {}, "targets": [
+        {"name": "batch, local", "measured": 12.0, "target": 24.0, "unit": "variants/min",
+         "at_most": False, "ok": False, "note": None}]}).splitlines()[-1].split() == (
+        "under target batch, local 12.00 variants/min >= 24".split())
 
 
 # --- marks: a cold process by part -----------------------------------------------------------
