@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -63,6 +64,13 @@ def _by_pid(log: Path) -> list[str]:
             if line.startswith("hairgen serve: pid ")]
 
 
+def ends(log: Path) -> list[str]:
+    """How the server's children ended, in order (its lines 'pid N: ARGV: how T s (exit C)'),
+    each time written as T."""
+    return [re.sub(r" \d+\.\d\d s ", " T s ", said) for said in _by_pid(log)
+            if re.search(r" \(exit -?\d+\)$", said)]
+
+
 def lent(log: Path) -> list[bool]:
     """For each build that asked for the server's preview worker, in order: whether it got it."""
     return [said == "preview worker lent" for said in _by_pid(log)
@@ -76,12 +84,13 @@ def asset_bytes(folder: Path) -> dict[str, bytes]:
 def test_a_served_build_writes_the_bytes_of_a_build_in_its_own_process(server, tmp_path):
     sock, log, _ = server
     path = write_config(tmp_path, SMALL)
-    before = len(served(log))
+    before, ended = len(served(log)), len(ends(log))
     done = client(sock, "build", path, "--out", tmp_path / "served")
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith(f"{tmp_path / 'served' / 'served'}: 6 files")
     assert served(log)[before:] == [f"hairgen build {path} --out {tmp_path / 'served'} "
                                     f"(in {os.getcwd()})"]
+    assert ends(log)[ended:] == [f"build {path} --out {tmp_path / 'served'}: done in T s (exit 0)"]
     alone = client(sock, "build", path, "--out", tmp_path / "alone", HAIRGEN_SERVE="0")
     assert alone.returncode == 0 and len(served(log)) == before + 1  # built in its own process
     assert asset_bytes(tmp_path / "served" / "served") == asset_bytes(tmp_path / "alone" / "served")
@@ -147,8 +156,10 @@ def test_failing_requests_fail_alone_and_the_server_goes_on(server, tmp_path):
     sock, log, proc = server
     bad = tmp_path / "bad.yaml"
     bad.write_text("sampling: {segments: 9}\n")
+    ended = len(ends(log))
     done = client(sock, "build", bad, "--out", tmp_path / "out")
     assert done.returncode == 2
+    assert ends(log)[ended:] == [f"build {bad} --out {tmp_path / 'out'}: failed in T s (exit 2)"]
     assert done.stderr == (f"hairgen: {bad}: sampling.segments (line 1): expected an even integer "
                            ">= 8, found 9\n")
     path = write_config(tmp_path, SMALL)
@@ -182,6 +193,7 @@ def test_ctrl_c_interrupts_the_build_in_the_server(server, tmp_path):
     hold = held(log)
     hold.touch()  # the build stops at its decimation until Ctrl-C
     path = write_config(tmp_path, SMALL)
+    ended = len(ends(log))
     build = subprocess.Popen([sys.executable, "-m", "hairgen", "build", str(path), "--out",
                               str(tmp_path / "out")], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, env=env(HAIRGEN_SOCKET=str(sock)),
@@ -193,6 +205,8 @@ def test_ctrl_c_interrupts_the_build_in_the_server(server, tmp_path):
     finally:
         hold.with_name("hold.held").unlink(missing_ok=True)
     assert build.returncode == 130 and err.endswith("hairgen: interrupted\n"), err
+    assert ends(log)[ended:] == [f"build {path} --out {tmp_path / 'out'}: interrupted after T s "
+                                 "(exit 130)"]
     out = tmp_path / "out"
     assert not out.exists() or [p.name for p in out.iterdir()] == []
     assert proc.poll() is None
@@ -255,3 +269,22 @@ def test_a_server_whose_preview_worker_cannot_start_lets_each_build_say_why(tmp_
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
     assert not sock.exists() and not sock.with_name("serve.sock.preview.lock").exists()
+    assert log.read_text().splitlines()[-1] == "hairgen serve: stopped (SIGTERM)"
+
+
+def test_ctrl_c_stops_the_server_and_it_says_so(tmp_path):
+    sock, log = tmp_path / "run" / "serve.sock", tmp_path / "serve.log"
+    proc = subprocess.Popen([sys.executable, "-m", "hairgen", "serve", "--socket", str(sock)],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=open(log, "wb"), env=env(), preexec_fn=interruptible)
+    try:
+        wait_for(lambda: "serving builds on" in log.read_text(), 180, "the server to warm up")
+        assert (f"hairgen serve: serving builds on {sock} (pid {proc.pid}: Ctrl-C or kill "
+                f"{proc.pid} stops it)") in log.read_text().splitlines()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    assert not sock.exists()
+    assert log.read_text().splitlines()[-1] == "hairgen serve: stopped (Ctrl-C)"

@@ -9,6 +9,7 @@ import select
 import signal
 import socket
 import sys
+import time
 from pathlib import Path
 
 from hairgen.serve.client import (COMMANDS, connection, default_socket, fingerprint, private,
@@ -52,6 +53,7 @@ def run(path: Path | None = None, *, command, say=None) -> int:
         raise OSError(f"{path.parent} is not this user's alone (owner and mode 0700)")
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     shared = None
+    stopped = None  # what stopped it, for its last line
     # Children are reaped by the kernel (the server never waits for one); SIGTERM stops it as
     # Ctrl-C does, removing the socket.
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)
@@ -71,7 +73,8 @@ def run(path: Path | None = None, *, command, say=None) -> int:
         mine = fingerprint()
         listener.listen(16)
         if say:
-            say(f"serving builds on {path} (Ctrl-C to stop)")
+            say(f"serving builds on {path} (pid {os.getpid()}: Ctrl-C or kill {os.getpid()} "
+                "stops it)")
         while True:
             if not select.select([listener], [], [], _KEEP_EVERY)[0]:
                 # between requests too: a worker that ended is restarted, and says when ready
@@ -83,7 +86,8 @@ def run(path: Path | None = None, *, command, say=None) -> int:
                 _handle(conn, listener, mine, shared, command, say)
             finally:
                 conn.close()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        stopped = "SIGTERM" if isinstance(exc, _Terminated) else "Ctrl-C"
         return 0
     finally:
         if shared is not None:
@@ -93,10 +97,22 @@ def run(path: Path | None = None, *, command, say=None) -> int:
             path.unlink()
         except OSError:
             pass
+        if say and stopped:
+            say(f"stopped ({stopped})")
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, which stops the server as Ctrl-C does."""
 
 
 def _stop(signum, frame) -> None:
-    raise KeyboardInterrupt
+    raise _Terminated
+
+
+def ended(argv: list[str], code: int, seconds: float) -> str:
+    """A served command's end, in the server's log: the command, how it ended, its time."""
+    how = {0: "done in", 130: "interrupted after"}.get(code, "failed in")
+    return f"{' '.join(argv)}: {how} {seconds:.2f} s (exit {code})"
 
 
 def _bind(listener: socket.socket, path: Path) -> None:
@@ -137,8 +153,6 @@ def _handle(conn, listener: socket.socket, mine: str, shared: Shared, command,
             send(conn, {"accepted": True, "pid": pid})
         except OSError:
             os.kill(pid, signal.SIGKILL)  # the client has gone already
-        if say:
-            say(f"pid {pid}: hairgen {' '.join(request['argv'])} (in {request['cwd']})")
         return
     _child(conn, listener, request, shared if lendable else None, command, say)
 
@@ -147,7 +161,11 @@ def _child(conn, listener: socket.socket, request: dict, shared: Shared | None, 
            say=None) -> None:
     """The forked child of one request: runs the command, sends its exit status, and ends."""
     code = 1
+    start = time.perf_counter()
+    log = sys.stderr  # the server's, until the client's replaces it
     try:
+        if say:  # (the child's lines in order: its start, its preview worker, its end)
+            say(f"pid {os.getpid()}: hairgen {' '.join(request['argv'])} (in {request['cwd']})")
         listener.close()
         for sig, how in ((signal.SIGCHLD, signal.SIG_DFL), (signal.SIGTERM, signal.SIG_DFL),
                          (signal.SIGINT, signal.default_int_handler)):
@@ -170,6 +188,13 @@ def _child(conn, listener: socket.socket, request: dict, shared: Shared | None, 
         except OSError:
             pass
     finally:
+        if say:  # before the exit status, so the line is there once the client has it
+            sys.stderr = log
+            try:
+                say(f"pid {os.getpid()}: "
+                    f"{ended(request['argv'], code, time.perf_counter() - start)}")
+            except BaseException:
+                pass  # a log that cannot be written must not keep the child from ending
         try:
             send(conn, {"exit": code})
         except OSError:
