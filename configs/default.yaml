@@ -88,7 +88,7 @@ preview:                  # SPEC §7
   enabled: true
   width: 1024
   height: 1024
-  view: three-quarter-back   # three-quarter-back | back | side | front
+  view: side                 # three-quarter-back | back | side | front (side: the head shows)
   head: true              # a mannequin head inside the shell (the preview only)
 
 limits:                   # SPEC §8: refuse a bigger config up front

@@ -279,7 +279,7 @@ class Preview(_Model):
     enabled: bool = True
     width: int = Field(1024, ge=16, le=8192, description="pixels")
     height: int = Field(1024, ge=16, le=8192, description="pixels")
-    view: Literal["three-quarter-back", "back", "side", "front"] = "three-quarter-back"
+    view: Literal["three-quarter-back", "back", "side", "front"] = "side"
     head: bool = Field(True, description=(
         "a neutral mannequin head and neck inside the shell, in the preview only"))
 

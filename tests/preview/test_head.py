@@ -287,3 +287,26 @@ def test_a_shell_with_no_room_inside_draws_no_head():
     mesh = Mesh(vertices=tri, faces=np.array([[0, 1, 2]]))
     assert preview.render(mesh, plastic(Material()), Preview(width=32, height=32)) == \
         preview.render(mesh, plastic(Material()), Preview(width=32, height=32, head=False))
+
+
+def test_the_default_looks_preview_shows_the_head():
+    """The first picture a newcomer sees, configs/default.yaml's preview, reads as hair on a
+    head: in its view (small here) the mannequin fills a good part of the picture, in its warm,
+    barely saturated grey-beige, where the view from behind hides it behind the hair."""
+    cfg = load_config(ROOT / "configs/default.yaml", overrides=SMALL)
+    mesh, _ = decimate.decimate(welded(cfg)[0], Decimate(target_faces=4000), cfg.shape,
+                                np.random.default_rng(0))
+    shell, material = to_export_frame(mesh), plastic(cfg.material)
+
+    def head_pixels(view):
+        size = dict(width=96, height=96, view=view)
+        img = pixels(preview.render(shell, material, Preview(**size)))
+        alone = pixels(preview.render(shell, material, Preview(**size, head=False)))
+        return img[np.abs(img - alone).max(axis=2) > 3]
+
+    assert cfg.preview.head and cfg.preview.view == "side"
+    shown = head_pixels(cfg.preview.view)
+    assert len(shown) > 0.04 * 96 * 96
+    colour = np.median(shown, axis=0)
+    assert colour[0] >= colour[1] >= colour[2] and colour[0] - colour[2] < 0.25 * colour[0]
+    assert len(head_pixels("three-quarter-back")) < 0.005 * 96 * 96  # the old first picture

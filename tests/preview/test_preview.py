@@ -189,11 +189,12 @@ def test_camera_pose_fits_the_vertices_with_the_margin():
             assert pose[:3, :3] @ [0, 0, 1] @ [0, 1, 0] > 0  # looking down on it or level
 
 
-def test_the_default_view_is_three_quarter_from_behind_and_above(shell):
+def test_the_three_quarter_back_view_is_from_behind_and_above(shell):
     """SPEC §7: a three-quarter view from behind. The open face looks down +Z (SPEC §6), so the
-    camera stands on the -Z side, turned 20..60 degrees toward a side, and above the centre."""
-    assert Preview().view == "three-quarter-back"
-    pose, _, _ = scene.camera_pose(shell.vertices, Preview().view, 1.0)
+    camera stands on the -Z side, turned 20..60 degrees toward a side, and above the centre.
+    The default view is the side, where the mannequin head shows (tests/preview/test_head.py)."""
+    assert Preview().view == "side"
+    pose, _, _ = scene.camera_pose(shell.vertices, "three-quarter-back", 1.0)
     centre = 0.5 * (shell.vertices.min(axis=0) + shell.vertices.max(axis=0))
     x, y, z = pose[:3, 3] - centre
     assert z < 0 and y > 0
