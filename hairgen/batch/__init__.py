@@ -102,7 +102,7 @@ def _summarise(batch_dir: Path, cfg, source: str, variants: list, records: list[
     for old in batch_dir.glob("contact_sheet-*.png"):  # pages of an earlier, longer batch
         if old.name not in written:
             old.unlink(missing_ok=True)
-    _write(batch_dir / "index.html", page.index_html(cfg.name, keys, records))
+    _write(batch_dir / "index.html", page.index_html(cfg.name, keys, records, str(batch_dir)))
 
 
 def _write(path: Path, data: bytes) -> None:

@@ -3,13 +3,17 @@
 One file beside the variant folders, opened from `file://` with no server and no network: its
 style and its script are inline, its images and links are relative paths into the variant
 folders. A card per variant shows its preview, id, varied values, status (a failed one its
-error), faces and links to its GLB, USD and OBJ. The cards are in the page itself (readable with
-the script off); the script only sorts them, by any varied value, id, status, faces or seconds.
+error), faces, links to its GLB, USD and OBJ, and the command that writes its config to start a
+look from (`hairgen config <out>/<name>/<folder> > my-look.yaml`, with --out as the batch was
+given it, so it runs where the batch ran) beside a copy button. The cards are in the page itself
+(readable with the script off); the script only sorts them, by any varied value, id, status,
+faces or seconds, and copies a card's command.
 """
 
 from __future__ import annotations
 
 import html
+import shlex
 
 from hairgen.batch.sheet import sheet_names, short_key
 from hairgen.batch.variants import format_value
@@ -32,6 +36,9 @@ td.key { color: #aaa; }
 .status-failed { color: #ff7b72; }
 .error { color: #ff7b72; font-size: 12px; white-space: pre-wrap; word-break: break-word; }
 a { color: #8ab4f8; margin-right: 8px; }
+.config { display: flex; gap: 6px; align-items: flex-start; margin-top: 6px; }
+.config code { flex: 1; user-select: all; font: 12px ui-monospace, monospace; word-break: break-all;
+  background: #1e1e1e; padding: 2px 4px; border-radius: 3px; }
 """
 
 # Sorting: numbers by value, everything else as text; a missing value sorts last.
@@ -59,6 +66,29 @@ _SCRIPT = """
     list.forEach(function (card) { cards.appendChild(card); });
   }
   key.addEventListener("change", sort);
+  // Copy a card's command; where the clipboard is not offered (an older browser, a file://
+  // page it refuses), the command is selected for Ctrl-C instead.
+  cards.addEventListener("click", function (event) {
+    const button = event.target.closest("button.copy");
+    if (!button) return;
+    const line = button.parentElement.querySelector("code");
+    function say(word) {
+      button.textContent = word;
+      setTimeout(function () { button.textContent = "copy"; }, 1500);
+    }
+    function select() {
+      const range = document.createRange();
+      range.selectNodeContents(line);
+      window.getSelection().removeAllRanges();
+      window.getSelection().addRange(range);
+      say("selected");
+    }
+    if (navigator.clipboard && navigator.clipboard.writeText) {
+      navigator.clipboard.writeText(line.textContent).then(function () { say("copied"); }, select);
+    } else {
+      select();
+    }
+  });
   order.addEventListener("click", function () {
     order.dataset.dir = order.dataset.dir === "desc" ? "asc" : "desc";
     order.textContent = order.dataset.dir === "desc" ? "descending" : "ascending";
@@ -85,8 +115,17 @@ def _links(record: dict) -> list[tuple[str, str]]:
     return out
 
 
-def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
-    """The page's bytes for `records` (in batch order) varied over `keys`."""
+def config_line(batch_dir: str, folder: str) -> str:
+    """The command that writes a variant's resolved config to start a look from, run where the
+    batch ran: `batch_dir` is the batch folder as the batch was given it (<out>/<name>)."""
+    return f"hairgen config {shlex.quote(f'{batch_dir}/{folder}')} > my-look.yaml"
+
+
+def index_html(name: str, keys: list[str], records: list[dict], batch_dir: str | None = None
+               ) -> bytes:
+    """The page's bytes for `records` (in batch order) varied over `keys`; `batch_dir`: the
+    batch folder as the batch was given it (<out>/<name>), for each card's `hairgen config`."""
+    batch_dir = name if batch_dir is None else batch_dir
     # the cards come in batch order: the first choice says so
     sort_keys = [("n", "batch order"), ("id", "id")] + [
         (f"k{i}", k) for i, k in enumerate(keys)] + [
@@ -120,10 +159,14 @@ def index_html(name: str, keys: list[str], records: list[dict]) -> bytes:
         error = f'<div class="error">{_e(rec["error"])}</div>' if rec["error"] else ""
         links = "".join(f'<a href="{_e(folder)}/{_e(f)}">{_e(label)}</a>'
                         for label, f in _links(rec))
+        config = ("" if rec["status"] == "failed" else
+                  f'<div class="config"><code title="run it where the batch ran">'
+                  f'{_e(config_line(batch_dir, folder))}</code>'
+                  '<button type="button" class="copy">copy</button></div>')
         cls = "card failed" if rec["status"] == "failed" else "card"
         cards.append(f'<div class="{cls}" id="v-{_e(rec["id"])}" {attrs}>{picture}'
                      f'<div class="id">{_e(rec["id"])}</div><table>{rows}</table>{error}'
-                     f'<div class="links">{links}</div></div>')
+                     f'<div class="links">{links}</div>{config}</div>')
     summary = f"{len(records)} variants" + (f", {failed} failed" if failed else "")
     names = sheet_names(len(records))
     sheets = "".join(f'<a href="{_e(n)}">contact sheet{f" {k}" if len(names) > 1 else ""}</a>'

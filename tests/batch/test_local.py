@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import html
 import io
 import json
 import signal
@@ -15,10 +16,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from PIL import Image, ImageOps
 
 import hairgen
-from hairgen.batch import expand, sheet
+from hairgen.batch import expand, page, sheet
 from hairgen.cli import main
 from hairgen.config import load_config, resolved_dict
 from tests.helpers.batch_fixtures import (GRID, SIX, asset_hashes, batch_doc, complete_folders,
@@ -53,6 +55,27 @@ def test_a_variant_is_the_build_of_its_resolved_config_in_batch_json(grid_batch,
     for name in (f"{record['name']}{s}" for s in ASSET_SUFFIXES):
         assert (result.folder / name).read_bytes() == (batch_dir / record["name"] / name)\
             .read_bytes(), name
+
+
+def test_each_card_of_the_review_page_has_the_command_that_writes_its_config(grid_batch,
+                                                                             capsys):
+    """A built or reused variant's card: `hairgen config <out>/<name>/<folder> > my-look.yaml`
+    with --out as the batch was given it, which runs where the batch ran; a failed one: none."""
+    _, batch_dir = grid_batch
+    text = (batch_dir / "index.html").read_text()
+    for r in batch_doc(batch_dir)["variants"]:
+        line = f"hairgen config {batch_dir / r['name']} > my-look.yaml"
+        assert text.count(html.escape(line)) == 1
+        assert main(["config", str(batch_dir / r["name"])]) == 0
+        assert yaml.safe_load(capsys.readouterr().out)["name"] == r["name"]
+    record = {"id": "a1", "name": "fam-a1", "seed": 1, "values": {}, "status": "reused",
+              "error": None, "seconds": 1.0, "faces": 10, "files": {}}
+    failed = dict(record, id="b2", name="fam-b2", status="failed", error="boom", faces=None)
+    text = page.index_html("fam", [], [record, failed], "out/fam").decode()
+    assert text.count("hairgen config ") == 1
+    assert "hairgen config out/fam/fam-a1 &gt; my-look.yaml</code>" in text
+    assert page.config_line("my out/fam", "fam-a1") == (
+        "hairgen config 'my out/fam/fam-a1' > my-look.yaml")
 
 
 def test_batch_json_and_csv_list_every_variant_in_batch_order(grid_batch):
@@ -264,8 +287,6 @@ def test_a_batch_killed_mid_way_loses_nothing_complete_and_resumes(tmp_path):
 
 @pytest.mark.slow
 def test_the_python_api_takes_a_parsed_dict_and_returns_the_records(tmp_path):
-    import yaml
-
     records = hairgen.build_batch(yaml.safe_load(GRID), tmp_path, workers=1, preview=False)
     assert [r["status"] for r in records] == ["built"] * 4
     assert [r["values"] for r in records] == [v.values for v in expand(

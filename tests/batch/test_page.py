@@ -66,6 +66,36 @@ def test_every_variant_has_a_card_with_its_preview_loaded(browser, grid_batch):
             assert (batch_dir / r["name"] / href.rsplit("/", 1)[1]).is_file()
 
 
+def test_a_cards_copy_button_copies_the_command_that_writes_its_config(browser, grid_batch):
+    """The card's command, `hairgen config <out>/fam/<folder> > my-look.yaml`, is copied to the
+    clipboard; where the page has no clipboard, the button selects it for Ctrl-C."""
+    _, batch_dir = grid_batch
+    r = batch_doc(batch_dir)["variants"][1]
+    line = f"hairgen config {batch_dir / r['name']} > my-look.yaml"
+    for clipboard in (True, False):
+        context = browser.new_context(offline=True)
+        if clipboard:
+            context.grant_permissions(["clipboard-read", "clipboard-write"])
+        else:
+            context.add_init_script("Object.defineProperty(navigator, 'clipboard', "
+                                    "{value: undefined})")
+        page = context.new_page()
+        page.goto((batch_dir / "index.html").as_uri())
+        card = page.locator(f"#v-{r['id']}")
+        assert card.locator(".config code").inner_text() == line
+        button = card.locator("button.copy")
+        button.click()
+        page.wait_for_function("b => b.textContent !== 'copy'", arg=button.element_handle(),
+                               timeout=5_000)
+        if clipboard:
+            assert button.inner_text() == "copied"
+            assert page.evaluate("navigator.clipboard.readText()") == line
+        else:
+            assert button.inner_text() == "selected"
+            assert page.evaluate("String(window.getSelection())") == line
+        context.close()
+
+
 def test_sorting_by_a_varied_value_reorders_the_cards(browser, grid_batch):
     _, batch_dir = grid_batch
     doc = batch_doc(batch_dir)
