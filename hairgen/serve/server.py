@@ -109,7 +109,7 @@ def _stop(signum, frame) -> None:
     raise _Terminated
 
 
-def ended(argv: list[str], code: int, seconds: float) -> str:
+def _ended(argv: list[str], code: int, seconds: float) -> str:
     """A served command's end, in the server's log: the command, how it ended, its time."""
     how = {0: "done in", 130: "interrupted after"}.get(code, "failed in")
     return f"{' '.join(argv)}: {how} {seconds:.2f} s (exit {code})"
@@ -192,7 +192,7 @@ def _child(conn, listener: socket.socket, request: dict, shared: Shared | None, 
             sys.stderr = log
             try:
                 say(f"pid {os.getpid()}: "
-                    f"{ended(request['argv'], code, time.perf_counter() - start)}")
+                    f"{_ended(request['argv'], code, time.perf_counter() - start)}")
             except BaseException:
                 pass  # a log that cannot be written must not keep the child from ending
         try:
