@@ -11,6 +11,11 @@ class ConfigError(HairgenError):
     """The config (file, --set or --seed) is invalid. Exit status 2; nothing is written."""
 
 
+class OutputFolderError(ConfigError):
+    """The output folder (`--out`) cannot hold an asset: it or a parent of it is a file, or it
+    is not writable. Raised before any work; exit status 2."""
+
+
 class BuildError(HairgenError):
     """A stage failed while building. Exit status 1; no partial asset folder is left."""
 

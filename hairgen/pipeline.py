@@ -64,9 +64,13 @@ def build(cfg, out: str | Path = "out", *, preview: bool = True,
     this build and closed after it.
     cores: how many cores the build may keep busy (None: all; 1: decimation's parts one after
     the other, as a batch running a build per core wants). The files are the same either way.
-    Raises ConfigError for an invalid config, BuildError (or ExportError) with nothing left
+    Raises ConfigError for an invalid config, OutputFolderError (a ConfigError, before any
+    work) where `out` cannot hold the asset folder, BuildError (or ExportError) with nothing left
     behind on failure.
     """
+    from hairgen.exporters import check_out
+
+    check_out(out)
     return write(make(cfg, preview=preview, progress=progress, worker=worker, cores=cores), out)
 
 

@@ -139,13 +139,33 @@ def test_quiet_shows_nothing_on_a_terminal(small_yaml, tmp_path):
         (0, "")
 
 
-def test_failure_while_writing_exits_1_and_leaves_nothing(small_yaml, tmp_path, capsys):
+@pytest.mark.parametrize("under", ["", "sub"])
+def test_out_naming_a_file_exits_2_up_front_and_leaves_nothing(under, small_yaml, tmp_path,
+                                                                capsys, monkeypatch):
+    from hairgen import pipeline
+
+    def no_build(*args, **kwargs):  # the check comes before the build's work
+        raise AssertionError("the build ran")
+
+    monkeypatch.setattr(pipeline, "make", no_build)
     blocker = tmp_path / "file-not-dir"
     blocker.write_text("")
-    code, _, err = _run(["build", small_yaml, "--out", blocker], capsys)
-    assert code == 1 and len(err.strip().splitlines()) == 1
+    out = blocker / under if under else blocker
+    code, _, err = _run(["build", small_yaml, "--out", out], capsys)
+    which = f"its parent {blocker} " if under else ""
+    assert (code, err) == (2, f"hairgen: --out {out}: {which}is a file, expected a folder\n")
     assert blocker.read_text() == "" and sorted(p.name for p in tmp_path.iterdir()) == \
         ["file-not-dir", "small.yaml"]
+
+
+def test_the_python_api_refuses_a_file_as_out_before_building(small_yaml, tmp_path):
+    import hairgen
+    from hairgen.errors import OutputFolderError
+
+    blocker = tmp_path / "out.txt"
+    blocker.write_text("")
+    with pytest.raises(OutputFolderError, match="^out .*out.txt: is a file, expected a folder$"):
+        hairgen.build(small_yaml, blocker)
 
 
 def test_rebuild_is_byte_identical(small_yaml, tmp_path, capsys):

@@ -49,15 +49,18 @@ def build_batch(cfg, out: str | Path = "out", *, workers: int | None = None,
 
     workers: local worker processes (default: the cores of this machine); scheduler: the
     address of a Dask scheduler (`tcp://host:port`) to build on instead. progress(record, total)
-    is called as each variant ends (reused ones first), total the number of variants. Raises ConfigError (before anything runs)
-    where a variant is invalid, BuildError where the batch cannot run at all; a variant's own
+    is called as each variant ends (reused ones first), total the number of variants. Raises
+    ConfigError (before anything runs) where a variant is invalid or `out` cannot hold the batch
+    (OutputFolderError), BuildError where the batch cannot run at all; a variant's own
     failure is its record's status and error."""
     from hairgen.batch import cluster, local
     from hairgen.batch.jobs import record
     from hairgen.config import as_config
     from hairgen.errors import ConfigError
+    from hairgen.exporters import check_out
 
     cfg, source = as_config(cfg, source)
+    check_out(out)
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ConfigError(f"batch: workers: expected an integer >= 1, found {workers!r}")
     variants, reusable = plan(cfg, source, force, out)

@@ -8,7 +8,9 @@ from pathlib import Path
 
 def batch(cfg, args) -> int:
     from hairgen.batch import build_batch, plan, variants as variant_words
+    from hairgen.exporters import check_out
 
+    check_out(args.out, "--out")
     if args.dry_run:
         found, reusable = plan(cfg, args.config, args.force, args.out)
         keys = variant_words.varied_keys(cfg)

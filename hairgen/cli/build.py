@@ -7,8 +7,10 @@ import sys
 
 def build(cfg, args, first_worker=None, lent=None) -> int:
     from hairgen import marks
+    from hairgen.exporters import check_out
     from hairgen.pipeline import make, write
 
+    check_out(args.out, "--out")  # before the build's work, not after it
     if first_worker is not None:
         if cfg.preview.enabled and not args.no_preview:
             first_worker.warm(cfg.preview)

@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable
 
-from hairgen.errors import BuildError
+from hairgen.errors import BuildError, OutputFolderError
 
 # config format name -> module under hairgen.exporters
 FORMATS = {"obj": "obj", "glb": "gltf", "usd": "usd"}
@@ -44,6 +44,22 @@ def encode_levels(fmt: str, levels: list, plastics: list, name: str, export_cfg
     for k, (level, plastic) in enumerate(zip(levels, plastics, strict=True)):
         files.update(module.encode(level, plastic, f"{name}_LOD{k}"))
     return files
+
+
+def check_out(out: str | os.PathLike, key: str = "out") -> None:
+    """Raise OutputFolderError (one line naming `key` and the path) where `out` cannot hold asset
+    folders: it or a parent of it is not a folder, or the nearest one that exists is not
+    writable; before a build starts, so that it does not fail after its work. Creates nothing."""
+    out = Path(out)
+    found = out
+    while not found.exists() and found.parent != found:
+        found = found.parent
+    which = "" if found == out else f"its parent {found} "
+    if found.exists() and not found.is_dir():
+        kind = "a file" if found.is_file() else "not a folder"
+        raise OutputFolderError(f"{key} {out}: {which}is {kind}, expected a folder")
+    if found.is_dir() and not os.access(found, os.W_OK | os.X_OK):
+        raise OutputFolderError(f"{key} {out}: {which or 'the folder '}is not writable")
 
 
 def write_folder(folder: Path, files: dict[str, bytes],

@@ -6,6 +6,7 @@ import csv
 import hashlib
 import io
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -18,9 +19,10 @@ import pytest
 from PIL import Image, ImageOps
 
 import hairgen
-from hairgen.batch import expand, sheet
+from hairgen.batch import build_batch, expand, sheet
 from hairgen.cli import main
 from hairgen.config import load_config, resolved_dict
+from hairgen.errors import OutputFolderError
 from tests.helpers.batch_fixtures import (GRID, SIX, asset_hashes, batch_doc, complete_folders,
                                           env, interruptible, processes_marked,
                                           temporary_folders, wait_for, write_config)
@@ -178,6 +180,20 @@ def test_an_invalid_variant_exits_2_before_anything_is_written(tmp_path, capsys)
     assert err == (f"hairgen: {path}: variant {{shape.height: -1, displacement.waves[0].freq: 2}}"
                    ": shape.height: expected a number > 0 and <= 1000, found -1\n")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("under", ["", "sub"])
+def test_out_naming_a_file_exits_2_before_any_variant(under, tmp_path, capsys):
+    path = write_config(tmp_path, GRID)
+    blocker = tmp_path / "out.txt"
+    blocker.write_text("")
+    out = blocker / under if under else blocker
+    assert main(["batch", str(path), "--out", str(out)]) == 2
+    which = f"its parent {blocker} " if under else ""
+    assert capsys.readouterr().err == f"hairgen: --out {out}: {which}is a file, expected a folder\n"
+    with pytest.raises(OutputFolderError, match=f"^{re.escape(f'out {out}: {which}is a file')}"):
+        build_batch(load_config(path), out)
+    assert blocker.read_text() == ""
 
 
 def test_dry_run_lists_the_variants_and_builds_nothing(tmp_path, capsys):

@@ -11,8 +11,8 @@ import threading
 
 import pytest
 
-from hairgen.errors import BuildError
-from hairgen.exporters import HOST, remove_stale_staging, write_folder
+from hairgen.errors import BuildError, ConfigError, OutputFolderError
+from hairgen.exporters import HOST, check_out, remove_stale_staging, write_folder
 from tests.helpers.batch_fixtures import BASE, env, write_config
 
 
@@ -99,3 +99,37 @@ def test_a_failure_while_writing_keeps_the_older_folder_byte_identical(tmp_path)
     assert {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
             for p in folder.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]
+
+
+def test_check_out_refuses_a_file_and_a_file_as_a_parent_in_one_line(tmp_path):
+    blocker = tmp_path / "out.txt"
+    blocker.write_text("x")
+    with pytest.raises(OutputFolderError) as info:
+        check_out(blocker, "--out")
+    assert str(info.value) == f"--out {blocker}: is a file, expected a folder"
+    with pytest.raises(OutputFolderError) as info:
+        check_out(blocker / "sub" / "deeper")
+    assert str(info.value) == (f"out {blocker / 'sub' / 'deeper'}: its parent {blocker} is a "
+                               "file, expected a folder")
+    assert isinstance(info.value, ConfigError)  # exit status 2
+
+
+def test_check_out_accepts_a_folder_yet_to_be_made_and_makes_nothing(tmp_path):
+    check_out(tmp_path / "a" / "b")
+    check_out(tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into any folder, whatever its mode")
+def test_check_out_refuses_a_folder_it_cannot_write_into(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o555)
+    try:
+        with pytest.raises(OutputFolderError) as info:
+            check_out(locked / "assets", "--out")
+        assert str(info.value) == f"--out {locked / 'assets'}: its parent {locked} is not writable"
+        with pytest.raises(OutputFolderError) as info:
+            check_out(locked, "--out")
+        assert str(info.value) == f"--out {locked}: the folder is not writable"
+    finally:
+        locked.chmod(0o755)
