@@ -18,28 +18,57 @@ from hairgen.config.models import Config
 from hairgen.errors import ConfigError
 
 
+# What `hairgen config` reads, said after each refusal.
+_WANTS = "hairgen config wants a built asset folder (with manifest.json)"
+
+
 def asset_config(folder: str | os.PathLike) -> tuple[Config, dict]:
     """(Config, manifest) of an asset folder's manifest.json (or of that file itself).
 
     The manifest's config is validated like a config (a manifest of an older hairgen gets
-    today's defaults for keys it lacks). Raises ConfigError, one line, where the path is no
-    asset folder."""
+    today's defaults for keys it lacks). Raises ConfigError, one line saying what was given and
+    what is wanted, where the path is no asset folder: a config file, a batch's folder, a folder
+    without manifest.json, a JSON file that is not hairgen's manifest."""
     from hairgen.config import validate_data
 
     path = Path(folder)
-    manifest = path / "manifest.json" if path.is_dir() else path
-    if not manifest.is_file():
-        found = "no such folder" if not path.exists() else "a folder without manifest.json"
-        raise ConfigError(f"{path}: expected an asset folder (with manifest.json), found {found}")
+    if not path.exists():
+        raise ConfigError(f"{path}: no such folder; {_WANTS}")
+    if path.is_dir():
+        manifest = path / "manifest.json"
+        if not manifest.is_file():
+            if (path / "batch.json").is_file():
+                raise ConfigError(f"{path} is a batch's folder; {_WANTS}: one of its "
+                                  f"variants', e.g. {path}/<name>-<id>")
+            raise ConfigError(f"{path} has no manifest.json; {_WANTS}")
+    elif path.suffix.lower() in (".yaml", ".yml"):
+        raise ConfigError(f"{path} is a config file; {_WANTS}; to check a config: hairgen "
+                          f"validate {path}")
+    else:
+        manifest = path
     try:
         doc = json.loads(manifest.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{manifest}: expected a hairgen manifest (JSON), found "
-                          f"{type(exc).__name__}: {exc}".splitlines()[0]) from None
+        if _is_config_text(manifest):
+            raise ConfigError(f"{path} is a config file; {_WANTS}; to check a config: hairgen "
+                              f"validate {path}") from None
+        found = (f"line {exc.lineno}: {exc.msg}" if isinstance(exc, json.JSONDecodeError)
+                 else " ".join(str(exc).split()))
+        raise ConfigError(f"{manifest}: not JSON ({found}); {_WANTS}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("config"), dict):
-        raise ConfigError(f"{manifest}: expected a hairgen manifest with its resolved config, "
-                          "found no config in it")
+        raise ConfigError(f"{manifest}: not hairgen's manifest (no resolved config in it); "
+                          f"{_WANTS}")
     return validate_data(doc["config"], f"{manifest}: config"), doc
+
+
+def _is_config_text(path: Path) -> bool:
+    """Whether `path` reads as a YAML mapping with a hairgen config's `name` key: a config file
+    named otherwise than .yaml."""
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return False
+    return isinstance(data, dict) and "name" in data
 
 
 class _Flow(list):

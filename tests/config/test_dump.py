@@ -75,20 +75,35 @@ def test_hairgen_config_of_a_variant_builds_the_same_bytes(grid_batch, tmp_path,
         assert (folder / name).read_bytes() == (rebuilt / name).read_bytes(), name
 
 
-@pytest.mark.parametrize("what, make, found", [
-    ("missing", lambda d: d / "nothing-here", "found no such folder"),
-    ("empty folder", lambda d: d, "found a folder without manifest.json"),
-    ("not JSON", lambda d: _write(d / "manifest.json", "{not json"), "found JSONDecodeError"),
-    ("no config", lambda d: _write(d / "manifest.json", '{"hairgen": "0.1.0"}'),
-     "found no config in it"),
-    ("bad config", lambda d: _write(d / "manifest.json", '{"config": {"seed": -1}}'),
-     "config: seed: expected an integer >= 0"),
+WANTS = "hairgen config wants a built asset folder (with manifest.json)"
+
+
+@pytest.mark.parametrize("what, make, said", [
+    ("missing", lambda d: d / "nothing-here", "{path}: no such folder; " + WANTS),
+    ("empty folder", lambda d: d, "{path} has no manifest.json; " + WANTS),
+    ("a batch's folder", lambda d: _write(d / "batch.json", "{}"),
+     "{path} is a batch's folder; " + WANTS + ": one of its variants', e.g. {path}/<name>-<id>"),
+    ("a config file", lambda d: _write(d / "some.yaml", "name: x\n") / "some.yaml",
+     "{path} is a config file; " + WANTS + "; to check a config: hairgen validate {path}"),
+    ("a config file named .txt", lambda d: _write(d / "look.txt", "name: x\nseed: 3\n") / "look.txt",
+     "{path} is a config file; " + WANTS + "; to check a config: hairgen validate {path}"),
+    ("not JSON", lambda d: _write(d / "manifest.json", "{not json"),
+     "{path}/manifest.json: not JSON (line 1: Expecting property name enclosed in double "
+     "quotes); " + WANTS),
+    ("not hairgen's", lambda d: _write(d / "manifest.json", '{"hairgen": "0.1.0"}'),
+     "{path}/manifest.json: not hairgen's manifest (no resolved config in it); " + WANTS),
+    ("bad config", lambda d: _write(d / "manifest.json", '{"config": {"seed": -1}}'), None),
 ])
-def test_not_an_asset_folder_is_one_line_and_exit_2(tmp_path, capsys, what, make, found):
+def test_not_an_asset_folder_says_what_it_wants_in_one_line_and_exit_2(tmp_path, capsys, what,
+                                                                         make, said):
     path = make(tmp_path)
     assert main(["config", str(path)]) == 2
     out, err = capsys.readouterr()
-    assert out == "" and err.count("\n") == 1 and found in err, err
+    assert out == "" and err.count("\n") == 1 and len(err.replace(str(path), "P")) < 200, err
+    if said is None:
+        assert "config: seed: expected an integer >= 0" in err
+    else:
+        assert err == f"hairgen: {said.format(path=path)}\n"
 
 
 def test_a_manifest_file_names_its_folder_too(grid_batch):
