@@ -20,6 +20,17 @@ class BuildError(HairgenError):
     """A stage failed while building. Exit status 1; no partial asset folder is left."""
 
 
+class SchedulerUnreachable(BuildError):
+    """No Dask scheduler answered at a batch's `scheduler` address. Exit status 1."""
+
+    def __init__(self, address: str, seconds: float):
+        self.address, self.seconds = address, seconds
+        super().__init__(f"scheduler: {self.words()}")
+
+    def words(self) -> str:
+        return f"no Dask scheduler answered at {self.address} within {self.seconds:g} s"
+
+
 class ExportError(BuildError):
     """Encoding or writing an output file failed."""
 

@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import Iterator
 
 from hairgen.batch.jobs import build_files, failure_text, record
-from hairgen.errors import BuildError
+from hairgen.errors import BuildError, SchedulerUnreachable
 
 IN_FLIGHT_PER_WORKER = 2  # queued beside the running one, so a worker never waits for the client
-CONNECT_SECONDS = 20.0
+ANSWER_SECONDS = 3.0  # a scheduler answers in milliseconds on a network; a wrong address never
+CONNECT_SECONDS = 20.0  # the client's handshake, once the scheduler has answered
 # For a Dask nanny's `distributed.nanny.pre-spawn-environ` (README): glibc's heap thresholds as
 # a process of its own reaches them, in place of the nanny's MALLOC_TRIM_THRESHOLD_=65536, which
 # fixes the mmap threshold at 128 KiB and has a build fault its mid-sized arrays in afresh.
@@ -49,6 +50,24 @@ def _remote(variant, preview: bool):
         return build_files(variant, worker, cores=1)
 
 
+def answer(address: str, seconds: float = ANSWER_SECONDS) -> None:
+    """Raise SchedulerUnreachable unless something at `address` completes Dask's handshake
+    within `seconds`. A bare connection first, not a Client: a Client that never connected
+    still waits twice its timeout to close when it is collected."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def hello():
+        comm = await connect(address, timeout=seconds)
+        await comm.close()
+
+    try:
+        asyncio.run(hello())
+    except Exception as exc:  # refused, unresolved, timed out, or not Dask's protocol
+        raise SchedulerUnreachable(address, seconds) from exc
+
+
 def run(variants: list, batch_dir: Path, address: str, preview: bool) -> Iterator[dict]:
     """Build `variants` on the Dask cluster at `address`, writing them into `batch_dir`; yields
     each record as its variant ends."""
@@ -60,6 +79,7 @@ def run(variants: list, batch_dir: Path, address: str, preview: bool) -> Iterato
     from hairgen.exporters import manifest as manifest_codec
     from hairgen.exporters import write_folder
 
+    answer(address)
     try:
         client = Client(address, timeout=CONNECT_SECONDS, set_as_default=False)
     except (OSError, TimeoutError) as exc:

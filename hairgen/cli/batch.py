@@ -8,6 +8,7 @@ from pathlib import Path
 
 def batch(cfg, args) -> int:
     from hairgen.batch import build_batch, plan, variants as variant_words
+    from hairgen.errors import SchedulerUnreachable
     from hairgen.exporters import check_out
 
     check_out(args.out, "--out")
@@ -28,6 +29,10 @@ def batch(cfg, args) -> int:
         records = build_batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
                               force=args.force, preview=not args.no_preview,
                               progress=bar.update if bar else None, source=args.config)
+    except SchedulerUnreachable as exc:  # not a build that failed: none started
+        print(f"hairgen: --scheduler: {exc.words()} (is `dask scheduler` running there?)",
+              file=sys.stderr)
+        return 1
     finally:
         if bar:
             bar.close()

@@ -110,11 +110,14 @@ def test_a_worker_killed_mid_batch_loses_no_variant(cluster, tmp_path):
     _client(cluster, "c.wait_for_workers(2, timeout=120)")  # the nanny brought it back
 
 
-def test_an_unreachable_scheduler_is_one_line_and_exit_1(tmp_path):
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:9", "tcp://no-such-host.invalid:8786"],
+                         ids=["a port nobody listens on", "a host that does not resolve"])
+def test_an_unreachable_scheduler_is_its_own_line_and_exit_1(address, tmp_path):
+    from hairgen.batch.cluster import ANSWER_SECONDS
+
     path = write_config(tmp_path, slow_grid())
-    done = hairgen("batch", path, "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9",
-                   "--quiet")
-    assert done.returncode == 1
-    assert done.stderr.startswith("hairgen: build failed: batch: cannot reach the Dask scheduler "
-                                  "at tcp://127.0.0.1:9: ") and done.stderr.count("\n") == 1
+    done = hairgen("batch", path, "--out", tmp_path / "out", "--scheduler", address, "--quiet")
+    assert (done.returncode, done.stderr) == (1, (
+        f"hairgen: --scheduler: no Dask scheduler answered at {address} within "
+        f"{ANSWER_SECONDS:g} s (is `dask scheduler` running there?)\n"))
     assert not (tmp_path / "out" / "fam").exists()
