@@ -148,6 +148,18 @@ def _resident_bytes(pids) -> int:
     return total
 
 
+def _high_water_bytes(pids, peaks: dict) -> None:
+    """Raise peaks[pid] to each process's VmHWM (its own peak resident size, from /proc)."""
+    for p in pids:
+        try:
+            for line in Path(f"/proc/{p}/status").read_text().splitlines():
+                if line.startswith("VmHWM:"):
+                    peaks[p] = max(peaks.get(p, 0), int(line.split()[1]) * 1024)
+                    break
+        except (OSError, IndexError, ValueError):
+            pass  # it has just exited
+
+
 def timed_process(argv: list[str], sample_memory: bool = True, env: dict | None = None) -> dict:
     """Run argv (argv[0] a path) to completion and measure it: wall seconds (to its exit), CPU
     seconds of its whole tree (the launcher is a subreaper on Linux: the processes it leaves to
@@ -162,6 +174,10 @@ def timed_process(argv: list[str], sample_memory: bool = True, env: dict | None 
       where there is no /proc (or sample_memory is False). Pages shared between processes (a
       fork's copy-on-write) are split between them, so each counts once. Reading Pss walks the
       processes' page tables, which takes CPU from the measured build: time it unsampled.
+      Sampling misses a peak shorter than 50 ms: it is a lower bound of the tree's peak;
+    - tree_hwm_bytes: the sum over the tree's processes of each one's own peak (VmHWM, its last
+      sample before it exited): an upper bound of the tree's peak, as if every process peaked at
+      once and no page were shared; None where tree_rss_bytes is None.
 
     env: variables to set in its environment besides `processes.child_env()`'s."""
     with tempfile.TemporaryDirectory(prefix="hairgen-bench-") as tmp:
@@ -170,9 +186,12 @@ def timed_process(argv: list[str], sample_memory: bool = True, env: dict | None 
             with Child([sys.executable, "-I", "-S", "-c", _LAUNCHER, str(result), *argv],
                        env=env, connect=False, log=err) as launcher:
                 tree = 0 if sample_memory and Path(f"/proc/{launcher.pid}/task").is_dir() else None
+                peaks = {}
                 while launcher.alive():
                     if tree is not None:
-                        tree = max(tree, _resident_bytes(_descendants(launcher.pid)))
+                        pids = _descendants(launcher.pid)
+                        tree = max(tree, _resident_bytes(pids))
+                        _high_water_bytes(pids, peaks)
                     time.sleep(_POLL_SECONDS)
                 exited = launcher.wait()
             err.seek(0)
@@ -185,6 +204,7 @@ def timed_process(argv: list[str], sample_memory: bool = True, env: dict | None 
     peak = _maxrss_bytes(int(maxrss))
     return {"seconds": float(wall), "cpu_seconds": float(utime) + float(stime),
             "peak_rss_bytes": peak, "tree_rss_bytes": None if tree is None else max(tree, peak),
+            "tree_hwm_bytes": None if tree is None else max(sum(peaks.values()), peak),
             "returncode": int(code), "stderr": stderr, "spawned": float(spawned),
             "reaped": float(reaped)}
 

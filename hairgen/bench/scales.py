@@ -74,7 +74,8 @@ def scale_overrides(cfg, k: float) -> list[str]:
 
 
 def scale_rows(cfg, config_path, sets, scales, out: Path, say) -> list[dict]:
-    """Per scale factor k: one build process (wall time, memory) and one in-process build (stage
+    """Per scale factor k: one build process (wall time, memory, against the size check's
+    estimate of its peak, `estimated_peak_bytes`) and one in-process build (stage
     times free of the process's start-up, numba's compile or cache load and the preview
     worker's import, which are fixed costs that would flatten the growth), at ~k times the
     vertices and the same decimation target."""
@@ -89,19 +90,20 @@ def scale_rows(cfg, config_path, sets, scales, out: Path, say) -> list[dict]:
 def _scale_row(cfg, config_path, sets, k: float, out: Path, say, worker) -> dict:
     """One row of `scale_rows`, for scale factor k; the in-process build renders with `worker`."""
     from hairgen.config import estimate_vertices, load_config
+    from hairgen.config.limits import estimate_bytes
     from hairgen.pipeline import build
 
     sampling = scaled_sampling(cfg.sampling, k)
     scaled = cfg.model_copy(update={"sampling": cfg.sampling.model_copy(update=sampling)})
     # estimates from the sampling; a finished build's manifest replaces them
     row = {"factor": k, "sampling": sampling, "vertices": estimate_vertices(scaled),
-           "faces": sampled_faces(sampling)}
+           "faces": sampled_faces(sampling), "estimated_peak_bytes": estimate_bytes(scaled)}
     say(f"scale {k:g}: build process of {row['vertices']} vertices")
     folder = out / f"scale-{k:g}"
     scale_sets = sets + scale_overrides(cfg, k)
     r = timed_process(build_argv(config_path, folder, scale_sets), env=COLD)
     row.update({key: r[key] for key in ("seconds", "cpu_seconds", "peak_rss_bytes",
-                                         "tree_rss_bytes", "returncode")})
+                                         "tree_rss_bytes", "tree_hwm_bytes", "returncode")})
     if r["returncode"] != 0:
         row["error"] = r["stderr"]
         return row
@@ -127,7 +129,7 @@ SCALING_STAGES = ("sample", "displace", "weld", "decimate")
 
 def growth(rows: list[dict]) -> dict:
     """Over the scales that finished: exponents p of value ~ vertices^p, and the marginal memory
-    per vertex (least-squares slope of peak RSS on vertices, bytes; compare config's
+    per vertex (least-squares slope of peak RSS on vertices, bytes; compare config.limits'
     BYTES_PER_VERTEX, the size check's estimate).
 
     Series: seconds (process wall time: includes the interpreter's start, imports and numba's

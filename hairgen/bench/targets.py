@@ -131,6 +131,13 @@ def targets_of(report: dict) -> list[dict]:
             rows[-1]["ok"] = False
         add(f"peak memory of {r['name']}", max(r["peak_rss_bytes"], r["tree_rss_bytes"] or 0),
             TARGETS["peak_rss_bytes"], "bytes")
+    measured = [r for r in report["scales"] if r["returncode"] == 0 and r.get("tree_rss_bytes")
+                and r.get("estimated_peak_bytes")]
+    if measured:  # the size check admits a build only where its estimate covers the peak
+        r = min(measured, key=lambda r: r["estimated_peak_bytes"] / r["tree_rss_bytes"])
+        add("memory estimate over the process tree's peak",
+            r["estimated_peak_bytes"] / r["tree_rss_bytes"], 1.0, "x", at_most=False,
+            note=f"the least over the scales: {r['vertices']} vertices")
     large = [r for r in report["scales"] if r["faces"] >= LARGE_FACES]
     if large:
         r = max(large, key=lambda r: r["vertices"])

@@ -115,19 +115,24 @@ def format_text(report: dict) -> str:
         lines += ["", "scales (a build process, then an in-process build, each; decimation target "
                   "fixed):",
                   f"  {'k':>6} {'vertices':>10} {'faces':>10} {'wall s':>8} {'build s':>8} "
-                  f"{'in-proc s':>9} {'peak RSS':>10} {'tree RSS':>10}  in-process stages s"]
+                  f"{'in-proc s':>9} {'peak RSS':>10} {'tree RSS':>10} {'tree HWM':>10} "
+                  f"{'estimate':>10}  in-process stages s"]
         for r in report["scales"]:
             head = (f"  {r['factor']:6g} {r['vertices']:10d} {r['faces']:10d} {r['seconds']:8.2f}")
             if r["returncode"] != 0:
                 lines.append(f"{head} {'-':>8} {'-':>9} {_mib(r['peak_rss_bytes']):>10} "
-                             f"{_mib(r['tree_rss_bytes']):>10}  FAILED (exit {r['returncode']}): "
+                             f"{_mib(r['tree_rss_bytes']):>10} {_mib(r.get('tree_hwm_bytes')):>10} "
+                             f"{_mib(r.get('estimated_peak_bytes')):>10}  "
+                             f"FAILED (exit {r['returncode']}): "
                              f"{r.get('error', '')[-200:]}")
                 continue
             inproc = r.get("in_process_seconds")
             stages = " ".join(f"{n} {v:.3f}" for n, v in r.get("in_process_stages", {}).items())
             lines.append(f"{head} {r['build_seconds']:8.2f} "
                          f"{'-' if inproc is None else f'{inproc:.2f}':>9} "
-                         f"{_mib(r['peak_rss_bytes']):>10} {_mib(r['tree_rss_bytes']):>10}  "
+                         f"{_mib(r['peak_rss_bytes']):>10} {_mib(r['tree_rss_bytes']):>10} "
+                         f"{_mib(r.get('tree_hwm_bytes')):>10} "
+                         f"{_mib(r.get('estimated_peak_bytes')):>10}  "
                          f"{stages or r.get('error', '')}")
         growth = dict(report["growth"])
         if growth:

@@ -10,11 +10,14 @@ from hairgen.config.messages import Where, issue_text
 from hairgen.config.models import Config
 from hairgen.errors import ConfigError
 
-# Peak memory of a build per vertex of the full-resolution mesh, bytes.
-# Per vertex: positions, dPdu, dPdv, N and the displaced copy (5 x 24 B), normals and tangents
-# (48 B), u, v, part (17 B), ~2 faces of 3 int64 (48 B) with their normals and areas (~64 B):
-# ~300 B, doubled for the transient copies of the weld, the decimator and the exporters.
-BYTES_PER_VERTEX = 600
+# The peak memory of a build's whole process tree (the build, decimation's helper and the
+# preview worker, each resident page counted once: summed Pss, as `hairgen bench --scale`
+# measures it), bytes: a fixed part (the interpreters, their imports, the preview's GL context)
+# and a part per vertex of the full-resolution mesh, which depends on what holds the full mesh
+# at the peak: the build and its decimator's copy of it, or, undecimated, the UV stage, the
+# preview and the exporters. Set above the measured peaks with a margin (README, "Memory").
+FIXED_BYTES = 512 * 2**20
+BYTES_PER_VERTEX = {"fast-simplification": 1100, "pymeshlab": 1400, "none": 2400}
 
 
 def estimate_vertices(cfg: Config) -> int:
@@ -25,7 +28,7 @@ def estimate_vertices(cfg: Config) -> int:
     return 1 + s.cap_rings * s.segments + s.back_rings * (s.segments // 2 + 1)
 
 
-def _machine_memory() -> int | None:
+def machine_memory() -> int | None:
     """Bytes of memory this process can have: physical memory, or a smaller cgroup limit;
     None where the platform does not say."""
     try:
@@ -39,6 +42,17 @@ def _machine_memory() -> int | None:
             continue  # absent, or "max"
         total = limit if total is None else min(total, limit)
     return total
+
+
+def estimate_bytes(cfg: Config) -> int:
+    """The estimated peak memory of building `cfg`, bytes: FIXED_BYTES plus
+    BYTES_PER_VERTEX[decimate.method] for each of `estimate_vertices(cfg)`."""
+    return FIXED_BYTES + BYTES_PER_VERTEX[cfg.decimate.method] * estimate_vertices(cfg)
+
+
+def admitted_vertices(cfg: Config, memory: int) -> int:
+    """The most vertices whose estimated peak (decimated as `cfg` says) fits in `memory` bytes."""
+    return max(0, (memory - FIXED_BYTES) // BYTES_PER_VERTEX[cfg.decimate.method])
 
 
 def _gib(n: float) -> str:
@@ -58,9 +72,10 @@ def check_size(cfg: Config, where: dict) -> None:
         raise ConfigError(issue_text(("sampling",), at, (
             f"expected at most {cfg.limits.max_vertices} vertices (limits.max_vertices), found "
             f"an estimated {n} (1 + cap_rings*segments + back_rings*(segments/2 + 1))")).text)
-    memory = _machine_memory()
-    if memory is not None and n * BYTES_PER_VERTEX > memory:
+    memory = machine_memory()
+    need = estimate_bytes(cfg)
+    if memory is not None and need > memory:
         raise ConfigError(issue_text(("sampling",), at, (
-            f"expected a mesh that fits in this machine's {_gib(memory)} of memory, found an "
-            f"estimated {n} vertices needing ~{_gib(n * BYTES_PER_VERTEX)} "
-            f"(~{BYTES_PER_VERTEX} bytes each)")).text)
+            f"an estimated {n} vertices need ~{_gib(need)} at peak, over this machine's "
+            f"{_gib(memory)}: at most {admitted_vertices(cfg, memory)} here (limits.max_vertices: "
+            f"{cfg.limits.max_vertices})")).text)

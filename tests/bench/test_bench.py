@@ -211,6 +211,11 @@ def test_report_scales_and_growth(tiny):
         assert {"sample", "displace", "weld", "export"} <= set(r["stages"])
         assert r["peak_rss_bytes"] > 0 and r["build_seconds"] > 0
     assert rows[0]["vertices"] < report["config"]["vertices"] < rows[1]["vertices"]
+    for r in rows[:2]:  # the size check's estimate is of this peak, above it (limits.py)
+        assert r["estimated_peak_bytes"] >= r["tree_rss_bytes"] and \
+            r["tree_hwm_bytes"] >= r["tree_rss_bytes"]
+    targets = {t["name"]: t for t in report["targets"]}
+    assert targets["memory estimate over the process tree's peak"]["ok"] is True
     failed = rows[2]  # over limits.max_vertices: recorded, not raised, left out of the fit
     assert failed["returncode"] == 2 and "max_vertices" in failed["error"]
     for r in rows[:2]:

@@ -349,14 +349,13 @@ def test_brief_examples_with_their_file_names():
 
 
 def test_refused_when_bigger_than_the_machine():
-    # 1 + 10^12 + 512 * 500001 vertices at ~600 B each exceed any machine; max_vertices is raised
-    # out of the way.
+    # 1 + 10^12 + 512 * 500001 vertices exceed any machine; max_vertices is raised out of the way.
     text = ("sampling: {segments: 1000000, cap_rings: 1000000}\n"
             "limits: {max_vertices: 100000000000000}\n")
     assert re.fullmatch(
-        r"bad\.yaml: sampling \(line 1\): expected a mesh that fits in this machine's [0-9.]+ GiB "
-        r"of memory, found an estimated 1000256000513 vertices needing ~558936\.6 GiB "
-        r"\(~600 bytes each\)", error_of(text))
+        r"bad\.yaml: sampling \(line 1\): an estimated 1000256000513 vertices need ~[0-9.]+ GiB "
+        r"at peak, over this machine's [0-9.]+ GiB: at most [0-9]+ here "
+        r"\(limits\.max_vertices: 100000000000000\)", error_of(text))
 
 
 # --- good configs -----------------------------------------------------------------------------
