@@ -85,7 +85,8 @@ WANTS = "hairgen config wants a built asset folder (with manifest.json)"
      "{path} is a batch's folder; " + WANTS + ": one of its variants', e.g. {path}/<name>-<id>"),
     ("a config file", lambda d: _write(d / "some.yaml", "name: x\n") / "some.yaml",
      "{path} is a config file; " + WANTS + "; to check a config: hairgen validate {path}"),
-    ("a config file named .txt", lambda d: _write(d / "look.txt", "name: x\nseed: 3\n") / "look.txt",
+    ("a config file named .txt",
+     lambda d: _write(d / "look.txt", "name: x\nseed: 3\n") / "look.txt",
      "{path} is a config file; " + WANTS + "; to check a config: hairgen validate {path}"),
     ("not JSON", lambda d: _write(d / "manifest.json", "{not json"),
      "{path}/manifest.json: not JSON (line 1: Expecting property name enclosed in double "
