@@ -17,7 +17,7 @@ from hairgen.errors import ConfigError
 # at the peak: the build and its decimator's copy of it, or, undecimated, the UV stage, the
 # preview and the exporters. Set above the measured peaks with a margin (README, "Memory").
 FIXED_BYTES = 512 * 2**20
-BYTES_PER_VERTEX = {"fast-simplification": 1100, "pymeshlab": 1400, "none": 2400}
+BYTES_PER_VERTEX = {"fast-simplification": 1100, "pymeshlab": 1400, "none": 1900}
 
 
 def estimate_vertices(cfg: Config) -> int:

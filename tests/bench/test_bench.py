@@ -324,7 +324,8 @@ def test_report_targets(tiny):
             "decimate", "uv", "export", "preview", "peak memory of a build process",
             "memory growth exponent"} <= set(targets)
     # Issue 5's targets, literally; ok is whether the measured value meets its target (at
-    # most, but throughput at least; the growth exponents may exceed 1 by the fit's 0.05).
+    # most, but throughput and the memory estimate over the measured peak at least; the growth
+    # exponents may exceed 1 by the fit's 0.05).
     limits = {"end-to-end build process": 3.0, "hairgen --help": 0.3, "sample + displace": 5e6,
               "weld": 0.1, "decimate": 1.2, "uv": 0.2, "export": 0.4, "preview": 0.7,
               "peak memory of a build process": 1e9, "memory growth exponent": 1.0}
@@ -334,7 +335,7 @@ def test_report_targets(tiny):
         m = t["measured"]
         if m is None:
             expected = None
-        elif t["unit"] == "vertices/s":
+        elif not t["at_most"]:  # throughput, the memory estimate over the peak
             expected = m >= t["target"]
         elif t["unit"] == "":
             expected = m <= t["target"] + 0.05
