@@ -154,7 +154,8 @@ def test_failing_requests_fail_alone_and_the_server_goes_on(server, tmp_path):
     path = write_config(tmp_path, SMALL)
     (tmp_path / "file").write_text("not a folder")
     done = client(sock, "build", path, "--out", tmp_path / "file", "--no-preview")
-    assert done.returncode == 1 and done.stderr.startswith("hairgen: build failed: cannot write ")
+    assert (done.returncode, done.stderr) == (
+        2, f"hairgen: --out {tmp_path / 'file'}: is a file, expected a folder\n")
     # a build killed in the server, held at its decimation: that request fails, the next builds
     hold = held(log)
     hold.touch()
