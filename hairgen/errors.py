@@ -11,8 +11,24 @@ class ConfigError(HairgenError):
     """The config (file, --set or --seed) is invalid. Exit status 2; nothing is written."""
 
 
+class OutputFolderError(ConfigError):
+    """The output folder (`--out`) cannot hold an asset: it or a parent of it is a file, or it
+    is not writable. Raised before any work; exit status 2."""
+
+
 class BuildError(HairgenError):
     """A stage failed while building. Exit status 1; no partial asset folder is left."""
+
+
+class SchedulerUnreachable(BuildError):
+    """No Dask scheduler answered at a batch's `scheduler` address. Exit status 1."""
+
+    def __init__(self, address: str, seconds: float):
+        self.address, self.seconds = address, seconds
+        super().__init__(f"scheduler: {self.words()}")
+
+    def words(self) -> str:
+        return f"no Dask scheduler answered at {self.address} within {self.seconds:g} s"
 
 
 class ExportError(BuildError):

@@ -9,9 +9,11 @@ from pathlib import Path
 def batch(cfg, args) -> int:
     from hairgen.batch import build_batch, plan, variants as variant_words
     from hairgen.cli.validate import warn_unusual
+    from hairgen.errors import SchedulerUnreachable
+    from hairgen.exporters import check_out
 
+    check_out(args.out, "--out")
     warn_unusual(*(v.config for v in variant_words.expand(cfg, args.config)))
-
     if args.dry_run:
         found, reusable = plan(cfg, args.config, args.force, args.out)
         keys = variant_words.varied_keys(cfg)
@@ -35,6 +37,10 @@ def batch(cfg, args) -> int:
             bar = None
         print(f"hairgen: interrupted: {_how_far(cfg, args)}", file=sys.stderr)
         return 130
+    except SchedulerUnreachable as exc:  # not a build that failed: none started
+        print(f"hairgen: --scheduler: {exc.words()} (is `dask scheduler` running there?)",
+              file=sys.stderr)
+        return 1
     finally:
         if bar:
             bar.close()
