@@ -409,3 +409,19 @@ def test_a_build_on_a_cold_kernel_cache_says_so_in_one_line_once(small_yaml, tmp
     assert build("a") == ""
     assert build("b", "--quiet") == ""
     assert build("b") == ""
+
+
+@pytest.mark.subprocess
+@pytest.mark.parametrize("argv", [["schema"], ["init", "--list"]])
+def test_a_reader_that_stops_reading_ends_the_command_quietly(argv):
+    """`hairgen schema | head -1`: the pipe's reader has gone before the command writes; it ends
+    with 141, as a writer killed by SIGPIPE does, and no 'internal error' line."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        writer = subprocess.run([sys.executable, "-m", "hairgen", *argv], stdout=write_end,
+                                stderr=subprocess.PIPE, text=True,
+                                env={**os.environ, "HAIRGEN_SERVE": "0"})
+    finally:
+        os.close(write_end)
+    assert (writer.returncode, writer.stderr) == (141, "")

@@ -133,6 +133,11 @@ def _command(args, first_worker, lent=None) -> int:
     except KeyboardInterrupt:
         print("hairgen: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of stdout has gone (`hairgen schema | head`): end as a killed writer of a
+        # pipe does, quietly, with stdout pointed where the exit's flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except Exception as exc:  # a bug: one line, the traceback only on request
         if os.environ.get("HAIRGEN_DEBUG"):
             raise
