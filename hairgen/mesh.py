@@ -148,6 +148,29 @@ def to_export_frame(mesh: Mesh) -> Mesh:
                         tangents=rot(mesh.tangents))
 
 
+# The design frame (SPEC §1) -> the files' frame (SPEC §6) as a 4x4 for column vectors: what
+# `to_export_frame` does, for the manifest and for maps composed with a head file's frame.
+EXPORT_FRAME = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0],
+                         [0.0, 0.0, 0.0, 1.0]])
+
+
+def transformed(mesh: Mesh, matrix: np.ndarray) -> Mesh:
+    """`mesh` mapped by the (4, 4) similarity `matrix` (a rotation times a positive scale, then
+    a translation; column vectors, p' = matrix @ [p, 1]): vertices moved and scaled, normals and
+    tangents turned only, so they stay unit. A proper rotation keeps winding and handedness."""
+    linear = np.asarray(matrix, dtype=np.float64)[:3, :3]
+    scale = float(np.cbrt(np.linalg.det(linear)))
+    if not scale > 0:
+        raise ValueError("transformed: expected a proper similarity (positive determinant)")
+    turn = linear / scale
+
+    def rot(a):
+        return None if a is None else a @ turn.T
+
+    return mesh.replace(vertices=mesh.vertices @ linear.T + np.asarray(matrix)[:3, 3],
+                        normals=rot(mesh.normals), tangents=rot(mesh.tangents))
+
+
 def _faces_round_kernel(F, start, faces_of):
     """The faces round every vertex as CSR, by a counting sort: start (V + 1,) zeros in, the
     runs' starts out; faces_of (3F,) the face ids, ascending within each vertex's run."""

@@ -8,10 +8,16 @@ end: an asset folder is complete or absent.
 A LOD chain (`decimate.lods`, SPEC §4) is one mesh per level from the decimation on: the UV
 stage fits one layout to every level, the exports write each level's files, the manifest lists
 them under `lods`; the preview renders LOD0.
+
+With `head` set (SPEC §11) the character's head is read and fitted first (`fit`), the shell is
+built on the fitted shape, measured against the head (the manifest's `head` section), written in
+the head file's frames (OBJ and USD in its axes and units, glTF in glTF's frame where the head
+would be) and previewed on the head.
 """
 
 from __future__ import annotations
 
+import os
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -21,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from hairgen.version import __version__
-from hairgen.mesh import Mesh, to_export_frame
+from hairgen.mesh import Mesh, to_export_frame, transformed
 from hairgen.timing import PreviewJob, Timer
 
 
@@ -52,9 +58,33 @@ class Made:
     levels: list[Mesh] | None = field(default=None, repr=False)
 
 
+def config_folder(cfg) -> Path:
+    """The folder a config's relative paths (`head.mesh`) are relative to: a config file's own,
+    else (a Config or a dict made in Python) the current directory; absolute."""
+    if isinstance(cfg, (str, os.PathLike)):
+        return Path(cfg).resolve().parent
+    return Path.cwd()
+
+
+def fit(cfg, folder: str | Path, source: str = "config"):
+    """The character of `cfg.head` (a `head.character.Character`), its mesh relative to
+    `folder`; None where the config has no head. ConfigError in one line that starts with
+    `source` and names the head's key (SPEC §11: exit 2, nothing written)."""
+    if cfg.head is None:
+        return None
+    from hairgen.errors import ConfigError
+    from hairgen.head.character import fit_character
+
+    try:
+        return fit_character(cfg.head, Path(folder))
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
           progress: Callable[[str, float | None], None] | None = None,
-          worker=None, cores: int | None = None) -> Result:
+          worker=None, cores: int | None = None, character=None,
+          folder: str | Path | None = None) -> Result:
     """Build one asset into `<out>/<name>/`, from a `config.Config`, a config file's path or a
     config's parsed YAML (a dict: validated like a file).
 
@@ -64,10 +94,14 @@ def build(cfg, out: str | Path = "out", *, preview: bool = True,
     this build and closed after it.
     cores: how many cores the build may keep busy (None: all; 1: decimation's parts one after
     the other, as a batch running a build per core wants). The files are the same either way.
-    Raises ConfigError for an invalid config, BuildError (or ExportError) with nothing left
-    behind on failure.
+    character: the config's head already fitted (`fit`), as a batch's client hands it over;
+    else, with `head` set, it is fitted here, `head.mesh` relative to `folder` (default
+    `config_folder(cfg)`).
+    Raises ConfigError for an invalid config or head, BuildError (or ExportError) with nothing
+    left behind on failure.
     """
-    return write(make(cfg, preview=preview, progress=progress, worker=worker, cores=cores), out)
+    return write(make(cfg, preview=preview, progress=progress, worker=worker, cores=cores,
+                      character=character, folder=folder), out)
 
 
 def write(made: Made, out: str | Path = "out") -> Result:
@@ -87,14 +121,17 @@ def write(made: Made, out: str | Path = "out") -> Result:
 
 def make(cfg, *, preview: bool = True,
          progress: Callable[[str, float | None], None] | None = None, worker=None,
-         cores: int | None = None) -> Made:
+         cores: int | None = None, character=None, folder: str | Path | None = None) -> Made:
     """Build one asset in memory (`build` without the writing): what a process that does not
     write it returns (a Dask worker, SPEC §9). Its manifest's `seconds` is the build's so far."""
     from hairgen.config import as_config
 
     started = time.perf_counter()
-    cfg, _ = as_config(cfg)
+    folder = config_folder(cfg) if folder is None else folder
+    cfg, source = as_config(cfg)
     timer = Timer(progress)
+    if cfg.head is not None and character is None:
+        character = timer.run("fit", fit, cfg, folder, source)
     own = None
     if not (preview and cfg.preview.enabled):
         worker = None
@@ -105,20 +142,29 @@ def make(cfg, *, preview: bool = True,
         # the geometry is built here.
         worker = own = PreviewWorker(cfg.preview).start()
     try:
-        return _make(cfg, timer, worker, started, parallel=cores is None or cores > 1)
+        return _make(cfg, timer, worker, started, parallel=cores is None or cores > 1,
+                     character=character)
     finally:
         if own is not None:
             own.close()
 
 
-def _make(cfg, timer: Timer, worker, started: float, parallel: bool) -> Made:
+def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=None) -> Made:
     from hairgen import displace, surfaces, weld
     from hairgen.exporters import encode, encode_levels, manifest
     from hairgen.material import plastic as plastic_of
 
     seed = cfg.seed
+    shape = cfg.shape
+    if character is not None:
+        from hairgen.head import fitted_shape
 
-    grid = timer.run("sample", surfaces.sample, cfg.shape, cfg.sampling)
+        shape = fitted_shape(cfg.shape, character.fit)
+
+    grid = timer.run("sample", surfaces.sample, shape, cfg.sampling)
+    # CONFORM (SPEC §11): the base surface pushed outward where the head comes too close goes
+    # here, on `grid` against `character.fit`, between the fit and sample above and the
+    # displacement below.
     field_ = timer.run("displace", displace.displace, grid, cfg.displacement,
                        stage_rng(seed, "displace"))
     mesh, weld_report = timer.run("weld", weld.weld, grid, field_, cfg.seam)
@@ -127,7 +173,9 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool) -> Made:
     full_size = {"vertices": len(mesh.vertices), "faces": len(mesh.faces)}
 
     plastic = plastic_of(cfg.material)
-    preview = PreviewJob(worker, plastic, cfg.preview, timer)
+    preview = PreviewJob(worker, plastic, cfg.preview, timer,
+                         head=None if character is None else
+                         Mesh(vertices=character.fit.vertices, faces=character.fit.head.faces))
 
     decimate_report = {"method": "none"}
     levels = None  # a LOD chain's meshes, LOD0 first (SPEC §4); None: one mesh
@@ -138,7 +186,7 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool) -> Made:
         rngs = [stage_rng(seed, f"decimate LOD{k}" if k else "decimate")
                 for k in range(len(cfg.decimate.lods))]
         levels, decimate_report = timer.run("decimate", decimate.chain, mesh, cfg.decimate,
-                                            cfg.shape, rngs, preview.submit, parallel)
+                                            shape, rngs, preview.submit, parallel)
         timer.check_levels("decimate", levels)
         mesh = levels[0]
     elif cfg.decimate.method != "none":
@@ -151,7 +199,7 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool) -> Made:
             geometry, simplified = decimate.simplify(mesh, cfg.decimate, rng,
                                                      parallel=parallel)
             preview.submit(geometry)
-            return decimate.finish(simplified, cfg.shape, rng)
+            return decimate.finish(simplified, shape, rng)
 
         mesh, decimate_report = timer.run("decimate", decimate_stage, mesh,
                                           stage_rng(seed, "decimate"))
@@ -163,32 +211,47 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool) -> Made:
         from hairgen import uv
 
         if levels is not None:
-            levels, uv_report = timer.run("uv", uv.unwrap_levels, levels, cfg.uv, cfg.shape)
+            levels, uv_report = timer.run("uv", uv.unwrap_levels, levels, cfg.uv, shape)
             timer.check_levels("uv", levels)
             mesh = levels[0]
         else:
-            mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, cfg.shape)
+            mesh, uv_report = timer.run("uv", uv.unwrap, mesh, cfg.uv, shape)
             timer.check("uv", mesh)
 
     # every level in the export frame (SPEC §6), LOD0 first; one, named without _LOD, where
     # there is no LOD chain
-    exported = [to_export_frame(m) for m in (levels if levels is not None else [mesh])]
+    designed = levels if levels is not None else [mesh]
+    exported = [to_export_frame(m) for m in designed]
+
+    head_report = None
+    if character is not None:
+        from hairgen.head.measure import measure
+
+        head_report = timer.run("measure", measure, mesh, character.fit.vertices,
+                                character.fit.head.faces)
 
     bake_report, baked, textured = None, [], [plastic] * len(exported)
     if cfg.bake.maps:
         from hairgen.bake.levels import bake_levels
 
-        baked, textured, bake_report = timer.run("bake", bake_levels, cfg, exported, uv_report,
-                                                 plastic, levels is not None,
+        built = cfg if character is None else cfg.model_copy(update={"shape": shape})
+        baked, textured, bake_report = timer.run("bake", bake_levels, built, exported,
+                                                 uv_report, plastic, levels is not None,
                                                  stage_rng(seed, "displace"))
 
     def encode_all():
         files = {name: data for maps in baked for name, data in maps.items()}
         for fmt in cfg.export.formats:
+            # with a head, each format in its file's frame (SPEC §11); else SPEC §6's for all
+            meshes, stage = exported, {}
+            if character is not None:
+                meshes = [transformed(m, character.frames()[fmt]) for m in designed]
+                stage = {"usd_stage": character.usd_stage()} if fmt == "usd" else {}
             if levels is None:
-                files.update(encode(fmt, exported[0], textured[0], cfg.name, cfg.export))
+                files.update(encode(fmt, meshes[0], textured[0], cfg.name, cfg.export, **stage))
             else:
-                files.update(encode_levels(fmt, exported, textured, cfg.name, cfg.export))
+                files.update(encode_levels(fmt, meshes, textured, cfg.name, cfg.export,
+                                           **stage))
         return files
 
     files = timer.run("export", encode_all)
@@ -198,6 +261,8 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool) -> Made:
 
     reports = {"weld": weld_report, "decimate": decimate_report, "uv": uv_report,
                **({"bake": bake_report} if bake_report is not None else {})}
+    if character is not None:
+        reports["head"] = manifest.head_section(character, cfg.head, head_report)
     doc = manifest.document(cfg, __version__, timer.stages, reports, preview.report, full_size,
                             files, round(time.perf_counter() - started, 4), levels)
     return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started,

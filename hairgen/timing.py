@@ -89,8 +89,10 @@ class PreviewJob:
     `waited` the time the build then still had to wait for it and `overlapped` the stages that
     ran beside it."""
 
-    def __init__(self, worker, plastic, preview_cfg, timer: Timer):
+    def __init__(self, worker, plastic, preview_cfg, timer: Timer, head: Mesh | None = None):
         self.worker, self.plastic, self.cfg, self.timer = worker, plastic, preview_cfg, timer
+        # the character's head (design frame), shown instead of the mannequin (SPEC §7, §11)
+        self.head = None if head is None else to_export_frame(head)
         self.report = {"status": "disabled"}
         self.submitted: int | None = None  # the timer's mark when the render was started
 
@@ -102,7 +104,7 @@ class PreviewJob:
 
         self.submitted = self.timer.mark()
         try:
-            self.worker.submit(to_export_frame(mesh), self.plastic, self.cfg)
+            self.worker.submit(to_export_frame(mesh), self.plastic, self.cfg, head=self.head)
         except PreviewUnavailable as exc:
             self.report = {"status": "skipped", "reason": str(exc)}
             self.worker = None

@@ -368,15 +368,6 @@ class Config(_Model):
     limits: Limits = Limits()
     variants: Variants | None = Field(None, description="batch only (SPEC §9)")
 
-    @field_validator("head")
-    @classmethod
-    def _head_not_built_yet(cls, head: Head | None) -> Head | None:
-        # hairgen.head reads and fits a head, but no build uses it yet: refused, not ignored
-        if head is not None:
-            raise _invalid("null: fitting the shell to a head (SPEC §11) is not built yet",
-                           found=f"head.mesh {head.mesh}")
-        return head
-
     @field_validator("bake")
     @classmethod
     def _baked_on_the_flow_chart(cls, bake: Bake, info: ValidationInfo) -> Bake:

@@ -39,6 +39,8 @@ def encode(manifest: dict) -> bytes:
 # distributions whose versions the manifest records, by stage that uses them
 LIBRARIES = ("numpy", "numba", "scipy", "pydantic", "PyYAML", "fast-simplification",
              "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL", "OpenEXR")
+# and, in a build fitted to a head (SPEC §11), those that read and measure it
+HEAD_LIBRARIES = ("trimesh", "libigl", "embreex")
 
 
 def document(cfg, version: str, stages: dict, reports: dict, preview: dict,
@@ -58,7 +60,8 @@ def document(cfg, version: str, stages: dict, reports: dict, preview: dict,
         "seed": cfg.seed,
         "config": resolved_dict(cfg),
         "config_sha256": config_sha256(cfg),
-        "libraries": library_versions(),
+        "libraries": library_versions(
+            LIBRARIES + (HEAD_LIBRARIES if "head" in reports else ())),
         "stages": stages,
         **reports,
         "preview": preview,
@@ -91,6 +94,44 @@ def lods_summary(name: str, levels: list, decimate_report: dict, uv_report: dict
                             or f in (f"{name}.usda", f"{name}.usdc", f"{name}.usdz")),
         })
     return out
+
+
+def head_section(character, section, measured: dict) -> dict:
+    """The manifest's `head` (SPEC §11) of a build fitted to `character`
+    (`head.character.Character`) by the config's head `section`: the head file's name and
+    SHA-256, its units (and whether inferred) and axes, the fit (R, shape.cap, the cap's centre
+    in the file's frame and units), each format's 4x4 from the design frame to its file's
+    frame, and the `measured` guarantees (`head.measure.measure`)."""
+    import numpy as np
+
+    fit, head = character.fit, character.fit.head
+    centre = fit.to_file @ np.array([0.0, 0.0, 0.0, 1.0])
+    return {
+        "file": character.file,
+        "sha256": character.sha256,
+        "units": head.units,
+        "units_inferred": head.inferred,
+        "metres_per_unit": head.metres_per_unit,
+        "up": head.up,
+        "forward": head.forward,
+        "clearance": section.clearance,
+        "fit": {
+            "radius": _rounded(fit.cap.radius),
+            "cap": {"width": _rounded(fit.cap.width), "depth": _rounded(fit.cap.depth),
+                    "height": _rounded(fit.cap.height)},
+            "centre_in_file": [_rounded(c) for c in centre[:3]],
+            "rim": section.rim,
+            "scalp_faces": fit.cap.scalp,
+        },
+        "frames": {fmt: [[_rounded(x) for x in row] for row in matrix]
+                   for fmt, matrix in character.frames().items()},
+        **measured,
+    }
+
+
+def _rounded(x: float, digits: int = 9) -> float:
+    """`x` to `digits` decimals, no negative zero: the same fit writes the same bytes."""
+    return round(float(x), digits) + 0.0
 
 
 def library_versions(dists=LIBRARIES) -> dict[str, str]:

@@ -31,6 +31,7 @@ import numpy as np
 COLOR = (0.42, 0.34, 0.26)  # linear RGB: a mid grey-beige, a mannequin's
 ROUGHNESS = 1.0  # fully rough: no highlight to speak of (pyrender's F0 is fixed at 0.04)
 MARGIN = 0.03  # the least gap from the head to the shell, as a fraction of the cap's least axis
+CHIN = 1.45  # the chin lies about this many cap heights below the rim
 MIN_SCALE = 0.3  # a shell with less room than this inside, or a cap this flat, draws no head
 
 # The head, in head units.
@@ -56,7 +57,8 @@ class Head:
     vertices (n, 3) float64, the head's then the neck's from `neck`; faces (f, 3) int64,
     counter-clockwise seen from outside; normals (n, 3) unit, outward. axes: the head units
     (A, C, B), metres; scale: k; margin: the gap the head keeps at least from every shell
-    vertex along the ray from the origin, metres.
+    vertex along the ray from the origin, metres. closed: whether it is one closed surface
+    (drawn one-sided); a character's head may be open at the neck (drawn two-sided).
     """
 
     vertices: np.ndarray
@@ -66,6 +68,7 @@ class Head:
     axes: tuple[float, float, float]
     scale: float
     margin: float
+    closed: bool = True
 
 
 def cap_axes(shell: np.ndarray) -> np.ndarray:
@@ -113,6 +116,26 @@ def make_head(shell: np.ndarray) -> Head | None:
     normals = np.concatenate([_vertex_normals(head_points, head_faces), neck_normals])
     return Head(vertices=vertices, neck=len(head_points), faces=faces, normals=normals,
                 axes=tuple(float(a) for a in axes), scale=scale, margin=margin)
+
+
+def character_head(vertices: np.ndarray, faces: np.ndarray, shell: np.ndarray) -> Head:
+    """The character's head (SPEC §11) as the preview draws it: `vertices` (V, 3) and `faces`
+    (F, 3) in the export frame beside the shell's (V', 3) `shell`, its faces turned outward
+    where the file winds them inward, and its vertices ordered so that those the picture frames
+    (down to CHIN cap heights below the rim, not a bust's shoulders) come first."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    if np.einsum("ij,ij->i", a, np.cross(b, c)).sum() < 0:  # six times the signed volume
+        faces = faces[:, ::-1]
+    framed = vertices[:, 1] >= -CHIN * cap_axes(shell)[1]
+    order = np.argsort(~framed, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    points, faces = vertices[order], rank[faces]
+    return Head(vertices=points, neck=int(framed.sum()), faces=faces,
+                normals=np.nan_to_num(_vertex_normals(points, faces)), axes=tuple(cap_axes(shell)),
+                scale=1.0, margin=0.0, closed=False)
 
 
 def _profiles(y: np.ndarray):

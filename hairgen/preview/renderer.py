@@ -26,22 +26,34 @@ from hairgen.preview import scene
 from hairgen.preview.gl import LABEL, NO_GL, choose_platform
 from hairgen.preview.head import COLOR as HEAD_COLOR
 from hairgen.preview.head import ROUGHNESS as HEAD_ROUGHNESS
-from hairgen.preview.head import Head, make_head
+from hairgen.preview.head import Head, character_head, make_head
 from hairgen.preview.png import encode_png
 
 
-def render(mesh: Mesh, plastic, preview_cfg) -> bytes:
+def render(mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None) -> bytes:
     """preview.png of a mesh in the export frame (SPEC §7), as PNG bytes.
 
     mesh: vertices (V, 3) metres, Y up, +Z forward; normals (V, 3) used as the smooth shading
     normals (made from the faces if None). plastic: `material.Plastic`. preview_cfg:
     `config.Preview` (width, height, view; head: the mannequin head of `head.py` inside).
+    head: the character's head (export frame, metres), shown instead of the mannequin where
+    `preview.head` is on (SPEC §11).
     Raises PreviewUnavailable where no OpenGL context can be made, BuildError where rendering
     itself fails.
     """
     width, height, view = size_view(preview_cfg)
     return encode_png(Renderer.get().rgb(*mesh_arrays(mesh), plastic, width, height, view,
-                                         head=bool(preview_cfg.head)))
+                                         head=head_of(preview_cfg, head)))
+
+
+def head_of(preview_cfg, head: Mesh | None):
+    """What `Renderer.rgb` shows inside the shell: False (no head), True (the mannequin) or the
+    character's head as (vertices (V, 3), faces (F, 3)) arrays, which pickle to the worker."""
+    if not preview_cfg.head:
+        return False
+    if head is None:
+        return True
+    return (np.asarray(head.vertices), np.asarray(head.faces))
 
 
 def mesh_arrays(mesh: Mesh):
@@ -112,11 +124,15 @@ class Renderer:
         return self._offscreen
 
     def rgb(self, vertices, faces, normals, plastic, width, height, view,
-            head: bool = False) -> np.ndarray:
+            head=False) -> np.ndarray:
         """(height, width, 3) uint8 image of the shell (arrays as `mesh_arrays` gives them),
-        with the mannequin head fitted inside it where `head`."""
+        with the mannequin head fitted inside it where `head` is True, the character's head
+        where it is (vertices, faces) (`head_of`)."""
         renderer = self._renderer(width, height)
-        mannequin = make_head(np.asarray(vertices, dtype=np.float64)) if head else None
+        if isinstance(head, tuple):
+            mannequin = character_head(*head, shell=np.asarray(vertices, dtype=np.float64))
+        else:
+            mannequin = make_head(np.asarray(vertices, dtype=np.float64)) if head else None
         # the picture frames the shell and the head down to its chin (the neck may run out)
         framed = vertices if mannequin is None else np.concatenate(
             [vertices, mannequin.vertices[:mannequin.neck]])
@@ -159,7 +175,7 @@ def build_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot,
         # distance and keeps a set's order among equals, which would vary from run to run.
         matte = pyrender.MetallicRoughnessMaterial(
             baseColorFactor=(*HEAD_COLOR, 1.0), metallicFactor=0.0,
-            roughnessFactor=HEAD_ROUGHNESS, doubleSided=False)
+            roughnessFactor=HEAD_ROUGHNESS, doubleSided=not mannequin.closed)
         primitives.append(pyrender.Primitive(
             positions=mannequin.vertices.astype(np.float32),
             normals=mannequin.normals.astype(np.float32),

@@ -16,7 +16,7 @@ import numpy as np
 
 from hairgen.errors import BuildError, HairgenError, PreviewUnavailable
 from hairgen.mesh import Mesh
-from hairgen.preview.renderer import mesh_arrays, render, size_view
+from hairgen.preview.renderer import head_of, mesh_arrays, render, size_view
 from hairgen.processes import Child, module_argv
 
 
@@ -174,13 +174,15 @@ class PreviewWorker:
             raise self._fail(BuildError(f"preview failed in the worker: {payload}"))
         return payload
 
-    def render(self, mesh: Mesh, plastic, preview_cfg) -> bytes:
-        """PNG bytes as `render(mesh, plastic, preview_cfg)` gives them, made in the worker."""
-        self.submit(mesh, plastic, preview_cfg)
+    def render(self, mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None) -> bytes:
+        """PNG bytes as `render(mesh, plastic, preview_cfg, head)` gives them, made in the
+        worker."""
+        self.submit(mesh, plastic, preview_cfg, head)
         return self.result()
 
-    def submit(self, mesh: Mesh, plastic, preview_cfg) -> None:
+    def submit(self, mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None) -> None:
         """Send a render to the worker and return at once; `result()` collects the PNG.
+        head: the character's head (export frame), shown instead of the mannequin.
 
         The pipeline submits as soon as the final geometry exists and collects after the
         exports, so the render runs on the second core beside the rest of the build.
@@ -190,13 +192,13 @@ class PreviewWorker:
         if self._process is None:
             self.start()
         if self.inline:
-            self._pending = (mesh, plastic, preview_cfg)
+            self._pending = (mesh, plastic, preview_cfg, head)
             return
         width, height, view = size_view(preview_cfg)
         vertices, faces, normals = mesh_arrays(mesh)
         tag = self._next_tag()
         job = ("render", tag, np.asarray(vertices), np.asarray(faces), np.asarray(normals),
-               plastic, width, height, view, bool(preview_cfg.head))
+               plastic, width, height, view, head_of(preview_cfg, head))
         # A job larger than the pipe's buffer blocks its write until the worker reads it, which
         # it does only once pyrender is imported: write from a thread so that submit never waits.
         child, failed, previous = self._process, [], self._sender

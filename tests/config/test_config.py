@@ -331,9 +331,6 @@ BAD = [
     ("head_axis_without_sign", "head: {mesh: a.obj, up: y}\n",
      "bad.yaml: head.up (line 1): expected one of +x, -x, +y, -y, +z, -z or null, found 'y'; "
      "did you mean '-y'?"),
-    ("head_not_built_yet", "head: {mesh: heads/a.obj}\n",
-     "bad.yaml: head (line 1): expected null: fitting the shell to a head (SPEC §11) is not "
-     "built yet, found head.mesh heads/a.obj"),
     ("head_clearance_negative", "head: {mesh: a.obj, clearance: -0.001}\n",
      "bad.yaml: head.clearance (line 1): expected a number >= 0 and <= 1, found -0.001"),
     # several problems: the first in file order (not in the models' field order), and a count

@@ -19,7 +19,8 @@ MATERIAL_PRIM = "plastic"
 LOD_SET = "LOD"  # the variantSet of a LOD chain (SPEC §4)
 
 
-def levels_layout(levels: list[Mesh], plastics: list, ident: str) -> list:
+def levels_layout(levels: list[Mesh], plastics: list, ident: str,
+                  stage: tuple[str, float] = ("Y", 1.0)) -> list:
     """`layout` of a LOD chain: the root prim's variantSet LOD (the order Sdf writes: the
     prim's metadata, its children, then its variant sets, each variant's prims followed by a
     blank line)."""
@@ -27,7 +28,7 @@ def levels_layout(levels: list[Mesh], plastics: list, ident: str) -> list:
         materials = [(MATERIAL_PRIM, plastics[0])] * len(levels)
     else:
         materials = [(f"{MATERIAL_PRIM}_LOD{k}", p) for k, p in enumerate(plastics)]
-    parts = [_header(ident) + f'''def Xform "{ident}" (
+    parts = [_header(ident, stage) + f'''def Xform "{ident}" (
     kind = "component"
     variants = {{
         string {LOD_SET} = "LOD0"
@@ -45,7 +46,7 @@ def levels_layout(levels: list[Mesh], plastics: list, ident: str) -> list:
     return parts
 
 
-def layout(mesh: Mesh, plastic, ident: str) -> list:
+def layout(mesh: Mesh, plastic, ident: str, stage: tuple[str, float] = ("Y", 1.0)) -> list:
     """The asset as USDA text in pieces, the root prim `ident` (the layout of the module
     docstring): bytes of text, and for each array attribute's value (between its `[` and `]`)
     a pair (attribute path, values): (N, W) float32 (points, normals, st, extent) or (N,) int32
@@ -55,7 +56,7 @@ def layout(mesh: Mesh, plastic, ident: str) -> list:
     (its order: layer metadata, each prim's metadata, properties sorted by name, children in
     order) but for a few tiny floats that take more digits (see `text.float32_digits`).
     """
-    return [_header(ident) + f'''def Xform "{ident}" (
+    return [_header(ident, stage) + f'''def Xform "{ident}" (
     kind = "component"
 )
 {{
@@ -63,14 +64,20 @@ def layout(mesh: Mesh, plastic, ident: str) -> list:
             _material_text({MATERIAL_PRIM: plastic}, ident) + b"}\n\n"]
 
 
-def _header(ident: str) -> bytes:
-    """The layer's metadata (SPEC §6)."""
+def _header(ident: str, stage: tuple[str, float] = ("Y", 1.0)) -> bytes:
+    """The layer's metadata (SPEC §6; `stage`: its upAxis and metersPerUnit, SPEC §11)."""
+    up, metres = stage
+    if up not in ("Y", "Z") or not metres > 0:
+        raise ExportError(f"USD export: expected upAxis Y or Z and metersPerUnit > 0, found "
+                          f"{up!r} and {metres!r}")
+    # the shortest text that reads back as the same double, as Sdf writes it ("1", "0.01")
+    shown = f"{metres:.0f}" if float(metres).is_integer() else repr(float(metres))
     return f'''#usda 1.0
 (
     defaultPrim = "{ident}"
     doc = "{DOC}"
-    metersPerUnit = 1
-    upAxis = "Y"
+    metersPerUnit = {shown}
+    upAxis = "{up}"
 )
 
 '''.encode("ascii")

@@ -1,0 +1,109 @@
+"""The guarantees of SPEC §11 measured on a built shell against its character's head, for the
+manifest's `head` section.
+
+    inside     hair vertices inside the head: libigl's fast generalized winding number ≥ 0.5
+               (well defined for a head open at the neck or in several pieces)
+    crossing   hair faces that cross a head face: two triangles meet where an edge of one
+               passes through the other, so every hair edge is cast against the head and every
+               head edge against the hair (embree's rays, through trimesh)
+    gap        each hair vertex's distance to the head (libigl's closest points), negative
+               inside it: the least and where, and the median over the cap (the scalp)
+
+Every number is rounded (ROUND digits) so that the same build writes the same manifest.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairgen.mesh import CAP, Mesh
+
+ROUND = 6  # decimals of metres (a micrometre) and of (u, v)
+# An edge counts as crossing where the surface lies strictly inside it, past this share of
+# its length from either end (a vertex lying on the other surface is a touch, not a crossing)
+ENDS = 1e-9
+
+
+def measure(mesh: Mesh, head_vertices: np.ndarray, head_faces: np.ndarray) -> dict:
+    """The manifest's measured numbers of `mesh` (the shell, fitted design frame, metres)
+    against the head (`head_vertices` (V, 3) float64 metres in the same frame, `head_faces`
+    (F, 3) int64)."""
+    import igl
+
+    hair = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    hv = np.ascontiguousarray(head_vertices, dtype=np.float64)
+    hf = np.ascontiguousarray(head_faces, dtype=np.int64)
+    inside = igl.fast_winding_number(hv, hf, hair) >= 0.5
+    squared, _, _ = igl.point_mesh_squared_distance(hair, hv, hf)
+    gap = np.sqrt(squared) * np.where(inside, -1.0, 1.0)
+    least = int(np.argmin(gap))
+    scalp = gap[mesh.part == CAP] if mesh.part is not None else gap
+    at = {"vertex": least, "point": [round(float(c), ROUND) + 0.0 for c in hair[least]]}
+    if mesh.part is not None:
+        at["part"] = "cap" if mesh.part[least] == CAP else "back"
+    if mesh.u is not None and mesh.v is not None:
+        at["u"], at["v"] = round(float(mesh.u[least]), ROUND), round(float(mesh.v[least]), ROUND)
+    return {
+        "vertices_inside": int(inside.sum()),
+        "faces_crossing": int(len(crossing_faces(hair, mesh.faces, hv, hf))),
+        "least_gap_m": round(float(gap[least]), ROUND) + 0.0,
+        "least_gap_at": at,
+        "median_scalp_gap_m": round(float(np.median(scalp)), ROUND) + 0.0,
+    }
+
+
+def crossing_faces(vertices: np.ndarray, faces: np.ndarray, other_vertices: np.ndarray,
+                   other_faces: np.ndarray) -> np.ndarray:
+    """The sorted ids of the faces of (vertices, faces) that cross a face of the other mesh:
+    those with an edge through the other mesh, and those an edge of the other mesh passes
+    through. Both (V, 3) float64, (F, 3) int64, one frame."""
+    edges = _edges(faces)
+    mine = _edges_through(vertices, edges, other_vertices, other_faces)
+    crossed = set(_faces_of_edges(faces, edges[mine]).tolist())
+    _, hit = _edge_hits(other_vertices, _edges(other_faces), vertices, faces)
+    crossed.update(hit.tolist())
+    return np.array(sorted(crossed), dtype=np.int64)
+
+
+def _edges(faces: np.ndarray) -> np.ndarray:
+    """(E, 2) int64 unique undirected edges of `faces`, smaller vertex first."""
+    pairs = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    return np.unique(np.sort(pairs, axis=1), axis=0)
+
+
+def _edge_hits(vertices, edges, other_vertices, other_faces) -> tuple[np.ndarray, np.ndarray]:
+    """(ids of the edges that pass through a face of the other mesh, the ids of the faces they
+    pass through), every hit along each edge, not only the first."""
+    import trimesh
+
+    if len(edges) == 0 or len(other_faces) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    start, end = vertices[edges[:, 0]], vertices[edges[:, 1]]
+    length = np.linalg.norm(end - start, axis=1)
+    usable = length > 0
+    start, end, length = start[usable], end[usable], length[usable]
+    ids = np.flatnonzero(usable)
+    target = trimesh.Trimesh(other_vertices, other_faces, process=False)
+    tri, ray, where = target.ray.intersects_id(start, (end - start) / length[:, None],
+                                               multiple_hits=True, return_locations=True)
+    along = np.einsum("ij,ij->i", where - start[ray], (end - start)[ray]) / length[ray] ** 2
+    through = (along > ENDS) & (along < 1.0 - ENDS)
+    return ids[ray[through]], np.asarray(tri[through], dtype=np.int64)
+
+
+def _edges_through(vertices, edges, other_vertices, other_faces) -> np.ndarray:
+    """The unique ids of `edges` that pass through a face of the other mesh."""
+    ids, _ = _edge_hits(vertices, edges, other_vertices, other_faces)
+    return np.unique(ids)
+
+
+def _faces_of_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """The ids of the faces that have one of `edges` (E, 2), smaller vertex first."""
+    if len(edges) == 0:
+        return np.zeros(0, np.int64)
+    pairs = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    pairs = np.sort(pairs, axis=1)
+    owner = np.tile(np.arange(len(faces)), 3)
+    key = pairs[:, 0] * (faces.max() + 1) + pairs[:, 1]
+    wanted = edges[:, 0] * (faces.max() + 1) + edges[:, 1]
+    return np.unique(owner[np.isin(key, wanted)])
