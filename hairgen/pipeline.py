@@ -84,7 +84,7 @@ def fit(cfg, folder: str | Path, source: str = "config"):
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
           progress: Callable[[str, float | None], None] | None = None,
           worker=None, cores: int | None = None, character=None,
-          folder: str | Path | None = None) -> Result:
+          folder: str | Path | None = None, source: str | None = None) -> Result:
     """Build one asset into `<out>/<name>/`, from a `config.Config`, a config file's path or a
     config's parsed YAML (a dict: validated like a file).
 
@@ -96,12 +96,13 @@ def build(cfg, out: str | Path = "out", *, preview: bool = True,
     the other, as a batch running a build per core wants). The files are the same either way.
     character: the config's head already fitted (`fit`), as a batch's client hands it over;
     else, with `head` set, it is fitted here, `head.mesh` relative to `folder` (default
-    `config_folder(cfg)`).
+    `config_folder(cfg)`); source: how messages name the config (default: its path, or
+    "config").
     Raises ConfigError for an invalid config or head, BuildError (or ExportError) with nothing
     left behind on failure.
     """
     return write(make(cfg, preview=preview, progress=progress, worker=worker, cores=cores,
-                      character=character, folder=folder), out)
+                      character=character, folder=folder, source=source), out)
 
 
 def write(made: Made, out: str | Path = "out") -> Result:
@@ -121,14 +122,15 @@ def write(made: Made, out: str | Path = "out") -> Result:
 
 def make(cfg, *, preview: bool = True,
          progress: Callable[[str, float | None], None] | None = None, worker=None,
-         cores: int | None = None, character=None, folder: str | Path | None = None) -> Made:
+         cores: int | None = None, character=None, folder: str | Path | None = None,
+         source: str | None = None) -> Made:
     """Build one asset in memory (`build` without the writing): what a process that does not
     write it returns (a Dask worker, SPEC §9). Its manifest's `seconds` is the build's so far."""
     from hairgen.config import as_config
 
     started = time.perf_counter()
     folder = config_folder(cfg) if folder is None else folder
-    cfg, source = as_config(cfg)
+    cfg, source = as_config(cfg, source)
     timer = Timer(progress)
     if cfg.head is not None and character is None:
         character = timer.run("fit", fit, cfg, folder, source)

@@ -29,13 +29,14 @@ from hairgen.batch.variants import Variant, expand, varied_keys
 __all__ = ["Variant", "build_batch", "expand", "plan", "varied_keys"]
 
 
-def plan(cfg, source: str = "config", force: bool = False, out: str | Path = "out"
-         ) -> tuple[list[Variant], list[dict | None]]:
+def plan(cfg, source: str = "config", force: bool = False, out: str | Path = "out",
+         folder: str | Path | None = None) -> tuple[list[Variant], list[dict | None]]:
     """The variants of a batch config and, for each, the manifest of its complete folder under
-    `out` (reused, not rebuilt) or None (to build). `force`: build every one."""
+    `out` (reused, not rebuilt) or None (to build). `force`: build every one. folder: what
+    `head.mesh` is relative to (the batch config file's folder; default the current one)."""
     from hairgen.batch.jobs import complete
 
-    variants = expand(cfg, source)
+    variants = expand(cfg, source, folder)
     batch_dir = Path(out) / cfg.name
     return variants, [None if force else complete(batch_dir / v.name, v) for v in variants]
 
@@ -43,7 +44,7 @@ def plan(cfg, source: str = "config", force: bool = False, out: str | Path = "ou
 def build_batch(cfg, out: str | Path = "out", *, workers: int | None = None,
                 scheduler: str | None = None, force: bool = False, preview: bool = True,
                 progress: Callable[[dict, int], None] | None = None,
-                source: str | None = None) -> list[dict]:
+                source: str | None = None, folder: str | Path | None = None) -> list[dict]:
     """Build every variant of `cfg` (a `Config`, a config file's path, or a config's parsed
     YAML as a dict) into `<out>/<cfg.name>/`; the per-variant records, in batch order.
 
@@ -51,16 +52,20 @@ def build_batch(cfg, out: str | Path = "out", *, workers: int | None = None,
     address of a Dask scheduler (`tcp://host:port`) to build on instead. progress(record, total)
     is called as each variant ends (reused ones first), total the number of variants. Raises ConfigError (before anything runs)
     where a variant is invalid, BuildError where the batch cannot run at all; a variant's own
-    failure is its record's status and error."""
+    failure is its record's status and error. folder: what `head.mesh` is relative to
+    (default: the config file's folder, or the current directory for a Config or dict)."""
     from hairgen.batch import cluster, local
     from hairgen.batch.jobs import record
     from hairgen.config import as_config
     from hairgen.errors import ConfigError
 
+    from hairgen.pipeline import config_folder
+
+    folder = config_folder(cfg) if folder is None else folder
     cfg, source = as_config(cfg, source)
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ConfigError(f"batch: workers: expected an integer >= 1, found {workers!r}")
-    variants, reusable = plan(cfg, source, force, out)
+    variants, reusable = plan(cfg, source, force, out, folder)
     batch_dir = Path(out) / cfg.name
     records: list[dict | None] = [None] * len(variants)
     todo = []

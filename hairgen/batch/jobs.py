@@ -48,11 +48,15 @@ def final_faces(manifest: dict) -> int | None:
 
 def complete(folder: Path, variant) -> dict | None:
     """The manifest of `folder` where it is a complete build of this variant's resolved config
-    (manifest present, same config SHA-256, every listed file there at its size), else None."""
+    (manifest present, same config SHA-256 and head file SHA-256, every listed file there at its
+    size), else None."""
     try:
         manifest = json.loads((folder / MANIFEST).read_text())
         if manifest.get("config_sha256") != config_sha256(variant.config):
             return None
+        if variant.character is not None and (
+                manifest["head"]["sha256"] != variant.character.sha256):
+            return None  # the head file at that path changed
         for name, entry in manifest["files"].items():
             if (folder / name).stat().st_size != entry["bytes"]:
                 return None
@@ -78,7 +82,7 @@ def build_into(variant, batch_dir: Path, worker, cores: int | None = None) -> di
 
     try:
         result = build(variant.config, batch_dir, preview=worker is not None, worker=worker,
-                       cores=cores)
+                       cores=cores, character=variant.character)
     except Exception as exc:  # one variant's failure never stops the batch
         return record(variant, "failed", error=failure_text(exc))
     return record(variant, "built", manifest=result.manifest, faces=len(result.mesh.faces))
@@ -91,7 +95,8 @@ def build_files(variant, worker, cores: int | None = None
     from hairgen.pipeline import make
 
     try:
-        made = make(variant.config, preview=worker is not None, worker=worker, cores=cores)
+        made = make(variant.config, preview=worker is not None, worker=worker, cores=cores,
+                    character=variant.character)
     except Exception as exc:
         return record(variant, "failed", error=failure_text(exc)), None, None
     return (record(variant, "built", manifest=made.manifest, faces=len(made.mesh.faces)),

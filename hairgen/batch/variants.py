@@ -19,7 +19,13 @@ variant's seed, values, id and bytes as they were:
   itself is a varied key;
 - the id is the first 10 hex digits of the variant's config SHA-256 (`config_sha256`: the
   canonical JSON of its resolved config, named as the batch, `variants` null). The asset is then
-  named `<name>-<id>`.
+  named `<name>-<id>`. A varied `head.mesh` enters it as the path written, not the file's
+  content: the head file's SHA-256 is in the manifest, and a folder built from another content
+  of the same path is not reused (`jobs.complete`).
+
+A variant with a head (SPEC §11) has it read and fitted here, on the batch's client, each head
+file once, `head.mesh` relative to the batch config's folder: a bad head stops the batch before
+anything runs, and the workers get the fitted head as arrays (no shared file system needed).
 
 SHA-256 rather than numpy's generators: numpy does not promise its streams across versions, and
 these numbers name files.
@@ -31,7 +37,8 @@ import hashlib
 import itertools
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hairgen.config import Config, config_sha256
@@ -52,6 +59,8 @@ class Variant:
     values: dict[str, Any]  # the varied keys' values: grid keys, then random keys
     draw: int | None  # the draw number, or None in a grid-only batch
     config: Config
+    # its head fitted (`head.character.Character`), or None where the config has none
+    character: Any = field(default=None, compare=False, repr=False)
 
     @property
     def name(self) -> str:
@@ -80,11 +89,18 @@ def size(cfg: Config, source: str = "config") -> int:
     return math.prod(len(values) for values in spec.grid.values()) * (spec.count or 1)
 
 
-def expand(cfg: Config, source: str = "config") -> list[Variant]:
-    """Every variant of `cfg.variants`, each validated like a config (SPEC §9).
+def expand(cfg: Config, source: str = "config", folder: str | Path | None = None
+           ) -> list[Variant]:
+    """Every variant of `cfg.variants`, each validated like a config (SPEC §9), its head (if
+    any) fitted, `head.mesh` relative to `folder` (default: the current directory).
 
-    Raises ConfigError naming the variant's values and the key where one is invalid, where
-    the section describes no variant, or where two variants would be the same asset."""
+    Raises ConfigError naming the variant's values and the key where one is invalid (a bad
+    head too), where the section describes no variant, or where two variants would be the
+    same asset."""
+    from hairgen.pipeline import fit
+
+    folder = Path.cwd() if folder is None else Path(folder)
+    fitted: dict[tuple, Any] = {}  # each head read and fitted once
     size(cfg, source)
     spec = cfg.variants
     base = cfg.model_copy(update={"variants": None})
@@ -110,7 +126,14 @@ def expand(cfg: Config, source: str = "config") -> list[Variant]:
                                   f"{_label(values, draw)} the same as {seen[vid]}")
             seen[vid] = _label(values, draw)
             named = resolved.model_copy(update={"name": f"{cfg.name}-{vid}"})
-            out.append(Variant(id=vid, seed=seed, values=values, draw=draw, config=named))
+            character = None
+            if named.head is not None:
+                key = ((folder / named.head.mesh).resolve(), named.head)
+                if key not in fitted:
+                    fitted[key] = fit(named, folder, f"{source}: variant {_label(values, draw)}")
+                character = fitted[key]
+            out.append(Variant(id=vid, seed=seed, values=values, draw=draw, config=named,
+                               character=character))
     return out
 
 

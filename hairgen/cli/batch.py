@@ -9,11 +9,13 @@ from pathlib import Path
 def batch(cfg, args) -> int:
     from hairgen.batch import build_batch, plan, variants as variant_words
     from hairgen.cli.validate import warn_unusual
+    from hairgen.pipeline import config_folder
 
-    warn_unusual(*(v.config for v in variant_words.expand(cfg, args.config)))
+    folder = config_folder(args.config)  # head.mesh is relative to the batch config (SPEC §11)
+    found, reusable = plan(cfg, args.config, args.force, args.out, folder)
+    warn_unusual(*(v.config for v in found))
 
     if args.dry_run:
-        found, reusable = plan(cfg, args.config, args.force, args.out)
         keys = variant_words.varied_keys(cfg)
         rows = [["id", "seed", *keys, "status"]]
         rows += [[v.id, str(v.seed), *(variant_words.format_value(v.values[k]) for k in keys),
@@ -28,7 +30,8 @@ def batch(cfg, args) -> int:
     try:
         records = build_batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
                               force=args.force, preview=not args.no_preview,
-                              progress=bar.update if bar else None, source=args.config)
+                              progress=bar.update if bar else None, source=args.config,
+                              folder=folder)
     finally:
         if bar:
             bar.close()

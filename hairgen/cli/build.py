@@ -13,7 +13,7 @@ COLD_NOTICE = ("hairgen: compiling kernels once (~15 s, longer on a busy machine
 
 def build(cfg, args, first_worker=None, lent=None) -> int:
     from hairgen import jit, marks
-    from hairgen.pipeline import make, write
+    from hairgen.pipeline import config_folder, make, write
 
     if first_worker is not None:
         if cfg.preview.enabled and not args.no_preview:
@@ -40,8 +40,10 @@ def build(cfg, args, first_worker=None, lent=None) -> int:
             print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
 
     # pipeline.build, with a mark between the build in memory and its writing
+    # head.mesh is relative to the config file (SPEC §11)
     made = make(cfg, preview=not args.no_preview, progress=progress,
-                worker=lent or first_worker)  # a served build's: the server's, lent
+                worker=lent or first_worker,  # a served build's: the server's, lent
+                folder=config_folder(args.config), source=args.config)
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")
@@ -50,6 +52,9 @@ def build(cfg, args, first_worker=None, lent=None) -> int:
     preview = result.manifest["preview"]
     if preview["status"] == "skipped":
         print(f"hairgen: preview skipped: {preview['reason']}", file=sys.stderr)
+    head = result.manifest.get("head")
+    if head is not None and head["units_inferred"] and tty:
+        print(f"hairgen: {head['file']}: units inferred: {head['units']}", file=sys.stderr)
     if not args.quiet:
         print(f"{result.folder}: {len(result.files)} files, {len(result.mesh.faces)} faces, "
               f"{result.manifest['seconds']:.2f} s")

@@ -12,6 +12,7 @@ def validate(args) -> int:
     from hairgen.batch.variants import expand
     from hairgen.config import explain_config, load_config
     from hairgen.errors import ConfigError
+    from hairgen.pipeline import config_folder, fit
 
     code = 0
     for path in args.config:
@@ -22,17 +23,29 @@ def validate(args) -> int:
             cfg = load_config(path, overrides=args.overrides, seed=args.seed)
             if cfg.variants is None:
                 warn_unusual(cfg)
-                line = f"{path}: valid ({cfg.name})"
+                character = fit(cfg, config_folder(path), path)  # the checks a build makes
+                line = f"{path}: valid ({cfg.name}){fitted_to(character)}"
             else:
-                variants = expand(cfg, path)
+                variants = expand(cfg, path, config_folder(path))
                 warn_unusual(*(v.config for v in variants))
-                line = f"{path}: valid: {a_batch_of(len(variants))}"
+                heads = {v.character.file for v in variants if v.character is not None}
+                fitted = f", fitted to {', '.join(sorted(heads))}" if heads else ""
+                line = f"{path}: valid: {a_batch_of(len(variants))}{fitted}"
             print(line, flush=True)
         except ConfigError as exc:  # each line names its file, an error of --set or --seed too
             text = str(exc) if str(exc).startswith(f"{path}:") else f"{path}: {exc}"
             print(f"hairgen: {text}", file=sys.stderr, flush=True)
             code = 2
     return code
+
+
+def fitted_to(character) -> str:
+    """", fitted to head-a.obj (cm inferred)" of a config's Character, "" of None."""
+    if character is None:
+        return ""
+    head = character.fit.head
+    units = f"{head.units} inferred" if head.inferred else head.units
+    return f", fitted to {character.file} ({units})"
 
 
 def a_batch_of(n: int) -> str:

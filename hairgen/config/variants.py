@@ -47,7 +47,8 @@ def variant_config(base: Config, values: dict[str, Any], source: str, label: str
             raise ConfigError(issue_text(problem[0], here, problem[1]).text)
         node = data
         for i, part in enumerate(path[:-1]):
-            node = node[part]
+            # a section the base leaves null (head) is set by its varied keys alone
+            node = node.setdefault(part, {}) if isinstance(node, dict) else node[part]
             if isinstance(path[i + 1], int) and path[i + 1] >= len(node):
                 raise ConfigError(issue_text(path[:i + 2], here, (
                     f"expected an existing item (the list has {len(node)}), found index "
