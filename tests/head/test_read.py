@@ -13,7 +13,7 @@ from scipy.spatial import cKDTree
 from hairgen.errors import ConfigError
 from hairgen.head import read_head
 from tests.helpers import ROOT
-from tests.helpers.heads import bust, write_head
+from tests.helpers.heads import BAD, bad_head, bust, flat_head, write_head
 
 HEAD_A = ROOT / "tests/data/heads/head-a.obj"
 
@@ -87,49 +87,11 @@ def test_a_usd_stage_without_metres_per_unit_has_them_inferred(tmp_path, made):
     assert (head.units, head.inferred) == ("mm", True)
 
 
-def _bad(tmp_path: Path, name: str, text: str | bytes | None) -> Path:
-    path = tmp_path / name
-    if isinstance(text, bytes):
-        path.write_bytes(text)
-    elif text is not None:
-        path.write_text(text)
-    return path
-
-
-def _flat():
-    grid = np.stack(np.meshgrid(np.linspace(0, 0.2, 5), np.linspace(0, 0.2, 5)), -1)
-    v = np.c_[grid.reshape(-1, 2)[:, 0], np.zeros(25), grid.reshape(-1, 2)[:, 1]]
-    f = [(i * 5 + j, i * 5 + j + 1, i * 5 + j + 5) for i in range(4) for j in range(4)]
-    return trimesh.Trimesh(v, f, process=False)  # in the x-z plane: flat along +y
-
-
-# (failure, file name, contents (None: no file), the exact message after "head.")
-BAD = [
-    ("missing", "none.obj", None,
-     "mesh: expected a head mesh file, found no such file {dir}/none.obj"),
-    ("no_faces", "points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n",
-     "mesh: expected a mesh with faces, found a point cloud"),
-    ("not_a_mesh", "words.obj", "hello\nthis is not a mesh\n",
-     "mesh: expected a mesh with faces, found no mesh"),
-    ("not_a_glb", "bad.glb", b"not a glb",
-     "mesh: expected a mesh file trimesh can read, found an error (ValueError: buffer size must "
-     "be a multiple of element size)"),
-    ("non_finite", "nan.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n",
-     "mesh: expected finite coordinates, found 1 vertices with NaN or infinity"),
-    ("bad_usd", "bad.usda", "#usda 1.0\ngarbage {\n",
-     "mesh: expected a USD stage, found a file pxr cannot open (a syntax error on line 2)"),
-    ("usd_without_mesh", "empty.usda",
-     '#usda 1.0\n(\n    defaultPrim = "Root"\n)\ndef Xform "Root"\n{\n    def Cube "Box"\n'
-     "    {\n    }\n}\n",
-     "mesh: expected a USD stage with a Mesh under its default prim, found none with faces"),
-]
-
-
 @pytest.mark.parametrize("name, text, message", [pytest.param(n, t, m, id=i)
                                                  for i, n, t, m in BAD])
 def test_a_bad_head_is_refused_in_one_line(tmp_path, name, text, message):
     with pytest.raises(ConfigError) as caught:
-        read_head(_bad(tmp_path, name, text))
+        read_head(bad_head(tmp_path, name, text))
     assert str(caught.value) == "head." + message.format(dir=tmp_path)
 
 
@@ -147,7 +109,7 @@ def test_a_point_cloud_is_no_head(tmp_path):
 
 
 def test_a_flat_mesh_has_no_crown(tmp_path):
-    _flat().export(tmp_path / "flat.stl")
+    flat_head().export(tmp_path / "flat.stl")
     with pytest.raises(ConfigError) as caught:
         read_head(tmp_path / "flat.stl")
     assert str(caught.value) == ("head.mesh: expected a head with a crown along up (+y), found "

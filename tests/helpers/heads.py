@@ -123,3 +123,45 @@ def _write_usd(path: Path, points, faces, up: str, metres_per_unit: float | None
         mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray(part.reshape(-1).tolist()))
     UsdGeom.Xform.Define(stage, "/Character/Empty")
     stage.GetRootLayer().Save()
+
+
+def bad_head(tmp_path: Path, name: str, text: str | bytes | None) -> Path:
+    """The bad head file `name` with `text` in `tmp_path` (None: no file), as BAD lists them."""
+    path = tmp_path / name
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    elif text is not None:
+        path.write_text(text)
+    return path
+
+
+def flat_head():
+    """A flat grid of triangles (a trimesh.Trimesh), 0.2 m across, with no crown along +y."""
+    import trimesh
+
+    grid = np.stack(np.meshgrid(np.linspace(0, 0.2, 5), np.linspace(0, 0.2, 5)), -1)
+    v = np.c_[grid.reshape(-1, 2)[:, 0], np.zeros(25), grid.reshape(-1, 2)[:, 1]]
+    f = [(i * 5 + j, i * 5 + j + 1, i * 5 + j + 5) for i in range(4) for j in range(4)]
+    return trimesh.Trimesh(v, f, process=False)  # in the x-z plane: flat along +y
+
+
+# (failure, file name, contents (None: no file), the exact message after "head.")
+BAD = [
+    ("missing", "none.obj", None,
+     "mesh: expected a head mesh file, found no such file {dir}/none.obj"),
+    ("no_faces", "points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n",
+     "mesh: expected a mesh with faces, found a point cloud"),
+    ("not_a_mesh", "words.obj", "hello\nthis is not a mesh\n",
+     "mesh: expected a mesh with faces, found no mesh"),
+    ("not_a_glb", "bad.glb", b"not a glb",
+     "mesh: expected a mesh file trimesh can read, found an error (ValueError: buffer size must "
+     "be a multiple of element size)"),
+    ("non_finite", "nan.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n",
+     "mesh: expected finite coordinates, found 1 vertices with NaN or infinity"),
+    ("bad_usd", "bad.usda", "#usda 1.0\ngarbage {\n",
+     "mesh: expected a USD stage, found a file pxr cannot open (a syntax error on line 2)"),
+    ("usd_without_mesh", "empty.usda",
+     '#usda 1.0\n(\n    defaultPrim = "Root"\n)\ndef Xform "Root"\n{\n    def Cube "Box"\n'
+     "    {\n    }\n}\n",
+     "mesh: expected a USD stage with a Mesh under its default prim, found none with faces"),
+]
