@@ -305,3 +305,30 @@ def test_the_public_function_is_build_batch_and_the_package_stays_a_package():
     assert hairgen.build_batch is hairgen.batch.build_batch
     assert not callable(hairgen.batch)
     assert {"build", "build_batch", "load_config", "Mesh"} <= set(dir(hairgen))
+
+
+@pytest.mark.subprocess
+def test_a_batch_dresses_two_heads(tmp_path):
+    from tests.helpers.batch_fixtures import two_heads
+
+    path = two_heads(tmp_path / "batch")
+    out = tmp_path / "out"
+    assert main(["batch", str(path), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    folders = complete_folders(out / "dressed")
+    heads = {}
+    for folder in folders:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        heads[manifest["config"]["head"]["mesh"]] = manifest["head"]
+        assert (folder / "preview.png").exists()
+    assert sorted(heads) == ["heads/a.obj", "heads/b.obj"]
+    assert (heads["heads/a.obj"]["units"], heads["heads/b.obj"]["units"]) == ("cm", "mm")
+    for mesh, section in heads.items():
+        assert section["sha256"] == hashlib.sha256((path.parent / mesh).read_bytes()).hexdigest()
+    # a rerun reuses both; a head file changed under its path is built again
+    assert main(["batch", str(path), "--out", str(out), "--quiet"]) == 0
+    assert [r["status"] for r in batch_doc(out / "dressed")["variants"]] == ["reused"] * 2
+    from tests.helpers.heads import bust, write_head
+
+    write_head(path.parent / "heads" / "b.obj", bust(ears=0.01), "+y", "+z", 0.001)
+    assert main(["batch", str(path), "--out", str(out), "--quiet"]) == 0
+    assert [r["status"] for r in batch_doc(out / "dressed")["variants"]] == ["reused", "built"]

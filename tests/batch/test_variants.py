@@ -256,3 +256,35 @@ def test_the_readmes_explore_example_is_a_variant_of_the_shipped_batch():
     named = set(re.findall(r"explore-([0-9a-f]{10})", (ROOT / "README.md").read_text()))
     ids = {v.id for v in expand(load_config(CONFIGS / "explore.yaml"), "explore.yaml")}
     assert named and named <= ids, (named, sorted(ids)[:3])
+
+
+def test_head_mesh_is_a_grid_key_or_a_choice_relative_to_the_batch_config(tmp_path,
+                                                                          monkeypatch):
+    from tests.helpers.batch_fixtures import two_heads
+
+    path = two_heads(tmp_path / "batch")
+    cfg = parse_config(path.read_text(), str(path))
+    monkeypatch.chdir(tmp_path)  # elsewhere: the heads are found beside the batch config
+    variants = expand(cfg, str(path), path.parent)
+    assert [v.values for v in variants] == [{"head.mesh": "heads/a.obj"},
+                                            {"head.mesh": "heads/b.obj"}]
+    assert [v.character.file for v in variants] == ["a.obj", "b.obj"]
+    assert [v.character.fit.head.units for v in variants] == ["cm", "mm"]
+    # a choice among them, the base config with no head at all; each head read once
+    text = path.read_text().split("variants:")[0] + (
+        "variants:\n  count: 6\n  random: {head.mesh: {choice: [heads/a.obj, heads/b.obj]}}\n")
+    drawn = expand(parse_config(text, str(path)), str(path), path.parent)
+    assert {v.values["head.mesh"] for v in drawn} == {"heads/a.obj", "heads/b.obj"}
+    same = [v.character for v in drawn if v.values["head.mesh"] == "heads/a.obj"]
+    assert len(same) > 1 and all(c is same[0] for c in same)
+
+
+def test_a_bad_head_in_a_variant_stops_the_batch_naming_it(tmp_path):
+    from tests.helpers.batch_fixtures import two_heads
+
+    path = two_heads(tmp_path)
+    (tmp_path / "heads" / "b.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
+    with pytest.raises(ConfigError) as caught:
+        expand(parse_config(path.read_text(), str(path)), str(path), tmp_path)
+    assert str(caught.value) == (f"{path}: variant {{head.mesh: heads/b.obj}}: head.mesh: "
+                                 "expected a mesh with faces, found a point cloud")

@@ -126,3 +126,24 @@ def slow_grid() -> str:
     return GRID.replace("segments: 32, cap_rings: 8, back_rings: 12",
                         "segments: 192, cap_rings: 48, back_rings: 96").replace(
         "[2.0, 4.5]", "[2.0, 3.0, 4.5]").replace("target_faces: 300", "target_faces: 3000")
+
+
+# A batch dressing two characters (SPEC §11): head-a (cm, +Y up) and a made bust (mm), each
+# head.mesh relative to the batch config's folder (heads/ beside it, `two_heads`)
+TWO_HEADS = BASE.replace("name: fam", "name: dressed") + """\
+variants:
+  grid:
+    head.mesh: [heads/a.obj, heads/b.obj]
+"""
+
+
+def two_heads(folder: Path) -> Path:
+    """heads/a.obj (head-a) and heads/b.obj (a made bust in millimetres) in `folder`, and the
+    TWO_HEADS batch config beside them; its path."""
+    from tests.helpers.heads import bust, write_head
+
+    (folder / "heads").mkdir(parents=True, exist_ok=True)
+    (folder / "heads" / "a.obj").write_bytes(
+        (ROOT / "tests" / "data" / "heads" / "head-a.obj").read_bytes())
+    write_head(folder / "heads" / "b.obj", bust(), "+y", "+z", 0.001)
+    return write_config(folder, TWO_HEADS)
