@@ -16,7 +16,7 @@ import trimesh
 
 import hairgen
 from hairgen.cli import main
-from tests.helpers import ROOT
+from tests.helpers import ROOT, usd_validator
 from tests.helpers.heads import BAD, bad_head, bust, write_head
 
 HEAD_A = ROOT / "tests" / "data" / "heads" / "head-a.obj"
@@ -115,6 +115,15 @@ def test_the_manifest_says_the_head_and_each_files_frame(head_a_build):
     assert np.all(head.min(axis=0) < centre) and np.all(centre < head.max(axis=0))
 
 
+def test_fitted_files_pass_the_usd_and_gltf_validators(head_a_build):
+    from tests.helpers.gltf_validator import summary, validate_glb
+
+    assert usd_validator.validate(head_a_build.folder / "fit.usda", "Y", 0.01) == []
+    report = validate_glb(head_a_build.folder / "fit.glb")
+    assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, \
+        summary(report)
+
+
 def test_a_z_up_millimetre_head_gives_z_up_millimetre_files(tmp_path):
     made = bust(ears=0.01)
     for suffix, head in ((".obj", "{mesh: heads/b.obj, up: +z, forward: -y}"),
@@ -127,6 +136,7 @@ def test_a_z_up_millimetre_head_gives_z_up_millimetre_files(tmp_path):
         file_points = made.vertices / 0.001  # the head file's frame: z up, millimetres
         up, metres, hair = _usd(result.folder / f"{name}.usda")
         assert (up, metres) == ("Z", 0.001)
+        assert usd_validator.validate(result.folder / f"{name}.usda", "Z", 0.001) == []
         _sits_on(hair, file_points, made.faces, up=2, metre=1000.0)
         _sits_on(_points(result.folder / f"{name}.obj"), file_points, made.faces, up=2,
                  metre=1000.0)

@@ -11,13 +11,14 @@ import numpy as np
 from pxr import Tf, Usd, UsdGeom, UsdValidation
 
 
-def findings(path) -> dict[str, list[str]]:
+def findings(path, up: str = "Y", metres: float = 1.0) -> dict[str, list[str]]:
     """Every registered USD validator (pxr.UsdValidation, the successor of usdchecker) and
     hairgen's own checks of SPEC §6 on the file at `path` (.usda, .usdc or .usdz).
 
     Returns {"errors": [...], "warnings": [...]}, one line per finding, each naming the
     validator (or "hairgen:<check>") and the prim. USD's validators do not check topology or
-    primvar sizes, so hairgen checks those itself (`_mesh_findings`).
+    primvar sizes, so hairgen checks those itself (`_mesh_findings`). up, metres: the upAxis
+    and metersPerUnit the file must say (SPEC §6's; a fitted asset's are its head file's, §11).
     """
     try:
         stage = Usd.Stage.Open(os.fspath(path), Usd.Stage.LoadAll)
@@ -40,11 +41,12 @@ def findings(path) -> dict[str, list[str]]:
             warnings.append(line)
 
     # SPEC §6 metadata, which the validators only check for presence.
-    if UsdGeom.GetStageUpAxis(stage) != UsdGeom.Tokens.y:
-        errors.append(f"hairgen:upAxis: {UsdGeom.GetStageUpAxis(stage)!r}, SPEC §6 wants 'Y'")
-    if UsdGeom.GetStageMetersPerUnit(stage) != 1.0:
+    if UsdGeom.GetStageUpAxis(stage) != up:
+        errors.append(f"hairgen:upAxis: {UsdGeom.GetStageUpAxis(stage)!r}, SPEC §6 wants "
+                      f"{up!r}")
+    if UsdGeom.GetStageMetersPerUnit(stage) != metres:
         errors.append(f"hairgen:metersPerUnit: {UsdGeom.GetStageMetersPerUnit(stage)}, "
-                      "SPEC §6 wants 1")
+                      f"SPEC §6 wants {metres:g}")
     default = stage.GetDefaultPrim()
     if default and Usd.ModelAPI(default).GetKind() != "component":
         errors.append(f"hairgen:kind: {default.GetPath()} has kind "
@@ -60,9 +62,9 @@ def findings(path) -> dict[str, list[str]]:
     return {"errors": errors, "warnings": warnings}
 
 
-def validate(path) -> list[str]:
-    """The errors of `findings(path)`: empty for a file that meets SPEC §6."""
-    return findings(path)["errors"]
+def validate(path, up: str = "Y", metres: float = 1.0) -> list[str]:
+    """The errors of `findings(path, up, metres)`: empty for a file that meets SPEC §6."""
+    return findings(path, up, metres)["errors"]
 
 
 def _site(site) -> str:
