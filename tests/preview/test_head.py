@@ -287,3 +287,45 @@ def test_a_shell_with_no_room_inside_draws_no_head():
     mesh = Mesh(vertices=tri, faces=np.array([[0, 1, 2]]))
     assert preview.render(mesh, plastic(Material()), Preview(width=32, height=32)) == \
         preview.render(mesh, plastic(Material()), Preview(width=32, height=32, head=False))
+
+
+def test_a_characters_head_is_drawn_instead_of_the_mannequin(bob):
+    """SPEC §11: with a character's head, that head (turned outward, two-sided: it may be
+    open) is the matte mesh inside the shell, in the worker as in this process."""
+    from tests.helpers.heads import bust
+
+    shell, material = bob
+    made = bust()
+    # the made bust in the export frame, its crown near the cap's top, its faces wound inward
+    # as some files have them
+    head = Mesh(vertices=to_export_frame(Mesh(vertices=made.vertices - made.centre,
+                                              faces=made.faces)).vertices * 0.9,
+                faces=made.faces[:, ::-1])
+    drawn = mannequin.character_head(head.vertices, head.faces, shell.vertices)
+    assert not drawn.closed
+    assert sorted(map(tuple, np.sort(drawn.vertices, axis=0))) == \
+        sorted(map(tuple, np.sort(head.vertices, axis=0)))
+    normals = face_normals(drawn.vertices, drawn.faces)
+    outward = np.einsum("ij,ij->i", normals, drawn.vertices[drawn.faces].mean(axis=1))
+    assert (outward > 0).mean() > 0.9  # turned back outward
+    # the framed part first: down to the chin, not the shoulders
+    assert drawn.vertices[drawn.neck:, 1].max() < drawn.vertices[:drawn.neck, 1].min()
+
+    blue = plastic(Material(color=(0.05, 0.1, 0.8)))
+    cfg = Preview(width=96, height=96, view="front")
+    own = preview.render(shell, blue, cfg, head=head)
+    assert own != preview.render(shell, blue, cfg)  # not the mannequin
+    with preview.PreviewWorker(cfg) as worker:
+        from_worker = worker.render(shell, blue, cfg, head=head)
+        platform = worker.info["platform"]
+    if platform == Renderer.get().platform:
+        assert from_worker == own
+    img = pixels(own)
+    background = np.array(preview.scene.BACKGROUND) * 255
+    shown = np.abs(img - background).max(axis=2) > 3
+    assert (shown & ~(img[..., 2] > 1.3 * img[..., 0])).mean() > 0.1  # the face shows
+    # preview.head off: no head at all
+    bare = preview.render(shell, blue, Preview(width=96, height=96, view="front", head=False),
+                          head=head)
+    assert bare == preview.render(shell, blue, Preview(width=96, height=96, view="front",
+                                                       head=False))
