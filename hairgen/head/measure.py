@@ -45,7 +45,7 @@ def measure(mesh: Mesh, head_vertices: np.ndarray, head_faces: np.ndarray) -> di
         at["u"], at["v"] = round(float(mesh.u[least]), ROUND), round(float(mesh.v[least]), ROUND)
     return {
         "vertices_inside": int(inside.sum()),
-        "faces_crossing": int(len(crossing_faces(hair, mesh.faces, hv, hf))),
+        "faces_crossing": int(len(crossing_faces(hair, mesh.faces, hv, hf, np.abs(gap)))),
         "least_gap_m": round(float(gap[least]), ROUND) + 0.0,
         "least_gap_at": at,
         "median_scalp_gap_m": round(float(np.median(scalp)), ROUND) + 0.0,
@@ -53,22 +53,37 @@ def measure(mesh: Mesh, head_vertices: np.ndarray, head_faces: np.ndarray) -> di
 
 
 def crossing_faces(vertices: np.ndarray, faces: np.ndarray, other_vertices: np.ndarray,
-                   other_faces: np.ndarray) -> np.ndarray:
+                   other_faces: np.ndarray, distance: np.ndarray | None = None) -> np.ndarray:
     """The sorted ids of the faces of (vertices, faces) that cross a face of the other mesh:
     those with an edge through the other mesh, and those an edge of the other mesh passes
-    through. Both (V, 3) float64, (F, 3) int64, one frame."""
+    through. Both (V, 3) float64, (F, 3) int64, one frame. distance: (V,) each vertex's
+    distance to the other mesh, where known: an edge longer than neither end's distance cannot
+    reach it, and is not cast."""
     edges = _edges(faces)
+    if distance is not None:
+        length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
+        edges = edges[np.minimum(distance[edges[:, 0]], distance[edges[:, 1]]) <= length]
     mine = _edges_through(vertices, edges, other_vertices, other_faces)
     crossed = set(_faces_of_edges(faces, edges[mine]).tolist())
-    _, hit = _edge_hits(other_vertices, _edges(other_faces), vertices, faces)
+    theirs = _edges(other_faces)
+    # an edge wholly beyond one side of this mesh's box cannot pass through it
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    a, b = other_vertices[theirs[:, 0]], other_vertices[theirs[:, 1]]
+    beyond = np.any(((a < lo) & (b < lo)) | ((a > hi) & (b > hi)), axis=1)
+    _, hit = _edge_hits(other_vertices, theirs[~beyond], vertices, faces)
     crossed.update(hit.tolist())
     return np.array(sorted(crossed), dtype=np.int64)
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
-    """(E, 2) int64 unique undirected edges of `faces`, smaller vertex first."""
-    pairs = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    return np.unique(np.sort(pairs, axis=1), axis=0)
+    """(E, 2) int64 unique undirected edges of `faces`, smaller vertex first, sorted."""
+    pairs = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]),
+                    axis=1).astype(np.int64)
+    if len(pairs) == 0:
+        return pairs.reshape(0, 2)
+    base = int(pairs.max()) + 1
+    keys = np.unique(pairs[:, 0] * base + pairs[:, 1])
+    return np.stack([keys // base, keys % base], axis=1)
 
 
 def _edge_hits(vertices, edges, other_vertices, other_faces) -> tuple[np.ndarray, np.ndarray]:
