@@ -69,16 +69,25 @@ def config_folder(cfg) -> Path:
 def fit(cfg, folder: str | Path, source: str = "config"):
     """The character of `cfg.head` (a `head.character.Character`), its mesh relative to
     `folder`; None where the config has no head. ConfigError in one line that starts with
-    `source` and names the head's key (SPEC §11: exit 2, nothing written)."""
+    `source` and names the head's key (SPEC §11: exit 2, nothing written), or the displacement
+    key the fitted shape's budget refuses."""
     if cfg.head is None:
         return None
     from hairgen.errors import ConfigError
     from hairgen.head.character import fit_character
 
     try:
-        return fit_character(cfg.head, Path(folder))
+        character = fit_character(cfg.head, Path(folder))
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
+    # the displacement budget (SPEC §8) holds for the shape that is built: the fitted one
+    from hairgen.config.budget import check_budget
+    from hairgen.config.messages import Where
+    from hairgen.head import fitted_shape
+
+    fitted = cfg.model_copy(update={"shape": fitted_shape(cfg.shape, character.fit)})
+    check_budget(fitted, {(): Where(f"{source}: fitted to {character.file}", None)})
+    return character
 
 
 def build(cfg, out: str | Path = "out", *, preview: bool = True,

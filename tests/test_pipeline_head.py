@@ -186,3 +186,16 @@ def test_a_bad_head_is_refused_by_build_and_validate_writing_nothing(tmp_path, c
     assert not out.exists()
     assert main(["validate", str(path)]) == 2
     assert capsys.readouterr().err == line
+
+
+def test_the_displacement_budget_holds_for_the_fitted_shape(tmp_path, capsys):
+    # valid on the default R = 0.1 shell, folding on head-a's smaller fitted one
+    path = ROOT / "configs" / "default.yaml"
+    assert main(["validate", str(path), "--set", "displacement.alpha=0.06"]) == 0
+    capsys.readouterr()
+    fitted = ["--set", "displacement.alpha=0.06", "--set", f"head={{mesh: {HEAD_A}}}"]
+    assert main(["build", str(path), "--out", str(tmp_path / "out"), *fitted]) == 2
+    err = capsys.readouterr().err.splitlines()[-1]
+    assert err.startswith(f"hairgen: {path}: fitted to head-a.obj: displacement.")
+    assert "at most" in err
+    assert not (tmp_path / "out").exists()
