@@ -118,3 +118,18 @@ def test_an_unreachable_scheduler_is_one_line_and_exit_1(tmp_path):
     assert done.stderr.startswith("hairgen: build failed: batch: cannot reach the Dask scheduler "
                                   "at tcp://127.0.0.1:9: ") and done.stderr.count("\n") == 1
     assert not (tmp_path / "out" / "fam").exists()
+
+
+def test_two_heads_on_dask_are_the_local_runs_bytes(cluster, tmp_path):
+    """The workers run in a folder of their own, where the heads' relative paths name nothing:
+    they get the heads fitted on the client, as arrays (SPEC §9: no shared file system)."""
+    from tests.helpers.batch_fixtures import two_heads
+
+    path = two_heads(tmp_path / "batch")
+    local = hairgen("batch", path, "--out", tmp_path / "local", "--workers", "2", "--quiet")
+    assert (local.returncode, local.stderr) == (0, "")
+    done = hairgen("batch", path, "--out", tmp_path / "dask", "--scheduler", cluster, "--quiet")
+    assert (done.returncode, done.stderr) == (0, "")
+    assert asset_hashes(tmp_path / "dask" / "dressed") == asset_hashes(tmp_path / "local" /
+                                                                       "dressed")
+    assert len(complete_folders(tmp_path / "dask" / "dressed")) == 2
