@@ -3,8 +3,6 @@ head in the design frame (SPEC §11), and every bad head is refused in its one l
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
