@@ -236,9 +236,9 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
 
     head_report = None
     if character is not None:
-        from hairgen.head.measure import measure
+        from hairgen.head.measure import measure_levels
 
-        head_report = timer.run("measure", measure, mesh, character.fit.vertices,
+        head_report = timer.run("measure", measure_levels, designed, character.fit.vertices,
                                 character.fit.head.faces)
 
     bake_report, baked, textured = None, [], [plastic] * len(exported)

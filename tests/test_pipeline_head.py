@@ -199,3 +199,19 @@ def test_the_displacement_budget_holds_for_the_fitted_shape(tmp_path, capsys):
     assert err.startswith(f"hairgen: {path}: fitted to head-a.obj: displacement.")
     assert "at most" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_every_level_of_a_lod_chain_is_measured(tmp_path):
+    path = tmp_path / "lods.yaml"
+    chain = TINY.replace("decimate: {method: none}", "decimate: {lods: [3000, 800]}")
+    path.write_text(f"name: lods\n{chain}head: {{mesh: {HEAD_A}}}\n")
+    result = hairgen.build(path, tmp_path / "out")
+    section = result.manifest["head"]
+    assert [level["level"] for level in section["lods"]] == [0, 1]
+    assert section["lods"][0]["vertices_inside"] == section["vertices_inside"]
+    assert all(level["faces_crossing"] >= 0 for level in section["lods"])
+    # each level's file in the head file's frame: LOD1's OBJ on head-a's scalp, in cm
+    head = trimesh.load(HEAD_A, process=False)
+    _sits_on(_points(result.folder / "lods_LOD1.obj"), np.asarray(head.vertices),
+             np.asarray(head.faces), up=1, metre=100.0)
+    assert _usd(result.folder / "lods.usda")[:2] == ("Y", 0.01)

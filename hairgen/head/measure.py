@@ -9,7 +9,7 @@ manifest's `head` section.
     gap        each hair vertex's distance to the head (libigl's closest points), negative
                inside it: the least and where, and the median over the cap (the scalp)
 
-Every number is rounded (ROUND digits) so that the same build writes the same manifest.
+A LOD chain is measured level by level (`measure_levels`). Every number is rounded (ROUND digits) so that the same build writes the same manifest.
 """
 
 from __future__ import annotations
@@ -50,6 +50,19 @@ def measure(mesh: Mesh, head_vertices: np.ndarray, head_faces: np.ndarray) -> di
         "least_gap_at": at,
         "median_scalp_gap_m": round(float(np.median(scalp)), ROUND) + 0.0,
     }
+
+
+def measure_levels(levels: list[Mesh], head_vertices: np.ndarray, head_faces: np.ndarray
+                   ) -> dict:
+    """`measure` of LOD0, and for a LOD chain (more than one level) `lods`: each level's
+    vertices inside, faces crossing and least gap, LOD0 first, as every level is a file."""
+    out = measure(levels[0], head_vertices, head_faces)
+    if len(levels) > 1:
+        each = [out] + [measure(level, head_vertices, head_faces) for level in levels[1:]]
+        out["lods"] = [{"level": k, **{key: m[key] for key in
+                                       ("vertices_inside", "faces_crossing", "least_gap_m")}}
+                       for k, m in enumerate(each)]
+    return out
 
 
 def crossing_faces(vertices: np.ndarray, faces: np.ndarray, other_vertices: np.ndarray,
