@@ -141,8 +141,6 @@ def make(cfg, *, preview: bool = True,
     folder = config_folder(cfg) if folder is None else folder
     cfg, source = as_config(cfg, source)
     timer = Timer(progress)
-    if cfg.head is not None and character is None:
-        character = timer.run("fit", fit, cfg, folder, source)
     own = None
     if not (preview and cfg.preview.enabled):
         worker = None
@@ -153,6 +151,9 @@ def make(cfg, *, preview: bool = True,
         # the geometry is built here.
         worker = own = PreviewWorker(cfg.preview).start()
     try:
+        if cfg.head is not None and character is None:
+            # first: a bad head is refused before any geometry is made (SPEC §11)
+            character = timer.run("fit", fit, cfg, folder, source)
         return _make(cfg, timer, worker, started, parallel=cores is None or cores > 1,
                      character=character)
     finally:
@@ -174,8 +175,8 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
 
     grid = timer.run("sample", surfaces.sample, shape, cfg.sampling)
     # CONFORM (SPEC §11): the base surface pushed outward where the head comes too close goes
-    # here, on `grid` against `character.fit`, between the fit and sample above and the
-    # displacement below.
+    # here, on `grid` against `character.fit` (the head in this fitted design frame), after the
+    # fit (in `make`) and the sample above and before the displacement below.
     field_ = timer.run("displace", displace.displace, grid, cfg.displacement,
                        stage_rng(seed, "displace"))
     mesh, weld_report = timer.run("weld", weld.weld, grid, field_, cfg.seam)
