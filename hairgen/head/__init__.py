@@ -4,6 +4,8 @@
     read.py    a head file (OBJ, PLY, STL, glTF/GLB by trimesh) -> HeadMesh, design frame, metres
     usd.py     a USD head by pxr: every Mesh under the default prim, in world space
     fit.py     the cap's half-ellipsoid fitted to the scalp, the rim at the widest section
+    character.py   the fitted head a build is handed: the head file's identity, each file's frame
+    measure.py     the guarantees measured on a built shell against the head (the manifest's)
 
 `fit_head(section, folder)` is the step a build takes: the head read and the cap fitted, as a
 HeadFit whose `vertices` are in the fitted design frame (the cap's centre at the origin, as SPEC
