@@ -152,3 +152,106 @@ def rim_target(rim, joint_half, joint_zero, u, blend):
     same arc length as the v-band (the rim being 4x longer than a meridian)."""
     fa, fb = ease(u - 0.5, blend / 4.0), ease(1.0 - u, blend / 4.0)
     return rim + (fa * joint_half + fb * joint_zero), fa + fb
+
+
+# --- the conform (SPEC §11): the base surface lifted off a character's head -----------------
+#
+# The conformed point is P' = P + g(P)·E(P): g >= 0 a tensor-product cubic B-spline on a lattice
+# of 3-D space (so one smooth function of the point, whatever part, meridian, joint or pole it
+# lies on) and E a C¹ outward field, the ellipsoid's unit gradient above the rim fading into the
+# back's horizontal one below it. P -> P' is then a C¹ map of space, so the conformed shell is
+# as smooth as the base one, its partials (I + J)·dPdu and (I + J)·dPdv with J the Jacobian of
+# g·E, and its normal the cofactor of I + J applied to N (what dP'dv × dP'du is, defined at
+# the pole too).
+
+# indices into a conform's lattice constants (`hairgen.head.conform.Lift.lattice`)
+LIFTED, ORIGIN_X, ORIGIN_Y, ORIGIN_Z, PER_STEP, LIFT_A, LIFT_B, LIFT_C, FADE = range(9)
+
+
+def bspline(t):
+    """The uniform cubic B-spline's four weights at t in [0, 1) of a cell, and their
+    derivatives in t: the nodes below, at, after and two after the cell's first corner."""
+    s = 1.0 - t
+    t2 = t * t
+    return ((s * s * s / 6.0, (3.0 * t2 * t - 6.0 * t2 + 4.0) / 6.0,
+             (-3.0 * t2 * t + 3.0 * t2 + 3.0 * t + 1.0) / 6.0, t2 * t / 6.0),
+            (-0.5 * s * s, 1.5 * t2 - 2.0 * t, -1.5 * t2 + t + 0.5, 0.5 * t2))
+
+
+def _cell(x, origin, per_step, n):
+    """(first node's index, the fraction within the cell) of coordinate x on a lattice axis of
+    n nodes, clamped to the cells whose four nodes exist."""
+    t = (x - origin) * per_step
+    i = np.minimum(np.maximum(np.floor(t), 1.0), n - 3.0)
+    return np.int64(i) - 1, t - i
+
+
+def lift(x, y, z, coef, lattice):
+    """(g, ∂g/∂x, ∂g/∂y, ∂g/∂z) at the points (x, y, z), metres: the cubic B-spline of the
+    coefficients coef (nx, ny, nz) on the lattice of `lattice` (origin, nodes per metre)."""
+    per = lattice[PER_STEP]
+    i, fx = _cell(x, lattice[ORIGIN_X], per, coef.shape[0])
+    j, fy = _cell(y, lattice[ORIGIN_Y], per, coef.shape[1])
+    k, fz = _cell(z, lattice[ORIGIN_Z], per, coef.shape[2])
+    wx, dx = bspline(fx)
+    wy, dy = bspline(fy)
+    wz, dz = bspline(fz)
+    g = gx = gy = gz = 0.0
+    for a in range(4):
+        for b in range(4):
+            w, wdx, wdy = wx[a] * wy[b], dx[a] * wy[b], wx[a] * dy[b]
+            for c in range(4):
+                q = coef[i + a, j + b, k + c]
+                g = g + (w * wz[c]) * q
+                gx = gx + (wdx * wz[c]) * q
+                gy = gy + (wdy * wz[c]) * q
+                gz = gz + (w * dz[c]) * q
+    return g, gx * per, gy * per, gz * per
+
+
+def outward(x, y, z, lattice):
+    """(E, d, |m|): the conform's direction E = m/|m| at (x, y, z), m = (x/A², y/B², ζ(z)) with
+    ζ = z/C² above the rim fading C¹ to 0 a distance `FADE` below it, and d = ∂m/∂(x, y, z),
+    the diagonal of m's Jacobian (so E's is (I − E·Eᵀ)·diag(d)/|m|)."""
+    a, b, c, fade = lattice[LIFT_A], lattice[LIFT_B], lattice[LIFT_C], lattice[FADE]
+    # s = 1 above the rim, so there ζ = z/C² and ζ′ = 1/C² exactly
+    s = np.minimum(np.maximum(1.0 + z / fade, 0.0), 1.0)
+    zeta = z / (c * c) * (s * s)
+    dzeta = s * (3.0 * s - 2.0) / (c * c)
+    mx, my = x / (a * a), y / (b * b)
+    length = np.sqrt(mx * mx + my * my + zeta * zeta)
+    return (mx / length, my / length, zeta / length), (1.0 / (a * a), 1.0 / (b * b), dzeta), \
+        length
+
+
+def _lifted(t0, t1, t2, e, d, gl, grad):
+    """(I + J)·t for a tangent t of the base surface, J the Jacobian of g·E:
+    t + E·(∇g·t) + (g/|m|)·(d∘t − E·(E·(d∘t)))."""
+    s0, s1, s2 = d[0] * t0, d[1] * t1, d[2] * t2
+    along = grad[0] * t0 + grad[1] * t1 + grad[2] * t2
+    across = e[0] * s0 + e[1] * s1 + e[2] * s2
+    return (t0 + e[0] * along + gl * (s0 - e[0] * across),
+            t1 + e[1] * along + gl * (s1 - e[1] * across),
+            t2 + e[2] * along + gl * (s2 - e[2] * across))
+
+
+def conformed(f, g, gx, gy, gz, lattice):
+    """The conformed frame (P', dP'du, dP'dv, N') of the base frame f where the lift is g with
+    gradient (gx, gy, gz) at f's point (`lift`). Where g and its gradient are all 0 the caller
+    keeps f itself, so a shell far from the head is exactly the unconformed one."""
+    e, d, length = outward(f[0], f[1], f[2], lattice)
+    gl, grad = g / length, (gx, gy, gz)
+    du = _lifted(f[3], f[4], f[5], e, d, gl, grad)
+    dv = _lifted(f[6], f[7], f[8], e, d, gl, grad)
+    # the columns of I + J, whose cofactor takes N to the normal of the lifted surface
+    c0 = _lifted(1.0, 0.0, 0.0, e, d, gl, grad)
+    c1 = _lifted(0.0, 1.0, 0.0, e, d, gl, grad)
+    c2 = _lifted(0.0, 0.0, 1.0, e, d, gl, grad)
+    n0, n1, n2 = f[9], f[10], f[11]
+    nx = (n0 * (c1[1] * c2[2] - c1[2] * c2[1]) + n1 * (c2[1] * c0[2] - c2[2] * c0[1])
+          + n2 * (c0[1] * c1[2] - c0[2] * c1[1]))
+    ny = (n0 * (c1[2] * c2[0] - c1[0] * c2[2]) + n1 * (c2[2] * c0[0] - c2[0] * c0[2])
+          + n2 * (c0[2] * c1[0] - c0[0] * c1[2]))
+    nz = (n0 * (c1[0] * c2[1] - c1[1] * c2[0]) + n1 * (c2[0] * c0[1] - c2[1] * c0[0])
+          + n2 * (c0[0] * c1[1] - c0[1] * c1[0]))
+    return (f[0] + g * e[0], f[1] + g * e[1], f[2] + g * e[2]) + du + dv + unit(nx, ny, nz)

@@ -1,0 +1,225 @@
+"""The base surface conformed to a character's head (SPEC §11): pushed outward, smoothly, where
+the head comes closer than `head.clearance` plus the displacement's inward reach.
+
+The push is one function of space, P' = P + g(P)·E(P) (`shell.conformed`): g >= 0 the cubic
+B-spline of coefficients on a lattice of LATTICE·R spacing around the shell, E the outward
+field of `shell.outward`. The coefficients come from the push needed at samples of the base
+surface SAMPLE of a lattice step apart (the gap to the head by libigl's signed distance, signed
+by fast winding numbers, so an open neck is no hole): each sample's need plus its spacing (the
+gap is 1-Lipschitz, so that covers the surface between samples) is given to every node of the
+cells around it, whose B-splines then sum to at least that much (they are non-negative and
+sum to 1), and spread outward as a cone of slope SLOPE, so that an ear or a bump makes a soft
+bulge of bounded slope, never a crease. The lifted samples are measured again, and the push
+raised where the head's shape kept them short, for up to ROUNDS rounds. Where every coefficient
+around a point is 0 the surface is the base one exactly: a head far from the shell changes
+nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from types import SimpleNamespace
+
+import numpy as np
+
+from hairgen import shell, surfaces
+from hairgen.surfaces import Frame, Grid
+
+# The lattice's step, in units of R: the finest detail of the push (a bump of a few steps)
+LATTICE = 0.1
+# The base surface's samples per lattice step, where the push is measured
+SAMPLE = 2.0
+# The push's largest slope away from where it is needed (metres of push per metre)
+SLOPE = 0.4
+# The measure-and-raise rounds, and how much of a shortfall each raises the push by
+ROUNDS = 6
+RAISE = 1.25
+# The margin a lifted sample keeps beyond the gap, in sample spacings (covers the surface
+# between the samples)
+MEASURE = 1.1
+# Lattice nodes beyond the samples' box on each side: a point's B-splines reach 2 nodes past its
+# cell, and a sample's need is given to the cells next to its own
+PAD = 4
+# Below the rim, E fades from the ellipsoid's gradient to the back's over this share of C
+FADE = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Lift:
+    """The conform of a shell to a head: g's coefficients and lattice, and what it was made for.
+
+    coef      (nx, ny, nz) float64 >= 0, metres: the B-spline's coefficients
+    lattice   (9,) float64: `shell.LIFTED` .. `shell.FADE` (on, origin, nodes per metre, the
+              cap's semi-axes, the fade below the rim)
+    gap       the gap kept from the head at every base-surface point: clearance + reach, metres
+    push      the largest coefficient, metres (the most the surface moves, to within E's turn)
+    samples   the base-surface samples measured; short: how many stayed short of `gap` after
+              the last round (0 but for a head the push cannot clear)
+    """
+
+    coef: np.ndarray
+    lattice: np.ndarray
+    gap: float
+    push: float
+    samples: int
+    short: int
+
+    def __post_init__(self):
+        self.coef.setflags(write=False)
+        self.lattice.setflags(write=False)
+
+
+def conform(vertices: np.ndarray, faces: np.ndarray, shape, gap: float) -> Lift | None:
+    """The Lift that keeps the base surface of `shape` (`config.Shape`, the fitted one) at least
+    `gap` metres from the head (vertices (V, 3) float64 metres in the fitted design frame,
+    faces (F, 3) int64), or None where it already is everywhere (no push: the base surface).
+    """
+    r = shape.radius
+    step = LATTICE * r
+    spacing = step / SAMPLE
+    cap_axes = np.array([shape.cap.width, shape.cap.depth, shape.cap.height]) * r
+    points = _samples(shape, spacing)
+    distance = HeadDistance(vertices, faces)
+    before = distance.signed(points)
+    need = np.maximum(gap + spacing - before, 0.0)
+    if not need.any():
+        return None
+    origin = points.min(axis=0) - PAD * step
+    nodes = np.ceil((points.max(axis=0) - origin) / step).astype(int) + PAD + 1
+    lattice = np.array([1.0, *origin, 1.0 / step, *cap_axes, FADE * cap_axes[2]])
+    cells = np.floor((points - origin) / step).astype(int)
+    short = 0
+    for _ in range(ROUNDS):
+        coef = _coefficients(cells, need, nodes, step)
+        lifted, push = _lifted_points(points, coef, lattice)
+        after = distance.signed(lifted, maybe_inside=before < 0.0, within=gap)
+        # a point between samples is within ~0.7 of a spacing of one, which the lifted
+        # surface stretches by less than 1.5: each sample keeps that much more
+        missing = gap + MEASURE * spacing - after
+        short = int((missing > 0).sum())
+        if not short:
+            break
+        # where the head slopes away from E (a shoulder under the back), a push gains less
+        # than its length: raise by the shortfall over the gain per metre this round measured
+        gain = np.clip((after - before) / np.maximum(push, 1e-9), 0.2, 1.0)
+        need = need + np.where(missing > 0, missing / gain + 0.1 * spacing, 0.0)
+    return Lift(coef=coef, lattice=lattice, gap=float(gap), push=float(coef.max()),
+                samples=len(points), short=short)
+
+
+class HeadDistance:
+    """Signed distances (m, negative inside) from points to a head (vertices (V, 3), faces
+    (F, 3), metres): libigl's AABB tree built once, the sign by fast winding numbers (>= 0.5
+    inside), so an open neck or a head of several pieces is no hole."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        import igl
+
+        self.vertices = np.ascontiguousarray(vertices, np.float64)
+        self.faces = np.ascontiguousarray(faces, np.int64)
+        self.tree = igl.AABB()
+        self.tree.init(self.vertices, self.faces)
+
+    def unsigned(self, points: np.ndarray) -> np.ndarray:
+        sq = self.tree.squared_distance(self.vertices, self.faces, np.ascontiguousarray(points))[0]
+        return np.sqrt(sq)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        import igl
+
+        if not len(points):
+            return np.zeros(0, bool)
+        return igl.fast_winding_number(self.vertices, self.faces,
+                                       np.ascontiguousarray(points)) >= 0.5
+
+    def signed(self, points: np.ndarray, maybe_inside: np.ndarray | None = None,
+               within: float = np.inf) -> np.ndarray:
+        """The signed distances; with maybe_inside (n,) bool, the sign is looked up only there
+        and where the point is within `within` of the head (the rest is known outside)."""
+        d = self.unsigned(points)
+        ask = np.ones(len(d), bool) if maybe_inside is None else maybe_inside | (d < within)
+        inside = np.zeros(len(d), bool)
+        inside[ask] = self.inside(points[ask])
+        return np.where(inside, -d, d)
+
+
+def _samples(shape, spacing: float) -> np.ndarray:
+    """(n, 3) points of the base surface no farther than `spacing` apart along either
+    parameter: both parts and the pole."""
+    a, b, c = (f * shape.radius for f in (shape.cap.width, shape.cap.depth, shape.cap.height))
+    wide = max(a, b) * max(1.0, shape.back.tip_scale)
+    segments = 2 * math.ceil(math.pi * wide / spacing)
+    sampling = SimpleNamespace(segments=max(segments, 8),
+                               cap_rings=max(2, math.ceil(0.5 * math.pi * max(a, b, c) / spacing)),
+                               back_rings=max(1, math.ceil(math.hypot(
+                                   shape.height, 1.5 * abs(shape.back.tip_scale - 1) * wide)
+                                   / spacing)))
+    grid = surfaces.sample(shape, sampling)
+    return np.concatenate([grid.crown.P[:1], grid.cap.P.reshape(-1, 3),
+                           grid.back.P.reshape(-1, 3)])
+
+
+def _coefficients(cells: np.ndarray, need: np.ndarray, nodes: np.ndarray,
+                  step: float) -> np.ndarray:
+    """The B-spline's coefficients: each sample's need on the nodes of the cells around its own
+    (a point's 64 B-splines are those of its cell's nodes −1 .. +2), then the cone of slope
+    SLOPE around them, over the 26 neighbours of each node (a chamfer of the distance)."""
+    from scipy.ndimage import maximum_filter
+
+    most = np.zeros(tuple(nodes))
+    np.maximum.at(most, (cells[:, 0], cells[:, 1], cells[:, 2]), need)
+    coef = maximum_filter(most, size=6, mode="constant", cval=0.0)
+    rounds = math.ceil(float(coef.max()) / (SLOPE * step))
+    shifts = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+              if (i, j, k) != (0, 0, 0)]
+    n = coef.shape
+    for _ in range(rounds):
+        spread = coef.copy()
+        for i, j, k in shifts:
+            drop = SLOPE * step * math.sqrt(i * i + j * j + k * k)
+            src = coef[max(0, -i): n[0] - max(0, i), max(0, -j): n[1] - max(0, j),
+                       max(0, -k): n[2] - max(0, k)]
+            dst = spread[max(0, i): n[0] - max(0, -i), max(0, j): n[1] - max(0, -j),
+                         max(0, k): n[2] - max(0, -k)]
+            np.maximum(dst, src - drop, out=dst)
+        if np.array_equal(spread, coef):
+            break
+        coef = spread
+    return np.ascontiguousarray(coef)
+
+
+def _lifted_points(points: np.ndarray, coef: np.ndarray, lattice: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(P + g(P)·E(P) (n, 3), g (n,)) at points (n, 3)."""
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    g = shell.lift(x, y, z, coef, lattice)[0]
+    e = shell.outward(x, y, z, lattice)[0]
+    return points + g[:, None] * np.stack(e, axis=1), g
+
+
+def conformed_frame(frame: Frame, lift: Lift) -> Frame:
+    """The conformed Frame of a base-surface Frame (`shell.conformed`): the base values
+    themselves wherever g and its gradient are 0."""
+    shape = frame.P.shape
+    f = [a.reshape(-1, 3)[:, k] for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)
+         for k in range(3)]
+    g, gx, gy, gz = shell.lift(f[0], f[1], f[2], lift.coef, lift.lattice)
+    on = (g != 0.0) | (gx != 0.0) | (gy != 0.0) | (gz != 0.0)
+    if not on.any():
+        return frame
+    new = shell.conformed(tuple(c[on] for c in f), g[on], gx[on], gy[on], gz[on], lift.lattice)
+    out = [a.reshape(-1, 3).copy() for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)]
+    for i, value in enumerate(new):
+        out[i // 3][on, i % 3] = value
+    return Frame(*(a.reshape(shape) for a in out))
+
+
+def conformed_grid(grid: Grid, lift: Lift | None) -> Grid:
+    """The Grid with every sample conformed (the displacement, the weld and everything after
+    then run on it unchanged); the grid itself where there is no lift."""
+    if lift is None:
+        return grid
+    return replace(grid, cap=conformed_frame(grid.cap, lift),
+                   back=conformed_frame(grid.back, lift),
+                   crown=conformed_frame(grid.crown, lift))
