@@ -178,7 +178,7 @@ def bspline(t):
             (-0.5 * s * s, 1.5 * t2 - 2.0 * t, -1.5 * t2 + t + 0.5, 0.5 * t2))
 
 
-def _cell(x, origin, per_step, n):
+def lattice_cell(x, origin, per_step, n):
     """(first node's index, the fraction within the cell) of coordinate x on a lattice axis of
     n nodes, clamped to the cells whose four nodes exist."""
     t = (x - origin) * per_step
@@ -190,9 +190,9 @@ def lift(x, y, z, coef, lattice):
     """(g, ∂g/∂x, ∂g/∂y, ∂g/∂z) at the points (x, y, z), metres: the cubic B-spline of the
     coefficients coef (nx, ny, nz) on the lattice of `lattice` (origin, nodes per metre)."""
     per = lattice[PER_STEP]
-    i, fx = _cell(x, lattice[ORIGIN_X], per, coef.shape[0])
-    j, fy = _cell(y, lattice[ORIGIN_Y], per, coef.shape[1])
-    k, fz = _cell(z, lattice[ORIGIN_Z], per, coef.shape[2])
+    i, fx = lattice_cell(x, lattice[ORIGIN_X], per, coef.shape[0])
+    j, fy = lattice_cell(y, lattice[ORIGIN_Y], per, coef.shape[1])
+    k, fz = lattice_cell(z, lattice[ORIGIN_Z], per, coef.shape[2])
     wx, dx = bspline(fx)
     wy, dy = bspline(fy)
     wz, dz = bspline(fz)
@@ -224,7 +224,7 @@ def outward(x, y, z, lattice):
         length
 
 
-def _lifted(t0, t1, t2, e, d, gl, grad):
+def lifted(t0, t1, t2, e, d, gl, grad):
     """(I + J)·t for a tangent t of the base surface, J the Jacobian of g·E:
     t + E·(∇g·t) + (g/|m|)·(d∘t − E·(E·(d∘t)))."""
     s0, s1, s2 = d[0] * t0, d[1] * t1, d[2] * t2
@@ -241,12 +241,12 @@ def conformed(f, g, gx, gy, gz, lattice):
     keeps f itself, so a shell far from the head is exactly the unconformed one."""
     e, d, length = outward(f[0], f[1], f[2], lattice)
     gl, grad = g / length, (gx, gy, gz)
-    du = _lifted(f[3], f[4], f[5], e, d, gl, grad)
-    dv = _lifted(f[6], f[7], f[8], e, d, gl, grad)
+    du = lifted(f[3], f[4], f[5], e, d, gl, grad)
+    dv = lifted(f[6], f[7], f[8], e, d, gl, grad)
     # the columns of I + J, whose cofactor takes N to the normal of the lifted surface
-    c0 = _lifted(1.0, 0.0, 0.0, e, d, gl, grad)
-    c1 = _lifted(0.0, 1.0, 0.0, e, d, gl, grad)
-    c2 = _lifted(0.0, 0.0, 1.0, e, d, gl, grad)
+    c0 = lifted(1.0, 0.0, 0.0, e, d, gl, grad)
+    c1 = lifted(0.0, 1.0, 0.0, e, d, gl, grad)
+    c2 = lifted(0.0, 0.0, 1.0, e, d, gl, grad)
     n0, n1, n2 = f[9], f[10], f[11]
     nx = (n0 * (c1[1] * c2[2] - c1[2] * c2[1]) + n1 * (c2[1] * c0[2] - c2[2] * c0[1])
           + n2 * (c0[1] * c1[2] - c0[2] * c1[1]))

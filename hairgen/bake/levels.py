@@ -14,15 +14,16 @@ from hairgen.uv.layout import FlowLayout
 
 
 def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
-                rng: np.random.Generator) -> tuple[list[dict], list, dict]:
+                rng: np.random.Generator, lift=None) -> tuple[list[dict], list, dict]:
     """Each level's maps ({file name: bytes} per level), each level's material with them
     referenced (`material.with_maps`), and the report (per level, by its files' names).
 
     cfg: the build's `config.Config`; levels: export frame, with the flow chart, LOD0 first;
     uv_report: the UV stage's (its `layout`); chain: they are a LOD chain's (files named
     `_LOD<n>`; else one level, named without); rng: the displace stage's generator, from which
-    the surface draws its noise as the displace stage did."""
-    surface = Surface(cfg.shape, cfg.displacement, cfg.seam, cfg.sampling, rng)
+    the surface draws its noise as the displace stage did; lift: the head's conform
+    (`head.conform.Lift`), None without a head."""
+    surface = Surface(cfg.shape, cfg.displacement, cfg.seam, cfg.sampling, rng, lift)
     layout = FlowLayout.of_report(uv_report["layout"], cfg.shape)
     texels = Texels(surface, layout, cfg.shape, cfg.bake.resolution,
                     points="displacement" in cfg.bake.maps)

@@ -47,12 +47,13 @@ import numpy as np
 from hairgen import noise, noise_gradient
 from hairgen.bake.raster import TEXEL_ID
 from hairgen.displace import displacement
-from hairgen.jit import Kernel, prange
+from hairgen.jit import Kernel, prange, read_only
 from hairgen.noise import fractal_at
 from hairgen.noise_gradient import ROW_CACHE, fractal_grad_row
-from hairgen.shell import (TIP_SCALE, back_frame, back_scale, cap_factors, cap_frame,
-                           constants_of, displaced, ease, rim_target, sines, terms, turn, unit,
-                           welded)
+from hairgen.head.conform import Lift, conformed_frame
+from hairgen.shell import (LIFTED, TIP_SCALE, back_frame, back_scale, bspline, cap_factors,
+                           cap_frame, conformed, constants_of, displaced, ease, lattice_cell,
+                           lift, lifted, outward, rim_target, sines, terms, turn, unit, welded)
 from hairgen.surfaces import back_of, cap_of
 
 # the differencing step in u and v (a power of two; see the module docstring)
@@ -74,12 +75,20 @@ def _vterms(part, v, k, out):
     out[2] = v
 
 
-def _frame(part, su, cu, vt, k):
+def _frame(part, su, cu, vt, k, coef, lattice):
     """The frame (`shell`) of the cap (part 0) or the back (part 1) from su, cu = `turn(u)` and
-    the v factors vt (`_vterms`)."""
+    the v factors vt (`_vterms`), conformed to the head where the lift (coef, lattice) moves
+    it (`shell.conformed`; lattice[LIFTED] 0: no head)."""
     if part == 0:
-        return cap_frame(su, cu, vt[0], vt[1], k)
-    return back_frame(su, cu, vt[0], vt[1], vt[2], k)
+        f = cap_frame(su, cu, vt[0], vt[1], k)
+    else:
+        f = back_frame(su, cu, vt[0], vt[1], vt[2], k)
+    if lattice[LIFTED] == 0.0:
+        return f
+    g, gx, gy, gz = lift(f[0], f[1], f[2], coef, lattice)
+    if g == 0.0 and gx == 0.0 and gy == 0.0 and gz == 0.0:
+        return f
+    return conformed(f, g, gx, gy, gz, lattice)
 
 
 def _noise_of(f, k, noise_args):
@@ -93,7 +102,7 @@ def _noise_of(f, k, noise_args):
 
 
 def _columns_kernel(cols_u, k, alpha, flow, waves, locks, sway, noise_args, blend, ends, step,
-                    table):
+                    coef, lattice, table):
     """The u-dependent part of the weld per column u (and u + step): table[c, j] = su, cu,
     locks(u), the cap's target (3), its reach, the back's joint (3); j = 0 at u, 1 at u + step
     (mod 1: a cap's meridian is shared; the back's formulas simply continue)."""
@@ -105,11 +114,11 @@ def _columns_kernel(cols_u, k, alpha, flow, waves, locks, sway, noise_args, blen
             su, cu = turn(u)
             lock = sines(locks, u)
             _vterms(0, 1.0, k, vt)
-            f = _frame(0, su, cu, vt, k)
+            f = _frame(0, su, cu, vt, k, coef, lattice)
             rim = displaced(f, sines(waves, 1.0) + lock, sines(sway, 1.0),
                             _noise_of(f, k, noise_args), alpha, flow, swayed)
             _vterms(1, 0.0, k, vt)
-            f = _frame(1, su, cu, vt, k)
+            f = _frame(1, su, cu, vt, k, coef, lattice)
             top = displaced(f, sines(waves, 0.0) + lock, sines(sway, 0.0),
                             _noise_of(f, k, noise_args), alpha, flow, swayed)
             row = table[c, j]
@@ -125,7 +134,7 @@ def _columns_kernel(cols_u, k, alpha, flow, waves, locks, sway, noise_args, blen
 
 
 def _welded(part, table, c, at, vt, along_v, sway_v, k, alpha, flow, swayed, noise0, p0, blend,
-            pole, x, j):
+            pole, coef, lattice, x, j):
     """x[j] = the welded point X (module docstring) from its column's table row table[c, at]
     and its v factors vt (`_vterms`), along_v = waves(v), sway_v = sway(v); noise0 (4,) the
     noise and its gradient (per unit of P/R) at the undisplaced point p0 (3,), from which the
@@ -133,7 +142,7 @@ def _welded(part, table, c, at, vt, along_v, sway_v, k, alpha, flow, swayed, noi
     (Indices, not row views: a view of an array the threads share takes an atomic reference
     count, which the threads then contend for.)"""
     v = vt[2]
-    f = _frame(part, table[c, at, 0], table[c, at, 1], vt, k)
+    f = _frame(part, table[c, at, 0], table[c, at, 1], vt, k, coef, lattice)
     r = k[0]
     noise_value = noise0[0] + (noise0[1] * (f[0] - p0[0]) + noise0[2] * (f[1] - p0[1])
                                + noise0[3] * (f[2] - p0[2])) / r
@@ -150,7 +159,7 @@ def _welded(part, table, c, at, vt, along_v, sway_v, k, alpha, flow, swayed, noi
 
 
 def _surface_kernel(part, col, v, table, k, alpha, flow, waves, sway, noise_args, blend, pole,
-                    step, rows, export, points, normals):
+                    step, coef, lattice, rows, export, points, normals):
     """points[rows[i]] = X(part[i], u, v[i]) with u the column col[i] of `table`, and
     normals[rows[i]] the unit X_v × X_u by forward differences (backward in v past v = 1); see
     the module docstring. export: both in the export frame, (x, y, z) -> (x, z, −y) (SPEC §6),
@@ -181,7 +190,7 @@ def _surface_kernel(part, col, v, table, k, alpha, flow, waves, sway, noise_args
                 last_part, last_v = p, vi
             c = col[i]
             # the noise and its gradient once, at the undisplaced point of (u, v)
-            f = _frame(p, table[c, 0, 0], table[c, 0, 1], vt, k)
+            f = _frame(p, table[c, 0, 0], table[c, 0, 1], vt, k, coef, lattice)
             p0[0], p0[1], p0[2] = f[0], f[1], f[2]
             if noise_args[4] != 0.0:
                 r = k[0]
@@ -193,7 +202,7 @@ def _surface_kernel(part, col, v, table, k, alpha, flow, waves, sway, noise_args
                 at, vj = (j, vt) if j < 2 else (0, vt2)
                 along, swayed_v = (along_v, sway_v) if j < 2 else (along_2, sway_2)
                 _welded(p, table, c, at, vj, along, swayed_v, k, alpha, flow, swayed, noise0, p0,
-                        blend, pole, x, j)
+                        blend, pole, coef, lattice, x, j)
             du0, du1, du2 = x[1, 0] - x[0, 0], x[1, 1] - x[0, 1], x[1, 2] - x[0, 2]
             dv0 = sign * (x[2, 0] - x[0, 0])
             dv1 = sign * (x[2, 1] - x[0, 1])
@@ -221,7 +230,8 @@ def _store(points, normals, row, export, x, y, z, nx, ny, nz):
 
 _SHELL = (turn, cap_factors, back_scale, cap_frame, back_frame, unit, sines, displaced, ease,
           welded, rim_target)
-_HELPERS = (*_SHELL, _vterms, _frame, _noise_of, *noise.FRACTAL_HELPERS)
+_LIFT = (bspline, lattice_cell, lift, outward, lifted, conformed)
+_HELPERS = (*_SHELL, *_LIFT, _vterms, _frame, _noise_of, *noise.FRACTAL_HELPERS)
 _columns = Kernel(_columns_kernel, helpers=_HELPERS, parallel=True, fastmath=False,
                   nogil=True)
 _kernel = Kernel(_surface_kernel,
@@ -239,8 +249,17 @@ class Surface:
     pole's displacement is the mean over the sampled crown ring, as the weld takes it.
     """
 
-    def __init__(self, shape, displacement_cfg, seam, sampling, rng: np.random.Generator):
+    def __init__(self, shape, displacement_cfg, seam, sampling, rng: np.random.Generator,
+                 lift: Lift | None = None):
         cfg = displacement_cfg
+        # the head's lift (SPEC §11), or none: lattice[LIFTED] = 0 and the kernels' base shell
+        coef, lattice = (np.zeros((4, 4, 4)), np.zeros(9)) if lift is None else (lift.coef,
+                                                                                lift.lattice)
+        self._lift = (read_only(coef), read_only(lattice))
+
+        def conform(frame):
+            return frame if lift is None else conformed_frame(frame, lift)
+
         self.offsets = noise.octave_offsets(rng, cfg.noise.octaves)
         r = shape.radius
         self._shape = constants_of(shape)
@@ -250,13 +269,15 @@ class Surface:
         # the weld's pole: the mean of the crown ring's displacement, sampled as the grid is
         segments = sampling.segments
         cap_u = np.arange(segments) / segments
-        crown = cap_of(shape, cap_u, np.zeros(segments))
+        crown = conform(cap_of(shape, cap_u, np.zeros(segments)))
         self.pole = displacement(crown, cap_u, 0.0, cfg, r, self.offsets).mean(axis=0)
         # the front's end corrections joint − D_cap(·, 1) at u = ½ and u = 0, as the weld
         # takes them from its grid (both are grid columns)
         ends = np.array([0.5, 0.0])
-        rim = displacement(cap_of(shape, ends, np.ones(2)), ends, 1.0, cfg, r, self.offsets)
-        top = displacement(back_of(shape, ends, np.zeros(2)), ends, 0.0, cfg, r, self.offsets)
+        rim = displacement(conform(cap_of(shape, ends, np.ones(2))), ends, 1.0, cfg, r,
+                           self.offsets)
+        top = displacement(conform(back_of(shape, ends, np.zeros(2))), ends, 0.0, cfg, r,
+                           self.offsets)
         self._ends = 0.5 * (rim + top) - rim
 
     def at(self, part, u, v) -> tuple[np.ndarray, np.ndarray]:
@@ -286,8 +307,8 @@ class Surface:
         columns = np.array(columns, np.float64)
         table = np.empty((len(columns), 2, 10))
         _columns(columns, self._shape, self._alpha, self._flow, *self._terms,
-                 self._noise_args, self._blend, self._ends, STEP, table)
+                 self._noise_args, self._blend, self._ends, STEP, *self._lift, table)
         _kernel(part, col, v, table, self._shape, self._alpha, self._flow, self._terms[0],
-                self._terms[2], self._noise_args, self._blend, self.pole, STEP,
+                self._terms[2], self._noise_args, self._blend, self.pole, STEP, *self._lift,
                 np.ascontiguousarray(rows, TEXEL_ID), bool(export),
                 np.empty((0, 3)) if points is None else points, normals)
