@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from hairgen import decimate, jit
+from hairgen.head import conform
 from hairgen.config import parse_config
 from hairgen.pipeline import make
 
@@ -14,7 +15,8 @@ def warm() -> list[str]:
     """Builds in memory (every stage, every format, no preview): one small mesh, a small LOD
     chain on the packed layout (its two charts' gap) with both baked maps (SPEC §4, §10: the
     bake's kernels, and a coarse level's deviation), and a LOD chain big enough to be decimated
-    in two parts; then what so small a chain does not reach (`decimate.warm`). Returns the
+    in two parts; then what so small a chain does not reach (`decimate.warm`) and the head's
+    conform (`head.conform.warm`). Returns the
     folders the kernels are cached in."""
     grid = "sampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
     # segments s, cap_rings s/4, back_rings s/2: about s² faces, from IN_PARTS_FROM_FACES on,
@@ -28,5 +30,6 @@ def warm() -> list[str]:
                   in_parts + "decimate: {lods: [2000, 500]}\nexport: {formats: [obj]}\n"):
         make(parse_config("name: warm-up\n" + extra, "warm-up"), preview=False)
     decimate.warm()
+    conform.warm()
     jit.remember_warm()
     return jit.cache_folders()

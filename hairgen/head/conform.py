@@ -4,13 +4,14 @@ the head comes closer than `head.clearance` plus the displacement's inward reach
 The push is one function of space, P' = P + g(P)·E(P) (`shell.conformed`): g >= 0 the cubic
 B-spline of coefficients on a lattice of LATTICE·R spacing around the shell, E the outward
 field of `shell.outward`. The coefficients come from the push needed at samples of the base
-surface SAMPLE of a lattice step apart (the gap to the head by libigl's signed distance, signed
-by fast winding numbers, so an open neck is no hole): each sample's need plus its spacing (the
-gap is 1-Lipschitz, so that covers the surface between samples) is given to every node of the
-cells around it, whose B-splines then sum to at least that much (they are non-negative and
-sum to 1), and spread outward as a cone of slope SLOPE, so that an ear or a bump makes a soft
-bulge of bounded slope, never a crease. The lifted samples are measured again, and the push
-raised where the head's shape kept them short, for up to ROUNDS rounds. Where every coefficient
+surface SAMPLE to a lattice step (the gap to the head by libigl's AABB tree, its side by fast
+winding numbers, so an open neck is no hole): each sample's need, the gap plus a margin of
+MEASURE spacings (the gap is 1-Lipschitz, so that covers the surface between samples) over the
+rate at which a push along E gains distance there, is given to every node of the cells around
+it, whose B-splines then sum to at least that much (they are non-negative and sum to 1), and
+spread outward as a cone of slope SLOPE, so that an ear or a bump makes a soft bulge of bounded
+slope, never a crease. The lifted samples are measured again, and the push raised where the
+head's shape kept them short, for up to ROUNDS rounds. Where every coefficient
 around a point is 0 the surface is the base one exactly: a head far from the shell changes
 nothing.
 """
@@ -24,6 +25,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from hairgen import shell, surfaces
+from hairgen.jit import Kernel, prange, read_only
+from hairgen.shell import conformed, lift, lifted, lattice_cell, outward, bspline, unit
 from hairgen.surfaces import Frame, Grid
 
 # The lattice's step, in units of R: the finest detail of the push (a bump of a few steps)
@@ -38,6 +41,17 @@ RAISE = 1.25
 # The margin a lifted sample keeps beyond the gap, in sample spacings (covers the surface
 # between the samples)
 MEASURE = 1.1
+# The least gain of distance per metre of push assumed (a head sloping away from E)
+MIN_GAIN = 0.2
+# ... and in the first guess, which overshoots where it is low (a push lifts the neighbours too)
+FIRST_GAIN = 0.9
+# Samples clear of the gap by more than this share of it are not measured again
+BAND = 0.5
+# The cosine between the way to a point and its closest face's normal from which that face's
+# side is taken as the point's
+CLEAR_SIDE = 0.3
+# A closest point nearer a face's edge than this share of its barycentric range is on the edge
+EDGE = 1e-6
 # Lattice nodes beyond the samples' box on each side: a point's B-splines reach 2 nodes past its
 # cell, and a sample's need is given to the cells next to its own
 PAD = 4
@@ -81,37 +95,51 @@ def conform(vertices: np.ndarray, faces: np.ndarray, shape, gap: float) -> Lift 
     cap_axes = np.array([shape.cap.width, shape.cap.depth, shape.cap.height]) * r
     points = _samples(shape, spacing)
     distance = HeadDistance(vertices, faces)
-    before = distance.signed(points)
-    need = np.maximum(gap + spacing - before, 0.0)
-    if not need.any():
+    before, closest = distance.signed(points)
+    # a point between samples is within ~0.7 of a spacing of one, which the lifted surface
+    # stretches by less than 1.5: each sample keeps that much more than the gap
+    keep = gap + MEASURE * spacing
+    if not (before < keep).any():
         return None
     origin = points.min(axis=0) - PAD * step
     nodes = np.ceil((points.max(axis=0) - origin) / step).astype(int) + PAD + 1
     lattice = np.array([1.0, *origin, 1.0 / step, *cap_axes, FADE * cap_axes[2]])
+    # a push along E gains distance at the rate E·n, n the way from the head's closest point
+    # (toward it, inside): the first guess of the push, which the rounds then correct
+    e = np.stack(shell.outward(*points.T, lattice)[0], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rate = np.nan_to_num(np.einsum("ij,ij->i", e, points - closest) / before, nan=1.0)
+    need = np.where(before < keep, (keep - before) / np.clip(rate, FIRST_GAIN, 1.0), 0.0)
     cells = np.floor((points - origin) / step).astype(int)
+    after = np.full(len(points), -np.inf)
+    measure = np.ones(len(points), bool)
     short = 0
     for _ in range(ROUNDS):
         coef = _coefficients(cells, need, nodes, step)
         lifted, push = _lifted_points(points, coef, lattice)
-        after = distance.signed(lifted, maybe_inside=before < 0.0, within=gap)
-        # a point between samples is within ~0.7 of a spacing of one, which the lifted
-        # surface stretches by less than 1.5: each sample keeps that much more
-        missing = gap + MEASURE * spacing - after
+        at = np.flatnonzero(measure)
+        after[at] = distance.lifted(lifted[at], before[at], push[at])
+        missing = keep - after
         short = int((missing > 0).sum())
         if not short:
             break
         # where the head slopes away from E (a shoulder under the back), a push gains less
         # than its length: raise by the shortfall over the gain per metre this round measured
-        gain = np.clip((after - before) / np.maximum(push, 1e-9), 0.2, 1.0)
+        gain = np.clip((after - before) / np.maximum(push, 1e-9), MIN_GAIN, 1.0)
         need = need + np.where(missing > 0, missing / gain + 0.1 * spacing, 0.0)
+        # the push only grows, and carries a point clear of the head farther from it: only
+        # those short or near it are measured again
+        measure = missing > -BAND * gap
     return Lift(coef=coef, lattice=lattice, gap=float(gap), push=float(coef.max()),
                 samples=len(points), short=short)
 
 
 class HeadDistance:
     """Signed distances (m, negative inside) from points to a head (vertices (V, 3), faces
-    (F, 3), metres): libigl's AABB tree built once, the sign by fast winding numbers (>= 0.5
-    inside), so an open neck or a head of several pieces is no hole."""
+    (F, 3), metres): libigl's AABB tree built once. Where the closest point lies inside its
+    face, the point is on that face's side (the way to it is along the face's normal); where
+    it lies on an edge or a corner (an open neck's rim among them) the fast winding number
+    decides (>= 0.5 inside), so an open neck or a head of several pieces is no hole."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray):
         import igl
@@ -120,10 +148,22 @@ class HeadDistance:
         self.faces = np.ascontiguousarray(faces, np.int64)
         self.tree = igl.AABB()
         self.tree.init(self.vertices, self.faces)
+        t = self.vertices[self.faces]
+        normals = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
 
-    def unsigned(self, points: np.ndarray) -> np.ndarray:
-        sq = self.tree.squared_distance(self.vertices, self.faces, np.ascontiguousarray(points))[0]
-        return np.sqrt(sq)
+    def _within_face(self, face: np.ndarray, closest: np.ndarray) -> np.ndarray:
+        """Whether each closest point (n, 3) lies inside its face (n,), off its edges."""
+        t = self.vertices[self.faces[face]]
+        e0, e1, q = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0], closest - t[:, 0]
+        d00, d01, d11 = (np.einsum("ij,ij->i", a, b) for a, b in ((e0, e0), (e0, e1), (e1, e1)))
+        d20, d21 = np.einsum("ij,ij->i", q, e0), np.einsum("ij,ij->i", q, e1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            den = d00 * d11 - d01 * d01
+            b1 = (d11 * d20 - d01 * d21) / den
+            b2 = (d00 * d21 - d01 * d20) / den
+        return (b1 > EDGE) & (b2 > EDGE) & (1.0 - b1 - b2 > EDGE)
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         import igl
@@ -133,14 +173,35 @@ class HeadDistance:
         return igl.fast_winding_number(self.vertices, self.faces,
                                        np.ascontiguousarray(points)) >= 0.5
 
-    def signed(self, points: np.ndarray, maybe_inside: np.ndarray | None = None,
-               within: float = np.inf) -> np.ndarray:
-        """The signed distances; with maybe_inside (n,) bool, the sign is looked up only there
-        and where the point is within `within` of the head (the rest is known outside)."""
-        d = self.unsigned(points)
-        ask = np.ones(len(d), bool) if maybe_inside is None else maybe_inside | (d < within)
-        inside = np.zeros(len(d), bool)
-        inside[ask] = self.inside(points[ask])
+    def signed(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the signed distances (n,), the closest points (n, 3)) of points (n, 3), the side by
+        the winding number."""
+        d, _, closest = self.unsigned(points)
+        return np.where(self.inside(points), -d, d), closest
+
+    def unsigned(self, points: np.ndarray):
+        """(distances (n,), closest faces (n,), closest points (n, 3)) of points (n, 3)."""
+        sq, face, closest = self.tree.squared_distance(self.vertices, self.faces,
+                                                       np.ascontiguousarray(points))
+        return np.sqrt(sq), face, closest
+
+    def lifted(self, points: np.ndarray, before: np.ndarray, push: np.ndarray) -> np.ndarray:
+        """The signed distances of points (n, 3) pushed by push (n,) from points whose signed
+        distances were before (n,). A push that crossed the head's surface at X has
+        |before| + after <= |P − X| + |X − P'| = push: where the two add up to more, the side is
+        the one before; elsewhere the closest face's where its closest point lies inside it,
+        else the winding number's."""
+        d, face, closest = self.unsigned(points)
+        inside = before < 0.0
+        crossed = np.flatnonzero(np.abs(before) + d <= push)
+        p, c, f = points[crossed], closest[crossed], face[crossed]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            side = np.einsum("ij,ij->i", p - c, self.normals[f]) / d[crossed]
+        # nan (on the head, a degenerate face) is asked too
+        ask = ~((np.abs(side) >= CLEAR_SIDE) & self._within_face(f, c))
+        flags = side < 0.0
+        flags[ask] = self.inside(p[ask])
+        inside[crossed] = flags
         return np.where(inside, -d, d)
 
 
@@ -198,21 +259,62 @@ def _lifted_points(points: np.ndarray, coef: np.ndarray, lattice: np.ndarray
     return points + g[:, None] * np.stack(e, axis=1), g
 
 
-def conformed_frame(frame: Frame, lift: Lift) -> Frame:
-    """The conformed Frame of a base-surface Frame (`shell.conformed`): the base values
-    themselves wherever g and its gradient are 0."""
+def conformed_numpy(frame: Frame, lift_: Lift) -> Frame:
+    """`conformed_frame` by numpy (`shell.conformed` on arrays): the same arithmetic as the
+    compiled form, which the grid and the bake use."""
     shape = frame.P.shape
     f = [a.reshape(-1, 3)[:, k] for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)
          for k in range(3)]
-    g, gx, gy, gz = shell.lift(f[0], f[1], f[2], lift.coef, lift.lattice)
+    g, gx, gy, gz = shell.lift(f[0], f[1], f[2], lift_.coef, lift_.lattice)
     on = (g != 0.0) | (gx != 0.0) | (gy != 0.0) | (gz != 0.0)
     if not on.any():
         return frame
-    new = shell.conformed(tuple(c[on] for c in f), g[on], gx[on], gy[on], gz[on], lift.lattice)
+    new = shell.conformed(tuple(c[on] for c in f), g[on], gx[on], gy[on], gz[on],
+                          lift_.lattice)
     out = [a.reshape(-1, 3).copy() for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)]
     for i, value in enumerate(new):
         out[i // 3][on, i % 3] = value
     return Frame(*(a.reshape(shape) for a in out))
+
+
+def _conform_kernel(f, coef, lattice, out):
+    """out[i] = the conformed frame (12) of the base frame f[i] (`shell.conformed`), f[i]
+    itself where the lift and its gradient are 0."""
+    for i in prange(f.shape[0]):
+        g, gx, gy, gz = lift(f[i, 0], f[i, 1], f[i, 2], coef, lattice)
+        if g == 0.0 and gx == 0.0 and gy == 0.0 and gz == 0.0:
+            for j in range(12):
+                out[i, j] = f[i, j]
+        else:
+            c = conformed((f[i, 0], f[i, 1], f[i, 2], f[i, 3], f[i, 4], f[i, 5], f[i, 6],
+                           f[i, 7], f[i, 8], f[i, 9], f[i, 10], f[i, 11]), g, gx, gy, gz,
+                          lattice)
+            for j in range(12):
+                out[i, j] = c[j]
+
+
+_conform = Kernel(_conform_kernel, helpers=(bspline, lattice_cell, lift, outward, lifted,
+                                            conformed, unit), parallel=True, fastmath=False,
+                  nogil=True)
+
+
+def conformed_frame(frame: Frame, lift_: Lift) -> Frame:
+    """The conformed Frame of a base-surface Frame (`shell.conformed`, compiled): the base
+    values themselves wherever g and its gradient are 0."""
+    shape = frame.P.shape
+    f = np.concatenate([a.reshape(-1, 3) for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)],
+                       axis=1)
+    out = np.empty_like(f)
+    _conform(read_only(f), lift_.coef, lift_.lattice, out)
+    return Frame(*(np.ascontiguousarray(out[:, k:k + 3]).reshape(shape) for k in (0, 3, 6, 9)))
+
+
+def warm() -> None:
+    """Compile (or load from the cache) the conform's kernel, on a lift of one cell."""
+    lattice = np.array([1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    tiny = Lift(coef=np.full((6, 6, 6), 0.01), lattice=lattice, gap=0.0, push=0.01,
+                samples=0, short=0)
+    conformed_frame(surfaces.cap(np.zeros(1), np.full(1, 0.5), 1.0), tiny)
 
 
 def conformed_grid(grid: Grid, lift: Lift | None) -> Grid:

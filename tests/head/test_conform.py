@@ -18,7 +18,7 @@ from hairgen.config.reach import Shell, Terms
 from hairgen.errors import ConfigError
 from hairgen.head import fit_head, fitted_shape
 from hairgen.head.bend import check_conformed
-from hairgen.head.conform import conform, conformed_frame, conformed_grid
+from hairgen.head.conform import conform, conformed_frame, conformed_grid, conformed_numpy
 from hairgen.pipeline import stage_rng
 from tests.helpers.heads import bust, write_head
 
@@ -199,3 +199,16 @@ def test_a_displacement_that_folds_the_conformed_shell_is_refused_in_one_line(ea
     assert "\n" not in text and len(text) <= 200
     limit = float(text.rsplit("at most ", 1)[1])
     assert 0.0 < limit < 0.08
+
+
+def test_the_compiled_conform_is_the_numpy_conform(case):
+    # one evaluation, two arithmetics (shell.conformed on arrays and compiled by numba)
+    rng = np.random.default_rng(8)
+    for part, of in ((0, surfaces.cap_of), (1, surfaces.back_of)):
+        u = rng.uniform(0.0, 1.0 if part == 0 else 0.5, 2000)
+        v = rng.uniform(0.0, 1.0, 2000)
+        base = of(case.cfg.shape, u, v)
+        compiled, plain = conformed_frame(base, case.lift), conformed_numpy(base, case.lift)
+        for a, b in zip((compiled.P, compiled.dPdu, compiled.dPdv, compiled.N),
+                        (plain.P, plain.dPdu, plain.dPdv, plain.N)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
