@@ -25,6 +25,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from hairgen import shell, surfaces
+from hairgen.config import reach
 from hairgen.jit import Kernel, prange, read_only
 from hairgen.shell import conformed, lift, lifted, lattice_cell, outward, bspline, unit
 from hairgen.surfaces import Frame, Grid
@@ -82,6 +83,23 @@ class Lift:
     def __post_init__(self):
         self.coef.setflags(write=False)
         self.lattice.setflags(write=False)
+
+
+def conform_config(cfg, fit) -> Lift | None:
+    """The Lift of a fitted config (`config.Config` whose shape is `head.fitted_shape`'s) to
+    its head (`head.HeadFit`): the gap is head.clearance plus the displacement's reach along N,
+    the budget's bound (`config.reach.Terms`)."""
+    gap = cfg.head.clearance + reach.Terms.of(cfg.displacement, reach.Shell.of(cfg)).reach
+    return conform(fit.vertices, fit.head.faces, cfg.shape, gap)
+
+
+def report(lift: Lift | None) -> dict:
+    """The conform's numbers for the manifest's head section: the gap kept (m), the largest
+    push (m), the samples measured and how many stayed short."""
+    if lift is None:
+        return {"conformed": False}
+    return {"conformed": True, "gap_m": lift.gap, "push_m": lift.push,
+            "samples": lift.samples, "short": lift.short}
 
 
 def conform(vertices: np.ndarray, faces: np.ndarray, shape, gap: float) -> Lift | None:

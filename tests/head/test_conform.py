@@ -18,7 +18,8 @@ from hairgen.config.reach import Shell, Terms
 from hairgen.errors import ConfigError
 from hairgen.head import fit_head, fitted_shape
 from hairgen.head.bend import check_conformed
-from hairgen.head.conform import conform, conformed_frame, conformed_grid, conformed_numpy
+from hairgen.head.conform import (conform, conform_config, conformed_frame, conformed_grid,
+                                   conformed_numpy, report)
 from hairgen.pipeline import stage_rng
 from tests.helpers.heads import bust, write_head
 
@@ -212,3 +213,13 @@ def test_the_compiled_conform_is_the_numpy_conform(case):
         for a, b in zip((compiled.P, compiled.dPdu, compiled.dPdv, compiled.N),
                         (plain.P, plain.dPdu, plain.dPdv, plain.N)):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+
+
+def test_a_fitted_config_is_conformed_with_its_clearance_and_reach(head_a):
+    cfg = head_a.cfg.model_copy(update={"head": Head(mesh="head-a.obj")})
+    lift = conform_config(cfg, head_a.fit)
+    assert lift.gap == pytest.approx(head_a.gap, abs=1e-15)
+    np.testing.assert_array_equal(lift.coef, head_a.lift.coef)
+    numbers = report(lift)
+    assert numbers["conformed"] and numbers["short"] == 0 and numbers["push_m"] == lift.push
+    assert report(None) == {"conformed": False}
