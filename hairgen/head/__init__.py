@@ -4,11 +4,14 @@
     read.py    a head file (OBJ, PLY, STL, glTF/GLB by trimesh) -> HeadMesh, design frame, metres
     usd.py     a USD head by pxr: every Mesh under the default prim, in world space
     fit.py     the cap's half-ellipsoid fitted to the scalp, the rim at the widest section
+    conform.py the base surface lifted off the head (a Lift: P' = P + g(P)·E(P)), grid and kernel
+    bend.py    the displacement budget on the conformed shell: its measured sharpest bend
 
 `fit_head(section, folder)` is the step a build takes: the head read and the cap fitted, as a
 HeadFit whose `vertices` are in the fitted design frame (the cap's centre at the origin, as SPEC
 §1 has it) and whose `to_file` maps that frame to the head file's; `fitted_shape` gives the
-config's shape with R and shape.cap replaced by the fitted ones.
+config's shape with R and shape.cap replaced by the fitted ones; `conform.conform_config` the
+Lift that keeps the fitted shell off the head, `bend.check_conformed` the budget on it.
 """
 
 from __future__ import annotations

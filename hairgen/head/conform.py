@@ -27,7 +27,8 @@ import numpy as np
 from hairgen import shell, surfaces
 from hairgen.config import reach
 from hairgen.jit import Kernel, prange, read_only
-from hairgen.shell import conformed, lift, lifted, lattice_cell, outward, bspline, unit
+from hairgen.shell import bspline, conformed, lattice_cell, lifted, outward, unit
+from hairgen.shell import lift as lift_at
 from hairgen.surfaces import Frame, Grid
 
 # The lattice's step, in units of R: the finest detail of the push (a bump of a few steps)
@@ -36,9 +37,8 @@ LATTICE = 0.1
 SAMPLE = 2.0
 # The push's largest slope away from where it is needed (metres of push per metre)
 SLOPE = 0.4
-# The measure-and-raise rounds, and how much of a shortfall each raises the push by
+# The measure-and-raise rounds at most
 ROUNDS = 6
-RAISE = 1.25
 # The margin a lifted sample keeps beyond the gap, in sample spacings (covers the surface
 # between the samples)
 MEASURE = 1.1
@@ -277,18 +277,18 @@ def _lifted_points(points: np.ndarray, coef: np.ndarray, lattice: np.ndarray
     return points + g[:, None] * np.stack(e, axis=1), g
 
 
-def conformed_numpy(frame: Frame, lift_: Lift) -> Frame:
+def conformed_numpy(frame: Frame, lift: Lift) -> Frame:
     """`conformed_frame` by numpy (`shell.conformed` on arrays): the same arithmetic as the
     compiled form, which the grid and the bake use."""
     shape = frame.P.shape
     f = [a.reshape(-1, 3)[:, k] for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)
          for k in range(3)]
-    g, gx, gy, gz = shell.lift(f[0], f[1], f[2], lift_.coef, lift_.lattice)
+    g, gx, gy, gz = shell.lift(f[0], f[1], f[2], lift.coef, lift.lattice)
     on = (g != 0.0) | (gx != 0.0) | (gy != 0.0) | (gz != 0.0)
     if not on.any():
         return frame
     new = shell.conformed(tuple(c[on] for c in f), g[on], gx[on], gy[on], gz[on],
-                          lift_.lattice)
+                          lift.lattice)
     out = [a.reshape(-1, 3).copy() for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)]
     for i, value in enumerate(new):
         out[i // 3][on, i % 3] = value
@@ -299,7 +299,7 @@ def _conform_kernel(f, coef, lattice, out):
     """out[i] = the conformed frame (12) of the base frame f[i] (`shell.conformed`), f[i]
     itself where the lift and its gradient are 0."""
     for i in prange(f.shape[0]):
-        g, gx, gy, gz = lift(f[i, 0], f[i, 1], f[i, 2], coef, lattice)
+        g, gx, gy, gz = lift_at(f[i, 0], f[i, 1], f[i, 2], coef, lattice)
         if g == 0.0 and gx == 0.0 and gy == 0.0 and gz == 0.0:
             for j in range(12):
                 out[i, j] = f[i, j]
@@ -311,19 +311,19 @@ def _conform_kernel(f, coef, lattice, out):
                 out[i, j] = c[j]
 
 
-_conform = Kernel(_conform_kernel, helpers=(bspline, lattice_cell, lift, outward, lifted,
+_conform = Kernel(_conform_kernel, helpers=(bspline, lattice_cell, lift_at, outward, lifted,
                                             conformed, unit), parallel=True, fastmath=False,
                   nogil=True)
 
 
-def conformed_frame(frame: Frame, lift_: Lift) -> Frame:
+def conformed_frame(frame: Frame, lift: Lift) -> Frame:
     """The conformed Frame of a base-surface Frame (`shell.conformed`, compiled): the base
     values themselves wherever g and its gradient are 0."""
     shape = frame.P.shape
     f = np.concatenate([a.reshape(-1, 3) for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)],
                        axis=1)
     out = np.empty_like(f)
-    _conform(read_only(f), lift_.coef, lift_.lattice, out)
+    _conform(read_only(f), lift.coef, lift.lattice, out)
     return Frame(*(np.ascontiguousarray(out[:, k:k + 3]).reshape(shape) for k in (0, 3, 6, 9)))
 
 
