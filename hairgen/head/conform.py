@@ -243,25 +243,17 @@ def _coefficients(cells: np.ndarray, need: np.ndarray, nodes: np.ndarray,
                   step: float) -> np.ndarray:
     """The B-spline's coefficients: each sample's need on the nodes of the cells around its own
     (a point's 64 B-splines are those of its cell's nodes −1 .. +2), then the cone of slope
-    SLOPE around them, over the 26 neighbours of each node (a chamfer of the distance)."""
-    from scipy.ndimage import maximum_filter
+    SLOPE around them, a node's 26 neighbours at a time (a chamfer of the distance)."""
+    from scipy.ndimage import grey_dilation, maximum_filter
 
     most = np.zeros(tuple(nodes))
     np.maximum.at(most, (cells[:, 0], cells[:, 1], cells[:, 2]), need)
     coef = maximum_filter(most, size=6, mode="constant", cval=0.0)
-    rounds = math.ceil(float(coef.max()) / (SLOPE * step))
-    shifts = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
-              if (i, j, k) != (0, 0, 0)]
-    n = coef.shape
-    for _ in range(rounds):
-        spread = coef.copy()
-        for i, j, k in shifts:
-            drop = SLOPE * step * math.sqrt(i * i + j * j + k * k)
-            src = coef[max(0, -i): n[0] - max(0, i), max(0, -j): n[1] - max(0, j),
-                       max(0, -k): n[2] - max(0, k)]
-            dst = spread[max(0, i): n[0] - max(0, -i), max(0, j): n[1] - max(0, -j),
-                         max(0, k): n[2] - max(0, -k)]
-            np.maximum(dst, src - drop, out=dst)
+    offsets = np.indices((3, 3, 3)) - 1
+    cone = -SLOPE * step * np.sqrt((offsets ** 2).sum(axis=0))
+    for _ in range(math.ceil(float(coef.max()) / (SLOPE * step))):
+        spread = np.maximum(grey_dilation(coef, structure=cone, mode="constant", cval=0.0),
+                            coef)
         if np.array_equal(spread, coef):
             break
         coef = spread
