@@ -32,11 +32,11 @@ from hairgen.shell import lift as lift_at
 from hairgen.surfaces import Frame, Grid
 
 # The lattice's step, in units of R: the finest detail of the push (a bump of a few steps)
-LATTICE = 0.1
+LATTICE = 0.12
 # The base surface's samples per lattice step, where the push is measured
-SAMPLE = 2.0
+SAMPLE = 3.0
 # The push's largest slope away from where it is needed (metres of push per metre)
-SLOPE = 0.4
+SLOPE = 0.3
 # The measure-and-raise rounds at most
 ROUNDS = 6
 # The margin a lifted sample keeps beyond the gap, in sample spacings (covers the surface

@@ -46,9 +46,9 @@ def head_a():
 @pytest.fixture(scope="module")
 def eared(tmp_path_factory):
     # the cap fitted to the bust, then the bust shrunk to 0.7 within it: only its ears, which
-    # stand out 5 cm (3.5 once shrunk), come near the shell; the back a short bob above the
+    # stand out 4 cm (2.8 once shrunk), come near the shell; the back a short bob above the
     # shoulders
-    path = write_head(tmp_path_factory.mktemp("eared") / "eared.obj", bust(ears=0.05))
+    path = write_head(tmp_path_factory.mktemp("eared") / "eared.obj", bust(ears=0.04))
     fit = fit_head(Head(mesh=path.name), path.parent)
     small = SimpleNamespace(vertices=fit.vertices * 0.7, head=fit.head, cap=fit.cap)
     return _fitted(small, height=0.06)
