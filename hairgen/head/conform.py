@@ -315,7 +315,9 @@ def conformed_frame(frame: Frame, lift: Lift) -> Frame:
     f = np.concatenate([a.reshape(-1, 3) for a in (frame.P, frame.dPdu, frame.dPdv, frame.N)],
                        axis=1)
     out = np.empty_like(f)
-    _conform(read_only(f), lift.coef, lift.lattice, out)
+    # read-only views whatever the Lift's arrays are (unpickled in a batch's worker they are
+    # writable): one compiled signature
+    _conform(read_only(f), read_only(lift.coef), read_only(lift.lattice), out)
     return Frame(*(np.ascontiguousarray(out[:, k:k + 3]).reshape(shape) for k in (0, 3, 6, 9)))
 
 
