@@ -9,8 +9,8 @@ winding numbers, so an open neck is no hole): each sample's need, the gap plus a
 MEASURE spacings (the gap is 1-Lipschitz, so that covers the surface between samples) over the
 rate at which a push along E gains distance there, is given to every node of the cells around
 it, whose B-splines then sum to at least that much (they are non-negative and sum to 1), and
-spread outward as a cone of slope SLOPE, so that an ear or a bump makes a soft bulge of bounded
-slope, never a crease. The lifted samples are measured again, and the push raised where the
+spread outward as a cone of slope SLOPE (STEEP below the rim), so that an ear or a bump makes a
+soft bulge of bounded slope, never a crease. The lifted samples are measured again, and the push raised where the
 head's shape kept them short, for up to ROUNDS rounds. Where every coefficient
 around a point is 0 the surface is the base one exactly: a head far from the shell changes
 nothing.
@@ -37,6 +37,10 @@ LATTICE = 0.12
 SAMPLE = 3.0
 # The push's largest slope away from where it is needed (metres of push per metre)
 SLOPE = 0.3
+# Rounds of smoothing of the cone (each a neighbour's max, then the neighbours' mean)
+SMOOTH = 2
+# ... and a fade below the rim (on the back, over the neck and shoulders)
+STEEP = 1.0
 # The measure-and-raise rounds at most
 ROUNDS = 6
 # The margin a lifted sample keeps beyond the gap, in sample spacings (covers the surface
@@ -133,7 +137,7 @@ def conform(vertices: np.ndarray, faces: np.ndarray, shape, gap: float) -> Lift 
     measure = np.ones(len(points), bool)
     short = 0
     for _ in range(ROUNDS):
-        coef = _coefficients(cells, need, nodes, step)
+        coef = _coefficients(cells, need, nodes, step, origin, lattice[shell.FADE])
         lifted, push = _lifted_points(points, coef, lattice)
         at = np.flatnonzero(measure)
         after[at] = distance.lifted(lifted[at], before[at], push[at])
@@ -239,24 +243,43 @@ def _samples(shape, spacing: float) -> np.ndarray:
                            grid.back.P.reshape(-1, 3)])
 
 
-def _coefficients(cells: np.ndarray, need: np.ndarray, nodes: np.ndarray,
-                  step: float) -> np.ndarray:
+def _coefficients(cells: np.ndarray, need: np.ndarray, nodes: np.ndarray, step: float,
+                  origin: np.ndarray, fade: float) -> np.ndarray:
     """The B-spline's coefficients: each sample's need on the nodes of the cells around its own
-    (a point's 64 B-splines are those of its cell's nodes −1 .. +2), then the cone of slope
-    SLOPE around them, a node's 26 neighbours at a time (a chamfer of the distance)."""
-    from scipy.ndimage import grey_dilation, maximum_filter
+    (a point's 64 B-splines are those of its cell's nodes −1 .. +2), then the cone around them,
+    a node's 26 neighbours at a time (a chamfer of the distance), of slope SLOPE above the rim
+    steepening to STEEP `fade` below it: a back pushed far out over shoulders lifts the scalp
+    above little."""
+    from scipy.ndimage import correlate, maximum_filter
 
     most = np.zeros(tuple(nodes))
     np.maximum.at(most, (cells[:, 0], cells[:, 1], cells[:, 2]), need)
     coef = maximum_filter(most, size=6, mode="constant", cval=0.0)
-    offsets = np.indices((3, 3, 3)) - 1
-    cone = -SLOPE * step * np.sqrt((offsets ** 2).sum(axis=0))
+    height = origin[2] + step * np.arange(nodes[2])
+    slope = SLOPE + (STEEP - SLOPE) * np.clip(-height / fade, 0.0, 1.0)
+    n = coef.shape
+    shifts = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+              if (i, j, k) != (0, 0, 0)]
     for _ in range(math.ceil(float(coef.max()) / (SLOPE * step))):
-        spread = np.maximum(grey_dilation(coef, structure=cone, mode="constant", cval=0.0),
-                            coef)
+        spread = coef.copy()
+        for i, j, k in shifts:
+            # the slope of the node reached, so that the push falls off as fast there
+            drop = (step * math.sqrt(i * i + j * j + k * k)) * slope[max(0, k): n[2] - max(0, -k)]
+            src = coef[max(0, -i): n[0] - max(0, i), max(0, -j): n[1] - max(0, j),
+                       max(0, -k): n[2] - max(0, k)]
+            dst = spread[max(0, i): n[0] - max(0, -i), max(0, j): n[1] - max(0, -j),
+                         max(0, k): n[2] - max(0, -k)]
+            np.maximum(dst, src - drop, out=dst)
         if np.array_equal(spread, coef):
             break
         coef = spread
+    # the cone's ridges and apexes smoothed: the mean over a node's neighbours of their largest
+    # neighbour is at least the node's own value (each neighbour has it among its neighbours)
+    # (a direct sum, not running sums, so that far from the head it stays exactly 0)
+    mean = np.full((3, 3, 3), 1.0 / 27.0)
+    for _ in range(SMOOTH):
+        coef = correlate(maximum_filter(coef, size=3, mode="constant", cval=0.0), mean,
+                         mode="constant", cval=0.0)
     return np.ascontiguousarray(coef)
 
 

@@ -45,16 +45,23 @@ def head_a():
 
 @pytest.fixture(scope="module")
 def eared(tmp_path_factory):
-    # the cap fitted to the bust, then the bust shrunk to 0.7 within it: only its ears, which
-    # stand out 4 cm (2.8 once shrunk), come near the shell; the back a short bob above the
+    # the cap fitted to the bust, then the bust shrunk to 0.65 within it: only its ears, which
+    # stand out 3 cm (2 once shrunk), come near the shell; the back a short bob above the
     # shoulders
-    path = write_head(tmp_path_factory.mktemp("eared") / "eared.obj", bust(ears=0.04))
+    path = write_head(tmp_path_factory.mktemp("eared") / "eared.obj", bust(ears=0.03))
     fit = fit_head(Head(mesh=path.name), path.parent)
-    small = SimpleNamespace(vertices=fit.vertices * 0.7, head=fit.head, cap=fit.cap)
+    small = SimpleNamespace(vertices=fit.vertices * 0.65, head=fit.head, cap=fit.cap)
     return _fitted(small, height=0.06)
 
 
-@pytest.fixture(params=["head_a", "eared"])
+@pytest.fixture(scope="module")
+def shoulders(tmp_path_factory):
+    # a closed bust whose shoulders the default look's 30 cm back reaches down into
+    path = write_head(tmp_path_factory.mktemp("bust") / "bust.obj", bust(ears=0.01))
+    return _fitted(fit_head(Head(mesh=path.name), path.parent))
+
+
+@pytest.fixture(params=["head_a", "eared", "shoulders"])
 def case(request):
     return request.getfixturevalue(request.param)
 
@@ -166,10 +173,22 @@ def test_every_grid_point_keeps_the_gap_and_the_displaced_shell_the_clearance(ca
     assert not (igl.winding_number(v, f, mesh.vertices) >= 0.5).any()
 
 
-def test_the_closed_bust_contains_no_conformed_point(eared):
-    head = trimesh.Trimesh(eared.fit.vertices, eared.fit.head.faces, process=False)
+@pytest.mark.parametrize("name", ["eared", "shoulders"])
+def test_the_closed_busts_contain_no_conformed_point(request, name):
+    made = request.getfixturevalue(name)
+    head = trimesh.Trimesh(made.fit.vertices, made.fit.head.faces, process=False)
     assert head.is_watertight
-    assert not head.contains(_points(conformed_grid(eared.base, eared.lift))).any()
+    assert not head.contains(_points(conformed_grid(made.base, made.lift))).any()
+
+
+def test_a_back_pushed_out_over_the_shoulders_lifts_the_scalp_little(shoulders):
+    grid = conformed_grid(shoulders.base, shoulders.lift)
+    assert shoulders.lift.push > 0.1  # the back's tips clear the shoulders
+    cap = grid.cap.P.reshape(-1, 3)
+    top = cap[cap[:, 2] > cap[:, 2].max() - 0.06]
+    gap = np.sqrt(igl.point_mesh_squared_distance(top, shoulders.fit.vertices,
+                                                  shoulders.fit.head.faces)[0])
+    assert np.median(gap) < shoulders.gap + 0.008, (np.median(gap), shoulders.gap)
 
 
 def test_the_bake_sees_the_conformed_shell_as_the_grid_does(head_a):
