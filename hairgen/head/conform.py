@@ -9,11 +9,11 @@ winding numbers, so an open neck is no hole): each sample's need, the gap plus a
 MEASURE spacings (the gap is 1-Lipschitz, so that covers the surface between samples) over the
 rate at which a push along E gains distance there, is given to every node of the cells around
 it, whose B-splines then sum to at least that much (they are non-negative and sum to 1), and
-spread outward as a cone of slope SLOPE (STEEP below the rim), so that an ear or a bump makes a
-soft bulge of bounded slope, never a crease. The lifted samples are measured again, and the push raised where the
-head's shape kept them short, for up to ROUNDS rounds. Where every coefficient
-around a point is 0 the surface is the base one exactly: a head far from the shell changes
-nothing.
+spread outward as a cone of slope SLOPE (STEEP below the rim) smoothed SMOOTH times, so that an
+ear or a bump makes a soft bulge of bounded slope, never a crease. The lifted samples are
+measured again, and the push raised where the head's shape kept them short, for up to ROUNDS
+rounds. Where every coefficient around a point is 0 the surface is the base one exactly: a head
+far from the shell changes nothing.
 """
 
 from __future__ import annotations
