@@ -23,7 +23,8 @@ import numpy as np
 from hairgen import surfaces
 from hairgen.config import folds, reach
 from hairgen.errors import ConfigError
-from hairgen.head.conform import LATTICE, SAMPLE, Lift, conformed_frame
+from hairgen.head.conform import SAMPLE, Lift, conformed_frame
+from hairgen.shell import PER_STEP
 
 # the step of the central differences, in u and v
 STEP = 1e-5
@@ -55,7 +56,7 @@ class Measures:
 
 def measure(shape, lift: Lift) -> Measures:
     """The conformed shell's Measures at the lift's sampling (`head.conform`), both parts."""
-    spacing = LATTICE * shape.radius / SAMPLE
+    spacing = 1.0 / (lift.lattice[PER_STEP] * SAMPLE)
     a, b, c = (f * shape.radius for f in (shape.cap.width, shape.cap.depth, shape.cap.height))
     wide = max(a, b) * max(1.0, shape.back.tip_scale)
     segments = 2 * math.ceil(math.pi * wide / spacing)

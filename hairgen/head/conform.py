@@ -2,18 +2,18 @@
 the head comes closer than `head.clearance` plus the displacement's inward reach.
 
 The push is one function of space, P' = P + g(P)·E(P) (`shell.conformed`): g >= 0 the cubic
-B-spline of coefficients on a lattice of LATTICE·R spacing around the shell, E the outward
-field of `shell.outward`. The coefficients come from the push needed at samples of the base
-surface SAMPLE to a lattice step (the gap to the head by libigl's AABB tree, its side by fast
-winding numbers, so an open neck is no hole): each sample's need, the gap plus a margin of
-MEASURE spacings (the gap is 1-Lipschitz, so that covers the surface between samples) over the
-rate at which a push along E gains distance there, is given to every node of the cells around
-it, whose B-splines then sum to at least that much (they are non-negative and sum to 1), and
-spread outward as a cone of slope SLOPE (STEEP below the rim) smoothed SMOOTH times, so that an
-ear or a bump makes a soft bulge of bounded slope, never a crease. The lifted samples are
-measured again, and the push raised where the head's shape kept them short, for up to ROUNDS
-rounds. Where every coefficient around a point is 0 the surface is the base one exactly: a head
-far from the shell changes nothing.
+B-spline of coefficients on a lattice of LATTICE·R (or COARSE·gap) spacing around the shell, E
+the outward field of `shell.outward`. The coefficients come from the push needed at samples of
+the base surface SAMPLE to a lattice step (the gap to the head by libigl's AABB tree, its side
+by fast winding numbers, so an open neck is no hole): each sample's need, the gap plus a margin
+of MEASURE spacings (the gap is 1-Lipschitz, so that covers the surface between samples) over
+the rate at which a push along E gains distance there, is given to every node of the cells
+around it, whose B-splines then sum to at least that much (they are non-negative and sum to 1),
+spread outward as a cone of slope SLOPE (STEEP below the rim), never lessening down the back,
+and smoothed SMOOTH times, so that an ear or a bump makes a soft bulge of bounded slope, never a
+crease. The lifted samples are measured again, and the push raised where the head's shape kept
+them short, for up to ROUNDS rounds. Where every coefficient around a point is 0 the surface is
+the base one exactly: a head far from the shell changes nothing.
 """
 
 from __future__ import annotations
@@ -33,6 +33,8 @@ from hairgen.surfaces import Frame, Grid
 
 # The lattice's step, in units of R: the finest detail of the push (a bump of a few steps)
 LATTICE = 0.12
+# ... and at least this share of the gap kept
+COARSE = 0.5
 # The base surface's samples per lattice step, where the push is measured
 SAMPLE = 3.0
 # The push's largest slope away from where it is needed (metres of push per metre)
@@ -112,7 +114,8 @@ def conform(vertices: np.ndarray, faces: np.ndarray, shape, gap: float) -> Lift 
     faces (F, 3) int64), or None where it already is everywhere (no push: the base surface).
     """
     r = shape.radius
-    step = LATTICE * r
+    # no detail finer than a share of the gap matters to a shell that far off the head
+    step = max(LATTICE * r, COARSE * gap)
     spacing = step / SAMPLE
     cap_axes = np.array([shape.cap.width, shape.cap.depth, shape.cap.height]) * r
     points = _samples(shape, spacing)
@@ -273,6 +276,11 @@ def _coefficients(cells: np.ndarray, need: np.ndarray, nodes: np.ndarray, step: 
         if np.array_equal(spread, coef):
             break
         coef = spread
+    # below the rim the push never lessens downward: the back hangs straight from where the
+    # head pushed it out (the back of the skull, an ear), never curving back in under it
+    below = int(np.searchsorted(height, 0.0))
+    if below:
+        coef[:, :, :below] = np.maximum.accumulate(coef[:, :, below::-1], axis=2)[:, :, :0:-1]
     # the cone's ridges and apexes smoothed: the mean over a node's neighbours of their largest
     # neighbour is at least the node's own value (each neighbour has it among its neighbours)
     # (a direct sum, not running sums, so that far from the head it stays exactly 0)
