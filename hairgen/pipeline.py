@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 import time
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -85,9 +85,20 @@ def fit(cfg, folder: str | Path, source: str = "config"):
     from hairgen.config.messages import Where
     from hairgen.head import fitted_shape
 
+    from hairgen.head.bend import check_conformed
+    from hairgen.head.conform import conform_config
+
     fitted = cfg.model_copy(update={"shape": fitted_shape(cfg.shape, character.fit)})
-    check_budget(fitted, {(): Where(f"{source}: fitted to {character.file}", None)})
-    return character
+    where = f"{source}: fitted to {character.file}"
+    check_budget(fitted, {(): Where(where, None)})
+    # the conform is up-front work too: a displacement that would fold the conformed shell is
+    # refused here, before any stage runs
+    lift = conform_config(fitted, character.fit)
+    try:
+        check_conformed(fitted, lift)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return replace(character, lift=lift)
 
 
 def build(cfg, out: str | Path = "out", *, preview: bool = True,
@@ -178,9 +189,10 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
         shape = fitted_shape(cfg.shape, character.fit)
 
     grid = timer.run("sample", surfaces.sample, shape, cfg.sampling)
-    # CONFORM (SPEC §11): the base surface pushed outward where the head comes too close goes
-    # here, on `grid` against `character.fit` (the head in this fitted design frame), after the
-    # fit (in `make`) and the sample above and before the displacement below.
+    if character is not None:  # SPEC §11: pushed off the head before it is displaced
+        from hairgen.head.conform import conformed_grid
+
+        grid = timer.run("conform", conformed_grid, grid, character.lift)
     field_ = timer.run("displace", displace.displace, grid, cfg.displacement,
                        stage_rng(seed, "displace"))
     mesh, weld_report = timer.run("weld", weld.weld, grid, field_, cfg.seam)
@@ -241,10 +253,11 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
 
     head_report = None
     if character is not None:
-        from hairgen.head.measure import measure_levels
+        from hairgen.head.measure import check_guarantees, measure_levels
 
         head_report = timer.run("measure", measure_levels, designed, character.fit.vertices,
                                 character.fit.head.faces)
+        check_guarantees(head_report, cfg.head.clearance)
 
     bake_report, baked, textured = None, [], [plastic] * len(exported)
     if cfg.bake.maps:
@@ -253,7 +266,8 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
         built = cfg if character is None else cfg.model_copy(update={"shape": shape})
         baked, textured, bake_report = timer.run("bake", bake_levels, built, exported,
                                                  uv_report, plastic, levels is not None,
-                                                 stage_rng(seed, "displace"))
+                                                 stage_rng(seed, "displace"),
+                                                 None if character is None else character.lift)
 
     def encode_all():
         files = {name: data for maps in baked for name, data in maps.items()}

@@ -47,18 +47,19 @@ def _usd(path: Path):
 def _sits_on(hair: np.ndarray, head: np.ndarray, head_faces: np.ndarray, up: int,
              metre: float) -> None:
     """The hair's top (within 6 cm of the head's crown along axis `up`) lies on the head's
-    scalp, and the hair covers the crown; `metre`: one metre in the files' units."""
+    scalp, off it by the clearance and the displacement's inward reach (SPEC §11: about 2 cm at
+    this look) and not much more, and the hair covers the crown; `metre`: one metre in the files'
+    units."""
     crown = head[np.argmax(head[:, up])]
     top = hair[hair[:, up] > crown[up] - 0.06 * metre]
     assert len(top) > 50
     gap = np.sqrt(igl.point_mesh_squared_distance(top, head, head_faces)[0])
-    assert np.median(gap) < 0.01 * metre and gap.max() < 0.03 * metre
+    assert 0.005 * metre < np.median(gap) < 0.03 * metre and gap.max() < 0.05 * metre
     across = [k for k in range(3) if k != up]
     assert np.all(hair.min(axis=0)[across] < crown[across])
     assert np.all(crown[across] < hair.max(axis=0)[across])
-    # the top of the hair at the crown (a trough there may dip into a head it fits exactly:
-    # no conform yet)
-    assert abs(hair[:, up].max() - crown[up]) < 0.01 * metre
+    # the top of the hair above the crown by about that gap
+    assert 0.005 * metre < hair[:, up].max() - crown[up] < 0.04 * metre
 
 
 @pytest.fixture(scope="module")
@@ -215,3 +216,24 @@ def test_every_level_of_a_lod_chain_is_measured(tmp_path):
     _sits_on(_points(result.folder / "lods_LOD1.obj"), np.asarray(head.vertices),
              np.asarray(head.faces), up=1, metre=100.0)
     assert _usd(result.folder / "lods.usda")[:2] == ("Y", 0.01)
+
+
+def test_a_build_whose_hair_would_enter_the_head_fails_and_writes_nothing(tmp_path):
+    """SPEC §11's guarantees are checked in the build, not only reported: the same head and
+    look without their conform (a character handed over with no lift) put hair inside head-a,
+    and the build fails in one line, leaving no asset folder."""
+    from dataclasses import replace
+
+    from hairgen.config import load_config
+    from hairgen.errors import BuildError
+    from hairgen.pipeline import fit
+
+    path = _config(tmp_path, "unconformed", f"{{mesh: {HEAD_A}}}")
+    cfg = load_config(path)
+    character = fit(cfg, tmp_path, str(path))
+    assert character.lift is not None
+    with pytest.raises(BuildError, match=r"^head: \d+ hair vertices inside the head$"):
+        hairgen.build(cfg, tmp_path / "out", character=replace(character, lift=None))
+    assert not (tmp_path / "out" / "unconformed").exists()
+    assert hairgen.build(cfg, tmp_path / "out", character=character).manifest["head"][
+        "vertices_inside"] == 0

@@ -26,11 +26,14 @@ class Character:
     fit      the HeadFit (the head in the fitted design frame, metres, and the cap)
     file     the head file's name (no folder: asset files hold no machine paths)
     sha256   the head file's SHA-256, hex
+    lift     the base surface's conform off the head (`head.conform.Lift`), None where the
+             fitted shell is far enough from the head everywhere
     """
 
     fit: HeadFit
     file: str
     sha256: str
+    lift: object = None
 
     def frames(self) -> dict[str, np.ndarray]:
         """{format: (4, 4) float64} the fitted design frame -> each format's file frame (SPEC

@@ -135,3 +135,21 @@ def _faces_of_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
     key = pairs[:, 0] * (faces.max() + 1) + pairs[:, 1]
     wanted = edges[:, 0] * (faces.max() + 1) + edges[:, 1]
     return np.unique(owner[np.isin(key, wanted)])
+
+
+def check_guarantees(report: dict, clearance: float) -> None:
+    """SPEC §11's guarantees on a measured build (`measure_levels`' report, every level): no
+    hair vertex inside the head, no hair face crossing it, the clearance kept. BuildError in one
+    line naming the first that fails: the build writes nothing then."""
+    from hairgen.errors import BuildError
+
+    for level in report.get("lods") or [report]:
+        name = f"LOD{level['level']}: " if "level" in level else ""
+        if level["vertices_inside"]:
+            raise BuildError(f"head: {name}{level['vertices_inside']} hair vertices inside the "
+                             "head")
+        if level["faces_crossing"]:
+            raise BuildError(f"head: {name}{level['faces_crossing']} hair faces cross the head")
+        if level["least_gap_m"] < clearance:
+            raise BuildError(f"head: {name}the hair comes within {level['least_gap_m']:g} m of "
+                             f"the head, under head.clearance = {clearance:g}")

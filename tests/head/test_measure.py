@@ -111,3 +111,27 @@ def test_the_gaps_are_those_between_two_spheres():
     assert inner["vertices_inside"] == 1
     assert inner["least_gap_at"]["vertex"] == 7
     assert inner["least_gap_m"] == pytest.approx(-(0.09 - 0.08), abs=3e-4)
+
+
+@pytest.mark.parametrize("level, message", [
+    ({"vertices_inside": 3, "faces_crossing": 0, "least_gap_m": 0.01},
+     "head: 3 hair vertices inside the head"),
+    ({"vertices_inside": 0, "faces_crossing": 2, "least_gap_m": 0.01},
+     "head: 2 hair faces cross the head"),
+    ({"vertices_inside": 0, "faces_crossing": 0, "least_gap_m": 0.004},
+     "head: the hair comes within 0.004 m of the head, under head.clearance = 0.005"),
+])
+def test_a_broken_guarantee_fails_the_build_in_one_line(level, message):
+    from hairgen.errors import BuildError
+    from hairgen.head.measure import check_guarantees
+
+    with pytest.raises(BuildError) as single:
+        check_guarantees(dict(level), 0.005)
+    assert str(single.value) == message
+    # in a LOD chain, the level that breaks it is named
+    chain = {**level, "lods": [{"level": 0, "vertices_inside": 0, "faces_crossing": 0,
+                                "least_gap_m": 0.01}, {"level": 1, **level}]}
+    with pytest.raises(BuildError) as lod:
+        check_guarantees(chain, 0.005)
+    assert str(lod.value) == message.replace("head: ", "head: LOD1: ")
+    check_guarantees({"vertices_inside": 0, "faces_crossing": 0, "least_gap_m": 0.005}, 0.005)
