@@ -116,12 +116,12 @@ class Lent:
     def render_seconds(self):
         return (self.own or self.shared).render_seconds
 
-    def submit(self, mesh, plastic, preview_cfg) -> None:
+    def submit(self, mesh, plastic, preview_cfg, head=None) -> None:
         from hairgen.preview import PreviewUnavailable
 
-        self.job = (mesh, plastic, preview_cfg)
+        self.job = (mesh, plastic, preview_cfg, head)
         try:
-            self.shared.submit(mesh, plastic, preview_cfg)
+            self.shared.submit(mesh, plastic, preview_cfg, head=head)
         except PreviewUnavailable:
             discard(self.pid)
             self._own()
