@@ -167,7 +167,7 @@ def make(cfg, *, preview: bool = True,
 
 def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=None) -> Made:
     from hairgen import displace, surfaces, weld
-    from hairgen.exporters import encode, encode_levels, manifest
+    from hairgen.exporters import FORMATS, encode, encode_levels, manifest
     from hairgen.material import plastic as plastic_of
 
     seed = cfg.seed
@@ -257,7 +257,8 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
 
     def encode_all():
         files = {name: data for maps in baked for name, data in maps.items()}
-        for fmt in cfg.export.formats:
+        # the shell's formats; abc holds the strands (SPEC §12), not the shell
+        for fmt in (f for f in cfg.export.formats if f in FORMATS):
             # with a head, each format in its file's frame (SPEC §11); else SPEC §6's for all
             meshes, stage = exported, {}
             if character is not None:

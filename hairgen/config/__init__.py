@@ -12,6 +12,7 @@
                   key to change and the largest value that builds
     reach.py      the budget's limits: how far each term can move a point, where the shell folds
     limits.py     the size check: a config too big for the machine is refused up front
+    extras.py     the extras check: a format whose optional extra is missing is refused up front
     grid.py       the budget's grid check: float64 at the grid's spacing
     explain.py    the budget spelt out, for `hairgen validate --explain`
     ranges.py     where the shipped looks live: values outside are legal, and warned of
@@ -38,6 +39,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from hairgen.config.budget import check_budget
+from hairgen.config.extras import check_extras
 from hairgen.config.head import Head
 from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
 from hairgen.config.loader import EMPTY, Loader
@@ -146,6 +148,7 @@ def _validated(text: str, source: str, overrides, seed) -> tuple[Config, dict]:
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more)
     check_size(cfg, where)
+    check_extras(cfg, where)
     return cfg, where
 
 
@@ -167,6 +170,7 @@ def validate_data(data, source: str, varied: tuple[KeyPath, ...] = ()) -> Config
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more) from None
     check_size(cfg, where)
+    check_extras(cfg, where)
     check_budget(cfg, where)
     return cfg
 

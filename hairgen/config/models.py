@@ -268,11 +268,12 @@ class Bake(_Model):
 class Export(_Model):
     """SPEC §6."""
 
-    formats: tuple[Literal["obj", "glb", "usd"], ...] = Field(
-        ("obj", "glb", "usd"), strict=False, json_schema_extra={"uniqueItems": True})
+    formats: tuple[Literal["obj", "glb", "usd", "abc"], ...] = Field(
+        ("obj", "glb", "usd"), strict=False, json_schema_extra={"uniqueItems": True},
+        description="abc: the strands as Alembic for Unreal (SPEC §12; the alembic extra)")
     usd_format: Literal["usda", "usdc", "usdz"] = "usda"
 
-    _unique = field_validator("formats")(lambda formats: _each_once(formats, "obj, glb, usd"))
+    _unique = field_validator("formats")(lambda formats: _each_once(formats, "obj, glb, usd, abc"))
 
 
 class Preview(_Model):

@@ -1,7 +1,8 @@
 """Exporters (SPEC §6): each format module has a pure `encode(...) -> {filename: bytes}`.
 
-The registry maps a config format name to the function that encodes it; modules are imported
-only when their format is asked for. `write_folder` is the one place files reach the disk: an
+The registry maps a config format name of the shell to the module that encodes it; modules are
+imported only when their format is asked for. `abc` (alembic.py) encodes the strands (SPEC §12),
+not the shell, so it is not in the registry. `write_folder` is the one place files reach the disk: an
 asset folder appears complete, manifest last, or not at all.
 """
 
@@ -19,7 +20,7 @@ from typing import Callable
 
 from hairgen.errors import BuildError, OutputFolderError
 
-# config format name -> module under hairgen.exporters
+# config format name -> module under hairgen.exporters, the shell's formats
 FORMATS = {"obj": "obj", "glb": "gltf", "usd": "usd"}
 
 

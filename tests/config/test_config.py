@@ -227,11 +227,11 @@ BAD = [
      "bad.yaml: uv.method (line 1): expected one of flow, xatlas, none, found 'XATLAS'; did you "
      "mean 'xatlas'?"),
     ("format_typo", "export:\n  formats: [obj, gltf]\n",
-     "bad.yaml: export.formats[1] (line 2): expected one of obj, glb, usd, found 'gltf'; did you "
-     "mean 'glb'?"),
+     "bad.yaml: export.formats[1] (line 2): expected one of obj, glb, usd, abc, found 'gltf'; "
+     "did you mean 'glb'?"),
     ("format_twice", "export:\n  formats: [obj, glb, obj]\n",
-     "bad.yaml: export.formats (line 2): expected a list of obj, glb, usd, each at most once, "
-     "found ['obj', 'glb', 'obj']"),
+     "bad.yaml: export.formats (line 2): expected a list of obj, glb, usd, abc, each at most "
+     "once, found ['obj', 'glb', 'obj']"),
     ("usd_format_unknown", "export: {usd_format: fbx}\n",
      "bad.yaml: export.usd_format (line 1): expected one of usda, usdc, usdz, found 'fbx'"),
     # SPEC §8's lower and upper bounds
