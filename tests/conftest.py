@@ -24,12 +24,12 @@ SLOW_FIXTURES = {"grid_batch", "random_batch", "failing_batch", "tiny", "server"
 
 
 def pytest_collection_modifyitems(items):
-    """Tests in processes of their own, browsers, clusters and users of SLOW_FIXTURES are slow
-    (pyproject.toml's markers), so that `pytest -m "not slow"` leaves them out."""
+    """Tests in processes of their own, browsers, clusters, Blender and users of SLOW_FIXTURES
+    are slow (pyproject.toml's markers), so that `pytest -m "not slow"` leaves them out."""
     for item in items:
         if (SLOW_FIXTURES & set(item.fixturenames)
                 or any(item.get_closest_marker(name) for name in ("subprocess", "browser",
-                                                                  "cluster"))):
+                                                                  "cluster", "blender"))):
             item.add_marker(pytest.mark.slow)
 
 
