@@ -1,10 +1,12 @@
 """Run by Blender's Python (.venv-blender, bpy), not by pytest: import one file into an empty
 scene and print what Blender made, as one JSON line after MARK.
 
-    python blender_import.py usd|abc FILE
+    python blender_import.py usd|abc|obj|glb FILE [usd|abc|obj|glb FILE ...]
 
-Each object: its name and type; a hair curves object (CURVES) also its curve sizes, its points
-(Blender's frame: Z up, the scene's units) and each point's radius.
+Several files are imported into the one scene, each by its format's importer with its default
+settings, as an artist would. Each object: its name and type; a hair curves object (CURVES) also
+its curve sizes, its points (Blender's frame: Z up, the scene's units) and each point's radius;
+a mesh (MESH) its vertices in world space and its triangles.
 """
 
 import json
@@ -28,21 +30,47 @@ def curves_of(data) -> dict:
             "radius": None if radius is None else radius.tolist()}
 
 
-def main(kind: str, path: str) -> None:
+def mesh_of(obj) -> dict:
+    """The world-space vertices and the triangles of a mesh object, modifiers applied."""
+    mesh = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
+    mesh.calc_loop_triangles()
+    local = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
+    mesh.vertices.foreach_get("co", local)
+    local = local.reshape(-1, 3)
+    matrix = np.array(obj.matrix_world, dtype=np.float64)
+    world = local @ matrix[:3, :3].T + matrix[:3, 3]
+    triangles = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", triangles)
+    return {"vertices": world.tolist(), "triangles": triangles.reshape(-1, 3).tolist()}
+
+
+IMPORTERS = {
+    "usd": lambda path: bpy.ops.wm.usd_import(filepath=path),
+    "abc": lambda path: bpy.ops.wm.alembic_import(filepath=path, as_background_job=False),
+    "obj": lambda path: bpy.ops.wm.obj_import(filepath=path),
+    "glb": lambda path: bpy.ops.import_scene.gltf(filepath=path),
+}
+
+
+def main(*pairs: str) -> None:
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    if kind == "usd":
-        done = bpy.ops.wm.usd_import(filepath=path)
-    else:
-        done = bpy.ops.wm.alembic_import(filepath=path, as_background_job=False)
+    done = set()
+    for kind, path in zip(pairs[::2], pairs[1::2]):
+        before = set(bpy.data.objects)
+        done |= IMPORTERS[kind](path)
+        for obj in set(bpy.data.objects) - before:
+            obj["hairgen_file"] = path
     objects = []
     for obj in bpy.data.objects:
-        entry = {"name": obj.name, "type": obj.type}
+        entry = {"name": obj.name, "type": obj.type, "file": obj.get("hairgen_file")}
         if obj.type == "CURVES":
             entry.update(curves_of(obj.data))
+        elif obj.type == "MESH":
+            entry.update(mesh_of(obj))
         objects.append(entry)
     print(MARK + json.dumps({"result": sorted(done), "blender": bpy.app.version_string,
                              "objects": objects}))
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    main(*sys.argv[1:])
