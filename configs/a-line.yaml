@@ -82,6 +82,14 @@ preview:                  # SPEC §7
 head: null                # SPEC §11: {mesh: a head file, units: auto, up, forward,
                           #   clearance: 0.005, rim: 0}: fit the shell to a character
 
+strands:                  # SPEC §12: curves grown through the hair (count 0: none)
+  count: 0                # 0..2000000 strands
+  points: 16              # 4..64 points per strand, evenly spaced by arc length
+  thickness: 0.01         # the hair's depth under the shell, metres (the roots' scalp)
+  width: {root: 0.0002, tip: 0.00005}   # metres, tapering root -> tip
+  clump: 0.0              # 0..1: gather strands toward the ridges between the locks
+  length_jitter: 0.0      # 0..1: the largest fraction a strand is shortened by
+
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000
 

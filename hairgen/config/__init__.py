@@ -2,6 +2,7 @@
 
     models.py     the keys: one frozen pydantic model per section, defaults of default.yaml
     head.py       the head section's keys (SPEC §11)
+    strands.py    the strands section's keys, and the scalp's fold check (SPEC §12)
     loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
@@ -48,6 +49,7 @@ from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate
 from hairgen.config.overrides import apply_override, replace, split_path, walk_path
 from hairgen.config.ranges import RANGES, Unusual, unusual_values
 from hairgen.config.schema import KeyPath, config_schema
+from hairgen.config.strands import Strands, Width, check_thickness
 from hairgen.errors import ConfigError
 
 # The validation context of every config: the variants keys' check (`models.Variants`) walks
@@ -57,7 +59,7 @@ KEY_PATHS = {"key_paths": (split_path, walk_path)}
 __all__ = [
     "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
     "Head", "Limits", "Lock", "Material", "Noise", "Preview", "RANGES", "Sampling", "Seam",
-    "Shape", "Term", "Unusual", "Variants", "as_config", "config_schema", "config_sha256",
+    "Shape", "Strands", "Term", "Unusual", "Variants", "Width", "as_config", "config_schema", "config_sha256",
     "estimate_vertices", "explain_config", "load_config", "parse_config", "resolved_dict",
     "unusual_values", "validate_data",
 ]
@@ -146,6 +148,7 @@ def _validated(text: str, source: str, overrides, seed) -> tuple[Config, dict]:
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more)
     check_size(cfg, where)
+    check_thickness(cfg, where)
     return cfg, where
 
 
@@ -167,6 +170,7 @@ def validate_data(data, source: str, varied: tuple[KeyPath, ...] = ()) -> Config
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise ConfigError(issues[0].text + more) from None
     check_size(cfg, where)
+    check_thickness(cfg, where)
     check_budget(cfg, where)
     return cfg
 
@@ -183,10 +187,13 @@ def as_config(cfg, source: str | None = None) -> tuple[Config, str]:
 
 def resolved_dict(cfg: Config) -> dict:
     """The fully resolved config as JSON-ready plain data (tuples as lists), for the manifest.
-    `Config.model_validate(resolved_dict(cfg)) == cfg`. A null `head` is left out, so a config
-    without one has the data, digest and batch ids it had before the section (SPEC §11:
-    "exactly as before")."""
-    return cfg.model_dump(mode="json", exclude={"head"} if cfg.head is None else None)
+    `Config.model_validate(resolved_dict(cfg)) == cfg`. A null `head` and a default `strands`
+    (none) are left out, so a config without them has the data, digest and batch ids it had
+    before those sections (SPEC §11: "exactly as before")."""
+    left_out = {"head"} if cfg.head is None else set()
+    if cfg.strands == Strands():
+        left_out.add("strands")
+    return cfg.model_dump(mode="json", exclude=left_out or None)
 
 
 def config_sha256(cfg: Config) -> str:

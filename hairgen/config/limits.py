@@ -6,8 +6,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from hairgen.config.messages import Where, issue_text
+from hairgen.config.messages import Where, issue_text, lookup
 from hairgen.config.models import Config
+from hairgen.config.strands import strand_vertices
 from hairgen.errors import ConfigError
 
 # The peak memory of a build's whole process tree (the build, decimation's helper and the
@@ -61,8 +62,15 @@ def _gib(n: float) -> str:
 
 def check_size(cfg: Config, where: dict) -> None:
     """Refuse a mesh bigger than limits.max_vertices or the machine's memory. `where`: key path
-    -> Where of the loaded config, to cite what set the sampling."""
+    -> Where of the loaded config, to cite what set the sampling. limits.max_vertices counts
+    the strands' points too (SPEC §12)."""
     n = estimate_vertices(cfg)
+    strands = strand_vertices(cfg)
+    if n + strands > cfg.limits.max_vertices and strands:
+        at = lookup(where, ("strands", "count"))
+        raise ConfigError(issue_text(("strands", "count"), at, (
+            f"expected at most {cfg.limits.max_vertices} vertices (limits.max_vertices), found "
+            f"an estimated {n} of the mesh and {strands} strand points (count*points)")).text)
     # Cite the last source that touched sampling: its --set, or the file's sampling line.
     touched = [w for p, w in where.items() if p[:1] == ("sampling",)]
     at = max(touched, key=lambda w: w.rank) if touched else Where(where[()].source, None)

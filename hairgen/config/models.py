@@ -18,6 +18,7 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationIn
 from pydantic_core import PydanticCustomError
 
 from hairgen.config.head import Head
+from hairgen.config.strands import Strands
 
 NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 NAME_WORDS = "a name of 1 to 64 letters, digits, '-', '_' or '.' (not only dots)"
@@ -365,6 +366,7 @@ class Config(_Model):
     export: Export = Export()
     preview: Preview = Preview()
     head: Head | None = Field(None, description="the character's head to fit (SPEC §11)")
+    strands: Strands = Strands()
     limits: Limits = Limits()
     variants: Variants | None = Field(None, description="batch only (SPEC §9)")
 

@@ -22,7 +22,7 @@ from tests.helpers.configs import NAME, error_of
 
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, bake, "
-            "export, preview, head, limits, variants")
+            "export, preview, head, strands, limits, variants")
 
 
 # (failure, config text, the exact message)
@@ -333,6 +333,38 @@ BAD = [
      "did you mean '-y'?"),
     ("head_clearance_negative", "head: {mesh: a.obj, clearance: -0.001}\n",
      "bad.yaml: head.clearance (line 1): expected a number >= 0 and <= 1, found -0.001"),
+    # SPEC §12: the strands' limits
+    ("strands_count_too_many", "strands: {count: 2000001}\n",
+     "bad.yaml: strands.count (line 1): expected an integer >= 0 and <= 2000000, found 2000001"),
+    ("strands_count_negative", "strands: {count: -1}\n",
+     "bad.yaml: strands.count (line 1): expected an integer >= 0 and <= 2000000, found -1"),
+    ("strands_points_too_few", "strands: {points: 3}\n",
+     "bad.yaml: strands.points (line 1): expected an integer >= 4 and <= 64, found 3"),
+    ("strands_points_too_many", "strands: {points: 65}\n",
+     "bad.yaml: strands.points (line 1): expected an integer >= 4 and <= 64, found 65"),
+    ("strands_thickness_zero", "strands: {thickness: 0}\n",
+     "bad.yaml: strands.thickness (line 1): expected a number > 0 and <= 100, found 0"),
+    ("strands_thickness_folds_the_scalp", "strands: {count: 10, thickness: 0.2}\n",
+     "bad.yaml: strands.thickness (line 1): expected a number < 0.1 (the cap's smallest radius "
+     "of curvature: the scalp folds beyond it), found 0.2"),
+    ("strands_thickness_folds_a_flat_cap",
+     "shape: {cap: {height: 0.5}}\nstrands: {count: 10, thickness: 0.03}\n",
+     "bad.yaml: strands.thickness (line 2): expected a number < 0.025 (the cap's smallest radius "
+     "of curvature: the scalp folds beyond it), found 0.03"),
+    ("strands_width_root_zero", "strands: {width: {root: 0}}\n",
+     "bad.yaml: strands.width.root (line 1): expected a number > 0 and <= 1, found 0"),
+    ("strands_width_tip_negative", "strands: {width: {tip: -0.001}}\n",
+     "bad.yaml: strands.width.tip (line 1): expected a number > 0 and <= 1, found -0.001"),
+    ("strands_width_widens", "strands:\n  width: {root: 0.001, tip: 0.002}\n",
+     "bad.yaml: strands.width.tip (line 2): expected a number <= width.root (0.001), found 0.002"),
+    ("strands_clump_past_one", "strands: {clump: 1.5}\n",
+     "bad.yaml: strands.clump (line 1): expected a number >= 0 and <= 1, found 1.5"),
+    ("strands_length_jitter_negative", "strands: {length_jitter: -0.1}\n",
+     "bad.yaml: strands.length_jitter (line 1): expected a number >= 0 and <= 1, found -0.1"),
+    ("strands_past_max_vertices",
+     "strands: {count: 100000, points: 64}\nlimits: {max_vertices: 1000000}\n",
+     "bad.yaml: strands.count (line 1): expected at most 1000000 vertices (limits.max_vertices), "
+     "found an estimated 524801 of the mesh and 6400000 strand points (count*points)"),
     # several problems: the first in file order (not in the models' field order), and a count
     ("errors_in_file_order", "sampling:\n  segments: 9\nshape:\n  radius: 0\n  height: true\n",
      "bad.yaml: sampling.segments (line 2): expected an even integer >= 8, found 9 (and 2 more)"),
