@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from hairgen.version import __version__
-from hairgen.mesh import Mesh, to_export_frame, transformed
+from hairgen.mesh import EXPORT_FRAME, Mesh, to_export_frame, transformed
 from hairgen.timing import PreviewJob, Timer
 
 
@@ -186,6 +186,17 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
     mesh, weld_report = timer.run("weld", weld.weld, grid, field_, cfg.seam)
     del grid, field_
     timer.check("weld", mesh)
+    grown = strands_report = None
+    if cfg.strands.count:
+        # SPEC §12: grown through the hair of the full-resolution shell and measured against it
+        from hairgen.strands import grow_strands
+        from hairgen.strands.checks import measure as measure_strands
+
+        grown = timer.run("strands", grow_strands, cfg, shape, seed)
+        head = None if character is None else (character.fit.vertices,
+                                                character.fit.head.faces)
+        strands_report = timer.run("strands check", measure_strands, grown, mesh, cfg.strands,
+                                   cfg.sampling, head)
     full_size = {"vertices": len(mesh.vertices), "faces": len(mesh.faces)}
 
     plastic = plastic_of(cfg.material)
@@ -255,14 +266,26 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
                                                  uv_report, plastic, levels is not None,
                                                  stage_rng(seed, "displace"))
 
+    curves = None
+    if grown is not None:
+        from hairgen.strands import place_st
+
+        curves = place_st(grown.strands, uv_report, shape)
+    del grown
+
     def encode_all():
         files = {name: data for maps in baked for name, data in maps.items()}
         for fmt in cfg.export.formats:
             # with a head, each format in its file's frame (SPEC §11); else SPEC §6's for all
             meshes, stage = exported, {}
+            frame = EXPORT_FRAME if character is None else character.frames()[fmt]
             if character is not None:
-                meshes = [transformed(m, character.frames()[fmt]) for m in designed]
+                meshes = [transformed(m, frame) for m in designed]
                 stage = {"usd_stage": character.usd_stage()} if fmt == "usd" else {}
+            if curves is not None and fmt == "usd":  # glTF and OBJ have no curves (SPEC §12)
+                from hairgen.strands import transformed_strands
+
+                stage["curves"] = transformed_strands(curves, frame)
             if levels is None:
                 files.update(encode(fmt, meshes[0], textured[0], cfg.name, cfg.export, **stage))
             else:
@@ -279,6 +302,8 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
                **({"bake": bake_report} if bake_report is not None else {})}
     if character is not None:
         reports["head"] = manifest.head_section(character, cfg.head, head_report)
+    if strands_report is not None:
+        reports["strands"] = strands_report
     doc = manifest.document(cfg, __version__, timer.stages, reports, preview.report, full_size,
                             files, round(time.perf_counter() - started, 4), levels)
     return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started,

@@ -2,7 +2,7 @@
 
     models.py     the keys: one frozen pydantic model per section, defaults of default.yaml
     head.py       the head section's keys (SPEC §11)
-    strands.py    the strands section's keys, and the scalp's fold check (SPEC §12)
+    strands.py    the strands section's keys (SPEC §12)
     loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
@@ -12,7 +12,8 @@
                   float64 cannot place at the grid's spacing, is refused up front, naming the
                   key to change and the largest value that builds
     reach.py      the budget's limits: how far each term can move a point, where the shell folds
-    limits.py     the size check: a config too big for the machine is refused up front
+    limits.py     the size check: a config too big for the machine is refused up front; and
+                  the strands' thickness, refused where the scalp would fold
     grid.py       the budget's grid check: float64 at the grid's spacing
     explain.py    the budget spelt out, for `hairgen validate --explain`
     ranges.py     where the shipped looks live: values outside are legal, and warned of
@@ -40,7 +41,7 @@ from pydantic import ValidationError
 
 from hairgen.config.budget import check_budget
 from hairgen.config.head import Head
-from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
+from hairgen.config.limits import BYTES_PER_VERTEX, check_size, check_thickness, estimate_vertices
 from hairgen.config.loader import EMPTY, Loader
 from hairgen.config.messages import Where, show, validation_issue
 from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate, Displacement,
@@ -49,7 +50,7 @@ from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate
 from hairgen.config.overrides import apply_override, replace, split_path, walk_path
 from hairgen.config.ranges import RANGES, Unusual, unusual_values
 from hairgen.config.schema import KeyPath, config_schema
-from hairgen.config.strands import Strands, Width, check_thickness
+from hairgen.config.strands import Strands, Width
 from hairgen.errors import ConfigError
 
 # The validation context of every config: the variants keys' check (`models.Variants`) walks

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from hairgen.config.messages import Where, issue_text, lookup
 from hairgen.config.models import Config
-from hairgen.config.strands import strand_vertices
+from hairgen.config.strands import smallest_radius_of_curvature, strand_vertices
 from hairgen.errors import ConfigError
 
 # The peak memory of a build's whole process tree (the build, decimation's helper and the
@@ -87,3 +87,16 @@ def check_size(cfg: Config, where: dict) -> None:
             f"an estimated {n} vertices need ~{_gib(need)} at peak, over this machine's "
             f"{_gib(memory)}: at most {admitted_vertices(cfg, memory)} here (limits.max_vertices: "
             f"{cfg.limits.max_vertices})")).text)
+
+
+def check_thickness(cfg, where: dict) -> None:
+    """Refuse a `strands.thickness` at or past the cap's smallest radius of curvature: the
+    scalp, the cap moved inward by it, would fold there (ConfigError, one line)."""
+    if cfg.strands.count == 0:
+        return
+    limit = smallest_radius_of_curvature(cfg.shape)
+    if cfg.strands.thickness >= limit:
+        path = ("strands", "thickness")
+        raise ConfigError(issue_text(path, lookup(where, path), (
+            f"expected a number < {limit:.6g} (the cap's smallest radius of curvature: the scalp "
+            f"folds beyond it), found {cfg.strands.thickness}")).text)

@@ -1,12 +1,12 @@
 """The `strands` section (SPEC §12): curves grown through the hair the shell encloses, and the
-check that keeps the scalp they grow from (the cap moved inward by `thickness`) from folding."""
+radius that bounds `thickness` (the scalp they grow from, the cap moved inward by it, folds
+past it: `limits.check_thickness`)."""
 
 from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from pydantic_core import PydanticCustomError
 
-from hairgen.errors import ConfigError
 
 MAX_COUNT = 2_000_000
 
@@ -54,22 +54,6 @@ def smallest_radius_of_curvature(shape) -> float:
     c = shape.cap
     axes = [c.width * shape.radius, c.depth * shape.radius, c.height * shape.radius]
     return min(axes) ** 2 / max(axes)
-
-
-def check_thickness(cfg, where: dict) -> None:
-    """Refuse a `strands.thickness` at or past the cap's smallest radius of curvature: the
-    scalp, the cap moved inward by it, would fold there (ConfigError, one line)."""
-    # messages reads the models' schema, which imports this module: imported when needed
-    from hairgen.config.messages import issue_text, lookup
-
-    if cfg.strands.count == 0:
-        return
-    limit = smallest_radius_of_curvature(cfg.shape)
-    if cfg.strands.thickness >= limit:
-        path = ("strands", "thickness")
-        raise ConfigError(issue_text(path, lookup(where, path), (
-            f"expected a number < {limit:.6g} (the cap's smallest radius of curvature: the scalp "
-            f"folds beyond it), found {cfg.strands.thickness}")).text)
 
 
 def strand_vertices(cfg) -> int:

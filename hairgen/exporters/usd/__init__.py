@@ -6,6 +6,9 @@ Layout of every file (paths fixed so a pipeline script can find things in any va
     /<id>/hair            Mesh: points, faceVertexCounts, faceVertexIndices, normals (vertex),
                           primvars:st (texCoord2f, faceVarying, indexed), extent,
                           subdivisionScheme "none", doubleSided, orientation rightHanded
+    /<id>/strands         BasisCurves (SPEC §12, where the config grows strands): linear,
+                          nonperiodic; curveVertexCounts, points, widths (vertex), extent,
+                          uniform primvars st (texCoord2f) and clump (int)
     /<id>/mtl/plastic     Material, its surface a UsdPreviewSurface `surface` (the plastic's
                           numbers from hairgen.material, metallic 0), bound to the mesh with
                           MaterialBindingAPI
@@ -50,7 +53,7 @@ def identifier(name: str) -> str:
 
 
 def encode(mesh: Mesh, plastic, name: str, usd_format: str = "usda",
-           stage: tuple[str, float] = ("Y", 1.0)) -> dict[str, bytes]:
+           stage: tuple[str, float] = ("Y", 1.0), curves=None) -> dict[str, bytes]:
     """The asset as one USD file: {f"{name}.{usd_format}": bytes}.
 
     mesh     in the export frame (Y up, metres, faces CCW seen from outside); vertices (V, 3),
@@ -61,6 +64,8 @@ def encode(mesh: Mesh, plastic, name: str, usd_format: str = "usda",
     usd_format  "usda" | "usdc" | "usdz" (a zip holding `<name>.usdc`)
     stage    the layer's (upAxis "Y" | "Z", metersPerUnit) the mesh's points are in (SPEC §11:
              a head file's; SPEC §6's Y and 1 by default)
+    curves   the strands (`strands.Strands`: counts, points, widths, root_st, clump) in the
+             mesh's frame, written as the BasisCurves `strands`; None: no strands
 
     usda is written by hairgen's own text kernel and never imports pxr; for usdc and usdz Sdf
     reads the same text (`layout.layout`, its arrays handed over as numpy values), so the layout has
@@ -68,7 +73,7 @@ def encode(mesh: Mesh, plastic, name: str, usd_format: str = "usda",
     Pure: temporary files (usdc needs one) are removed before returning. Raises ExportError.
     """
     _check_format(name, usd_format)
-    return _encoded(layout(mesh, plastic, identifier(name), stage), name, usd_format,
+    return _encoded(layout(mesh, plastic, identifier(name), stage, curves), name, usd_format,
                     [plastic])
 
 
@@ -95,7 +100,7 @@ def _encoded(parts: list, name: str, usd_format: str, plastics: list) -> dict[st
 
 
 def encode_levels(levels: list[Mesh], plastics: list, name: str, usd_format: str = "usda",
-                  stage: tuple[str, float] = ("Y", 1.0)) -> dict[str, bytes]:
+                  stage: tuple[str, float] = ("Y", 1.0), curves=None) -> dict[str, bytes]:
     """A LOD chain (SPEC §4) as one USD file: {f"{name}.{usd_format}": bytes}.
 
     levels, LOD0 first, each as `encode`'s mesh, and plastics, each level's material. The root
@@ -109,5 +114,5 @@ def encode_levels(levels: list[Mesh], plastics: list, name: str, usd_format: str
         raise ExportError("USD export: a LOD chain needs at least one level")
     if len(plastics) != len(levels):
         raise ExportError(f"USD export: {len(levels)} levels but {len(plastics)} materials")
-    return _encoded(levels_layout(levels, plastics, identifier(name), stage), name,
+    return _encoded(levels_layout(levels, plastics, identifier(name), stage, curves), name,
                     usd_format, plastics)

@@ -1,0 +1,144 @@
+"""Each strand grown from its root through the hair (SPEC §12).
+
+A strand runs along the flow, the shell's v: from its root (u0, v0) on the cap to the tips
+(roots over the back, u0 in [0, ½]: on over the joint to the back's v = 1) or to the front rim
+(the fringe, u0 in (½, 1): to the cap's v = 1). Its path is the parameter w, the cap's v below 1
+and 1 + the back's v beyond. On it the strand lies at a depth of its own under the displaced,
+welded shell: X(u, w) − depth·N(u, w), X and N the exact surface the grid samples
+(`bake.surface.Surface`, SPEC §1-§3: waves, locks, sway, noise and the weld's blend), rising
+from its root on the scalp (the cap moved inward by `thickness`) with a C¹ ease over the first
+`RISE` of its path. `clump` moves u toward the nearest ridge between the locks' grooves (a
+maximum of the locks' sum), more toward the tip. The path is sampled densely, measured, cut to
+its jittered length and sampled again at `points` positions evenly spaced by that arc length.
+The dense measure is taken on the surface without its noise (`plain`, a small share of the
+displacement and most of the surface's cost); the points themselves are the exact surface's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairgen import shell
+from hairgen.mesh import BACK, CAP
+
+# The share of a strand's path over which it rises from the scalp to its own depth
+RISE = 0.15
+# Depths are drawn in this range of fractions of `thickness`
+DEPTH = (0.15, 0.85)
+# Dense samples per final point, to measure the path's arc length
+DENSE = 1.5
+# The locks' sum is searched for ridges on this many samples of u
+RIDGE_SAMPLES = 8192
+# u moved by clump is rounded to this grid, so the surface's per-u terms are computed for at
+# most this many azimuths (a step of 1.5e-5 of a turn: microns on a head)
+U_GRID = 2 ** 16
+
+
+def ease(t):
+    """The C¹ ease 3t² − 2t³ of t clipped to [0, 1]."""
+    t = np.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def ridges(locks) -> np.ndarray:
+    """(k,) u in [0, 1) of the maxima of the locks' sum Σ sin(2πu·c_j)·d_j (`shell.terms`
+    (k, 2)): the ridges between the grooves; empty where the locks are flat."""
+    terms = np.asarray(locks, float).reshape(-1, 2)
+    if not len(terms) or not np.any(terms[:, 1]):
+        return np.zeros(0)
+    u = np.arange(RIDGE_SAMPLES) / RIDGE_SAMPLES
+    f = shell.sines(terms, u)
+    top = (f > np.roll(f, 1)) & (f >= np.roll(f, -1))
+    return u[top]
+
+
+def nearest_ridge(u0: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ridge index (S,) int64, the ridge's u unwrapped nearest u0 (S,)) of roots' u0 (S,)
+    among ridges `at` (k,); (zeros, u0) where there are none."""
+    if not len(at):
+        return np.zeros(len(u0), np.int64), u0
+    diff = np.mod(at[None, :] - u0[:, None] + 0.5, 1.0) - 0.5  # (S, k) round the turn
+    index = np.argmin(np.abs(diff), axis=1)
+    return index, u0 + diff[np.arange(len(u0)), index]
+
+
+def paths(u0, v0, ridge_u, clump: float, tau: np.ndarray):
+    """(part (S, M) int8, u (S, M), v (S, M)) of strands at path fractions tau (S, M) in
+    [0, 1], each from its root (u0, v0) (S,) (tau 0) to its path's end (tau 1: the tips or the
+    front rim), u gathered toward `ridge_u` (S,) by `clump`, fully at the end."""
+    back = u0 <= 0.5
+    w_end = np.where(back, 2.0, 1.0)
+    w = v0[:, None] + tau * (w_end - v0)[:, None]
+    if clump > 0.0:
+        u = u0[:, None] + clump * ease(tau) * (ridge_u - u0)[:, None]
+        u = np.where(back[:, None], np.clip(u, 0.0, 0.5), np.clip(u, 0.5, 1.0))
+        u = np.round(u * U_GRID) / U_GRID
+    else:
+        u = np.broadcast_to(u0[:, None], w.shape)
+    on_back = w > 1.0
+    part = np.where(on_back, BACK, CAP).astype(np.int8)
+    v = np.where(on_back, w - 1.0, np.minimum(w, 1.0))
+    u = np.where(on_back, u, np.mod(u, 1.0))
+    return part, u, v
+
+
+def positions(surface, part, u, v, root, depth, tau) -> np.ndarray:
+    """(S, M, 3) points at (part, u, v) (S, M): X − depth·N of the surface, eased in from the
+    root (S, 3) on the scalp over the first RISE of the path (tau (S, M) the path fractions)."""
+    shape = part.shape
+    x, n = surface.at(part.ravel(), u.ravel(), v.ravel())
+    x = x.reshape(shape + (3,)) - depth[:, None, None] * n.reshape(shape + (3,))
+    e = ease(tau / RISE)[..., None]
+    return (1.0 - e) * root[:, None, :] + e * x
+
+
+def arc_fractions(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cumulative arc length (S, M) from 0, total (S,)) of polylines (S, M, 3)."""
+    step = np.linalg.norm(np.diff(points, axis=1), axis=-1)
+    cum = np.concatenate([np.zeros((len(points), 1)), np.cumsum(step, axis=1)], axis=1)
+    return cum, cum[:, -1]
+
+
+def invert_rows(cum: np.ndarray, tau: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """(S, K) tau at arc lengths targets (S, K) of rows whose arc length cum (S, M) grows with
+    tau (S, M): per-row linear interpolation, vectorised by searching all rows at once (each
+    row's normalised arc length shifted by its row index)."""
+    s, m = cum.shape
+    total = np.where(cum[:, -1] > 0, cum[:, -1], 1.0)[:, None]
+    rows = np.arange(s, dtype=np.float64)[:, None]
+    flat = (np.minimum(cum / total, 1.0) + 2.0 * rows).ravel()
+    want = (np.clip(targets / total, 0.0, 1.0) + 2.0 * rows).ravel()
+    i = np.clip(np.searchsorted(flat, want, side="right") - 1, 0, s * m - 2)
+    i = np.minimum(i, (rows.astype(np.int64) * m + m - 2).repeat(targets.shape[1], 1).ravel())
+    lo, hi = flat[i], flat[i + 1]
+    t = np.where(hi > lo, (want - lo) / np.where(hi > lo, hi - lo, 1.0), 0.0)
+    tf = tau.ravel()
+    return (tf[i] + np.clip(t, 0.0, 1.0) * (tf[i + 1] - tf[i])).reshape(targets.shape)
+
+
+def grow(surface, plain, cfg, u0, v0, root, depth, keep, clump_u) -> tuple:
+    """(points (S, K, 3), part, u, v (S, K)) of S strands of K = cfg.points points on
+    `surface` (its arc length measured on `plain`, the same without noise): roots
+    (u0, v0) (S,), root points (S, 3) on the scalp, depths (S,) metres, `keep` (S,) the share of
+    its length each keeps (1 − jitter), clump_u (S,) the u its lock's ridge is at."""
+    k = cfg.points
+    m = int(DENSE * k)
+    tau = np.broadcast_to(np.linspace(0.0, 1.0, m), (len(u0), m))
+    part, u, v = paths(u0, v0, clump_u, cfg.clump, tau)
+    cum, total = arc_fractions(positions(plain, part, u, v, root, depth, tau))
+    # the kept share of the strand, evenly spaced by the dense path's arc length
+    targets = (keep * total)[:, None] * np.linspace(0.0, 1.0, k)[None, :]
+    at = invert_rows(cum, tau, targets)
+    part, u, v = paths(u0, v0, clump_u, cfg.clump, at)
+    exact = positions(surface, part, u, v, root, depth, at)
+    # the noise's share of the arc length, which `plain` leaves out: the exact points moved
+    # along their own polyline to even spacing (a short move along a chord of the surface)
+    cum, total = arc_fractions(exact)
+    even = invert_rows(cum, np.broadcast_to(np.arange(k, dtype=np.float64), (len(u0), k)),
+                       total[:, None] * np.linspace(0.0, 1.0, k)[None, :])
+    i = np.minimum(even.astype(np.int64), k - 2)
+    t = (even - i)[..., None]
+    rows = np.arange(len(u0))[:, None]
+    points = (1.0 - t) * exact[rows, i] + t * exact[rows, i + 1]
+    near = np.where(t[..., 0] < 0.5, i, i + 1)
+    return points, part[rows, near], u[rows, near], v[rows, near]
