@@ -103,7 +103,7 @@ def grow_strands(cfg, shape, seed: int) -> Grown:
     for a in range(0, count, CHUNK):
         b = min(count, a + CHUNK)
         points[a:b], part[a:b], u[a:b], v[a:b] = grow(
-            exact, plain, section, u0[a:b], v0[a:b], root[a:b], depth[a:b], keep[a:b],
+            exact, plain, shape, section, u0[a:b], v0[a:b], root[a:b], depth[a:b], keep[a:b],
             ridge_u[a:b])
     taper = np.linspace(0.0, 1.0, k)
     widths = np.tile(section.width.root + (section.width.tip - section.width.root) * taper,

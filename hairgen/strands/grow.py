@@ -11,7 +11,8 @@ from its root on the scalp (the cap moved inward by `thickness`) with a C¹ ease
 maximum of the locks' sum), more toward the tip. The path is sampled densely, measured, cut to
 its jittered length and sampled again at `points` positions evenly spaced by that arc length.
 The dense measure is taken on the surface without its noise (`plain`, a small share of the
-displacement and most of the surface's cost); the points themselves are the exact surface's.
+displacement and most of the surface's cost); the points themselves are the exact surface's,
+evaluated again by their own arc length where the noise left them unevenly spaced.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ RISE = 0.15
 DEPTH = (0.15, 0.85)
 # Dense samples per final point, to measure the path's arc length
 DENSE = 1.5
+# A strand whose steps spread more than this (std / mean) is placed again by its own arc length
+SPACING = 0.01
 # The locks' sum is searched for ridges on this many samples of u
 RIDGE_SAMPLES = 8192
 # u moved by clump is rounded to this grid, so the surface's per-u terms are computed for at
@@ -74,7 +77,7 @@ def paths(u0, v0, ridge_u, clump: float, tau: np.ndarray):
         u = np.where(back[:, None], np.clip(u, 0.0, 0.5), np.clip(u, 0.5, 1.0))
         u = np.round(u * U_GRID) / U_GRID
     else:
-        u = np.broadcast_to(u0[:, None], w.shape)
+        u = np.repeat(u0[:, None], w.shape[1], axis=1)
     on_back = w > 1.0
     part = np.where(on_back, BACK, CAP).astype(np.int8)
     v = np.where(on_back, w - 1.0, np.minimum(w, 1.0))
@@ -82,11 +85,29 @@ def paths(u0, v0, ridge_u, clump: float, tau: np.ndarray):
     return part, u, v
 
 
-def positions(surface, part, u, v, root, depth, tau) -> np.ndarray:
-    """(S, M, 3) points at (part, u, v) (S, M): X − depth·N of the surface, eased in from the
-    root (S, 3) on the scalp over the first RISE of the path (tau (S, M) the path fractions)."""
+def base_normals(k, part, u, v) -> np.ndarray:
+    """(n, 3) unit outward normals of the undisplaced shell (SPEC §1) at (part, u, v) (n,);
+    k: `shell.constants`."""
+    su, cu = shell.turn(u)
+    cap = shell.cap_frame(su, cu, *shell.cap_factors(v), k)[9:]
+    if k[shell.TIP_SCALE] == 1.0:
+        r, dr = 1.0, 0.0
+    else:
+        r, dr = shell.back_scale(v, k[shell.TIP_SCALE])
+    back = shell.back_frame(su, cu, r, dr, v, k)[9:]
+    on_back = part == BACK
+    return np.stack([np.where(on_back, b, c) for b, c in zip(back, cap)], axis=1)
+
+
+def positions(surface, k_shape, part, u, v, root, depth, tau) -> np.ndarray:
+    """(S, M, 3) points at (part, u, v) (S, M): X − depth·N, X the displaced surface's point
+    and N the undisplaced shell's normal (the displacement is mostly along it, so a point
+    moved in along it stays under the shell however rough the surface), eased in from the
+    root (S, 3) on the scalp over the first RISE of the path (tau (S, M) the path fractions);
+    k_shape: the shape's `shell.constants`."""
     shape = part.shape
-    x, n = surface.at(part.ravel(), u.ravel(), v.ravel())
+    x, _ = surface.at(part.ravel(), u.ravel(), v.ravel())
+    n = base_normals(k_shape, part.ravel(), u.ravel(), v.ravel())
     x = x.reshape(shape + (3,)) - depth[:, None, None] * n.reshape(shape + (3,))
     e = ease(tau / RISE)[..., None]
     return (1.0 - e) * root[:, None, :] + e * x
@@ -116,29 +137,32 @@ def invert_rows(cum: np.ndarray, tau: np.ndarray, targets: np.ndarray) -> np.nda
     return (tf[i] + np.clip(t, 0.0, 1.0) * (tf[i + 1] - tf[i])).reshape(targets.shape)
 
 
-def grow(surface, plain, cfg, u0, v0, root, depth, keep, clump_u) -> tuple:
+def grow(surface, plain, shape, cfg, u0, v0, root, depth, keep, clump_u) -> tuple:
     """(points (S, K, 3), part, u, v (S, K)) of S strands of K = cfg.points points on
-    `surface` (its arc length measured on `plain`, the same without noise): roots
+    `surface` of `shape` (its arc length measured on `plain`, the same without noise): roots
     (u0, v0) (S,), root points (S, 3) on the scalp, depths (S,) metres, `keep` (S,) the share of
     its length each keeps (1 − jitter), clump_u (S,) the u its lock's ridge is at."""
     k = cfg.points
+    k_shape = shell.constants_of(shape)
     m = int(DENSE * k)
     tau = np.broadcast_to(np.linspace(0.0, 1.0, m), (len(u0), m))
     part, u, v = paths(u0, v0, clump_u, cfg.clump, tau)
-    cum, total = arc_fractions(positions(plain, part, u, v, root, depth, tau))
+    cum, total = arc_fractions(positions(plain, k_shape, part, u, v, root, depth, tau))
     # the kept share of the strand, evenly spaced by the dense path's arc length
     targets = (keep * total)[:, None] * np.linspace(0.0, 1.0, k)[None, :]
     at = invert_rows(cum, tau, targets)
     part, u, v = paths(u0, v0, clump_u, cfg.clump, at)
-    exact = positions(surface, part, u, v, root, depth, at)
-    # the noise's share of the arc length, which `plain` leaves out: the exact points moved
-    # along their own polyline to even spacing (a short move along a chord of the surface)
-    cum, total = arc_fractions(exact)
-    even = invert_rows(cum, np.broadcast_to(np.arange(k, dtype=np.float64), (len(u0), k)),
-                       total[:, None] * np.linspace(0.0, 1.0, k)[None, :])
-    i = np.minimum(even.astype(np.int64), k - 2)
-    t = (even - i)[..., None]
-    rows = np.arange(len(u0))[:, None]
-    points = (1.0 - t) * exact[rows, i] + t * exact[rows, i + 1]
-    near = np.where(t[..., 0] < 0.5, i, i + 1)
-    return points, part[rows, near], u[rows, near], v[rows, near]
+    points = positions(surface, k_shape, part, u, v, root, depth, at)
+    # the noise's share of the arc length, which `plain` leaves out: where it spaces a strand's
+    # points unevenly (short strands, where the noise's slope is a larger share), they are
+    # evaluated again where the exact points' own arc length puts them (never moved along a
+    # chord, which may cross a trough of the shell)
+    cum, total = arc_fractions(points)
+    step = np.diff(cum, axis=1)
+    redo = np.flatnonzero(step.std(axis=1) > SPACING * step.mean(axis=1))
+    if len(redo):
+        at2 = invert_rows(cum[redo], at[redo], total[redo, None] * np.linspace(0.0, 1.0, k))
+        p2, u2, v2 = paths(u0[redo], v0[redo], clump_u[redo], cfg.clump, at2)
+        points[redo] = positions(surface, k_shape, p2, u2, v2, root[redo], depth[redo], at2)
+        part[redo], u[redo], v[redo] = p2, u2, v2
+    return points, part, u, v

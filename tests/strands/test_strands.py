@@ -1,0 +1,141 @@
+"""SPEC §12: the strands' roots, growth and checks, on small configs (a few hundred strands).
+
+"In the hair" is measured here independently of the growth: libigl's signed distance (the
+pseudonormal's sign) to the welded full-resolution grid, whose outward side is its faces'."""
+
+from __future__ import annotations
+
+import igl
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from hairgen import displace, surfaces, weld
+from hairgen.config import parse_config
+from hairgen.mesh import BACK, CAP
+from hairgen.pipeline import stage_rng
+from hairgen.strands import grow_strands
+from hairgen.strands.checks import measure
+from hairgen.strands.roots import scalp, scalp_roots
+from tests.helpers import ROOT
+
+SMALL = ["sampling.segments=256", "sampling.cap_rings=64", "sampling.back_rings=128"]
+
+
+def config(*overrides, look="default.yaml"):
+    text = (ROOT / "configs" / look).read_text()
+    return parse_config(text, look, [*SMALL, "strands.count=300", "strands.points=12",
+                                     *overrides])
+
+
+def welded(cfg):
+    grid = surfaces.sample(cfg.shape, cfg.sampling)
+    field = displace.displace(grid, cfg.displacement, stage_rng(cfg.seed, "displace"))
+    return weld.weld(grid, field, cfg.seam)[0]
+
+
+def per_strand(a, cfg):
+    return np.asarray(a).reshape(cfg.strands.count, cfg.strands.points, *np.shape(a)[1:])
+
+
+def test_roots_are_evenly_spread_by_area():
+    cfg = config()
+    u, v = scalp_roots(cfg.shape, 0.01, 2000, cfg.seed)
+    q, _ = scalp(cfg.shape, 0.01, u, v)
+    d = cKDTree(q).query(q, k=2)[0][:, 1]
+    # blue noise: spacing varies far less than uniformly random points' (spread ~0.52), and no
+    # two roots come close
+    assert d.std() / d.mean() < 0.25
+    assert d.min() > 0.25 * d.mean()
+    # even by area: the hemisphere's area above height z is 2πR(R - z), a share (R - z)/R
+    z = q[:, 2] / (0.1 - 0.01)
+    for cut in (0.25, 0.5, 0.75):
+        assert abs(np.mean(z > cut) - (1 - cut)) < 0.02
+
+
+def test_a_larger_count_keeps_every_strand_where_it_was():
+    small, large = config("strands.count=200"), config("strands.count=300")
+    a, b = grow_strands(small, small.shape, 7).strands, grow_strands(large, large.shape, 7).strands
+    n = 200 * small.strands.points
+    assert np.array_equal(a.points, b.points[:n]) and np.array_equal(a.widths, b.widths[:n])
+    assert np.array_equal(a.root_st, b.root_st[:200]) and np.array_equal(a.clump, b.clump[:200])
+
+
+@pytest.mark.parametrize("look", ["default.yaml", "tight-curls.yaml", "windswept.yaml"])
+def test_every_point_is_in_the_hair(look):
+    cfg = config("strands.clump=0.6", "strands.length_jitter=0.4", look=look)
+    mesh = welded(cfg)
+    points = grow_strands(cfg, cfg.shape, cfg.seed).strands.points
+    signed = igl.signed_distance(np.ascontiguousarray(points), mesh.vertices, mesh.faces,
+                                 igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+    assert np.max(signed) <= 0.01 * cfg.strands.thickness
+    # and under the shell no deeper than the scalp under the displaced shell's crests
+    assert np.min(signed) > -3 * cfg.strands.thickness
+    assert np.all(np.isfinite(points))
+
+
+def test_the_manifest_check_agrees():
+    cfg = config("strands.clump=0.5")
+    grown = grow_strands(cfg, cfg.shape, cfg.seed)
+    report = measure(grown, welded(cfg), cfg.strands, cfg.sampling)
+    assert report["count"] == 300 and report["points"] == 12
+    assert report["outside"]["points"] == 0
+    assert report["root_spacing"]["spread"] < 0.3
+    lo, mid, hi = (report["length_m"][k] for k in ("min", "median", "max"))
+    assert 0 < lo <= mid <= hi < 0.1 * np.pi / 2 + 0.3 + 0.1
+
+
+def test_points_are_evenly_spaced_by_arc_length():
+    cfg = config("strands.clump=0.5", "strands.length_jitter=0.3")
+    p = per_strand(grow_strands(cfg, cfg.shape, cfg.seed).strands.points, cfg)
+    step = np.linalg.norm(np.diff(p, axis=1), axis=-1)
+    spread = step.std(axis=1) / step.mean(axis=1)
+    assert np.median(spread) < 0.03 and np.max(spread) < 0.3
+
+
+def test_widths_taper_from_root_to_tip():
+    cfg = config("strands.width={root: 0.0004, tip: 0.0001}")
+    w = per_strand(grow_strands(cfg, cfg.shape, cfg.seed).strands.widths, cfg)
+    assert np.allclose(w[:, 0], 0.0004) and np.allclose(w[:, -1], 0.0001)
+    assert np.all(np.diff(w, axis=1) < 0)
+
+
+def test_fringe_strands_end_at_the_front_rim_and_back_strands_at_the_tips():
+    cfg = config()
+    mesh = welded(cfg)
+    grown = grow_strands(cfg, cfg.shape, cfg.seed)
+    p = per_strand(grown.strands.points, cfg)
+    u0 = per_strand(grown.u, cfg)[:, 0]
+    rim = (mesh.part == CAP) & (mesh.v == 1.0) & (mesh.u > 0.5)
+    tips = (mesh.part == BACK) & (mesh.v == 1.0)
+    for strands, edge in ((u0 > 0.5, rim), (u0 <= 0.5, tips)):
+        gap = cKDTree(mesh.vertices[edge]).query(p[strands, -1])[0]
+        # the tip lies under the shell's edge, at the strand's depth (< thickness)
+        assert strands.sum() > 20 and np.max(gap) < cfg.strands.thickness
+
+
+def test_length_jitter_shortens_each_strand_by_at_most_its_share():
+    full, short = config(), config("strands.length_jitter=0.4")
+    a = per_strand(grow_strands(full, full.shape, 7).strands.points, full)
+    b = per_strand(grow_strands(short, short.shape, 7).strands.points, short)
+    la = np.linalg.norm(np.diff(a, axis=1), axis=-1).sum(1)
+    lb = np.linalg.norm(np.diff(b, axis=1), axis=-1).sum(1)
+    share = lb / la
+    assert np.all(share > 0.6 - 0.02) and np.all(share < 1.0 + 1e-6)
+    assert np.ptp(share) > 0.2  # some are shortened, not all alike
+    assert np.array_equal(a[:, 0], b[:, 0])
+
+
+def test_clump_gathers_strands_toward_their_lock():
+    loose, clumped = config(), config("strands.clump=1.0")
+    a, b = grow_strands(loose, loose.shape, 7), grow_strands(clumped, clumped.shape, 7)
+    lock = b.strands.clump
+
+    def spread(grown, cfg):
+        # the azimuth of each strand's tip round the axis, spread within each lock
+        tips = per_strand(grown.strands.points, cfg)[:, -1]
+        turn = np.exp(1j * np.arctan2(tips[:, 1], tips[:, 0]))
+        return np.mean([np.abs(turn[lock == k] - turn[lock == k].mean()).mean()
+                        for k in np.unique(lock) if np.sum(lock == k) > 3])
+
+    assert spread(b, clumped) < 0.3 * spread(a, loose)
