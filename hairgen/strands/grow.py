@@ -87,16 +87,18 @@ def paths(u0, v0, ridge_u, clump: float, tau: np.ndarray):
 
 def base_normals(k, part, u, v) -> np.ndarray:
     """(n, 3) unit outward normals of the undisplaced shell (SPEC §1) at (part, u, v) (n,);
-    k: `shell.constants`."""
+    k: `shell.constants`. The normals of `shell.cap_frame` and `shell.back_frame`: the
+    ellipsoid's gradient (sin(πv/2)cos 2πu/w, sin(πv/2)sin 2πu/d, cos(πv/2)/h) on the cap, (cos 2πu/w,
+    sin 2πu/d, R·r′(v)/H) on the back, normalized."""
     su, cu = shell.turn(u)
-    cap = shell.cap_frame(su, cu, *shell.cap_factors(v), k)[9:]
-    if k[shell.TIP_SCALE] == 1.0:
-        r, dr = 1.0, 0.0
-    else:
-        r, dr = shell.back_scale(v, k[shell.TIP_SCALE])
-    back = shell.back_frame(su, cu, r, dr, v, k)[9:]
     on_back = part == BACK
-    return np.stack([np.where(on_back, b, c) for b, c in zip(back, cap)], axis=1)
+    sv, cv = shell.cap_factors(v)
+    dr = 0.0 if k[shell.TIP_SCALE] == 1.0 else shell.back_scale(v, k[shell.TIP_SCALE])[1]
+    a = np.where(on_back, 1.0, sv)
+    n = np.stack([a * cu / k[shell.WIDTH], a * su / k[shell.DEPTH],
+                  np.where(on_back, k[shell.RADIUS] * dr / k[shell.LENGTH], cv / k[shell.HEIGHT])],
+                 axis=1)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 def positions(surface, k_shape, part, u, v, root, depth, tau) -> np.ndarray:
