@@ -297,6 +297,10 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
     png = preview.collect()
     if png is not None:
         files["preview.png"] = png
+        if curves is not None:
+            strands_png = preview.strands(mesh, curves)
+            if strands_png is not None:
+                files["preview_strands.png"] = strands_png
 
     reports = {"weld": weld_report, "decimate": decimate_report, "uv": uv_report,
                **({"bake": bake_report} if bake_report is not None else {})}

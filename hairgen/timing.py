@@ -8,6 +8,8 @@ from __future__ import annotations
 import time
 from typing import Callable
 
+import numpy as np
+
 from hairgen import hold
 from hairgen.errors import BuildError, HairgenError
 from hairgen.mesh import Mesh, disk_words, is_disk, to_export_frame, topology
@@ -82,6 +84,10 @@ class Timer:
                              f"{disk_words(stats)}{hint}")
 
 
+# The most line segments preview_strands.png draws (SPEC §12)
+PREVIEW_SEGMENTS = 150_000
+
+
 class PreviewJob:
     """The preview job of one build (SPEC §7): submitted to the worker once, as soon as the final
     geometry exists, collected after the exports. Its manifest entry says whether preview.png was
@@ -108,6 +114,36 @@ class PreviewJob:
         except PreviewUnavailable as exc:
             self.report = {"status": "skipped", "reason": str(exc)}
             self.worker = None
+
+    def strands(self, mesh: Mesh, curves) -> bytes | None:
+        """preview_strands.png (SPEC §12): the strands (`strands.Strands`, design frame) as
+        lines in the view and light of `mesh`'s preview (design frame), rendered after the
+        shell's (`collect`); None where the preview is disabled or was skipped."""
+        if self.worker is None:
+            return None
+        from hairgen.preview import PreviewUnavailable
+
+        # the first strands, as many as PREVIEW_SEGMENTS allow (a software rasteriser draws
+        # lines one by one): the roots' sequence spreads every prefix of it evenly
+        counts = np.asarray(curves.counts)
+        shown = max(1, min(len(counts), PREVIEW_SEGMENTS // max(1, int(counts.max()) - 1)))
+        p = curves.points[: int(counts[:shown].sum())]
+        # to the export frame, as `to_export_frame` turns the mesh
+        lines = (np.stack([p[:, 0], p[:, 2], -p[:, 1]], axis=1), counts[:shown])
+
+        def render():
+            self.worker.submit(to_export_frame(mesh), self.plastic, self.cfg, head=self.head,
+                               curves=lines)
+            return self.worker.result()
+
+        try:
+            png = self.timer.run("preview strands", render)
+        except PreviewUnavailable as exc:
+            self.report["strands"] = {"status": "skipped", "reason": str(exc)}
+            return None
+        self.report["strands"] = {"status": "written", "file": "preview_strands.png",
+                                  "strands_shown": int(shown)}
+        return png
 
     def collect(self) -> bytes | None:
         """The PNG, or None where the preview is disabled or was skipped."""

@@ -67,9 +67,9 @@ def _serve(conn, warm_size) -> None:
             continue
         try:
             started = time.perf_counter()
-            _, _, vertices, faces, normals, plastic, width, height, view, head = job
+            _, _, vertices, faces, normals, plastic, width, height, view, head, curves = job
             png = encode_png(Renderer.get().rgb(vertices, faces, normals, plastic, width,
-                                                height, view, head=head))
+                                                height, view, head=head, curves=curves))
             send(("png", (png, time.perf_counter() - started), tag))
         except PreviewUnavailable as exc:
             send(("unavailable", exc.reason, tag))

@@ -30,7 +30,7 @@ from hairgen.preview.head import Head, character_head, make_head
 from hairgen.preview.png import encode_png
 
 
-def render(mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None) -> bytes:
+def render(mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None, curves=None) -> bytes:
     """preview.png of a mesh in the export frame (SPEC §7), as PNG bytes.
 
     mesh: vertices (V, 3) metres, Y up, +Z forward; normals (V, 3) used as the smooth shading
@@ -38,12 +38,14 @@ def render(mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None) -> bytes:
     `config.Preview` (width, height, view; head: the mannequin head of `head.py` inside).
     head: the character's head (export frame, metres), shown instead of the mannequin where
     `preview.head` is on (SPEC §11).
+    curves: (points (P, 3), counts (S,)) of strands in the same frame (SPEC §12): drawn as
+    lines in the shell's stead, framed and lit as the shell is (preview_strands.png).
     Raises PreviewUnavailable where no OpenGL context can be made, BuildError where rendering
     itself fails.
     """
     width, height, view = size_view(preview_cfg)
     return encode_png(Renderer.get().rgb(*mesh_arrays(mesh), plastic, width, height, view,
-                                         head=head_of(preview_cfg, head)))
+                                         head=head_of(preview_cfg, head), curves=curves))
 
 
 def head_of(preview_cfg, head: Mesh | None):
@@ -124,10 +126,11 @@ class Renderer:
         return self._offscreen
 
     def rgb(self, vertices, faces, normals, plastic, width, height, view,
-            head=False) -> np.ndarray:
+            head=False, curves=None) -> np.ndarray:
         """(height, width, 3) uint8 image of the shell (arrays as `mesh_arrays` gives them),
         with the mannequin head fitted inside it where `head` is True, the character's head
-        where it is (vertices, faces) (`head_of`)."""
+        where it is (vertices, faces) (`head_of`); with `curves` (points, counts), the strands
+        as lines instead of the shell, in the shell's frame and light."""
         renderer = self._renderer(width, height)
         if isinstance(head, tuple):
             mannequin = character_head(*head, shell=np.asarray(vertices, dtype=np.float64))
@@ -138,7 +141,7 @@ class Renderer:
             [vertices, mannequin.vertices[:mannequin.neck]])
         shot = scene.shot(framed, view, width, height)
         pyrender_scene = build_scene(self.pyrender, vertices, faces, normals, plastic, shot,
-                                         mannequin)
+                                     mannequin, curves)
         try:
             color, _depth = renderer.render(pyrender_scene)
         except Exception as exc:
@@ -161,15 +164,18 @@ class Renderer:
 
 
 def build_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot,
-                    mannequin: Head | None = None):
-    """The pyrender Scene of the preview: the plastic shell (and the mannequin head, matte), the
-    camera and lights of `shot`."""
+                mannequin: Head | None = None, curves=None):
+    """The pyrender Scene of the preview: the plastic shell (or the strands of `curves` as
+    lines) and the mannequin head, matte, the camera and lights of `shot`."""
     material = pyrender.MetallicRoughnessMaterial(
         baseColorFactor=(*plastic.color, 1.0), metallicFactor=0.0,
         roughnessFactor=plastic.pbr_roughness, doubleSided=True)
-    primitives = [pyrender.Primitive(positions=vertices.astype(np.float32),
-                                     normals=normals.astype(np.float32),
-                                     indices=faces.astype(np.uint32), material=material)]
+    if curves is None:
+        primitives = [pyrender.Primitive(positions=vertices.astype(np.float32),
+                                         normals=normals.astype(np.float32),
+                                         indices=faces.astype(np.uint32), material=material)]
+    else:
+        primitives = [strand_lines(pyrender, *curves, material)]
     if mannequin is not None:
         # One mesh with two primitives, drawn in this order: pyrender sorts its mesh nodes by
         # distance and keeps a set's order among equals, which would vary from run to run.
@@ -197,3 +203,21 @@ def build_scene(pyrender, vertices, faces, normals, plastic, shot: scene.Shot,
                                       innerConeAngle=inner, outerConeAngle=outer)
         out.add(made, pose=light.pose)
     return out
+
+
+def strand_lines(pyrender, points, counts, material):
+    """The strands as one pyrender LINES primitive: each strand's consecutive points joined.
+    Lines have no surface normal; each point gets the direction away from the cap's centre
+    (export frame: the y axis up; below the rim, from the back's axis), the shell's normal
+    there to first order, so the strands are lit as the shell under them."""
+    points = np.asarray(points, dtype=np.float32)
+    ends = np.cumsum(counts)
+    first = np.arange(len(points) - 1)
+    first = first[~np.isin(first + 1, ends[:-1])]  # no segment from one strand to the next
+    away = points.copy()
+    away[:, 1] = np.where(points[:, 1] < 0, 0.0, points[:, 1])
+    length = np.linalg.norm(away, axis=1, keepdims=True)
+    away = np.where(length > 0, away / np.where(length > 0, length, 1), (0.0, 1.0, 0.0))
+    return pyrender.Primitive(positions=points, normals=away.astype(np.float32),
+                              indices=np.stack([first, first + 1], axis=1).astype(np.uint32),
+                              material=material, mode=1)

@@ -180,9 +180,11 @@ class PreviewWorker:
         self.submit(mesh, plastic, preview_cfg, head)
         return self.result()
 
-    def submit(self, mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None) -> None:
+    def submit(self, mesh: Mesh, plastic, preview_cfg, head: Mesh | None = None,
+               curves=None) -> None:
         """Send a render to the worker and return at once; `result()` collects the PNG.
-        head: the character's head (export frame), shown instead of the mannequin.
+        head: the character's head (export frame), shown instead of the mannequin; curves:
+        (points, counts) of strands, drawn instead of the shell (`render`).
 
         The pipeline submits as soon as the final geometry exists and collects after the
         exports, so the render runs on the second core beside the rest of the build.
@@ -192,13 +194,13 @@ class PreviewWorker:
         if self._process is None:
             self.start()
         if self.inline:
-            self._pending = (mesh, plastic, preview_cfg, head)
+            self._pending = (mesh, plastic, preview_cfg, head, curves)
             return
         width, height, view = size_view(preview_cfg)
         vertices, faces, normals = mesh_arrays(mesh)
         tag = self._next_tag()
         job = ("render", tag, np.asarray(vertices), np.asarray(faces), np.asarray(normals),
-               plastic, width, height, view, head_of(preview_cfg, head))
+               plastic, width, height, view, head_of(preview_cfg, head), curves)
         # A job larger than the pipe's buffer blocks its write until the worker reads it, which
         # it does only once pyrender is imported: write from a thread so that submit never waits.
         child, failed, previous = self._process, [], self._sender

@@ -43,7 +43,8 @@ def signed_distance(points: np.ndarray, start: np.ndarray, vertices: np.ndarray,
     normal of its closest face, negative under it; searched from `start` (n,) vertex ids."""
     from hairgen.closest import Surface, closest
 
-    found = closest(Surface(vertices, faces), points, start)
+    # rounds: a point deep under the crown starts a long way from its closest face
+    found = closest(Surface(vertices, faces), points, start, rounds=64)
     corners = vertices[faces[found.face]]  # (n, 3, 3)
     nearest = np.einsum("nk,nkd->nd", found.bary, corners)
     normal = face_normals(vertices, faces[found.face])
