@@ -108,7 +108,8 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve,
         "decimate": warm["decimate"].get("method", cfg.decimate.method),
         "uv": cfg.uv.method, "formats": list(cfg.export.formats),
         "preview": warm["preview"]["status"]}
-    counts = {"vertices": full["vertices"], "input faces": full["faces"], "faces": final_faces}
+    counts = {"vertices": full["vertices"], "input faces": full["faces"], "faces": final_faces,
+              "strand points": cfg.strands.count * cfg.strands.points}
     report["stages"] = _stage_table(manifests, counts)
     report["in_process_seconds"] = median([m["seconds"] for m in manifests])
     report["in_process_cpu_seconds"] = median(cpus)

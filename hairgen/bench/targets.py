@@ -11,11 +11,13 @@ import statistics
 
 # Pipeline stages in build order (hairgen/pipeline.py); a stage absent from a manifest (its
 # method is none, the preview was skipped) is reported as absent.
-STAGES = ("sample", "displace", "weld", "decimate", "uv", "export", "preview")
+STAGES = ("sample", "displace", "weld", "strands", "decimate", "uv", "export", "preview")
 
 # What each stage's throughput counts: the full-resolution mesh's vertices for the
-# stages that make it, the decimator's input faces, the final mesh's faces after that.
+# stages that make it, the decimator's input faces, the final mesh's faces after that; the
+# strands' points (SPEC §12) for their growth.
 THROUGHPUT_BASIS = {"sample": "vertices", "displace": "vertices", "sample+displace": "vertices",
+                    "strands": "strand points",
                     "weld": "vertices", "decimate": "input faces", "uv": "faces",
                     "export": "faces", "preview": "faces"}
 

@@ -200,7 +200,8 @@ def _config_lines(rows: list[dict]) -> list[str]:
 
 
 def _basis_unit(basis: str) -> str:
-    return {"vertices": "vert/s", "input faces": "faces in/s", "faces": "faces/s"}[basis]
+    return {"vertices": "vert/s", "input faces": "faces in/s", "faces": "faces/s",
+            "strand points": "points/s"}[basis]
 
 
 def _exp(p):
