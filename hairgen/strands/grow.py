@@ -102,17 +102,21 @@ def base_normals(k, part, u, v) -> np.ndarray:
 
 
 def positions(surface, k_shape, part, u, v, root, depth, tau) -> np.ndarray:
-    """(S, M, 3) points at (part, u, v) (S, M): X − depth·N, X the displaced surface's point
-    and N the undisplaced shell's normal (the displacement is mostly along it, so a point
-    moved in along it stays under the shell however rough the surface), eased in from the
-    root (S, 3) on the scalp over the first RISE of the path (tau (S, M) the path fractions);
-    k_shape: the shape's `shell.constants`."""
+    """(S, M, 3) points at (part, u, v) (S, M), tau (S, M) the path fractions (each row from
+    0, the root): X − δ·N, X the displaced surface's point and N the undisplaced shell's normal
+    (the displacement is mostly along it, so a point moved in along it stays under the shell
+    however rough the surface). δ eases over the first RISE of the path from the root's, which
+    puts the first point on the scalp (the root (S, 3) on it, moved only as the shell's
+    displacement moves it along the scalp), to the strand's `depth` (S,); k_shape: the shape's
+    `shell.constants`."""
     shape = part.shape
     x, _ = surface.at(part.ravel(), u.ravel(), v.ravel())
-    n = base_normals(k_shape, part.ravel(), u.ravel(), v.ravel())
-    x = x.reshape(shape + (3,)) - depth[:, None, None] * n.reshape(shape + (3,))
-    e = ease(tau / RISE)[..., None]
-    return (1.0 - e) * root[:, None, :] + e * x
+    x = x.reshape(shape + (3,))
+    n = base_normals(k_shape, part.ravel(), u.ravel(), v.ravel()).reshape(shape + (3,))
+    at_root = np.einsum("sd,sd->s", x[:, 0] - root, n[:, 0])
+    e = ease(tau / RISE)
+    delta = (1.0 - e) * at_root[:, None] + e * depth[:, None]
+    return x - delta[..., None] * n
 
 
 def arc_fractions(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
