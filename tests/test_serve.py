@@ -98,6 +98,22 @@ def test_a_served_build_writes_the_bytes_of_a_build_in_its_own_process(server, t
     assert manifest["preview"]["status"] == "written"
 
 
+
+def test_a_served_build_with_strands_writes_the_bytes_of_a_build_in_its_own_process(server,
+                                                                                     tmp_path):
+    """The lent worker renders what the build's own would, the strands' preview too."""
+    sock, _, _ = server
+    path = write_config(tmp_path, SMALL.replace("name: served", "name: served-strands")
+                        + "\nstrands: {count: 60, points: 8}\n")
+    done = client(sock, "build", path, "--out", tmp_path / "served")
+    assert done.returncode == 0, done.stderr
+    alone = client(sock, "build", path, "--out", tmp_path / "alone", HAIRGEN_SERVE="0")
+    assert alone.returncode == 0, alone.stderr
+    folder = tmp_path / "served" / "served-strands"
+    assert (folder / "preview_strands.png").read_bytes() == \
+        (tmp_path / "alone" / "served-strands" / "preview_strands.png").read_bytes()
+    assert asset_bytes(folder) == asset_bytes(tmp_path / "alone" / "served-strands")
+
 def lent_worker(log: Path) -> int:
     """The pid of the preview worker the server lends now (its log's last word on it)."""
     said = [line for line in log.read_text().splitlines() if "preview worker: ready" in line]

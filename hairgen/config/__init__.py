@@ -2,6 +2,7 @@
 
     models.py     the keys: one frozen pydantic model per section, defaults of default.yaml
     head.py       the head section's keys (SPEC §11)
+    strands.py    the strands section's keys (SPEC §12)
     loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
@@ -11,7 +12,8 @@
                   float64 cannot place at the grid's spacing, is refused up front, naming the
                   key to change and the largest value that builds
     reach.py      the budget's limits: how far each term can move a point, where the shell folds
-    limits.py     the size check: a config too big for the machine is refused up front
+    limits.py     the size check: a config too big for the machine is refused up front; and
+                  the strands' thickness, refused where the scalp would fold
     extras.py     the extras check: a format whose optional extra is missing is refused up front
     grid.py       the budget's grid check: float64 at the grid's spacing
     explain.py    the budget spelt out, for `hairgen validate --explain`
@@ -41,7 +43,7 @@ from pydantic import ValidationError
 from hairgen.config.budget import check_budget
 from hairgen.config.extras import check_extras
 from hairgen.config.head import Head
-from hairgen.config.limits import BYTES_PER_VERTEX, check_size, estimate_vertices
+from hairgen.config.limits import BYTES_PER_VERTEX, check_size, check_thickness, estimate_vertices
 from hairgen.config.loader import EMPTY, Loader
 from hairgen.config.messages import Where, show, validation_issue
 from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate, Displacement,
@@ -50,6 +52,7 @@ from hairgen.config.models import (NAME_PATTERN, UV, Back, Cap, Config, Decimate
 from hairgen.config.overrides import apply_override, replace, split_path, walk_path
 from hairgen.config.ranges import RANGES, Unusual, unusual_values
 from hairgen.config.schema import KeyPath, config_schema
+from hairgen.config.strands import Strands, Width
 from hairgen.errors import ConfigError
 
 # The validation context of every config: the variants keys' check (`models.Variants`) walks
@@ -59,7 +62,7 @@ KEY_PATHS = {"key_paths": (split_path, walk_path)}
 __all__ = [
     "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
     "Head", "Limits", "Lock", "Material", "Noise", "Preview", "RANGES", "Sampling", "Seam",
-    "Shape", "Term", "Unusual", "Variants", "as_config", "config_schema", "config_sha256",
+    "Shape", "Strands", "Term", "Unusual", "Variants", "Width", "as_config", "config_schema", "config_sha256",
     "estimate_vertices", "explain_config", "load_config", "parse_config", "resolved_dict",
     "unusual_values", "validate_data",
 ]
@@ -149,6 +152,7 @@ def _validated(text: str, source: str, overrides, seed) -> tuple[Config, dict]:
         raise ConfigError(issues[0].text + more)
     check_size(cfg, where)
     check_extras(cfg, where)
+    check_thickness(cfg, where)
     return cfg, where
 
 
@@ -171,6 +175,7 @@ def validate_data(data, source: str, varied: tuple[KeyPath, ...] = ()) -> Config
         raise ConfigError(issues[0].text + more) from None
     check_size(cfg, where)
     check_extras(cfg, where)
+    check_thickness(cfg, where)
     check_budget(cfg, where)
     return cfg
 
@@ -187,10 +192,13 @@ def as_config(cfg, source: str | None = None) -> tuple[Config, str]:
 
 def resolved_dict(cfg: Config) -> dict:
     """The fully resolved config as JSON-ready plain data (tuples as lists), for the manifest.
-    `Config.model_validate(resolved_dict(cfg)) == cfg`. A null `head` is left out, so a config
-    without one has the data, digest and batch ids it had before the section (SPEC §11:
-    "exactly as before")."""
-    return cfg.model_dump(mode="json", exclude={"head"} if cfg.head is None else None)
+    `Config.model_validate(resolved_dict(cfg)) == cfg`. A null `head` and a default `strands`
+    (none) are left out, so a config without them has the data, digest and batch ids it had
+    before those sections (SPEC §11: "exactly as before")."""
+    left_out = {"head"} if cfg.head is None else set()
+    if cfg.strands == Strands():
+        left_out.add("strands")
+    return cfg.model_dump(mode="json", exclude=left_out or None)
 
 
 def config_sha256(cfg: Config) -> str:

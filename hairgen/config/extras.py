@@ -21,11 +21,16 @@ def needs(fmt: str) -> str:
 
 
 def check_extras(cfg: Config, where: dict) -> None:
-    """Raise ConfigError where `export.formats` names a format whose extra is not installed.
-    `where`: key path -> Where of the loaded config."""
+    """Raise ConfigError where `export.formats` names a format whose extra is not installed, or
+    abc (the strands' file) with no strands to write. `where`: key path -> Where of the loaded
+    config."""
     for fmt in cfg.export.formats:
         if fmt not in EXTRAS:
             continue
+        if fmt == "abc" and cfg.strands.count == 0:
+            path = ("export", "formats")
+            raise ConfigError(issue_text(path, lookup(where, path),
+                                         "abc needs strands (strands.count > 0)").text)
         if importlib.util.find_spec(EXTRAS[fmt][0]) is None:
             path = ("export", "formats")
             raise ConfigError(issue_text(path, lookup(where, path), needs(fmt)).text)

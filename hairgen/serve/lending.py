@@ -116,12 +116,12 @@ class Lent:
     def render_seconds(self):
         return (self.own or self.shared).render_seconds
 
-    def submit(self, mesh, plastic, preview_cfg, head=None) -> None:
+    def submit(self, mesh, plastic, preview_cfg, head=None, curves=None) -> None:
         from hairgen.preview import PreviewUnavailable
 
-        self.job = (mesh, plastic, preview_cfg, head)
+        self.job = (mesh, plastic, preview_cfg, head, curves)
         try:
-            self.shared.submit(mesh, plastic, preview_cfg, head=head)
+            self.shared.submit(mesh, plastic, preview_cfg, head=head, curves=curves)
         except PreviewUnavailable:
             discard(self.pid)
             self._own()

@@ -168,3 +168,26 @@ def test_without_the_bindings_encoding_names_the_extra():
     assert done.returncode == 0, done.stderr
     assert done.stdout == ("export.formats: abc needs the alembic extra: pip install "
                            "'hairgen[alembic]' (in a clone: pip install '.[alembic]')\n")
+
+
+def test_a_build_with_strands_and_abc_writes_them_as_its_usd_has_them(tmp_path):
+    """export.formats abc (SPEC §12): `<name>_strands.abc` holds the build's strands, those of
+    its USD's BasisCurves: the same counts, and the points in centimetres, Y up (the USD's frame
+    with no head: Y up, metres)."""
+    import hairgen
+    from pxr import Usd, UsdGeom
+
+    cfg = ROOT / "configs" / "default.yaml"
+    result = hairgen.build(hairgen.config.load_config(cfg, overrides=[
+        "name=abc", "sampling.segments=64", "sampling.cap_rings=16", "sampling.back_rings=32",
+        "decimate.method=none", "preview.enabled=false", "strands.count=40", "strands.points=6",
+        "export.formats=[usd, abc]"]), tmp_path / "out")
+    _, schema, arb, _, _ = read(result.files["abc_strands.abc"], tmp_path)
+    sample = schema.getValue()
+    stage = Usd.Stage.Open(str(result.folder / "abc.usda"))
+    curves = next(UsdGeom.BasisCurves(p) for p in stage.Traverse() if p.IsA(UsdGeom.BasisCurves))
+    assert list(sample.getCurvesNumVertices()) == list(curves.GetCurveVertexCountsAttr().Get())
+    usd_points = np.asarray(curves.GetPointsAttr().Get(), np.float64)
+    abc_points = np.array([[p.x, p.y, p.z] for p in sample.getPositions()])
+    assert np.allclose(abc_points, 100.0 * usd_points, atol=1e-3)
+    assert len(values(G.IInt32GeomParam, arb, "groom_id")) == 40
