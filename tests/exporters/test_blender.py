@@ -97,3 +97,33 @@ def test_blender_imports_the_alembic_strands_as_curves_of_every_strand(tmp_path)
     np.testing.assert_allclose(rise[:, 2], 25.0, rtol=1e-5)
     # the schema's widths per point, read as radii (half of each width), centimetres
     np.testing.assert_allclose(np.array(hair["radius"]), widths * 100 / 2, rtol=1e-5)
+
+
+def test_blender_imports_a_built_assets_strands_from_its_usd_and_its_abc(tmp_path):
+    """The files a build writes (SPEC §12), not ones made here: Blender's USD importer makes
+    one hair curves object of every strand of `<name>.usda`, its radii half the widths along
+    each strand, and its Alembic importer the same strands from `<name>_strands.abc`."""
+    import hairgen
+    from hairgen.config import load_config
+    from pxr import Usd, UsdGeom
+
+    from tests.helpers import ROOT
+
+    cfg = load_config(ROOT / "configs" / "default.yaml", overrides=[
+        "name=groom", "sampling.segments=64", "sampling.cap_rings=16", "sampling.back_rings=32",
+        "decimate.method=none", "preview.enabled=false", "strands.count=30", "strands.points=6",
+        "export.formats=[usd, abc]"])
+    folder = hairgen.build(cfg, tmp_path / "out").folder
+    stage = Usd.Stage.Open(str(folder / "groom.usda"))
+    written = next(UsdGeom.BasisCurves(p) for p in stage.Traverse()
+                   if p.IsA(UsdGeom.BasisCurves))
+    counts = list(written.GetCurveVertexCountsAttr().Get())
+    widths = np.asarray(written.GetWidthsAttr().Get(), np.float64)
+    assert len(counts) == 30
+
+    from_usd = one_curves_object(blender_import("usd", folder / "groom.usda"))
+    assert from_usd["sizes"] == counts
+    np.testing.assert_allclose(np.array(from_usd["radius"]), widths / 2, rtol=1e-5)
+    from_abc = one_curves_object(blender_import("abc", folder / "groom_strands.abc"))
+    assert from_abc["sizes"] == counts
+    np.testing.assert_allclose(np.array(from_abc["radius"]), widths * 100 / 2, rtol=1e-4)
