@@ -21,6 +21,7 @@ uv: {method: none}
 preview: {enabled: false}
 export:
   formats: [obj, abc]
+strands: {count: 10, points: 4}
 """
 
 NEEDS = ("export.formats (line 7): abc needs the alembic extra: pip install 'hairgen[alembic]' "
@@ -30,7 +31,8 @@ NEEDS = ("export.formats (line 7): abc needs the alembic extra: pip install 'hai
 def test_abc_is_a_format_where_the_extra_is_installed():
     pytest.importorskip("alembic3d")
     assert parse_config(SMALL, "abc.yaml").export.formats == ("obj", "abc")
-    assert validate_data({"export": {"formats": ["abc"]}}, "data").export.formats == ("abc",)
+    assert validate_data({"export": {"formats": ["abc"]}, "strands": {"count": 10}},
+                         "data").export.formats == ("abc",)
 
 
 def _without_the_extra(*argv: str) -> subprocess.CompletedProcess:
