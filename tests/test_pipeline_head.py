@@ -19,7 +19,7 @@ from hairgen.cli import main
 from tests.helpers import ROOT, usd_validator
 from tests.helpers.heads import BAD, bad_head, bust, write_head
 
-HEAD_A = ROOT / "tests" / "data" / "heads" / "head-a.obj"
+HEAD_A = ROOT / "configs" / "heads" / "head-a.obj"
 TINY = ("sampling: {segments: 64, cap_rings: 32, back_rings: 64}\n"
         "decimate: {method: none}\npreview: {enabled: false}\n")
 

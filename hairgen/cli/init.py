@@ -1,7 +1,8 @@
 """`hairgen init`: a shipped look's config, written out to start a look of one's own from.
 
 The looks are the package's data (hairgen/looks, which is the repository's configs/), so that an
-installed hairgen has them too.
+installed hairgen has them too; so is the head a fitted look names (heads/), which init copies
+beside the config, where its relative head.mesh finds it.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ LOOKS = {
     "game-ready": "the default as a LOD chain (50k, 12k, 3k) with baked normal maps",
     "film": "the default as a light mesh with a baked vector displacement map (OpenEXR)",
     "explore": "a batch of 36 variants to pick a look from (hairgen batch)",
+    "fitted": "the default look fitted to a character's head (head-a.obj, copied beside it)",
 }
 
 
@@ -64,9 +66,16 @@ def init(args) -> int:
     if path.is_dir():
         path = path / f"{look}.yaml"
     text = looks_folder().joinpath(f"{look}.yaml").read_bytes()
+    head = head_file(text)
+    if head is not None and not can_copy_head(head, path.parent):
+        print(f"hairgen: init: {path.parent / head} exists and is another head; name another "
+              f"folder, e.g. hairgen init {look} my-{look}/", file=sys.stderr)
+        return 2
     try:
         with open(path, "xb") as f:  # "x": never over a file the user has, even one made just now
             f.write(text)
+        if head is not None:
+            copy_head(head, path.parent)
     except FileExistsError:
         print(f"hairgen: init: {path} exists; name another path, e.g. hairgen init {look} "
               f"my-{look}.yaml", file=sys.stderr)
@@ -79,3 +88,29 @@ def init(args) -> int:
         return 1
     print(f"{path}: the {look} look; build it with: hairgen build {path}")
     return 0
+
+
+def head_file(text: bytes) -> str | None:
+    """The head file a look's config names (head.mesh, relative to it), None where it has none."""
+    import yaml
+
+    head = yaml.safe_load(text).get("head")
+    return head["mesh"] if head else None
+
+
+def can_copy_head(mesh: str, folder: Path) -> bool:
+    """Whether `folder` has no file at `mesh`'s path, or the shipped head's very bytes there."""
+    target = folder / mesh
+    return not target.exists() or (
+        target.is_file() and target.read_bytes() == looks_folder().joinpath(mesh).read_bytes())
+
+
+def copy_head(mesh: str, folder: Path) -> None:
+    """The shipped head `mesh` copied into `folder` at the same relative path (kept where
+    can_copy_head found it already there)."""
+    data = looks_folder().joinpath(mesh).read_bytes()
+    target = folder / mesh
+    if target.is_file() and target.read_bytes() == data:
+        return
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_bytes(data)

@@ -78,3 +78,21 @@ def test_init_list_gives_every_look_a_line(capsys):
     lines = out.splitlines()
     assert [line.split()[0] for line in lines] == sorted(LOOKS)
     assert all(LOOKS[line.split()[0]] in line for line in lines)
+
+
+def test_init_fitted_copies_its_head_beside_the_config_where_it_validates(tmp_path, capsys):
+    # the fitted look names heads/head-a.obj relative to itself: init puts the head there too
+    code, out, err = _run(["init", "fitted", tmp_path], capsys)
+    assert (code, err) == (0, "")
+    head = tmp_path / "heads" / "head-a.obj"
+    assert head.read_bytes() == (CONFIGS / "heads" / "head-a.obj").read_bytes()
+    code, out, err = _run(["validate", tmp_path / "fitted.yaml"], capsys)
+    assert (code, err) == (0, "")
+    assert out.endswith("fitted to head-a.obj (cm inferred)\n")
+    # a second copy beside the first keeps the same head; another head there is never replaced
+    assert _run(["init", "fitted", tmp_path / "again.yaml"], capsys)[0] == 0
+    head.write_bytes(b"v 0 0 0\n")
+    code, _, err = _run(["init", "fitted", tmp_path / "third.yaml"], capsys)
+    assert code == 2 and err == (f"hairgen: init: {head} exists and is another head; name "
+                                 "another folder, e.g. hairgen init fitted my-fitted/\n")
+    assert not (tmp_path / "third.yaml").exists() and head.read_bytes() == b"v 0 0 0\n"

@@ -23,7 +23,7 @@ from hairgen.head.conform import (conform, conform_config, conformed_frame, conf
 from hairgen.pipeline import stage_rng
 from tests.helpers.heads import bust, write_head
 
-DATA = Path(__file__).parent.parent / "data" / "heads"
+DATA = Path(__file__).parent.parent.parent / "configs" / "heads"
 SAMPLING = SimpleNamespace(segments=128, cap_rings=32, back_rings=64)
 CLEARANCE = 0.005
 

@@ -15,7 +15,7 @@ from hairgen.head import fit_cap, fit_head, fitted_shape, read_head
 from tests.helpers import ROOT
 from tests.helpers.heads import bust, write_head
 
-HEAD_A = ROOT / "tests/data/heads/head-a.obj"
+HEAD_A = ROOT / "configs/heads/head-a.obj"
 
 
 @pytest.fixture(scope="module")

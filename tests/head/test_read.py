@@ -13,7 +13,7 @@ from hairgen.head import read_head
 from tests.helpers import ROOT
 from tests.helpers.heads import BAD, bad_head, bust, flat_head, write_head
 
-HEAD_A = ROOT / "tests/data/heads/head-a.obj"
+HEAD_A = ROOT / "configs/heads/head-a.obj"
 
 # (file, up, forward, metres per unit): the config's axes are given where the file says none
 FILES = [

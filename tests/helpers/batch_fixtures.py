@@ -144,6 +144,6 @@ def two_heads(folder: Path) -> Path:
 
     (folder / "heads").mkdir(parents=True, exist_ok=True)
     (folder / "heads" / "a.obj").write_bytes(
-        (ROOT / "tests" / "data" / "heads" / "head-a.obj").read_bytes())
+        (ROOT / "configs" / "heads" / "head-a.obj").read_bytes())
     write_head(folder / "heads" / "b.obj", bust(), "+y", "+z", 0.001)
     return write_config(folder, TWO_HEADS)

@@ -1,0 +1,106 @@
+# hairgen config: the default look fitted to a character's head (SPEC §11): head-a.obj, a head
+# in centimetres, +Y up, facing +Z (heads/ beside this file). The fit replaces shape.radius and
+# shape.cap; every other key is default.yaml's (see it for what each one means).
+# Symbols are the paper's (Kimoto): P_v = P + α·(dPdv + V_w + N·noise_1/f(P)), with
+#   V_w = Σ_i N·sin(2πv·a_i)·b_i + Σ_j N·sin(2πu·c_j)·d_j + Σ_k dPdu·sin(2πv·e_k)·f_k
+# The look: loose waves in shoulder-length brown hair. Lengths in metres are α times the
+# amplitudes below (α = 0.02 m): crests ±5 mm, broad locks ±2 mm, strand grooves ±0.2 mm.
+# v runs 0..1 over each part separately (the cap's meridian is πR/2 ≈ 0.16 m long, the back
+# H = 0.3 m), so one freq gives crests about twice as far apart on the back as on the cap.
+
+name: fitted              # asset name and output folder
+seed: 7                   # every random draw (noise offsets) comes from it
+
+shape:                    # SPEC §1, metres
+  radius: 0.1             # R = Rs = Rc: the cap's and the back's radius
+  height: 0.3             # H = Hc: length of the back, joint to tips
+  cap:                    # half-ellipsoid, semi-axes in units of R (1: the paper's hemisphere)
+    width: 1.0            # side to side (x)
+    depth: 1.0            # front to back (y, toward the back)
+    height: 1.0           # up to the crown (z)
+  back:                   # the back follows the rim's ellipse
+    tip_scale: 1.0        # width at the tips relative to the rim: > 1 flares, < 1 narrows
+
+sampling:                 # SPEC §1: intervals of the (u, v) grid
+  segments: 1024          # around the full turn of the cap (even; the back gets segments/2)
+  cap_rings: 256          # along v on the cap, crown to rim
+  back_rings: 512         # along v on the back, joint to tips
+
+displacement:             # SPEC §2
+  alpha: 0.02             # α: scale of the whole displacement
+  flow: true              # keep the α·dPdv term of the paper
+  waves:                  # a_i, b_i: crests across the strands
+    # crests 11 cm apart down the back, 5.7 cm over the cap; the cap ends on a crest, which the
+    # weld carries over the joint (no ring there); amp < 0: a trough, not a crest, round the crown
+    - {freq: 2.75, amp: -0.25}
+  locks:                  # c_j, d_j: grooves along the strands; freq whole
+    - {freq: 7, amp: 0.1}     # a few broad locks (9 cm apart at the rim)
+    - {freq: 20, amp: 0.035}  # smaller clumps within them
+    - {freq: 64, amp: 0.01}   # fine strand grooves (1 cm apart), shallow
+  sway:                   # e_k, f_k: strands swung sideways
+    - {freq: 1, amp: 1.3}     # one slow S down the back (±1.6 cm), a twist about the crown
+  noise:                  # noise_1/f = amp · Σ_o noise(freq·2^o·P/R + offset_o) / 2^o
+    amp: 0.1              # breaks the sines' regularity: about ±1 mm
+    freq: 2.0             # cycles per R: clumps of 5 cm, down to 3 mm at the 5th octave
+    octaves: 5
+    signed: true          # 2·noise − 1 (zero mean) instead of noise
+    turbulence: false     # |2·noise − 1|, RenderMan's "dented" look
+
+seam:                     # SPEC §3
+  blend: 0.15             # C¹ blend band each side of the joint, fraction of v; 0: plain weld
+                          # (also how far the crown eases into the pole: 2.4 cm of meridian)
+
+decimate:                 # SPEC §4
+  method: fast-simplification   # fast-simplification | pymeshlab | none
+  target_faces: null      # faces to keep; null (and no ratio): 50000
+  ratio: null             # or a fraction of the welded mesh's faces; not both
+  lods: null              # or a LOD chain's face budgets, descending, LOD0 first, e.g.
+                          #   [50000, 12000, 3000]: <name>_LOD<n>.obj/.glb, one USD with a
+                          #   variantSet LOD; not with target_faces or ratio
+
+uv:                       # SPEC §5
+  method: flow            # flow (strand-aligned) | xatlas | none
+  resolution: 2048        # texels along a side
+  padding: 4              # texels between charts
+  layout: l-shape         # flow chart: l-shape (the cap above half a turn of back, ~43 % of
+                          #   the square) | packed (the cap's last quarter turn a second chart
+                          #   beside the back, ~75 %)
+
+material:                 # the paper's RenderMan plastic (§4)
+  color: [0.20, 0.10, 0.04]   # Cs, linear RGB: chestnut brown
+  roughness: 0.1          # RenderMan roughness
+  specular: 0.5           # Ks
+  diffuse: 0.5            # Kd
+  ambient: 1.0            # Ka
+  anisotropy: 0.0         # 0..1: glTF KHR_materials_anisotropy, the highlight stretched
+                          #   across the strands; 0: no extension
+
+bake:                     # SPEC §10: maps from the exact surface, on the flow chart
+  resolution: 2048        # texels along a side of each map
+  maps: []                # normal (16-bit PNG) and/or displacement (OpenEXR); []: none
+  normal_convention: opengl   # opengl (green up: glTF, Blender, Unity) | directx (Unreal)
+
+export:                   # SPEC §6
+  formats: [obj, glb, usd]
+  usd_format: usda        # usda | usdc | usdz
+
+preview:                  # SPEC §7
+  enabled: true
+  width: 1024
+  height: 1024
+  view: side                 # three-quarter-back | back | side | front (side: the head shows)
+  head: true              # a mannequin head inside the shell (the preview only)
+
+head:                     # SPEC §11: fit the shell to a character
+  mesh: heads/head-a.obj  # relative to this file
+  units: auto             # m | cm | mm | auto (inferred from the skull's width: cm here)
+  up: +y
+  forward: +z
+  clearance: 0.005        # the least gap between the displaced shell and the head, metres
+  rim: 0.0                # the rim's height above the skull's widest section, metres
+
+limits:                   # SPEC §8: refuse a bigger config up front
+  max_vertices: 40000000
+
+variants: null            # batch only (SPEC §9): {grid: {dotted.key: [values]}, count: N,
+                          #   random: {dotted.key: {uniform: [lo, hi]} | {choice: [values]}}}
