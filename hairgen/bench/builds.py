@@ -73,25 +73,27 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve,
     worker = preview_worker(cfg)
     other_worker = None
     try:
-        warmed, _ = _marked_build(cfg, out / "warm-up", worker)
+        here = Path(config_path).parent
+        there = None if against is None else Path(against).resolve().parent
+        warmed, _ = _marked_build(cfg, out / "warm-up", worker, here)
         warm = warmed.manifest
         if other is not None:
             say(f"warm-up build of {other.name} (--against)")
             other_worker = preview_worker(other)
-            _marked_build(other, out / "against-warm-up", other_worker)
+            _marked_build(other, out / "against-warm-up", other_worker, there)
         manifests, timelines, cpus, others = [], [], [], []
         for i in range(repeat):
             gc.collect()
             say(f"in-process build {i + 1}/{repeat}")
             before = build_cpu_seconds(worker)
-            result, timeline = _marked_build(cfg, out / "in-process", worker)
+            result, timeline = _marked_build(cfg, out / "in-process", worker, here)
             cpus.append(build_cpu_seconds(worker) - before)
             manifests.append(result.manifest)
             timelines.append(timeline)
             if other is not None:  # interleaved, so that both see the machine alike
                 gc.collect()
                 say(f"in-process build of {other.name} {i + 1}/{repeat} (--against)")
-                others.append(_marked_build(other, out / "against", other_worker)[0]
+                others.append(_marked_build(other, out / "against", other_worker, there)[0]
                               .manifest["seconds"])
         bake = bake_rate(cfg, sets, repeat, out, say, worker=worker)
     finally:
@@ -160,9 +162,10 @@ def _against_config(path: str):
         raise ConfigError(f"bench: --against: {exc}") from None
 
 
-def _marked_build(cfg, out: Path, worker):
+def _marked_build(cfg, out: Path, worker, folder: Path):
     """pipeline.build in this process, with the marks a cold process makes from `build` on
-    (hairgen/marks.py, here in memory): the Result and the marks."""
+    (hairgen/marks.py, here in memory): the Result and the marks; `folder` the config file's,
+    which a relative head.mesh is relative to."""
     from hairgen.pipeline import make, write
 
     found = []
@@ -171,7 +174,7 @@ def _marked_build(cfg, out: Path, worker):
         found.append((name, time.time(), 0))
 
     mark("build")
-    made = make(cfg, worker=worker,
+    made = make(cfg, worker=worker, folder=folder,
                 progress=lambda stage, s: mark(f"stage {stage} {'begin' if s is None else 'end'}"))
     mark("made")
     result = write(made, out)

@@ -10,12 +10,12 @@ from __future__ import annotations
 import statistics
 
 # Pipeline stages in build order (hairgen/pipeline.py); a stage absent from a manifest (its
-# method is none, the preview was skipped) is reported as absent.
-STAGES = ("sample", "displace", "weld", "decimate", "uv", "export", "preview")
+# method is none, the preview was skipped, no head was fitted) is reported as absent.
+STAGES = ("fit", "sample", "conform", "displace", "weld", "decimate", "uv", "export", "preview")
 
 # What each stage's throughput counts: the full-resolution mesh's vertices for the
-# stages that make it, the decimator's input faces, the final mesh's faces after that.
-THROUGHPUT_BASIS = {"sample": "vertices", "displace": "vertices", "sample+displace": "vertices",
+# stages that make it (and the head's fit and conform, which are made for it), the decimator's input faces, the final mesh's faces after that.
+THROUGHPUT_BASIS = {"fit": "vertices", "conform": "vertices", "sample": "vertices", "displace": "vertices", "sample+displace": "vertices",
                     "weld": "vertices", "decimate": "input faces", "uv": "faces",
                     "export": "faces", "preview": "faces"}
 

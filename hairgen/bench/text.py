@@ -86,7 +86,8 @@ def format_text(report: dict) -> str:
               "against the project's target"]
     targets = {t["name"]: t for t in report["targets"]}
     target_of = {"sample+displace": "sample + displace"}
-    for name in (*STAGES[:2], "sample+displace", *STAGES[2:]):
+    after = STAGES.index("displace") + 1
+    for name in (*STAGES[:after], "sample+displace", *STAGES[after:]):
         s = report["stages"][name]
         if not s["present"]:
             lines.append(f"  {name:<16} {'absent':>9}")

@@ -52,7 +52,12 @@ def tiny(tmp_path_factory):
     (folder / "tiny-batch.yaml").write_text(TINY + "variants: {count: 2}\n")  # skipped
     (folder / "other").mkdir()  # not one of the folder's configs (configs=True builds those)
     other = folder / "other" / "other.yaml"
-    other.write_text(TINY.replace("name: bench-tiny", "name: bench-other"))
+    # fitted to a head relative to its own file, not to the current directory
+    (folder / "other" / "heads").mkdir()
+    (folder / "other" / "heads" / "a.obj").write_bytes(
+        (ROOT / "configs" / "heads" / "head-a.obj").read_bytes())
+    other.write_text(TINY.replace("name: bench-tiny", "name: bench-other")
+                     + "head: {mesh: heads/a.obj}\n")
     messages = []
     report = bench.run(str(path), repeat=1, scales=SCALES, out_dir=folder / "out",
                        progress=messages.append, configs=True, against=str(other))
@@ -155,7 +160,8 @@ def test_report_stages_present_and_absent(tiny):
     report = tiny[0]
     stages = report["stages"]
     assert set(stages) == set(bench.STAGES) | {"sample+displace"}
-    for name in ("decimate", "uv", "preview"):  # method none / disabled: not in the manifest
+    # method none / disabled / no head: not in the manifest
+    for name in ("fit", "conform", "decimate", "uv", "preview"):
         assert stages[name] == {"present": False}
     counts = {"vertices": report["config"]["vertices"], "faces": report["config"]["final_faces"]}
     for name in ("sample", "displace", "sample+displace", "weld", "export"):
@@ -307,7 +313,9 @@ def test_report_sets_the_build_against_another_config_built_between(tiny):
     assert a["name"] == "bench-other" and a["path"] == str(folder / "other" / "other.yaml")
     assert len(a["samples"]) == 1 and a["in_process_seconds"] == a["samples"][0] > 0
     assert a["ratio"] == pytest.approx(report["in_process_seconds"] / a["in_process_seconds"])
-    assert (folder / "out" / "against" / "bench-other" / "manifest.json").is_file()
+    manifest = json.loads((folder / "out" / "against" / "bench-other" / "manifest.json")
+                          .read_text())
+    assert manifest["head"]["file"] == "a.obj" and "fit" in manifest["stages"]
     assert messages.index("in-process build 1/1") < messages.index(
         "in-process build of bench-other 1/1 (--against)")
     row = {t["name"]: t for t in report["targets"]}["in-process build against bench-other"]
