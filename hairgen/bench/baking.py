@@ -14,10 +14,11 @@ from hairgen.bench.targets import median
 
 
 def bake_rate(cfg, sets: list[str], repeat: int, out: Path, say: Callable[[str], None],
-              worker=None) -> dict:
+              worker=None, folder: Path | None = None) -> dict:
     """{maps, resolution, levels, megatexels, seconds (median), samples, seconds_per_megatexel,
-    build_seconds} of builds of `cfg` (a config.Config) baking maps; {maps, skipped: why}
-    where its UVs are not the flow chart the maps are baked on."""
+    build_seconds} of builds of `cfg` (a config.Config, a relative head.mesh relative to
+    `folder`) baking maps; {maps, skipped: why} where its UVs are not the flow chart the maps
+    are baked on."""
     from hairgen.pipeline import build
 
     maps = list(cfg.bake.maps) or ["normal"]
@@ -26,11 +27,11 @@ def bake_rate(cfg, sets: list[str], repeat: int, out: Path, say: Callable[[str],
                                          f"{cfg.uv.method}"}
     baking = cfg.model_copy(update={"bake": cfg.bake.model_copy(update={"maps": tuple(maps)})})
     say(f"warm-up build baking {', '.join(maps)}")
-    build(baking, out / "bake-warm-up", worker=worker)
+    build(baking, out / "bake-warm-up", worker=worker, folder=folder)
     manifests = []
     for i in range(repeat):
         say(f"in-process build baking {', '.join(maps)} {i + 1}/{repeat}")
-        manifests.append(build(baking, out / "bake", worker=worker).manifest)
+        manifests.append(build(baking, out / "bake", worker=worker, folder=folder).manifest)
     levels = len(manifests[0]["bake"])
     megatexels = levels * cfg.bake.resolution**2 / 1e6
     samples = [m["stages"]["bake"]["seconds"] for m in manifests]

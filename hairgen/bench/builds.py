@@ -95,7 +95,7 @@ def _run(config_path, repeat, scales, overrides, out: Path, say, configs, serve,
                 say(f"in-process build of {other.name} {i + 1}/{repeat} (--against)")
                 others.append(_marked_build(other, out / "against", other_worker, there)[0]
                               .manifest["seconds"])
-        bake = bake_rate(cfg, sets, repeat, out, say, worker=worker)
+        bake = bake_rate(cfg, sets, repeat, out, say, worker=worker, folder=here)
     finally:
         for w in (worker, other_worker):
             if w is not None:

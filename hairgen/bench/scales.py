@@ -115,7 +115,8 @@ def _scale_row(cfg, config_path, sets, k: float, out: Path, say, worker) -> dict
     gc.collect()
     try:
         doc = build(load_config(config_path, overrides=scale_sets),
-                    out / f"scale-{k:g}-in-process", worker=worker).manifest
+                    out / f"scale-{k:g}-in-process", worker=worker,
+                    folder=Path(config_path).resolve().parent).manifest
     except ConfigError as exc:  # the process passed the same check; keep the row anyway
         row["error"] = str(exc)
     else:
