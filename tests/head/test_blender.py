@@ -16,7 +16,7 @@ from tests.helpers.blender import blender_import
 
 pytestmark = pytest.mark.blender
 
-HEAD_A = ROOT / "tests" / "data" / "heads" / "head-a.obj"
+HEAD_A = ROOT / "configs" / "heads" / "head-a.obj"
 TINY = ("sampling: {segments: 64, cap_rings: 32, back_rings: 64}\n"
         "decimate: {method: none}\npreview: {enabled: false}\n")
 CLEARANCE = 0.005
