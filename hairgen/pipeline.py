@@ -204,7 +204,8 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
         from hairgen.strands import grow_strands
         from hairgen.strands.checks import measure as measure_strands
 
-        grown = timer.run("strands", grow_strands, cfg, shape, seed)
+        grown = timer.run("strands", grow_strands, cfg, shape, seed,
+                          None if character is None else character.lift)
         head = None if character is None else (character.fit.vertices,
                                                 character.fit.head.faces)
         strands_report = timer.run("strands check", measure_strands, grown, mesh, cfg.strands,

@@ -74,9 +74,10 @@ def draws(seed: int, count: int, columns: int) -> np.ndarray:
     return np.concatenate(blocks)[:count] if blocks else np.zeros((0, columns))
 
 
-def grow_strands(cfg, shape, seed: int) -> Grown:
+def grow_strands(cfg, shape, seed: int, lift=None) -> Grown:
     """The strands of `cfg` (the whole config: its strands, displacement, seam and sampling)
-    on `shape` (the config's, or a fitted head's), from `seed`."""
+    on `shape` (the config's, or a fitted head's), from `seed`; `lift`: the fitted head's
+    conform (`head.conform.Lift`), so that they follow the shell the build makes."""
     from hairgen.bake.surface import Surface
     from hairgen.shell import terms
 
@@ -92,7 +93,7 @@ def grow_strands(cfg, shape, seed: int) -> Grown:
     def surface(displacement):
         rng = np.random.default_rng(np.random.SeedSequence(
             seed, spawn_key=(zlib.crc32(b"displace"),)))
-        return Surface(shape, displacement, cfg.seam, cfg.sampling, rng)
+        return Surface(shape, displacement, cfg.seam, cfg.sampling, rng, lift)
 
     exact = surface(cfg.displacement)
     plain = surface(cfg.displacement.model_copy(

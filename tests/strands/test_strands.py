@@ -139,3 +139,27 @@ def test_clump_gathers_strands_toward_their_lock():
                         for k in np.unique(lock) if np.sum(lock == k) > 3])
 
     assert spread(b, clumped) < 0.3 * spread(a, loose)
+
+
+def test_on_a_fitted_head_the_strands_follow_the_conformed_shell(tmp_path):
+    """With a head (SPEC §11), the shell the build makes is the conformed one: the strands grow
+    through its hair, their tips under it no deeper than on the abstract shell, not under the
+    base surface the conform lifted (centimetres inside it over the shoulders)."""
+    from hairgen.head import fitted_shape
+    from hairgen.head.conform import conformed_grid
+    from hairgen.pipeline import fit
+
+    path = ROOT / "configs" / "fitted.yaml"
+    cfg = parse_config(path.read_text(), str(path), [*SMALL, "strands.count=300",
+                                                     "strands.points=12"])
+    character = fit(cfg, path.parent, str(path))
+    shape = fitted_shape(cfg.shape, character.fit)
+    grid = conformed_grid(surfaces.sample(shape, cfg.sampling), character.lift)
+    field = displace.displace(grid, cfg.displacement, stage_rng(cfg.seed, "displace"))
+    mesh = weld.weld(grid, field, cfg.seam)[0]
+    points = per_strand(grow_strands(cfg, shape, cfg.seed, character.lift).strands.points, cfg)
+    tips = np.ascontiguousarray(points[:, -1])
+    signed = igl.signed_distance(tips, mesh.vertices, mesh.faces,
+                                 igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+    assert np.max(signed) <= 0.01 * cfg.strands.thickness
+    assert np.min(signed) > -3 * cfg.strands.thickness
