@@ -68,23 +68,34 @@ def config_folder(cfg) -> Path:
 
 def fit(cfg, folder: str | Path, source: str = "config"):
     """The character of `cfg.head` (a `head.character.Character`), its mesh relative to
-    `folder`; None where the config has no head. ConfigError in one line that starts with
-    `source` and names the head's key (SPEC §11: exit 2, nothing written), or the displacement
-    key the fitted shape's budget refuses."""
+    `folder`, fitted and conformed for `cfg`; None where the config has no head. ConfigError in
+    one line that starts with `source` and names the head's key (SPEC §11: exit 2, nothing
+    written), or the displacement key the fitted shape's budget refuses."""
     if cfg.head is None:
         return None
+    return conform_character(cfg, read_character(cfg, folder, source), source)
+
+
+def read_character(cfg, folder: str | Path, source: str = "config"):
+    """`cfg.head` read and the cap fitted to it (a Character with no lift yet): what every
+    config dressing the same head with the same `head` section shares."""
     from hairgen.errors import ConfigError
     from hairgen.head.character import fit_character
 
     try:
-        character = fit_character(cfg.head, Path(folder))
+        return fit_character(cfg.head, Path(folder))
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
-    # the displacement budget (SPEC §8) holds for the shape that is built: the fitted one
+
+
+def conform_character(cfg, character, source: str = "config"):
+    """`character` (`read_character`'s) conformed for `cfg`, whose shape, displacement and seam
+    decide the lift, after the displacement budget's checks on the fitted and the conformed
+    shell (the budget, SPEC §8, holds for the shape that is built)."""
     from hairgen.config.budget import check_budget
     from hairgen.config.messages import Where
+    from hairgen.errors import ConfigError
     from hairgen.head import fitted_shape
-
     from hairgen.head.bend import check_conformed
     from hairgen.head.conform import conform_config
 

@@ -97,10 +97,11 @@ def expand(cfg: Config, source: str = "config", folder: str | Path | None = None
     Raises ConfigError naming the variant's values and the key where one is invalid (a bad
     head too), where the section describes no variant, or where two variants would be the
     same asset."""
-    from hairgen.pipeline import fit
+    from hairgen.pipeline import conform_character, read_character
 
     folder = Path.cwd() if folder is None else Path(folder)
-    fitted: dict[tuple, Any] = {}  # each head read and fitted once
+    read: dict[tuple, Any] = {}  # each head read and its cap fitted once
+    fitted: dict[tuple, Any] = {}  # and conformed once for each shell it dresses
     size(cfg, source)
     spec = cfg.variants
     base = cfg.model_copy(update={"variants": None})
@@ -128,10 +129,16 @@ def expand(cfg: Config, source: str = "config", folder: str | Path | None = None
             named = resolved.model_copy(update={"name": f"{cfg.name}-{vid}"})
             character = None
             if named.head is not None:
-                key = ((folder / named.head.mesh).resolve(), named.head)
-                if key not in fitted:
-                    fitted[key] = fit(named, folder, f"{source}: variant {_label(values, draw)}")
-                character = fitted[key]
+                # a head is read and fitted once; its conform is the variant's own, as its
+                # shape, displacement and seam decide it
+                label = f"{source}: variant {_label(values, draw)}"
+                head = ((folder / named.head.mesh).resolve(), named.head)
+                if head not in read:
+                    read[head] = read_character(named, folder, label)
+                lift = (head, named.shape, named.displacement, named.seam, named.sampling)
+                if lift not in fitted:
+                    fitted[lift] = conform_character(named, read[head], label)
+                character = fitted[lift]
             out.append(Variant(id=vid, seed=seed, values=values, draw=draw, config=named,
                                character=character))
     return out

@@ -9,6 +9,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hairgen.batch.variants import expand, variant_seed, varied_keys
@@ -278,6 +279,29 @@ def test_head_mesh_is_a_grid_key_or_a_choice_relative_to_the_batch_config(tmp_pa
     same = [v.character for v in drawn if v.values["head.mesh"] == "heads/a.obj"]
     assert len(same) > 1 and all(c is same[0] for c in same)
 
+
+
+def test_each_variant_is_conformed_for_its_own_displacement_on_the_head_they_share(tmp_path):
+    """The conform and the fitted shell's budget are a variant's own (SPEC §11: the gap is the
+    clearance plus its displacement's reach), though its head is read and fitted once: a grid
+    over displacement.alpha gives each alpha the lift a build of that variant alone makes."""
+    from hairgen.pipeline import fit
+
+    from tests.helpers import CONFIGS
+
+    shutil.copytree(CONFIGS / "heads", tmp_path / "heads")
+    text = (CONFIGS / "fitted.yaml").read_text().replace(
+        "variants: null",
+        "variants:\n  grid: {displacement.alpha: [0.005, 0.03], material.roughness: [0.1, 0.2]}")
+    path = write_config(tmp_path, text)
+    variants = expand(parse_config(text, str(path)), str(path), tmp_path)
+    assert len({id(v.character.fit) for v in variants}) == 1  # one read, one fit
+    for v in variants:
+        alone = fit(v.config, tmp_path, str(path))
+        assert v.character.lift.gap == alone.lift.gap
+        assert np.array_equal(v.character.lift.coef, alone.lift.coef)
+    gaps = {v.config.displacement.alpha: v.character.lift.gap for v in variants}
+    assert gaps[0.03] > gaps[0.005]
 
 def test_a_bad_head_in_a_variant_stops_the_batch_naming_it(tmp_path):
     from tests.helpers.batch_fixtures import two_heads
