@@ -44,7 +44,8 @@ def plan(cfg, source: str = "config", force: bool = False, out: str | Path = "ou
 def build_batch(cfg, out: str | Path = "out", *, workers: int | None = None,
                 scheduler: str | None = None, force: bool = False, preview: bool = True,
                 progress: Callable[[dict, int], None] | None = None,
-                source: str | None = None, folder: str | Path | None = None) -> list[dict]:
+                source: str | None = None, folder: str | Path | None = None,
+                planned: tuple[list[Variant], list[dict | None]] | None = None) -> list[dict]:
     """Build every variant of `cfg` (a `Config`, a config file's path, or a config's parsed
     YAML as a dict) into `<out>/<cfg.name>/`; the per-variant records, in batch order.
 
@@ -54,7 +55,9 @@ def build_batch(cfg, out: str | Path = "out", *, workers: int | None = None,
     ConfigError (before anything runs) where a variant is invalid or `out` cannot hold the batch
     (OutputFolderError), BuildError where the batch cannot run at all; a variant's own
     failure is its record's status and error. folder: what `head.mesh` is relative to
-    (default: the config file's folder, or the current directory for a Config or dict)."""
+    (default: the config file's folder, or the current directory for a Config or dict).
+    planned: `plan`'s answer for these same arguments, where the caller has it already (its
+    variants' heads are read and fitted once, not again here)."""
     from hairgen.batch import cluster, local
     from hairgen.batch.jobs import record
     from hairgen.config import as_config
@@ -68,7 +71,7 @@ def build_batch(cfg, out: str | Path = "out", *, workers: int | None = None,
     check_out(out)
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ConfigError(f"batch: workers: expected an integer >= 1, found {workers!r}")
-    variants, reusable = plan(cfg, source, force, out, folder)
+    variants, reusable = planned or plan(cfg, source, force, out, folder)
     batch_dir = Path(out) / cfg.name
     records: list[dict | None] = [None] * len(variants)
     todo = []

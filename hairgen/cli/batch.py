@@ -34,7 +34,7 @@ def batch(cfg, args) -> int:
         records = build_batch(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
                               force=args.force, preview=not args.no_preview,
                               progress=bar.update if bar else None, source=args.config,
-                              folder=folder)
+                              folder=folder, planned=(found, reusable))
     except KeyboardInterrupt:
         if bar:
             bar.close()

@@ -346,12 +346,22 @@ def test_the_public_function_is_build_batch_and_the_package_stays_a_package():
 
 
 @pytest.mark.subprocess
-def test_a_batch_dresses_two_heads(tmp_path):
+def test_a_batch_dresses_two_heads(tmp_path, monkeypatch):
+    import hairgen.pipeline
+
     from tests.helpers.batch_fixtures import two_heads
 
     path = two_heads(tmp_path / "batch")
     out = tmp_path / "out"
+    read, real = [], hairgen.pipeline.read_character
+
+    def reading(cfg, folder, source="config"):  # the real read, counted
+        read.append(cfg.head.mesh)
+        return real(cfg, folder, source)
+
+    monkeypatch.setattr(hairgen.pipeline, "read_character", reading)
     assert main(["batch", str(path), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    assert sorted(read) == ["heads/a.obj", "heads/b.obj"]  # each head read once a batch
     folders = complete_folders(out / "dressed")
     heads = {}
     for folder in folders:
