@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hairgen.mesh import Mesh
+from hairgen.mesh import Mesh, transformed
 
-__all__ = ["CardAtlas", "CardLevel", "CardMesh"]
+__all__ = ["CardAtlas", "CardLevel", "CardMesh", "transformed_cards"]
 
 
 def _read_only(*arrays):
@@ -110,3 +110,10 @@ class CardMesh:
         if self.root_st.shape != (v, 2) or self.card.shape != (v,):
             raise ValueError(f"CardMesh: root_st and card for {v} vertices")
         _read_only(self.root_st, self.card)
+
+
+def transformed_cards(cards: CardMesh, matrix: np.ndarray) -> CardMesh:
+    """The cards mapped by the (4, 4) similarity `matrix` (column vectors, as
+    `mesh.transformed`): their mesh moved, its normals and tangents turned; the UVs and the
+    cards as they are. The pipeline hands the exporters the cards in the export frame."""
+    return CardMesh(mesh=transformed(cards.mesh, matrix), root_st=cards.root_st, card=cards.card)

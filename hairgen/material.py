@@ -11,6 +11,10 @@ white. Each exporter and the preview take their numbers from `plastic(...)` so t
   (Disney's convention: Ks = 0.5 gives 0.04, glTF's fixed dielectric F0), i.e. ior from F0.
 - Strands (`material.anisotropy`, SPEC §10): glTF's KHR_materials_anisotropy with that strength.
   The plastic itself is isotropic: the MTL, USD and the preview keep it as it is.
+- Hair cards (`cards_material`, SPEC §13): the plastic with the atlas's colour (RGB) and coverage
+  (A) as its base colour texture, alpha-tested at the cutoff or blended: glTF alphaMode MASK with
+  alphaCutoff (or BLEND), MTL map_Kd and map_d, UsdPreviewSurface opacity from the texture's
+  alpha with opacityThreshold the cutoff (0: blended).
 """
 
 from __future__ import annotations
@@ -39,6 +43,10 @@ class Plastic:
     # ambient occlusion (linear, its R)
     color_texture: "Texture | None" = None
     occlusion_texture: "Texture | None" = None
+    # how the base colour's alpha is read: "opaque" (not at all: the shell), "mask" (a texel is
+    # drawn where it reaches alpha_cutoff) or "blend" (SPEC §13, the cards)
+    alpha_mode: str = "opaque"
+    alpha_cutoff: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -64,6 +72,23 @@ def with_maps(plastic: Plastic, normal: Texture | None = None,
     the occlusion map (glTF occlusionTexture, UsdPreviewSurface occlusion)."""
     return dataclasses.replace(plastic, normal_texture=normal, displacement_texture=displacement,
                                color_texture=color, occlusion_texture=occlusion)
+
+
+ALPHA_MODES = ("opaque", "mask", "blend")
+
+
+def cards_material(plastic: Plastic, color: Texture, mode: str, cutoff: float) -> Plastic:
+    """The hair cards' material (SPEC §13): `plastic` with the atlas's RGBA colour texture
+    `color` (RGB the colour, sRGB; A the coverage) as its base colour, its alpha tested at
+    `cutoff` (mode "mask") or blended ("blend"); none of the shell's other maps, which lie on
+    the shell's chart, not the atlas. Double-sided, as every hairgen material; the anisotropy
+    stays, since a card's TANGENT (+U of the atlas) runs across its strands as the shell's."""
+    if mode not in ALPHA_MODES[1:]:
+        raise ValueError(f"cards_material: mode must be mask or blend, found {mode!r}")
+    if not 0.0 < cutoff < 1.0:
+        raise ValueError(f"cards_material: cutoff must lie in (0, 1), found {cutoff!r}")
+    return dataclasses.replace(with_maps(plastic, color=color), alpha_mode=mode,
+                               alpha_cutoff=float(cutoff))
 
 
 def plastic(material) -> Plastic:

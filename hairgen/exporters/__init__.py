@@ -2,7 +2,8 @@
 
 The registry maps a config format name of the shell to the module that encodes it; modules are
 imported only when their format is asked for. `abc` (alembic.py) encodes the strands (SPEC §12),
-not the shell, so it is not in the registry. `write_folder` is the one place files reach the disk: an
+not the shell, so it is not in the registry; cards.py writes the hair cards' OBJ and GLB files
+(SPEC §13), which USD holds in the shell's component. `write_folder` is the one place files reach the disk: an
 asset folder appears complete, manifest last, or not at all.
 """
 
@@ -26,29 +27,33 @@ FORMATS = {"obj": "obj", "glb": "gltf", "usd": "usd"}
 
 def encode(fmt: str, mesh, plastic, name: str, export_cfg,
            usd_stage: tuple[str, float] = ("Y", 1.0), curves=None,
-           usd_asset: dict | None = None) -> dict[str, bytes]:
+           usd_asset: dict | None = None, cards=None) -> dict[str, bytes]:
     """Encode one format of the asset; mesh is in the format's file frame (SPEC §6: Y up,
     metres; SPEC §11: a head file's). usd_stage: the USD layer's (upAxis, metersPerUnit);
     curves: the strands (SPEC §12, `strands.Strands` in the same frame), which USD holds;
-    usd_asset: the USD interface's `version` and `thumbnail` (`usd.encode`'s keywords)."""
+    usd_asset: the USD interface's `version` and `thumbnail` (`usd.encode`'s keywords);
+    cards: the hair cards (SPEC §13) as (levels [CardMesh] in the same frame, material), which
+    USD holds (OBJ and GLB write them as files of their own: `cards.encode_cards`)."""
     module = importlib.import_module(f"hairgen.exporters.{FORMATS[fmt]}")
     if fmt == "usd":
         return module.encode(mesh, plastic, name, usd_format=export_cfg.usd_format,
-                             stage=usd_stage, curves=curves, **(usd_asset or {}))
+                             stage=usd_stage, curves=curves, cards=cards, **(usd_asset or {}))
     return module.encode(mesh, plastic, name)
 
 
 def encode_levels(fmt: str, levels: list, plastics: list, name: str, export_cfg,
                   usd_stage: tuple[str, float] = ("Y", 1.0), curves=None,
-                  usd_asset: dict | None = None) -> dict[str, bytes]:
+                  usd_asset: dict | None = None, cards=None) -> dict[str, bytes]:
     """Encode one format of a LOD chain (SPEC §4), levels in the export frame, LOD0 first, and
     each level's material (`plastics`; they differ only in the level's baked maps, SPEC §10):
     OBJ and GLB one file set per level named `<name>_LOD<n>` (Unreal's and Unity's suffix), USD
-    one asset `<name>.<usd_format>` holding every level in its variantSet `LOD`."""
+    one asset `<name>.<usd_format>` holding every level in its variantSet `LOD` (and the cards',
+    `encode`'s, in its variantSet `cards`)."""
     module = importlib.import_module(f"hairgen.exporters.{FORMATS[fmt]}")
     if fmt == "usd":
         return module.encode_levels(levels, plastics, name, usd_format=export_cfg.usd_format,
-                                    stage=usd_stage, curves=curves, **(usd_asset or {}))
+                                    stage=usd_stage, curves=curves, cards=cards,
+                                    **(usd_asset or {}))
     files = {}
     for k, (level, plastic) in enumerate(zip(levels, plastics, strict=True)):
         files.update(module.encode(level, plastic, f"{name}_LOD{k}"))

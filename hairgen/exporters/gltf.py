@@ -29,30 +29,38 @@ _DEFAULT_IOR = 1.5  # glTF's dielectric ior (F0 = 0.04) without KHR_materials_io
 ACROSS = 0.0  # KHR_materials_anisotropy's rotation from TANGENT, which runs across the strands
 
 
-def encode(mesh: Mesh, plastic, name: str) -> dict[str, bytes]:
+def encode(mesh: Mesh, plastic, name: str, uv1: np.ndarray | None = None
+           ) -> dict[str, bytes]:
     """{f"{name}.glb": GLB bytes} of `mesh` (export frame, SPEC §6) shaded with `plastic`.
 
     mesh       Mesh with vertices (V, 3) metres, faces (F, 3) CCW from outside; normals (V, 3),
                tangents (V, 3) and uv (T, 2) / uv_faces (F, 3) optional (without uv there is no
                TEXCOORD_0 and no TANGENT; without normals smooth area-weighted ones are used).
-    plastic    hairgen.material.Plastic: base colour, metallic 0, pbr_roughness, ior.
+    plastic    hairgen.material.Plastic: base colour, metallic 0, pbr_roughness, ior, its maps
+               and alpha mode.
     name       asset name: names the file, the scene, the node, the mesh and the material.
+    uv1        (T, 2) a second UV set on uv's indices (uv_faces), written as TEXCOORD_1 with
+               V flipped as TEXCOORD_0 (the cards' root on the shell's chart, SPEC §13); None:
+               none. Needs uv.
 
     Pure and deterministic: the same input gives the same bytes. Raises ExportError on a mesh
     glTF cannot carry (no faces, out-of-range indices, non-finite values).
     """
-    _check(mesh)
+    _check(mesh, uv1)
     points, normals, tangents, src_uv, corners = split_vertices(mesh)
     if tangents is not None:
         # glTF's texture origin is the top-left corner, OBJ's (and hairgen's) the bottom-left.
         texcoord = np.stack([mesh.uv[src_uv, 0], 1.0 - mesh.uv[src_uv, 1]])
         columns = [points, normals, tangents, texcoord]
         semantics = ["POSITION", "NORMAL", "TANGENT", "TEXCOORD_0"]
+        if uv1 is not None:
+            columns.append(np.stack([uv1[src_uv, 0], 1.0 - uv1[src_uv, 1]]))
+            semantics.append("TEXCOORD_1")
     else:
         columns = [points, normals]
         semantics = ["POSITION", "NORMAL"]
 
-    # One interleaved vertex buffer (byteStride = 48 or 24). NORMAL and TANGENT.xyz are unit in
+    # One interleaved vertex buffer (byteStride = 48, 56 with TEXCOORD_1, or 24). NORMAL and TANGENT.xyz are unit in
     # float64, so their float32 casts are the correctly rounded unit vectors (|n| - 1 ~ 1e-7,
     # no better after a second normalisation in float32).
     n = points.shape[1]
@@ -161,6 +169,11 @@ def _material(plastic, name: str) -> dict:
     }
     if abs(plastic.ior - _DEFAULT_IOR) > 1e-9:
         material["extensions"] = {"KHR_materials_ior": {"ior": float(plastic.ior)}}
+    if plastic.alpha_mode != "opaque":
+        # SPEC §13: the base colour's alpha (the cards' coverage) tested at the cutoff or blended
+        material["alphaMode"] = plastic.alpha_mode.upper()
+        if plastic.alpha_mode == "mask":
+            material["alphaCutoff"] = float(plastic.alpha_cutoff)
     if plastic.anisotropy > 0:
         # SPEC §10: the extension's direction is the one the highlight stretches along (its
         # roughness raised), across the micro-grooves; the strands are the grooves and TANGENT
@@ -187,8 +200,9 @@ def _glb(doc: dict, arrays: list[np.ndarray]) -> bytes:
     ])
 
 
-def _check(mesh: Mesh) -> None:
-    """Raise ExportError unless glTF can carry the mesh: faces, indices in range, finite data."""
+def _check(mesh: Mesh, uv1: np.ndarray | None = None) -> None:
+    """Raise ExportError unless glTF can carry the mesh (and its second UV set): faces, indices
+    in range, finite data."""
     nv, faces = len(mesh.vertices), mesh.faces
     if len(faces) == 0:
         raise ExportError("glTF export needs at least one triangle, the mesh has none")
@@ -204,3 +218,7 @@ def _check(mesh: Mesh) -> None:
                               f"[{uvf.min()}, {uvf.max()}]")
         if not np.all(np.isfinite(mesh.uv)):
             raise ExportError("glTF export: texture coordinates are not all finite")
+    if uv1 is not None and (mesh.uv is None or np.shape(uv1) != mesh.uv.shape
+                            or not np.all(np.isfinite(uv1))):
+        raise ExportError("glTF export: a second UV set needs the first's shape and finite "
+                          "values")

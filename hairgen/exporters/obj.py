@@ -127,11 +127,14 @@ def mtl(plastic, name: str) -> str:
 
 def _maps(plastic) -> str:
     """The baked maps (SPEC §10): the colour map as `map_Ka` and `map_Kd` (Cs of the ambient
-    and diffuse terms), the normal map as `norm <file>`, the common extension Blender's and
-    other importers read as a tangent-space normal map; nothing without them."""
+    and diffuse terms), and where its alpha is read (the cards' coverage, SPEC §13) as `map_d`
+    too, the MTL's dissolve map (the same RGBA file, its alpha the coverage); the normal map as `norm <file>`, the common extension Blender's and other importers read as a
+    tangent-space normal map; nothing without them."""
     lines = []
     if plastic.color_texture is not None:
         lines += [f"map_Ka {plastic.color_texture.file}", f"map_Kd {plastic.color_texture.file}"]
+        if plastic.alpha_mode != "opaque":
+            lines.append(f"map_d {plastic.color_texture.file}")
     if plastic.normal_texture is not None:
         lines.append(f"norm {plastic.normal_texture.file}")
     return "".join(f"{line}\n" for line in lines)

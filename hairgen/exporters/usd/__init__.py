@@ -24,7 +24,14 @@ Prims (paths fixed so a pipeline script finds things in any asset; <id>: `identi
     /<id>/geo/strands     BasisCurves (SPEC §12, where the config grows strands): linear,
                           nonperiodic; curveVertexCounts, points, widths (vertex), extent,
                           uniform primvars st (texCoord2f) and clump (int)
+    /<id>/geo/cards       Mesh, the hair cards (SPEC §13, where the config makes them): geo's
+                          variantSet `cards` (LOD0 selected; the interface's own set of the
+                          name selects it) holds one level in each variant LOD<n>; as `hair`,
+                          with primvars:st the atlas UV and primvars:root_st (texCoord2f,
+                          vertex) the root's UV on the shell's chart, bound to mtl/cards
     /<id>/mtl/plastic     Material (a LOD chain whose levels bake their own maps: plastic_LOD<n>)
+    /<id>/mtl/cards       the cards' Material: diffuseColor the atlas's rgb (sRGB), opacity its
+                          alpha (the coverage), opacityThreshold the cutoff (0: blended)
     /__class__/<id>       the class the root inherits (empty: a studio's overrides go there)
 
 Every layer says upAxis "Y", metersPerUnit 1 (a fitted asset's: its head file's) and doc
@@ -41,8 +48,8 @@ import re
 from hairgen.errors import ExportError
 from hairgen.exporters.usd.component import Interface, Variant, interface_text, payload_layout
 from hairgen.exporters.usd.crate import usdc_files
-from hairgen.exporters.usd.layout import (CURVES_PRIM, DOC, GEO_SCOPE, LOD_SET, MESH_PRIM,
-                                          extent, geo_layout, header)
+from hairgen.exporters.usd.layout import (CARDS_PRIM, CARDS_SET, CURVES_PRIM, DOC, GEO_SCOPE,
+                                          LOD_SET, MESH_PRIM, extent, geo_layout, header)
 from hairgen.exporters.usd.material import (DISPLACEMENT_MAP, MATERIAL_PRIM, MATERIAL_SCOPE,
                                             NORMAL_MAP, ST_READER, material_scope,
                                             texture_files)
@@ -50,7 +57,7 @@ from hairgen.exporters.usd.usdz import usdz_package
 from hairgen.mesh import Mesh
 from hairgen.version import __version__
 
-__all__ = ["CURVES_PRIM", "DISPLACEMENT_MAP", "DOC", "FORMATS", "GEO_SCOPE", "LOD_SET",
+__all__ = ["CARDS_PRIM", "CARDS_SET", "CURVES_PRIM", "DISPLACEMENT_MAP", "DOC", "FORMATS", "GEO_SCOPE", "LOD_SET",
            "MATERIAL_PRIM", "MATERIAL_SCOPE", "MESH_PRIM", "NORMAL_MAP", "ST_READER", "Interface",
            "Variant", "encode", "encode_levels", "identifier", "interface_text", "layer_names",
            "usdc_files", "usdz_package"]
@@ -80,7 +87,7 @@ def layer_names(name: str, usd_format: str = "usda") -> list[str]:
 
 def encode(mesh: Mesh, plastic, name: str, usd_format: str = "usda",
            stage: tuple[str, float] = ("Y", 1.0), curves=None, version: str = __version__,
-           thumbnail: str | None = None, crate=usdc_files) -> dict[str, bytes]:
+           thumbnail: str | None = None, crate=usdc_files, cards=None) -> dict[str, bytes]:
     """The asset as USD files (the module docstring's): {file name: bytes}.
 
     mesh     in the export frame (Y up, metres, faces CCW seen from outside); vertices (V, 3),
@@ -98,17 +105,20 @@ def encode(mesh: Mesh, plastic, name: str, usd_format: str = "usda",
     thumbnail  the preview image's path relative to the asset (None: no AssetPreviewsAPI)
     crate    the function writing {file: layout} as {file: usdc bytes} (`crate.usdc_files`,
              pxr in this process; the pipeline may hand it to another process)
+    cards    the hair cards (SPEC §13): (levels, material), levels [`cardset.CardMesh`] in
+             the mesh's frame, LOD0 first, material their Plastic (`material.cards_material`),
+             written as geo's variantSet `cards` and the Material `mtl/cards`; None: no cards
 
     Pure: temporary files (usdc needs them) are removed before returning. Raises ExportError.
     """
     return _component([mesh], [plastic], name, False, usd_format, stage, curves, version,
-                      thumbnail, crate)
+                      thumbnail, crate, cards)
 
 
 def encode_levels(levels: list[Mesh], plastics: list, name: str, usd_format: str = "usda",
                   stage: tuple[str, float] = ("Y", 1.0), curves=None,
                   version: str = __version__, thumbnail: str | None = None,
-                  crate=usdc_files) -> dict[str, bytes]:
+                  crate=usdc_files, cards=None) -> dict[str, bytes]:
     """A LOD chain (SPEC §4) as one USD asset: `encode`'s files, with levels, LOD0 first, each
     as `encode`'s mesh, and plastics, each level's material. The root prim holds a variantSet
     `LOD` with the variants LOD0, LOD1, ..., LOD0 selected, authored in the interface (so that
@@ -123,7 +133,7 @@ def encode_levels(levels: list[Mesh], plastics: list, name: str, usd_format: str
     if len(plastics) != len(levels):
         raise ExportError(f"USD export: {len(levels)} levels but {len(plastics)} materials")
     return _component(levels, plastics, name, True, usd_format, stage, curves, version,
-                      thumbnail, crate)
+                      thumbnail, crate, cards)
 
 
 def _check_format(name: str, usd_format: str) -> None:
@@ -135,7 +145,7 @@ def _check_format(name: str, usd_format: str) -> None:
 
 
 def _component(levels, plastics, name, chain, usd_format, stage, curves, version, thumbnail,
-               crate) -> dict[str, bytes]:
+               crate, cards=None) -> dict[str, bytes]:
     _check_format(name, usd_format)
     ident = identifier(name)
     if all(p == plastics[0] for p in plastics):
@@ -143,10 +153,13 @@ def _component(levels, plastics, name, chain, usd_format, stage, curves, version
     else:
         names = [f"{MATERIAL_PRIM}_LOD{k}" for k in range(len(levels))]
         materials = dict(zip(names, plastics))
+    card_levels, card_material = cards if cards is not None else ([], None)
+    if card_levels:
+        materials[CARDS_PRIM] = card_material
     root, payload, geo, mtl = layer_names(name, "usdc" if usd_format == "usdz" else usd_format)
     layouts = {
         payload: payload_layout(ident, stage, (f"./{mtl}", f"./{geo}")),
-        geo: geo_layout(levels, names, ident, chain, stage, curves),
+        geo: geo_layout(levels, names, ident, chain, stage, curves, card_levels, CARDS_PRIM),
         mtl: [header(ident, stage) + f'def Xform "{ident}"\n{{\n'.encode("ascii")
               + material_scope(materials, ident).encode("ascii") + b"}\n\n"],
     }
@@ -154,8 +167,13 @@ def _component(levels, plastics, name, chain, usd_format, stage, curves, version
     variants = tuple(Variant(f"LOD{k}", selects=((GEO_SCOPE, LOD_SET, f"LOD{k}"),))
                      for k in range(len(levels)))
     sets = ((LOD_SET, "LOD0", variants),) if chain else ()
+    if card_levels:  # the cards' set likewise selects geo's
+        sets += ((CARDS_SET, "LOD0", tuple(
+            Variant(f"LOD{k}", selects=((GEO_SCOPE, CARDS_SET, f"LOD{k}"),))
+            for k in range(len(card_levels)))),)
     face = Interface(ident, f"{name}.{usd_format}", name, version, payload=f"./{payload}",
-                     extent=extent(levels, curves), thumbnail=thumbnail, sets=sets)
+                     extent=extent(levels, curves, card_levels), thumbnail=thumbnail,
+                     sets=sets)
     text = interface_text(face, stage)
     if usd_format == "usda":
         return {root: text, **crate(layouts)}
@@ -163,5 +181,6 @@ def _component(levels, plastics, name, chain, usd_format, stage, curves, version
     if usd_format == "usdc":
         return files
     # a package holds the files its layers reference: the layers and the baked maps
-    maps = {file: data for plastic in plastics for file, data in texture_files(plastic).items()}
+    maps = {file: data for plastic in materials.values()
+            for file, data in texture_files(plastic).items()}
     return {f"{name}.usdz": usdz_package([*files.items(), *maps.items()])}

@@ -1,5 +1,6 @@
 """The asset's geometry layer (`<name>_geo.usdc`, SPEC §6) in pieces: the Scope `/<id>/geo`
-holding the Mesh `hair` (or a LOD chain's variants of it, SPEC §4) and the strands (SPEC §12).
+holding the Mesh `hair` (or a LOD chain's variants of it, SPEC §4), the strands (SPEC §12) and
+the hair cards' levels, each the Mesh `cards` in a variant of the set `cards` (SPEC §13).
 The arrays are left as (attribute path, values) pairs for `crate.usdc_files`.
 """
 
@@ -17,10 +18,12 @@ GEO_SCOPE = "geo"
 MESH_PRIM = "hair"
 CURVES_PRIM = "strands"  # SPEC §12
 LOD_SET = "LOD"  # the variantSet of a LOD chain (SPEC §4)
+CARDS_SET = CARDS_PRIM = "cards"  # the cards' variantSet and each variant's Mesh (SPEC §13)
 
 
 def geo_layout(levels: list[Mesh], materials: list[str], ident: str, chain: bool,
-               stage: tuple[str, float] = ("Y", 1.0), curves=None) -> list:
+               stage: tuple[str, float] = ("Y", 1.0), curves=None, cards=None,
+               cards_material: str = CARDS_PRIM) -> list:
     """The geometry layer in pieces: bytes of USDA text and, for each array attribute's value,
     a pair (attribute path, values): (N, W) float32 (points, normals, st, extent) or (N,) int32
     (counts and indices), the types their USD types hold.
@@ -30,41 +33,53 @@ def geo_layout(levels: list[Mesh], materials: list[str], ident: str, chain: bool
     variantSet LOD of `geo`, their parent, LOD0 selected (the shape Unreal's USD importer
     reads as one mesh's LODs: a prim whose variants LOD<n> each hold a single Mesh), which the
     interface's own LOD set selects; the strands sit in `geo` outside the variants, one groom
-    for the chain."""
-    root = f"/{ident}/{GEO_SCOPE}/"
-    strands = [] if curves is None else _curves_layout(curves, root + CURVES_PRIM + ".",
-                                                       " " * 8)
-    if not chain:
-        return [header(ident, stage) + f'''def Xform "{ident}"
-{{
-    def Scope "{GEO_SCOPE}"
-    {{
-'''.encode("ascii"), *_mesh_layout(levels[0], ident, root + MESH_PRIM + ".", " " * 8,
-                                    materials[0]), *strands, b"    }\n}\n\n"]
+    for the chain. cards: the hair cards' levels (`cardset.CardMesh`, LOD0 first; None: none),
+    each the Mesh `cards` of its variant LOD<n> of geo's variantSet `cards` (LOD0 selected),
+    bound to the Material `cards_material`, with `primvars:root_st` (texCoord2f, vertex) the
+    root's UV on the shell's chart beside its atlas `primvars:st`."""
+    root = f"/{ident}/{GEO_SCOPE}"
+    sets = ([LOD_SET] if chain else []) + ([CARDS_SET] if cards else [])
+    meta = "" if not sets else " (\n        variants = {\n" + "".join(
+        f'            string {s} = "LOD0"\n' for s in sets) + "        }\n" + \
+        "        prepend variantSets = " + (f'"{sets[0]}"' if len(sets) == 1 else
+                                            "[" + ", ".join(f'"{s}"' for s in sets) + "]") + \
+        "\n    )"
     parts = [header(ident, stage) + f'''def Xform "{ident}"
 {{
-    def Scope "{GEO_SCOPE}" (
-        variants = {{
-            string {LOD_SET} = "LOD0"
-        }}
-        prepend variantSets = "{LOD_SET}"
-    )
+    def Scope "{GEO_SCOPE}"{meta}
     {{
-'''.encode("ascii"), *strands, f'''        variantSet "{LOD_SET}" = {{
 '''.encode("ascii")]
-    for k, level in enumerate(levels):
-        parts.append(f'            "LOD{k}" {{\n'.encode("ascii"))
-        parts += _mesh_layout(level, ident, f"/{ident}/{GEO_SCOPE}{{{LOD_SET}=LOD{k}}}"
-                              f"{MESH_PRIM}.", " " * 16, material=materials[k])
-        parts.append(b"            }\n")
-    parts.append(b"        }\n    }\n}\n\n")
+    if not chain:
+        parts += _mesh_layout(levels[0], ident, f"{root}/{MESH_PRIM}.", " " * 8, materials[0])
+    if curves is not None:
+        parts += _curves_layout(curves, f"{root}/{CURVES_PRIM}.", " " * 8)
+    if chain:
+        parts += _variant_set(LOD_SET, [
+            _mesh_layout(level, ident, f"{root}{{{LOD_SET}=LOD{k}}}{MESH_PRIM}.", " " * 16,
+                         material=materials[k]) for k, level in enumerate(levels)])
+    if cards:
+        parts += _variant_set(CARDS_SET, [
+            _mesh_layout(level.mesh, ident, f"{root}{{{CARDS_SET}=LOD{k}}}{CARDS_PRIM}.",
+                         " " * 16, material=cards_material, prim=CARDS_PRIM,
+                         root_st=level.root_st) for k, level in enumerate(cards)])
+    parts.append(b"    }\n}\n\n")
     return parts
 
 
-def extent(levels: list[Mesh], curves=None) -> np.ndarray:
-    """(2, 3) float32: the bounds of every level's points and the strands' (with their widths),
-    as the layer stores them: the root's extentsHint, which holds in every variant."""
-    boxes = [_points(level.vertices) for level in levels]
+def _variant_set(name: str, variants: list[list]) -> list:
+    """geo's variantSet `name` as layout pieces, its variants LOD0, LOD1, ... holding the
+    pieces of `variants`."""
+    parts = [f'        variantSet "{name}" = {{\n'.encode("ascii")]
+    for k, pieces in enumerate(variants):
+        parts += [f'            "LOD{k}" {{\n'.encode("ascii"), *pieces, b"            }\n"]
+    return parts + [b"        }\n"]
+
+
+def extent(levels: list[Mesh], curves=None, cards=None) -> np.ndarray:
+    """(2, 3) float32: the bounds of every level's points, the strands' (with their widths) and
+    every card level's, as the layer stores them: the root's extentsHint, which holds in every
+    variant."""
+    boxes = [_points(level.vertices) for level in [*levels, *(c.mesh for c in cards or ())]]
     lows = [b.min(0) for b in boxes]
     highs = [b.max(0) for b in boxes]
     if curves is not None:
@@ -108,11 +123,12 @@ def header(ident: str, stage: tuple[str, float] = ("Y", 1.0), sublayers: tuple =
 '''.encode("ascii")
 
 
-def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATERIAL_PRIM
-                 ) -> list:
-    """The Mesh prim's `layout` pieces: `pad` its indentation, `at` its attributes' path
-    prefix ("/<ident>/hair." or, in a variant, "/<ident>{LOD=LOD1}hair."), `material` the
-    Material prim in the material scope it is bound to."""
+def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATERIAL_PRIM,
+                 prim: str = MESH_PRIM, root_st: np.ndarray | None = None) -> list:
+    """The Mesh prim `prim`'s `layout` pieces: `pad` its indentation, `at` its attributes' path
+    prefix ("/<ident>/geo/hair." or, in a variant, "/<ident>/geo{LOD=LOD1}hair."), `material`
+    the Material prim in the material scope it is bound to, root_st (V, 2) the cards' root UV
+    on the shell's chart, written as `primvars:root_st` (None: none)."""
     # "+ 0" turns -0.0 into 0.0, so the text never shows "-0" and the bytes do not depend on
     # the sign of a zero.
     points = np.ascontiguousarray(mesh.vertices, dtype=np.float32) + np.float32(0)
@@ -137,7 +153,7 @@ def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATE
     # Points stay welded (SPEC §6); normals are smooth per vertex. A shell is seen from inside
     # too (doubleSided); faces are CCW seen from outside, i.e. rightHanded.
     parts = [
-        f'''{p}def Mesh "{MESH_PRIM}" (
+        f'''{p}def Mesh "{prim}" (
 {q}prepend apiSchemas = ["MaterialBindingAPI"]
 {p})
 {p}{{
@@ -159,6 +175,15 @@ def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATE
         (at + "points", points),
         b"]\n",
     ]
+    if root_st is not None:
+        roots = np.ascontiguousarray(root_st, dtype=np.float32) + np.float32(0)
+        if not np.all(np.isfinite(roots)):
+            raise ExportError("USD export: the cards have non-finite root st")
+        parts += [f"{q}texCoord2f[] primvars:root_st = [".encode("ascii"),
+                  (at + "primvars:root_st", roots), f'''] (
+{r}interpolation = "vertex"
+{q})
+'''.encode("ascii")]
     if mesh.uv is not None:
         # Indexed face-varying st: the UV seams split only the st values, never the points.
         st = np.ascontiguousarray(mesh.uv, dtype=np.float32) + np.float32(0)

@@ -27,7 +27,8 @@ class Wire:
     """One texture of a Material: the UsdUVTexture `prim` reading `file` (relative to the layer)
     in `colour_space` ("raw" | "sRGB"), `scale` and `bias` its float4 inputs, its `output`
     ("rgb" | "r" ...) connected to the surface's input `surface_input` (with its USD type
-    `input_type`), or to nothing where `surface_input` is None."""
+    `input_type`), or to nothing where `surface_input` is None; with `opacity`, its `a` to the
+    surface's opacity as well."""
 
     prim: str
     file: str
@@ -37,6 +38,7 @@ class Wire:
     output: str = "rgb"
     scale: str = "(1, 1, 1, 1)"
     bias: str = "(0, 0, 0, 0)"
+    opacity: bool = False  # its alpha (outputs:a) feeds the surface's opacity too (SPEC §13)
 
 
 def wires(plastic) -> list[Wire]:
@@ -45,8 +47,9 @@ def wires(plastic) -> list[Wire]:
     back for a DirectX-convention file); the vector displacement map (x, y, z in metres, object
     space), raw, its rgb for a renderer's vector displacement: UsdPreviewSurface's own
     `displacement` is a scalar along the normal, so nothing in the preview material reads it;
-    the texture set's colour map, sRGB, as `diffuseColor` (it holds Cs) and its occlusion map,
-    raw, its r as `occlusion`."""
+    the texture set's colour map, sRGB, as `diffuseColor` (it holds Cs; the cards' atlas
+    colour, its alpha the coverage as `opacity`, SPEC §13) and its occlusion map, raw, its r
+    as `occlusion`."""
     out = []
     normal = plastic.normal_texture
     if normal is not None:
@@ -56,7 +59,8 @@ def wires(plastic) -> list[Wire]:
     if plastic.displacement_texture is not None:
         out.append(Wire(DISPLACEMENT_MAP, plastic.displacement_texture.file, "raw"))
     if plastic.color_texture is not None:
-        out.append(Wire(COLOR_MAP, plastic.color_texture.file, "sRGB", "diffuseColor"))
+        out.append(Wire(COLOR_MAP, plastic.color_texture.file, "sRGB", "diffuseColor",
+                        opacity=plastic.alpha_mode != "opaque"))
     if plastic.occlusion_texture is not None:
         out.append(Wire(OCCLUSION_MAP, plastic.occlusion_texture.file, "raw", "occlusion",
                         "float", output="r"))
@@ -97,12 +101,21 @@ def _material(plastic, material_path: str, prim: str, pad: str) -> str:
             inputs[wire.surface_input] = (
                 f"{wire.input_type} inputs:{wire.surface_input}.connect = "
                 f"<{material_path}/{wire.prim}.outputs:{wire.output}>")
+        if wire.opacity:
+            inputs["opacity"] = (f"float inputs:opacity.connect = "
+                                 f"<{material_path}/{wire.prim}.outputs:a>")
+    if plastic.alpha_mode != "opaque":
+        # UsdPreviewSurface tests opacity against a threshold above 0 and blends at 0
+        cutoff = plastic.alpha_cutoff if plastic.alpha_mode == "mask" else 0.0
+        inputs["opacityThreshold"] = "float inputs:opacityThreshold = " + floats(
+            np.array([[cutoff]], np.float32)).decode("ascii")
     q, r = pad + "    ", pad + "        "
     surface = "".join(f"{r}{line}\n" for _, line in sorted(inputs.items()))
     shaders = "" if not textures else _READER.format(p=q, q=r, reader=ST_READER) + "".join(
         _SHADER.format(p=q, q=r, prim=w.prim, bias=w.bias, file=w.file, scale=w.scale,
                        space=w.colour_space, material=material_path, reader=ST_READER,
-                       output=w.output, out_type="float3" if w.output == "rgb" else "float")
+                       output=w.output, out_type="float3" if w.output == "rgb" else "float",
+                       alpha=f"{r}float outputs:a\n" if w.opacity else "")
         for w in textures)
     return f'''{pad}def Material "{prim}"
 {pad}{{
@@ -128,7 +141,7 @@ _SHADER = '''
 {q}float2 inputs:st.connect = <{material}/{reader}.outputs:result>
 {q}token inputs:wrapS = "clamp"
 {q}token inputs:wrapT = "clamp"
-{q}{out_type} outputs:{output}
+{alpha}{q}{out_type} outputs:{output}
 {p}}}
 '''
 _READER = '''
