@@ -65,7 +65,10 @@ new GLTFLoader().load('%(origin)s/asset.glb', (gltf) => {
                      tangents: 'tangent' in gltf.scene.children[0].geometry.attributes,
                      map: material.map ? material.map.colorSpace : null,
                      aoMap: material.aoMap ? material.aoMap.colorSpace : null,
-                     normalMap: material.normalMap ? material.normalMap.colorSpace : null};
+                     normalMap: material.normalMap ? material.normalMap.colorSpace : null,
+                     alphaTest: material.alphaTest, transparent: material.transparent,
+                     doubleSided: material.side === THREE.DoubleSide,
+                     uv1: 'uv1' in gltf.scene.children[0].geometry.attributes};
   renderer.render(scene, camera);
   window.done = true;
 }, undefined, (error) => { window.failed = String(error); });
@@ -96,8 +99,8 @@ def three_package() -> Path:
 def render(browser, glb: bytes, view: dict | None = None) -> tuple[bytes, dict]:
     """(PNG bytes of the canvas, what GLTFLoader made of the material: type, anisotropy,
     anisotropyRotation, tangents; map, aoMap, normalMap: the texture's colour space, None
-    without one) of `glb` rendered in a new page of the Playwright
-    `browser`."""
+    without one; alphaTest, transparent, doubleSided (side DoubleSide); uv1: the geometry has
+    a second UV set) of `glb` rendered in a new page of the Playwright `browser`."""
     three = three_package()
     view = {**VIEW, **(view or {})}
     page = browser.new_page(viewport={"width": view["width"], "height": view["height"]})
