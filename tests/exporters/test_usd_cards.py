@@ -91,7 +91,7 @@ def test_the_variant_set_switches_the_cards_levels(tmp_path, mode):
         assert np.allclose(mesh.GetPointsAttr().Get(), cards_level.mesh.vertices)
         assert mesh.GetDoubleSidedAttr().Get() is True
         primvars = UsdGeom.PrimvarsAPI(prim)
-        st, root_st = primvars.GetPrimvar("st"), primvars.GetPrimvar("root_st")
+        st, root_st = primvars.GetPrimvar("st"), primvars.GetPrimvar("st1")
         assert np.allclose(st.ComputeFlattened(), cards_level.mesh.uv[cards_level.mesh.faces
                                                                     .ravel()])
         assert root_st.GetTypeName() == Sdf.ValueTypeNames.TexCoord2fArray

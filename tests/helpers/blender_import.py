@@ -32,7 +32,8 @@ def curves_of(data) -> dict:
 
 
 def mesh_of(obj) -> dict:
-    """The world-space vertices and the triangles of a mesh object, modifiers applied."""
+    """The world-space vertices, the triangles and the UV maps' names of a mesh object,
+    modifiers applied."""
     mesh = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
     mesh.calc_loop_triangles()
     local = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
@@ -42,7 +43,8 @@ def mesh_of(obj) -> dict:
     world = local @ matrix[:3, :3].T + matrix[:3, 3]
     triangles = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
     mesh.loop_triangles.foreach_get("vertices", triangles)
-    return {"vertices": world.tolist(), "triangles": triangles.reshape(-1, 3).tolist()}
+    return {"vertices": world.tolist(), "triangles": triangles.reshape(-1, 3).tolist(),
+            "uv_layers": [layer.name for layer in mesh.uv_layers]}
 
 
 def materials_of(obj) -> list[dict]:

@@ -27,7 +27,7 @@ Prims (paths fixed so a pipeline script finds things in any asset; <id>: `identi
     /<id>/geo/cards       Mesh, the hair cards (SPEC §13, where the config makes them): geo's
                           variantSet `cards` (LOD0 selected; the interface's own set of the
                           name selects it) holds one level in each variant LOD<n>; as `hair`,
-                          with primvars:st the atlas UV and primvars:root_st (texCoord2f,
+                          with primvars:st the atlas UV and primvars:st1 (texCoord2f,
                           vertex) the root's UV on the shell's chart, bound to mtl/cards
     /<id>/mtl/plastic     Material (a LOD chain whose levels bake their own maps: plastic_LOD<n>)
     /<id>/mtl/cards       the cards' Material: diffuseColor the atlas's rgb (sRGB), opacity its

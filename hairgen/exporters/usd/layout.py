@@ -35,8 +35,9 @@ def geo_layout(levels: list[Mesh], materials: list[str], ident: str, chain: bool
     interface's own LOD set selects; the strands sit in `geo` outside the variants, one groom
     for the chain. cards: the hair cards' levels (`cardset.CardMesh`, LOD0 first; None: none),
     each the Mesh `cards` of its variant LOD<n> of geo's variantSet `cards` (LOD0 selected),
-    bound to the Material `cards_material`, with `primvars:root_st` (texCoord2f, vertex) the
-    root's UV on the shell's chart beside its atlas `primvars:st`."""
+    bound to the Material `cards_material`, with `primvars:st1` (texCoord2f, vertex) the
+    root's UV on the shell's chart beside its atlas `primvars:st` (the second UV set's name
+    after st, as glTF's TEXCOORD_1: importers list it after the atlas's)."""
     root = f"/{ident}/{GEO_SCOPE}"
     sets = ([LOD_SET] if chain else []) + ([CARDS_SET] if cards else [])
     meta = "" if not sets else " (\n        variants = {\n" + "".join(
@@ -128,7 +129,7 @@ def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATE
     """The Mesh prim `prim`'s `layout` pieces: `pad` its indentation, `at` its attributes' path
     prefix ("/<ident>/geo/hair." or, in a variant, "/<ident>/geo{LOD=LOD1}hair."), `material`
     the Material prim in the material scope it is bound to, root_st (V, 2) the cards' root UV
-    on the shell's chart, written as `primvars:root_st` (None: none)."""
+    on the shell's chart, written as `primvars:st1` (None: none)."""
     # "+ 0" turns -0.0 into 0.0, so the text never shows "-0" and the bytes do not depend on
     # the sign of a zero.
     points = np.ascontiguousarray(mesh.vertices, dtype=np.float32) + np.float32(0)
@@ -175,15 +176,6 @@ def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATE
         (at + "points", points),
         b"]\n",
     ]
-    if root_st is not None:
-        roots = np.ascontiguousarray(root_st, dtype=np.float32) + np.float32(0)
-        if not np.all(np.isfinite(roots)):
-            raise ExportError("USD export: the cards have non-finite root st")
-        parts += [f"{q}texCoord2f[] primvars:root_st = [".encode("ascii"),
-                  (at + "primvars:root_st", roots), f'''] (
-{r}interpolation = "vertex"
-{q})
-'''.encode("ascii")]
     if mesh.uv is not None:
         # Indexed face-varying st: the UV seams split only the st values, never the points.
         st = np.ascontiguousarray(mesh.uv, dtype=np.float32) + np.float32(0)
@@ -195,6 +187,15 @@ def _mesh_layout(mesh: Mesh, ident: str, at: str, pad: str, material: str = MATE
 {q})
 {q}int[] primvars:st:indices = ['''.encode("ascii"),
                   (at + "primvars:st:indices", mesh.uv_faces.ravel().astype(np.int32)), b"]\n"]
+    if root_st is not None:
+        roots = np.ascontiguousarray(root_st, dtype=np.float32) + np.float32(0)
+        if not np.all(np.isfinite(roots)):
+            raise ExportError("USD export: the cards have non-finite root st")
+        parts += [f"{q}texCoord2f[] primvars:st1 = [".encode("ascii"),
+                  (at + "primvars:st1", roots), f'''] (
+{r}interpolation = "vertex"
+{q})
+'''.encode("ascii")]
     parts.append(f'''{q}uniform token subdivisionScheme = "none"
 {p}}}
 '''.encode("ascii"))
