@@ -9,7 +9,7 @@ import pytest
 
 from hairgen.config import Config, load_config, resolved_dict
 from hairgen.exporters import encode
-from hairgen.material import plastic
+from hairgen.material import Texture, cards_material, plastic, with_maps
 from hairgen.mesh import to_export_frame
 from tests.helpers.meshes import small_config, welded
 from tests.helpers.glb import read_glb
@@ -85,3 +85,21 @@ def test_usd_material_is_the_default_plastic_as_a_preview_surface(files, tmp_pat
     assert inputs["roughness"] == pytest.approx(PBR_ROUGHNESS, abs=1e-7)
     assert inputs["ior"] == pytest.approx(IOR, abs=1e-6)
     assert inputs["useSpecularWorkflow"] == 0
+
+
+def test_the_cards_material_reads_the_atlas_alpha_and_the_shell_none():
+    shell = plastic(Config().material)
+    assert shell.alpha_mode == "opaque"  # the shell's files stay as they were
+    atlas = Texture("hair_cards_color.png", b"png")
+    cards = cards_material(with_maps(shell, normal=Texture("hair_normal.png", b"n")), atlas,
+                           "mask", 0.3)
+    assert (cards.alpha_mode, cards.alpha_cutoff, cards.color_texture) == ("mask", 0.3, atlas)
+    assert cards.normal_texture is None  # the shell's maps lie on its chart, not the atlas
+    assert (cards.color, cards.pbr_roughness) == (shell.color, shell.pbr_roughness)
+
+
+@pytest.mark.parametrize("mode, cutoff", [("opaque", 0.5), ("clip", 0.5), ("mask", 0.0),
+                                          ("mask", 1.0), ("blend", -0.1)])
+def test_the_cards_material_refuses_a_mode_or_cutoff_outside_the_spec(mode, cutoff):
+    with pytest.raises(ValueError, match="mode|cutoff"):
+        cards_material(plastic(Config().material), Texture("a.png", b""), mode, cutoff)

@@ -4,6 +4,8 @@ SPEC §6: one mesh, one primitive with POSITION (min/max), NORMAL (unit), TEXCOO
 (MikkTSpace: xyz along +U, across the strands on the flow chart, w the handedness), uint16 or uint32 indices, a metallic-roughness
 material equivalent to the plastic shader, `doubleSided: true`, `asset.generator` naming hairgen
 and its version. The mesh arrives in the export frame (Y up, metres); nothing is transformed.
+The hair cards (SPEC §13, exporters/cards.py) add a second UV set, TEXCOORD_1, and the alpha
+mode of their material (MASK at its alphaCutoff, or BLEND).
 
 The vertices, normals and tangents written are `frames.split_vertices` of the mesh: one GLB
 vertex per (vertex, uv index) pair, tangents along +U as MikkTSpace derives them (the
@@ -60,9 +62,9 @@ def encode(mesh: Mesh, plastic, name: str, uv1: np.ndarray | None = None
         columns = [points, normals]
         semantics = ["POSITION", "NORMAL"]
 
-    # One interleaved vertex buffer (byteStride = 48, 56 with TEXCOORD_1, or 24). NORMAL and TANGENT.xyz are unit in
-    # float64, so their float32 casts are the correctly rounded unit vectors (|n| - 1 ~ 1e-7,
-    # no better after a second normalisation in float32).
+    # One interleaved vertex buffer (byteStride = 48, 56 with TEXCOORD_1, or 24). NORMAL and
+    # TANGENT.xyz are unit in float64, so their float32 casts are the correctly rounded unit
+    # vectors (|n| - 1 ~ 1e-7, no better after a second normalisation in float32).
     n = points.shape[1]
     widths = [c.shape[0] for c in columns]
     offsets = np.cumsum([0] + widths)  # in floats

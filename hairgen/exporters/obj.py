@@ -128,7 +128,8 @@ def mtl(plastic, name: str) -> str:
 def _maps(plastic) -> str:
     """The baked maps (SPEC §10): the colour map as `map_Ka` and `map_Kd` (Cs of the ambient
     and diffuse terms), and where its alpha is read (the cards' coverage, SPEC §13) as `map_d`
-    too, the MTL's dissolve map (the same RGBA file, its alpha the coverage); the normal map as `norm <file>`, the common extension Blender's and other importers read as a
+    too, the MTL's dissolve map (the same RGBA file, its alpha the coverage); the normal map
+    as `norm <file>`, the common extension Blender's and other importers read as a
     tangent-space normal map; nothing without them."""
     lines = []
     if plastic.color_texture is not None:

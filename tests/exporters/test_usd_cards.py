@@ -14,6 +14,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from hairgen.config import Config
 from hairgen.exporters import usd
+from hairgen.exporters.usd.worker import CrateWorker
 from hairgen.material import Texture, cards_material, plastic
 from hairgen.mesh import Mesh
 from tests.helpers.synthetic_cards import COLOR, CUTOFF, atlas_png, level
@@ -129,3 +130,11 @@ def test_without_cards_the_component_is_as_before():
     shell_material = plastic(Config().material)
     assert usd.encode(shell(), shell_material, NAME, cards=None) == \
         usd.encode(shell(), shell_material, NAME)
+
+
+def test_the_usd_worker_writes_the_cards_to_the_same_bytes():
+    shell_material = plastic(Config().material)
+    with CrateWorker() as worker:
+        there = usd.encode(shell(), shell_material, NAME, cards=cards(), crate=worker.usdc_files)
+        assert worker.pid is not None and worker.inline is None
+    assert there == usd.encode(shell(), shell_material, NAME, cards=cards())

@@ -57,10 +57,10 @@ from hairgen.exporters.usd.usdz import usdz_package
 from hairgen.mesh import Mesh
 from hairgen.version import __version__
 
-__all__ = ["CARDS_PRIM", "CARDS_SET", "CURVES_PRIM", "DISPLACEMENT_MAP", "DOC", "FORMATS", "GEO_SCOPE", "LOD_SET",
-           "MATERIAL_PRIM", "MATERIAL_SCOPE", "MESH_PRIM", "NORMAL_MAP", "ST_READER", "Interface",
-           "Variant", "encode", "encode_levels", "identifier", "interface_text", "layer_names",
-           "usdc_files", "usdz_package"]
+__all__ = ["CARDS_PRIM", "CARDS_SET", "CURVES_PRIM", "DISPLACEMENT_MAP", "DOC", "FORMATS",
+           "GEO_SCOPE", "LOD_SET", "MATERIAL_PRIM", "MATERIAL_SCOPE", "MESH_PRIM", "NORMAL_MAP",
+           "ST_READER", "Interface", "Variant", "encode", "encode_levels", "identifier",
+           "interface_text", "layer_names", "usdc_files", "usdz_package"]
 
 FORMATS = ("usda", "usdc", "usdz")
 
