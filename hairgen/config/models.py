@@ -119,7 +119,7 @@ class Noise(_Model):
 
 
 class Displacement(_Model):
-    """SPEC §2: P_v = P + α·(dPdv + V_w + N·noise_1/f(P)). The displacement budget (README)
+    """SPEC §2: P_v = P + α·(dPdv + V_w + N·noise_1/f(P)). The displacement budget (docs/budget.md)
     bounds α and the amplitudes together against the shape, the seam and the sampling, so
     that the shell cannot fold: hairgen validate and build refuse a config outside it, naming
     the key and the largest value that builds. A JSON Schema cannot bound one key by others,
@@ -157,7 +157,8 @@ class Decimate(_Model):
     model_config = ConfigDict(json_schema_extra={"not": {"anyOf": [
         _both("target_faces", "ratio"), _both("lods", "target_faces"), _both("lods", "ratio")]}})
 
-    method: Literal["fast-simplification", "pymeshlab", "none"] = "fast-simplification"
+    method: Literal["fast-simplification", "pymeshlab", "none"] = Field(
+        "fast-simplification", description="the library that decimates; none keeps every face")
     target_faces: Annotated[int, Field(ge=100)] | None = Field(
         None, description="faces to keep (null and no ratio: 50000)")
     ratio: Annotated[float, Field(gt=0, le=1)] | None = Field(
@@ -209,7 +210,8 @@ class UV(_Model):
     the padding between them). A schema cannot bound one key by another: the config check
     does."""
 
-    method: Literal["flow", "xatlas", "none"] = "flow"
+    method: Literal["flow", "xatlas", "none"] = Field("flow", description=(
+        "flow: one strand-aligned chart from (u, v); xatlas: its own charts; none: no UVs"))
     resolution: int = Field(2048, ge=64, le=16384, description="texels along a side")
     padding: int = Field(4, ge=0, le=64, description=(
         "texels between charts; at most (resolution - 2)/2 for flow, resolution/8 for xatlas"))
@@ -238,7 +240,8 @@ class Export(_Model):
     formats: tuple[Literal["obj", "glb", "usd", "abc"], ...] = Field(
         ("obj", "glb", "usd"), strict=False, json_schema_extra={"uniqueItems": True},
         description="abc: the strands as Alembic for Unreal (SPEC §12; the alembic extra)")
-    usd_format: Literal["usda", "usdc", "usdz"] = "usda"
+    usd_format: Literal["usda", "usdc", "usdz"] = Field("usda", description=(
+        "the USD interface's format; usdz packs every layer and map in one file"))
 
     _unique = field_validator("formats")(lambda formats: _each_once(formats, "obj, glb, usd, abc"))
 
@@ -246,10 +249,11 @@ class Export(_Model):
 class Preview(_Model):
     """SPEC §7."""
 
-    enabled: bool = True
+    enabled: bool = Field(True, description="render preview.png (false: no preview)")
     width: int = Field(1024, ge=16, le=8192, description="pixels")
     height: int = Field(1024, ge=16, le=8192, description="pixels")
-    view: Literal["three-quarter-back", "back", "side", "front"] = "side"
+    view: Literal["three-quarter-back", "back", "side", "front"] = Field("side", description=(
+        "where the preview's camera looks from"))
     head: bool = Field(True, description=(
         "a neutral mannequin head and neck inside the shell, in the preview only"))
 
