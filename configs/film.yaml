@@ -2,7 +2,7 @@
 # light 12k-triangle mesh that a renderer subdivides and displaces at render time by a vector
 # displacement map baked from the exact full-resolution surface (OpenEXR, float32 x, y, z in
 # metres, object space), 2048² (4096² for close-ups: four times the texels, time and memory).
-# Files: wavy-hair-film.obj/.mtl/.glb/.usdc and wavy-hair-film_displacement.exr. README "Baked maps" says how to use the map in Blender
+# Files: wavy-hair-film.obj/.mtl/.glb/.usdc and wavy-hair-film_displacement.exr. docs/maps.md says how to use the map in Blender
 # and in a USD renderer. default.yaml explains every key.
 
 name: wavy-hair-film      # asset name and output folder

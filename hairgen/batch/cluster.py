@@ -21,9 +21,10 @@ from hairgen.errors import BuildError, SchedulerUnreachable
 IN_FLIGHT_PER_WORKER = 2  # queued beside the running one, so a worker never waits for the client
 ANSWER_SECONDS = 3.0  # a scheduler answers in milliseconds on a network; a wrong address never
 CONNECT_SECONDS = 20.0  # the client's handshake, once the scheduler has answered
-# For a Dask nanny's `distributed.nanny.pre-spawn-environ` (README): glibc's heap thresholds as
-# a process of its own reaches them, in place of the nanny's MALLOC_TRIM_THRESHOLD_=65536, which
-# fixes the mmap threshold at 128 KiB and has a build fault its mid-sized arrays in afresh.
+# For a Dask nanny's `distributed.nanny.pre-spawn-environ` (docs/batches.md): glibc's heap
+# thresholds as a process of its own reaches them, in place of the nanny's
+# MALLOC_TRIM_THRESHOLD_=65536, which fixes the mmap threshold at 128 KiB and has a build fault
+# its mid-sized arrays in afresh.
 WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 64 * 2**20, "MALLOC_MMAP_THRESHOLD_": 32 * 2**20}
 
 # One build at a time per worker process (a Dask worker may run several threads), with one
@@ -34,7 +35,7 @@ _preview = {}
 
 def _remote(variant, preview: bool):
     """Runs on a Dask worker: (record, files, manifest) of one variant, on one core (a Dask
-    worker runs a build per process and a process per core: README)."""
+    worker runs a build per process and a process per core: docs/batches.md)."""
     from hairgen.jit import numba
 
     with _lock:

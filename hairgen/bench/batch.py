@@ -54,7 +54,7 @@ def batch_rates(config_path: str, count: int, overrides=(), out_dir=None,
                    for k, v in WORKER_ENVIRON.items()}
         with dask_config.set(environ), LocalCluster(
                 n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                silence_logs=logging.ERROR) as cluster:  # workers set up as the README says
+                silence_logs=logging.ERROR) as cluster:  # workers set up as docs/batches.md says
             timed("dask 2 workers", scheduler=cluster.scheduler_address)
     best_local = max(runs["local 1 worker"]["per_minute"], runs["local 2 workers"]["per_minute"])
     dask = runs["dask 2 workers"]["per_minute"]

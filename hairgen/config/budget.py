@@ -5,7 +5,7 @@ change and the fix: the key the user changed (a --set, a batch variant's varied 
 changing it alone brings the config within the budget, else the key that contributes most; its
 value, the other key that contributes most, and the largest value that builds (found by
 bisection over the whole budget, so that the value printed builds). The derivation is the
-README's ("The displacement budget"); `Refusal.derivation` says it for `hairgen validate
+docs/budget.md's; `Refusal.derivation` says it for `hairgen validate
 --explain`. This module runs the checks and names the key; in the order they are made:
 
 - the grid (`config.grid`): every undisplaced grid edge at least 10 nm and 1e-9 of the shell's

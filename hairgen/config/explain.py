@@ -1,7 +1,7 @@
 """The displacement budget spelt out (`hairgen validate --explain`): the terms' reach, the
 bound and its margin, the stretch and each check, and each displacement key's range within the
 budget, the others as they are; for a config outside it, the refusal and its derivation. The
-derivation itself is the README's ("The displacement budget")."""
+derivation itself is docs/budget.md's."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from hairgen.config.reach import (CHECKS, Shell, Terms, flow_stretch, fold_share
                                   sway_ellipse)
 from hairgen.config.schema import number_words
 
-# What each check of `reach.CHECKS` is, in the README's words
+# What each check of `reach.CHECKS` is, in docs/budget.md's words
 CHECK_NAMES = ("the size bound", "the stretch", "the crown", "the weld's band",
                "the rim beside the open front")
 
@@ -26,7 +26,7 @@ def explain(cfg: Config, where: dict, source: str) -> str:
     lines of text ending in a newline."""
     shell, d = Shell.of(cfg), cfg.displacement
     terms = Terms.of(d, shell)
-    lines = [f"{source}: the displacement budget (README \"The displacement budget\")",
+    lines = [f"{source}: the displacement budget (docs/budget.md)",
              "  how far each term can move a point, |alpha| times its bound:"]
     rows = [(dotted(p), _mm(m)) for p, m in terms.along_n.items()]
     if d.flow:

@@ -1,4 +1,4 @@
-"""The displacement budget's grid check (SPEC §3; README "The displacement budget", 2): every
+"""The displacement budget's grid check (SPEC §3; docs/budget.md, 2): every
 undisplaced grid edge at least 10 nm and 1e-9 of the shell's size, so that float64 keeps the
 vertices apart, named in the shape's words (the key that lengthens the shortest edge and the
 smallest value that builds)."""

@@ -16,7 +16,7 @@ from hairgen.errors import ConfigError
 # measures it), bytes: a fixed part (the interpreters, their imports, the preview's GL context)
 # and a part per vertex of the full-resolution mesh, which depends on what holds the full mesh
 # at the peak: the build and its decimator's copy of it, or, undecimated, the UV stage, the
-# preview and the exporters. Set above the measured peaks with a margin (README, "Memory").
+# preview and the exporters. Set above the measured peaks with a margin (docs/performance.md).
 FIXED_BYTES = 512 * 2**20
 BYTES_PER_VERTEX = {"fast-simplification": 1100, "pymeshlab": 1400, "none": 1900}
 

@@ -1,5 +1,5 @@
-"""Where the shipped looks live (README "What it admits"): for each key of the shape and the
-displacement that sets how the hair reads, the range of configs/*.yaml (the batch's variants
+"""Where the shipped looks live (docs/budget.md, "What it admits"): for each key of the shape and
+the displacement that sets how the hair reads, the range of configs/*.yaml (the batch's variants
 included), rounded outward. A value outside it is legal and builds if the budget admits it;
 `unusual_values` names it, for the command line to warn in one line (the library never prints).
 tests/config/test_ranges.py keeps every shipped config inside these ranges."""

@@ -2,7 +2,7 @@
 each term of the displacement can move a point (`Terms` on the undisplaced `Shell`), and the
 checks of where the shell would fold, each (cfg, shell, terms) -> why it folds, or None.
 `config.budget` runs them and names, in the config's words, the key to change. The derivation
-is the README's ("The displacement budget"); the checks, in the order they are made (`CHECKS`):
+is docs/budget.md's; the checks, in the order they are made (`CHECKS`):
 
 - size (`size_bound`): the bound |D| <= |α|·(|dPdv|max [flow] + Σ|b_i| + Σ|d_j| + Σ|f_k|·|dPdu|max
   + noise) within half the undisplaced shell's bounding-box diagonal;

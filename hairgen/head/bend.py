@@ -1,4 +1,4 @@
-"""The displacement budget on a conformed shell (SPEC §8, §11; README "The displacement budget").
+"""The displacement budget on a conformed shell (SPEC §8, §11; docs/budget.md).
 
 The budget's analytic bounds hold for the base surfaces only. Where the conform lifts the
 shell they are measured instead, on the lift's own samples (`Measures`):

@@ -247,14 +247,14 @@ def test_a_javascript_round_trip_rebuilds_the_variant(pair_batch, tmp_path):
     assert_rebuilds_the_variant(picked, record, pair_batch.parent, tmp_path / "out")
 
 
-def test_the_readmes_explore_example_is_a_variant_of_the_shipped_batch():
-    """The README's "Exploring a look" picks a card by id: that id is one of explore.yaml's."""
+def test_the_docs_explore_example_is_a_variant_of_the_shipped_batch():
+    """docs/looks.md's "Exploring a look" picks a card by id: that id is one of explore.yaml's."""
     import re
 
     from hairgen.config import load_config
     from tests.helpers import CONFIGS, ROOT
 
-    named = set(re.findall(r"explore-([0-9a-f]{10})", (ROOT / "README.md").read_text()))
+    named = set(re.findall(r"explore-([0-9a-f]{10})", (ROOT / "docs" / "looks.md").read_text()))
     ids = {v.id for v in expand(load_config(CONFIGS / "explore.yaml"), "explore.yaml")}
     assert named and named <= ids, (named, sorted(ids)[:3])
 

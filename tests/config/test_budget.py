@@ -1,4 +1,4 @@
-"""hairgen/config/budget.py: the displacement budget (README "The displacement budget"). A
+"""hairgen/config/budget.py: the displacement budget (docs/budget.md). A
 config is refused up front (exit 2, one line) naming the key that contributes most, its value
 and the largest value that builds -- or it builds. Wild values are the shipped configs' keys set
 one at a time to extremes of float64 (tests/wild.py has the long runs)."""

@@ -1,5 +1,5 @@
-"""hairgen/config/ranges.py: where the shipped looks live (README "What it admits"). A value
-outside builds if the budget admits it, with one warning line per key on stderr."""
+"""hairgen/config/ranges.py: where the shipped looks live (docs/budget.md, "What it admits"). A
+value outside builds if the budget admits it, with one warning line per key on stderr."""
 
 from __future__ import annotations
 
@@ -72,9 +72,9 @@ def test_a_batch_warns_once_per_key_across_its_variants(tmp_path, capsys):
     assert min(waves) == -0.652922 and sum(a < -0.5 for a in waves) == 15
 
 
-def test_the_readmes_table_is_the_ranges():
-    """README "What it admits" shows RANGES, every key once, so the two cannot drift."""
-    text = (ROOT / "README.md").read_text()
+def test_the_budget_pages_table_is_the_ranges():
+    """docs/budget.md's "What it admits" shows RANGES, every key once, so the two cannot drift."""
+    text = (ROOT / "docs" / "budget.md").read_text()
     shown = dict(re.findall(r"\| `([\w.\[\]]+)` \| (-?[\d.]+\.\.-?[\d.]+) \|", text))
     assert shown == {dotted_pattern(p): f"{_n(lo)}..{_n(hi)}" for p, (lo, hi) in RANGES.items()}
 

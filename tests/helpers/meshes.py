@@ -42,7 +42,7 @@ def welded(cfg: Config):
 
 
 def vector_points():
-    """(case, point) pairs of tests/vectors/displacement.json: a copy of shared/vectors/, then
+    """(case, point) pairs of tests/vectors/displacement.json: the paper's shapes, then
     the widened shapes' cases of tests/vectors/make_shape_vectors.py."""
     cases = json.loads((ROOT / "tests" / "vectors" / "displacement.json").read_text())
     return [(c, p) for c in cases["cases"] for p in c["points"]]

@@ -6,7 +6,7 @@ Written from the SPEC's formulas alone, in plain float64 numpy, without hairgen:
 ellipsoid cap(u, v) = (A·sin(πv/2)cos(2πu), B·sin(πv/2)sin(2πu), C·cos(πv/2)) and the back
 (A·r(v)cos(2πu), B·r(v)sin(2πu), −H·v), r(v) = 1 + (tip_scale − 1)(3v² − 2v³), their
 partials by hand, N the normalized cross product dPdv × dPdu, and P_v of SPEC §2 with the noise
-off. The file's first cases (the paper's shapes, a copy of shared/vectors/displacement.json)
+off. The file's first cases (the paper's shapes)
 are kept as they are; the cases named here are replaced.
 """
 
