@@ -5,6 +5,8 @@ docs_dir: docs
 use_directory_urls: false
 theme:
   name: material
+  # the system's fonts: the site loads nothing from the network (no Google Fonts)
+  font: false
   features:
     - navigation.sections
     - navigation.top
