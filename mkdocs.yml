@@ -12,6 +12,8 @@ theme:
     - navigation.top
     - search.highlight
     - content.code.copy
+extra_css:
+  - stylesheets/extra.css
 plugins:
   - search
   - mkdocstrings:
