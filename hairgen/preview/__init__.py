@@ -6,6 +6,8 @@
     renderer.py  pyrender in this process: the image of one mesh
     png.py       the image as PNG bytes, the same bytes for the same pixels
     worker.py    PreviewWorker: the renderer in a child process, started at launch
+    cardgl.py    the hair cards drawn alpha-tested with moderngl on EGL (pyrender cannot: SPEC §13)
+    cards.py     the cards' measures over 13 orthographic views, and preview_cards.png
     child.py     the program that child runs (python -m hairgen.preview.child, a
                  `hairgen.processes` child)
 
