@@ -7,8 +7,9 @@ error), faces, links to its GLB, USD and OBJ, and the command that writes its co
 look from (`hairgen config <out>/<name>/<folder> > my-look.yaml`, with --out as the batch was
 given it, so it runs where the batch ran) beside a copy button. The cards are in the page itself
 (readable with the script off); the script only sorts them, by any varied value, id, status,
-faces or seconds, and copies a card's command. A variant that grows strands (SPEC §12) shows
-its strands' preview beside its shell's, on a card two columns wide.
+faces or seconds, and copies a card's command. A variant with hair cards (SPEC §13) or strands
+(§12) shows their previews beside its shell's (shell, cards, strands: the look's levels), on a
+card a column wider for each.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from __future__ import annotations
 import html
 import shlex
 
-from hairgen.batch.sheet import key_labels, sheet_names
+from hairgen.batch.sheet import PICTURES, key_labels, sheet_names
 from hairgen.batch.variants import format_value
 
 _STYLE = """
@@ -28,8 +29,9 @@ select, button { font: inherit; padding: 2px 6px; }
 .card { background: #2b2b2b; border-radius: 6px; padding: 8px; }
 .card.failed { outline: 2px solid #d9534f; }
 .card img { width: 100%; aspect-ratio: 1; object-fit: contain; background: #7f7f7f; display: block; }
-.card.strands { grid-column: span 2; }
-.card .pair { display: grid; grid-template-columns: 1fr 1fr; gap: 6px; }
+.card.wide-2 { grid-column: span 2; }
+.card.wide-3 { grid-column: span 3; }
+.card .pair { display: grid; grid-auto-columns: 1fr; grid-auto-flow: column; gap: 6px; }
 .card .none { width: 100%; aspect-ratio: 1; display: flex; align-items: center;
   justify-content: center; background: #3a3a3a; color: #bbb; }
 .id { font-family: ui-monospace, monospace; font-weight: bold; }
@@ -104,6 +106,10 @@ _SCRIPT = """
 """
 
 
+# what each picture beside the shell's shows, for its alt text
+_ALT = {"preview_cards.png": "cards", "preview_strands.png": "strands"}
+
+
 def _e(text) -> str:
     return html.escape(str(text), quote=True)
 
@@ -155,10 +161,12 @@ def index_html(name: str, keys: list[str], records: list[dict], batch_dir: str |
                    if "preview.png" in rec["files"] else
                    f'<div class="none">{"failed" if rec["status"] == "failed" else "no preview"}'
                    "</div>")
-        strands = "preview_strands.png" in rec["files"]
-        if strands:  # SPEC §12: the strands beside the shell, on a card two columns wide
-            picture = (f'<div class="pair">{picture}<img src="{_e(folder)}/preview_strands.png" '
-                       f'loading="lazy" alt="strands of {_e(rec["id"])}"></div>')
+        # SPEC §13, §12: the cards and the strands beside the shell, a column wider for each
+        levels = [p for p in PICTURES[1:] if p in rec["files"]]
+        if levels:
+            picture = '<div class="pair">' + picture + "".join(
+                f'<img src="{_e(folder)}/{p}" loading="lazy" alt="{_ALT[p]} of {_e(rec["id"])}">'
+                for p in levels) + "</div>"
         rows = "".join(f'<tr><td class="key" title="{_e(k)}">{_e(short[k])}</td>'
                        f'<td>{_e(format_value(rec["values"][k]))}</td></tr>'
                        for k in keys if k in rec["values"])
@@ -175,7 +183,7 @@ def index_html(name: str, keys: list[str], records: list[dict], batch_dir: str |
                   f'{_e(config_line(batch_dir, folder))}</code>'
                   '<button type="button" class="copy">copy</button></div>')
         cls = ("card failed" if rec["status"] == "failed" else
-               "card strands" if strands else "card")
+               f"card wide-{1 + len(levels)}" if levels else "card")
         cards.append(f'<div class="{cls}" id="v-{_e(rec["id"])}" {attrs}>{picture}'
                      f'<div class="id">{_e(rec["id"])}</div><table>{rows}</table>{error}'
                      f'<div class="links">{links}</div>{config}</div>')

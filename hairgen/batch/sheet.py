@@ -3,8 +3,9 @@ varied values, drawn with Pillow (its ImageDraw and its bundled default font).
 
 A sheet holds at most PER_SHEET variants, in tiles of TILE pixels; a longer batch continues on
 contact_sheet-2.png, -3, ..., so that a sheet stays readable and its memory bounded however long
-the batch. Previews are read one at a time. Where a variant of the sheet grows strands (SPEC
-§12), each variant's cell is two tiles wide: its shell's preview, then its strands'."""
+the batch. Previews are read one at a time. Where a variant of the sheet has hair cards (SPEC
+§13) or grows strands (§12), each variant's cell is a tile wider for each: its shell's preview,
+then its cards', then its strands' (the look's levels side by side)."""
 
 from __future__ import annotations
 
@@ -21,8 +22,11 @@ GAP = 8
 BACKGROUND = (40, 40, 40)
 TEXT = (235, 235, 235)
 FAILED = (230, 90, 80)
-# The pictures of a variant's cell, left to right (the second only on a sheet with strands)
-PICTURES = ("preview.png", "preview_strands.png")
+# The pictures of a variant's cell, left to right (the cards' and the strands' only on a sheet
+# where a variant has them), and what an empty tile says where a variant has none
+PICTURES = ("preview.png", "preview_cards.png", "preview_strands.png")
+MISSING = {"preview.png": "no preview", "preview_cards.png": "no cards",
+           "preview_strands.png": "no strands"}
 
 
 def key_labels(keys: list[str]) -> dict[str, str]:
@@ -54,6 +58,12 @@ def labels(record: dict, keys: list[str]) -> list[str]:
     return lines
 
 
+def pictures(records: list[dict]) -> tuple[str, ...]:
+    """The pictures of each cell of a sheet of `records`: the shell's preview, then those of
+    PICTURES some variant of the sheet has."""
+    return PICTURES[:1] + tuple(p for p in PICTURES[1:] if any(p in r["files"] for r in records))
+
+
 def sheet_names(count: int) -> list[str]:
     """The file names of the sheets of `count` variants: contact_sheet.png, then -2, -3, ..."""
     pages = max(1, math.ceil(count / PER_SHEET))
@@ -79,9 +89,8 @@ def contact_sheet(batch_dir: Path, records: list[dict], keys: list[str]) -> byte
     font = ImageFont.load_default(size=size)
     line = size + 3
     text_lines = max((len(labels(r, keys)) for r in records), default=1)
-    strands = any(PICTURES[1] in r["files"] for r in records)
-    pictures = PICTURES if strands else PICTURES[:1]
-    cell_w = len(pictures) * tile + (len(pictures) - 1) * GAP
+    shown = pictures(records)
+    cell_w = len(shown) * tile + (len(shown) - 1) * GAP
     cell_h = tile + GAP + line * text_lines
     sheet = Image.new("RGB", (GAP + cols * (cell_w + GAP), GAP + rows * (cell_h + GAP)),
                       BACKGROUND)
@@ -90,8 +99,8 @@ def contact_sheet(batch_dir: Path, records: list[dict], keys: list[str]) -> byte
         x = GAP + (i % cols) * (cell_w + GAP)
         y = GAP + (i // cols) * (cell_h + GAP)
         failed = rec["status"] == "failed"
-        for j, picture in enumerate(pictures):
-            missing = "failed" if failed else "no strands" if j else "no preview"
+        for j, picture in enumerate(shown):
+            missing = "failed" if failed else MISSING[picture]
             _draw_tile(sheet, draw, font, batch_dir / rec["name"] / picture,
                        x + j * (tile + GAP), y, missing)
         for k, text in enumerate(labels(rec, keys)):

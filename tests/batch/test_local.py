@@ -144,7 +144,7 @@ def test_a_sheet_with_strands_shows_each_variants_strands_beside_its_shell(stran
     pixels = np.asarray(image)
     for i, r in enumerate(doc["variants"]):
         x = gap + i * (cell_w + gap)
-        for j, picture in enumerate(sheet.PICTURES):
+        for j, picture in enumerate(sheet.pictures(doc["variants"])):
             crop = image.crop((x + j * (tile + gap), gap, x + j * (tile + gap) + tile, gap + tile))
             if picture in r["files"]:
                 shown = Image.open(strands_batch / r["name"] / picture).convert("RGB")
@@ -155,7 +155,8 @@ def test_a_sheet_with_strands_shows_each_variants_strands_beside_its_shell(stran
                 inner = pixels[gap + 4:gap + tile // 2 - 20, x + j * (tile + gap) + 4:
                                x + j * (tile + gap) + tile - 4]
                 assert (inner == sheet.BACKGROUND).all()
-    assert sum(sheet.PICTURES[1] in r["files"] for r in doc["variants"]) == 1
+    assert sheet.pictures(doc["variants"]) == ("preview.png", "preview_strands.png")
+    assert sum("preview_strands.png" in r["files"] for r in doc["variants"]) == 1
 
 
 def test_a_long_batch_continues_on_further_sheets():

@@ -8,7 +8,7 @@ import shutil
 import pytest
 from playwright.sync_api import sync_playwright
 
-from tests.helpers.batch_fixtures import batch_doc
+from tests.helpers.batch_fixtures import LEVEL_COLOURS, batch_doc, levels_batch
 
 pytestmark = pytest.mark.browser
 
@@ -86,6 +86,30 @@ def test_a_variant_growing_strands_shows_them_beside_its_shell(browser, strands_
             first, second = (images.nth(k).bounding_box() for k in range(2))
             assert second["x"] > first["x"] + first["width"] - 1 and first["y"] == second["y"]
             assert box["width"] > 1.9 * other_width(page, doc, r)
+
+
+def test_a_variant_with_cards_shows_shell_cards_and_strands_side_by_side(browser, tmp_path):
+    """SPEC §13: preview_cards.png between the shell's and the strands', a column each."""
+    records = levels_batch(tmp_path)
+    page, requests = open_page(browser, tmp_path)
+    widths = []
+    for r in records:
+        card = page.locator(f"#v-{r['id']}")
+        card.scroll_into_view_if_needed()
+        images = card.locator("img")
+        sources = images.evaluate_all("is => is.map(i => i.getAttribute('src'))")
+        assert sources == [f"{r['name']}/{p}" for p in LEVEL_COLOURS if p in r["files"]]
+        boxes = []
+        for k in range(len(sources)):
+            page.wait_for_function("i => i.complete && i.naturalWidth > 0",
+                                   arg=images.nth(k).element_handle(), timeout=10_000)
+            boxes.append(images.nth(k).bounding_box())
+        for first, second in zip(boxes, boxes[1:]):  # left to right on one row, one size
+            assert second["x"] > first["x"] + first["width"] - 1 and first["y"] == second["y"]
+            assert abs(first["width"] - second["width"]) < 1
+        widths.append(card.bounding_box()["width"])
+    assert widths[1] > 1.9 * widths[0] and widths[2] > 2.8 * widths[0]
+    assert all(url.startswith("file://") for url in requests)
 
 
 def other_width(page, doc, record) -> float:

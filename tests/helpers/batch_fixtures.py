@@ -154,3 +154,32 @@ def two_heads(folder: Path) -> Path:
         (ROOT / "configs" / "heads" / "head-a.obj").read_bytes())
     write_head(folder / "heads" / "b.obj", bust(), "+y", "+z", 0.001)
     return write_config(folder, TWO_HEADS)
+
+
+# The pictures of a look's levels (SPEC §7, §12, §13) in `levels_batch`, each its own colour
+LEVEL_COLOURS = {"preview.png": (200, 60, 60), "preview_cards.png": (60, 200, 60),
+                 "preview_strands.png": (60, 60, 200)}
+
+
+def levels_batch(folder: Path) -> list[dict]:
+    """A batch folder written by hand: three variants with the shell's preview, then also the
+    cards', then also the strands' (solid squares of LEVEL_COLOURS), and its index.html and
+    contact_sheet.png as `hairgen batch` writes them. Returns the variants' records."""
+    from PIL import Image
+
+    from hairgen.batch import page, sheet
+
+    records = []
+    for n, count in enumerate((1, 2, 3)):
+        name = f"fam-v{n}"
+        (folder / name).mkdir(parents=True)
+        files = {}
+        for picture in list(LEVEL_COLOURS)[:count]:
+            Image.new("RGB", (64, 64), LEVEL_COLOURS[picture]).save(folder / name / picture)
+            files[picture] = {"bytes": 1, "sha256": "0"}
+        records.append({"id": f"v{n}", "name": name, "seed": n, "values": {"seed": n},
+                        "status": "built", "error": None, "seconds": 1.0, "faces": 100 + n,
+                        "files": files})
+    (folder / "index.html").write_bytes(page.index_html("fam", ["seed"], records))
+    (folder / "contact_sheet.png").write_bytes(sheet.contact_sheet(folder, records, ["seed"]))
+    return records
