@@ -5,7 +5,9 @@ imports pyrender and makes the GL context (and, given a size, the renderer of th
 its shader compiled), then says ("ready", info) | ("unavailable", reason) | ("error", message);
 then it answers each ("render", tag, vertices, faces, normals, plastic, width, height, view,
 head, curves, texcoords) with ("png", (bytes, seconds it took), tag) | ("unavailable", reason, tag) | ("error",
-message, tag), and each ("ping", tag) with ("pong", None, tag), and makes the renderer of each
+message, tag), each ("cards", tag, cards, rgba, cutoff, shell, preview, head, ambient) with the
+same answers, its bytes `preview.cards.render_cards`'s (None without EGL for it), and each
+("ping", tag) with ("pong", None, tag), and makes the renderer of each
 ("warm", tag, width, height) without an answer, until None or the end of the connection (its
 parent gone). The tag is the job's, echoed so that a caller tells its answer from those of jobs
 never collected (a build that failed, or another process's that shares it). What it prints goes
@@ -65,6 +67,9 @@ def _serve(conn, warm_size) -> None:
             except Exception:  # noqa: BLE001 -- the render that follows reports it
                 pass
             continue
+        if job[0] == "cards":
+            _answer_cards(send, job)
+            continue
         try:
             started = time.perf_counter()
             (_, _, vertices, faces, normals, plastic, width, height, view, head, curves,
@@ -79,6 +84,21 @@ def _serve(conn, warm_size) -> None:
             raise
         except Exception as exc:
             send(("error", f"{type(exc).__name__}: {exc}", tag))
+
+
+def _answer_cards(send, job) -> None:
+    """Answer a ("cards", ...) job with preview_cards.png (`preview.cards.render_cards`)."""
+    from hairgen.preview.cards import render_cards
+
+    tag = job[1]
+    try:
+        started = time.perf_counter()
+        png = render_cards(*job[2:])
+        send(("png", (png, time.perf_counter() - started), tag))
+    except (BrokenPipeError, ConnectionResetError):
+        raise
+    except Exception as exc:
+        send(("error", f"{type(exc).__name__}: {exc}", tag))
 
 
 if __name__ == "__main__":

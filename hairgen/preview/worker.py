@@ -11,6 +11,8 @@ import os
 import sys
 import threading
 import time
+from functools import partial
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -194,14 +196,41 @@ class PreviewWorker:
         if self._process is None:
             self.start()
         if self.inline:
-            self._pending = (mesh, plastic, preview_cfg, head, curves)
+            self._pending = partial(render, mesh, plastic, preview_cfg, head, curves)
             return
         width, height, view = size_view(preview_cfg)
         shell = None if curves is not None else plastic  # lines have no texcoords
         vertices, faces, normals, texcoords = mesh_arrays(mesh, shell)
         tag = self._next_tag()
-        job = ("render", tag, np.asarray(vertices), np.asarray(faces), np.asarray(normals),
-               plastic, width, height, view, head_of(preview_cfg, head), curves, texcoords)
+        self._send(("render", tag, np.asarray(vertices), np.asarray(faces), np.asarray(normals),
+                    plastic, width, height, view, head_of(preview_cfg, head), curves, texcoords),
+                   tag)
+
+    def submit_cards(self, cards, rgba, cutoff: float, shell: Mesh, preview_cfg,
+                     head: Mesh | None = None, ambient: float = 1.0) -> None:
+        """Send preview_cards.png's render to the worker and return at once; `result()`
+        collects the PNG as `preview.cards.render_cards(cards, rgba, cutoff, shell,
+        preview_cfg, head, ambient)` gives it (None where the worker has no EGL context for
+        it). cards: `cardset.CardMesh`; shell, head: design frame."""
+        if self._failure is not None:
+            raise self._failure
+        if self._process is None:
+            self.start()
+        if self.inline:
+            from hairgen.preview.cards import render_cards
+
+            self._pending = partial(render_cards, cards, rgba, cutoff, shell, preview_cfg, head,
+                                    ambient)
+            return
+        width, height, view = size_view(preview_cfg)
+        # a plain namespace, not config.Preview: the worker never imports pydantic
+        cfg = SimpleNamespace(width=width, height=height, view=view, head=bool(preview_cfg.head))
+        tag = self._next_tag()
+        self._send(("cards", tag, cards, np.asarray(rgba), float(cutoff), shell, cfg, head,
+                    float(ambient)), tag)
+
+    def _send(self, job, tag) -> None:
+        """Write `job` to the worker from a thread and remember it as the pending one."""
         # A job larger than the pipe's buffer blocks its write until the worker reads it, which
         # it does only once pyrender is imported: write from a thread so that submit never waits.
         child, failed, previous = self._process, [], self._sender
@@ -237,7 +266,7 @@ class PreviewWorker:
             raise BuildError("preview: result() without submit()")
         if self.inline:
             started = time.perf_counter()
-            png = render(*pending)
+            png = pending()
             self.render_seconds = time.perf_counter() - started
             return png
         if not self.info and not self.ready():

@@ -237,6 +237,24 @@ def test_the_preview_is_the_same_bytes_each_time(gl):
     assert cards.render_cards(*args) == cards.render_cards(*args)
 
 
+@pytest.mark.subprocess
+def test_the_preview_worker_draws_the_cards_as_this_process_does(gl):
+    """preview_cards.png from the worker, between two renders of preview.png: the same bytes
+    as here, and the worker's pyrender unharmed by the cards' own GL context."""
+    shell = dome()
+    shaped = CardMesh(mesh=shell, root_st=np.zeros((len(shell.vertices), 2)),
+                      card=np.zeros(len(shell.vertices), np.int32))
+    cfg = Preview(width=96, height=80, view="three-quarter-back")
+    brown, exported = plastic(Material()), to_export_frame(shell)
+    with preview.PreviewWorker(cfg) as worker:
+        before = worker.render(exported, brown, cfg)
+        worker.submit_cards(shaped, HALF, 0.5, shell, cfg)
+        png = worker.result()
+        after = worker.render(exported, brown, cfg)
+    assert png == cards.render_cards(shaped, HALF, 0.5, shell, cfg)
+    assert before == after == preview.render(exported, brown, cfg)
+
+
 # --- without OpenGL: in a fresh interpreter, where the libraries do not load ------------------
 
 SCRIPT = textwrap.dedent("""
