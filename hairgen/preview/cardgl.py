@@ -43,17 +43,25 @@ void main() {
 }
 """
 
-# Every fragment that passes the alpha test writes 1: with additive blending, the layers.
+# Every fragment that passes the alpha test writes 1 to red (with additive blending, the
+# layers) and, where it lies at or before the scalp's depth at its pixel, 1 to green.
 _COUNT = """
 #version 330
 uniform sampler2D atlas;
+uniform sampler2D scalp;
 uniform bool textured;
+uniform bool against_scalp;
 uniform float cutoff;
+uniform float tolerance;
 in vec2 v_uv;
 out vec4 f_color;
 void main() {
     if (textured && texture(atlas, v_uv).a < cutoff) discard;
-    f_color = vec4(1.0);
+    float before = 1.0;
+    if (against_scalp)
+        before = float(gl_FragCoord.z <= texelFetch(scalp, ivec2(gl_FragCoord.xy), 0).r
+                                         + tolerance);
+    f_color = vec4(1.0, before, 0.0, 0.0);
 }
 """
 
@@ -107,7 +115,7 @@ class CardsGL:
     where none can be made. Use as a context manager: it is released on leaving.
 
         with CardsGL() as gl:
-            layers = gl.count(mvp, gl.geometry(vertices, faces, uv), atlas, 0.5, size)
+            layers, _ = gl.count(mvp, gl.geometry(vertices, faces, uv), atlas, 0.5, size)
     """
 
     def __init__(self):
@@ -126,6 +134,7 @@ class CardsGL:
         self.count_program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_COUNT)
         self.shade_program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_SHADE)
         self._released = []  # what `close` releases besides the context
+        self._targets = {}  # (width, height, components) -> (framebuffer, colour, depth)
 
     def close(self) -> None:
         for thing in self._released:
@@ -170,11 +179,18 @@ class CardsGL:
             skip_errors=True)) for name, program in (("count", self.count_program),
                                                     ("shade", self.shade_program))}
 
-    def _target(self, width: int, height: int, dtype: str = "f4"):
-        color = self._keep(self.ctx.texture((width, height), 4, dtype=dtype))
-        depth = self._keep(self.ctx.depth_texture((width, height)))
-        return self._keep(self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-                          ), color, depth
+    def _target(self, width: int, height: int, components: int):
+        """A float framebuffer of `components` colour channels (none: depth only) and depth,
+        made once per size and kept."""
+        key = (width, height, components)
+        if key not in self._targets:
+            color = (self._keep(self.ctx.texture((width, height), components, dtype="f4"))
+                     if components else None)
+            depth = self._keep(self.ctx.depth_texture((width, height)))
+            self._targets[key] = (self._keep(self.ctx.framebuffer(
+                color_attachments=[color] if color else [], depth_attachment=depth)), color,
+                depth)
+        return self._targets[key]
 
     def _setup(self, program, mvp, atlas, cutoff):
         program["mvp"].write(_gl_matrix(mvp))
@@ -184,39 +200,52 @@ class CardsGL:
             atlas.use(0)
             program["atlas"].value = 0
 
-    def count(self, mvp, geometry, atlas, cutoff: float, size: int) -> np.ndarray:
-        """(size, size) float32: the fragments of `geometry` that pass the alpha test at each
-        pixel (every fragment where `atlas` is None), row 0 the top."""
+    def count(self, mvp, geometry, atlas, cutoff: float, size: int,
+              scalp: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(layers, before), each (size, size) float32, row 0 the top: at each pixel the
+        fragments of `geometry` that pass the alpha test (every fragment where `atlas` is
+        None), and those of them at or before `scalp` ((size, size) window depths, row 0 the
+        top, inf where there is none; None: all of them), within DEPTH_TOLERANCE."""
         import moderngl
 
-        fbo, color, _ = self._target(size, size)
+        fbo, color, _ = self._target(size, size, 2)
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0)
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.enable(moderngl.BLEND)
         self.ctx.blend_func = moderngl.ONE, moderngl.ONE
-        self._setup(self.count_program, mvp, atlas, cutoff)
+        program = self.count_program
+        self._setup(program, mvp, atlas, cutoff)
+        program["against_scalp"].value = scalp is not None
+        depths = None
+        if scalp is not None:
+            image = np.where(np.isfinite(scalp), scalp, 2.0).astype(np.float32)[::-1]
+            depths = self.ctx.texture((size, size), 1, np.ascontiguousarray(image).tobytes(),
+                                      dtype="f4")
+            depths.use(1)
+            program["scalp"].value = 1
+            program["tolerance"].value = DEPTH_TOLERANCE
         geometry["count"].render(moderngl.TRIANGLES)
         self.ctx.disable(moderngl.BLEND)
-        out = np.frombuffer(color.read(), np.float32).reshape(size, size, 4)[::-1, :, 0]
-        return np.ascontiguousarray(out)
+        if depths is not None:
+            depths.release()
+        out = np.frombuffer(color.read(), np.float32).reshape(size, size, 2)[::-1]
+        return np.ascontiguousarray(out[..., 0]), np.ascontiguousarray(out[..., 1])
 
-    def depth(self, mvp, geometry, atlas, cutoff: float, size: int,
-              farthest: bool = False) -> np.ndarray:
+    def depth(self, mvp, geometry, atlas, cutoff: float, size: int) -> np.ndarray:
         """(size, size) float32 window depth in [0, 1] of the nearest fragment of `geometry`
-        that passes the alpha test (the farthest with `farthest`), row 0 the top; 1 (0 with
-        `farthest`) where none."""
+        that passes the alpha test, row 0 the top; 1 where none."""
         import moderngl
 
-        fbo, _, depth = self._target(size, size)
+        fbo, _, depth = self._target(size, size, 0)
         fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if farthest else 1.0)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         self.ctx.enable(moderngl.DEPTH_TEST)
-        self.ctx.depth_func = ">" if farthest else "<"
-        self._setup(self.count_program, mvp, atlas, cutoff)
-        geometry["count"].render(moderngl.TRIANGLES)
         self.ctx.depth_func = "<"
+        self._setup(self.count_program, mvp, atlas, cutoff)
+        self.count_program["against_scalp"].value = False
+        geometry["count"].render(moderngl.TRIANGLES)
         out = np.frombuffer(depth.read(), np.float32).reshape(size, size)[::-1]
         return np.ascontiguousarray(out)
 
@@ -228,7 +257,7 @@ class CardsGL:
         and `ambient`, depth-tested, double-sided, on `background` (written as is)."""
         import moderngl
 
-        fbo, color, _ = self._target(width, height)
+        fbo, color, _ = self._target(width, height, 4)
         fbo.use()
         fbo.clear(*background, 1.0, depth=1.0)
         self.ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)

@@ -3,8 +3,9 @@ preview_cards.png, drawn by `cardgl` (pyrender cannot show MASK).
 
 Inputs are in the design frame (SPEC §1: metres, z up, the back hanging on the y >= 0 side):
 each level's `cardset.CardMesh`, the atlas's "color" image (N, N, 4) uint8 (RGB the colour,
-sRGB; A the coverage, tested against the cutoff), the shell's `Mesh` and, optionally, the
-character's head. Where no OpenGL context can be made both return None; `unavailable()` says why.
+sRGB; A the coverage, tested against the cutoff), the shell's `Mesh` and, optionally, the scalp
+the cards must hide (measures) or the character's head (preview). Where no OpenGL context can
+be made both return None; `unavailable()` says why.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from hairgen.cardset import CardMesh
 from hairgen.errors import PreviewUnavailable
 from hairgen.mesh import Mesh, to_export_frame, vertex_normals
 from hairgen.preview import scene
-from hairgen.preview.cardgl import DEPTH_TOLERANCE, CardsGL
+from hairgen.preview.cardgl import CardsGL
 from hairgen.preview.head import COLOR as HEAD_COLOR
 from hairgen.preview.head import character_head, make_head
 from hairgen.preview.png import encode_png
@@ -74,37 +75,37 @@ def orthographic(direction, centre, half: float, depth: float) -> np.ndarray:
     return m
 
 
-def _frame(meshes: list[CardMesh], shell: Mesh, head: Mesh | None):
+def _frame(meshes: list[CardMesh], shell: Mesh, scalp: Mesh | None):
     """(centre, half side, depth half-range) of the views: the bounding sphere of the shell and
-    every level's cards (the same square for every level); the depths hold the head too."""
+    every level's cards (the same square for every level); the depths hold the scalp too."""
     points = np.concatenate([shell.vertices] + [m.mesh.vertices for m in meshes])
     centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
     half = float(np.linalg.norm(points - centre, axis=1).max()) * MARGIN
-    depth = half if head is None else max(
-        half, float(np.linalg.norm(head.vertices - centre, axis=1).max()) * MARGIN)
+    depth = half if scalp is None else max(
+        half, float(np.linalg.norm(scalp.vertices - centre, axis=1).max()) * MARGIN)
     return centre, max(half, 1e-9), max(depth, 1e-9)
 
 
 def measure_cards(meshes: list[CardMesh], rgba: np.ndarray, cutoff: float, shell: Mesh,
-                  head: Mesh | None = None, size: int = SIZE) -> list[dict] | None:
+                  scalp: Mesh | None = None, size: int = SIZE) -> list[dict] | None:
     """Each level's alpha-tested cards against the shell, over the 13 orthographic `VIEWS` of
     size x size pixels (SPEC §13); None where no OpenGL context can be made.
 
     meshes: the levels' cards; rgba: the atlas's "color" image (N, N, 4) uint8, A tested
-    against `cutoff` (a fragment with alpha < cutoff is not drawn); shell, head: the shell and
-    the character's head (or None), all design frame. Every view frames the same square about
-    the bounding sphere of the shell and all the levels' cards. Per view:
+    against `cutoff` (a fragment with alpha < cutoff is not drawn); shell: the shell; scalp:
+    what the cards must hide (the fitted head, SPEC §11, else the strands' scalp, the cap moved
+    inward by `strands.thickness`, §12) or None; all design frame. Every view frames the same
+    square about the bounding sphere of the shell and all the levels' cards. Per view:
 
     - shell silhouette S: pixels the shell covers; card silhouette C: pixels where a card's
-      fragment passes the alpha test (both sides of a card count);
+      fragment passes the alpha test (either side of a card);
     - iou = |C ∩ S| / |C ∪ S|, coverage = |C| / |S|;
     - layers: the card fragments passing the alpha test at each pixel of C;
-    - scalp: the head where it is given, else the shell's far side (its inner surface, seen
-      through the hair). A pixel of S is scalp-exposed where no card fragment lies nearer than
-      (or at) the scalp there, the scalp's depth taken as infinite where it misses the pixel
-      (so a hole to the background is exposed too), except where the head lies in front of
-      the shell's near side (the face before the hair, which the cards are not meant to hide);
-      scalp_exposed = exposed pixels / |S|.
+    - scalp exposed: a pixel of S where no card fragment lies at or before the scalp (the
+      scalp's depth taken as infinite where it misses the pixel, or where `scalp` is None: a
+      hole through the cards to the background is exposed too), except where the scalp lies
+      in front of the shell's nearest surface (a face before the hair, which the cards are not
+      meant to hide); scalp_exposed = exposed pixels / |S|.
 
     Returns per level {"iou": pooled Σ|C ∩ S| / Σ|C ∪ S| over the views, "iou_min": the worst
     view's, "coverage": Σ|C| / Σ|S|, "layers_mean", "layers_p95": over every view's pixels of
@@ -116,28 +117,24 @@ def measure_cards(meshes: list[CardMesh], rgba: np.ndarray, cutoff: float, shell
         return None
     with gl:
         atlas = gl.atlas(rgba)
-        centre, half, depth = _frame(meshes, shell, head)
+        centre, half, depth = _frame(meshes, shell, scalp)
         shell_geo = gl.geometry(shell.vertices, shell.faces)
-        head_geo = None if head is None else gl.geometry(head.vertices, head.faces)
+        scalp_geo = None if scalp is None else gl.geometry(scalp.vertices, scalp.faces)
         levels = [gl.geometry(m.mesh.vertices, m.mesh.faces, m.mesh.uv) for m in meshes]
         tallies = [[] for _ in meshes]
         for direction in view_directions():
             mvp = orthographic(direction, centre, half, depth)
             near = gl.depth(mvp, shell_geo, None, cutoff, size)
             inside = near < 1.0
-            if head_geo is None:
-                scalp = gl.depth(mvp, shell_geo, None, cutoff, size, farthest=True)
-                face = np.zeros_like(inside)
-            else:
-                scalp = gl.depth(mvp, head_geo, None, cutoff, size)
-                face = scalp < near
-            scalp = np.where(scalp > 0.0 if head_geo is None else scalp < 1.0, scalp, np.inf)
+            behind, face = None, np.zeros_like(inside)
+            if scalp_geo is not None:
+                behind = gl.depth(mvp, scalp_geo, None, cutoff, size)
+                face = behind < near
+                behind = np.where(behind < 1.0, behind, np.inf)
             for level, geometry in enumerate(levels):
-                layers = gl.count(mvp, geometry, atlas, cutoff, size)
-                card_depth = gl.depth(mvp, geometry, atlas, cutoff, size)
+                layers, before = gl.count(mvp, geometry, atlas, cutoff, size, behind)
                 covered = layers > 0
-                hidden = card_depth <= scalp + DEPTH_TOLERANCE
-                exposed = inside & ~face & ~hidden
+                exposed = inside & ~face & ~(before > 0)
                 tallies[level].append((int((covered & inside).sum()), int((covered | inside).sum()),
                                        int(covered.sum()), int(inside.sum()), int(exposed.sum()),
                                        layers[covered]))

@@ -115,7 +115,7 @@ def test_a_card_exactly_over_the_shell_matches_it(gl):
 
 
 def test_texels_under_the_cutoff_are_not_drawn(gl):
-    """Half the texels transparent: half the card drawn, the scalp seen through the rest."""
+    """Half the texels transparent: half the card drawn, a hole through the rest."""
     (level,) = cards.measure_cards([card_mesh(quad())], HALF, 0.5, plain(quad()))
     top = view(level)
     assert top["iou"] == pytest.approx(0.5, abs=0.01)
@@ -125,7 +125,8 @@ def test_texels_under_the_cutoff_are_not_drawn(gl):
     # which half: the pixels over u < 1/2 (the -x side, the image's left from above)
     with CardsGL() as context:
         mvp = cards.orthographic((0, 0, 1), (0, 0, 0), S, S)
-        drawn = context.count(mvp, context.geometry(*quad()), context.atlas(HALF), 0.5, 64) > 0
+        layers, _ = context.count(mvp, context.geometry(*quad()), context.atlas(HALF), 0.5, 64)
+    drawn = layers > 0
     assert drawn[:, :31].all() and not drawn[:, 33:].any()
 
 
@@ -151,15 +152,23 @@ def test_two_stacked_cards_are_two_layers(gl):
             assert figures["layers_p95"] == 2.0, name
 
 
-def test_the_head_is_the_scalp_and_the_face_is_not_exposed(gl):
+def test_the_scalp_is_exposed_where_no_card_lies_before_it(gl):
     card = card_mesh(quad(0.0))
-    behind, before = plain(quad(-0.05)), plain(quad(0.05))
-    (under,) = cards.measure_cards([card], HALF, 0.5, plain(quad()), head=behind)
-    assert view(under)["scalp_exposed"] == pytest.approx(0.5, abs=0.01)
-    (full,) = cards.measure_cards([card], OPAQUE, 0.5, plain(quad()), head=behind)
+    under, before = plain(quad(-0.05)), plain(quad(0.05))
+    (half,) = cards.measure_cards([card], HALF, 0.5, plain(quad()), scalp=under)
+    assert view(half)["scalp_exposed"] == pytest.approx(0.5, abs=0.01)
+    (full,) = cards.measure_cards([card], OPAQUE, 0.5, plain(quad()), scalp=under)
     assert view(full)["scalp_exposed"] == 0.0
-    # a head in front of the shell's near side is the face: not scalp, whatever the cards
-    (face,) = cards.measure_cards([card], atlas(0), 0.5, plain(quad()), head=before)
+    # a card behind the scalp (inside the head) hides nothing, though it covers the shell
+    (sunk,) = cards.measure_cards([card_mesh(quad(-0.08))], OPAQUE, 0.5, plain(quad()),
+                                  scalp=under)
+    assert view(sunk)["coverage"] == 1.0 and view(sunk)["scalp_exposed"] == 1.0
+    # a card on the scalp covers it
+    (on,) = cards.measure_cards([card_mesh(quad(-0.05))], OPAQUE, 0.5, plain(quad()),
+                                scalp=under)
+    assert view(on)["scalp_exposed"] == 0.0
+    # a scalp in front of the shell's near side is a face: not exposed, whatever the cards
+    (face,) = cards.measure_cards([card], atlas(0), 0.5, plain(quad()), scalp=before)
     assert view(face)["scalp_exposed"] == 0.0 and view(face)["coverage"] == 0.0
 
 
