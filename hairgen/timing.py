@@ -103,6 +103,7 @@ class PreviewJob:
         self.color_map = color_map
         # the character's head (design frame), shown instead of the mannequin (SPEC §7, §11)
         self.head = None if head is None else to_export_frame(head)
+        self.design_head = head
         self.report = {"status": "disabled"}
         self.submitted: int | None = None  # the timer's mark when the render was started
 
@@ -152,6 +153,33 @@ class PreviewJob:
             return None
         self.report["strands"] = {"status": "written", "file": "preview_strands.png",
                                   "strands_shown": int(shown)}
+        return png
+
+    def cards(self, mesh: Mesh, cards, rgba, cutoff: float) -> bytes | None:
+        """preview_cards.png (SPEC §13): LOD0's cards (`cardset.CardMesh`, design frame) with
+        the atlas's "color" image `rgba` (N, N, 4) uint8, alpha-tested at `cutoff`, in the view
+        and light of `mesh`'s preview (design frame), rendered in the worker after the shell's
+        (`collect`); None where the preview is disabled or was skipped, or there is no EGL
+        context for the cards (the reason in the manifest's preview entry)."""
+        if self.worker is None:
+            return None
+        from hairgen.preview import PreviewUnavailable
+
+        def render():
+            self.worker.submit_cards(cards, rgba, cutoff, mesh, self.cfg, head=self.design_head,
+                                     ambient=self.plastic.ka)
+            return self.worker.result()
+
+        try:
+            png = self.timer.run("preview cards", render)
+        except PreviewUnavailable as exc:
+            self.report["cards"] = {"status": "skipped", "reason": str(exc)}
+            return None
+        if png is None:
+            self.report["cards"] = {"status": "skipped",
+                                    "reason": "no EGL context for the cards in the worker"}
+            return None
+        self.report["cards"] = {"status": "written", "file": "preview_cards.png"}
         return png
 
     def collect(self) -> bytes | None:

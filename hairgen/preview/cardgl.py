@@ -134,7 +134,7 @@ class CardsGL:
         self.count_program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_COUNT)
         self.shade_program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_SHADE)
         self._released = []  # what `close` releases besides the context
-        self._targets = {}  # (width, height, components) -> (framebuffer, colour, depth)
+        self._targets = {}  # (width, height, components, dtype) -> (framebuffer, colour, depth)
 
     def close(self) -> None:
         for thing in self._released:
@@ -179,12 +179,12 @@ class CardsGL:
             skip_errors=True)) for name, program in (("count", self.count_program),
                                                     ("shade", self.shade_program))}
 
-    def _target(self, width: int, height: int, components: int):
-        """A float framebuffer of `components` colour channels (none: depth only) and depth,
-        made once per size and kept."""
-        key = (width, height, components)
+    def _target(self, width: int, height: int, components: int, dtype: str = "f4"):
+        """A framebuffer of `components` colour channels of `dtype` (none: depth only) and
+        depth, made once per size and kept."""
+        key = (width, height, components, dtype)
         if key not in self._targets:
-            color = (self._keep(self.ctx.texture((width, height), components, dtype="f4"))
+            color = (self._keep(self.ctx.texture((width, height), components, dtype=dtype))
                      if components else None)
             depth = self._keep(self.ctx.depth_texture((width, height)))
             self._targets[key] = (self._keep(self.ctx.framebuffer(
@@ -251,13 +251,13 @@ class CardsGL:
 
     def shade(self, mvp, parts, lights, ambient: float, width: int, height: int,
               background) -> np.ndarray:
-        """(height, width, 3) float32 in [0, 1], row 0 the top: `parts`, each (geometry, atlas
+        """(height, width, 3) uint8, row 0 the top: `parts`, each (geometry, atlas
         or None, cutoff, base colour (3,) linear), Lambert-lit by `lights` ((kind, vector,
         intensity): a directional light's vector toward it, a point light's its position)
         and `ambient`, depth-tested, double-sided, on `background` (written as is)."""
         import moderngl
 
-        fbo, color, _ = self._target(width, height, 4)
+        fbo, color, _ = self._target(width, height, 4, "f1")
         fbo.use()
         fbo.clear(*background, 1.0, depth=1.0)
         self.ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
@@ -273,5 +273,5 @@ class CardsGL:
             self._setup(program, mvp, atlas, cutoff)
             program["base"].value = tuple(float(c) for c in base)
             geometry["shade"].render(moderngl.TRIANGLES)
-        out = np.frombuffer(color.read(), np.float32).reshape(height, width, 4)[::-1, :, :3]
+        out = np.frombuffer(color.read(), np.uint8).reshape(height, width, 4)[::-1, :, :3]
         return np.ascontiguousarray(out)

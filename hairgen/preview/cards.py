@@ -33,9 +33,10 @@ VIEWS = {
     "+x+y": (1, 1, 0), "-x+y": (-1, 1, 0),  # the 6 edges: 2 level ones from behind ...
     "+x+z": (1, 0, 1), "-x+z": (-1, 0, 1), "+y+z": (0, 1, 1), "-y+z": (0, -1, 1),  # ... 4 above
 }
-SIZE = 256  # pixels across each view: 13 views x 5 levels stay a fraction of a second
+SIZE = 256  # pixels across each view: modest, since every level is drawn in each of 13 views
 MARGIN = 1.02  # the views' square spans the bounding sphere of the shell and cards, and this
 SUPERSAMPLE = 2  # preview_cards.png is drawn at this many times its size and box-filtered
+# (at most 16: its 8-bit samples sum in 16 bits)
 
 _why_not: list[str] = []  # the reason the last attempt found no OpenGL (none: it had one)
 
@@ -179,15 +180,18 @@ def perspective(yfov: float, aspect: float, znear: float, zfar: float) -> np.nda
 
 
 def render_cards(cards: CardMesh, rgba: np.ndarray, cutoff: float, shell: Mesh, preview_cfg,
-                 head: Mesh | None = None, ambient: float = 1.0) -> bytes | None:
+                 head: Mesh | None = None, ambient: float = 1.0,
+                 supersample: int = SUPERSAMPLE) -> bytes | None:
     """preview_cards.png (SPEC §13) as PNG bytes: the cards alpha-tested in preview.png's
     camera, lights, size and background (SPEC §7, `scene.shot`), on the mannequin head or the
     character's, framed by the shell as preview.png is; None where no OpenGL context can be made.
 
     cards, shell, head: design frame (the shell the one preview.png shows); rgba: the atlas's
     "color" image (N, N, 4) uint8; preview_cfg: `config.Preview` (width, height, view, head);
-    ambient: the plastic's Ka. Shading is Lambert with pyrender's diffuse term and gamma (no
-    specular); the colour is the texture's, the head matte in its colour.
+    ambient: the plastic's Ka; supersample: drawn at this many times the size and box-filtered
+    (antialiasing the alpha test's edges inside the texture too). Shading is Lambert with
+    pyrender's diffuse term and gamma (no specular); the colour is the texture's, the head
+    matte in its colour.
     """
     width, height, view = int(preview_cfg.width), int(preview_cfg.height), str(preview_cfg.view)
     shell_points = to_export_frame(shell).vertices
@@ -213,8 +217,9 @@ def render_cards(cards: CardMesh, rgba: np.ndarray, cutoff: float, shell: Mesh, 
         if mannequin is not None:
             parts.append((gl.geometry(mannequin.vertices, mannequin.faces, None,
                                       mannequin.normals), None, 0.0, HEAD_COLOR))
-        s = SUPERSAMPLE
+        s = min(16, max(1, int(supersample)))
         image = gl.shade(mvp, parts, lights, scene.AMBIENT_SCALE * ambient, width * s,
                          height * s, scene.BACKGROUND)
-    image = image.reshape(height, s, width, s, 3).mean(axis=(1, 3), dtype=np.float64)
-    return encode_png(np.round(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8))
+    # the box filter in integers, rounding half up: the same bytes for the same pixels
+    total = image.reshape(height, s, width, s, 3).sum(axis=(1, 3), dtype=np.uint16)
+    return encode_png(((total + s * s // 2) // (s * s)).astype(np.uint8))

@@ -264,6 +264,25 @@ def test_the_preview_worker_draws_the_cards_as_this_process_does(gl):
     assert before == after == preview.render(exported, brown, cfg)
 
 
+@pytest.mark.subprocess
+def test_the_builds_preview_job_writes_the_cards_after_the_shells(gl):
+    """`timing.PreviewJob.cards`, as the pipeline calls it after collecting preview.png."""
+    from hairgen.timing import PreviewJob, Timer
+
+    shell = dome()
+    shaped = CardMesh(mesh=shell, root_st=np.zeros((len(shell.vertices), 2)),
+                      card=np.zeros(len(shell.vertices), np.int32))
+    cfg, brown = Preview(width=64, height=64), plastic(Material())
+    with preview.PreviewWorker(cfg) as worker:
+        job = PreviewJob(worker, brown, cfg, Timer(None))
+        job.submit(shell)
+        assert job.collect() is not None
+        png = job.cards(shell, shaped, HALF, 0.5)
+    assert png == cards.render_cards(shaped, HALF, 0.5, shell, cfg, ambient=brown.ka)
+    assert job.report["cards"] == {"status": "written", "file": "preview_cards.png"}
+    assert "preview cards" in job.timer.stages
+
+
 # --- without OpenGL: in a fresh interpreter, where the libraries do not load ------------------
 
 SCRIPT = textwrap.dedent("""
