@@ -202,15 +202,15 @@ def render_cards(cards: CardMesh, rgba: np.ndarray, cutoff: float, shell: Mesh, 
     framed = shell_points if mannequin is None else np.concatenate(
         [shell_points, mannequin.vertices[:mannequin.neck]])
     shot = scene.shot(framed, view, width, height)
-    gl = _open()
-    if gl is None:
-        return None
     mesh = to_export_frame(cards.mesh)
     normals = mesh.normals if mesh.normals is not None else vertex_normals(mesh.vertices,
                                                                             mesh.faces)
     mvp = perspective(scene.YFOV, shot.aspect, shot.znear, shot.zfar) @ np.linalg.inv(shot.camera)
     lights = [(light.kind, light.pose[:3, 2] if light.kind == "directional" else light.pose[:3, 3],
                light.intensity) for light in shot.lights]
+    gl = _open()
+    if gl is None:
+        return None
     with gl:
         parts = [(gl.geometry(mesh.vertices, mesh.faces, mesh.uv, normals), gl.atlas(rgba),
                   cutoff, (1.0, 1.0, 1.0))]
