@@ -133,6 +133,10 @@ class CardsGL:
             raise PreviewUnavailable(f"{NO_GL}EGL: {why} ({INSTALL})") from exc
         self.count_program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_COUNT)
         self.shade_program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_SHADE)
+        # the untextured parts without the alpha test's discard, which keeps a depth test early
+        self.opaque_program = self.ctx.program(
+            vertex_shader=_VERTEX, fragment_shader=_SHADE.replace(
+                "if (texel.a < cutoff) discard;", ""))
         self._released = []  # what `close` releases besides the context
         self._targets = {}  # (width, height, components, dtype) -> (framebuffer, colour, depth)
 
@@ -177,7 +181,8 @@ class CardsGL:
         return {name: self._keep(self.ctx.vertex_array(
             program, [(vbo, "3f 3f 2f", "in_pos", "in_normal", "in_uv")], ibo,
             skip_errors=True)) for name, program in (("count", self.count_program),
-                                                    ("shade", self.shade_program))}
+                                                    ("shade", self.shade_program),
+                                                    ("opaque", self.opaque_program))}
 
     def _target(self, width: int, height: int, components: int, dtype: str = "f4"):
         """A framebuffer of `components` colour channels of `dtype` (none: depth only) and
@@ -193,12 +198,14 @@ class CardsGL:
         return self._targets[key]
 
     def _setup(self, program, mvp, atlas, cutoff):
+        """The uniforms of a draw; those the program's compiler dropped as unused are skipped."""
         program["mvp"].write(_gl_matrix(mvp))
-        program["textured"].value = atlas is not None
-        program["cutoff"].value = float(cutoff)
+        for name, value in (("textured", atlas is not None), ("cutoff", float(cutoff)),
+                            ("atlas", 0)):
+            if name in program:
+                program[name].value = value
         if atlas is not None:
             atlas.use(0)
-            program["atlas"].value = 0
 
     def count(self, mvp, geometry, atlas, cutoff: float, size: int,
               scalp: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -263,15 +270,18 @@ class CardsGL:
         self.ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.depth_func = "<"
-        program = self.shade_program
-        program["ambient"].value = float(ambient)
-        program["light_vec"].write(np.float32([v for _, v, _ in lights]).tobytes())
-        program["light_point"].write(np.int32([k != "directional" for k, _, _ in lights])
-                                     .tobytes())
-        program["light_intensity"].write(np.float32([i for _, _, i in lights]).tobytes())
-        for geometry, atlas, cutoff, base in parts:
+        for program in (self.shade_program, self.opaque_program):
+            program["ambient"].value = float(ambient)
+            program["light_vec"].write(np.float32([v for _, v, _ in lights]).tobytes())
+            program["light_point"].write(np.int32([k != "directional" for k, _, _ in lights])
+                                         .tobytes())
+            program["light_intensity"].write(np.float32([i for _, _, i in lights]).tobytes())
+        # the opaque parts first, so that the depth test spares the cards' hidden fragments
+        for geometry, atlas, cutoff, base in sorted(parts, key=lambda p: p[1] is not None):
+            name = "opaque" if atlas is None else "shade"
+            program = self.opaque_program if atlas is None else self.shade_program
             self._setup(program, mvp, atlas, cutoff)
             program["base"].value = tuple(float(c) for c in base)
-            geometry["shade"].render(moderngl.TRIANGLES)
+            geometry[name].render(moderngl.TRIANGLES)
         out = np.frombuffer(color.read(), np.uint8).reshape(height, width, 4)[::-1, :, :3]
         return np.ascontiguousarray(out)
