@@ -156,13 +156,22 @@ class CardsGL:
         self._released.append(thing)
         return thing
 
-    def atlas(self, rgba: np.ndarray):
-        """The texture of an (N, N, 4) uint8 image (row 0 the top, at v = 1), bilinear, clamped."""
+    def atlas(self, rgba: np.ndarray, coverage_only: bool = False):
+        """The texture of an (N, N, 4) uint8 image (row 0 the top, at v = 1), bilinear, clamped;
+        with `coverage_only`, its alpha alone (a quarter of the texels' bytes to fetch, for the
+        passes that only test it)."""
         import moderngl
 
-        image = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8)[::-1])
-        texture = self._keep(self.ctx.texture((image.shape[1], image.shape[0]), 4,
-                                              image.tobytes()))
+        image = np.asarray(rgba, dtype=np.uint8)[::-1]
+        if coverage_only:
+            image = np.ascontiguousarray(image[..., 3])
+            texture = self._keep(self.ctx.texture((image.shape[1], image.shape[0]), 1,
+                                                  image.tobytes()))
+            texture.swizzle = "000R"  # read as the alpha the shaders test
+        else:
+            image = np.ascontiguousarray(image)
+            texture = self._keep(self.ctx.texture((image.shape[1], image.shape[0]), 4,
+                                                  image.tobytes()))
         texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         texture.repeat_x = texture.repeat_y = False
         return texture

@@ -117,7 +117,7 @@ def measure_cards(meshes: list[CardMesh], rgba: np.ndarray, cutoff: float, shell
     if gl is None:
         return None
     with gl:
-        atlas = gl.atlas(rgba)
+        atlas = gl.atlas(rgba, coverage_only=True)
         centre, half, depth = _frame(meshes, shell, scalp)
         shell_geo = gl.geometry(shell.vertices, shell.faces)
         scalp_geo = None if scalp is None else gl.geometry(scalp.vertices, scalp.faces)
