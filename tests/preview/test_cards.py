@@ -126,8 +126,12 @@ def test_texels_under_the_cutoff_are_not_drawn(gl):
     with CardsGL() as context:
         mvp = cards.orthographic((0, 0, 1), (0, 0, 0), S, S)
         layers, _ = context.count(mvp, context.geometry(*quad()), context.atlas(HALF), 0.5, 64)
+        # the image's top rows are v = 1 (hairgen's UVs, V up, as the files flip them)
+        top = atlas(np.where(np.arange(8) < 4, 255, 0)[:, None].repeat(8, 1))
+        upper, _ = context.count(mvp, context.geometry(*quad()), context.atlas(top), 0.5, 64)
     drawn = layers > 0
     assert drawn[:, :31].all() and not drawn[:, 33:].any()
+    assert (upper[:31] > 0).all() and not (upper[33:] > 0).any()  # +y up the image from above
 
 
 def test_the_cutoff_decides_what_is_drawn(gl):
