@@ -1,0 +1,317 @@
+"""The card textures' compiled passes (`cards.textures`, whose docstring gives the formulas):
+strand points projected into their texture's card space, the segments splatted into the
+atlas's texels, and the front strand's values shaded into bytes; each with a plain numpy
+twin (`*_reference`) that the tests hold it to.
+
+The q-th projected point is point q_point[q] of the strands; texture t's members are
+tex_members[t]..tex_members[t + 1] and member j's points q_member[j]..q_member[j + 1].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hairgen import noise
+from hairgen.bake.texset import color
+from hairgen.bake.texset.color import srgb_byte, streak, texel_color
+from hairgen.jit import Kernel, prange
+from hairgen.noise import noise_at
+
+__all__ = ["STEP", "dilate", "project", "project_reference", "shade", "splat", "splat_reference"]
+
+# the longest step (texels) a strand segment is walked in when splatted
+STEP = 1.0
+
+
+def _project_kernel(points, rows, tex_members, q_member, q_point, centre, across, normal,
+                    half_width, along, qa, ql, qd, qhw):
+    """qa, ql, qd, qhw[q]: across, along (m from the root row), depth and the card's half
+    width at the q-th point, on its texture's card rows rows[t, 0]..rows[t, 1]."""
+    for t in prange(rows.shape[0]):
+        ra, rb = rows[t, 0], rows[t, 1]
+        for j in range(tex_members[t], tex_members[t + 1]):
+            for q in range(q_member[j], q_member[j + 1]):
+                p = q_point[q]
+                best, bi, bf = np.inf, ra, 0.0
+                for i in range(ra, max(rb - 1, ra + 1)):
+                    k = min(i + 1, rb - 1)
+                    e0, e1, e2 = (centre[k, 0] - centre[i, 0], centre[k, 1] - centre[i, 1],
+                                  centre[k, 2] - centre[i, 2])
+                    r0, r1, r2 = (points[p, 0] - centre[i, 0], points[p, 1] - centre[i, 1],
+                                  points[p, 2] - centre[i, 2])
+                    ee = e0 * e0 + e1 * e1 + e2 * e2
+                    raw = (r0 * e0 + r1 * e1 + r2 * e2) / ee if ee > 0.0 else 0.0
+                    f = min(max(raw, 0.0), 1.0)
+                    d = (r0 - f * e0) ** 2 + (r1 - f * e1) ** 2 + (r2 - f * e2) ** 2
+                    if d < best:
+                        best, bi = d, i
+                        # past the root or the tip row the centre line runs on straight
+                        bf = raw if ((i == ra and raw < 0.0) or (k == rb - 1 and raw > 1.0)) \
+                            else f
+                k = min(bi + 1, rb - 1)
+                r0 = points[p, 0] - (centre[bi, 0] + bf * (centre[k, 0] - centre[bi, 0]))
+                r1 = points[p, 1] - (centre[bi, 1] + bf * (centre[k, 1] - centre[bi, 1]))
+                r2 = points[p, 2] - (centre[bi, 2] + bf * (centre[k, 2] - centre[bi, 2]))
+                a0 = across[bi, 0] + bf * (across[k, 0] - across[bi, 0])
+                a1 = across[bi, 1] + bf * (across[k, 1] - across[bi, 1])
+                a2 = across[bi, 2] + bf * (across[k, 2] - across[bi, 2])
+                n0 = normal[bi, 0] + bf * (normal[k, 0] - normal[bi, 0])
+                n1 = normal[bi, 1] + bf * (normal[k, 1] - normal[bi, 1])
+                n2 = normal[bi, 2] + bf * (normal[k, 2] - normal[bi, 2])
+                la = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+                ln = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+                qa[q] = (r0 * a0 + r1 * a1 + r2 * a2) / la
+                qd[q] = (r0 * n0 + r1 * n1 + r2 * n2) / ln
+                ql[q] = along[bi] + bf * (along[k] - along[bi]) - along[ra]
+                qhw[q] = half_width[bi] + min(max(bf, 0.0), 1.0) * (half_width[k]
+                                                                    - half_width[bi])
+
+
+def _splat_kernel(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, step,
+                  sums, front, best_q, best_f):
+    """sums[r, c] += each step's area share on texel (r, c); front, best_q, best_f: the
+    greatest depth of a step on it, its segment's first q and the step's fraction along it."""
+    for t in prange(boxes.shape[0]):
+        x0, y0, x1, y1 = boxes[t, 0], boxes[t, 1], boxes[t, 2], boxes[t, 3]
+        w, h = x1 - x0, y1 - y0
+        for j in range(tex_members[t], tex_members[t + 1]):
+            for q in range(q_member[j], q_member[j + 1] - 1):
+                xa = x0 + (0.5 + 0.5 * qa[q] / qhw[q]) * w
+                xb = x0 + (0.5 + 0.5 * qa[q + 1] / qhw[q + 1]) * w
+                ya = y1 - ql[q] / length[t] * h
+                yb = y1 - ql[q + 1] / length[t] * h
+                dx, dy = xb - xa, yb - ya
+                span = math.sqrt(dx * dx + dy * dy)
+                if span == 0.0:
+                    continue
+                steps = max(1, int(math.ceil(span / step)))
+                sx_a, sx_b = w / (2.0 * qhw[q]), w / (2.0 * qhw[q + 1])
+                sy = h / length[t]
+                for s in range(steps):
+                    f = (s + 0.5) / steps
+                    xm, ym = xa + f * dx, ya + f * dy
+                    sx = sx_a + f * (sx_b - sx_a)
+                    wid = (widths[q] + f * (widths[q + 1] - widths[q])) * (
+                        abs(dy) * sx + abs(dx) * sy) / span
+                    bx = abs(dx) / steps + wid * abs(dy) / span
+                    by = abs(dy) / steps + wid * abs(dx) / span
+                    share = (span / steps) * wid / (bx * by)
+                    depth = qd[q] + f * (qd[q + 1] - qd[q])
+                    left, right, top, bottom = xm - 0.5 * bx, xm + 0.5 * bx, ym - 0.5 * by, \
+                        ym + 0.5 * by
+                    for r in range(max(int(math.floor(top)), y0),
+                                   min(int(math.ceil(bottom)), y1)):
+                        oy = min(r + 1.0, bottom) - max(float(r), top)
+                        if oy <= 0.0:
+                            continue
+                        for c in range(max(int(math.floor(left)), x0),
+                                       min(int(math.ceil(right)), x1)):
+                            ox = min(c + 1.0, right) - max(float(c), left)
+                            if ox <= 0.0:
+                                continue
+                            sums[r, c] += share * ox * oy
+                            if depth > front[r, c]:
+                                front[r, c], best_q[r, c], best_f[r, c] = depth, q, f
+
+
+def _shade_kernel(index, best_q, best_f, front, lo, scale, q_point, q_strand, qa, ql, qd, fraction,
+                  s, colors, m, sx, sy, ids, value, offset_z, perm, gx, gy, gz,
+                  half_over_bound, steps, guess, out):
+    """out[t] (10 bytes) at each texel t of index (flat ids of the texels with a strand): RGB,
+    root, id, depth, tangent (3), 0."""
+    for i in prange(index.shape[0]):
+        t = index[i]
+        q = best_q[t]
+        f = best_f[t]
+        p, k = q_point[q], q_strand[q]
+        root = fraction[p] + f * (fraction[p + 1] - fraction[p])
+        xi = 0.0
+        if value != 0.0:
+            xi = streak(sx[k], sy[k], s[p] + f * (s[p + 1] - s[p]), offset_z, perm, gx, gy,
+                        gz, half_over_bound)
+        texel_color(root, xi, colors, k, m, value, steps, guess, out, t)
+        out[t, 3] = np.uint8(math.floor(255.0 * root + 0.5))
+        out[t, 4] = ids[k]
+        out[t, 5] = np.uint8(math.floor((front[t] - lo) * scale + 0.5))
+        t0, t1, t2 = qa[q + 1] - qa[q], ql[q + 1] - ql[q], qd[q + 1] - qd[q]
+        norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        if norm > 0.0:
+            t0, t1, t2 = t0 / norm, t1 / norm, t2 / norm
+        out[t, 6] = np.uint8(math.floor(127.5 * (1.0 + t0) + 0.5))
+        out[t, 7] = np.uint8(math.floor(127.5 * (1.0 + t1) + 0.5))
+        out[t, 8] = np.uint8(math.floor(127.5 * (1.0 + t2) + 0.5))
+
+
+def _dilate_kernel(boxes, pad, inside, image):
+    """Every texel of texture t's cell (its box and pad texels round it, within the atlas) that
+    is not inside takes the value (image (n, n, k)) of the inside texel of the cell that a
+    breadth-first search from all of them at once (8 neighbours, a fixed order) reaches it
+    from: the chessboard-nearest, ties by scan order (as `bake.raster.fill_outside`)."""
+    n = inside.shape[0]
+    for t in prange(boxes.shape[0]):
+        x0, y0 = max(boxes[t, 0] - pad, 0), max(boxes[t, 1] - pad, 0)
+        x1, y1 = min(boxes[t, 2] + pad, n), min(boxes[t, 3] + pad, n)
+        w = x1 - x0
+        queue = np.empty((y1 - y0) * w, np.int64)
+        reached = np.zeros((y1 - y0, w), np.bool_)
+        tail = 0
+        for r in range(y0, y1):
+            for c in range(x0, x1):
+                if inside[r, c]:
+                    reached[r - y0, c - x0] = True
+                    queue[tail] = (r - y0) * w + (c - x0)
+                    tail += 1
+        head = 0
+        while head < tail:
+            u = queue[head]
+            head += 1
+            r, c = u // w, u % w
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    rr, cc = r + dr, c + dc
+                    if 0 <= rr < y1 - y0 and 0 <= cc < w and not reached[rr, cc]:
+                        reached[rr, cc] = True
+                        for j in range(image.shape[2]):
+                            image[y0 + rr, x0 + cc, j] = image[y0 + r, x0 + c, j]
+                        queue[tail] = rr * w + cc
+                        tail += 1
+
+
+_dilate = Kernel(_dilate_kernel, parallel=True, nogil=True)
+_project = Kernel(_project_kernel, parallel=True, nogil=True)
+_splat = Kernel(_splat_kernel, parallel=True, nogil=True)
+_shade = Kernel(_shade_kernel, helpers=(streak, texel_color, srgb_byte, noise_at),
+                inline=(streak, texel_color, srgb_byte, noise_at), parallel=True, nogil=True)
+
+
+def project(points, rows, tex_members, q_member, q_point, stack):
+    """(qa, ql, qd, qhw) (Q,) float64 metres: each q's across, along, depth and half width in
+    its texture's card space; stack: the levels' row arrays stacked by name."""
+    out = [np.empty(len(q_point)) for _ in range(4)]
+    _project(points, rows, tex_members, q_member, q_point, stack["centre"], stack["across"],
+             stack["normal"], stack["half_width"], stack["along"], *out)
+    return tuple(out)
+
+
+def splat(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, n: int):
+    """(sums (n, n) float32, front (n, n) float64, best_q (n, n) int32 (−1: no strand),
+    best_f (n, n) float32) of every texture's strands on its box (T, 4) [x0, y0, x1, y1]."""
+    sums, front = np.zeros((n, n), np.float32), np.full((n, n), -np.inf)
+    best_q, best_f = np.full((n, n), -1, np.int32), np.zeros((n, n), np.float32)
+    _splat(np.ascontiguousarray(boxes, np.int64), np.ascontiguousarray(length, np.float64),
+           tex_members, q_member, qa, ql, qd, qhw, widths, STEP, sums, front, best_q, best_f)
+    return sums, front, best_q, best_f
+
+
+def dilate(boxes, pad: int, inside: np.ndarray, image: np.ndarray) -> np.ndarray:
+    """image (n, n, k) uint8, changed in place and returned, dilated past the texels inside
+    (n, n) over each texture's cell (`_dilate_kernel`)."""
+    _dilate(np.ascontiguousarray(boxes, np.int64), int(pad), np.ascontiguousarray(inside),
+            image)
+    return image
+
+
+def shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd, fraction, palette):
+    """(n², 10) uint8: at the texels index (flat ids of those with a strand) RGB (sRGB), root,
+    id, depth (lo → 0, hi → 255), tangent (3); zero elsewhere."""
+    out = np.zeros((best_q.size, 10), np.uint8)
+    _shade(index, best_q.reshape(-1), best_f.reshape(-1), front.reshape(-1), float(lo),
+           255.0 / (hi - lo) if hi > lo else 0.0, q_point, q_strand, qa, ql, qd, fraction,
+           palette.s, palette.colors, palette.m, palette.sx, palette.sy, palette.ids,
+           palette.value, palette.offset_z, noise.TABLE, noise.GX, noise.GY, noise.GZ,
+           noise.HALF_OVER_BOUND, color.SRGB_STEPS, color.SRGB_GUESS, out)
+    return out
+
+
+def project_reference(points, rows, tex_members, q_member, q_point, stack):
+    """numpy twin of `project`, every segment of a card at once."""
+    centre, across, normal = stack["centre"], stack["across"], stack["normal"]
+    half_width, along = stack["half_width"], stack["along"]
+    out = [np.empty(len(q_point)) for _ in range(4)]
+    for t, (ra, rb) in enumerate(rows):
+        q = np.arange(q_member[tex_members[t]], q_member[tex_members[t + 1]])
+        if not len(q):
+            continue
+        i = np.arange(ra, max(rb - 1, ra + 1))
+        k = np.minimum(i + 1, rb - 1)
+        e = centre[k] - centre[i]  # (s, 3)
+        r = points[q_point[q]][:, None, :] - centre[i][None]  # (m, s, 3)
+        ee = (e * e).sum(axis=1)
+        raw = np.where(ee > 0.0, (r * e).sum(axis=2) / np.where(ee > 0.0, ee, 1.0), 0.0)
+        f = np.clip(raw, 0.0, 1.0)
+        d = ((r - f[:, :, None] * e) ** 2).sum(axis=2)
+        at = np.argmin(d, axis=1)
+        bi, bk = i[at], k[at]
+        fr, fc = raw[np.arange(len(q)), at], f[np.arange(len(q)), at]
+        ends = ((bi == ra) & (fr < 0.0)) | ((bk == rb - 1) & (fr > 1.0))
+        bf = np.where(ends, fr, fc)[:, None]
+        rel = points[q_point[q]] - (centre[bi] + bf * (centre[bk] - centre[bi]))
+        a = across[bi] + bf * (across[bk] - across[bi])
+        nn = normal[bi] + bf * (normal[bk] - normal[bi])
+        out[0][q] = (rel * a).sum(axis=1) / np.linalg.norm(a, axis=1)
+        out[2][q] = (rel * nn).sum(axis=1) / np.linalg.norm(nn, axis=1)
+        bf = bf[:, 0]
+        out[1][q] = along[bi] + bf * (along[bk] - along[bi]) - along[ra]
+        out[3][q] = half_width[bi] + np.clip(bf, 0.0, 1.0) * (half_width[bk] - half_width[bi])
+    return tuple(out)
+
+
+def splat_reference(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, n: int):
+    """numpy twin of `splat`: every step's box on every texel it may overlap at once, the
+    front taken by the greatest depth, ties to the first in the kernel's order."""
+    sums, front = np.zeros(n * n, np.float32), np.full(n * n, -np.inf)
+    best_q, best_f = np.full(n * n, -1, np.int32), np.zeros(n * n, np.float32)
+    order_base = 0
+    for t, (x0, y0, x1, y1) in enumerate(np.asarray(boxes, np.int64)):
+        w, h = x1 - x0, y1 - y0
+        first = [np.arange(q_member[j], q_member[j + 1] - 1)
+                 for j in range(tex_members[t], tex_members[t + 1])]
+        q = np.concatenate(first) if first else np.zeros(0, np.int64)
+        xa = x0 + (0.5 + 0.5 * qa[q] / qhw[q]) * w
+        xb = x0 + (0.5 + 0.5 * qa[q + 1] / qhw[q + 1]) * w
+        ya, yb = y1 - ql[q] / length[t] * h, y1 - ql[q + 1] / length[t] * h
+        dx, dy = xb - xa, yb - ya
+        span = np.sqrt(dx * dx + dy * dy)
+        keep = span > 0.0
+        q, xa, ya, dx, dy, span = q[keep], xa[keep], ya[keep], dx[keep], dy[keep], span[keep]
+        steps = np.maximum(1, np.ceil(span / STEP)).astype(np.int64)
+        seg = np.repeat(np.arange(len(q)), steps)
+        s = np.arange(len(seg)) - np.repeat(np.cumsum(steps) - steps, steps)
+        f = (s + 0.5) / steps[seg]
+        qs, dxs, dys, sp, st = q[seg], dx[seg], dy[seg], span[seg], steps[seg]
+        xm, ym = xa[seg] + f * dxs, ya[seg] + f * dys
+        sx_a, sx_b = w / (2.0 * qhw[qs]), w / (2.0 * qhw[qs + 1])
+        sx, sy = sx_a + f * (sx_b - sx_a), h / length[t]
+        wid = (widths[qs] + f * (widths[qs + 1] - widths[qs])) * (
+            np.abs(dys) * sx + np.abs(dxs) * sy) / sp
+        bx = np.abs(dxs) / st + wid * np.abs(dys) / sp
+        by = np.abs(dys) / st + wid * np.abs(dxs) / sp
+        share = (sp / st) * wid / (bx * by)
+        depth = qd[qs] + f * (qd[qs + 1] - qd[qs])
+        left, right, top, bottom = xm - 0.5 * bx, xm + 0.5 * bx, ym - 0.5 * by, ym + 0.5 * by
+        r0, c0 = np.floor(top).astype(np.int64), np.floor(left).astype(np.int64)
+        tall = int(np.max(np.ceil(bottom) - r0, initial=1))
+        wide = int(np.max(np.ceil(right) - c0, initial=1))
+        hits = []
+        for dr in range(tall):
+            for dc in range(wide):
+                r, c = r0 + dr, c0 + dc
+                oy = np.minimum(r + 1.0, bottom) - np.maximum(r, top)
+                ox = np.minimum(c + 1.0, right) - np.maximum(c, left)
+                ok = (r >= y0) & (r < y1) & (c >= x0) & (c < x1) & (oy > 0.0) & (ox > 0.0)
+                i = np.flatnonzero(ok)
+                hits.append((r[i] * n + c[i], share[i] * ox[i] * oy[i], depth[i], qs[i], f[i],
+                             order_base + i * tall * wide + dr * wide + dc))
+        texel, value, dep, qq, ff, order = (np.concatenate(x) for x in zip(*hits))
+        order_base += len(seg) * tall * wide
+        np.add.at(sums, texel, value)
+        pick = np.lexsort((order, -dep, texel))
+        texel, dep, qq, ff = texel[pick], dep[pick], qq[pick], ff[pick]
+        head = np.ones(len(texel), bool)
+        head[1:] = texel[1:] != texel[:-1]
+        front[texel[head]], best_q[texel[head]], best_f[texel[head]] = dep[head], qq[head], \
+            ff[head]
+    return (sums.reshape(n, n), front.reshape(n, n), best_q.reshape(n, n),
+            best_f.reshape(n, n))
