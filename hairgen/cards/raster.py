@@ -26,13 +26,23 @@ STEP = 1.0
 
 
 def _project_kernel(points, rows, tex_members, q_member, q_point, centre, across, normal,
-                    half_width, along, qa, ql, qd, qhw):
+                    half_width, along, qa, ql, qd, qhw, qt):
     """qa, ql, qd, qhw[q]: across, along (m from the root row), depth and the card's half
-    width at the q-th point, on its texture's card rows rows[t, 0]..rows[t, 1]."""
+    width at the q-th point, on its texture's card rows rows[t, 0]..rows[t, 1]; qt[q] its arc
+    length from its strand's root over the strand's length (each member a whole strand)."""
     for t in prange(rows.shape[0]):
         ra, rb = rows[t, 0], rows[t, 1]
         for j in range(tex_members[t], tex_members[t + 1]):
+            run = 0.0
             for q in range(q_member[j], q_member[j + 1]):
+                if q > q_member[j]:
+                    a, b = q_point[q - 1], q_point[q]
+                    run += math.sqrt((points[b, 0] - points[a, 0]) ** 2
+                                     + (points[b, 1] - points[a, 1]) ** 2
+                                     + (points[b, 2] - points[a, 2]) ** 2)
+                qt[q] = run
+            for q in range(q_member[j], q_member[j + 1]):
+                qt[q] = qt[q] / run if run > 0.0 else 0.0
                 p = q_point[q]
                 best, bi, bf = np.inf, ra, 0.0
                 for i in range(ra, max(rb - 1, ra + 1)):
@@ -116,37 +126,38 @@ def _splat_kernel(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths,
                                 front[r, c], best_q[r, c], best_f[r, c] = depth, q, f
 
 
-def _shade_kernel(index, best_q, best_f, front, lo, scale, q_point, q_strand, qa, ql, qd, fraction,
+def _shade_kernel(index, best_q, best_f, front, lo, scale, q_point, q_strand, qa, ql, qd, qt,
                   s, colors, m, sx, sy, ids, value, offset_z, perm, gx, gy, gz,
-                  half_over_bound, steps, guess, out):
-    """out[t] (10 bytes) at each texel t of index (flat ids of the texels with a strand): RGB,
-    root, id, depth, tangent (3), 0."""
+                  half_over_bound, steps, guess, rgba, planes):
+    """At each texel t of index (flat ids of the texels with a strand): rgba[t, :3] its colour
+    and planes[:, t] its root, id, depth and tangent (3)."""
     for i in prange(index.shape[0]):
         t = index[i]
         q = best_q[t]
         f = best_f[t]
         p, k = q_point[q], q_strand[q]
-        root = fraction[p] + f * (fraction[p + 1] - fraction[p])
+        root = qt[q] + f * (qt[q + 1] - qt[q])
         xi = 0.0
         if value != 0.0:
             xi = streak(sx[k], sy[k], s[p] + f * (s[p + 1] - s[p]), offset_z, perm, gx, gy,
                         gz, half_over_bound)
-        texel_color(root, xi, colors, k, m, value, steps, guess, out, t)
-        out[t, 3] = np.uint8(math.floor(255.0 * root + 0.5))
-        out[t, 4] = ids[k]
-        out[t, 5] = np.uint8(math.floor((front[t] - lo) * scale + 0.5))
+        texel_color(root, xi, colors, k, m, value, steps, guess, rgba, t)
+        planes[0, t] = np.uint8(math.floor(255.0 * root + 0.5))
+        planes[1, t] = ids[k]
+        planes[2, t] = np.uint8(math.floor((front[t] - lo) * scale + 0.5))
         t0, t1, t2 = qa[q + 1] - qa[q], ql[q + 1] - ql[q], qd[q + 1] - qd[q]
         norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
         if norm > 0.0:
             t0, t1, t2 = t0 / norm, t1 / norm, t2 / norm
-        out[t, 6] = np.uint8(math.floor(127.5 * (1.0 + t0) + 0.5))
-        out[t, 7] = np.uint8(math.floor(127.5 * (1.0 + t1) + 0.5))
-        out[t, 8] = np.uint8(math.floor(127.5 * (1.0 + t2) + 0.5))
+        planes[3, t] = np.uint8(math.floor(127.5 * (1.0 + t0) + 0.5))
+        planes[4, t] = np.uint8(math.floor(127.5 * (1.0 + t1) + 0.5))
+        planes[5, t] = np.uint8(math.floor(127.5 * (1.0 + t2) + 0.5))
 
 
-def _dilate_kernel(boxes, pad, inside, image):
+def _dilate_kernel(boxes, pad, inside, rgba, planes):
     """Every texel of texture t's cell (its box and pad texels round it, within the atlas) that
-    is not inside takes the value (image (n, n, k)) of the inside texel of the cell that a
+    is not inside takes the values (rgba (n, n, 4) but its alpha, planes (k, n, n)) of the
+    inside texel of the cell that a
     breadth-first search from all of them at once (8 neighbours, a fixed order) reaches it
     from: the chessboard-nearest, ties by scan order (as `bake.raster.fill_outside`)."""
     n = inside.shape[0]
@@ -173,8 +184,10 @@ def _dilate_kernel(boxes, pad, inside, image):
                     rr, cc = r + dr, c + dc
                     if 0 <= rr < y1 - y0 and 0 <= cc < w and not reached[rr, cc]:
                         reached[rr, cc] = True
-                        for j in range(image.shape[2]):
-                            image[y0 + rr, x0 + cc, j] = image[y0 + r, x0 + c, j]
+                        for j in range(3):
+                            rgba[y0 + rr, x0 + cc, j] = rgba[y0 + r, x0 + c, j]
+                        for j in range(planes.shape[0]):
+                            planes[j, y0 + rr, x0 + cc] = planes[j, y0 + r, x0 + c]
                         queue[tail] = rr * w + cc
                         tail += 1
 
@@ -187,9 +200,10 @@ _shade = Kernel(_shade_kernel, helpers=(streak, texel_color, srgb_byte, noise_at
 
 
 def project(points, rows, tex_members, q_member, q_point, stack):
-    """(qa, ql, qd, qhw) (Q,) float64 metres: each q's across, along, depth and half width in
-    its texture's card space; stack: the levels' row arrays stacked by name."""
-    out = [np.empty(len(q_point)) for _ in range(4)]
+    """(qa, ql, qd, qhw, qt) (Q,) float64: each q's across, along, depth and half width in its
+    texture's card space (metres) and its arc-length fraction along its strand; stack: the
+    levels' row arrays stacked by name."""
+    out = [np.empty(len(q_point)) for _ in range(5)]
     _project(points, rows, tex_members, q_member, q_point, stack["centre"], stack["across"],
              stack["normal"], stack["half_width"], stack["along"], *out)
     return tuple(out)
@@ -205,31 +219,40 @@ def splat(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, n: int)
     return sums, front, best_q, best_f
 
 
-def dilate(boxes, pad: int, inside: np.ndarray, image: np.ndarray) -> np.ndarray:
-    """image (n, n, k) uint8, changed in place and returned, dilated past the texels inside
-    (n, n) over each texture's cell (`_dilate_kernel`)."""
+def dilate(boxes, pad: int, inside: np.ndarray, rgba: np.ndarray, planes: np.ndarray) -> None:
+    """rgba (n, n, 4) (its RGB) and planes (k, n, n) uint8 dilated in place past the texels
+    inside (n, n) over each texture's cell (`_dilate_kernel`)."""
     _dilate(np.ascontiguousarray(boxes, np.int64), int(pad), np.ascontiguousarray(inside),
-            image)
-    return image
+            rgba, planes)
 
 
-def shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd, fraction, palette):
-    """(n², 10) uint8: at the texels index (flat ids of those with a strand) RGB (sRGB), root,
-    id, depth (lo → 0, hi → 255), tangent (3); zero elsewhere."""
-    out = np.zeros((best_q.size, 10), np.uint8)
+def shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd, qt, palette):
+    """(rgba (n², 4), planes (6, n²)) uint8: at the texels index (flat ids of those with a
+    strand) RGB (sRGB, alpha left 0), and root, id, depth (lo → 0, hi → 255), tangent (3);
+    zero elsewhere."""
+    rgba, planes = np.zeros((best_q.size, 4), np.uint8), np.zeros((6, best_q.size), np.uint8)
     _shade(index, best_q.reshape(-1), best_f.reshape(-1), front.reshape(-1), float(lo),
-           255.0 / (hi - lo) if hi > lo else 0.0, q_point, q_strand, qa, ql, qd, fraction,
+           255.0 / (hi - lo) if hi > lo else 0.0, q_point, q_strand, qa, ql, qd, qt,
            palette.s, palette.colors, palette.m, palette.sx, palette.sy, palette.ids,
            palette.value, palette.offset_z, noise.TABLE, noise.GX, noise.GY, noise.GZ,
-           noise.HALF_OVER_BOUND, color.SRGB_STEPS, color.SRGB_GUESS, out)
-    return out
+           noise.HALF_OVER_BOUND, color.SRGB_STEPS, color.SRGB_GUESS, rgba, planes)
+    return rgba, planes
 
 
 def project_reference(points, rows, tex_members, q_member, q_point, stack):
     """numpy twin of `project`, every segment of a card at once."""
     centre, across, normal = stack["centre"], stack["across"], stack["normal"]
     half_width, along = stack["half_width"], stack["along"]
-    out = [np.empty(len(q_point)) for _ in range(4)]
+    out = [np.empty(len(q_point)) for _ in range(5)]
+    step = np.zeros(len(q_point))
+    step[1:] = np.linalg.norm(np.diff(points[q_point], axis=0), axis=1)
+    starts = q_member[:-1][np.diff(q_member) > 0]
+    step[starts] = 0.0
+    run = np.cumsum(step)
+    runs = np.diff(q_member)
+    run -= np.repeat(run[q_member[:-1]] if len(q_point) else run[:0], runs)
+    total = np.repeat(run[q_member[1:] - 1] if len(q_point) else run[:0], runs)
+    out[4][:] = np.where(total > 0.0, run / np.where(total > 0.0, total, 1.0), 0.0)
     for t, (ra, rb) in enumerate(rows):
         q = np.arange(q_member[tex_members[t]], q_member[tex_members[t + 1]])
         if not len(q):

@@ -95,19 +95,6 @@ def _gather(layout: AtlasLayout, levels, strands: Strands):
     return stack, rows, length, tex_members, q_member, q_point, q_strand
 
 
-def arc_fractions(strands: Strands) -> np.ndarray:
-    """(P,) each point's arc length from its strand's root over the strand's length (0 → 1)."""
-    p = strands.points
-    offsets = np.concatenate([[0], np.cumsum(strands.counts, dtype=np.int64)])
-    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    step = np.concatenate([[0.0], step])
-    step[offsets[:-1]] = 0.0  # no step into a strand's root
-    cum = np.cumsum(step)
-    cum -= np.repeat(cum[offsets[:-1]], strands.counts)
-    total = np.repeat(cum[offsets[1:] - 1], strands.counts)
-    return np.where(total > 0.0, cum / np.where(total > 0.0, total, 1.0), 0.0)
-
-
 def threshold_scale(values: np.ndarray, count: int, cutoff: float) -> float:
     """The least k at which `count` of values (flat, in [0, 1]) test at `cutoff` as 8-bit
     alpha, round(255·min(1, k·v)) / 255 >= cutoff: k·v reaches the least byte that passes less
@@ -167,16 +154,17 @@ def card_textures(layout: AtlasLayout, levels, strands: Strands, palette: Palett
     stack, rows, length, tex_members, q_member, q_point, q_strand = _gather(
         layout, levels, strands)
     points = np.ascontiguousarray(strands.points, np.float64)
-    qa, ql, qd, qhw = project(points, rows, tex_members, q_member, q_point, stack)
+    qa, ql, qd, qhw, qt = project(points, rows, tex_members, q_member, q_point, stack)
     widths = np.ascontiguousarray(strands.widths, np.float64)[q_point]
     sums, front, best_q, best_f = splat(layout.boxes, length, tex_members, q_member, qa, ql,
                                         qd, qhw, widths, n)
     index = np.flatnonzero(best_q.reshape(-1) >= 0).astype(np.int32)
     depths = front.reshape(-1)[index]
     lo, hi = (float(depths.min()), float(depths.max())) if len(index) else (0.0, 0.0)
-    data = shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd,
-                 arc_fractions(strands), palette).reshape(n, n, -1)
-    alpha = np.zeros((n, n), np.uint8)
+    rgba, planes = shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd,
+                         qt, palette)
+    rgba, planes = rgba.reshape(n, n, 4), planes.reshape(-1, n, n)
+    alpha = rgba[:, :, 3]
     scales = []
     for t, (x0, y0, x1, y1) in enumerate(layout.boxes):
         box = sums[y0:y1, x0:x1]
@@ -186,12 +174,9 @@ def card_textures(layout: AtlasLayout, levels, strands: Strands, palette: Palett
         alpha[y0:y1, x0:x1] = np.where(box > 0.0, np.maximum(
             np.floor(255.0 * np.minimum(k * box, 1.0) + 0.5), 1.0), 0.0)
     # dilated over each texture's cell, its padding included: beyond it mips mix textures
-    dilate(layout.boxes, layout.pad, best_q >= 0, data)
-    images = {"color": np.concatenate([data[:, :, 0:3], alpha[:, :, None]], axis=2),
-              "depth": np.ascontiguousarray(data[:, :, 5]),
-              "root": np.ascontiguousarray(data[:, :, 3]),
-              "id": np.ascontiguousarray(data[:, :, 4]),
-              "tangent": np.ascontiguousarray(data[:, :, 6:9])}
+    dilate(layout.boxes, layout.pad, best_q >= 0, rgba, planes)
+    images = {"color": rgba, "root": planes[0], "id": planes[1], "depth": planes[2],
+              "tangent": np.stack([planes[3], planes[4], planes[5]], axis=2)}
     mips = mip_drift(alpha, cutoff)
     report = dict(layout.report)
     report.update({"covered": float(np.mean(alpha > 0)), "alpha_cutoff": float(cutoff),

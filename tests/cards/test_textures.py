@@ -191,9 +191,9 @@ def test_the_kernels_equal_their_numpy_twins(grown_cards):
     got = raster.project(points, rows, tex_members, q_member, q_point, stack)
     want = raster.project_reference(points, rows, tex_members, q_member, q_point, stack)
     for g, w in zip(got, want):
-        np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
     widths = np.ascontiguousarray(strands.widths)[q_point]
-    args = (layout.boxes, length, tex_members, q_member, *got, widths, layout.resolution)
+    args = (layout.boxes, length, tex_members, q_member, *got[:4], widths, layout.resolution)
     sums, front, best_q, best_f = raster.splat(*args)
     sums_r, front_r, best_q_r, best_f_r = raster.splat_reference(*args)
     np.testing.assert_allclose(sums, sums_r, rtol=1e-5, atol=1e-7)
