@@ -36,7 +36,8 @@ from hairgen.cardset import CardAtlas
 from hairgen.cards.raster import dilate, project, shade, splat
 from hairgen.strands import Strands
 
-__all__ = ["GOLDEN", "MIPS", "Palette", "card_textures", "mip_drift", "strand_ids"]
+__all__ = ["GOLDEN", "MIPS", "Palette", "card_textures", "gather", "mip_drift", "strand_ids",
+           "warm"]
 
 # the mip levels below the atlas whose alpha-tested coverage the report gives
 MIPS = 5
@@ -70,7 +71,7 @@ class Palette:
         self.ids = strand_ids(seed, len(um))
 
 
-def _gather(layout: AtlasLayout, levels, strands: Strands):
+def gather(layout: AtlasLayout, levels, strands: Strands):
     """The kernels' inputs: every level's rows stacked, each texture's rows and card length,
     and its members' points in order (q), with each q's point, strand and the start of each
     member's run of q."""
@@ -151,7 +152,7 @@ def card_textures(layout: AtlasLayout, levels, strands: Strands, palette: Palett
     """The atlas's images (module docstring) for the layout of `levels`' cards (`atlas.
     layout_atlas`) from the strands they draw, coloured by `palette`, alpha for `cutoff`."""
     n = layout.resolution
-    stack, rows, length, tex_members, q_member, q_point, q_strand = _gather(
+    stack, rows, length, tex_members, q_member, q_point, q_strand = gather(
         layout, levels, strands)
     points = np.ascontiguousarray(strands.points, np.float64)
     qa, ql, qd, qhw, qt = project(points, rows, tex_members, q_member, q_point, stack)
@@ -188,3 +189,30 @@ def card_textures(layout: AtlasLayout, levels, strands: Strands, palette: Palett
                    "depth_range_m": [lo, hi]})
     return CardAtlas(resolution=n, images=images, rects=np.array(layout.rects, float),
                      depth_range=(lo, hi), report=report)
+
+
+def warm() -> None:
+    """The card textures' kernels compiled, or loaded from numba's cache, on a one-card atlas
+    with two strands (`hairgen warm`), through the path a build takes."""
+    from hairgen.cardset import CardLevel
+    from hairgen.cards.atlas import layout_atlas
+    from hairgen.config.material import Material
+
+    rows = 3
+    y = np.linspace(0.0, 0.1, rows)
+    level = CardLevel(centre=np.stack([np.zeros(rows), y, np.zeros(rows)], axis=1),
+                      across=np.tile([1.0, 0.0, 0.0], (rows, 1)),
+                      normal=np.tile([0.0, 0.0, 1.0], (rows, 1)),
+                      half_width=np.full(rows, 0.005), along=y.copy(),
+                      row_start=np.array([0, rows]), members=np.array([0, 1]),
+                      member_start=np.array([0, 2]), clump=np.zeros(1, np.int64),
+                      root_st=np.zeros((1, 2)))
+    points = np.concatenate([np.stack([np.full(rows, x), y, np.zeros(rows)], axis=1)
+                             for x in (-0.002, 0.002)])
+    strands = Strands(counts=np.full(2, rows, np.int32), points=points,
+                      widths=np.full(2 * rows, 1e-4), root_st=np.zeros((2, 2)),
+                      clump=np.zeros(2, np.int64))
+    material = Material().model_copy(update={"variation": Material().variation.model_copy(
+        update={"value": 0.1})})
+    palette = Palette(material, [], 0, np.zeros(2), np.zeros(2 * rows))
+    card_textures(layout_atlas([level], 64, 1, 0.0), [level], strands, palette)

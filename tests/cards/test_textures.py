@@ -13,7 +13,7 @@ from hairgen.bake.texset import Strands as TexsetStrands
 from hairgen.bake.texset.color import SRGB_GUESS, SRGB_STEPS, texel_color
 from hairgen.cards import raster
 from hairgen.cards.atlas import atlas_files, layout_atlas
-from hairgen.cards.textures import Palette, _gather, card_textures, mip_drift
+from hairgen.cards.textures import Palette, gather, card_textures, mip_drift
 from hairgen.chart import flow_coordinates
 from hairgen.config import parse_config
 from hairgen.strands import grow_strands
@@ -185,7 +185,7 @@ def test_the_alpha_tested_coverage_holds_through_the_scaled_mips(grown_cards):
 
 def test_the_kernels_equal_their_numpy_twins(grown_cards):
     levels, layout, strands, pal, _ = grown_cards
-    stack, rows, length, tex_members, q_member, q_point, q_strand = _gather(
+    stack, rows, length, tex_members, q_member, q_point, q_strand = gather(
         layout, levels, strands)
     points = np.ascontiguousarray(strands.points)
     got = raster.project(points, rows, tex_members, q_member, q_point, stack)
