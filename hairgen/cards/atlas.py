@@ -14,8 +14,8 @@ packed, with a reserve for later levels.
   along (V), one scale k (texels per metre) for every texture; each keeps `pad` free texels on
   every side (its cell), and the cells are shelf-packed, tallest first, LOD0's into the columns
   left of the reserve and the reserve's into the last round(reserve·N) columns (a band the
-  atlas's full height, as the textures are tall: V runs along the strands). k is the largest
-  found (bisection) at which both fit.
+  atlas's full height, as the textures are tall: V runs along the strands), those the band
+  cannot hold on shelves below LOD0's. k is the largest found (bisection) at which all fit.
 - UV: hairgen's V up (row 0 of the image is V = 1); a rectangle is [u0, v0, u1, v1], V along
   the strands: the root at v0, the tip at v1.
 """
@@ -121,23 +121,27 @@ def _clusters(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     return renumber[labels], np.sort(reps)
 
 
-def _shelves(sizes: np.ndarray, width: int, height: int, pad: int) -> np.ndarray | None:
-    """(t, 2) int64 [x, y] of each rectangle (sizes (t, 2) [w, h] texels) shelf-packed, tallest
-    first, into a width × height region with pad free texels round each; None if they do not
-    fit."""
+def _shelves(sizes: np.ndarray, width: int, height: int, pad: int, start: int = 0):
+    """(at (t, 2) int64 [x, y], placed (t,) bool, end) of rectangles sizes (t, 2) [w, h] texels
+    shelf-packed, tallest first, into a width × height region from row `start`, pad free
+    texels round each; a rectangle that fits no more is left out (placed False) and the
+    shorter ones after it are still tried; end: the row below the last shelf."""
     at = np.zeros((len(sizes), 2), np.int64)
-    x = y = shelf = 0
+    placed = np.zeros(len(sizes), bool)
+    x, y, shelf = 0, start, 0
     for i in np.lexsort((np.arange(len(sizes)), -sizes[:, 0], -sizes[:, 1])):
         cw, ch = int(sizes[i, 0]) + 2 * pad, int(sizes[i, 1]) + 2 * pad
         if cw > width:
-            return None
+            continue
         if x + cw > width:
+            if y + shelf + ch > height:
+                continue
             x, y, shelf = 0, y + shelf, 0
         if y + ch > height:
-            return None
-        at[i] = x + pad, y + pad
+            continue
+        at[i], placed[i] = (x + pad, y + pad), True
         x, shelf = x + cw, max(shelf, ch)
-    return at
+    return at, placed, y + shelf
 
 
 def _sizes(dims: np.ndarray, scale: float) -> np.ndarray:
@@ -188,18 +192,26 @@ def layout_atlas(levels: list[CardLevel], resolution: int, textures: int, reserv
     dims = np.array([[d[1], d[0]] for d in dims])  # [width, length]
     reserved = np.array(reserved, bool)
     band = int(round(reserve * n)) if later else 0
-    regions = [(~reserved, n - band, 0), (reserved, band, n - band)]  # (which, width, x0)
+    left = n - band
 
     def packed(scale):
-        at = np.zeros((len(dims), 2), np.int64)
+        """(at, sizes) at scale: LOD0's textures left of the band, the reserve's in the band,
+        and those the band cannot hold on shelves below LOD0's; None where they do not fit."""
         sizes = _sizes(dims, scale)
-        for which, width, x0 in regions:
-            if not which.any():
-                continue
-            got = _shelves(sizes[which], width, n, pad)
-            if got is None:
+        at = np.zeros((len(dims), 2), np.int64)
+        base_at, ok, end = _shelves(sizes[~reserved], left, n, pad)
+        if not ok.all():
+            return None
+        at[~reserved] = base_at
+        if reserved.any():
+            ids = np.flatnonzero(reserved)
+            in_band, ok, _ = _shelves(sizes[ids], band, n, pad)
+            at[ids[ok]] = in_band[ok] + [left, 0]
+            rest = ids[~ok]
+            below, ok, _ = _shelves(sizes[rest], left, n, pad, start=end)
+            if not ok.all():
                 return None
-            at[which] = got + [x0, 0]
+            at[rest] = below
         return at, sizes
 
     hi = np.sqrt(n * n / float(np.sum(dims[:, 0] * dims[:, 1])))  # all of the atlas's area

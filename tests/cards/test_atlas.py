@@ -25,8 +25,8 @@ def cells(layout):
                           axis=1)
 
 
-def test_rectangles_keep_their_padding_and_do_not_overlap():
-    layout = layout_atlas(levels(), 512, 12, 0.25)
+def assert_apart(layout):
+    """Every texture's cell (its rectangle and padding) in the atlas and no two overlapping."""
     n, c = layout.resolution, cells(layout)
     assert np.all(c[:, :2] >= 0) and np.all(c[:, 2:] <= n)
     for i in range(len(c)):
@@ -34,6 +34,12 @@ def test_rectangles_keep_their_padding_and_do_not_overlap():
             apart = (c[i, 2] <= c[j, 0] or c[j, 2] <= c[i, 0] or c[i, 3] <= c[j, 1]
                      or c[j, 3] <= c[i, 1])
             assert apart, (i, j)
+
+
+def test_rectangles_keep_their_padding_and_do_not_overlap():
+    layout = layout_atlas(levels(), 512, 12, 0.25)
+    assert_apart(layout)
+    n = layout.resolution
     b = layout.boxes
     np.testing.assert_allclose(layout.rects, np.stack(
         [b[:, 0] / n, 1 - b[:, 3] / n, b[:, 2] / n, 1 - b[:, 1] / n], axis=1))
@@ -45,7 +51,10 @@ def test_lod0_textures_lie_outside_the_reserve_and_the_wider_ones_inside():
     band = layout.resolution - layout.report["reserve_columns"]
     c = cells(layout)
     assert layout.reserved.any() and not layout.reserved[np.unique(layout.texture[0])].any()
-    assert np.all(c[~layout.reserved, 2] <= band) and np.all(c[layout.reserved, 0] >= band)
+    assert np.all(c[~layout.reserved, 2] <= band)
+    # a reserve texture lies in the band, or (where the band is full) below LOD0's shelves
+    outside = layout.reserved & (c[:, 0] < band)
+    assert np.all(c[outside, 1] >= c[~layout.reserved, 3].max())
     # every wide card of the later level is on a reserve texture
     assert layout.reserved[layout.texture[1]].all()
 
@@ -79,6 +88,19 @@ def test_the_bend_is_the_centre_lines_turning():
     shapes = card_shapes(level)
     assert shapes[0, 2] == pytest.approx(0.0, abs=1e-9)
     assert shapes[1, 2] == pytest.approx(0.6 * 7 / 8)  # 7 turns between 8 segments
+
+
+def test_reserve_textures_the_band_cannot_hold_go_below_lod0s():
+    rng = np.random.default_rng(5)
+    lod0 = straight_level(rng.uniform(0.05, 0.08, 20), np.full(20, 0.004))
+    lod1 = straight_level(rng.uniform(0.2, 0.3, 8), rng.uniform(0.03, 0.05, 8))
+    layout = layout_atlas([lod0, lod1], 256, 12, 0.1)
+    band = layout.resolution - layout.report["reserve_columns"]
+    c = cells(layout)
+    outside = layout.reserved & (c[:, 0] < band)
+    assert_apart(layout)
+    assert outside.any() and np.all(c[~layout.reserved, 2] <= band)
+    assert np.all(c[outside, 1] >= c[~layout.reserved, 3].max())
 
 
 def test_an_atlas_too_small_for_its_padding_is_a_config_error():
