@@ -10,7 +10,8 @@ import pytest
 from PIL import Image
 
 from hairgen.bake.texset import Strands as TexsetStrands
-from hairgen.bake.texset.color import SRGB_GUESS, SRGB_STEPS, texel_color
+from hairgen import noise
+from hairgen.bake.texset.color import SRGB_GUESS, SRGB_STEPS, streak, texel_color
 from hairgen.cards import raster
 from hairgen.cards.atlas import atlas_files, layout_atlas
 from hairgen.cards.textures import Palette, gather, card_textures, mip_drift
@@ -119,6 +120,33 @@ def test_colour_is_the_texture_sets_for_the_strand():
             assert np.all(np.abs(rgb[r, c].astype(int) - want[0]) <= 2)
     assert not np.array_equal(rgb[y0, columns_of(layout, offsets[0][0])[0]],
                               rgb[y0, columns_of(layout, offsets[1][0])[0]])
+
+
+def test_colour_streaks_follow_the_strands_chart_coordinate():
+    cfg = look("material.variation.hue=0", "material.variation.value=0.4")
+    level = straight_level([0.1], [0.005], rows=6)
+    offsets = [(-0.002, 0.0), (0.002, 0.0)]
+    strands, members = strands_along(level, [offsets], points=9, width=WIDTH)
+    level = with_members(level, members)
+    layout = layout_atlas([level], 128, 1, 0.0)
+    s = np.tile(np.linspace(0.2, 0.9, 9), 2)  # each point's strand coordinate
+    azimuth = np.array([0.1, 0.6])
+    pal = Palette(cfg.material, cfg.displacement.locks, cfg.seed, azimuth, s)
+    atlas = card_textures(layout, [level], strands, pal, 0.5)
+    x0, y0, x1, y1 = layout.boxes[0]
+    rgb, root = atlas.images["color"][:, :, :3].astype(int), atlas.images["root"]
+    for k, (a, _) in enumerate(offsets):
+        c = columns_of(layout, a)[0]
+        column = []
+        for r in range(y0, y1):
+            t = root[r, c] / 255.0
+            xi = streak(pal.sx[k], pal.sy[k], 0.2 + 0.7 * t, pal.offset_z, noise.TABLE,
+                        noise.GX, noise.GY, noise.GZ, noise.HALF_OVER_BOUND)
+            want = np.zeros((1, 3), np.uint8)
+            texel_color(t, xi, pal.colors, k, pal.m, 0.4, SRGB_STEPS, SRGB_GUESS, want, 0)
+            assert np.all(np.abs(rgb[r, c] - want[0]) <= 2)
+            column.append(rgb[r, c].sum())
+        assert np.ptp(column) > 3  # the streaks vary along the strand
 
 
 def test_every_map_but_coverage_is_dilated_over_the_cell():
