@@ -70,6 +70,18 @@ class Palette:
         self.s = np.ascontiguousarray(s, np.float64)
         self.ids = strand_ids(seed, len(um))
 
+    @classmethod
+    def of_grown(cls, cfg, grown, shape) -> "Palette":
+        """The palette of `strands.grow_strands`' result on `shape` for the config cfg (its
+        material, displacement.locks and seed): each root's u and each point's strand
+        coordinate from the growth's (part, u, v)."""
+        from hairgen.chart import flow_coordinates
+
+        counts = grown.strands.counts
+        roots = np.concatenate([[0], np.cumsum(counts[:-1], dtype=np.int64)])
+        s = flow_coordinates(grown.part, grown.u, grown.v, shape)[1]
+        return cls(cfg.material, cfg.displacement.locks, cfg.seed, grown.u[roots], s)
+
 
 def gather(layout: AtlasLayout, levels, strands: Strands):
     """The kernels' inputs: every level's rows stacked, each texture's rows and card length,

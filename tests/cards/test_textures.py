@@ -167,9 +167,12 @@ def real(count=300, cards=(24, 8), n=256):
     cfg = look(f"strands.count={count}", "strands.points=12", "strands.clump=0.5")
     grown = grow_strands(cfg, cfg.shape, cfg.seed)
     strands = grown.strands
+    pal = Palette.of_grown(cfg, grown, cfg.shape)
     s = flow_coordinates(grown.part, grown.u, grown.v, cfg.shape)[1]
-    pal = Palette(cfg.material, cfg.displacement.locks, cfg.seed,
-                  grown.u.reshape(count, -1)[:, 0], s)
+    np.testing.assert_array_equal(pal.s, s)
+    by_hand = Palette(cfg.material, cfg.displacement.locks, cfg.seed,
+                      grown.u.reshape(count, -1)[:, 0], s)
+    np.testing.assert_array_equal(pal.colors, by_hand.colors)
     levels = [clumped_level(strands, c) for c in cards]
     layout = layout_atlas(levels, n, 8, 0.25)
     return levels, layout, strands, pal
