@@ -75,8 +75,9 @@ def _project_kernel(points, rows, tex_members, q_member, q_point, centre, across
                 qa[q] = (r0 * a0 + r1 * a1 + r2 * a2) / la
                 qd[q] = (r0 * n0 + r1 * n1 + r2 * n2) / ln
                 ql[q] = along[bi] + bf * (along[k] - along[bi]) - along[ra]
-                qhw[q] = half_width[bi] + min(max(bf, 0.0), 1.0) * (half_width[k]
-                                                                    - half_width[bi])
+                qhw[q] = max(half_width[bi] + min(max(bf, 0.0), 1.0) * (half_width[k]
+                                                                        - half_width[bi]),
+                             1e-9)
 
 
 def _splat_kernel(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, step,
@@ -277,7 +278,9 @@ def project_reference(points, rows, tex_members, q_member, q_point, stack):
         out[2][q] = (rel * nn).sum(axis=1) / np.linalg.norm(nn, axis=1)
         bf = bf[:, 0]
         out[1][q] = along[bi] + bf * (along[bk] - along[bi]) - along[ra]
-        out[3][q] = half_width[bi] + np.clip(bf, 0.0, 1.0) * (half_width[bk] - half_width[bi])
+        out[3][q] = np.maximum(half_width[bi] + np.clip(bf, 0.0, 1.0) * (half_width[bk]
+                                                                         - half_width[bi]),
+                               1e-9)
     return tuple(out)
 
 

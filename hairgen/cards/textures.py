@@ -104,7 +104,8 @@ def gather(layout: AtlasLayout, levels, strands: Strands):
     q_point = (np.repeat(offsets[member] - q_member[:-1], runs)
                + np.arange(q_member[-1])).astype(np.int64)
     q_strand = np.repeat(member, runs).astype(np.int64)
-    length = stack["along"][rows[:, 1] - 1] - stack["along"][rows[:, 0]]
+    # a card of one row, or none across, still maps its strands somewhere finite
+    length = np.maximum(stack["along"][rows[:, 1] - 1] - stack["along"][rows[:, 0]], 1e-9)
     return stack, rows, length, tex_members, q_member, q_point, q_strand
 
 
