@@ -36,8 +36,8 @@ from hairgen.cardset import CardAtlas
 from hairgen.cards.raster import dilate, project, shade, splat
 from hairgen.strands import Strands
 
-__all__ = ["GOLDEN", "MIPS", "Palette", "card_textures", "gather", "mip_drift", "strand_ids",
-           "warm"]
+__all__ = ["GOLDEN", "MIPS", "Palette", "card_textures", "coverage_mips", "gather", "mip_drift",
+           "strand_ids", "warm"]
 
 # the mip levels below the atlas whose alpha-tested coverage the report gives
 MIPS = 5
@@ -143,21 +143,36 @@ def box_mips(alpha: np.ndarray, levels: int = MIPS) -> list[np.ndarray]:
     return chain
 
 
-def mip_drift(alpha: np.ndarray, cutoff: float, levels: int = MIPS) -> dict:
-    """How the alpha-tested coverage (the share of texels with alpha ≥ cutoff) of alpha (n, n)
-    uint8 holds over its box-filtered mips: `plain` the ratio of each level's to level 0's;
-    `scale` per level the factor s_m (Castaño's coverage-preserving mips) with which the
-    level's 8-bit alpha round(255·min(1, s_m·a_m)) tests as level 0's; `scaled` its ratios."""
+def coverage_mips(alpha: np.ndarray, cutoff: float, levels: int = MIPS
+                  ) -> tuple[list[np.ndarray], list[float]]:
+    """(mips, scales): alpha (n, n) uint8 and its `levels` box-filtered mips, each level's
+    8-bit alpha round(255·min(1, s_m·a_m)) with the least s_m (Castaño's coverage-preserving
+    mips) at which as large a share of it tests at cutoff as of level 0 (s_0 = 1)."""
     chain = box_mips(alpha, levels)
     base = float(np.mean(chain[0] >= cutoff))
-    plain, scales, scaled = [1.0], [1.0], [1.0]  # level 0 is its own target
+    mips, scales = [np.asarray(alpha, np.uint8)], [1.0]
     for a in chain[1:]:
-        plain.append(float(np.mean(a >= cutoff)) / base if base > 0.0 else 1.0)
         k = threshold_scale(a.reshape(-1), int(round(base * a.size)), cutoff)
-        b = np.floor(255.0 * np.minimum(k * a, 1.0) + 0.5) / 255.0  # the byte the test sees
+        mips.append(np.floor(255.0 * np.minimum(k * a, 1.0) + 0.5).astype(np.uint8))
         scales.append(float(k))
-        scaled.append(float(np.mean(b >= cutoff)) / base if base > 0.0 else 1.0)
-    return {"plain": plain, "scale": scales, "scaled": scaled}
+    return mips, scales
+
+
+def mip_drift(alpha: np.ndarray, cutoff: float, levels: int = MIPS) -> dict:
+    """How the alpha-tested coverage (the share of texels with alpha ≥ cutoff) of alpha (n, n)
+    uint8 holds over its box-filtered mips: `plain` each level's as a ratio to level 0's;
+    `scale` and `scaled` the same of `coverage_mips`: the per-level scale and the ratios it
+    gives."""
+    chain = box_mips(alpha, levels)
+    base = float(np.mean(chain[0] >= cutoff))
+    mips, scales = coverage_mips(alpha, cutoff, levels)
+    passing = np.ceil(255.0 * cutoff - 1e-9)  # the least byte that tests at cutoff
+
+    def ratio(share):
+        return float(share) / base if base > 0.0 else 1.0
+
+    return {"plain": [ratio(np.mean(a >= cutoff)) for a in chain], "scale": scales,
+            "scaled": [ratio(np.mean(m >= passing)) for m in mips]}
 
 
 def card_textures(layout: AtlasLayout, levels, strands: Strands, palette: Palette,

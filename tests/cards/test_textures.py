@@ -14,7 +14,7 @@ from hairgen import noise
 from hairgen.bake.texset.color import SRGB_GUESS, SRGB_STEPS, streak, texel_color
 from hairgen.cards import raster
 from hairgen.cards.atlas import atlas_files, layout_atlas
-from hairgen.cards.textures import Palette, gather, card_textures, mip_drift
+from hairgen.cards.textures import Palette, card_textures, coverage_mips, gather, mip_drift
 from hairgen.chart import flow_coordinates
 from hairgen.config import parse_config
 from hairgen.strands import grow_strands
@@ -212,6 +212,14 @@ def test_the_alpha_tested_coverage_holds_through_the_scaled_mips(grown_cards):
         # within 2 %, or the one texel of a small level that a share rounds to
         assert abs(ratio - 1.0) <= max(0.02, 1.0 / (base * texels))
     assert mips["plain"][0] == 1.0 and all(k > 0 for k in mips["scale"])
+    # the chain itself: each level half the one above, box-filtered and scaled
+    chain, scales = coverage_mips(alpha, 0.5)
+    assert np.array_equal(chain[0], alpha)
+    a1 = alpha.astype(float) / 255
+    a1 = 0.25 * (a1[0::2, 0::2] + a1[1::2, 0::2] + a1[0::2, 1::2] + a1[1::2, 1::2])
+    want = np.floor(255 * np.minimum(scales[1] * a1, 1) + 0.5)
+    assert chain[1].shape == (alpha.shape[0] // 2,) * 2
+    assert np.max(np.abs(chain[1] - want)) <= 1
 
 
 def test_the_kernels_equal_their_numpy_twins(grown_cards):
