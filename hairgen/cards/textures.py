@@ -143,12 +143,13 @@ def box_mips(alpha: np.ndarray, levels: int = MIPS) -> list[np.ndarray]:
     return chain
 
 
-def coverage_mips(alpha: np.ndarray, cutoff: float, levels: int = MIPS
+def coverage_mips(alpha: np.ndarray, cutoff: float, levels: int = MIPS, chain=None
                   ) -> tuple[list[np.ndarray], list[float]]:
     """(mips, scales): alpha (n, n) uint8 and its `levels` box-filtered mips, each level's
     8-bit alpha round(255·min(1, s_m·a_m)) with the least s_m (Castaño's coverage-preserving
-    mips) at which as large a share of it tests at cutoff as of level 0 (s_0 = 1)."""
-    chain = box_mips(alpha, levels)
+    mips) at which as large a share of it tests at cutoff as of level 0 (s_0 = 1); chain:
+    `box_mips(alpha, levels)` where the caller has it."""
+    chain = box_mips(alpha, levels) if chain is None else chain
     base = float(np.mean(chain[0] >= cutoff))
     mips, scales = [np.asarray(alpha, np.uint8)], [1.0]
     for a in chain[1:]:
@@ -165,7 +166,7 @@ def mip_drift(alpha: np.ndarray, cutoff: float, levels: int = MIPS) -> dict:
     gives."""
     chain = box_mips(alpha, levels)
     base = float(np.mean(chain[0] >= cutoff))
-    mips, scales = coverage_mips(alpha, cutoff, levels)
+    mips, scales = coverage_mips(alpha, cutoff, levels, chain)
     passing = np.ceil(255.0 * cutoff - 1e-9)  # the least byte that tests at cutoff
 
     def ratio(share):
