@@ -10,3 +10,43 @@ level on one atlas.
     textures.py  each card texture rasterised from its clump's strands in card space
     assemble.py  a level's cards as a mesh on the atlas (`cardset.CardMesh`)
 """
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hairgen.cardset import CardAtlas, CardLevel, CardMesh
+
+__all__ = ["Cards", "make_cards"]
+
+
+@dataclass(frozen=True, eq=False)
+class Cards:
+    """The stage's result, design frame: each level's strips (LOD0 first), the atlas they
+    share, each level's mesh on it (root_st the flow chart's, before the UV layout places it),
+    and each level's manifest figures {cards, vertices, triangles, budget}."""
+
+    levels: list[CardLevel]
+    atlas: CardAtlas
+    meshes: list[CardMesh]
+    figures: list[dict]
+
+
+def make_cards(cfg, grown, mesh, shape, seed: int, head=None) -> Cards:
+    """The cards of `cfg.cards` (the whole config) from `grown` (`strands.Grown`, on `shape`)
+    in `mesh`, the welded full-resolution shell, from `seed`; head: the fitted head's
+    (vertices (V, 3), faces (F, 3)) or None."""
+    from hairgen.cards.assemble import card_mesh
+    from hairgen.cards.atlas import layout_atlas
+    from hairgen.cards.strips import card_levels
+    from hairgen.cards.textures import Palette, card_textures
+
+    section = cfg.cards
+    levels, figures = card_levels(cfg, grown, mesh, seed, head, shape)
+    layout = layout_atlas(levels, section.atlas.resolution, section.atlas.textures,
+                          section.atlas.reserve)
+    atlas = card_textures(layout, levels, grown.strands, Palette.of_grown(cfg, grown, shape),
+                          section.alpha.cutoff)
+    meshes = [card_mesh(level, layout.texture[k], layout.rects)
+              for k, level in enumerate(levels)]
+    return Cards(levels=levels, atlas=atlas, meshes=meshes, figures=figures)

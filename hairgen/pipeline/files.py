@@ -20,6 +20,7 @@ class Built:
     baked     each level's map files {name: bytes} (the texture set once)
     character the fitted head (`head.character.Character`) or None
     curves    the strands (`strands.Strands`, their st placed) or None
+    cards     the hair cards (SPEC §13) as (levels [`cardset.CardMesh`], their material), or None
     """
 
     cfg: object
@@ -30,6 +31,7 @@ class Built:
     chain: bool
     character: object = None
     curves: object = None
+    cards: tuple | None = None
 
     def frame(self, fmt: str) -> np.ndarray:
         """The 4×4 from the design frame to the files of `fmt` (column vectors)."""
@@ -54,6 +56,16 @@ def encode_files(built: Built, formats, usd_asset: dict) -> dict[str, bytes]:
             from hairgen.strands import transformed_strands
 
             stage["curves"] = transformed_strands(built.curves, frame)
+        if built.cards is not None:  # USD holds them; OBJ and GLB in files of their own
+            from hairgen.cardset import transformed_cards
+
+            cards = ([transformed_cards(c, frame) for c in built.cards[0]], built.cards[1])
+            if fmt == "usd":
+                stage["cards"] = cards
+            else:
+                from hairgen.exporters.cards import encode_cards
+
+                files.update(encode_cards(fmt, *cards, cfg.name))
         if fmt == "usd":
             stage["usd_asset"] = usd_asset
         if not built.chain:

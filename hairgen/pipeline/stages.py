@@ -48,6 +48,11 @@ def run_stages(cfg, timer: Timer, worker, started: float, parallel: bool, charac
                           None if character is None else character.lift, head)
         strands_report = timer.run("strands check", measure_strands, grown, mesh, cfg.strands,
                                    cfg.sampling, head)
+    cards = None
+    if cfg.cards is not None:  # SPEC §13: from the strands, in the full-resolution shell
+        from hairgen.cards import make_cards
+
+        cards = timer.run("cards", make_cards, cfg, grown, mesh, shape, seed, head)
     full_size = {"vertices": len(mesh.vertices), "faces": len(mesh.faces)}
 
     plastic = plastic_of(cfg.material)
@@ -136,8 +141,17 @@ def run_stages(cfg, timer: Timer, worker, started: float, parallel: bool, charac
                  and cfg.export.usd_format != "usdz" else None,
                  **({} if crate is None else {"crate": crate})}
 
+    cards_report = card_files = None
+    if cards is not None:
+        from hairgen.pipeline.cards import card_outputs
+
+        cards, card_files, cards_report = timer.run(
+            "cards check", card_outputs, cfg, cards, uv_report, shape, designed[0], plastic,
+            None if character is None else (character.fit.vertices, character.fit.head.faces))
+        baked = [*baked, card_files]
     built = Built(cfg=cfg, designed=designed, exported=exported, textured=textured, baked=baked,
-                  chain=levels is not None, character=character, curves=curves)
+                  chain=levels is not None, character=character, curves=curves,
+                  cards=None if cards is None else (cards.meshes, cards.material))
     files = timer.run("export", encode_files, built, cfg.export.formats, usd_asset)
     png = preview.collect()
     if png is None and usd_asset["thumbnail"] is not None and "usd" in cfg.export.formats:
@@ -149,6 +163,10 @@ def run_stages(cfg, timer: Timer, worker, started: float, parallel: bool, charac
             strands_png = preview.strands(mesh, curves)
             if strands_png is not None:
                 files["preview_strands.png"] = strands_png
+        if cards is not None:
+            cards_png = preview.cards(mesh, cards.meshes[0], cards.rgba, cfg.cards.alpha.cutoff)
+            if cards_png is not None:
+                files["preview_cards.png"] = cards_png
 
     reports = {"weld": weld_report, "decimate": decimate_report, "uv": uv_report,
                **({"bake": bake_report} if bake_report is not None else {})}
@@ -156,6 +174,8 @@ def run_stages(cfg, timer: Timer, worker, started: float, parallel: bool, charac
         reports["head"] = manifest.head_section(character, cfg.head, head_report)
     if strands_report is not None:
         reports["strands"] = strands_report
+    if cards_report is not None:
+        reports["cards"] = cards_report
     doc = manifest.document(cfg, __version__, timer.stages, reports, preview.report, full_size,
                             files, round(time.perf_counter() - started, 4), levels)
     return Made(name=cfg.name, manifest=doc, files=files, mesh=mesh, started=started,

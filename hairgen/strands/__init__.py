@@ -22,7 +22,7 @@ from hairgen.mesh import CAP
 from hairgen.strands.grow import DEPTH, grow, nearest_ridge, ridges
 from hairgen.strands.roots import scalp, scalp_roots
 
-__all__ = ["Grown", "Strands", "grow_strands", "place_st", "transformed_strands"]
+__all__ = ["Grown", "Strands", "grow_strands", "place_st", "placed_st", "transformed_strands"]
 
 # strands drawn per block of the per-strand random stream, so a larger count keeps the draws
 # of a smaller one; and grown per chunk, which bounds the (chunk, points, 3) temporaries
@@ -127,18 +127,23 @@ def place_st(strands: Strands, uv_report: dict, shape) -> Strands:
     """The strands with root_st placed in the texture as the shell's flow layout places its
     chart (the manifest's uv.layout, SPEC §5), so a strand shader samples the shell's maps at
     its root; unchanged where the shell has no flow layout."""
+    return Strands(counts=strands.counts, points=strands.points, widths=strands.widths,
+                   root_st=placed_st(strands.root_st, uv_report, shape), clump=strands.clump)
+
+
+def placed_st(st: np.ndarray, uv_report: dict, shape) -> np.ndarray:
+    """Flow-chart UVs st (n, 2) on the cap (`Strands.root_st`'s) placed in the texture as the
+    shell's flow layout places its chart; st itself where the shell has no flow layout."""
     if uv_report.get("method") != "flow" or "layout" not in uv_report:
-        return strands
+        return st
     from hairgen.uv.layout import FlowLayout
 
     layout = FlowLayout.of_report(uv_report["layout"], shape)
-    U, s = strands.root_st[:, 0], 1.0 - strands.root_st[:, 1]
+    U, s = st[:, 0], 1.0 - st[:, 1]
     second, shift = layout.assign(np.repeat(U[:, None], 3, axis=1))
     if shift is not None:
         U = np.where(shift, U - 1.0, U)
-    st = layout.place(U, s, second)
-    return Strands(counts=strands.counts, points=strands.points, widths=strands.widths,
-                   root_st=st, clump=strands.clump)
+    return layout.place(U, s, second)
 
 
 def transformed_strands(strands: Strands, matrix: np.ndarray) -> Strands:

@@ -105,3 +105,18 @@ def scalp_roots(shape, thickness: float, count: int, seed: int) -> tuple[np.ndar
     is the same for every count > n."""
     rho2, angle = concentric_disk(sequence(count, seed))
     return ScalpArea(shape, thickness).place(rho2, angle)
+
+
+def scalp_mesh(shape, thickness: float, columns: int = 96, rows: int = 32
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V, 3), faces (F, 3) int64) of the scalp as a closed-round triangle grid of
+    `columns` × `rows` cells (u wraps; v from the pole to the rim), facing out: what a card
+    must hide where no head is fitted (SPEC §13)."""
+    u = np.arange(columns) / columns
+    v = np.linspace(0.0, 1.0, rows + 1)
+    points, _ = scalp(shape, thickness, u[None, :], v[:, None])
+    a = (np.arange(rows)[:, None] * columns + np.arange(columns)[None, :]).ravel()
+    b = (np.arange(rows)[:, None] * columns + (np.arange(columns)[None, :] + 1) % columns).ravel()
+    c, d = a + columns, b + columns
+    faces = np.concatenate([np.stack([a, c, b], axis=1), np.stack([b, c, d], axis=1)])
+    return points.reshape(-1, 3), faces.astype(np.int64)
