@@ -109,6 +109,12 @@ strands:                  # SPEC §12: curves grown through the hair (count 0: n
   clump: 0.0              # 0..1: gather strands toward the ridges between the locks
   length_jitter: 0.0      # 0..1: the largest fraction a strand is shortened by
 
+cards: null               # SPEC §13: hair cards from the strands (strands.count > 0), e.g.
+                          #   {lods: [1000, 500, 300, 100, 50] (clumps per level, descending),
+                          #   per_clump: 1 | 3 | crossed, flyaways: 0, budgets: null (MetaHuman's
+                          #   card vertices 30000, 15000, 10000, 3000, 1500), atlas: {resolution:
+                          #   2048, textures: 32, reserve: 0.25}, alpha: {mode: mask, cutoff: 0.5}}
+
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000
 

@@ -99,6 +99,8 @@ strands:                  # SPEC §12: curves grown through the hair (count 0: n
   clump: 0.0              # 0..1: gather strands toward the ridges between the locks
   length_jitter: 0.0      # 0..1: the largest fraction a strand is shortened by
 
+cards: null               # SPEC §13: hair cards (see default.yaml)
+
 limits:                   # SPEC §8: refuse a bigger config up front
   max_vertices: 40000000
 

@@ -5,6 +5,7 @@
     material.py   the material section's keys, the colour map's among them (SPEC §7, §10)
     head.py       the head section's keys (SPEC §11)
     strands.py    the strands section's keys (SPEC §12)
+    cards.py      the cards section's keys (SPEC §13), the atlas's padding
     loader.py     YAML safe-loading that keeps every key's line and rejects duplicate keys
     overrides.py  key paths (`displacement.waves[0].freq`, `...waves.0.freq`) and `--set`
     schema.py     the JSON Schema for editors, and the "expected ..." words of every message
@@ -15,7 +16,8 @@
                   key to change and the largest value that builds
     reach.py      the budget's limits: how far each term can move a point, where the shell folds
     limits.py     the size check: a config too big for the machine is refused up front; and
-                  the strands' thickness, refused where the scalp would fold
+                  the strands' thickness, refused where the scalp would fold; and cards
+                  without strands enough
     extras.py     the extras check: a format whose optional extra is missing is refused up front
     grid.py       the budget's grid check: float64 at the grid's spacing
     explain.py    the budget spelt out, for `hairgen validate --explain`
@@ -43,9 +45,11 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from hairgen.config.budget import check_budget
+from hairgen.config.cards import Alpha, Atlas, Cards
 from hairgen.config.extras import check_extras
 from hairgen.config.head import Head
-from hairgen.config.limits import BYTES_PER_VERTEX, check_size, check_thickness, estimate_vertices
+from hairgen.config.limits import (BYTES_PER_VERTEX, check_cards, check_size, check_thickness,
+                                   estimate_vertices)
 from hairgen.config.loader import EMPTY, Loader
 from hairgen.config.material import COLOR_MAP_KEYS, Variation
 from hairgen.config.messages import Where, show, validation_issue
@@ -63,7 +67,7 @@ from hairgen.errors import ConfigError
 KEY_PATHS = {"key_paths": (split_path, walk_path)}
 
 __all__ = [
-    "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Back", "Cap", "Config", "Decimate", "Displacement", "Export",
+    "BYTES_PER_VERTEX", "NAME_PATTERN", "UV", "Alpha", "Atlas", "Back", "Cap", "Cards", "Config", "Decimate", "Displacement", "Export",
     "Head", "Limits", "Lock", "Material", "Noise", "Preview", "RANGES", "Sampling", "Seam",
     "Shape", "Strands", "Term", "Unusual", "Variants", "Variation", "Width", "as_config", "config_schema", "config_sha256",
     "estimate_vertices", "explain_config", "load_config", "load_config_origins", "parse_config",
@@ -167,6 +171,7 @@ def _validated(text: str, source: str, overrides, seed) -> tuple[Config, dict]:
     check_size(cfg, where)
     check_extras(cfg, where)
     check_thickness(cfg, where)
+    check_cards(cfg, where)
     return cfg, where
 
 
@@ -190,6 +195,7 @@ def validate_data(data, source: str, varied: tuple[KeyPath, ...] = ()) -> Config
     check_size(cfg, where)
     check_extras(cfg, where)
     check_thickness(cfg, where)
+    check_cards(cfg, where)
     check_budget(cfg, where)
     return cfg
 
@@ -210,6 +216,8 @@ def resolved_dict(cfg: Config) -> dict:
     (none) are left out, so a config without them has the data, digest and batch ids it had
     before those sections (SPEC §11: "exactly as before")."""
     left_out: dict = {"head": True} if cfg.head is None else {}
+    if cfg.cards is None:
+        left_out["cards"] = True
     if cfg.strands == Strands():
         left_out["strands"] = True
     # the colour map's keys at their defaults, likewise (SPEC §10)

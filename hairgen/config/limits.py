@@ -100,3 +100,23 @@ def check_thickness(cfg, where: dict) -> None:
         raise ConfigError(issue_text(path, lookup(where, path), (
             f"expected a number < {limit:.6g} (the cap's smallest radius of curvature: the scalp "
             f"folds beyond it), found {cfg.strands.thickness}")).text)
+
+
+def check_cards(cfg, where: dict) -> None:
+    """Refuse cards without strands, or more clumps (LOD0's cards) or flyaways than strands:
+    each card draws at least one strand (ConfigError, one line)."""
+    cards = cfg.cards
+    if cards is None:
+        return
+    count = cfg.strands.count
+    if count == 0:
+        path = ("cards",)
+        raise ConfigError(issue_text(path, lookup(where, path),
+                                     "cards need strands (strands.count > 0)").text)
+    for key, n in (("lods", cards.lods[0]), ("flyaways", cards.flyaways)):
+        if n > count:
+            path = ("cards", key)
+            what = "clumps at LOD0" if key == "lods" else "flyaways"
+            raise ConfigError(issue_text(path, lookup(where, path), (
+                f"expected at most strands.count ({count}) {what}, each drawing a strand of its "
+                f"own, found {n}")).text)

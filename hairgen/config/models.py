@@ -17,6 +17,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInf
 from pydantic_core import PydanticCustomError
 
 from hairgen.config.bake import Bake
+from hairgen.config.cards import Cards
 from hairgen.config.head import Head
 from hairgen.config.material import Material
 from hairgen.config.strands import Strands
@@ -334,6 +335,7 @@ class Config(_Model):
     preview: Preview = Preview()
     head: Head | None = Field(None, description="the character's head to fit (SPEC §11)")
     strands: Strands = Strands()
+    cards: Cards | None = Field(None, description="hair cards from the strands (SPEC §13)")
     limits: Limits = Limits()
     variants: Variants | None = Field(None, description="batch only (SPEC §9)")
 

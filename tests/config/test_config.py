@@ -22,7 +22,7 @@ from tests.helpers.configs import NAME, error_of
 
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 TOP_KEYS = ("name, seed, shape, sampling, displacement, seam, decimate, uv, material, bake, "
-            "export, preview, head, strands, limits, variants")
+            "export, preview, head, strands, cards, limits, variants")
 
 
 # (failure, config text, the exact message)
@@ -404,6 +404,46 @@ BAD = [
      "strands: {count: 100000, points: 64}\nlimits: {max_vertices: 1000000}\n",
      "bad.yaml: strands.count (line 1): expected at most 1000000 vertices (limits.max_vertices), "
      "found an estimated 524801 of the mesh and 6400000 strand points (count*points)"),
+    # SPEC §13: the cards' limits
+    ("cards_without_strands", "cards: {}\n",
+     "bad.yaml: cards (line 1): cards need strands (strands.count > 0)"),
+    ("cards_more_than_strands", "strands: {count: 2000}\ncards:\n  lods: [3000, 100]\n",
+     "bad.yaml: cards.lods (line 3): expected at most strands.count (2000) clumps at LOD0, each "
+     "drawing a strand of its own, found 3000"),
+    ("cards_flyaways_more_than_strands", "strands: {count: 2000}\ncards:\n  flyaways: 3000\n",
+     "bad.yaml: cards.flyaways (line 3): expected at most strands.count (2000) flyaways, each "
+     "drawing a strand of its own, found 3000"),
+    ("cards_levels_not_descending", "strands: {count: 2000}\ncards:\n  lods: [100, 100]\n",
+     "bad.yaml: cards.lods (line 3): expected clumps per level in strictly descending order, "
+     "LOD0 first, found [100, 100]"),
+    ("cards_cutoff_one", "strands: {count: 2000}\ncards:\n  alpha: {cutoff: 1.0}\n",
+     "bad.yaml: cards.alpha.cutoff (line 3): expected a number > 0 and < 1, found 1.0"),
+    ("cards_cutoff_zero", "strands: {count: 2000}\ncards:\n  alpha: {cutoff: 0}\n",
+     "bad.yaml: cards.alpha.cutoff (line 3): expected a number > 0 and < 1, found 0"),
+    ("cards_alpha_mode_unknown", "strands: {count: 2000}\ncards:\n  alpha: {mode: clip}\n",
+     "bad.yaml: cards.alpha.mode (line 3): expected one of mask, blend, found 'clip'"),
+    ("cards_atlas_too_small_for_its_padding",
+     "strands: {count: 2000}\ncards:\n  atlas: {resolution: 256, textures: 512}\n",
+     "bad.yaml: cards.atlas (line 3): expected textures of at least 24 texels a side (16 and 4 "
+     "of padding round them), found 9 for 512 textures at resolution 256 with reserve 0.25"),
+    ("cards_atlas_not_a_power_of_two", "strands: {count: 2000}\ncards:\n  atlas: {resolution: 1000}\n",
+     "bad.yaml: cards.atlas.resolution (line 3): expected a power of two from 256 to 8192, "
+     "found 1000"),
+    ("cards_atlas_reserve_all", "strands: {count: 2000}\ncards:\n  atlas: {reserve: 0.9}\n",
+     "bad.yaml: cards.atlas.reserve (line 3): expected a number >= 0 and < 0.9, found 0.9"),
+    ("cards_per_clump_two", "strands: {count: 2000}\ncards:\n  per_clump: 2\n",
+     "bad.yaml: cards.per_clump (line 3): expected one of 1, 3, crossed, found 2"),
+    ("cards_over_the_default_budget", "strands: {count: 20000}\ncards:\n  lods: [10000, 100]\n",
+     "bad.yaml: cards.budgets (line 2): expected at least 4 vertices a card (2 rows of 2): "
+     "LOD0's 10000 cards need 40000, found a budget of 30000 (MetaHuman's, the default)"),
+    ("cards_budgets_one_per_level",
+     "strands: {count: 20000}\ncards:\n  lods: [1000, 100]\n  budgets: [30000]\n",
+     "bad.yaml: cards.budgets (line 4): expected one budget per level (2 in cards.lods), found "
+     "1: [30000]"),
+    ("cards_over_a_budget", "strands: {count: 20000}\ncards:\n  lods: [1000, 100]\n"
+     "  per_clump: 3\n  budgets: [30000, 1000]\n",
+     "bad.yaml: cards.budgets (line 5): expected at least 4 vertices a card (2 rows of 2): "
+     "LOD1's 300 cards need 1200, found a budget of 1000"),
     # several problems: the first in file order (not in the models' field order), and a count
     ("errors_in_file_order", "sampling:\n  segments: 9\nshape:\n  radius: 0\n  height: true\n",
      "bad.yaml: sampling.segments (line 2): expected an even integer >= 8, found 9 (and 2 more)"),
@@ -507,10 +547,11 @@ def _yaml_paths(data, prefix: str = "") -> set[str]:
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
 def test_every_config_spells_out_every_key(path):
     schema = config_schema()
-    # variants and head are null in the shipped looks, so their keys are not written
-    every = {p for p in _key_paths(schema, schema) if not p.startswith(("variants.", "head."))}
+    # variants, head and cards are null in the shipped looks, so their keys are not written
+    nested = ("variants.", "head.", "cards.")
+    every = {p for p in _key_paths(schema, schema) if not p.startswith(nested)}
     written = _yaml_paths(yaml.safe_load(path.read_text()))
-    assert {p for p in written if not p.startswith(("variants.", "head."))} == every
+    assert {p for p in written if not p.startswith(nested)} == every
 
 
 def test_the_built_in_defaults_are_default_yaml():

@@ -39,7 +39,9 @@ def test_schema_accepts_the_configs_and_rejects_what_the_models_reject():
                  "uv: {layout: square}", "name: '..'", "name: a/b",
                  "export: {formats: [obj, obj]}", "material: {color: [0.1, 0.2]}",
                  "shape: {radius: 0}", "colour: red", "uv: {method: XATLAS}",
-                 f"seed: {2**53}", "seed: -1"):
+                 f"seed: {2**53}", "seed: -1", "cards: {lods: [0]}",
+                 "cards: {alpha: {cutoff: 1}}", "cards: {per_clump: 2}",
+                 "cards: {atlas: {reserve: 0.95}}"):
         assert list(validator.iter_errors(yaml.safe_load(text))), text
         with pytest.raises(ConfigError):
             parse_config(text, "x.yaml")
