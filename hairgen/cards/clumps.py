@@ -3,10 +3,11 @@
 A strand is described by its root and a few points along it (`FRACTIONS` of its points, the
 root weighted `ROOT_WEIGHT`), so a clump gathers strands that start together and run together.
 LOD0's clumps are k-means clusters of the strands (Lloyd's iterations from a seeded sample of
-strands, each strand assigned among the centres nearest its root; a cluster left empty takes the strand farthest from its own cluster's centre). Each
-later level clusters the level before's clumps (their mean descriptions, weighted by their
-strands), so its clumps are unions of the earlier ones: fewer and wider, covering what they
-covered, and the cards do not pop between levels.
+strands, each strand assigned among the centres nearest its root; a cluster left empty takes the
+strand farthest from its own cluster's centre). Each later level clusters the level before's
+clumps (their mean descriptions, weighted by their strands), so its clumps are unions of the
+earlier ones: fewer and wider, covering what they covered, and the cards do not pop between
+levels.
 """
 
 from __future__ import annotations

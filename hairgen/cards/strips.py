@@ -22,14 +22,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from hairgen.cards.clumps import clump_levels, descriptions, flyaway_strands
+from hairgen.cards.clumps import clump_levels, flyaway_strands
 from hairgen.cardset import CardLevel
 from hairgen.config.cards import cards_per_clump
+from hairgen.shell import constants_of
 from hairgen.strands.checks import OUTSIDE, grid_vertex
+from hairgen.strands.grow import base_normals
 
 # A segment's weight for rows: its share of the card's length plus BEND times its turning in
 # radians over π
 BEND = 2.0
+# Rows are at least this share of the thickness apart: closer, the centre's jitter in depth
+# would turn its tangent
+ROW_STEP = 1.0
 # Turned cards of `per_clump` (radians about the centre line; 0 is the card facing out)
 TURNS = {1: (0.0,), 3: (0.0, np.pi / 3, -np.pi / 3), "crossed": (np.pi / 4, -np.pi / 4)}
 # Flyaway cards: at most this many rows, this many strand widths wide
@@ -66,75 +71,89 @@ def _along_tangents(centre: np.ndarray, start: np.ndarray) -> np.ndarray:
 class Shell:
     """The welded full-resolution shell (design frame, with normals) cards are fitted in."""
 
-    def __init__(self, mesh, grown, sampling):
+    def __init__(self, mesh, grown, sampling, shape):
         from hairgen.closest import Surface
+
+        from scipy.spatial import cKDTree
 
         self.mesh = mesh
         self.surface = Surface(mesh.vertices, mesh.faces)
+        # each search starts at the nearest vertex: from farther, where two sheets come near
+        # (the front rim over the back's side) a walk can stop on the wrong one
+        self.tree = cKDTree(mesh.vertices)
         self.start = grid_vertex(grown.part, grown.u, grown.v, sampling)  # (P,)
+        self.part, self.u, self.v = grown.part, grown.u, grown.v
+        self.constants = constants_of(shape)
         x, n = mesh.vertices[self.start], mesh.normals[self.start]
         # each strand point's depth under the shell at its grid vertex
         self.depth = np.einsum("pd,pd->p", x - grown.strands.points, n)
 
-    def project(self, points: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def near(self, points: np.ndarray) -> np.ndarray:
+        """(n,) a vertex near each of points (n, 3), to start a search from."""
+        return self.tree.query(points)[1]
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(closest points (n, 3), unit normals (n, 3)) on the shell of points (n, 3)."""
         from hairgen.closest import closest
 
-        found = closest(self.surface, points, start, rounds=64)
+        found = closest(self.surface, points, self.near(points), rounds=64)
         corners = self.mesh.faces[found.face]
         b = found.bary[:, :, None]
         x = np.sum(self.mesh.vertices[corners] * b, axis=1)
         return x, _unit(np.sum(self.mesh.normals[corners] * b, axis=1))
 
-    def side(self, points: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(signed distance (n,) metres, positive beyond the shell along its closest face's
-        outward normal, as `strands.checks.signed_distance`; the closest face's nearest
-        corner (n,), to start the next search from) of points (n, 3)."""
+    def side(self, points: np.ndarray) -> np.ndarray:
+        """(n,) metres: the signed distance of points (n, 3) to the shell, positive beyond it
+        along its closest face's outward normal (as `strands.checks.signed_distance`)."""
         from hairgen.closest import closest
 
-        found = closest(self.surface, points, start, rounds=64)
+        found = closest(self.surface, points, self.near(points), rounds=64)
         corners = self.mesh.faces[found.face]
         x = self.mesh.vertices[corners]
         on = np.sum(x * found.bary[:, :, None], axis=1)
         outward = _unit(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
-        near = corners[np.arange(len(points)), np.argmax(found.bary, axis=1)]
-        return np.einsum("nd,nd->n", points - on, outward), near
+        return np.einsum("nd,nd->n", points - on, outward)
 
 
 def _centres(shell, strands, labels, clumps, k):
     """Each clump's centre samples (C, k, 3), smoothed shell normals (C, k, 3), the members'
-    order and starts, the representative strand (C,) and the search starts (C, k)."""
+    order and starts, the member counts (C,) and the member whose root is nearest the roots'
+    mean (C,), whose root UV the card takes."""
     order = np.argsort(labels, kind="stable")
     count = np.bincount(labels, minlength=clumps)
     starts = np.concatenate([[0], np.cumsum(count)[:-1]])
     points = np.asarray(strands.points).reshape(-1, k, 3)
     mean = _per_clump_sum(points, order, starts) / count[:, None, None]
     depth = _per_clump_sum(shell.depth.reshape(-1, k), order, starts) / count[:, None]
-    # the member described most like the clump's mean: where searches on the shell start
-    x = descriptions(strands)
-    centre_x = _per_clump_sum(x, order, starts) / count[:, None]
-    gap = np.sum((x - centre_x[labels]) ** 2, axis=1)
-    rank = np.lexsort((gap, labels))
-    rep = rank[starts]
-    start = shell.start.reshape(-1, k)[rep]
-    on, normal = shell.project(mean.reshape(-1, 3), start.ravel())
+    on, normal = shell.project(mean.reshape(-1, 3))
     on, normal = on.reshape(mean.shape), normal.reshape(mean.shape)
     centre = on - depth[..., None] * normal
+    # the root row: the roots' mean on the scalp's tangent plane at the member root nearest it
+    # (its normal the undisplaced cap's, which the scalp is moved in along)
+    roots = points[:, 0]
+    gap = np.sum((roots - mean[labels, 0]) ** 2, axis=1)
+    near = np.lexsort((gap, labels))[starts]
+    at = near * k
+    up = base_normals(shell.constants, shell.part[at], shell.u[at], shell.v[at])
+    lift = np.einsum("cd,cd->c", roots[near] - mean[:, 0], up)
+    centre[:, 0] = mean[:, 0] + lift[:, None] * up
     smooth = normal.copy()
     if k > 2:
         smooth[:, 1:-1] = normal[:, :-2] + normal[:, 1:-1] + normal[:, 2:]
-    return centre, _unit(smooth), order, starts, count, rep, start
+    return centre, _unit(smooth), order, starts, count, near
 
 
-def _rows_per_card(length, turning, k, cards, budget):
+def _rows_per_card(length, turning, k, cards, budget, step):
     """(C,) rows of each clump's cards within `budget` vertices for `cards` cards a clump: 2
-    plus a share of the rest by each card's length (over the mean) and turning."""
+    plus a share of the rest by each card's length (over the mean) and turning, rows at least
+    `step` apart and no more than the k samples."""
     need = length / max(float(np.mean(length)), 1e-12) + BEND * turning / np.pi
+    most = np.clip(1 + np.ceil(length / step), 2, k)
     lo, hi = 0.0, float(k)
     rows = np.full(len(length), 2)
     for _ in range(40):
         a = 0.5 * (lo + hi)
-        trial = np.clip(np.rint(2 + a * need), 2, k).astype(np.int64)
+        trial = np.clip(np.rint(2 + a * need), 2, most).astype(np.int64)
         if 2 * cards * int(trial.sum()) <= budget:
             lo, rows = a, trial
         else:
@@ -183,27 +202,31 @@ def _frames(centre, normal, row_start):
     return across, _unit(np.cross(across, tangent))
 
 
-def _fit(shell, centre, normal_in, half, start, row_start, tol, head):
+def _fit(shell, centre, normal_in, half, row_start, tol, head):
     """The rows lowered along their normals (at most LOWEST of the thickness, `tol` / OUTSIDE)
     until no vertex lies beyond the shell by more than `tol`, and narrowed where that is not
     deep enough (and, on a head, where a vertex is inside it)."""
     centre, half = centre.copy(), half.copy()
     room = np.full(len(centre), LOWEST * tol / OUTSIDE)
-    starts = [start] * 3
+    room[row_start[:-1]] = 0.0  # a root row stays on the scalp: narrowed, never lowered
+    rows = np.arange(len(centre))  # the rows to measure: all, then those moved
     for _ in range(FITS):
         across, normal = _frames(centre, normal_in, row_start)
-        found = [shell.side(centre + s * half[:, None] * across, at)
-                 for s, at in zip((-1.0, 0.0, 1.0), starts)]
-        starts = [f[1] for f in found]
-        side = np.max([f[0] for f in found], axis=0)
-        out = np.flatnonzero(side > -tol)
+        c, a, h = centre[rows], across[rows], half[rows, None]
+        side = np.max([shell.side(c - h * a), shell.side(c), shell.side(c + h * a)], axis=0)
+        keep = side > -tol
+        out, side = rows[keep], side[keep]
         if not len(out):
             break
-        want = side[out] + 2.0 * tol
+        want = side + 2.0 * tol
         down = np.minimum(want, room[out])
         centre[out] -= down[:, None] * normal[out]
         room[out] -= down
         half[out] = np.where(want > down, NARROW * half[out], half[out])
+        # a row moved turns its neighbours' tangents: measure them again too
+        card_of = np.searchsorted(row_start, out, side="right") - 1
+        rows = np.unique(np.concatenate([out, np.maximum(out - 1, row_start[card_of]),
+                                         np.minimum(out + 1, row_start[card_of + 1] - 1)]))
     if head is not None:
         half = _narrowed(head, centre, across, half)
     across, normal = _frames(centre, normal_in, row_start)
@@ -225,7 +248,7 @@ def _narrowed(head, centre, across, half):
     return half
 
 
-def _turned(shell, centre, across, normal, half, angle, start, tol):
+def _turned(shell, centre, across, normal, half, angle, tol):
     """(across, normal, half) of the card turned by `angle` about the centre line, narrowed
     until both its edges are in the hair."""
     c, s = np.cos(angle), np.sin(angle)
@@ -233,15 +256,13 @@ def _turned(shell, centre, across, normal, half, angle, start, tol):
     if s == 0.0:
         return a, n, half
     half = half.copy()
-    starts = [start] * 2
-    for _ in range(FITS):
-        found = [shell.side(centre + e * half[:, None] * a, at)
-                 for e, at in zip((-1.0, 1.0), starts)]
-        starts = [f[1] for f in found]
-        out = np.maximum(found[0][0], found[1][0]) > -tol
-        if not out.any():
+    rows = np.arange(len(centre))
+    for _ in range(2 * FITS):
+        c, e = centre[rows], half[rows, None] * a[rows]
+        rows = rows[np.maximum(shell.side(c + e), shell.side(c - e)) > -tol]
+        if not len(rows):
             break
-        half[out] *= NARROW
+        half[rows] *= 0.5
     return a, n, half
 
 
@@ -249,7 +270,7 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     """One level's strips along its clumps: a dict of row arrays and card tables, the clumps'
     cards `per_clump` each, within `budget` vertices."""
     k = int(strands.counts[0])
-    centre_s, normal_s, order, starts, count, rep, start_s = _centres(
+    centre_s, normal_s, order, starts, count, rep = _centres(
         shell, strands, labels, clumps, k)
     tangent_s = _unit(np.gradient(centre_s, axis=1))
     across_s = _unit(np.cross(tangent_s, normal_s))
@@ -264,19 +285,18 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     d = _unit(seg)
     turning = np.arccos(np.clip(np.einsum("cjd,cjd->cj", d[:, 1:], d[:, :-1]), -1, 1)).sum(1)
     turns = TURNS[per]
-    rows = _rows_per_card(length, turning, k, len(turns), budget)
+    rows = _rows_per_card(length, turning, k, len(turns), budget, ROW_STEP * tol / OUTSIDE)
     index, card, row_start = _resample(centre_s, normal_s, rows, k)
     centre = _interp(centre_s, card, index)
     normal = _unit(_interp(normal_s, card, index))
     half = _interp(half_s, card, index)
-    start = start_s[card, np.rint(index).astype(np.int64)]
-    centre, across, normal, half = _fit(shell, centre, normal, half, start, row_start, tol, head)
+    centre, across, normal, half = _fit(shell, centre, normal, half, row_start, tol, head)
     n = len(turns)
     local_row = np.arange(len(card)) - row_start[card]
     out = {key: np.empty((len(card) * n,) + shape) for key, shape in (
         ("centre", (3,)), ("across", (3,)), ("normal", (3,)), ("half_width", ()))}
     for j, angle in enumerate(turns):
-        a, nj, hj = _turned(shell, centre, across, normal, half, angle, start, tol)
+        a, nj, hj = _turned(shell, centre, across, normal, half, angle, tol)
         at = n * row_start[card] + j * rows[card] + local_row
         out["centre"][at], out["across"][at], out["normal"][at] = centre, a, nj
         out["half_width"][at] = hj
@@ -299,11 +319,10 @@ def _flyaways(shell, strands, chosen, first_clump, rows, tol, head):
     at = np.rint(np.linspace(0, k - 1, rows)).astype(np.int64)
     pick = (chosen[:, None] * k + at[None, :]).ravel()
     centre = np.asarray(strands.points)[pick]
-    start = shell.start[pick]
-    normal = shell.mesh.normals[start]
+    normal = shell.mesh.normals[shell.start[pick]]
     half = 0.5 * FLY_WIDTHS * np.asarray(strands.widths)[pick]
     row_start = np.arange(len(chosen) + 1) * rows
-    centre, across, normal, half = _fit(shell, centre, normal, half, start, row_start, tol, head)
+    centre, across, normal, half = _fit(shell, centre, normal, half, row_start, tol, head)
     f = len(chosen)
     return dict(centre=centre, across=across, normal=normal, half_width=half,
                 rows=np.full(f, rows), members=chosen.astype(np.int64),
@@ -333,18 +352,20 @@ def _level(parts: list[dict]) -> CardLevel:
                      clump=joined["clump"].astype(np.int64), root_st=joined["root_st"])
 
 
-def card_levels(cfg, grown, mesh, seed: int, head=None) -> tuple[list[CardLevel], list[dict]]:
+def card_levels(cfg, grown, mesh, seed: int, head=None, shape=None
+                ) -> tuple[list[CardLevel], list[dict]]:
     """Each level's cards of `cfg.cards` (the whole config: its cards, strands and sampling)
     from `grown` (`strands.Grown`) in `mesh`, the welded full-resolution shell (design frame,
     with normals), from `seed`; head: the fitted head's (vertices (V, 3), faces (F, 3)) in the
-    same frame, or None. Returns the levels, LOD0 first, and each level's manifest figures
+    same frame, or None; shape: the one the strands grew on (a fitted head's), else the
+    config's. Returns the levels, LOD0 first, and each level's manifest figures
     {cards, vertices, triangles, budget}."""
     from scipy.spatial import cKDTree
 
     section = cfg.cards
     strands = grown.strands
     k = int(strands.counts[0])
-    shell = Shell(mesh, grown, cfg.sampling)
+    shell = Shell(mesh, grown, cfg.sampling, cfg.shape if shape is None else shape)
     tol = OUTSIDE * cfg.strands.thickness
     roots = np.asarray(strands.points).reshape(-1, k, 3)[:, 0]
     spacing = cKDTree(roots).query(roots, k=2)[0][:, 1] if len(roots) > 1 else np.zeros(1)

@@ -426,7 +426,8 @@ BAD = [
      "strands: {count: 2000}\ncards:\n  atlas: {resolution: 256, textures: 512}\n",
      "bad.yaml: cards.atlas (line 3): expected textures of at least 24 texels a side (16 and 4 "
      "of padding round them), found 9 for 512 textures at resolution 256 with reserve 0.25"),
-    ("cards_atlas_not_a_power_of_two", "strands: {count: 2000}\ncards:\n  atlas: {resolution: 1000}\n",
+    ("cards_atlas_not_a_power_of_two",
+     "strands: {count: 2000}\ncards:\n  atlas: {resolution: 1000}\n",
      "bad.yaml: cards.atlas.resolution (line 3): expected a power of two from 256 to 8192, "
      "found 1000"),
     ("cards_atlas_reserve_all", "strands: {count: 2000}\ncards:\n  atlas: {reserve: 0.9}\n",
