@@ -5,6 +5,8 @@ level on one atlas.
                  unions of the level before's (fewer, wider)
     strips.py    a card per clump (or three, or two crossed): its rows along the clump's
                  centre curve, its width and facing (`cardset.CardLevel`)
+    fit.py       the welded shell the cards are fitted in: every vertex in the hair, the
+                 rows' frames
     atlas.py     the atlas every level shares: similar cards on one texture, rectangles by
                  physical size under one scale, padded, a reserve for later levels
     textures.py  each card texture rasterised from its clump's strands in card space

@@ -2,9 +2,10 @@
 
     centre   the mean of the clump's strands point by point (they are evenly spaced by arc
              length, so point i is the same arc fraction on each), carried to the members'
-             mean depth under the shell along the shell's normal at its closest point: the
-             root row at the roots' depth (the scalp), the rest at the hair's depth where the
-             clump is, so the mean of a curved clump does not sink into the head
+             mean depth under the shell along the shell's normal at its closest point (the
+             hair's depth where the clump is, so the mean of a curved clump does not sink into
+             the head); the root row the roots' mean on the scalp's tangent plane at the
+             member root nearest it
     rows     the centre's samples resampled by arc length and bending (`BEND`: more rows where
              it turns), a card's share of the level's vertex budget by its length and turning
     facing   across = T × N (T the centre's tangent, N the shell's normal smoothed along the
@@ -13,9 +14,8 @@
              `crossed` is two turned ±45°
     width    half the members' widest spread across at each row, plus half the strands'
              spacing where the clump is (wider where the hair is sparse, so no scalp shows)
-    in the hair  every vertex against the welded shell as `strands.checks` measures it: a row
-             poking out beyond `checks.OUTSIDE` of thickness is lowered along its normal,
-             a turned card narrowed; on a fitted head a row inside the head is narrowed
+    in the hair  every vertex against the welded shell (`cards.fit`): a row poking out is
+             lowered along its normal, or narrowed
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ import numpy as np
 from hairgen.cards.clumps import clump_levels, flyaway_strands
 from hairgen.cardset import CardLevel
 from hairgen.config.cards import cards_per_clump
-from hairgen.shell import constants_of
-from hairgen.strands.checks import OUTSIDE, grid_vertex
+from hairgen.cards.fit import Shell, fit_rows, turned, unit
+from hairgen.strands.checks import OUTSIDE
 from hairgen.strands.grow import base_normals
 
 # A segment's weight for rows: its share of the card's length plus BEND times its turning in
@@ -39,14 +39,6 @@ ROW_STEP = 1.0
 TURNS = {1: (0.0,), 3: (0.0, np.pi / 3, -np.pi / 3), "crossed": (np.pi / 4, -np.pi / 4)}
 # Flyaway cards: at most this many rows, this many strand widths wide
 FLY_ROWS, FLY_WIDTHS = 8, 4.0
-# Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
-# narrowed by NARROW a round
-FITS, LOWEST, NARROW = 8, 0.5, 0.7
-
-
-def _unit(a: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(a, axis=-1, keepdims=True)
-    return a / np.where(n > 0, n, 1.0)
 
 
 def _per_clump_sum(values: np.ndarray, order: np.ndarray, starts: np.ndarray) -> np.ndarray:
@@ -55,77 +47,32 @@ def _per_clump_sum(values: np.ndarray, order: np.ndarray, starts: np.ndarray) ->
     return np.add.reduceat(values[order], starts, axis=0)
 
 
-def _along_tangents(centre: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """(R, 3) unit tangents of polylines (rows centre (R, 3), card c's from start[c]):
-    central differences, one-sided at the ends."""
-    r = len(centre)
-    nxt = np.minimum(np.arange(r) + 1, r - 1)
-    prv = np.maximum(np.arange(r) - 1, 0)
-    last = np.repeat(start[1:] - 1, np.diff(start))
-    first = np.repeat(start[:-1], np.diff(start))
-    nxt = np.minimum(nxt, last)
-    prv = np.maximum(prv, first)
-    return _unit(centre[nxt] - centre[prv])
-
-
-class Shell:
-    """The welded full-resolution shell (design frame, with normals) cards are fitted in."""
-
-    def __init__(self, mesh, grown, sampling, shape):
-        from hairgen.closest import Surface
-
-        from scipy.spatial import cKDTree
-
-        self.mesh = mesh
-        self.surface = Surface(mesh.vertices, mesh.faces)
-        # each search starts at the nearest vertex: from farther, where two sheets come near
-        # (the front rim over the back's side) a walk can stop on the wrong one
-        self.tree = cKDTree(mesh.vertices)
-        self.start = grid_vertex(grown.part, grown.u, grown.v, sampling)  # (P,)
-        self.part, self.u, self.v = grown.part, grown.u, grown.v
-        self.constants = constants_of(shape)
-        x, n = mesh.vertices[self.start], mesh.normals[self.start]
-        # each strand point's depth under the shell at its grid vertex
-        self.depth = np.einsum("pd,pd->p", x - grown.strands.points, n)
-
-    def near(self, points: np.ndarray) -> np.ndarray:
-        """(n,) a vertex near each of points (n, 3), to start a search from."""
-        return self.tree.query(points)[1]
-
-    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(closest points (n, 3), unit normals (n, 3)) on the shell of points (n, 3)."""
-        from hairgen.closest import closest
-
-        found = closest(self.surface, points, self.near(points), rounds=64)
-        corners = self.mesh.faces[found.face]
-        b = found.bary[:, :, None]
-        x = np.sum(self.mesh.vertices[corners] * b, axis=1)
-        return x, _unit(np.sum(self.mesh.normals[corners] * b, axis=1))
-
-    def side(self, points: np.ndarray) -> np.ndarray:
-        """(n,) metres: the signed distance of points (n, 3) to the shell, positive beyond it
-        along its closest face's outward normal (as `strands.checks.signed_distance`)."""
-        from hairgen.closest import closest
-
-        found = closest(self.surface, points, self.near(points), rounds=64)
-        corners = self.mesh.faces[found.face]
-        x = self.mesh.vertices[corners]
-        on = np.sum(x * found.bary[:, :, None], axis=1)
-        outward = _unit(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
-        return np.einsum("nd,nd->n", points - on, outward)
+def _member_at(values, labels, order, starts, reduce) -> np.ndarray:
+    """(C, k) the strand of each clump whose value (S, k) is its clump's `reduce` (np.minimum
+    or np.maximum) at each sample."""
+    best = reduce.reduceat(values[order], starts, axis=0)
+    s, i = np.nonzero(values == best[labels])
+    out = np.zeros(best.shape, np.int64)
+    out[labels[s], i] = s
+    return out
 
 
 def _centres(shell, strands, labels, clumps, k):
     """Each clump's centre samples (C, k, 3), smoothed shell normals (C, k, 3), the members'
-    order and starts, the member counts (C,) and the member whose root is nearest the roots'
-    mean (C,), whose root UV the card takes."""
+    order and starts, the member counts (C,), the member whose root is nearest the roots'
+    mean (C,) (whose root UV the card takes) and the search starts (C, k): the grid vertex of
+    the member point nearest each sample."""
     order = np.argsort(labels, kind="stable")
     count = np.bincount(labels, minlength=clumps)
     starts = np.concatenate([[0], np.cumsum(count)[:-1]])
     points = np.asarray(strands.points).reshape(-1, k, 3)
     mean = _per_clump_sum(points, order, starts) / count[:, None, None]
     depth = _per_clump_sum(shell.depth.reshape(-1, k), order, starts) / count[:, None]
-    on, normal = shell.project(mean.reshape(-1, 3))
+    near_mean = _member_at(np.sum((points - mean[labels]) ** 2, axis=-1), labels, order, starts,
+                           np.minimum)
+    grid = shell.start.reshape(-1, k)
+    start = grid[near_mean, np.arange(k)[None, :]]
+    on, normal = shell.project(mean.reshape(-1, 3), start.ravel())
     on, normal = on.reshape(mean.shape), normal.reshape(mean.shape)
     centre = on - depth[..., None] * normal
     # the root row: the roots' mean on the scalp's tangent plane at the member root nearest it
@@ -140,7 +87,7 @@ def _centres(shell, strands, labels, clumps, k):
     smooth = normal.copy()
     if k > 2:
         smooth[:, 1:-1] = normal[:, :-2] + normal[:, 1:-1] + normal[:, 2:]
-    return centre, _unit(smooth), order, starts, count, near
+    return centre, unit(smooth), order, starts, count, near, start
 
 
 def _rows_per_card(length, turning, k, cards, budget, step):
@@ -167,7 +114,7 @@ def _resample(centre, normal, rows, k):
     seg = np.diff(centre, axis=1)
     length = np.linalg.norm(seg, axis=-1)  # (C, k - 1)
     total = np.maximum(length.sum(axis=1), 1e-12)
-    d = _unit(seg)
+    d = unit(seg)
     turn = np.zeros_like(length)
     if k > 2:
         bend = np.arccos(np.clip(np.einsum("cjd,cjd->cj", d[:, 1:], d[:, :-1]), -1.0, 1.0))
@@ -195,108 +142,45 @@ def _interp(samples: np.ndarray, card: np.ndarray, index: np.ndarray) -> np.ndar
     return (1.0 - t) * samples[card, i] + t * samples[card, i + 1]
 
 
-def _frames(centre, normal, row_start):
-    """(across, card normal) (R, 3) of rows: across = T × N, the card's normal across × T."""
-    tangent = _along_tangents(centre, row_start)
-    across = _unit(np.cross(tangent, normal))
-    return across, _unit(np.cross(across, tangent))
-
-
-def _fit(shell, centre, normal_in, half, row_start, tol, head):
-    """The rows lowered along their normals (at most LOWEST of the thickness, `tol` / OUTSIDE)
-    until no vertex lies beyond the shell by more than `tol`, and narrowed where that is not
-    deep enough (and, on a head, where a vertex is inside it)."""
-    centre, half = centre.copy(), half.copy()
-    room = np.full(len(centre), LOWEST * tol / OUTSIDE)
-    room[row_start[:-1]] = 0.0  # a root row stays on the scalp: narrowed, never lowered
-    rows = np.arange(len(centre))  # the rows to measure: all, then those moved
-    for _ in range(FITS):
-        across, normal = _frames(centre, normal_in, row_start)
-        c, a, h = centre[rows], across[rows], half[rows, None]
-        side = np.max([shell.side(c - h * a), shell.side(c), shell.side(c + h * a)], axis=0)
-        keep = side > -tol
-        out, side = rows[keep], side[keep]
-        if not len(out):
-            break
-        want = side + 2.0 * tol
-        down = np.minimum(want, room[out])
-        centre[out] -= down[:, None] * normal[out]
-        room[out] -= down
-        half[out] = np.where(want > down, NARROW * half[out], half[out])
-        # a row moved turns its neighbours' tangents: measure them again too
-        card_of = np.searchsorted(row_start, out, side="right") - 1
-        rows = np.unique(np.concatenate([out, np.maximum(out - 1, row_start[card_of]),
-                                         np.minimum(out + 1, row_start[card_of + 1] - 1)]))
-    if head is not None:
-        half = _narrowed(head, centre, across, half)
-    across, normal = _frames(centre, normal_in, row_start)
-    return centre, across, normal, half
-
-
-def _narrowed(head, centre, across, half):
-    """half (R,) halved (up to FITS times) where a row's edge lies inside the head."""
-    import igl
-
-    hv, hf = (np.ascontiguousarray(a, dtype=t) for a, t in zip(head, (np.float64, np.int64)))
-    for _ in range(FITS):
-        edges = np.concatenate([centre - half[:, None] * across, centre + half[:, None] * across])
-        inside = (igl.fast_winding_number(hv, hf, np.ascontiguousarray(edges)) >= 0.5)
-        inside = inside[:len(centre)] | inside[len(centre):]
-        if not inside.any():
-            break
-        half = np.where(inside, 0.5 * half, half)
-    return half
-
-
-def _turned(shell, centre, across, normal, half, angle, tol):
-    """(across, normal, half) of the card turned by `angle` about the centre line, narrowed
-    until both its edges are in the hair."""
-    c, s = np.cos(angle), np.sin(angle)
-    a, n = c * across + s * normal, -s * across + c * normal
-    if s == 0.0:
-        return a, n, half
-    half = half.copy()
-    rows = np.arange(len(centre))
-    for _ in range(2 * FITS):
-        c, e = centre[rows], half[rows, None] * a[rows]
-        rows = rows[np.maximum(shell.side(c + e), shell.side(c - e)) > -tol]
-        if not len(rows):
-            break
-        half[rows] *= 0.5
-    return a, n, half
-
-
 def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     """One level's strips along its clumps: a dict of row arrays and card tables, the clumps'
     cards `per_clump` each, within `budget` vertices."""
     k = int(strands.counts[0])
-    centre_s, normal_s, order, starts, count, rep = _centres(
+    centre_s, normal_s, order, starts, count, rep, start_s = _centres(
         shell, strands, labels, clumps, k)
-    tangent_s = _unit(np.gradient(centre_s, axis=1))
-    across_s = _unit(np.cross(tangent_s, normal_s))
+    tangent_s = unit(np.gradient(centre_s, axis=1))
+    across_s = unit(np.cross(tangent_s, normal_s))
     points = np.asarray(strands.points).reshape(-1, k, 3)
-    off = np.abs(np.einsum("skd,skd->sk", points - centre_s[labels], across_s[labels]))
+    signed = np.einsum("skd,skd->sk", points - centre_s[labels], across_s[labels])
+    off = np.abs(signed)
+    grid = shell.start.reshape(-1, k)
+    # searches for an edge start at the grid vertex of the member out farthest on its side
+    sides = [grid[_member_at(signed, labels, order, starts, reduce), np.arange(k)[None, :]]
+             for reduce in (np.minimum, np.maximum)]
     widths = np.asarray(strands.widths).reshape(-1, k)
     spread = np.maximum.reduceat((off + 0.5 * widths)[order], starts, axis=0)
     local = _per_clump_sum(spacing, order, starts) / count
     half_s = spread + 0.5 * local[:, None]
     seg = np.diff(centre_s, axis=1)
     length = np.linalg.norm(seg, axis=-1).sum(axis=1)
-    d = _unit(seg)
+    d = unit(seg)
     turning = np.arccos(np.clip(np.einsum("cjd,cjd->cj", d[:, 1:], d[:, :-1]), -1, 1)).sum(1)
     turns = TURNS[per]
     rows = _rows_per_card(length, turning, k, len(turns), budget, ROW_STEP * tol / OUTSIDE)
     index, card, row_start = _resample(centre_s, normal_s, rows, k)
     centre = _interp(centre_s, card, index)
-    normal = _unit(_interp(normal_s, card, index))
+    normal = unit(_interp(normal_s, card, index))
     half = _interp(half_s, card, index)
-    centre, across, normal, half = _fit(shell, centre, normal, half, row_start, tol, head)
+    nearest = np.rint(index).astype(np.int64)
+    start = [a[card, nearest] for a in (sides[0], start_s, sides[1])]
+    centre, across, normal, half = fit_rows(shell, centre, normal, half, row_start, tol, head,
+                                        start)
     n = len(turns)
     local_row = np.arange(len(card)) - row_start[card]
     out = {key: np.empty((len(card) * n,) + shape) for key, shape in (
         ("centre", (3,)), ("across", (3,)), ("normal", (3,)), ("half_width", ()))}
     for j, angle in enumerate(turns):
-        a, nj, hj = _turned(shell, centre, across, normal, half, angle, tol)
+        a, nj, hj = turned(shell, centre, across, normal, half, angle, tol)
         at = n * row_start[card] + j * rows[card] + local_row
         out["centre"][at], out["across"][at], out["normal"][at] = centre, a, nj
         out["half_width"][at] = hj
@@ -319,10 +203,12 @@ def _flyaways(shell, strands, chosen, first_clump, rows, tol, head):
     at = np.rint(np.linspace(0, k - 1, rows)).astype(np.int64)
     pick = (chosen[:, None] * k + at[None, :]).ravel()
     centre = np.asarray(strands.points)[pick]
-    normal = shell.mesh.normals[shell.start[pick]]
+    start = shell.start[pick]
+    normal = shell.mesh.normals[start]
     half = 0.5 * FLY_WIDTHS * np.asarray(strands.widths)[pick]
     row_start = np.arange(len(chosen) + 1) * rows
-    centre, across, normal, half = _fit(shell, centre, normal, half, row_start, tol, head)
+    centre, across, normal, half = fit_rows(shell, centre, normal, half, row_start, tol, head,
+                                        [start] * 3)
     f = len(chosen)
     return dict(centre=centre, across=across, normal=normal, half_width=half,
                 rows=np.full(f, rows), members=chosen.astype(np.int64),

@@ -1,0 +1,207 @@
+"""The welded shell the cards are fitted in (SPEC §13: every card point stays in the hair, §12's
+test), and the frames of a card's rows.
+
+    Shell      signed distances and closest points on the welded full-resolution shell, each
+               search started at a member strand's grid vertex (near an open edge, or for an
+               edge turned up off the shell, at the nearest vertex)
+    frames     across = T × N (T the centre line's tangent by its rows, N the shell's normal),
+               the card's normal across × T
+    fit_rows   rows lowered along their normals until no vertex pokes out of the shell by
+               more than the tolerance, narrowed where lowering is not enough; on a fitted
+               head, narrowed where a vertex is inside it
+    turned     a card turned about its centre line (`per_clump: 3`, `crossed`), narrowed until
+               its edges are in the hair
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairgen.mesh import BACK
+from hairgen.shell import constants_of
+from hairgen.strands.checks import OUTSIDE, grid_vertex
+
+# Searches within this many grid intervals of an open edge start at the nearest vertex
+EDGE_RINGS = 12
+# Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
+# narrowed by NARROW a round
+FITS, LOWEST, NARROW = 8, 0.5, 0.7
+
+
+def unit(a: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(a, axis=-1, keepdims=True)
+    return a / np.where(n > 0, n, 1.0)
+
+
+def along_tangents(centre: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """(R, 3) unit tangents of polylines (rows centre (R, 3), card c's from start[c]):
+    central differences, one-sided at the ends."""
+    r = len(centre)
+    nxt = np.minimum(np.arange(r) + 1, r - 1)
+    prv = np.maximum(np.arange(r) - 1, 0)
+    last = np.repeat(start[1:] - 1, np.diff(start))
+    first = np.repeat(start[:-1], np.diff(start))
+    nxt = np.minimum(nxt, last)
+    prv = np.maximum(prv, first)
+    return unit(centre[nxt] - centre[prv])
+
+
+def near_open_edge(mesh, sampling) -> np.ndarray:
+    """(V,) bool: the welded grid's vertices within EDGE_RINGS intervals of an open edge: the
+    cap's front rim (u in [1/2, 1], v = 1, with the joint's ends), the back's sides (u = 0,
+    1/2) and tips (v = 1)."""
+    s, c, b = sampling.segments, sampling.cap_rings, sampling.back_rings
+    n = EDGE_RINGS
+    back = mesh.part == BACK
+    front = (~back) & (mesh.v > 1.0 - n / c) & ((mesh.u > 0.5 - n / s) | (mesh.u < n / s))
+    sides = back & ((mesh.u < n / s) | (mesh.u > 0.5 - n / s) | (mesh.v > 1.0 - n / b))
+    return front | sides
+
+
+class Shell:
+    """The welded full-resolution shell (design frame, with normals) cards are fitted in."""
+
+    def __init__(self, mesh, grown, sampling, shape):
+        from scipy.spatial import cKDTree
+
+        from hairgen.closest import Surface
+
+        self.mesh = mesh
+        self.surface = Surface(mesh.vertices, mesh.faces)
+        # near the open edges (the front rim, the back's sides and tips) two sheets may come
+        # near a point: its search starts at the nearest vertex there, not at a member's
+        self.edge = np.flatnonzero(near_open_edge(mesh, sampling))
+        self.edge_tree = cKDTree(mesh.vertices[self.edge]) if len(self.edge) else None
+        self.near_edge = np.zeros(len(mesh.vertices), bool)
+        self.near_edge[self.edge] = True
+        self.tree = None
+        self.start = grid_vertex(grown.part, grown.u, grown.v, sampling)  # (P,)
+        self.part, self.u, self.v = grown.part, grown.u, grown.v
+        self.constants = constants_of(shape)
+        x, n = mesh.vertices[self.start], mesh.normals[self.start]
+        # each strand point's depth under the shell at its grid vertex
+        self.depth = np.einsum("pd,pd->p", x - grown.strands.points, n)
+
+    def nearest(self, points: np.ndarray) -> np.ndarray:
+        """(n,) the vertex nearest each of points (n, 3) (its tree made on first use)."""
+        from scipy.spatial import cKDTree
+
+        if self.tree is None:
+            self.tree = cKDTree(self.mesh.vertices)
+        return self.tree.query(points)[1]
+
+    def starts(self, points: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """(n,) the vertices to search from for points (n, 3): start (n,), or near an open
+        edge the nearest vertex there."""
+        start = np.asarray(start, np.int64)
+        there = self.near_edge[start]
+        if there.any():
+            start = start.copy()
+            start[there] = self.edge[self.edge_tree.query(points[there])[1]]
+        return start
+
+    def project(self, points: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(closest points (n, 3), unit normals (n, 3)) on the shell of points (n, 3), searched
+        from vertices start (n,)."""
+        from hairgen.closest import closest
+
+        found = closest(self.surface, points, self.starts(points, start), rounds=64)
+        corners = self.mesh.faces[found.face]
+        b = found.bary[:, :, None]
+        x = np.sum(self.mesh.vertices[corners] * b, axis=1)
+        return x, unit(np.sum(self.mesh.normals[corners] * b, axis=1))
+
+    def side(self, points: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """(n,) metres: the signed distance of points (n, 3) to the shell, positive beyond it
+        of its closest face's outward normal (the side `strands.checks.signed_distance` takes),
+        searched from vertices start (n,): a member strand's point near each, so that the
+        search stays on the sheet the hair is under where two come near (the front rim over
+        the back's side)."""
+        from hairgen.closest import closest
+
+        found = closest(self.surface, points, self.starts(points, start), rounds=64)
+        corners = self.mesh.faces[found.face]
+        x = self.mesh.vertices[corners]
+        on = np.sum(x * found.bary[:, :, None], axis=1)
+        outward = unit(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
+        # the distance itself, signed by the side: beyond an open edge a point is as far out
+        # as it is from the edge, not only its height over the edge's face
+        gap = points - on
+        return np.sign(np.einsum("nd,nd->n", gap, outward)) * np.linalg.norm(gap, axis=1)
+
+
+def frames(centre, normal, row_start):
+    """(across, card normal) (R, 3) of rows: across = T × N, the card's normal across × T."""
+    tangent = along_tangents(centre, row_start)
+    across = unit(np.cross(tangent, normal))
+    return across, unit(np.cross(across, tangent))
+
+
+def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
+    """The rows lowered along their normals (at most LOWEST of the thickness, `tol` / OUTSIDE)
+    until no vertex lies beyond the shell by more than `tol`, and narrowed where that is not
+    deep enough (and, on a head, where a vertex is inside it). start: the searches' start
+    vertices (left edge, centre, right edge) (R,) each."""
+    centre, half = centre.copy(), half.copy()
+    room = np.full(len(centre), LOWEST * tol / OUTSIDE)
+    room[row_start[:-1]] = 0.0  # a root row stays on the scalp: narrowed, never lowered
+    rows = np.arange(len(centre))  # the rows to measure: all, then those moved
+    for _ in range(FITS):
+        across, normal = frames(centre, normal_in, row_start)
+        c, a, h = centre[rows], across[rows], half[rows, None]
+        side = np.max([shell.side(c + e * h * a, at[rows])
+                       for e, at in zip((-1.0, 0.0, 1.0), start)], axis=0)
+        keep = side > -tol
+        out, side = rows[keep], side[keep]
+        if not len(out):
+            break
+        want = side + 2.0 * tol
+        down = np.minimum(want, room[out])
+        centre[out] -= down[:, None] * normal[out]
+        room[out] -= down
+        half[out] = np.where(want > down, NARROW * half[out], half[out])
+        # a row moved turns its neighbours' tangents: measure them again too
+        card_of = np.searchsorted(row_start, out, side="right") - 1
+        rows = np.unique(np.concatenate([out, np.maximum(out - 1, row_start[card_of]),
+                                         np.minimum(out + 1, row_start[card_of + 1] - 1)]))
+    if head is not None:
+        half = narrowed(head, centre, across, half)
+    across, normal = frames(centre, normal_in, row_start)
+    return centre, across, normal, half
+
+
+def narrowed(head, centre, across, half):
+    """half (R,) halved (up to FITS times) where a row's edge lies inside the head."""
+    import igl
+
+    hv, hf = (np.ascontiguousarray(a, dtype=t) for a, t in zip(head, (np.float64, np.int64)))
+    for _ in range(FITS):
+        edges = np.concatenate([centre - half[:, None] * across, centre + half[:, None] * across])
+        inside = (igl.fast_winding_number(hv, hf, np.ascontiguousarray(edges)) >= 0.5)
+        inside = inside[:len(centre)] | inside[len(centre):]
+        if not inside.any():
+            break
+        half = np.where(inside, 0.5 * half, half)
+    return half
+
+
+def turned(shell, centre, across, normal, half, angle, tol):
+    """(across, normal, half) of the card turned by `angle` about the centre line, narrowed
+    until both its edges are in the hair."""
+    c, s = np.cos(angle), np.sin(angle)
+    a, n = c * across + s * normal, -s * across + c * normal
+    if s == 0.0:
+        return a, n, half
+    half = half.copy()
+    rows = np.arange(len(centre))
+    # an edge turned up off the shell is searched from its nearest vertex: from the flat
+    # card's, the walk over the grooves can stop short, under the shell
+    start = [shell.nearest(centre + e * half[:, None] * a) for e in (-1.0, 1.0)]
+    for _ in range(2 * FITS):
+        c, e = centre[rows], half[rows, None] * a[rows]
+        side = np.maximum(shell.side(c - e, start[0][rows]), shell.side(c + e, start[1][rows]))
+        rows = rows[side > -tol]
+        if not len(rows):
+            break
+        half[rows] *= 0.5
+    return a, n, half
