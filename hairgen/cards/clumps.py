@@ -21,7 +21,7 @@ FRACTIONS = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
 # The root's weight in the description: a clump's strands should share where they start
 ROOT_WEIGHT = 2.0
 # Lloyd's iterations per level
-ITERATIONS = 8
+ITERATIONS = 6
 # Each point is assigned among the centres whose roots are this many nearest its own (a
 # centre far from a strand's root is never its nearest in the whole description)
 CANDIDATES = 8

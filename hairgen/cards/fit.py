@@ -22,10 +22,10 @@ from hairgen.shell import constants_of
 from hairgen.strands.checks import OUTSIDE, grid_vertex
 
 # Searches within this many grid intervals of an open edge start at the nearest vertex
-EDGE_RINGS = 12
+EDGE_RINGS = 48
 # Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
 # narrowed by NARROW a round
-FITS, LOWEST, NARROW = 8, 0.5, 0.7
+FITS, LOWEST, NARROW = 16, 0.5, 0.7
 
 
 def unit(a: np.ndarray) -> np.ndarray:
@@ -46,12 +46,11 @@ def along_tangents(centre: np.ndarray, start: np.ndarray) -> np.ndarray:
     return unit(centre[nxt] - centre[prv])
 
 
-def near_open_edge(mesh, sampling) -> np.ndarray:
-    """(V,) bool: the welded grid's vertices within EDGE_RINGS intervals of an open edge: the
+def near_open_edge(mesh, sampling, n: float = EDGE_RINGS) -> np.ndarray:
+    """(V,) bool: the welded grid's vertices within n intervals of an open edge: the
     cap's front rim (u in [1/2, 1], v = 1, with the joint's ends), the back's sides (u = 0,
     1/2) and tips (v = 1)."""
     s, c, b = sampling.segments, sampling.cap_rings, sampling.back_rings
-    n = EDGE_RINGS
     back = mesh.part == BACK
     front = (~back) & (mesh.v > 1.0 - n / c) & ((mesh.u > 0.5 - n / s) | (mesh.u < n / s))
     sides = back & ((mesh.u < n / s) | (mesh.u > 0.5 - n / s) | (mesh.v > 1.0 - n / b))
@@ -75,12 +74,32 @@ class Shell:
         self.near_edge = np.zeros(len(mesh.vertices), bool)
         self.near_edge[self.edge] = True
         self.tree = None
+        # the back's side edges, beyond which no hair grows (strands end under the front rim
+        # and the tips, but never run past the back's sides)
+        half = 0.5 / sampling.segments
+        self.sides = (mesh.part == BACK) & ((mesh.u < half) | (mesh.u > 0.5 - half))
         self.start = grid_vertex(grown.part, grown.u, grown.v, sampling)  # (P,)
         self.part, self.u, self.v = grown.part, grown.u, grown.v
+        self.sampling, self.points = sampling, int(grown.strands.counts[0])
         self.constants = constants_of(shape)
         x, n = mesh.vertices[self.start], mesh.normals[self.start]
         # each strand point's depth under the shell at its grid vertex
         self.depth = np.einsum("pd,pd->p", x - grown.strands.points, n)
+
+    def along(self, strand: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """(n,) the grid vertex at fractional point indices index (n,) of strands (n,): their
+        (u, v) interpolated between the points either side (the nearer one's where they lie
+        on different parts)."""
+        k = self.points
+        i = np.clip(np.floor(index).astype(np.int64), 0, k - 2)
+        t = np.clip(index - i, 0.0, 1.0)
+        a = strand * k + i
+        b = a + 1
+        same = self.part[a] == self.part[b]
+        near = np.where(t < 0.5, a, b)
+        u = np.where(same, (1 - t) * self.u[a] + t * self.u[b], self.u[near])
+        v = np.where(same, (1 - t) * self.v[a] + t * self.v[b], self.v[near])
+        return grid_vertex(self.part[near], u, v, self.sampling)
 
     def nearest(self, points: np.ndarray) -> np.ndarray:
         """(n,) the vertex nearest each of points (n, 3) (its tree made on first use)."""
@@ -124,10 +143,13 @@ class Shell:
         x = self.mesh.vertices[corners]
         on = np.sum(x * found.bary[:, :, None], axis=1)
         outward = unit(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
-        # the distance itself, signed by the side: beyond an open edge a point is as far out
-        # as it is from the edge, not only its height over the edge's face
+        # the distance itself, signed by the side; a point whose closest point is on a side
+        # edge of the back and which lies more beyond the edge than under it is out of the hair
         gap = points - on
-        return np.sign(np.einsum("nd,nd->n", gap, outward)) * np.linalg.norm(gap, axis=1)
+        far = np.linalg.norm(gap, axis=1)
+        edge = np.all((found.bary == 0.0) | self.sides[corners], axis=1)
+        beyond = np.einsum("nd,nd->n", gap, unit(on - x.mean(axis=1))) > 0.5 * far
+        return np.where(edge & beyond, 1.0, np.sign(np.einsum("nd,nd->n", gap, outward))) * far
 
 
 def frames(centre, normal, row_start):
@@ -141,16 +163,22 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
     """The rows lowered along their normals (at most LOWEST of the thickness, `tol` / OUTSIDE)
     until no vertex lies beyond the shell by more than `tol`, and narrowed where that is not
     deep enough (and, on a head, where a vertex is inside it). start: the searches' start
-    vertices (left edge, centre, right edge) (R,) each."""
+    vertices (left edge, right edge) (R,) each."""
     centre, half = centre.copy(), half.copy()
-    room = np.full(len(centre), LOWEST * tol / OUTSIDE)
-    room[row_start[:-1]] = 0.0  # a root row stays on the scalp: narrowed, never lowered
+    # a row goes down at most LOWEST of the thickness and half its distance to the next row
+    # (deeper, the centre line would kink and turn the card over); a root row stays on the
+    # scalp: narrowed, never lowered
+    step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
+    step[row_start[1:-1] - 1] = np.inf
+    gap = np.minimum(np.append(step, np.inf), np.insert(step, 0, np.inf))
+    room = np.minimum(LOWEST * tol / OUTSIDE, 0.5 * gap)
+    room[row_start[:-1]] = 0.0
     rows = np.arange(len(centre))  # the rows to measure: all, then those moved
     for _ in range(FITS):
         across, normal = frames(centre, normal_in, row_start)
         c, a, h = centre[rows], across[rows], half[rows, None]
         side = np.max([shell.side(c + e * h * a, at[rows])
-                       for e, at in zip((-1.0, 0.0, 1.0), start)], axis=0)
+                       for e, at in zip((-1.0, 1.0), start)], axis=0)
         keep = side > -tol
         out, side = rows[keep], side[keep]
         if not len(out):

@@ -60,8 +60,7 @@ def _member_at(values, labels, order, starts, reduce) -> np.ndarray:
 def _centres(shell, strands, labels, clumps, k):
     """Each clump's centre samples (C, k, 3), smoothed shell normals (C, k, 3), the members'
     order and starts, the member counts (C,), the member whose root is nearest the roots'
-    mean (C,) (whose root UV the card takes) and the search starts (C, k): the grid vertex of
-    the member point nearest each sample."""
+    mean (C,), whose root UV the card takes."""
     order = np.argsort(labels, kind="stable")
     count = np.bincount(labels, minlength=clumps)
     starts = np.concatenate([[0], np.cumsum(count)[:-1]])
@@ -70,8 +69,7 @@ def _centres(shell, strands, labels, clumps, k):
     depth = _per_clump_sum(shell.depth.reshape(-1, k), order, starts) / count[:, None]
     near_mean = _member_at(np.sum((points - mean[labels]) ** 2, axis=-1), labels, order, starts,
                            np.minimum)
-    grid = shell.start.reshape(-1, k)
-    start = grid[near_mean, np.arange(k)[None, :]]
+    start = shell.start.reshape(-1, k)[near_mean, np.arange(k)[None, :]]
     on, normal = shell.project(mean.reshape(-1, 3), start.ravel())
     on, normal = on.reshape(mean.shape), normal.reshape(mean.shape)
     centre = on - depth[..., None] * normal
@@ -87,7 +85,7 @@ def _centres(shell, strands, labels, clumps, k):
     smooth = normal.copy()
     if k > 2:
         smooth[:, 1:-1] = normal[:, :-2] + normal[:, 1:-1] + normal[:, 2:]
-    return centre, unit(smooth), order, starts, count, near, start
+    return centre, unit(smooth), order, starts, count, near
 
 
 def _rows_per_card(length, turning, k, cards, budget, step):
@@ -146,16 +144,15 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     """One level's strips along its clumps: a dict of row arrays and card tables, the clumps'
     cards `per_clump` each, within `budget` vertices."""
     k = int(strands.counts[0])
-    centre_s, normal_s, order, starts, count, rep, start_s = _centres(
+    centre_s, normal_s, order, starts, count, rep = _centres(
         shell, strands, labels, clumps, k)
     tangent_s = unit(np.gradient(centre_s, axis=1))
     across_s = unit(np.cross(tangent_s, normal_s))
     points = np.asarray(strands.points).reshape(-1, k, 3)
     signed = np.einsum("skd,skd->sk", points - centre_s[labels], across_s[labels])
     off = np.abs(signed)
-    grid = shell.start.reshape(-1, k)
-    # searches for an edge start at the grid vertex of the member out farthest on its side
-    sides = [grid[_member_at(signed, labels, order, starts, reduce), np.arange(k)[None, :]]
+    # searches for an edge start at the member out farthest on its side
+    sides = [_member_at(signed, labels, order, starts, reduce)
              for reduce in (np.minimum, np.maximum)]
     widths = np.asarray(strands.widths).reshape(-1, k)
     spread = np.maximum.reduceat((off + 0.5 * widths)[order], starts, axis=0)
@@ -172,7 +169,7 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     normal = unit(_interp(normal_s, card, index))
     half = _interp(half_s, card, index)
     nearest = np.rint(index).astype(np.int64)
-    start = [a[card, nearest] for a in (sides[0], start_s, sides[1])]
+    start = [shell.along(a[card, nearest], index) for a in sides]
     centre, across, normal, half = fit_rows(shell, centre, normal, half, row_start, tol, head,
                                         start)
     n = len(turns)
@@ -208,7 +205,7 @@ def _flyaways(shell, strands, chosen, first_clump, rows, tol, head):
     half = 0.5 * FLY_WIDTHS * np.asarray(strands.widths)[pick]
     row_start = np.arange(len(chosen) + 1) * rows
     centre, across, normal, half = fit_rows(shell, centre, normal, half, row_start, tol, head,
-                                        [start] * 3)
+                                        [start] * 2)
     f = len(chosen)
     return dict(centre=centre, across=across, normal=normal, half_width=half,
                 rows=np.full(f, rows), members=chosen.astype(np.int64),
