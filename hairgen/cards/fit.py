@@ -26,6 +26,8 @@ EDGE_RINGS = 48
 # Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
 # narrowed by NARROW a round
 FITS, LOWEST, NARROW = 16, 0.5, 0.7
+# A row lifted out of a fitted head clears it by this much, metres
+HEAD_CLEARANCE = 0.001
 
 
 def unit(a: np.ndarray) -> np.ndarray:
@@ -173,6 +175,8 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
     gap = np.minimum(np.append(step, np.inf), np.insert(step, 0, np.inf))
     room = np.minimum(LOWEST * tol / OUTSIDE, 0.5 * gap)
     room[row_start[:-1]] = 0.0
+    if head is not None:
+        room[:] = 0.0  # on a head a row keeps its strands' depth, which keeps off the head
     rows = np.arange(len(centre))  # the rows to measure: all, then those moved
     for _ in range(FITS):
         across, normal = frames(centre, normal_in, row_start)
@@ -193,16 +197,26 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
         rows = np.unique(np.concatenate([out, np.maximum(out - 1, row_start[card_of]),
                                          np.minimum(out + 1, row_start[card_of + 1] - 1)]))
     if head is not None:
-        half = narrowed(head, centre, across, half)
+        centre, half = narrowed(head, centre, normal, across, half)
     across, normal = frames(centre, normal_in, row_start)
     return centre, across, normal, half
 
 
-def narrowed(head, centre, across, half):
-    """half (R,) halved (up to FITS times) where a row's edge lies inside the head."""
+def narrowed(head, centre, normal, across, half):
+    """(centre, half) (R, 3), (R,) of rows on a fitted head (vertices, faces): a row whose
+    centre is inside the head lifted out along its normal past the head's surface, then its
+    half width halved (up to FITS times) where an edge is inside."""
     import igl
 
     hv, hf = (np.ascontiguousarray(a, dtype=t) for a, t in zip(head, (np.float64, np.int64)))
+    centre = centre.copy()
+    for _ in range(FITS):
+        inside = igl.fast_winding_number(hv, hf, np.ascontiguousarray(centre)) >= 0.5
+        if not inside.any():
+            break
+        gap = np.sqrt(igl.point_mesh_squared_distance(
+            np.ascontiguousarray(centre[inside]), hv, hf)[0])
+        centre[inside] += (gap + HEAD_CLEARANCE)[:, None] * normal[inside]
     for _ in range(FITS):
         edges = np.concatenate([centre - half[:, None] * across, centre + half[:, None] * across])
         inside = (igl.fast_winding_number(hv, hf, np.ascontiguousarray(edges)) >= 0.5)
@@ -210,10 +224,10 @@ def narrowed(head, centre, across, half):
         if not inside.any():
             break
         half = np.where(inside, 0.5 * half, half)
-    return half
+    return centre, half
 
 
-def turned(shell, centre, across, normal, half, angle, tol):
+def turned(shell, centre, across, normal, half, angle, tol, head=None):
     """(across, normal, half) of the card turned by `angle` about the centre line, narrowed
     until both its edges are in the hair."""
     c, s = np.cos(angle), np.sin(angle)
@@ -232,4 +246,6 @@ def turned(shell, centre, across, normal, half, angle, tol):
         if not len(rows):
             break
         half[rows] *= 0.5
+    if head is not None:
+        half = narrowed(head, centre, n, a, half)[1]
     return a, n, half

@@ -177,7 +177,7 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     out = {key: np.empty((len(card) * n,) + shape) for key, shape in (
         ("centre", (3,)), ("across", (3,)), ("normal", (3,)), ("half_width", ()))}
     for j, angle in enumerate(turns):
-        a, nj, hj = turned(shell, centre, across, normal, half, angle, tol)
+        a, nj, hj = turned(shell, centre, across, normal, half, angle, tol, head)
         at = n * row_start[card] + j * rows[card] + local_row
         out["centre"][at], out["across"][at], out["normal"][at] = centre, a, nj
         out["half_width"][at] = hj

@@ -186,3 +186,35 @@ def test_widths_cover_the_clumps_strands():
                 covered.append(np.mean(off <= level.half_width[row]))
                 wider.append(level.half_width[row] > off.max())
         assert np.mean(covered) > 0.97 and np.mean(wider) > 0.9
+
+
+def test_on_a_fitted_head_no_card_point_is_inside_it():
+    """SPEC §12's test on a fitted head (SPEC §11): no vertex inside the head (libigl's fast
+    winding number), none outside the conformed shell."""
+    from hairgen import displace, surfaces, weld
+    from hairgen.config import parse_config
+    from hairgen.head import fitted_shape
+    from hairgen.head.conform import conformed_grid
+    from hairgen.pipeline import fit, stage_rng
+    from hairgen.strands import grow_strands
+    from tests.helpers import ROOT
+    from tests.helpers.cards import SMALL
+
+    path = ROOT / "configs" / "fitted.yaml"
+    cfg = parse_config(path.read_text(), str(path), [
+        *SMALL, "strands.count=600", "cards={lods: [120, 40, 12], per_clump: 3}"])
+    character = fit(cfg, path.parent, str(path))
+    shape = fitted_shape(cfg.shape, character.fit)
+    head = (character.fit.vertices, character.fit.head.faces)
+    grid = conformed_grid(surfaces.sample(shape, cfg.sampling), character.lift)
+    field = displace.displace(grid, cfg.displacement, stage_rng(cfg.seed, "displace"))
+    mesh = weld.weld(grid, field, cfg.seam)[0]
+    grown = grow_strands(cfg, shape, cfg.seed, character.lift, head)
+    levels, _ = card_levels(cfg, grown, mesh, cfg.seed, head=head, shape=shape)
+    hv, hf = np.ascontiguousarray(head[0]), np.ascontiguousarray(head[1], np.int64)
+    for level in levels:
+        v = np.ascontiguousarray(vertices(level))
+        assert np.count_nonzero(igl.fast_winding_number(hv, hf, v) >= 0.5) == 0
+        signed = igl.signed_distance(v, mesh.vertices, mesh.faces,
+                                     igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+        assert np.max(signed) <= 0.01 * cfg.strands.thickness
