@@ -133,11 +133,11 @@ class Shell:
         return x, unit(np.sum(self.mesh.normals[corners] * b, axis=1))
 
     def side(self, points: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """(n,) metres: the signed distance of points (n, 3) to the shell, positive beyond it
-        of its closest face's outward normal (the side `strands.checks.signed_distance` takes),
-        searched from vertices start (n,): a member strand's point near each, so that the
-        search stays on the sheet the hair is under where two come near (the front rim over
-        the back's side)."""
+        """(n,) metres: the distance of points (n, 3) to the shell, positive on the outward
+        side of the closest face (the side `strands.checks.signed_distance` takes) or past
+        the back's side edges, searched from vertices start (n,): near a member strand's
+        point, so that the search stays on the sheet the hair is under where two come near
+        (the front rim over the back's side)."""
         from hairgen.closest import closest
 
         found = closest(self.surface, points, self.starts(points, start), rounds=64)
