@@ -22,7 +22,7 @@ from hairgen.noise import noise_at
 __all__ = ["STEP", "dilate", "project", "project_reference", "shade", "splat", "splat_reference"]
 
 # the longest step (texels) a strand segment is walked in when splatted
-STEP = 1.0
+STEP = 2.0
 
 
 def _project_kernel(points, rows, tex_members, q_member, q_point, centre, across, normal,

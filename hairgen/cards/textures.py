@@ -6,6 +6,11 @@ card's clump strands, orthographically in card space.
   unit across a and normal n (interpolated between the rows) and the half width w: U = ½ +
   ½·(x − c)·a / w, V = arc length from the root row / the card's length, depth (x − c)·n
   (metres, toward the side the card faces).
+- Children: a card draws few strands (its clump's), far fewer than a lock of real hair, so
+  each is drawn with children beside it, as groom tools interpolate them: copies shifted
+  across by a draw of up to SPREAD half widths (kept within EDGE of the edge) and ended short
+  of the tip by up to TIP of the length, so many that the widths of a texture's strands sum to
+  FILL widths of its card (`children`): a lock's coverage, thin strands at the tips.
 - Coverage: each strand segment is walked in steps of at most STEP texels; a step deposits its
   area (step × the strand's width in texels) uniformly over its footprint's box, on the
   texels of the texture's rectangle the box overlaps: summed, never dilated, so a texel has
@@ -41,6 +46,15 @@ __all__ = ["GOLDEN", "MIPS", "Palette", "card_textures", "coverage_mips", "gathe
 
 # the mip levels below the atlas whose alpha-tested coverage the report gives
 MIPS = 5
+# the children drawn beside each strand (as groom tools interpolate them), so that a card's
+# few strands give a lock's coverage: their widths sum to FILL card widths, at most
+# MAX_CHILDREN a strand, each shifted across by up to SPREAD half widths (kept EDGE inside the
+# card's edge) and shortened at the tip by up to TIP of its length
+FILL = 2.5
+MAX_CHILDREN = 64
+SPREAD = 0.6
+EDGE = 0.97
+TIP = 0.25
 # the id of strand i is frac(o + i·GOLDEN), o from the seed: neighbours in the strands' order
 # far apart in the 8-bit map
 GOLDEN = 0.6180339887498949
@@ -107,6 +121,41 @@ def gather(layout: AtlasLayout, levels, strands: Strands):
     # a card of one row, or none across, still maps its strands somewhere finite
     length = np.maximum(stack["along"][rows[:, 1] - 1] - stack["along"][rows[:, 0]], 1e-9)
     return stack, rows, length, tex_members, q_member, q_point, q_strand
+
+
+def children(tex_members, q_member, qhw, widths, fill: float = FILL):
+    """Each texture's strands with their children (module docstring): (pick (Q',) the q each
+    new q copies, the new tex_members and q_member, shift (Q',) its across offset in half
+    widths). A member's first child is itself; texture t has C_t children a member, C_t =
+    ceil(fill · its card's width / (members · their mean width)), at most MAX_CHILDREN (1
+    where fill is 0)."""
+    picks, shifts, tex_out, q_out = [], [], [0], [0]
+    for t in range(len(tex_members) - 1):
+        j0, j1 = int(tex_members[t]), int(tex_members[t + 1])
+        a, b = int(q_member[j0]), int(q_member[j1])
+        if b <= a:
+            tex_out.append(tex_out[-1])
+            continue
+        c = 1 if fill <= 0.0 else int(min(MAX_CHILDREN, max(1, np.ceil(
+            fill * 2.0 * qhw[a:b].mean() / ((j1 - j0) * max(widths[a:b].mean(), 1e-12))))))
+        rng = np.random.default_rng(np.random.SeedSequence(t, spawn_key=(0xC41D,)))
+        draws = rng.random((j1 - j0, c, 2))
+        for j in range(j0, j1):
+            start, run = int(q_member[j]), int(q_member[j + 1] - q_member[j])
+            for k in range(c):
+                # a child ends short of its parent's tip by up to TIP of its length
+                keep = run if k == 0 else max(2, int(np.ceil(
+                    run * (1.0 - TIP * draws[j - j0, k, 0]))))
+                picks.append(np.arange(start, start + keep))
+                shifts.append(np.full(keep, 0.0 if k == 0 else
+                                      SPREAD * (2.0 * draws[j - j0, k, 1] - 1.0)))
+                q_out.append(q_out[-1] + keep)
+        tex_out.append(tex_out[-1] + (j1 - j0) * c)
+    if not picks:
+        return (np.zeros(0, np.int64), np.asarray(tex_out, np.int64), np.zeros(1, np.int64),
+                np.zeros(0))
+    return (np.concatenate(picks).astype(np.int64), np.asarray(tex_out, np.int64),
+            np.asarray(q_out, np.int64), np.concatenate(shifts))
 
 
 def threshold_scale(values: np.ndarray, count: int, cutoff: float) -> float:
@@ -177,15 +226,20 @@ def mip_drift(alpha: np.ndarray, cutoff: float, levels: int = MIPS) -> dict:
 
 
 def card_textures(layout: AtlasLayout, levels, strands: Strands, palette: Palette,
-                  cutoff: float = 0.5) -> CardAtlas:
+                  cutoff: float = 0.5, fill: float = FILL) -> CardAtlas:
     """The atlas's images (module docstring) for the layout of `levels`' cards (`atlas.
-    layout_atlas`) from the strands they draw, coloured by `palette`, alpha for `cutoff`."""
+    layout_atlas`) from the strands they draw and their children (`children`, at `fill`; 0:
+    the strands alone), coloured by `palette`, alpha for `cutoff`."""
     n = layout.resolution
     stack, rows, length, tex_members, q_member, q_point, q_strand = gather(
         layout, levels, strands)
     points = np.ascontiguousarray(strands.points, np.float64)
     qa, ql, qd, qhw, qt = project(points, rows, tex_members, q_member, q_point, stack)
     widths = np.ascontiguousarray(strands.widths, np.float64)[q_point]
+    pick, tex_members, q_member, shift = children(tex_members, q_member, qhw, widths, fill)
+    qa = np.clip(qa[pick] + shift * qhw[pick], -EDGE * qhw[pick], EDGE * qhw[pick])
+    ql, qd, qhw, qt, widths = ql[pick], qd[pick], qhw[pick], qt[pick], widths[pick]
+    q_point, q_strand = q_point[pick], q_strand[pick]
     sums, front, best_q, best_f = splat(layout.boxes, length, tex_members, q_member, qa, ql,
                                         qd, qhw, widths, n)
     index = np.flatnonzero(best_q.reshape(-1) >= 0).astype(np.int32)

@@ -44,7 +44,7 @@ def one_card(offsets, n=128, cfg=None, reach=(0.0, 1.0)):
     level = with_members(level, members)
     layout = layout_atlas([level], n, 1, 0.0)
     cfg = cfg or look()
-    atlas = card_textures(layout, [level], strands, palette(cfg, strands), 0.5)
+    atlas = card_textures(layout, [level], strands, palette(cfg, strands), 0.5, fill=0.0)
     return atlas, layout, strands, cfg
 
 
@@ -132,7 +132,7 @@ def test_colour_streaks_follow_the_strands_chart_coordinate():
     s = np.tile(np.linspace(0.2, 0.9, 9), 2)  # each point's strand coordinate
     azimuth = np.array([0.1, 0.6])
     pal = Palette(cfg.material, cfg.displacement.locks, cfg.seed, azimuth, s)
-    atlas = card_textures(layout, [level], strands, pal, 0.5)
+    atlas = card_textures(layout, [level], strands, pal, 0.5, fill=0.0)
     x0, y0, x1, y1 = layout.boxes[0]
     rgb, root = atlas.images["color"][:, :, :3].astype(int), atlas.images["root"]
     for k, (a, _) in enumerate(offsets):
@@ -250,3 +250,30 @@ def test_the_same_inputs_give_the_same_png_bytes(grown_cards):
     for m in ("color", "tangent", "depth"):  # an independent reader reads the texels back
         read = np.asarray(Image.open(io.BytesIO(files[f"look_cards_{m}.png"])))
         assert np.array_equal(read, atlas.images[m])
+
+
+def test_children_fill_the_card_between_its_strands_and_stay_on_it():
+    # three strands 0.2 mm wide on a card 1 cm wide cover a few per cent of it; their children
+    # (widths summing to FILL card widths) cover most of it, never past its edges
+    from hairgen.cards.textures import EDGE, FILL
+
+    offsets = [(-0.003, 0.0), (0.0, 0.0), (0.0021, 0.0)]
+    level = straight_level([0.1], [0.005], rows=6)
+    strands, members = strands_along(level, [offsets], points=9, width=WIDTH)
+    level = with_members(level, members)
+    layout = layout_atlas([level], 128, 1, 0.0)
+    cfg = look()
+    alone = card_textures(layout, [level], strands, palette(cfg, strands), 0.5, fill=0.0)
+    filled = card_textures(layout, [level], strands, palette(cfg, strands), 0.5, fill=FILL)
+    x0, y0, x1, y1 = layout.boxes[0]
+    a0 = alone.images["color"][y0:y1, x0:x1, 3] >= 128
+    a1 = filled.images["color"][y0:y1, x0:x1, 3] >= 128
+    assert a0.mean() < 0.2 and a1.mean() > 0.6
+    assert np.all(a1[a0])  # the strands themselves still drawn
+    # no child beyond EDGE of the half width: the outermost columns stay clear
+    width = x1 - x0
+    margin = int(np.floor(0.5 * (1.0 - EDGE) * width))
+    if margin:
+        assert not (filled.images["color"][y0:y1, x0:x0 + margin, 3] > 0).any()
+    again = card_textures(layout, [level], strands, palette(cfg, strands), 0.5, fill=FILL)
+    assert np.array_equal(again.images["color"], filled.images["color"])
