@@ -8,6 +8,7 @@
     baking.py     bake_rate(): the bake stage's seconds per megatexel (SPEC §10)
     batch.py      batch_rates(): variants per minute of a batch, local and on Dask
     strands.py    strands_rates(): strands grown and written at several counts x points
+    cards.py      cards_rates(): the hair cards made by part, measured, their memory
     heads.py      head_rates(): a character's head read, fitted, conformed and measured, as
                   given and subdivided (`--head`, SPEC §11)
     targets.py    what is measured and the targets it is held to
@@ -21,17 +22,18 @@ from __future__ import annotations
 
 from hairgen.bench.batch import batch_rates
 from hairgen.bench.builds import DEFAULT_CONFIG, run
+from hairgen.bench.cards import CARDS_CONFIG, cards_rates
 from hairgen.bench.heads import HEAD_CONFIG, head_rates
 from hairgen.bench.processes import machine, timed_process
 from hairgen.bench.scales import (growth_exponent, parse_scales, sampled_faces, scale_overrides,
                                   scaled_sampling)
 from hairgen.bench.strands import parse_sizes, strands_rates
 from hairgen.bench.targets import STAGES, TARGETS
-from hairgen.bench.text import (format_batch_text, format_head_text, format_strands_text,
-                                format_text)
+from hairgen.bench.text import (format_batch_text, format_cards_text, format_head_text,
+                                format_strands_text, format_text)
 
-__all__ = ["DEFAULT_CONFIG", "HEAD_CONFIG", "STAGES", "TARGETS", "batch_rates",
-           "format_batch_text", "format_head_text", "format_strands_text", "format_text",
+__all__ = ["CARDS_CONFIG", "DEFAULT_CONFIG", "HEAD_CONFIG", "STAGES", "TARGETS", "batch_rates",
+           "cards_rates", "format_batch_text", "format_cards_text", "format_head_text", "format_strands_text", "format_text",
            "growth_exponent", "head_rates", "machine", "parse_scales", "parse_sizes", "run",
            "sampled_faces", "scale_overrides", "scaled_sampling", "strands_rates",
            "timed_process"]

@@ -249,6 +249,32 @@ def format_strands_text(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def format_cards_text(report: dict) -> str:
+    """`hairgen bench --cards`' report as plain text: each part's median, the measures per
+    level, the memory, the target."""
+    s = report["seconds"]
+    lines = [f"hairgen bench --cards: {report['config']}: {report['strands']} strands x "
+             f"{report['points']} points, levels {report['levels']}, "
+             f"{report['atlas']}² atlas, median of {report['repeat']} after a warm-up",
+             f"  strips {s['strips']:.3f} s, atlas + textures {s['atlas']:.3f} s, meshes "
+             f"{s['meshes']:.3f} s: {report['total']:.3f} s; peak {report['peak_mb']:.1f} MB "
+             f"(tracemalloc); measures {report['measure_s']:.3f} s",
+             f"  {'level':>5} {'cards':>6} {'vertices':>9} {'budget':>7} {'IoU':>6} "
+             f"{'coverage':>8} {'layers':>6} {'p95':>4} {'scalp':>6}"]
+    for k, f in enumerate(report["figures"]):
+        if "iou" in f:
+            tail = (f" {f['iou']:6.3f} {f['coverage']:8.3f} {f['layers_mean']:6.2f} "
+                    f"{f['layers_p95']:4.0f} {f['scalp_exposed']:6.3f}")
+        else:
+            tail = "  (no EGL: not measured)"
+        lines.append(f"  {k:5d} {f['cards']:6d} {f['vertices']:9d} {f['budget']:7d}{tail}")
+    lines.append(targets_heading())
+    for t in report["targets"]:
+        lines.append(f"  {ok_word(t):<12} {t['name']:<48} {t['measured']:g} {t['unit']}  <= "
+                     f"{t['target']:g}")
+    return "\n".join(lines) + "\n"
+
+
 def format_head_text(report: dict) -> str:
     """`hairgen bench --head`'s report as a plain-text table: per head its counts and each
     part's median seconds, the other formats' reads, a build process's memory, the targets."""

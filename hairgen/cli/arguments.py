@@ -91,6 +91,9 @@ def parser() -> argparse.ArgumentParser:
                     help="instead: strands grown and written (USD, Alembic) in-process at N "
                     "strands x K points each (default 5000x32,20000x16,20000x32,200000x32), "
                     "with the exponent of time in N x K")
+    bn.add_argument("--cards", action="store_true",
+                    help="instead: the config's hair cards made in-process by part, with "
+                    "their measures and memory (default config: configs/game-cards.yaml)")
     bn.add_argument("--head", default=None, metavar="PATH",
                     help="instead: the head at PATH read, fitted, conformed and measured "
                     "in-process, as given and subdivided to about 50k vertices (SPEC §11)")

@@ -33,6 +33,10 @@ def bench(args) -> int:
                                   repeat=args.repeat, overrides=args.overrides, progress=say,
                                   large=args.large_head)
         text = bench.format_head_text
+    elif args.cards:
+        report = bench.cards_rates(args.config or bench.CARDS_CONFIG, args.overrides,
+                                   repeat=args.repeat, progress=say)
+        text = bench.format_cards_text
     elif args.strands is not None:
         report = bench.strands_rates(args.config or bench.DEFAULT_CONFIG, args.overrides,
                                      **({} if sizes is None else {"sizes": sizes}),
