@@ -45,13 +45,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hairgen.bake.chart import texel_strands
+from hairgen.bake.chart import ChartColumns
 from hairgen.bake.images import exr_rgb, png_image
 from hairgen.bake.displacement import displacement_texels
 from hairgen.bake.raster import TEXEL_ID, fill_outside, rasterise
 from hairgen.bake.surface import Surface
 from hairgen.bake.tangent import empty_texel, normal_texels
 from hairgen.bake.texset import MAPS as TEXSET_MAPS, Strands, texset_maps
+from hairgen.bake.texset.occlusion import spacing
 from hairgen.errors import BuildError
 from hairgen.frames import tangent_frames
 from hairgen.mesh import Mesh
@@ -69,18 +70,29 @@ def file_name(asset: str, map_name: str, level: int | None = None) -> str:
     return f"{asset}{lod}_{map_name}.{FILE_TYPES[map_name]}"
 
 
+# texels located on the chart and computed at a time (`Texels`): their temporaries, some 40
+# bytes a texel, stay a few MB at any resolution
+BLOCK = 1 << 17
+
+
 class Texels:
     """The surface at the texel centres of the flow chart at one resolution, export frame,
-    computed where first asked for and kept (the levels of an asset share them).
+    computed where first asked for and kept (the levels of an asset share them), a block of
+    texels at a time (`block` of them; the values do not depend on it).
 
     surface: `Surface`; layout: `uv.FlowLayout` (the uv stage's, `FlowLayout.of_report`);
     shape: `config.Shape`; points: keep the points too (a displacement map needs them; a
-    normal map only the normals: 24 bytes a texel, 100 MB at 2048², not kept)."""
+    normal map only the normals: 24 bytes a texel, 100 MB at 2048², not kept); lattice: keep
+    them at the occlusion's lattice only (`texset.occlusion.spacing`: the texels whose row and
+    column are multiples of q, `lattice_points`), where points is False; the occlusion has the
+    few others it reads computed apart (`points_at`), which gives the same values where
+    `chart.located_alike`."""
 
     def __init__(self, surface: Surface, layout, shape, resolution: int, points: bool = True,
-                 texset: Strands | None = None):
+                 texset: Strands | None = None, lattice: bool = False, block: int = BLOCK):
         self.resolution = n = int(resolution)
         self._surface, self._shape, self._layout = surface, shape, layout
+        self._block = int(block)
         self._lock = threading.Lock()  # levels may be baked at once (`levels.bake_levels`)
         self._done = np.zeros(n * n, bool)
         self._points = np.empty((n * n, 3)) if points else None
@@ -92,6 +104,10 @@ class Texels:
                             "color": np.empty((n * n, 3), np.uint8), "depth": np.empty(n * n)}
         self.radius_m = shape.radius
         self.texel_m = 1.0 / (layout.k * n)  # the chart's metres per texel (`uv.layout`)
+        self._q = spacing(self.texel_m) if lattice and not points else None
+        if self._q is not None:
+            big = len(range(0, n, self._q))
+            self._nodes = np.empty((big * big, 3))
 
     def at(self, index: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
         """(points (n², 3) metres (None: not kept), unit normals (n², 3)) of the surface at
@@ -103,29 +119,73 @@ class Texels:
             self._compute(index)
         return self._points, self._normals
 
+    def lattice_points(self, index: np.ndarray) -> tuple[int, np.ndarray] | None:
+        """(q, points (N², 3) metres, export frame) at the lattice's texels (row and column
+        multiples of q; N = ⌈n/q⌉, the lattice's row i·q and column j·q at i·N + j), computed
+        at the texels of flat index (m,) where not yet; None without `lattice`."""
+        with self._lock:
+            self._compute(index)
+        return None if self._q is None else (self._q, self._nodes)
+
+    def points_at(self, index: np.ndarray) -> np.ndarray:
+        """(m, 3) metres, export frame: the surface's points at the texels of flat index (m,),
+        computed anew (not kept)."""
+        points, normals = np.empty((len(index), 3)), np.empty((len(index), 3))
+
+        def block(start, rows, part, key, col, v, s, columns, table):
+            self._surface.into(part, col, v, None, np.arange(start, start + len(rows)), points,
+                               normals, table=table)
+
+        self._each_block(np.asarray(index), block)
+        return points
+
     def texset_at(self, index: np.ndarray) -> dict[str, np.ndarray | None]:
         """`at` and the texture set's arrays (n²,) at every texel: {"root", "id": uint8,
         "color": (n², 3) uint8, "depth": metres, "points", "normals"}, computed at index."""
         points, normals = self.at(index)
         return {**self._texset, "points": points, "normals": normals}
 
+    def _each_block(self, index: np.ndarray, compute) -> None:
+        """compute(start, rows, part, key, col, v, s, columns, table) for each block of
+        texels index[start:start + block] (flat ids rows), located on the chart
+        (`chart.ChartColumns`: columns; col the column of `table`, the surface's
+        `column_table`, of each)."""
+        columns = ChartColumns(self._layout, self._shape, self.resolution, index)
+        azimuths = columns.azimuths
+        # columns of the table: the cap's wrapped azimuths, then the back's own
+        table = self._surface.column_table(np.concatenate([np.mod(azimuths, 1.0), azimuths]))
+        every = None if columns.alike else columns.strands(index)  # located all at once
+        for start in range(0, len(index), self._block):
+            end = start + self._block
+            rows = index[start:end]
+            part, key, v, s = (columns.strands(rows) if every is None else
+                               (a[start:end] for a in every))
+            col = np.where(part == 0, key, key + len(azimuths))  # key's dtype (TEXEL_ID)
+            compute(start, rows, part, key, col, v, s, columns, table)
+
     def _compute(self, index: np.ndarray) -> None:
         todo = index[~self._done[index]]
-        if len(todo):
-            part, key, v, azimuths, s, tips = texel_strands(self._layout, self._shape,
-                                                            self.resolution, todo)
-            cap = part == 0
-            # columns of the table: the cap's wrapped azimuths, then the back's own
-            table = np.concatenate([np.mod(azimuths, 1.0), azimuths])
-            col = np.where(cap, key, key + len(azimuths))  # key's dtype (TEXEL_ID)
-            texset = self.texset is not None
-            self._surface.into(part, col, v, table, todo, self._points, self._normals,
-                               depths=self._texset["depth"] if texset else None)
+        if not len(todo):
+            return
+        texset, n, q = self.texset is not None, self.resolution, self._q
+
+        def block(start, rows, part, key, col, v, s, columns, table):
+            node = None
+            if q is not None:  # the lattice's row of each texel on it, else -1
+                r, c = np.divmod(rows, n)
+                node = np.where((r % q == 0) & (c % q == 0),
+                                (r // q) * len(range(0, n, q)) + c // q, -1)
+            self._surface.into(part, col, v, None, rows,
+                               self._nodes if q is not None else self._points, self._normals,
+                               depths=self._texset["depth"] if texset else None,
+                               point_rows=node, table=table)
             if texset:
                 t = self._texset
-                self.texset.into(part, key, s, azimuths, tips, todo, t["root"], t["id"],
-                                 t["color"])
-            self._done[todo] = True
+                self.texset.into(part, key, s, columns.azimuths, columns.tips, rows, t["root"],
+                                 t["id"], t["color"])
+
+        self._each_block(todo, block)
+        self._done[todo] = True
 
 
 @dataclass(frozen=True)

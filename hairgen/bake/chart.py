@@ -39,21 +39,55 @@ def texel_strands(layout: FlowLayout, shape, resolution: int, index: np.ndarray
     the strand coordinate clipped to [0, 1], tips (k,) where each azimuth's strand ends in s:
     1 where it runs on down the back (u mod 1 in [0, ½]), the cap's share of the strand on
     the open front, whose strands end at the rim)."""
-    n = int(resolution)
-    # `layout.locate` of the texel centres, by its separable halves: once per column and row
-    centre = (np.arange(n) + 0.5) / n
-    U1, U2, across = layout.locate_x(centre)
-    s1, s2, along = layout.locate_y(1.0 - centre)
-    # each texel's (column, chart) group, by a table of the 2n possible ones, not a sort; U is
-    # the same for every texel of a group (it depends on the column and the chart only)
-    index = np.ascontiguousarray(index, TEXEL_ID)
-    group, s = np.empty(len(index), TEXEL_ID), np.empty(len(index))
-    present = np.zeros(2 * n, bool)
-    _groups(index, n, across, s1, s2, along, group, s, present)
-    key = (np.cumsum(present) - 1).astype(TEXEL_ID)[group]
-    azimuths = rim_azimuth(np.concatenate([U1, U2])[present], shape)
-    part, v = strand_point(shape, azimuths, s, key)
-    return part, key, v, azimuths, s, strand_tips(shape, azimuths)
+    columns = ChartColumns(layout, shape, resolution, index)
+    part, key, v, s = columns.strands(index)
+    return part, key, v, columns.azimuths, s, columns.tips
+
+
+def located_alike(shape) -> bool:
+    """Whether `texel_strands` gives a texel the same values whichever texels it is located
+    with: not on a flared or narrowed back, whose arc length (`surfaces.back_arc`) is a
+    matrix product, whose last bits depend on the rows beside each."""
+    return shape.back.tip_scale == 1.0
+
+
+class ChartColumns:
+    """The (column, chart) groups of the texels of flat index (m,) at n = resolution and the
+    strand of each (`texel_strands`): azimuths (k,) and tips (k,), found once, so that the
+    texels can be located a block at a time (`strands`), each block with the values a call on
+    all of them gives (the groups are numbered, and their arc tables made, over all of them)
+    where `located_alike`(shape) (`alike`).
+
+    `layout.locate` of the texel centres is taken by its separable halves: once per column and
+    row. Texels of one column and chart share an azimuth, so there are at most two per column:
+    the rim's inverse is taken once for each."""
+
+    def __init__(self, layout: FlowLayout, shape, resolution: int, index: np.ndarray):
+        self.resolution = n = int(resolution)
+        self._shape = shape
+        self.alike = located_alike(shape)
+        centre = (np.arange(n) + 0.5) / n
+        U1, U2, self._across = layout.locate_x(centre)
+        self._s1, self._s2, self._along = layout.locate_y(1.0 - centre)
+        # the groups present, by a table of the 2n possible ones, not a sort; U is the same
+        # for every texel of a group (it depends on the column and the chart only)
+        present = np.zeros(2 * n, bool)
+        _present(np.ascontiguousarray(index, TEXEL_ID), n, self._across, self._along, present)
+        self._key = (np.cumsum(present) - 1).astype(TEXEL_ID)
+        self.azimuths = rim_azimuth(np.concatenate([U1, U2])[present], shape)
+        self.tips = strand_tips(shape, self.azimuths)
+
+    def strands(self, index: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(part (m,) int8, key (m,), v (m,), s (m,)) of `texel_strands` for the texels of flat
+        index (m,), some of those the columns were found for."""
+        n = self.resolution
+        index = np.ascontiguousarray(index, TEXEL_ID)
+        group, s = np.empty(len(index), TEXEL_ID), np.empty(len(index))
+        _groups(index, n, self._across, self._s1, self._s2, self._along, group, s)
+        key = self._key[group]
+        del group
+        part, v = strand_point(self._shape, self.azimuths, s, key)
+        return part, key, v, s
 
 
 def strand_tips(shape, u: np.ndarray) -> np.ndarray:
@@ -66,15 +100,21 @@ def strand_tips(shape, u: np.ndarray) -> np.ndarray:
     return np.where(um <= 0.5, 1.0, cap_len / (cap_len + back_len))
 
 
-def _groups_kernel(index, n, across, s1, s2, along, group, s, present):
-    """Per texel of flat id index[i]: group[i] = column + n·(in the second chart), s[i] its
-    strand coordinate there clipped to [0, 1], and present[group[i]] = True."""
+def _present_kernel(index, n, across, along, present):
+    """present[column + n·(in the second chart)] = True for the texels of flat ids index."""
+    for i in range(index.shape[0]):
+        row, col = index[i] // n, index[i] % n
+        present[col + n * (across[col] and along[row])] = True
+
+
+def _groups_kernel(index, n, across, s1, s2, along, group, s):
+    """Per texel of flat id index[i]: group[i] = column + n·(in the second chart) and s[i] its
+    strand coordinate there clipped to [0, 1]."""
     for i in range(index.shape[0]):
         row, col = index[i] // n, index[i] % n
         second = across[col] and along[row]
         group[i] = col + n * second
         s[i] = min(max(s2[row] if second else s1[row], 0.0), 1.0)
-        present[group[i]] = True
 
 
 def _round_kernel(s, key, cap_len, total, height, part, v):
@@ -89,6 +129,7 @@ def _round_kernel(s, key, cap_len, total, height, part, v):
             part[i], v[i] = BACK, min(max((arc - cap_len[k]) / height, 0.0), 1.0)
 
 
+_present = Kernel(_present_kernel, nogil=True)
 _groups = Kernel(_groups_kernel, nogil=True)
 _round = Kernel(_round_kernel, nogil=True)
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from hairgen.bake import (FILE_TYPES, Strands, Surface, Texels, file_name, maps, rasterised,
                           texture_set)
+from hairgen.bake.chart import located_alike
 from hairgen.bake.raster import rasterise
 from hairgen.material import Texture, with_maps
 from hairgen.mesh import Mesh
@@ -37,10 +38,14 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
     texset = (Strands(cfg.material, cfg.displacement.locks, cfg.seed)
               if maps_wanted & set(FILE_TYPES) - {"normal", "displacement"} else None)
     at = sizes[0]  # the texture set's resolution: LOD0's, its texels shared with LOD0's maps
-    texels = {n: Texels(surface, layout, cfg.shape, n,
+    # a displacement map reads the points at every texel, the occlusion at its lattice's (and
+    # the few others it reads computed apart, where that gives the same values)
+    lattice = ("occlusion" in maps_wanted and "displacement" not in maps_wanted
+               and located_alike(cfg.shape))
+    texels = {n: Texels(surface, layout, cfg.shape, n, texset=texset if n == at else None,
                         points=bool(maps_wanted & ({"displacement", "occlusion"} if n == at
-                                                   else {"displacement"})),
-                        texset=texset if n == at else None)
+                                                   else {"displacement"})) and not lattice,
+                        lattice=lattice and n == at)
               for n in dict.fromkeys(sizes)}
 
     # the texels inside any level's triangles: the texture set's chart (one set for all levels)

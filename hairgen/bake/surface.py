@@ -171,8 +171,9 @@ def _welded(part, table, c, at, vt, along_v, sway_v, k, alpha, flow, swayed, noi
 
 
 def _surface_kernel(part, col, v, table, k, alpha, flow, waves, sway, noise_args, blend, pole,
-                    step, coef, lattice, rows, export, points, normals, depths):
-    """points[rows[i]] = X(part[i], u, v[i]) with u the column col[i] of `table`, and
+                    step, coef, lattice, rows, point_rows, export, points, normals, depths):
+    """points[point_rows[i]] = X(part[i], u, v[i]) with u the column col[i] of `table` (none
+    where point_rows[i] < 0), and
     normals[rows[i]] the unit X_v × X_u by forward differences (backward in v past v = 1); see
     the module docstring. export: both in the export frame, (x, y, z) -> (x, z, −y) (SPEC §6),
     else the design frame; points of shape (0, 3): not written. depths[rows[i]] = (X − P)·N,
@@ -224,7 +225,8 @@ def _surface_kernel(part, col, v, table, k, alpha, flow, waves, sway, noise_args
                 nx, ny, nz = nx / length, ny / length, nz / length
             else:  # the crown itself, where X_u vanishes: the base surface's normal there
                 nx, ny, nz = f[9], f[10], f[11]
-            _store(points, normals, rows[i], export, x[0, 0], x[0, 1], x[0, 2], nx, ny, nz)
+            _store(points, normals, rows[i], point_rows[i], export, x[0, 0], x[0, 1],
+                   x[0, 2], nx, ny, nz)
             if depths.shape[0]:
                 depths[rows[i]] = ((x[0, 0] - p0[0]) * f[9] + (x[0, 1] - p0[1]) * f[10]
                                    + (x[0, 2] - p0[2]) * f[11])
@@ -260,13 +262,13 @@ def _points_kernel(part, col, v, table, k, alpha, flow, waves, sway, noise_args,
             points[i, 0], points[i, 1], points[i, 2] = x[0, 0], x[0, 1], x[0, 2]
 
 
-def _store(points, normals, row, export, x, y, z, nx, ny, nz):
-    """points[row], normals[row] = (x, y, z), (nx, ny, nz), in the export frame (x, z, −y) if
-    export; points of shape (0, 3) are not written."""
+def _store(points, normals, row, point_row, export, x, y, z, nx, ny, nz):
+    """points[point_row], normals[row] = (x, y, z), (nx, ny, nz), in the export frame
+    (x, z, −y) if export; points of shape (0, 3), or a point_row < 0, are not written."""
     if export:
         y, z, ny, nz = z, -y, nz, -ny
-    if points.shape[0]:
-        points[row, 0], points[row, 1], points[row, 2] = x, y, z
+    if points.shape[0] and point_row >= 0:
+        points[point_row, 0], points[point_row, 1], points[point_row, 2] = x, y, z
     normals[row, 0], normals[row, 1], normals[row, 2] = nx, ny, nz
 
 
@@ -349,12 +351,12 @@ class Surface:
         col = np.ascontiguousarray(col, TEXEL_ID)
         v = np.ascontiguousarray(v, np.float64)
         points = np.empty((len(part), 3))
-        _points(part, col, v, self._table(columns), self._shape, self._alpha, self._flow,
-                self._terms[0], self._terms[2], self._noise_args, self._blend, self.pole,
-                *self._lift, points)
+        _points(part, col, v, self.column_table(columns), self._shape, self._alpha,
+                self._flow, self._terms[0], self._terms[2], self._noise_args, self._blend,
+                self.pole, *self._lift, points)
         return points
 
-    def _table(self, columns) -> np.ndarray:
+    def column_table(self, columns) -> np.ndarray:
         """(len(columns), 2, 10) the u-dependent terms of each column (`_columns_kernel`)."""
         columns = np.array(columns, np.float64)
         table = np.empty((len(columns), 2, 10))
@@ -363,19 +365,24 @@ class Surface:
         return table
 
     def into(self, part, col, v, columns, rows, points: np.ndarray | None,
-             normals: np.ndarray, export: bool = True, depths: np.ndarray | None = None
-             ) -> None:
+             normals: np.ndarray, export: bool = True, depths: np.ndarray | None = None,
+             point_rows: np.ndarray | None = None, table: np.ndarray | None = None) -> None:
         """`at_columns` written in place: points[rows], normals[rows] (points None: not
         computed into anything), in the export frame (SPEC §6) unless export is False. A
         caller that keeps the surface at a whole texel grid gives its arrays and the texels'
         rows, and no (m, 3) arrays are made and copied. depths: where given, depths[rows] =
-        (X − P)·N, the displacement along the undisplaced unit normal (metres)."""
+        (X − P)·N, the displacement along the undisplaced unit normal (metres). point_rows:
+        where given (m,), the points go to points[point_rows] instead (none where < 0), a
+        caller keeping them at a part of the texels only. table: `column_table(columns)`,
+        where made already (a caller computing a grid a block of texels at a time)."""
         part = np.ascontiguousarray(part, np.int8)
         col = np.ascontiguousarray(col, TEXEL_ID)
         v = np.array(v, np.float64)
-        table = self._table(columns)
+        rows = np.ascontiguousarray(rows, TEXEL_ID)
+        table = self.column_table(columns) if table is None else table
         _kernel(part, col, v, table, self._shape, self._alpha, self._flow, self._terms[0],
                 self._terms[2], self._noise_args, self._blend, self.pole, STEP, *self._lift,
-                np.ascontiguousarray(rows, TEXEL_ID), bool(export),
+                rows, rows if point_rows is None else np.ascontiguousarray(point_rows, TEXEL_ID),
+                bool(export),
                 np.empty((0, 3)) if points is None else points, normals,
                 np.empty(0) if depths is None else depths)

@@ -204,6 +204,29 @@ def test_texel_centres_follow_the_layout():
     assert list(part) == [0, 1]
 
 
+@pytest.mark.parametrize("shape", [{}, {"cap": ELLIPTIC, "back": {"tip_scale": 1.5}}])
+def test_texels_computed_a_block_at_a_time_are_the_ones_computed_at_once(shape):
+    """`Texels` locates and computes its texels a block at a time: the surface and the texture
+    set's values are those of one block holding them all, to the bit (blocks of 1000 texels,
+    the last one short; on the paper's shape and off it, where the inverse of the arc length
+    starts from a table over every group of texels)."""
+    from hairgen.bake import Strands, Texels
+
+    cfg = small_config(shape=shape, displacement=WAVY)
+    layout = FlowLayout("l-shape", 1.0, 0.1, 0.2, 0.8, 0.6)
+    n = 96
+    index = np.flatnonzero(np.random.default_rng(4).random(n * n) < 0.7).astype(np.int32)
+    assert len(index) > 3000 and len(index) % 1000
+    texset = Strands(cfg.material, cfg.displacement.locks, cfg.seed)
+    baked = []
+    for block in (1000, len(index)):
+        texels = Texels(surface_of(cfg), layout, cfg.shape, n, texset=texset, block=block)
+        baked.append({k: a[index] for k, a in texels.texset_at(index).items()})
+    for k in baked[0]:
+        assert np.array_equal(baked[0][k], baked[1][k]), k
+    assert np.array_equal(texels.points_at(index[::7]), baked[1]["points"][::7])
+
+
 def test_a_packed_layout_is_rebuilt_from_its_report():
     """The baker's layout (FlowLayout.of_report of the manifest's uv.layout) is the uv stage's:
     every texel lands in the same chart at the same (U, s)."""

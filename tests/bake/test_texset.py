@@ -372,6 +372,39 @@ def test_the_occlusion_lattice_blends_to_what_every_texel_finds():
     assert out[index][grooves].mean() < out[index][ridges].mean() - 10
 
 
+def test_the_occlusion_from_the_lattices_points_is_the_one_from_every_texels():
+    """`Texels(lattice=True)` keeps the points at the occlusion's lattice only, and has those on
+    the rays of a texel with no lattice node round it computed when they are read: the map is
+    the one from every texel's points, to the byte, on a chart with such texels (a line one
+    texel wide off its edge, between the lattice's rows)."""
+    from hairgen.bake import Strands, Surface, Texels
+    from hairgen.bake.texset import occlusion as occ, texset_maps
+    from hairgen.uv.layout import FlowLayout
+
+    cfg = Config.model_validate(TEXSET, strict=False)
+    layout = FlowLayout("l-shape", 8.0, -1.5, -1.0, 0.6, 0.45)  # texels of about 0.5 mm
+    inside = np.zeros((N, N), bool)
+    inside[20:201, 20:201] = True
+    inside[211, 100:121] = True
+    index = np.flatnonzero(inside).astype(np.int32)
+    strands = Strands(cfg.material, cfg.displacement.locks, cfg.seed)
+    maps = []
+    for lattice in (False, True):
+        surface = Surface(cfg.shape, cfg.displacement, cfg.seam, cfg.sampling,
+                          stage_rng(cfg.seed, "displace"))
+        texels = Texels(surface, layout, cfg.shape, N, points=not lattice, texset=strands,
+                        lattice=lattice)
+        maps.append(texset_maps(("occlusion",), texels, index, inside,
+                                lambda image, srgb: image.tobytes())[0]["occlusion"])
+    q = occ.spacing(texels.texel_m)
+    assert q == 2 and texels.lattice_points(index)[0] == q
+    nodes = inside[::q, ::q]
+    alone = [(r, c) for r, c in zip(*np.nonzero(inside))
+             if not nodes[r // q:r // q + 2, c // q:c // q + 2].any()]
+    assert len(alone) >= 20
+    assert maps[0] == maps[1]
+
+
 def test_with_a_resolution_per_level_the_set_is_baked_at_lod0s(baked, tmp_path):
     """`bake.resolution` a list: the texture set, one for every level, is baked at LOD0's
     resolution on the texels inside any level's triangles rasterised at it (LOD1's own map is

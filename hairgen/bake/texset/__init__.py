@@ -25,7 +25,7 @@ import numpy as np
 
 from hairgen.bake.raster import TEXEL_ID, fill_sources
 from hairgen.jit import Kernel, prange
-from hairgen.bake.texset.occlusion import RADIUS, occlusion_texels
+from hairgen.bake.texset.occlusion import RADIUS, lattice_occlusion, occlusion_texels
 from hairgen.bake.texset.texels import Strands
 
 __all__ = ["MAPS", "Strands", "texset_maps"]
@@ -89,9 +89,13 @@ def texset_maps(wanted, texels, index: np.ndarray, inside: np.ndarray, png
                 lo, hi = depth_texels(values["depth"], index, image)
                 entry = {"color_space": "linear", "range_m": [lo, hi]}
             else:
-                points, normals = values["points"], values["normals"]
-                occlusion_texels(points, normals, inside, index, RADIUS * texels.radius_m,
-                                 texels.texel_m, image)
+                radius_m, normals = RADIUS * texels.radius_m, values["normals"]
+                if values["points"] is not None:
+                    occlusion_texels(values["points"], normals, inside, index, radius_m,
+                                     texels.texel_m, image)
+                else:  # kept at the lattice's texels only (`bake.Texels(lattice=True)`)
+                    lattice_occlusion(texels.lattice_points(index)[1], normals, inside, index,
+                                      radius_m, texels.texel_m, image, texels.points_at)
                 entry["radius_m"] = RADIUS * texels.radius_m
         if name == "id":
             entry["strands"] = texels.texset.strands

@@ -157,26 +157,59 @@ def occlusion_texels(points: np.ndarray, normals: np.ndarray, inside: np.ndarray
     no lattice node inside round it gets its own."""
     n = inside.shape[0]
     q = spacing(texel_m)
+    nodes = points if q == 1 else np.ascontiguousarray(points.reshape(n, n, 3)[::q, ::q])
+    lattice_occlusion(nodes.reshape(-1, 3), normals, inside, index, radius_m, texel_m, out,
+                      lambda ids: points[ids])
+
+
+def lattice_occlusion(nodes: np.ndarray, normals: np.ndarray, inside: np.ndarray,
+                      index: np.ndarray, radius_m: float, texel_m: float, out: np.ndarray,
+                      points_at) -> None:
+    """`occlusion_texels` from the points at the lattice's texels only: nodes (N², 3), N =
+    ⌈n/q⌉, the point of row i·q and column j·q at i·N + j (q = `spacing`(texel_m)), and
+    points_at(ids) -> (len(ids), 3) the points at any texels of flat ids (those on the rays of
+    a texel with no lattice node round it: a few)."""
+    n = inside.shape[0]
+    q = spacing(texel_m)
     index = np.ascontiguousarray(index, TEXEL_ID)
-    ao = np.empty(n * n)
+    ao = np.empty(n * n)  # written at the texels that get their own horizons only
     if q == 1:
-        horizons(points, normals, inside, index, radius_m / texel_m, texel_m, ao)
+        horizons(nodes, normals, inside, index, radius_m / texel_m, texel_m, ao)
         out[index] = np.floor(255.0 * ao[index] + 0.5).astype(np.uint8)
-    else:
-        node_inside = np.ascontiguousarray(inside[::q, ::q])
-        big = node_inside.shape[0]
-        node_points = np.ascontiguousarray(points.reshape(n, n, 3)[::q, ::q]).reshape(-1, 3)
-        node_normals = np.ascontiguousarray(normals.reshape(n, n, 3)[::q, ::q]).reshape(-1, 3)
-        node_ao = np.empty(big * big)
-        nodes = np.flatnonzero(node_inside).astype(TEXEL_ID)
-        horizons(node_points, node_normals, node_inside, nodes, radius_m / (q * texel_m),
-                 q * texel_m, node_ao)
-        direct = np.zeros(len(index), bool)
-        _blend(index, n, q, node_inside, node_ao, out, direct)
-        if direct.any():
-            own = index[direct]
-            horizons(points, normals, inside, own, radius_m / texel_m, texel_m, ao)
-            out[own] = np.floor(255.0 * ao[own] + 0.5).astype(np.uint8)
+        return
+    node_inside = np.ascontiguousarray(inside[::q, ::q])
+    big = node_inside.shape[0]
+    node_normals = np.ascontiguousarray(normals.reshape(n, n, 3)[::q, ::q]).reshape(-1, 3)
+    node_ao = np.empty(big * big)
+    lattice = np.flatnonzero(node_inside).astype(TEXEL_ID)
+    horizons(nodes, node_normals, node_inside, lattice, radius_m / (q * texel_m), q * texel_m,
+             node_ao)
+    direct = np.zeros(len(index), bool)
+    _blend(index, n, q, node_inside, node_ao, out, direct)
+    if direct.any():
+        own = index[direct]
+        radius = radius_m / texel_m
+        ids = ray_texels(own, inside, steps_of(radius))
+        # a grid's array of which only the rays' texels are written and read (the pages of
+        # the rest are never touched)
+        points = np.empty((n * n, 3))
+        points[ids] = points_at(ids)
+        horizons(points, normals, inside, own, radius, texel_m, ao)
+        out[own] = np.floor(255.0 * ao[own] + 0.5).astype(np.uint8)
+
+
+def ray_texels(index: np.ndarray, inside: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """(k,) TEXEL_ID, ascending: the texels of flat index (m,) and every texel inside (n, n)
+    at `steps` along a ray of DIRECTIONS from one of them: all the horizons there read."""
+    n = inside.shape[0]
+    r, c = np.divmod(np.asarray(index, np.int64), n)
+    found = [np.asarray(index, np.int64)]
+    for dr, dc in DIRECTIONS:
+        rr, cc = r[:, None] + dr * steps, c[:, None] + dc * steps
+        on = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+        ids = rr[on] * n + cc[on]
+        found.append(ids[inside.reshape(-1)[ids]])
+    return np.unique(np.concatenate(found)).astype(TEXEL_ID)
 
 
 def horizons_reference(points: np.ndarray, normals: np.ndarray, inside: np.ndarray,
