@@ -83,10 +83,10 @@ class Texels:
     surface: `Surface`; layout: `uv.FlowLayout` (the uv stage's, `FlowLayout.of_report`);
     shape: `config.Shape`; points: keep the points too (a displacement map needs them; a
     normal map only the normals: 24 bytes a texel, 100 MB at 2048², not kept); lattice: keep
-    them at the occlusion's lattice only (`texset.occlusion.spacing`: the texels whose row and
-    column are multiples of q, `lattice_points`), where points is False; the occlusion has the
-    few others it reads computed apart (`points_at`), which gives the same values where
-    `chart.located_alike`."""
+    the points and the normals at the occlusion's lattice (`lattice`), where points is False,
+    the occlusion having the few other texels it reads computed apart (`surface_at`, the same
+    values where `chart.located_alike`); and once no level reads the normals any more
+    (`release`), those only."""
 
     def __init__(self, surface: Surface, layout, shape, resolution: int, points: bool = True,
                  texset: Strands | None = None, lattice: bool = False, block: int = BLOCK):
@@ -107,29 +107,39 @@ class Texels:
         self._q = spacing(self.texel_m) if lattice and not points else None
         if self._q is not None:
             big = len(range(0, n, self._q))
-            self._nodes = np.empty((big * big, 3))
+            self._nodes = (np.empty((big * big, 3)), np.empty((big * big, 3)))
 
     def at(self, index: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
         """(points (n², 3) metres (None: not kept), unit normals (n², 3)) of the surface at
         every texel, export frame, computed at the texels of flat index (m,) (row · n +
         column) where not yet; the rest is unset. Whole arrays, not the m rows: a caller reads
         them through index (a copy of m rows of each would cost as much as the rest of a
-        level's normal map)."""
+        level's normal map). Not after `release`."""
+        if self._normals is None:
+            raise BuildError("bake: the texels' normals were let go of (Texels.release)")
         with self._lock:
             self._compute(index)
         return self._points, self._normals
 
-    def lattice_points(self, index: np.ndarray) -> tuple[int, np.ndarray] | None:
-        """(q, points (N², 3) metres, export frame) at the lattice's texels (row and column
-        multiples of q; N = ⌈n/q⌉, the lattice's row i·q and column j·q at i·N + j), computed
-        at the texels of flat index (m,) where not yet; None without `lattice`."""
+    def lattice(self, index: np.ndarray) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """(q, points, normals (N², 3), export frame) at the lattice's texels (row and column
+        multiples of q = `texset.occlusion.spacing`; N = ⌈n/q⌉, row i·q and column j·q at
+        i·N + j), computed at the texels of flat index (m,) where not yet; None without
+        `lattice`."""
         with self._lock:
             self._compute(index)
-        return None if self._q is None else (self._q, self._nodes)
+        return None if self._q is None else (self._q, *self._nodes)
 
-    def points_at(self, index: np.ndarray) -> np.ndarray:
-        """(m, 3) metres, export frame: the surface's points at the texels of flat index (m,),
-        computed anew (not kept)."""
+    def release(self) -> None:
+        """Let go of the normals at every texel but the lattice's, where kept (`lattice`): no
+        level reads them any more."""
+        with self._lock:
+            if self._q is not None:
+                self._normals = None
+
+    def surface_at(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(points, unit normals (m, 3), export frame) of the surface at the texels of flat
+        index (m,), computed anew (not kept)."""
         points, normals = np.empty((len(index), 3)), np.empty((len(index), 3))
 
         def block(start, rows, part, key, col, v, s, columns, table):
@@ -137,13 +147,15 @@ class Texels:
                                normals, table=table)
 
         self._each_block(np.asarray(index), block)
-        return points
+        return points, normals
 
     def texset_at(self, index: np.ndarray) -> dict[str, np.ndarray | None]:
-        """`at` and the texture set's arrays (n²,) at every texel: {"root", "id": uint8,
-        "color": (n², 3) uint8, "depth": metres, "points", "normals"}, computed at index."""
-        points, normals = self.at(index)
-        return {**self._texset, "points": points, "normals": normals}
+        """The texture set's arrays (n²,) at every texel, computed at index (as `at`): {"root",
+        "id": uint8, "color": (n², 3) uint8, "depth": metres, "points", "normals" (`at`'s;
+        None: not kept)}."""
+        with self._lock:
+            self._compute(index)
+        return {**self._texset, "points": self._points, "normals": self._normals}
 
     def _each_block(self, index: np.ndarray, compute) -> None:
         """compute(start, rows, part, key, col, v, s, columns, table) for each block of
@@ -168,6 +180,7 @@ class Texels:
         if not len(todo):
             return
         texset, n, q = self.texset is not None, self.resolution, self._q
+        depths = self._texset["depth"] if texset else None
 
         def block(start, rows, part, key, col, v, s, columns, table):
             node = None
@@ -175,10 +188,21 @@ class Texels:
                 r, c = np.divmod(rows, n)
                 node = np.where((r % q == 0) & (c % q == 0),
                                 (r // q) * len(range(0, n, q)) + c // q, -1)
-            self._surface.into(part, col, v, None, rows,
-                               self._nodes if q is not None else self._points, self._normals,
-                               depths=self._texset["depth"] if texset else None,
-                               point_rows=node, table=table)
+            if self._normals is not None:
+                self._surface.into(part, col, v, None, rows,
+                                   self._points if q is None else self._nodes[0],
+                                   self._normals, depths=depths, point_rows=node, table=table)
+                normals, at = self._normals, rows
+            else:  # released: the block's normals and depths into its own rows, then copied
+                normals, at = np.empty((len(rows), 3)), np.arange(len(rows))
+                block_depths = None if depths is None else np.empty(len(rows))
+                self._surface.into(part, col, v, None, at, self._nodes[0], normals,
+                                   depths=block_depths, point_rows=node, table=table)
+                if depths is not None:
+                    depths[rows] = block_depths
+            if q is not None:
+                on = node >= 0
+                self._nodes[1][node[on]] = normals[at[on]]
             if texset:
                 t = self._texset
                 self.texset.into(part, key, s, columns.azimuths, columns.tips, rows, t["root"],

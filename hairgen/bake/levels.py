@@ -7,6 +7,8 @@ level rasterised at that resolution for it (a level of another resolution a seco
 
 from __future__ import annotations
 
+import threading
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -50,6 +52,19 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
 
     # the texels inside any level's triangles: the texture set's chart (one set for all levels)
     covered = np.zeros(at ** 2, bool) if texset is not None else None
+    # the levels yet to read each resolution's texels: once none is, the texture set's keep
+    # what it reads (`Texels.release`), the others go
+    readers, lock = Counter(sizes), threading.Lock()
+
+    def read(n: int) -> None:
+        with lock:
+            readers[n] -= 1
+            if readers[n]:
+                return
+            if n == at:
+                texels[n].release()
+            else:
+                del texels[n]
 
     def one(i: int, level: Mesh, held: list | None = None):
         lod = i if chain else None
@@ -62,6 +77,7 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
                     rasterise(raster.frames["uv"], raster.frames["corners"], at)[0]] = True
         made = maps(level, texels[sizes[i]], cfg.bake, raster)
         del raster
+        read(sizes[i])
         names = {m: file_name(cfg.name, m, lod) for m in made.files}
         refs = {}
         if "normal" in made.files:

@@ -224,7 +224,9 @@ def test_texels_computed_a_block_at_a_time_are_the_ones_computed_at_once(shape):
         baked.append({k: a[index] for k, a in texels.texset_at(index).items()})
     for k in baked[0]:
         assert np.array_equal(baked[0][k], baked[1][k]), k
-    assert np.array_equal(texels.points_at(index[::7]), baked[1]["points"][::7])
+    points, normals = texels.surface_at(index[::7])
+    assert np.array_equal(points, baked[1]["points"][::7])
+    assert np.array_equal(normals, baked[1]["normals"][::7])
 
 
 def test_a_packed_layout_is_rebuilt_from_its_report():

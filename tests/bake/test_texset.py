@@ -372,11 +372,12 @@ def test_the_occlusion_lattice_blends_to_what_every_texel_finds():
     assert out[index][grooves].mean() < out[index][ridges].mean() - 10
 
 
-def test_the_occlusion_from_the_lattices_points_is_the_one_from_every_texels():
-    """`Texels(lattice=True)` keeps the points at the occlusion's lattice only, and has those on
-    the rays of a texel with no lattice node round it computed when they are read: the map is
-    the one from every texel's points, to the byte, on a chart with such texels (a line one
-    texel wide off its edge, between the lattice's rows)."""
+def test_the_set_from_the_lattices_points_is_the_one_from_every_texels():
+    """`Texels(lattice=True)` keeps the points at the occlusion's lattice only (and, once
+    released, the normals too), and has those on the rays of a texel with no lattice node round
+    it computed when they are read: the maps are the ones from every texel's points and
+    normals, to the byte, on a chart with such texels (a line one texel wide off its edge,
+    between the lattice's rows)."""
     from hairgen.bake import Strands, Surface, Texels
     from hairgen.bake.texset import occlusion as occ, texset_maps
     from hairgen.uv.layout import FlowLayout
@@ -394,10 +395,13 @@ def test_the_occlusion_from_the_lattices_points_is_the_one_from_every_texels():
                           stage_rng(cfg.seed, "displace"))
         texels = Texels(surface, layout, cfg.shape, N, points=not lattice, texset=strands,
                         lattice=lattice)
-        maps.append(texset_maps(("occlusion",), texels, index, inside,
-                                lambda image, srgb: image.tobytes())[0]["occlusion"])
+        if lattice:  # a level's texels first; the rest once no level reads the normals
+            texels.at(index[::2])
+            texels.release()
+        maps.append(texset_maps(MAPS, texels, index, inside,
+                                lambda image, srgb: image.tobytes()))
     q = occ.spacing(texels.texel_m)
-    assert q == 2 and texels.lattice_points(index)[0] == q
+    assert q == 2 and texels.lattice(index)[0] == q
     nodes = inside[::q, ::q]
     alone = [(r, c) for r, c in zip(*np.nonzero(inside))
              if not nodes[r // q:r // q + 2, c // q:c // q + 2].any()]

@@ -94,8 +94,9 @@ def texset_maps(wanted, texels, index: np.ndarray, inside: np.ndarray, png
                     occlusion_texels(values["points"], normals, inside, index, radius_m,
                                      texels.texel_m, image)
                 else:  # kept at the lattice's texels only (`bake.Texels(lattice=True)`)
-                    lattice_occlusion(texels.lattice_points(index)[1], normals, inside, index,
-                                      radius_m, texels.texel_m, image, texels.points_at)
+                    _, points, normals = texels.lattice(index)
+                    lattice_occlusion(points, normals, inside, index, radius_m, texels.texel_m,
+                                      image, texels.surface_at)
                 entry["radius_m"] = RADIUS * texels.radius_m
         if name == "id":
             entry["strands"] = texels.texset.strands

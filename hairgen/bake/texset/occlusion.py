@@ -157,32 +157,34 @@ def occlusion_texels(points: np.ndarray, normals: np.ndarray, inside: np.ndarray
     no lattice node inside round it gets its own."""
     n = inside.shape[0]
     q = spacing(texel_m)
-    nodes = points if q == 1 else np.ascontiguousarray(points.reshape(n, n, 3)[::q, ::q])
-    lattice_occlusion(nodes.reshape(-1, 3), normals, inside, index, radius_m, texel_m, out,
-                      lambda ids: points[ids])
+
+    def lattice(a):
+        return a if q == 1 else np.ascontiguousarray(a.reshape(n, n, 3)[::q, ::q])
+
+    lattice_occlusion(lattice(points).reshape(-1, 3), lattice(normals).reshape(-1, 3), inside,
+                      index, radius_m, texel_m, out, lambda ids: (points[ids], normals[ids]))
 
 
-def lattice_occlusion(nodes: np.ndarray, normals: np.ndarray, inside: np.ndarray,
+def lattice_occlusion(points: np.ndarray, normals: np.ndarray, inside: np.ndarray,
                       index: np.ndarray, radius_m: float, texel_m: float, out: np.ndarray,
-                      points_at) -> None:
-    """`occlusion_texels` from the points at the lattice's texels only: nodes (N², 3), N =
-    ⌈n/q⌉, the point of row i·q and column j·q at i·N + j (q = `spacing`(texel_m)), and
-    points_at(ids) -> (len(ids), 3) the points at any texels of flat ids (those on the rays of
-    a texel with no lattice node round it: a few)."""
+                      surface_at) -> None:
+    """`occlusion_texels` from the surface at the lattice's texels: points, normals (N², 3),
+    N = ⌈n/q⌉, those of row i·q and column j·q at i·N + j (q = `spacing`(texel_m)), and
+    surface_at(ids) -> (points, normals) (len(ids), 3) at any texels of flat ids (those on
+    the rays of a texel with no lattice node round it: a few)."""
     n = inside.shape[0]
     q = spacing(texel_m)
     index = np.ascontiguousarray(index, TEXEL_ID)
     ao = np.empty(n * n)  # written at the texels that get their own horizons only
     if q == 1:
-        horizons(nodes, normals, inside, index, radius_m / texel_m, texel_m, ao)
+        horizons(points, normals, inside, index, radius_m / texel_m, texel_m, ao)
         out[index] = np.floor(255.0 * ao[index] + 0.5).astype(np.uint8)
         return
     node_inside = np.ascontiguousarray(inside[::q, ::q])
     big = node_inside.shape[0]
-    node_normals = np.ascontiguousarray(normals.reshape(n, n, 3)[::q, ::q]).reshape(-1, 3)
     node_ao = np.empty(big * big)
-    lattice = np.flatnonzero(node_inside).astype(TEXEL_ID)
-    horizons(nodes, node_normals, node_inside, lattice, radius_m / (q * texel_m), q * texel_m,
+    nodes = np.flatnonzero(node_inside).astype(TEXEL_ID)
+    horizons(points, normals, node_inside, nodes, radius_m / (q * texel_m), q * texel_m,
              node_ao)
     direct = np.zeros(len(index), bool)
     _blend(index, n, q, node_inside, node_ao, out, direct)
@@ -190,11 +192,11 @@ def lattice_occlusion(nodes: np.ndarray, normals: np.ndarray, inside: np.ndarray
         own = index[direct]
         radius = radius_m / texel_m
         ids = ray_texels(own, inside, steps_of(radius))
-        # a grid's array of which only the rays' texels are written and read (the pages of
+        # a grid's arrays of which only the rays' texels are written and read (the pages of
         # the rest are never touched)
-        points = np.empty((n * n, 3))
-        points[ids] = points_at(ids)
-        horizons(points, normals, inside, own, radius, texel_m, ao)
+        grid_points, grid_normals = np.empty((n * n, 3)), np.empty((n * n, 3))
+        grid_points[ids], grid_normals[ids] = surface_at(ids)
+        horizons(grid_points, grid_normals, inside, own, radius, texel_m, ao)
         out[own] = np.floor(255.0 * ao[own] + 0.5).astype(np.uint8)
 
 
