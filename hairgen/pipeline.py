@@ -26,6 +26,7 @@ from typing import Callable
 
 import numpy as np
 
+from hairgen import heap
 from hairgen.version import __version__
 from hairgen.mesh import EXPORT_FRAME, Mesh, to_export_frame, transformed
 from hairgen.timing import PreviewJob, Timer
@@ -302,6 +303,9 @@ def _make(cfg, timer: Timer, worker, started: float, parallel: bool, character=N
                                                  stage_rng(seed, "displace"),
                                                  None if character is None else character.lift)
         preview.submit(designed[0], textured[0])  # with its colour map, where one is baked
+        # the maps' temporaries, freed, go back to the system before the preview worker
+        # renders with the colour map and the exports are encoded
+        heap.trim()
 
     curves = None
     if grown is not None:

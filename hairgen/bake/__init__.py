@@ -247,11 +247,13 @@ def rasterised(level: Mesh, resolution: int) -> Raster:
     return Raster(frames, index, face, time.perf_counter() - start)
 
 
-def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None) -> Maps:
+def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None, read=None) -> Maps:
     """Bake `cfg.maps` (`config.Bake`) of one level: `level` in the export frame with the flow
     chart's uv and its tangents (the mesh its GLB is written from), `texels` the surface on
     that chart at the level's resolution (`texels.resolution`); raster: `rasterised(level,
-    texels.resolution)` if made already.
+    texels.resolution)` if made already (let go of here once read, where the caller keeps no
+    other reference); read(), where given, is called once the level's texels are read, before
+    its maps are filled and encoded (the caller lets go of what no other level reads).
     The report's seconds count the raster's."""
     start = time.perf_counter()
     n = texels.resolution
@@ -262,30 +264,38 @@ def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None) -> Maps
     inside.reshape(-1)[index] = True  # a view, which numpy writes through at less cost than .flat
     points_star, normals_star = texels.at(index)
     report = {"resolution": n, "texels": int(len(index))}
-    files, gltf_normal = {}, None
+    normal = displacement = None
     if "normal" in cfg.maps:
         dtype = np.uint8 if cfg.bits == 8 else np.uint16
-        image = np.empty((n * n, 3), dtype)
+        normal = np.empty((n * n, 3), dtype)
         if not len(index):
-            image[:] = empty_texel(dtype)
-        angles = normal_texels(frames, n, index, face, normals_star, image)
-        image = fill_outside(image.reshape(n, n, 3), inside)  # every texel outside written
+            normal[:] = empty_texel(dtype)
+        angles = normal_texels(frames, n, index, face, normals_star, normal)
+        report["normal"] = {"convention": cfg.normal_convention, "bits": cfg.bits, **angles}
+    if "displacement" in cfg.maps:
+        if points_star is None:
+            raise BuildError("bake: a displacement map needs the texels' points (Texels(points="
+                             "True))")
+        displacement = np.zeros((n * n, 3), np.float32)
+        report["displacement"] = displacement_texels(frames, n, index, face, points_star,
+                                                     displacement)
+    # read: the raster and the surface's texels go before the maps are filled and encoded
+    del raster, frames, index, face, points_star, normals_star, texels
+    if read is not None:
+        read()
+    files, gltf_normal = {}, None
+    if normal is not None:
+        image = fill_outside(normal.reshape(n, n, 3), inside)  # every texel outside written
         gltf_normal = png_image(image)
         if cfg.normal_convention == "directx":
             image[:, :, 1] = np.iinfo(dtype).max - image[:, :, 1]
             files["normal"] = png_image(image)
         else:
             files["normal"] = gltf_normal
-        report["normal"] = {"convention": cfg.normal_convention, "bits": cfg.bits, **angles}
-    if "displacement" in cfg.maps:
-        if points_star is None:
-            raise BuildError("bake: a displacement map needs the texels' points (Texels(points="
-                             "True))")
-        image = np.zeros((n * n, 3), np.float32)
-        lengths = displacement_texels(frames, n, index, face, points_star, image)
-        image = fill_outside(image.reshape(n, n, 3), inside)  # every texel outside written
+        del normal, image
+    if displacement is not None:
+        image = fill_outside(displacement.reshape(n, n, 3), inside)
         files["displacement"] = exr_rgb(image)
-        report["displacement"] = lengths
     report["seconds"] = round(time.perf_counter() - start + earlier, 4)
     return Maps(files=files, gltf_normal=gltf_normal, report=report)
 

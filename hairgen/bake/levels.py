@@ -13,10 +13,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from hairgen import heap
 from hairgen.bake import (FILE_TYPES, Strands, Surface, Texels, file_name, maps, rasterised,
                           texture_set)
 from hairgen.bake.chart import located_alike
-from hairgen.bake.raster import rasterise
+from hairgen.bake.raster import covering
 from hairgen.material import Texture, with_maps
 from hairgen.mesh import Mesh
 from hairgen.uv.layout import FlowLayout
@@ -74,10 +75,14 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
         if covered is not None:
             # only ever set: the levels' threads agree
             covered[raster.index if sizes[i] == at else
-                    rasterise(raster.frames["uv"], raster.frames["corners"], at)[0]] = True
-        made = maps(level, texels[sizes[i]], cfg.bake, raster)
+                    covering(raster.frames["uv"], raster.frames["corners"], at)] = True
+        # handed over: maps lets go of the raster, and of the texels no other level reads,
+        # before it fills and encodes the maps
+        rasters = [raster]
         del raster
-        read(sizes[i])
+        made = maps(level, texels[sizes[i]], cfg.bake, rasters.pop(), lambda: read(sizes[i]))
+        # the level's temporaries, freed, go back to the system before the next level's
+        heap.trim()
         names = {m: file_name(cfg.name, m, lod) for m in made.files}
         refs = {}
         if "normal" in made.files:

@@ -142,6 +142,16 @@ def rasterise(uv: np.ndarray, corners: np.ndarray, resolution: int
     return index, faces
 
 
+def covering(uv: np.ndarray, corners: np.ndarray, resolution: int) -> np.ndarray:
+    """(n²,) bool: the texels inside a triangle of corners (F, 3) over uv (S, 2) at n =
+    resolution (`rasterise`'s index as a mask, without listing them)."""
+    n = int(resolution)
+    face = np.full((n, n), -1, np.int32)
+    _raster(np.ascontiguousarray(uv, np.float64), np.ascontiguousarray(corners, np.int64), n,
+            face)
+    return face.reshape(-1) >= 0
+
+
 def fill_outside(image: np.ndarray, inside: np.ndarray) -> np.ndarray:
     """The image (n, n, k), changed in place and returned, with every texel outside the chart
     (inside False) set to its nearest inside texel's value (`_fill_kernel`: chessboard
