@@ -41,7 +41,8 @@ inside, seen through the open front and under the hanging back, shares its texel
 
 `horizons` is the compiled pass (parallel over blocks of texels), `horizons_reference` its plain
 numpy twin (the same operations in the same order, so equal to rounding); `occlusion_texels`
-the map's texels.
+the map's texels from the surface at every texel, `lattice_occlusion` the same from the
+surface at the lattice's texels and the few others it reads (`ray_texels`).
 """
 
 from __future__ import annotations
