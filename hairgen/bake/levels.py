@@ -7,13 +7,17 @@ level rasterised at that resolution for it (a level of another resolution a seco
 
 from __future__ import annotations
 
+import threading
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from hairgen import heap
 from hairgen.bake import (FILE_TYPES, Strands, Surface, Texels, file_name, maps, rasterised,
                           texture_set)
-from hairgen.bake.raster import rasterise
+from hairgen.bake.chart import located_alike
+from hairgen.bake.raster import covering
 from hairgen.material import Texture, with_maps
 from hairgen.mesh import Mesh
 from hairgen.uv.layout import FlowLayout
@@ -37,14 +41,31 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
     texset = (Strands(cfg.material, cfg.displacement.locks, cfg.seed)
               if maps_wanted & set(FILE_TYPES) - {"normal", "displacement"} else None)
     at = sizes[0]  # the texture set's resolution: LOD0's, its texels shared with LOD0's maps
-    texels = {n: Texels(surface, layout, cfg.shape, n,
+    # a displacement map reads the points at every texel, the occlusion at its lattice's (and
+    # the few others it reads computed apart, where that gives the same values)
+    lattice = ("occlusion" in maps_wanted and "displacement" not in maps_wanted
+               and located_alike(cfg.shape))
+    texels = {n: Texels(surface, layout, cfg.shape, n, texset=texset if n == at else None,
                         points=bool(maps_wanted & ({"displacement", "occlusion"} if n == at
-                                                   else {"displacement"})),
-                        texset=texset if n == at else None)
+                                                   else {"displacement"})) and not lattice,
+                        lattice=lattice and n == at)
               for n in dict.fromkeys(sizes)}
 
     # the texels inside any level's triangles: the texture set's chart (one set for all levels)
     covered = np.zeros(at ** 2, bool) if texset is not None else None
+    # the levels yet to read each resolution's texels: once none is, the texture set's keep
+    # what it reads (`Texels.release`), the others go
+    readers, lock = Counter(sizes), threading.Lock()
+
+    def read(n: int) -> None:
+        with lock:
+            readers[n] -= 1
+            if readers[n]:
+                return
+            if n == at:
+                texels[n].release()
+            else:
+                del texels[n]
 
     def one(i: int, level: Mesh, held: list | None = None):
         lod = i if chain else None
@@ -54,9 +75,14 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
         if covered is not None:
             # only ever set: the levels' threads agree
             covered[raster.index if sizes[i] == at else
-                    rasterise(raster.frames["uv"], raster.frames["corners"], at)[0]] = True
-        made = maps(level, texels[sizes[i]], cfg.bake, raster)
+                    covering(raster.frames["uv"], raster.frames["corners"], at)] = True
+        # handed over: maps lets go of the raster, and of the texels no other level reads,
+        # before it fills and encodes the maps
+        rasters = [raster]
         del raster
+        made = maps(level, texels[sizes[i]], cfg.bake, rasters.pop(), lambda: read(sizes[i]))
+        # the level's temporaries, freed, go back to the system before the next level's
+        heap.trim()
         names = {m: file_name(cfg.name, m, lod) for m in made.files}
         refs = {}
         if "normal" in made.files:

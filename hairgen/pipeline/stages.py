@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+from hairgen import heap
 from hairgen.mesh import Mesh, to_export_frame
 from hairgen.pipeline.files import Built, encode_files
 from hairgen.pipeline.values import Made, stage_rng
@@ -125,6 +126,9 @@ def run_stages(cfg, timer: Timer, worker, started: float, parallel: bool, charac
                                                  stage_rng(seed, "displace"),
                                                  None if character is None else character.lift)
         preview.submit(designed[0], textured[0])  # with its colour map, where one is baked
+        # the maps' temporaries, freed, go back to the system before the preview worker
+        # renders with the colour map and the exports are encoded
+        heap.trim()
 
     curves = None
     if grown is not None:

@@ -41,7 +41,8 @@ inside, seen through the open front and under the hanging back, shares its texel
 
 `horizons` is the compiled pass (parallel over blocks of texels), `horizons_reference` its plain
 numpy twin (the same operations in the same order, so equal to rounding); `occlusion_texels`
-the map's texels.
+the map's texels from the surface at every texel, `lattice_occlusion` the same from the
+surface at the lattice's texels and the few others it reads (`ray_texels`).
 """
 
 from __future__ import annotations
@@ -157,26 +158,61 @@ def occlusion_texels(points: np.ndarray, normals: np.ndarray, inside: np.ndarray
     no lattice node inside round it gets its own."""
     n = inside.shape[0]
     q = spacing(texel_m)
+
+    def lattice(a):
+        return a if q == 1 else np.ascontiguousarray(a.reshape(n, n, 3)[::q, ::q])
+
+    lattice_occlusion(lattice(points).reshape(-1, 3), lattice(normals).reshape(-1, 3), inside,
+                      index, radius_m, texel_m, out, lambda ids: (points[ids], normals[ids]))
+
+
+def lattice_occlusion(points: np.ndarray, normals: np.ndarray, inside: np.ndarray,
+                      index: np.ndarray, radius_m: float, texel_m: float, out: np.ndarray,
+                      surface_at) -> None:
+    """`occlusion_texels` from the surface at the lattice's texels: points, normals (N², 3),
+    N = ⌈n/q⌉, those of row i·q and column j·q at i·N + j (q = `spacing`(texel_m)), and
+    surface_at(ids) -> (points, normals) (len(ids), 3) at any texels of flat ids (those on
+    the rays of a texel with no lattice node round it: a few)."""
+    n = inside.shape[0]
+    q = spacing(texel_m)
     index = np.ascontiguousarray(index, TEXEL_ID)
-    ao = np.empty(n * n)
+    ao = np.empty(n * n)  # written at the texels that get their own horizons only
     if q == 1:
         horizons(points, normals, inside, index, radius_m / texel_m, texel_m, ao)
         out[index] = np.floor(255.0 * ao[index] + 0.5).astype(np.uint8)
-    else:
-        node_inside = np.ascontiguousarray(inside[::q, ::q])
-        big = node_inside.shape[0]
-        node_points = np.ascontiguousarray(points.reshape(n, n, 3)[::q, ::q]).reshape(-1, 3)
-        node_normals = np.ascontiguousarray(normals.reshape(n, n, 3)[::q, ::q]).reshape(-1, 3)
-        node_ao = np.empty(big * big)
-        nodes = np.flatnonzero(node_inside).astype(TEXEL_ID)
-        horizons(node_points, node_normals, node_inside, nodes, radius_m / (q * texel_m),
-                 q * texel_m, node_ao)
-        direct = np.zeros(len(index), bool)
-        _blend(index, n, q, node_inside, node_ao, out, direct)
-        if direct.any():
-            own = index[direct]
-            horizons(points, normals, inside, own, radius_m / texel_m, texel_m, ao)
-            out[own] = np.floor(255.0 * ao[own] + 0.5).astype(np.uint8)
+        return
+    node_inside = np.ascontiguousarray(inside[::q, ::q])
+    big = node_inside.shape[0]
+    node_ao = np.empty(big * big)
+    nodes = np.flatnonzero(node_inside).astype(TEXEL_ID)
+    horizons(points, normals, node_inside, nodes, radius_m / (q * texel_m), q * texel_m,
+             node_ao)
+    direct = np.zeros(len(index), bool)
+    _blend(index, n, q, node_inside, node_ao, out, direct)
+    if direct.any():
+        own = index[direct]
+        radius = radius_m / texel_m
+        ids = ray_texels(own, inside, steps_of(radius))
+        # a grid's arrays of which only the rays' texels are written and read (the pages of
+        # the rest are never touched)
+        grid_points, grid_normals = np.empty((n * n, 3)), np.empty((n * n, 3))
+        grid_points[ids], grid_normals[ids] = surface_at(ids)
+        horizons(grid_points, grid_normals, inside, own, radius, texel_m, ao)
+        out[own] = np.floor(255.0 * ao[own] + 0.5).astype(np.uint8)
+
+
+def ray_texels(index: np.ndarray, inside: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """(k,) TEXEL_ID, ascending: the texels of flat index (m,) and every texel inside (n, n)
+    at `steps` along a ray of DIRECTIONS from one of them: all the horizons there read."""
+    n = inside.shape[0]
+    r, c = np.divmod(np.asarray(index, np.int64), n)
+    found = [np.asarray(index, np.int64)]
+    for dr, dc in DIRECTIONS:
+        rr, cc = r[:, None] + dr * steps, c[:, None] + dc * steps
+        on = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+        ids = rr[on] * n + cc[on]
+        found.append(ids[inside.reshape(-1)[ids]])
+    return np.unique(np.concatenate(found)).astype(TEXEL_ID)
 
 
 def horizons_reference(points: np.ndarray, normals: np.ndarray, inside: np.ndarray,
