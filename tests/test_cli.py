@@ -90,6 +90,51 @@ def test_bad_config_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys):
     assert "Traceback" not in stderr and not out.exists()
 
 
+# SPEC §13's bad cards: (the config's strands and cards, the key the one line names)
+BAD_CARDS = {
+    "no_strands": ("cards: {lods: [10, 5]}\n", "cards"),
+    "more_cards_than_strands": ("strands: {count: 20, points: 4}\ncards: {lods: [30, 5]}\n",
+                                "cards.lods"),
+    "levels_not_descending": ("strands: {count: 20, points: 4}\ncards: {lods: [5, 10]}\n",
+                              "cards.lods"),
+    "cutoff_one": ("strands: {count: 20, points: 4}\ncards: {lods: [10, 5], alpha: {cutoff: 1.0}}"
+                   "\n", "cards.alpha.cutoff"),
+    "atlas_too_small": ("strands: {count: 20, points: 4}\ncards: {lods: [10, 5], atlas: "
+                        "{resolution: 256, textures: 512}}\n", "cards.atlas"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_CARDS)
+@pytest.mark.parametrize("how", ["file", "set"])
+def test_bad_cards_exit_2_with_one_line_naming_the_key_and_write_nothing(case, how, tmp_path,
+                                                                           capsys):
+    """Written in the file or given with --set, each bad cards config exits 2 before building,
+    with one line naming its key, and leaves the out folder empty."""
+    text, key = BAD_CARDS[case]
+    out = tmp_path / "out"
+    out.mkdir()
+    if how == "file":
+        path = tmp_path / "bad.yaml"
+        path.write_text(SMALL + text)
+        argv = ["build", path, "--out", out]
+    else:
+        import yaml
+
+        path = tmp_path / "small.yaml"
+        path.write_text(SMALL)
+        sets = [f"{k}={json.dumps(v)}" for k, v in yaml.safe_load(text).items()]
+        argv = ["build", path, "--out", out, *(a for s in sets for a in ("--set", s))]
+    code, stdout, stderr = _run(argv, capsys)
+    assert code == 2 and stdout == ""
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in stderr, stderr
+    source = path if how == "file" else "--set"
+    message = lines[0].removeprefix(f"hairgen: {source}: ")
+    assert message.startswith((f"{key} ", f"{key}:")), stderr
+    assert len(message) <= 200, message  # the key, value, limit and hint, past the file's name
+    assert list(out.iterdir()) == []
+
+
 def test_usage_error_exits_2(capsys):
     code, _, err = _run(["build"], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1
