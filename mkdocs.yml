@@ -51,6 +51,7 @@ nav:
   - Batches and clusters: batches.md
   - Fitting a character: fitting.md
   - Strands: strands.md
+  - Hair cards: cards.md
   - Maps and renderers: maps.md
   - What a build writes: outputs.md
   - USD layout: usd.md
