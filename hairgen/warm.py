@@ -7,6 +7,7 @@ import math
 
 from hairgen import decimate, jit
 from hairgen.bake.texset import occlusion
+from hairgen.cards import textures as card_textures
 from hairgen.head import conform
 from hairgen.config import parse_config
 from hairgen.pipeline import make
@@ -18,7 +19,8 @@ def warm() -> list[str]:
     map (SPEC §4, §10: the bake's kernels, and a coarse level's deviation), one with 8-bit
     maps at a resolution per level, and a LOD chain big enough to be decimated in two parts;
     then what so small a chain does not reach (`decimate.warm`, the texture set's occlusion
-    lattice: `bake.texset.occlusion.warm`) and the head's conform (`head.conform.warm`).
+    lattice: `bake.texset.occlusion.warm`), the head's conform (`head.conform.warm`) and the
+    hair cards' rasteriser (`cards.textures.warm`, SPEC §13).
     Returns the folders the kernels are cached in."""
     grid = "sampling: {segments: 32, cap_rings: 8, back_rings: 12}\n"
     # segments s, cap_rings s/4, back_rings s/2: about s² faces, from IN_PARTS_FROM_FACES on,
@@ -37,5 +39,6 @@ def warm() -> list[str]:
     decimate.warm()
     conform.warm()
     occlusion.warm()
+    card_textures.warm()
     jit.remember_warm()
     return jit.cache_folders()
