@@ -68,22 +68,25 @@ def test_the_folder_holds_every_levels_files_and_the_atlas(built):
     n = cfg.cards.atlas.resolution
     color = png(folder / f"{cfg.name}_cards_color.png")
     assert (color.mode, color.size) == ("RGBA", (n, n))
-    for kind in ("depth", "root", "id", "tangent"):
-        assert png(folder / f"{cfg.name}_cards_{kind}.png").size == (n, n), kind
-    assert png(folder / f"{cfg.name}_cards_tangent.png").mode == "RGB"
+    for kind, mode in (("depth", "L"), ("root", "L"), ("id", "L"), ("tangent", "RGB")):
+        image = png(folder / f"{cfg.name}_cards_{kind}.png")
+        assert (image.mode, image.size) == (mode, (n, n)), kind
     alpha = np.asarray(color)[:, :, 3]
     assert 0 < np.mean(alpha > 0) < 1  # coverage where strands lie, none between textures
 
 
 def test_preview_cards_is_written_where_gl_is(built):
-    from hairgen.preview.cards import unavailable
+    from hairgen.errors import PreviewUnavailable
+    from hairgen.preview.cardgl import CardsGL
 
     cfg, result, folder = built
-    section = manifest(folder)["cards"]
-    if not section["measured"]:
+    try:
+        CardsGL().close()
+    except PreviewUnavailable as exc:
         assert not (folder / "preview_cards.png").exists()
-        pytest.skip(f"no GL here: {section['unmeasured']}")
-    assert unavailable() is None
+        assert manifest(folder)["cards"]["measured"] is False
+        pytest.skip(f"no GL here: {exc}")
+    assert manifest(folder)["cards"]["measured"] is True
     image = png(folder / "preview_cards.png")
     assert image.size == (cfg.preview.width, cfg.preview.height)
     assert len(np.unique(np.asarray(image).reshape(-1, 3), axis=0)) > 16  # drawn, not blank
@@ -159,9 +162,9 @@ def test_a_rebuild_gives_the_same_cards_bytes(built, tmp_path):
     cfg, result, folder = built
     again = build(cfg, tmp_path).files
     layers = usd.layer_names(cfg.name, cfg.export.usd_format)
-    for name in cards_files(cfg.name) + layers + ["preview_cards.png"]:
-        if (folder / name).exists():
-            assert again[name] == (folder / name).read_bytes(), name
+    previews = ["preview_cards.png"] if (folder / "preview_cards.png").exists() else []
+    for name in cards_files(cfg.name) + layers + previews:
+        assert again[name] == (folder / name).read_bytes(), name
 
 
 def test_the_root_uv_is_the_flow_layouts_place_of_the_cards_root(built):
@@ -213,5 +216,24 @@ def test_without_cards_no_cards_files_and_no_section(tmp_path):
     from pxr import Usd
 
     stage = Usd.Stage.Open(str(folder / f"{cfg.name}.{cfg.export.usd_format}"))
-    assert "cards" not in stage.GetDefaultPrim().GetVariantSets().GetNames()
+    root = stage.GetDefaultPrim()
+    assert "cards" not in root.GetVariantSets().GetNames()
+    assert not stage.GetPrimAtPath(root.GetPath().AppendPath("geo/cards")).IsValid()
+    assert stage.GetPrimAtPath(root.GetPath().AppendPath("geo/strands")).IsValid()
     assert not result.manifest.get("cards")
+
+
+@pytest.mark.xfail(strict=True, reason="the cards' alpha-tested silhouette is far from the "
+                   "shell's on this look (LOD0 IoU about 0.18, scalp exposed about 0.86): the "
+                   "coverage density is being reworked")
+def test_the_silhouettes_match_the_shells_without_a_pop(built):
+    """SPEC §13 (issue 28's bar): IoU ≥ 0.9 at LOD0, each level's coverage within ±10 % of
+    LOD0's, the scalp exposed on at most 2 % of the shell's silhouette."""
+    cfg, result, folder = built
+    section = manifest(folder)["cards"]
+    if not section["measured"]:
+        pytest.skip(f"no GL here: {section['unmeasured']}")
+    levels = section["levels"]
+    assert levels[0]["iou"] >= 0.9
+    assert all(abs(level["coverage_vs_lod0"] - 1) <= 0.1 for level in levels)
+    assert levels[0]["scalp_exposed"] <= 0.02
