@@ -490,7 +490,7 @@ def test_refused_when_bigger_than_the_machine():
 def test_the_shipped_configs_validate():
     assert [p.name for p in CONFIGS] == [
         "a-line.yaml", "default.yaml", "explore.yaml", "film.yaml", "fitted.yaml",
-        "game-ready.yaml",
+        "game-cards.yaml", "game-ready.yaml",
         "gentle-wave.yaml", "paper-figure3.yaml", "rough.yaml", "sleek-straight.yaml",
         "tight-curls.yaml", "tight-waves.yaml", "wavy-bob.yaml", "windswept.yaml"]
     names = {load_config(path).name for path in CONFIGS}

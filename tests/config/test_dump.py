@@ -35,9 +35,10 @@ def test_a_config_reads_back_as_itself_with_every_key_in_default_yaml_order(path
     again = parse_config(text, "dumped.yaml")
     assert again == cfg and config_sha256(again) == config_sha256(cfg)
     default = key_paths(yaml.safe_load((ROOT / "configs/default.yaml").read_text()))
-    # a batch's own variants below `variants`, a fitted look's head below `head`
+    # a batch's own variants below `variants`, a fitted look's head below `head`, a look's
+    # cards below `cards`
     written = key_paths(yaml.safe_load(text))
-    assert [p for p in written if not p.startswith(("variants.", "head."))] == default
+    assert [p for p in written if not p.startswith(("variants.", "head.", "cards."))] == default
 
 
 def test_floats_read_back_as_the_same_doubles():
