@@ -25,6 +25,7 @@ LOOKS = {
     "sleek-straight": "long, straight, glossy black hair with a blunt fringe",
     "windswept": "long copper hair swept to one side by a strong sway",
     "rough": "the default's waves under strong noise: unkempt, textured hair",
+    "game-cards": "game-ready with 20,000 strands and five levels of hair cards on one atlas",
     "game-ready": "the default as a LOD chain (50k, 12k, 3k) with baked normal maps",
     "film": "the default as a light mesh with a baked vector displacement map (OpenEXR)",
     "explore": "a batch of 36 variants to pick a look from (hairgen batch)",
