@@ -223,17 +223,26 @@ def test_without_cards_no_cards_files_and_no_section(tmp_path):
     assert not result.manifest.get("cards")
 
 
-@pytest.mark.xfail(strict=True, reason="the cards' alpha-tested silhouette is far from the "
-                   "shell's on this look (LOD0 IoU about 0.18, scalp exposed about 0.86): the "
-                   "coverage density is being reworked")
-def test_the_silhouettes_match_the_shells_without_a_pop(built):
-    """SPEC §13 (issue 28's bar): IoU ≥ 0.9 at LOD0, each level's coverage within ±10 % of
-    LOD0's, the scalp exposed on at most 2 % of the shell's silhouette."""
+def test_lod0_s_silhouette_matches_the_shell_s(built):
+    """SPEC §13 (issue 28's bar): the alpha-tested cards' silhouette against the shell's over
+    the 13 views, IoU >= 0.9 at LOD0."""
+    cfg, result, folder = built
+    section = manifest(folder)["cards"]
+    if not section["measured"]:
+        pytest.skip(f"no GL here: {section['unmeasured']}")
+    assert section["levels"][0]["iou"] >= 0.9
+
+
+@pytest.mark.xfail(strict=True, reason="not met yet on this look (issue 28 open): the scalp "
+                   "shows through on about 7 % of the shell's silhouette at LOD0, and LOD4's 25 "
+                   "cards cover about 0.8 of LOD0's")
+def test_no_pop_across_levels_and_no_scalp_showing(built):
+    """SPEC §13 (issue 28's bar): each level's coverage within ±10 % of LOD0's, the scalp
+    exposed on at most 2 % of the shell's silhouette."""
     cfg, result, folder = built
     section = manifest(folder)["cards"]
     if not section["measured"]:
         pytest.skip(f"no GL here: {section['unmeasured']}")
     levels = section["levels"]
-    assert levels[0]["iou"] >= 0.9
     assert all(abs(level["coverage_vs_lod0"] - 1) <= 0.1 for level in levels)
     assert levels[0]["scalp_exposed"] <= 0.02
