@@ -4,4 +4,4 @@ It lives in the shared layer so that a stage can name it without importing the t
 public API reaches the pipeline and the batch.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
