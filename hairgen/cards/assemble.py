@@ -51,18 +51,18 @@ def card_mesh(level: CardLevel, texture: np.ndarray, rects: np.ndarray,
     uv = np.empty((len(vertices), 2))
     uv[0::2, 0], uv[1::2, 0] = rect[:, 0], rect[:, 2]
     uv[0::2, 1] = uv[1::2, 1] = v
-    faces = []
-    for c in np.lexsort((np.arange(level.cards), depth)):
-        a, b = int(start[c]), int(start[c + 1])
-        i = np.arange(a, b - 1)
-        left, right = 2 * i, 2 * i + 1
-        quad = np.stack([left, right, right + 2, left, right + 2, left + 2], axis=1)
-        p = vertices
-        n = np.cross(p[quad[:, 1]] - p[quad[:, 0]], p[quad[:, 2]] - p[quad[:, 0]])
-        flip = np.einsum("ij,ij->i", n, level.normal[i] + level.normal[i + 1]) < 0.0
-        quad[flip] = quad[flip][:, [0, 2, 1, 3, 5, 4]]
-        faces.append(quad.reshape(-1, 3))
-    faces = np.concatenate(faces) if faces else np.zeros((0, 3), np.int64)
+    # row i and i + 1 make a quad where both are its card's; the quads by card in depth order
+    seg = np.flatnonzero(np.arange(len(level.centre)) + 1 < start[1:][card_of_row])
+    rank = np.empty(level.cards, np.int64)
+    rank[np.lexsort((np.arange(level.cards), depth))] = np.arange(level.cards)
+    i = seg[np.argsort(rank[card_of_row[seg]], kind="stable")]
+    left, right = 2 * i, 2 * i + 1
+    quad = np.stack([left, right, right + 2, left, right + 2, left + 2], axis=1)
+    p = vertices
+    n = np.cross(p[quad[:, 1]] - p[quad[:, 0]], p[quad[:, 2]] - p[quad[:, 0]])
+    flip = np.einsum("ij,ij->i", n, level.normal[i] + level.normal[i + 1]) < 0.0
+    quad[flip] = quad[flip][:, [0, 2, 1, 3, 5, 4]]
+    faces = quad.reshape(-1, 3)
     normals = np.repeat(level.normal, 2, axis=0)
     tangents = np.repeat(level.across, 2, axis=0)
     mesh = Mesh(vertices=vertices, faces=faces.astype(np.int64), normals=normals,

@@ -16,7 +16,7 @@ import numpy as np
 from hairgen import noise
 from hairgen.bake.texset import color
 from hairgen.bake.texset.color import srgb_byte, streak, texel_color
-from hairgen.jit import Kernel, prange
+from hairgen.jit import Kernel, numba, prange
 from hairgen.noise import noise_at
 
 __all__ = ["STEP", "dilate", "project", "project_reference", "shade", "splat", "splat_reference"]
@@ -81,50 +81,59 @@ def _project_kernel(points, rows, tex_members, q_member, q_point, centre, across
 
 
 def _splat_kernel(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, step,
-                  sums, front, best_q, best_f):
+                  order, lane_start, sums, front, best_q, best_f):
     """sums[r, c] += each step's area share on texel (r, c); front, best_q, best_f: the
-    greatest depth of a step on it, its segment's first q and the step's fraction along it."""
-    for t in prange(boxes.shape[0]):
-        x0, y0, x1, y1 = boxes[t, 0], boxes[t, 1], boxes[t, 2], boxes[t, 3]
-        w, h = x1 - x0, y1 - y0
-        for j in range(tex_members[t], tex_members[t + 1]):
-            for q in range(q_member[j], q_member[j + 1] - 1):
-                xa = x0 + (0.5 + 0.5 * qa[q] / qhw[q]) * w
-                xb = x0 + (0.5 + 0.5 * qa[q + 1] / qhw[q + 1]) * w
-                ya = y1 - ql[q] / length[t] * h
-                yb = y1 - ql[q + 1] / length[t] * h
-                dx, dy = xb - xa, yb - ya
-                span = math.sqrt(dx * dx + dy * dy)
-                if span == 0.0:
-                    continue
-                steps = max(1, int(math.ceil(span / step)))
-                sx_a, sx_b = w / (2.0 * qhw[q]), w / (2.0 * qhw[q + 1])
-                sy = h / length[t]
-                for s in range(steps):
-                    f = (s + 0.5) / steps
-                    xm, ym = xa + f * dx, ya + f * dy
-                    sx = sx_a + f * (sx_b - sx_a)
-                    wid = (widths[q] + f * (widths[q + 1] - widths[q])) * (
-                        abs(dy) * sx + abs(dx) * sy) / span
-                    bx = abs(dx) / steps + wid * abs(dy) / span
-                    by = abs(dy) / steps + wid * abs(dx) / span
-                    share = (span / steps) * wid / (bx * by)
-                    depth = qd[q] + f * (qd[q + 1] - qd[q])
-                    left, right, top, bottom = xm - 0.5 * bx, xm + 0.5 * bx, ym - 0.5 * by, \
-                        ym + 0.5 * by
-                    for r in range(max(int(math.floor(top)), y0),
-                                   min(int(math.ceil(bottom)), y1)):
-                        oy = min(r + 1.0, bottom) - max(float(r), top)
-                        if oy <= 0.0:
+    greatest depth of a step on it, its segment's first q and the step's fraction along it;
+    each lane l draws the textures order[lane_start[l]:lane_start[l + 1]]."""
+    for lane in prange(lane_start.shape[0] - 1):
+        for i in range(lane_start[lane], lane_start[lane + 1]):
+            _splat_texture(order[i], boxes, length, tex_members, q_member, qa, ql, qd, qhw,
+                           widths, step, sums, front, best_q, best_f)
+
+
+def _splat_texture(t, boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, step,
+                   sums, front, best_q, best_f):
+    """Texture t's strands splatted on its box (`_splat_kernel`)."""
+    x0, y0, x1, y1 = boxes[t, 0], boxes[t, 1], boxes[t, 2], boxes[t, 3]
+    w, h = x1 - x0, y1 - y0
+    for j in range(tex_members[t], tex_members[t + 1]):
+        for q in range(q_member[j], q_member[j + 1] - 1):
+            xa = x0 + (0.5 + 0.5 * qa[q] / qhw[q]) * w
+            xb = x0 + (0.5 + 0.5 * qa[q + 1] / qhw[q + 1]) * w
+            ya = y1 - ql[q] / length[t] * h
+            yb = y1 - ql[q + 1] / length[t] * h
+            dx, dy = xb - xa, yb - ya
+            span = math.sqrt(dx * dx + dy * dy)
+            if span == 0.0:
+                continue
+            steps = max(1, int(math.ceil(span / step)))
+            sx_a, sx_b = w / (2.0 * qhw[q]), w / (2.0 * qhw[q + 1])
+            sy = h / length[t]
+            for s in range(steps):
+                f = (s + 0.5) / steps
+                xm, ym = xa + f * dx, ya + f * dy
+                sx = sx_a + f * (sx_b - sx_a)
+                wid = (widths[q] + f * (widths[q + 1] - widths[q])) * (
+                    abs(dy) * sx + abs(dx) * sy) / span
+                bx = abs(dx) / steps + wid * abs(dy) / span
+                by = abs(dy) / steps + wid * abs(dx) / span
+                share = (span / steps) * wid / (bx * by)
+                depth = qd[q] + f * (qd[q + 1] - qd[q])
+                left, right, top, bottom = xm - 0.5 * bx, xm + 0.5 * bx, ym - 0.5 * by, \
+                    ym + 0.5 * by
+                for r in range(max(int(math.floor(top)), y0),
+                               min(int(math.ceil(bottom)), y1)):
+                    oy = min(r + 1.0, bottom) - max(float(r), top)
+                    if oy <= 0.0:
+                        continue
+                    for c in range(max(int(math.floor(left)), x0),
+                                   min(int(math.ceil(right)), x1)):
+                        ox = min(c + 1.0, right) - max(float(c), left)
+                        if ox <= 0.0:
                             continue
-                        for c in range(max(int(math.floor(left)), x0),
-                                       min(int(math.ceil(right)), x1)):
-                            ox = min(c + 1.0, right) - max(float(c), left)
-                            if ox <= 0.0:
-                                continue
-                            sums[r, c] += share * ox * oy
-                            if depth > front[r, c]:
-                                front[r, c], best_q[r, c], best_f[r, c] = depth, q, f
+                        sums[r, c] += share * ox * oy
+                        if depth > front[r, c]:
+                            front[r, c], best_q[r, c], best_f[r, c] = depth, q, f
 
 
 def _shade_kernel(index, best_q, best_f, front, lo, scale, q_point, q_strand, qa, ql, qd, qt,
@@ -155,47 +164,67 @@ def _shade_kernel(index, best_q, best_f, front, lo, scale, q_point, q_strand, qa
         planes[5, t] = np.uint8(math.floor(127.5 * (1.0 + t2) + 0.5))
 
 
-def _dilate_kernel(boxes, pad, inside, rgba, planes):
+def _dilate_kernel(boxes, pad, order, lane_start, inside, rgba, planes):
+    """`_dilate_cell` of each texture, lane l those of order[lane_start[l]:lane_start[l + 1]]."""
+    for lane in prange(lane_start.shape[0] - 1):
+        for i in range(lane_start[lane], lane_start[lane + 1]):
+            _dilate_cell(order[i], boxes, pad, inside, rgba, planes)
+
+
+def _dilate_cell(t, boxes, pad, inside, rgba, planes):
     """Every texel of texture t's cell (its box and pad texels round it, within the atlas) that
     is not inside takes the values (rgba (n, n, 4) but its alpha, planes (k, n, n)) of the
     inside texel of the cell that a
     breadth-first search from all of them at once (8 neighbours, a fixed order) reaches it
     from: the chessboard-nearest, ties by scan order (as `bake.raster.fill_outside`)."""
     n = inside.shape[0]
-    for t in prange(boxes.shape[0]):
-        x0, y0 = max(boxes[t, 0] - pad, 0), max(boxes[t, 1] - pad, 0)
-        x1, y1 = min(boxes[t, 2] + pad, n), min(boxes[t, 3] + pad, n)
-        w = x1 - x0
-        queue = np.empty((y1 - y0) * w, np.int64)
-        reached = np.zeros((y1 - y0, w), np.bool_)
-        tail = 0
-        for r in range(y0, y1):
-            for c in range(x0, x1):
-                if inside[r, c]:
-                    reached[r - y0, c - x0] = True
-                    queue[tail] = (r - y0) * w + (c - x0)
+    x0, y0 = max(boxes[t, 0] - pad, 0), max(boxes[t, 1] - pad, 0)
+    x1, y1 = min(boxes[t, 2] + pad, n), min(boxes[t, 3] + pad, n)
+    w = x1 - x0
+    queue = np.empty((y1 - y0) * w, np.int64)
+    reached = np.zeros((y1 - y0, w), np.bool_)
+    tail = 0
+    for r in range(y0, y1):
+        for c in range(x0, x1):
+            if inside[r, c]:
+                reached[r - y0, c - x0] = True
+                queue[tail] = (r - y0) * w + (c - x0)
+                tail += 1
+    head = 0
+    while head < tail:
+        u = queue[head]
+        head += 1
+        r, c = u // w, u % w
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < y1 - y0 and 0 <= cc < w and not reached[rr, cc]:
+                    reached[rr, cc] = True
+                    for j in range(3):
+                        rgba[y0 + rr, x0 + cc, j] = rgba[y0 + r, x0 + c, j]
+                    for j in range(planes.shape[0]):
+                        planes[j, y0 + rr, x0 + cc] = planes[j, y0 + r, x0 + c]
+                    queue[tail] = rr * w + cc
                     tail += 1
-        head = 0
-        while head < tail:
-            u = queue[head]
-            head += 1
-            r, c = u // w, u % w
-            for dr in (-1, 0, 1):
-                for dc in (-1, 0, 1):
-                    rr, cc = r + dr, c + dc
-                    if 0 <= rr < y1 - y0 and 0 <= cc < w and not reached[rr, cc]:
-                        reached[rr, cc] = True
-                        for j in range(3):
-                            rgba[y0 + rr, x0 + cc, j] = rgba[y0 + r, x0 + c, j]
-                        for j in range(planes.shape[0]):
-                            planes[j, y0 + rr, x0 + cc] = planes[j, y0 + r, x0 + c]
-                        queue[tail] = rr * w + cc
-                        tail += 1
 
 
-_dilate = Kernel(_dilate_kernel, parallel=True, nogil=True)
+_dilate = Kernel(_dilate_kernel, helpers=(_dilate_cell,), parallel=True, nogil=True)
 _project = Kernel(_project_kernel, parallel=True, nogil=True)
-_splat = Kernel(_splat_kernel, parallel=True, nogil=True)
+_splat = Kernel(_splat_kernel, helpers=(_splat_texture,), parallel=True, nogil=True)
+
+
+def lanes(work: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(order (T,), lane_start (L + 1,)) int64: the T jobs of `work` (T,) dealt to one lane per
+    thread, greatest first to the least loaded lane (their boxes are disjoint, so the lanes
+    give the same bytes however many there are), a lane's jobs in ascending order."""
+    count = max(1, min(int(numba().get_num_threads()), len(work)))
+    load, lane = np.zeros(count), np.zeros(len(work), np.int64)
+    for t in np.argsort(-np.asarray(work, float), kind="stable"):
+        lane[t] = int(np.argmin(load))
+        load[lane[t]] += work[t]
+    order = np.argsort(lane, kind="stable").astype(np.int64)
+    return order, np.concatenate([[0], np.cumsum(np.bincount(lane, minlength=count))]).astype(
+        np.int64)
 _shade = Kernel(_shade_kernel, helpers=(streak, texel_color, srgb_byte, noise_at),
                 inline=(streak, texel_color, srgb_byte, noise_at), parallel=True, nogil=True)
 
@@ -215,16 +244,21 @@ def splat(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, n: int)
     best_f (n, n) float32) of every texture's strands on its box (T, 4) [x0, y0, x1, y1]."""
     sums, front = np.zeros((n, n), np.float32), np.full((n, n), -np.inf)
     best_q, best_f = np.full((n, n), -1, np.int32), np.zeros((n, n), np.float32)
-    _splat(np.ascontiguousarray(boxes, np.int64), np.ascontiguousarray(length, np.float64),
-           tex_members, q_member, qa, ql, qd, qhw, widths, STEP, sums, front, best_q, best_f)
+    boxes = np.ascontiguousarray(boxes, np.int64)
+    # a texture's steps: its points, and its members' lengths in texels over the step
+    points = q_member[tex_members[1:]] - q_member[tex_members[:-1]]
+    work = points + np.diff(tex_members) * (boxes[:, 3] - boxes[:, 1]) / STEP
+    _splat(boxes, np.ascontiguousarray(length, np.float64), tex_members, q_member, qa, ql, qd,
+           qhw, widths, STEP, *lanes(work), sums, front, best_q, best_f)
     return sums, front, best_q, best_f
 
 
 def dilate(boxes, pad: int, inside: np.ndarray, rgba: np.ndarray, planes: np.ndarray) -> None:
     """rgba (n, n, 4) (its RGB) and planes (k, n, n) uint8 dilated in place past the texels
     inside (n, n) over each texture's cell (`_dilate_kernel`)."""
-    _dilate(np.ascontiguousarray(boxes, np.int64), int(pad), np.ascontiguousarray(inside),
-            rgba, planes)
+    boxes = np.ascontiguousarray(boxes, np.int64)
+    area = (boxes[:, 2] - boxes[:, 0] + 2 * pad) * (boxes[:, 3] - boxes[:, 1] + 2 * pad)
+    _dilate(boxes, int(pad), *lanes(area), np.ascontiguousarray(inside), rgba, planes)
 
 
 def shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd, qt, palette):

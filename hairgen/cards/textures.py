@@ -129,7 +129,7 @@ def children(tex_members, q_member, qhw, widths, fill: float = FILL):
     widths). A member's first child is itself; texture t has C_t children a member, C_t =
     ceil(fill · its card's width / (members · their mean width)), at most MAX_CHILDREN (1
     where fill is 0)."""
-    picks, shifts, tex_out, q_out = [], [], [0], [0]
+    keeps, shifts, starts, tex_out = [], [], [], [0]
     for t in range(len(tex_members) - 1):
         j0, j1 = int(tex_members[t]), int(tex_members[t + 1])
         a, b = int(q_member[j0]), int(q_member[j1])
@@ -140,22 +140,24 @@ def children(tex_members, q_member, qhw, widths, fill: float = FILL):
             fill * 2.0 * qhw[a:b].mean() / ((j1 - j0) * max(widths[a:b].mean(), 1e-12))))))
         rng = np.random.default_rng(np.random.SeedSequence(t, spawn_key=(0xC41D,)))
         draws = rng.random((j1 - j0, c, 2))
-        for j in range(j0, j1):
-            start, run = int(q_member[j]), int(q_member[j + 1] - q_member[j])
-            for k in range(c):
-                # a child ends short of its parent's tip by up to TIP of its length
-                keep = run if k == 0 else max(2, int(np.ceil(
-                    run * (1.0 - TIP * draws[j - j0, k, 0]))))
-                picks.append(np.arange(start, start + keep))
-                shifts.append(np.full(keep, 0.0 if k == 0 else
-                                      SPREAD * (2.0 * draws[j - j0, k, 1] - 1.0)))
-                q_out.append(q_out[-1] + keep)
+        run = np.diff(q_member[j0:j1 + 1]).astype(np.int64)[:, None]
+        # a child ends short of its parent's tip by up to TIP of its length
+        keep = np.maximum(2, np.ceil(run * (1.0 - TIP * draws[:, :, 0]))).astype(np.int64)
+        keep[:, 0] = run[:, 0]
+        shift = SPREAD * (2.0 * draws[:, :, 1] - 1.0)
+        shift[:, 0] = 0.0
+        keeps.append(keep.reshape(-1))
+        shifts.append(shift.reshape(-1))
+        starts.append(np.repeat(q_member[j0:j1], c))
         tex_out.append(tex_out[-1] + (j1 - j0) * c)
-    if not picks:
+    if not keeps:
         return (np.zeros(0, np.int64), np.asarray(tex_out, np.int64), np.zeros(1, np.int64),
                 np.zeros(0))
-    return (np.concatenate(picks).astype(np.int64), np.asarray(tex_out, np.int64),
-            np.asarray(q_out, np.int64), np.concatenate(shifts))
+    keep, start = np.concatenate(keeps), np.concatenate(starts).astype(np.int64)
+    q_out = np.concatenate([[0], np.cumsum(keep)]).astype(np.int64)
+    pick = np.repeat(start - q_out[:-1], keep) + np.arange(q_out[-1])
+    return (pick.astype(np.int64), np.asarray(tex_out, np.int64), q_out,
+            np.repeat(np.concatenate(shifts), keep))
 
 
 def threshold_scale(values: np.ndarray, count: int, cutoff: float) -> float:
