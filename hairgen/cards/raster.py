@@ -1,7 +1,7 @@
 """The card textures' compiled passes (`cards.textures`, whose docstring gives the formulas):
 strand points projected into their texture's card space, the segments splatted into the
-atlas's texels, and the front strand's values shaded into bytes; each with a plain numpy
-twin (`*_reference`) that the tests hold it to.
+atlas's texels, and the front strand's values shaded into bytes; the first two with a plain
+numpy twin (`cards.reference`) that the tests hold them to.
 
 The q-th projected point is point q_point[q] of the strands; texture t's members are
 tex_members[t]..tex_members[t + 1] and member j's points q_member[j]..q_member[j + 1].
@@ -19,7 +19,7 @@ from hairgen.bake.texset.color import srgb_byte, streak, texel_color
 from hairgen.jit import Kernel, numba, prange
 from hairgen.noise import noise_at
 
-__all__ = ["STEP", "dilate", "project", "project_reference", "shade", "splat", "splat_reference"]
+__all__ = ["STEP", "dilate", "lanes", "project", "shade", "splat"]
 
 # the longest step (texels) a strand segment is walked in when splatted
 STEP = 2.0
@@ -93,9 +93,14 @@ def _splat_kernel(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths,
 
 def _splat_texture(t, boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, step,
                    sums, front, best_q, best_f):
-    """Texture t's strands splatted on its box (`_splat_kernel`)."""
+    """Texture t's strands splatted on its box (`_splat_kernel`), drawn in buffers of the box's
+    own (rows of the atlas's are pages apart, and each strand runs the box's length)."""
     x0, y0, x1, y1 = boxes[t, 0], boxes[t, 1], boxes[t, 2], boxes[t, 3]
     w, h = x1 - x0, y1 - y0
+    box_sums = np.zeros((h, w), np.float32)
+    box_front = np.full((h, w), -np.inf)
+    box_q = np.full((h, w), -1, np.int32)
+    box_f = np.zeros((h, w), np.float32)
     for j in range(tex_members[t], tex_members[t + 1]):
         for q in range(q_member[j], q_member[j + 1] - 1):
             xa = x0 + (0.5 + 0.5 * qa[q] / qhw[q]) * w
@@ -131,37 +136,78 @@ def _splat_texture(t, boxes, length, tex_members, q_member, qa, ql, qd, qhw, wid
                         ox = min(c + 1.0, right) - max(float(c), left)
                         if ox <= 0.0:
                             continue
-                        sums[r, c] += share * ox * oy
-                        if depth > front[r, c]:
-                            front[r, c], best_q[r, c], best_f[r, c] = depth, q, f
+                        box_sums[r - y0, c - x0] += share * ox * oy
+                        if depth > box_front[r - y0, c - x0]:
+                            box_front[r - y0, c - x0] = depth
+                            box_q[r - y0, c - x0], box_f[r - y0, c - x0] = q, f
+    sums[y0:y1, x0:x1] = box_sums
+    front[y0:y1, x0:x1] = box_front
+    best_q[y0:y1, x0:x1] = box_q
+    best_f[y0:y1, x0:x1] = box_f
 
 
-def _shade_kernel(index, best_q, best_f, front, lo, scale, q_point, q_strand, qa, ql, qd, qt,
-                  s, colors, m, sx, sy, ids, value, offset_z, perm, gx, gy, gz,
+def _shade_kernel(boxes, order, lane_start, best_q, best_f, front, lo, scale, q_point, q_strand,
+                  qa, ql, qd, qt, s, colors, m, sx, sy, ids, value, offset_z, perm, gx, gy, gz,
                   half_over_bound, steps, guess, rgba, planes):
-    """At each texel t of index (flat ids of the texels with a strand): rgba[t, :3] its colour
-    and planes[:, t] its root, id, depth and tangent (3)."""
-    for i in prange(index.shape[0]):
-        t = index[i]
-        q = best_q[t]
-        f = best_f[t]
-        p, k = q_point[q], q_strand[q]
-        root = qt[q] + f * (qt[q + 1] - qt[q])
-        xi = 0.0
-        if value != 0.0:
-            xi = streak(sx[k], sy[k], s[p] + f * (s[p + 1] - s[p]), offset_z, perm, gx, gy,
-                        gz, half_over_bound)
-        texel_color(root, xi, colors, k, m, value, steps, guess, rgba, t)
-        planes[0, t] = np.uint8(math.floor(255.0 * root + 0.5))
-        planes[1, t] = ids[k]
-        planes[2, t] = np.uint8(math.floor((front[t] - lo) * scale + 0.5))
-        t0, t1, t2 = qa[q + 1] - qa[q], ql[q + 1] - ql[q], qd[q + 1] - qd[q]
-        norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-        if norm > 0.0:
-            t0, t1, t2 = t0 / norm, t1 / norm, t2 / norm
-        planes[3, t] = np.uint8(math.floor(127.5 * (1.0 + t0) + 0.5))
-        planes[4, t] = np.uint8(math.floor(127.5 * (1.0 + t1) + 0.5))
-        planes[5, t] = np.uint8(math.floor(127.5 * (1.0 + t2) + 0.5))
+    """At each texel u of a texture's box with a strand (best_q[u] >= 0, flat ids of the
+    (n, n) atlas): rgba[u, :3] its colour and planes[:, u] its root, id, depth and tangent (3),
+    the box's rows top down; a texel whose front step (q, f and depth) is the texel's above or
+    to its left, as most are, takes its values, which are the same. Lane l shades the boxes
+    order[lane_start[l]:lane_start[l + 1]]."""
+    n = int(math.sqrt(best_q.shape[0]) + 0.5)
+    for lane in prange(lane_start.shape[0] - 1):
+        for i in range(lane_start[lane], lane_start[lane + 1]):
+            x0, y0, x1, y1 = (boxes[order[i], 0], boxes[order[i], 1], boxes[order[i], 2],
+                              boxes[order[i], 3])
+            for r in range(y0, y1):
+                for c in range(x0, x1):
+                    u = r * n + c
+                    q = best_q[u]
+                    if q < 0:
+                        continue
+                    v = -1
+                    if r > y0 and best_q[u - n] == q and best_f[u - n] == best_f[u] \
+                            and front[u - n] == front[u]:
+                        v = u - n
+                    elif c > x0 and best_q[u - 1] == q and best_f[u - 1] == best_f[u] \
+                            and front[u - 1] == front[u]:
+                        v = u - 1
+                    if v >= 0:
+                        for j in range(3):
+                            rgba[u, j] = rgba[v, j]
+                        for j in range(planes.shape[0]):
+                            planes[j, u] = planes[j, v]
+                    else:
+                        _shade_texel(u, best_q, best_f, front, lo, scale, q_point, q_strand, qa,
+                                     ql, qd, qt, s, colors, m, sx, sy, ids, value, offset_z,
+                                     perm, gx, gy, gz, half_over_bound, steps, guess, rgba,
+                                     planes)
+
+
+def _shade_texel(t, best_q, best_f, front, lo, scale, q_point, q_strand, qa, ql, qd, qt,
+                 s, colors, m, sx, sy, ids, value, offset_z, perm, gx, gy, gz,
+                 half_over_bound, steps, guess, rgba, planes):
+    """rgba[t, :3] the colour and planes[:, t] the root, id, depth and tangent (3) of texel t's
+    front step."""
+    q = best_q[t]
+    f = best_f[t]
+    p, k = q_point[q], q_strand[q]
+    root = qt[q] + f * (qt[q + 1] - qt[q])
+    xi = 0.0
+    if value != 0.0:
+        xi = streak(sx[k], sy[k], s[p] + f * (s[p + 1] - s[p]), offset_z, perm, gx, gy,
+                    gz, half_over_bound)
+    texel_color(root, xi, colors, k, m, value, steps, guess, rgba, t)
+    planes[0, t] = np.uint8(math.floor(255.0 * root + 0.5))
+    planes[1, t] = ids[k]
+    planes[2, t] = np.uint8(math.floor((front[t] - lo) * scale + 0.5))
+    t0, t1, t2 = qa[q + 1] - qa[q], ql[q + 1] - ql[q], qd[q + 1] - qd[q]
+    norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    if norm > 0.0:
+        t0, t1, t2 = t0 / norm, t1 / norm, t2 / norm
+    planes[3, t] = np.uint8(math.floor(127.5 * (1.0 + t0) + 0.5))
+    planes[4, t] = np.uint8(math.floor(127.5 * (1.0 + t1) + 0.5))
+    planes[5, t] = np.uint8(math.floor(127.5 * (1.0 + t2) + 0.5))
 
 
 def _dilate_kernel(boxes, pad, order, lane_start, inside, rgba, planes):
@@ -188,8 +234,14 @@ def _dilate_cell(t, boxes, pad, inside, rgba, planes):
         for c in range(x0, x1):
             if inside[r, c]:
                 reached[r - y0, c - x0] = True
-                queue[tail] = (r - y0) * w + (c - x0)
-                tail += 1
+                # a texel with every neighbour in the cell inside would reach none: not queued
+                edge = False
+                for rr in range(max(r - 1, y0), min(r + 2, y1)):
+                    for cc in range(max(c - 1, x0), min(c + 2, x1)):
+                        edge = edge or not inside[rr, cc]
+                if edge:
+                    queue[tail] = (r - y0) * w + (c - x0)
+                    tail += 1
     head = 0
     while head < tail:
         u = queue[head]
@@ -225,7 +277,7 @@ def lanes(work: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(lane, kind="stable").astype(np.int64)
     return order, np.concatenate([[0], np.cumsum(np.bincount(lane, minlength=count))]).astype(
         np.int64)
-_shade = Kernel(_shade_kernel, helpers=(streak, texel_color, srgb_byte, noise_at),
+_shade = Kernel(_shade_kernel, helpers=(_shade_texel, streak, texel_color, srgb_byte, noise_at),
                 inline=(streak, texel_color, srgb_byte, noise_at), parallel=True, nogil=True)
 
 
@@ -261,117 +313,16 @@ def dilate(boxes, pad: int, inside: np.ndarray, rgba: np.ndarray, planes: np.nda
     _dilate(boxes, int(pad), *lanes(area), np.ascontiguousarray(inside), rgba, planes)
 
 
-def shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd, qt, palette):
-    """(rgba (n², 4), planes (6, n²)) uint8: at the texels index (flat ids of those with a
-    strand) RGB (sRGB, alpha left 0), and root, id, depth (lo → 0, hi → 255), tangent (3);
-    zero elsewhere."""
+def shade(boxes, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd, qt, palette):
+    """(rgba (n², 4), planes (6, n²)) uint8: at the texels of boxes (T, 4) with a strand
+    (best_q >= 0) RGB (sRGB, alpha left 0), and root, id, depth (lo → 0, hi → 255), tangent
+    (3); zero elsewhere."""
     rgba, planes = np.zeros((best_q.size, 4), np.uint8), np.zeros((6, best_q.size), np.uint8)
-    _shade(index, best_q.reshape(-1), best_f.reshape(-1), front.reshape(-1), float(lo),
+    boxes = np.ascontiguousarray(boxes, np.int64)
+    _shade(boxes, *lanes((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])),
+           best_q.reshape(-1), best_f.reshape(-1), front.reshape(-1), float(lo),
            255.0 / (hi - lo) if hi > lo else 0.0, q_point, q_strand, qa, ql, qd, qt,
            palette.s, palette.colors, palette.m, palette.sx, palette.sy, palette.ids,
            palette.value, palette.offset_z, noise.TABLE, noise.GX, noise.GY, noise.GZ,
            noise.HALF_OVER_BOUND, color.SRGB_STEPS, color.SRGB_GUESS, rgba, planes)
     return rgba, planes
-
-
-def project_reference(points, rows, tex_members, q_member, q_point, stack):
-    """numpy twin of `project`, every segment of a card at once."""
-    centre, across, normal = stack["centre"], stack["across"], stack["normal"]
-    half_width, along = stack["half_width"], stack["along"]
-    out = [np.empty(len(q_point)) for _ in range(5)]
-    step = np.zeros(len(q_point))
-    step[1:] = np.linalg.norm(np.diff(points[q_point], axis=0), axis=1)
-    starts = q_member[:-1][np.diff(q_member) > 0]
-    step[starts] = 0.0
-    run = np.cumsum(step)
-    runs = np.diff(q_member)
-    run -= np.repeat(run[q_member[:-1]] if len(q_point) else run[:0], runs)
-    total = np.repeat(run[q_member[1:] - 1] if len(q_point) else run[:0], runs)
-    out[4][:] = np.where(total > 0.0, run / np.where(total > 0.0, total, 1.0), 0.0)
-    for t, (ra, rb) in enumerate(rows):
-        q = np.arange(q_member[tex_members[t]], q_member[tex_members[t + 1]])
-        if not len(q):
-            continue
-        i = np.arange(ra, max(rb - 1, ra + 1))
-        k = np.minimum(i + 1, rb - 1)
-        e = centre[k] - centre[i]  # (s, 3)
-        r = points[q_point[q]][:, None, :] - centre[i][None]  # (m, s, 3)
-        ee = (e * e).sum(axis=1)
-        raw = np.where(ee > 0.0, (r * e).sum(axis=2) / np.where(ee > 0.0, ee, 1.0), 0.0)
-        f = np.clip(raw, 0.0, 1.0)
-        d = ((r - f[:, :, None] * e) ** 2).sum(axis=2)
-        at = np.argmin(d, axis=1)
-        bi, bk = i[at], k[at]
-        fr, fc = raw[np.arange(len(q)), at], f[np.arange(len(q)), at]
-        ends = ((bi == ra) & (fr < 0.0)) | ((bk == rb - 1) & (fr > 1.0))
-        bf = np.where(ends, fr, fc)[:, None]
-        rel = points[q_point[q]] - (centre[bi] + bf * (centre[bk] - centre[bi]))
-        a = across[bi] + bf * (across[bk] - across[bi])
-        nn = normal[bi] + bf * (normal[bk] - normal[bi])
-        out[0][q] = (rel * a).sum(axis=1) / np.linalg.norm(a, axis=1)
-        out[2][q] = (rel * nn).sum(axis=1) / np.linalg.norm(nn, axis=1)
-        bf = bf[:, 0]
-        out[1][q] = along[bi] + bf * (along[bk] - along[bi]) - along[ra]
-        out[3][q] = np.maximum(half_width[bi] + np.clip(bf, 0.0, 1.0) * (half_width[bk]
-                                                                         - half_width[bi]),
-                               1e-9)
-    return tuple(out)
-
-
-def splat_reference(boxes, length, tex_members, q_member, qa, ql, qd, qhw, widths, n: int):
-    """numpy twin of `splat`: every step's box on every texel it may overlap at once, the
-    front taken by the greatest depth, ties to the first in the kernel's order."""
-    sums, front = np.zeros(n * n, np.float32), np.full(n * n, -np.inf)
-    best_q, best_f = np.full(n * n, -1, np.int32), np.zeros(n * n, np.float32)
-    order_base = 0
-    for t, (x0, y0, x1, y1) in enumerate(np.asarray(boxes, np.int64)):
-        w, h = x1 - x0, y1 - y0
-        first = [np.arange(q_member[j], q_member[j + 1] - 1)
-                 for j in range(tex_members[t], tex_members[t + 1])]
-        q = np.concatenate(first) if first else np.zeros(0, np.int64)
-        xa = x0 + (0.5 + 0.5 * qa[q] / qhw[q]) * w
-        xb = x0 + (0.5 + 0.5 * qa[q + 1] / qhw[q + 1]) * w
-        ya, yb = y1 - ql[q] / length[t] * h, y1 - ql[q + 1] / length[t] * h
-        dx, dy = xb - xa, yb - ya
-        span = np.sqrt(dx * dx + dy * dy)
-        keep = span > 0.0
-        q, xa, ya, dx, dy, span = q[keep], xa[keep], ya[keep], dx[keep], dy[keep], span[keep]
-        steps = np.maximum(1, np.ceil(span / STEP)).astype(np.int64)
-        seg = np.repeat(np.arange(len(q)), steps)
-        s = np.arange(len(seg)) - np.repeat(np.cumsum(steps) - steps, steps)
-        f = (s + 0.5) / steps[seg]
-        qs, dxs, dys, sp, st = q[seg], dx[seg], dy[seg], span[seg], steps[seg]
-        xm, ym = xa[seg] + f * dxs, ya[seg] + f * dys
-        sx_a, sx_b = w / (2.0 * qhw[qs]), w / (2.0 * qhw[qs + 1])
-        sx, sy = sx_a + f * (sx_b - sx_a), h / length[t]
-        wid = (widths[qs] + f * (widths[qs + 1] - widths[qs])) * (
-            np.abs(dys) * sx + np.abs(dxs) * sy) / sp
-        bx = np.abs(dxs) / st + wid * np.abs(dys) / sp
-        by = np.abs(dys) / st + wid * np.abs(dxs) / sp
-        share = (sp / st) * wid / (bx * by)
-        depth = qd[qs] + f * (qd[qs + 1] - qd[qs])
-        left, right, top, bottom = xm - 0.5 * bx, xm + 0.5 * bx, ym - 0.5 * by, ym + 0.5 * by
-        r0, c0 = np.floor(top).astype(np.int64), np.floor(left).astype(np.int64)
-        tall = int(np.max(np.ceil(bottom) - r0, initial=1))
-        wide = int(np.max(np.ceil(right) - c0, initial=1))
-        hits = []
-        for dr in range(tall):
-            for dc in range(wide):
-                r, c = r0 + dr, c0 + dc
-                oy = np.minimum(r + 1.0, bottom) - np.maximum(r, top)
-                ox = np.minimum(c + 1.0, right) - np.maximum(c, left)
-                ok = (r >= y0) & (r < y1) & (c >= x0) & (c < x1) & (oy > 0.0) & (ox > 0.0)
-                i = np.flatnonzero(ok)
-                hits.append((r[i] * n + c[i], share[i] * ox[i] * oy[i], depth[i], qs[i], f[i],
-                             order_base + i * tall * wide + dr * wide + dc))
-        texel, value, dep, qq, ff, order = (np.concatenate(x) for x in zip(*hits))
-        order_base += len(seg) * tall * wide
-        np.add.at(sums, texel, value)
-        pick = np.lexsort((order, -dep, texel))
-        texel, dep, qq, ff = texel[pick], dep[pick], qq[pick], ff[pick]
-        head = np.ones(len(texel), bool)
-        head[1:] = texel[1:] != texel[:-1]
-        front[texel[head]], best_q[texel[head]], best_f[texel[head]] = dep[head], qq[head], \
-            ff[head]
-    return (sums.reshape(n, n), front.reshape(n, n), best_q.reshape(n, n),
-            best_f.reshape(n, n))

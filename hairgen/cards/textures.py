@@ -247,7 +247,7 @@ def card_textures(layout: AtlasLayout, levels, strands: Strands, palette: Palett
     index = np.flatnonzero(best_q.reshape(-1) >= 0).astype(np.int32)
     depths = front.reshape(-1)[index]
     lo, hi = (float(depths.min()), float(depths.max())) if len(index) else (0.0, 0.0)
-    rgba, planes = shade(index, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd,
+    rgba, planes = shade(layout.boxes, best_q, best_f, front, lo, hi, q_point, q_strand, qa, ql, qd,
                          qt, palette)
     rgba, planes = rgba.reshape(n, n, 4), planes.reshape(-1, n, n)
     alpha = rgba[:, :, 3]

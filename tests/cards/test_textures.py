@@ -12,7 +12,7 @@ from PIL import Image
 from hairgen.bake.texset import Strands as TexsetStrands
 from hairgen import noise
 from hairgen.bake.texset.color import SRGB_GUESS, SRGB_STEPS, streak, texel_color
-from hairgen.cards import raster
+from hairgen.cards import raster, reference
 from hairgen.cards.atlas import atlas_files, layout_atlas
 from hairgen.cards.textures import Palette, card_textures, coverage_mips, gather, mip_drift
 from hairgen.chart import flow_coordinates
@@ -228,13 +228,13 @@ def test_the_kernels_equal_their_numpy_twins(grown_cards):
         layout, levels, strands)
     points = np.ascontiguousarray(strands.points)
     got = raster.project(points, rows, tex_members, q_member, q_point, stack)
-    want = raster.project_reference(points, rows, tex_members, q_member, q_point, stack)
+    want = reference.project_reference(points, rows, tex_members, q_member, q_point, stack)
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
     widths = np.ascontiguousarray(strands.widths)[q_point]
     args = (layout.boxes, length, tex_members, q_member, *got[:4], widths, layout.resolution)
     sums, front, best_q, best_f = raster.splat(*args)
-    sums_r, front_r, best_q_r, best_f_r = raster.splat_reference(*args)
+    sums_r, front_r, best_q_r, best_f_r = reference.splat_reference(*args)
     np.testing.assert_allclose(sums, sums_r, rtol=1e-5, atol=1e-7)
     assert np.array_equal(best_q, best_q_r) and np.array_equal(front, front_r)
     np.testing.assert_allclose(best_f, best_f_r, rtol=1e-6)
