@@ -37,6 +37,11 @@ SIZE = 256  # pixels across each view: modest, since every level is drawn in eac
 MARGIN = 1.02  # the views' square spans the bounding sphere of the shell and cards, and this
 SUPERSAMPLE = 2  # preview_cards.png is drawn at this many times its size and box-filtered
 # (at most 16: its 8-bit samples sum in 16 bits)
+# a shell of more faces than this many times a view's pixels is drawn merged on a grid of
+# CLUSTER of a pixel (`clustered`): its triangles far below a pixel cost the
+# passes, not the figures
+DENSE = 4
+CLUSTER = 0.5
 
 _why_not: list[str] = []  # the reason the last attempt found no OpenGL (none: it had one)
 
@@ -87,6 +92,24 @@ def _frame(meshes: list[CardMesh], shell: Mesh, scalp: Mesh | None):
     return centre, max(half, 1e-9), max(depth, 1e-9)
 
 
+def clustered(vertices: np.ndarray, faces: np.ndarray, cell: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) of a mesh with its vertices merged on a grid of `cell` metres: each
+    cell's vertices replaced by their mean, the faces that collapse dropped (vertex
+    clustering, Rossignac and Borrel's), so that no point moves more than a cell's diagonal."""
+    vertices = np.asarray(vertices, np.float64)
+    key = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+    span = key.max(axis=0) + 1
+    _, cluster = np.unique((key[:, 0] * span[1] + key[:, 1]) * span[2] + key[:, 2],
+                           return_inverse=True)
+    cluster = cluster.reshape(-1)
+    count = np.bincount(cluster).astype(np.float64)[:, None]
+    merged = np.stack([np.bincount(cluster, vertices[:, k]) for k in range(3)], axis=1) / count
+    f = cluster[np.asarray(faces, np.int64)]
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    return merged, f[keep]
+
+
 def measure_cards(meshes: list[CardMesh], rgba: np.ndarray, cutoff: float, shell: Mesh,
                   scalp: Mesh | None = None, size: int = SIZE) -> list[dict] | None:
     """Each level's alpha-tested cards against the shell, over the 13 orthographic `VIEWS` of
@@ -119,7 +142,10 @@ def measure_cards(meshes: list[CardMesh], rgba: np.ndarray, cutoff: float, shell
     with gl:
         atlas = gl.atlas(rgba, coverage_only=True)
         centre, half, depth = _frame(meshes, shell, scalp)
-        shell_geo = gl.geometry(shell.vertices, shell.faces)
+        shell_v, shell_f = shell.vertices, shell.faces
+        if len(shell_f) > DENSE * size * size:
+            shell_v, shell_f = clustered(shell_v, shell_f, CLUSTER * 2.0 * half / size)
+        shell_geo = gl.geometry(shell_v, shell_f)
         scalp_geo = None if scalp is None else gl.geometry(scalp.vertices, scalp.faces)
         levels = [gl.geometry(m.mesh.vertices, m.mesh.faces, m.mesh.uv) for m in meshes]
         tallies = [[] for _ in meshes]

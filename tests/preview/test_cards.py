@@ -176,6 +176,40 @@ def test_the_scalp_is_exposed_where_no_card_lies_before_it(gl):
     assert view(face)["scalp_exposed"] == 0.0 and view(face)["coverage"] == 0.0
 
 
+def grid(k: int = 101, half: float = S) -> Mesh:
+    """quad()'s square as a k x k grid of vertices, 2 (k - 1)² faces."""
+    x = np.linspace(-half, half, k)
+    v = np.stack([np.repeat(x, k), np.tile(x, k), np.zeros(k * k)], axis=1)
+    i = np.arange(k * k).reshape(k, k)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, 1:].ravel(), i[1:, :-1].ravel()
+    return Mesh(vertices=v, faces=np.concatenate([np.stack([a, b, c], 1),
+                                                  np.stack([a, c, d], 1)]))
+
+
+def test_clustering_merges_vertices_within_a_cell_and_drops_collapsed_faces():
+    shell = grid()
+    cell = 0.005
+    merged, faces = cards.clustered(shell.vertices, shell.faces, cell)
+    assert len(merged) < len(shell.vertices) and 0 < len(faces) < len(shell.faces)
+    assert np.all((faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2])
+                  & (faces[:, 0] != faces[:, 2]))
+    # every merged vertex is the mean of one cell's: within a cell's diagonal of an original
+    gap = np.linalg.norm(merged[:, None, :] - shell.vertices[None, :, :], axis=2).min(axis=1)
+    assert gap.max() <= cell * np.sqrt(3.0)
+    assert cards.clustered(shell.vertices, shell.faces, 1e-9)[1].shape == shell.faces.shape
+
+
+def test_a_dense_shell_is_measured_as_its_shape(gl):
+    """A shell of more faces than DENSE times a view's pixels is drawn clustered: the figures
+    those of the same square in two triangles, but for its open border moved in by at most
+    half a cell (a quarter of a pixel)."""
+    dense, coarse = (cards.measure_cards([card_mesh(quad())], OPAQUE, 0.5, shell, size=64)[0]
+                     for shell in (grid(), plain(quad())))
+    assert len(grid().faces) > cards.DENSE * 64 * 64
+    assert coarse["iou"] == 1.0
+    assert dense["iou"] >= 0.99 and abs(dense["coverage"] - 1.0) <= 0.01
+
+
 def test_the_measures_are_the_same_each_time(gl):
     meshes = [card_mesh(quad(0.0), quad(0.01, 0.07)), card_mesh(quad(0.0, 0.08))]
     first = cards.measure_cards(meshes, HALF, 0.5, plain(quad()))
