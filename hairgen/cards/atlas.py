@@ -72,16 +72,16 @@ def card_shapes(level: CardLevel) -> np.ndarray:
     length, the mean of 2·half_width over its rows, and the sum of the angles between its
     centre line's successive segments."""
     start = level.row_start
-    shapes = np.zeros((level.cards, 3))
     step = np.diff(level.centre, axis=0)
     norm = np.linalg.norm(step, axis=1, keepdims=True)
     unit = step / np.where(norm > 0.0, norm, 1.0)
     turn = np.arccos(np.clip(np.einsum("ij,ij->i", unit[:-1], unit[1:]), -1.0, 1.0))
-    for c in range(level.cards):
-        a, b = int(start[c]), int(start[c + 1])
-        shapes[c, 0] = level.along[b - 1] - level.along[a]
-        shapes[c, 1] = 2.0 * float(np.mean(level.half_width[a:b]))
-        shapes[c, 2] = float(np.sum(turn[a:b - 2])) if b - a > 2 else 0.0
+    a, b = start[:-1].tolist(), start[1:].tolist()
+    shapes = np.zeros((level.cards, 3))
+    shapes[:, 0] = level.along[start[1:] - 1] - level.along[start[:-1]]
+    add = np.add.reduce  # np.mean's and np.sum's sum, without their wrappers' cost per card
+    shapes[:, 1] = [2.0 * (add(level.half_width[i:j]) / (j - i)) for i, j in zip(a, b)]
+    shapes[:, 2] = [add(turn[i:j - 2]) if j - i > 2 else 0.0 for i, j in zip(a, b)]
     return shapes
 
 
@@ -104,10 +104,10 @@ def _clusters(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     for _ in range(ITERATIONS):
         d = ((points[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
         new = np.argmin(d, axis=1)
-        for j in range(k):
-            members = new == j
-            if members.any():
-                centres[j] = points[members].mean(axis=0)
+        count = np.bincount(new, minlength=k)
+        sums = np.stack([np.bincount(new, points[:, i], minlength=k) for i in range(3)], axis=1)
+        used = count > 0
+        centres[used] = sums[used] / count[used, None]
         if np.array_equal(new, labels):
             break
         labels = new
@@ -179,7 +179,7 @@ def layout_atlas(levels: list[CardLevel], resolution: int, textures: int, reserv
         misfits += [(li, int(c)) for c in np.flatnonzero(~fits)]
     reserved = [False] * len(source)
     if misfits and reserved_count:
-        pts = np.array([_features(shapes[li][c:c + 1], spread)[0] for li, c in misfits])
+        pts = _features(np.array([shapes[li][c] for li, c in misfits]), spread)
         labels, reps = _clusters(pts, reserved_count)
         first = len(source)
         for j, (li, c) in enumerate(misfits):
