@@ -263,6 +263,8 @@ def _dilate_cell(t, boxes, pad, inside, rgba, planes):
 _dilate = Kernel(_dilate_kernel, helpers=(_dilate_cell,), parallel=True, nogil=True)
 _project = Kernel(_project_kernel, parallel=True, nogil=True)
 _splat = Kernel(_splat_kernel, helpers=(_splat_texture,), parallel=True, nogil=True)
+_shade = Kernel(_shade_kernel, helpers=(_shade_texel, streak, texel_color, srgb_byte, noise_at),
+                inline=(streak, texel_color, srgb_byte, noise_at), parallel=True, nogil=True)
 
 
 def lanes(work: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -277,8 +279,6 @@ def lanes(work: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(lane, kind="stable").astype(np.int64)
     return order, np.concatenate([[0], np.cumsum(np.bincount(lane, minlength=count))]).astype(
         np.int64)
-_shade = Kernel(_shade_kernel, helpers=(_shade_texel, streak, texel_color, srgb_byte, noise_at),
-                inline=(streak, texel_color, srgb_byte, noise_at), parallel=True, nogil=True)
 
 
 def project(points, rows, tex_members, q_member, q_point, stack):

@@ -252,6 +252,29 @@ def test_the_same_inputs_give_the_same_png_bytes(grown_cards):
         assert np.array_equal(read, atlas.images[m])
 
 
+def test_the_same_bytes_on_one_thread_as_on_every_thread(grown_cards):
+    """The textures are dealt to lanes, one a thread (`raster.lanes`): their boxes are
+    disjoint, so the bytes do not depend on how many threads draw them."""
+    from hairgen.jit import numba
+
+    levels, layout, strands, pal, atlas = grown_cards
+    nb = numba()
+    threads = nb.get_num_threads()
+    nb.set_num_threads(1)
+    try:
+        alone = card_textures(layout, levels, strands, pal, 0.5)
+    finally:
+        nb.set_num_threads(threads)
+    assert atlas_files(alone, "look") == atlas_files(atlas, "look")
+
+
+def test_lanes_deal_every_job_once_greatest_first():
+    order, start = raster.lanes(np.array([5.0, 1.0, 1.0, 3.0, 2.0]))
+    assert sorted(order.tolist()) == list(range(5)) and start[0] == 0 and start[-1] == 5
+    for a, b in zip(start[:-1], start[1:]):
+        assert list(order[a:b]) == sorted(order[a:b])  # a lane's jobs in ascending order
+
+
 def test_children_fill_the_card_between_its_strands_and_stay_on_it():
     # three strands 0.2 mm wide on a card 1 cm wide cover a few per cent of it; their children
     # (widths summing to FILL card widths) cover most of it, never past its edges
