@@ -12,7 +12,7 @@ from PIL import Image
 from hairgen.bake.texset import Strands as TexsetStrands
 from hairgen import noise
 from hairgen.bake.texset.color import SRGB_GUESS, SRGB_STEPS, streak, texel_color
-from hairgen.cards import raster
+from hairgen.cards import raster, reference
 from hairgen.cards.atlas import atlas_files, layout_atlas
 from hairgen.cards.textures import Palette, card_textures, coverage_mips, gather, mip_drift
 from hairgen.chart import flow_coordinates
@@ -228,13 +228,13 @@ def test_the_kernels_equal_their_numpy_twins(grown_cards):
         layout, levels, strands)
     points = np.ascontiguousarray(strands.points)
     got = raster.project(points, rows, tex_members, q_member, q_point, stack)
-    want = raster.project_reference(points, rows, tex_members, q_member, q_point, stack)
+    want = reference.project_reference(points, rows, tex_members, q_member, q_point, stack)
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
     widths = np.ascontiguousarray(strands.widths)[q_point]
     args = (layout.boxes, length, tex_members, q_member, *got[:4], widths, layout.resolution)
     sums, front, best_q, best_f = raster.splat(*args)
-    sums_r, front_r, best_q_r, best_f_r = raster.splat_reference(*args)
+    sums_r, front_r, best_q_r, best_f_r = reference.splat_reference(*args)
     np.testing.assert_allclose(sums, sums_r, rtol=1e-5, atol=1e-7)
     assert np.array_equal(best_q, best_q_r) and np.array_equal(front, front_r)
     np.testing.assert_allclose(best_f, best_f_r, rtol=1e-6)
@@ -250,6 +250,29 @@ def test_the_same_inputs_give_the_same_png_bytes(grown_cards):
     for m in ("color", "tangent", "depth"):  # an independent reader reads the texels back
         read = np.asarray(Image.open(io.BytesIO(files[f"look_cards_{m}.png"])))
         assert np.array_equal(read, atlas.images[m])
+
+
+def test_the_same_bytes_on_one_thread_as_on_every_thread(grown_cards):
+    """The textures are dealt to lanes, one a thread (`raster.lanes`): their boxes are
+    disjoint, so the bytes do not depend on how many threads draw them."""
+    from hairgen.jit import numba
+
+    levels, layout, strands, pal, atlas = grown_cards
+    nb = numba()
+    threads = nb.get_num_threads()
+    nb.set_num_threads(1)
+    try:
+        alone = card_textures(layout, levels, strands, pal, 0.5)
+    finally:
+        nb.set_num_threads(threads)
+    assert atlas_files(alone, "look") == atlas_files(atlas, "look")
+
+
+def test_lanes_deal_every_job_once_greatest_first():
+    order, start = raster.lanes(np.array([5.0, 1.0, 1.0, 3.0, 2.0]))
+    assert sorted(order.tolist()) == list(range(5)) and start[0] == 0 and start[-1] == 5
+    for a, b in zip(start[:-1], start[1:]):
+        assert list(order[a:b]) == sorted(order[a:b])  # a lane's jobs in ascending order
 
 
 def test_children_fill_the_card_between_its_strands_and_stay_on_it():
