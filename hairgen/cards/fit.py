@@ -84,6 +84,8 @@ class Shell:
         self.part, self.u, self.v = grown.part, grown.u, grown.v
         self.sampling, self.points = sampling, int(grown.strands.counts[0])
         self.constants = constants_of(shape)
+        # the cap's least radius of curvature, roughly: its smallest semi-axis
+        self.radius = float(np.min(self.constants[1:4]))
         x, n = mesh.vertices[self.start], mesh.normals[self.start]
         # each strand point's depth under the shell at its grid vertex
         self.depth = np.einsum("pd,pd->p", x - grown.strands.points, n)
@@ -181,17 +183,20 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
     for _ in range(FITS):
         across, normal = frames(centre, normal_in, row_start)
         c, a, h = centre[rows], across[rows], half[rows, None]
-        side = np.max([shell.side(c + e * h * a, at[rows])
-                       for e, at in zip((-1.0, 1.0), start)], axis=0)
-        keep = side > -tol
-        out, side = rows[keep], side[keep]
+        edges = np.max([shell.side(c + e * h * a, at[rows])
+                        for e, at in zip((-1.0, 1.0), start)], axis=0)
+        # the centre too (over a groove across the card its edges are deeper than it), which
+        # only lowering helps
+        middle = shell.side(c, start[0][rows])
+        keep = np.maximum(edges, middle) > -tol
+        out, edges, middle = rows[keep], edges[keep], middle[keep]
         if not len(out):
             break
-        want = side + 2.0 * tol
+        want = np.maximum(edges, middle) + 2.0 * tol
         down = np.minimum(want, room[out])
         centre[out] -= down[:, None] * normal[out]
         room[out] -= down
-        half[out] = np.where(want > down, NARROW * half[out], half[out])
+        half[out] = np.where(edges + 2.0 * tol > down, NARROW * half[out], half[out])
         # a row moved turns its neighbours' tangents: measure them again too
         card_of = np.searchsorted(row_start, out, side="right") - 1
         rows = np.unique(np.concatenate([out, np.maximum(out - 1, row_start[card_of]),

@@ -1,11 +1,13 @@
 """A card per clump (SPEC §13): a strip along the clump's centre curve, two vertices across.
 
     centre   the mean of the clump's strands point by point (they are evenly spaced by arc
-             length, so point i is the same arc fraction on each), carried to the members'
-             mean depth under the shell along the shell's normal at its closest point (the
-             hair's depth where the clump is, so the mean of a curved clump does not sink into
-             the head); the root row the roots' mean on the scalp's tangent plane at the
-             member root nearest it
+             length, so point i is the same arc fraction on each), carried to its outermost
+             member's depth under the shell along the shell's normal at its closest point (so
+             the mean of a curved clump does not sink into the head, and the cards'
+             silhouette reaches the shell's), deeper where the card is wide and the shell
+             curves away from its edges; the root row the roots' mean on the scalp's tangent
+             plane at the member root nearest it, moved back along the card to its hindmost
+             roots (so the crown's scalp is covered)
     rows     the centre's samples resampled by arc length and bending (`BEND`: more rows where
              it turns), a card's share of the level's vertex budget by its length and turning
     facing   across = T × N (T the centre's tangent, N the shell's normal smoothed along the
@@ -14,8 +16,8 @@
              `crossed` is two turned ±45°
     width    half the members' widest spread across at each row, plus half the strands'
              spacing where the clump is (wider where the hair is sparse, so no scalp shows)
-    in the hair  every vertex against the welded shell (`cards.fit`): a row poking out is
-             lowered along its normal, or narrowed
+    in the hair  every vertex and row centre against the welded shell (`cards.fit`): a row
+             poking out is lowered along its normal, or narrowed where an edge is out
 """
 
 from __future__ import annotations
@@ -35,6 +37,12 @@ BEND = 2.0
 # Rows are at least this share of the thickness apart: closer, the centre's jitter in depth
 # would turn its tangent
 ROW_STEP = 1.0
+# A card lies at its outermost member's depth under the shell (so that its silhouette reaches
+# the shell's), and at least this share of the thickness deep
+SHALLOW = 0.1
+# A root row is moved back where the card's first segment is within this cosine of the scalp's
+# tangent plane, and keeps its next segment within this cosine of its new first
+STRAIGHT = 0.7
 # Turned cards of `per_clump` (radians about the centre line; 0 is the card facing out)
 TURNS = {1: (0.0,), 3: (0.0, np.pi / 3, -np.pi / 3), "crossed": (np.pi / 4, -np.pi / 4)}
 # Flyaway cards: at most this many rows, this many strand widths wide
@@ -57,16 +65,25 @@ def _member_at(values, labels, order, starts, reduce) -> np.ndarray:
     return out
 
 
-def _centres(shell, strands, labels, clumps, k):
-    """Each clump's centre samples (C, k, 3), smoothed shell normals (C, k, 3), the members'
-    order and starts, the member counts (C,), the member whose root is nearest the roots'
-    mean (C,), whose root UV the card takes."""
+def _centres(shell, strands, labels, clumps, k, least):
+    """Each clump's centre samples (C, k, 3) at its outermost member's depth (at least
+    `least`, metres; None: the members' mean depth), smoothed shell normals (C, k, 3), the
+    members' order and starts, the member counts (C,), the member whose root is nearest the
+    roots' mean (C,), whose root UV the card takes, the shell's normals (C, k, 3) the centre
+    was carried along, its depth (C, k) and how much deeper it may go (C, k), metres."""
     order = np.argsort(labels, kind="stable")
     count = np.bincount(labels, minlength=clumps)
     starts = np.concatenate([[0], np.cumsum(count)[:-1]])
     points = np.asarray(strands.points).reshape(-1, k, 3)
     mean = _per_clump_sum(points, order, starts) / count[:, None, None]
-    depth = _per_clump_sum(shell.depth.reshape(-1, k), order, starts) / count[:, None]
+    depths = shell.depth.reshape(-1, k)
+    mean_depth = _per_clump_sum(depths, order, starts) / count[:, None]
+    # on a fitted head, the members' mean depth (which keeps off the head: the fit does not
+    # lower rows there)
+    depth = mean_depth if least is None else np.maximum(
+        np.minimum.reduceat(depths[order], starts, axis=0), least)
+    # how much deeper it may go for its edges' sake: down to the members' mean depth
+    room = np.maximum(mean_depth - depth, 0.0)
     near_mean = _member_at(np.sum((points - mean[labels]) ** 2, axis=-1), labels, order, starts,
                            np.minimum)
     start = shell.start.reshape(-1, k)[near_mean, np.arange(k)[None, :]]
@@ -82,10 +99,29 @@ def _centres(shell, strands, labels, clumps, k):
     up = base_normals(shell.constants, shell.part[at], shell.u[at], shell.v[at])
     lift = np.einsum("cd,cd->c", roots[near] - mean[:, 0], up)
     centre[:, 0] = mean[:, 0] + lift[:, None] * up
+    # the root row moved back as far as a hindmost member root near the card's line, so the scalp
+    # behind the roots' mean (at the crown, where nothing grows over it from behind) is covered
+    first = unit(centre[:, 1] - centre[:, 0])
+    first -= np.einsum("cd,cd->c", first, up)[:, None] * up
+    # (only where the card leaves the scalp along it, not straight out of it)
+    along_scalp = np.linalg.norm(first, axis=1) > STRAIGHT
+    first = unit(first)
+    gap = roots - centre[labels, 0]
+    ahead = np.einsum("sd,sd->s", gap, first[labels])
+    side = np.linalg.norm(np.cross(gap, first[labels]), axis=1)
+    hind = _member_at((ahead + 3.0 * side)[:, None], labels, order, starts, np.minimum)[:, 0]
+    # on the line, at that root's height off the plane (where the scalp curves away from it)
+    moved = centre[:, 0] + ahead[hind, None] * first + np.einsum(
+        "cd,cd->c", gap[hind], up)[:, None] * up
+    # (not where the card would turn sharply after its new first segment)
+    straight = np.einsum("cd,cd->c", unit(centre[:, 1] - moved),
+                         unit(centre[:, min(2, k - 1)] - centre[:, 1])) > STRAIGHT
+    back = (ahead[hind] < 0.0) & along_scalp & (straight | (k < 3))
+    centre[back, 0] = moved[back]
     smooth = normal.copy()
     if k > 2:
         smooth[:, 1:-1] = normal[:, :-2] + normal[:, 1:-1] + normal[:, 2:]
-    return centre, unit(smooth), order, starts, count, near
+    return centre, unit(smooth), order, starts, count, near, normal, depth, room
 
 
 def _rows_per_card(length, turning, k, cards, budget, step):
@@ -144,8 +180,9 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     """One level's strips along its clumps: a dict of row arrays and card tables, the clumps'
     cards `per_clump` each, within `budget` vertices."""
     k = int(strands.counts[0])
-    centre_s, normal_s, order, starts, count, rep = _centres(
-        shell, strands, labels, clumps, k)
+    least = SHALLOW * tol / OUTSIDE
+    centre_s, normal_s, order, starts, count, rep, raw, depth, room = _centres(
+        shell, strands, labels, clumps, k, least if head is None else None)
     tangent_s = unit(np.gradient(centre_s, axis=1))
     across_s = unit(np.cross(tangent_s, normal_s))
     points = np.asarray(strands.points).reshape(-1, k, 3)
@@ -158,6 +195,12 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     spread = np.maximum.reduceat((off + 0.5 * widths)[order], starts, axis=0)
     local = _per_clump_sum(spacing, order, starts) / count
     half_s = spread + 0.5 * local[:, None]
+    # a wide card goes deeper (within room), so that its edges, where the shell curves away
+    # from it, stay `least` deep
+    sag = half_s ** 2 / (2.0 * shell.radius)
+    extra = np.clip(least + sag - depth, 0.0, room)
+    extra[:, 0] = 0.0
+    centre_s = centre_s - extra[..., None] * raw
     seg = np.diff(centre_s, axis=1)
     length = np.linalg.norm(seg, axis=-1).sum(axis=1)
     d = unit(seg)
