@@ -23,6 +23,7 @@ from hairgen.strands.checks import OUTSIDE, grid_vertex
 
 # Searches within this many grid intervals of an open edge start at the nearest vertex
 EDGE_RINGS = 48
+EDGE_STRIDE = 4
 # Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
 # narrowed by NARROW a round
 FITS, LOWEST, NARROW = 16, 0.5, 0.7
@@ -71,10 +72,12 @@ class Shell:
         self.surface = Surface(mesh.vertices, mesh.faces)
         # near the open edges (the front rim, the back's sides and tips) two sheets may come
         # near a point: its search starts at the nearest vertex there, not at a member's
-        self.edge = np.flatnonzero(near_open_edge(mesh, sampling))
-        self.edge_tree = cKDTree(mesh.vertices[self.edge]) if len(self.edge) else None
+        edge = np.flatnonzero(near_open_edge(mesh, sampling))
         self.near_edge = np.zeros(len(mesh.vertices), bool)
-        self.near_edge[self.edge] = True
+        self.near_edge[edge] = True
+        # every EDGE_STRIDE-th of them: the search walks the rest of the way
+        self.edge = edge[::EDGE_STRIDE]
+        self.edge_tree = cKDTree(mesh.vertices[self.edge]) if len(self.edge) else None
         self.tree = None
         # the back's side edges, beyond which no hair grows (strands end under the front rim
         # and the tips, but never run past the back's sides)
@@ -134,15 +137,20 @@ class Shell:
         x = np.sum(self.mesh.vertices[corners] * b, axis=1)
         return x, unit(np.sum(self.mesh.normals[corners] * b, axis=1))
 
-    def side(self, points: np.ndarray, start: np.ndarray) -> np.ndarray:
+    def side(self, points: np.ndarray, start: np.ndarray, resolved: bool = False,
+             vertex: bool = False):
         """(n,) metres: the distance of points (n, 3) to the shell, positive on the outward
         side of the closest face (the side `strands.checks.signed_distance` takes) or past
         the back's side edges, searched from vertices start (n,): near a member strand's
         point, so that the search stays on the sheet the hair is under where two come near
-        (the front rim over the back's side)."""
+        (the front rim over the back's side). resolved: start is already on that sheet (a
+        vertex an earlier search returned), not moved near an open edge; vertex: also return
+        (n,) the closest face's corner nearest each closest point, to start a later search of
+        a nearby point from."""
         from hairgen.closest import closest
 
-        found = closest(self.surface, points, self.starts(points, start), rounds=64)
+        found = closest(self.surface, points, start if resolved else self.starts(points, start),
+                        rounds=64)
         corners = self.mesh.faces[found.face]
         x = self.mesh.vertices[corners]
         on = np.sum(x * found.bary[:, :, None], axis=1)
@@ -153,7 +161,10 @@ class Shell:
         far = np.linalg.norm(gap, axis=1)
         edge = np.all((found.bary == 0.0) | self.sides[corners], axis=1)
         beyond = np.einsum("nd,nd->n", gap, unit(on - x.mean(axis=1))) > 0.5 * far
-        return np.where(edge & beyond, 1.0, np.sign(np.einsum("nd,nd->n", gap, outward))) * far
+        signed = np.where(edge & beyond, 1.0, np.sign(np.einsum("nd,nd->n", gap, outward))) * far
+        if vertex:
+            return signed, corners[np.arange(len(corners)), np.argmax(found.bary, axis=1)]
+        return signed
 
 
 def frames(centre, normal, row_start):
@@ -180,23 +191,31 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
     if head is not None:
         room[:] = 0.0  # on a head a row keeps its strands' depth, which keeps off the head
     rows = np.arange(len(centre))  # the rows to measure: all, then those moved
-    for _ in range(FITS):
+    # each search after the first starts where the last one of its point ended
+    at = [np.array(start[0], np.int64), np.array(start[0], np.int64),
+          np.array(start[1], np.int64)]
+    for fit in range(FITS):
         across, normal = frames(centre, normal_in, row_start)
         c, a, h = centre[rows], across[rows], half[rows, None]
-        edges = np.max([shell.side(c + e * h * a, at[rows])
-                        for e, at in zip((-1.0, 1.0), start)], axis=0)
         # the centre too (over a groove across the card its edges are deeper than it), which
         # only lowering helps
-        middle = shell.side(c, start[0][rows])
+        sides = []
+        for e, where in zip((-1.0, 0.0, 1.0), at):
+            side, where[rows] = shell.side(c + e * h * a, where[rows], fit > 0, True)
+            sides.append(side)
+        edges, middle = np.maximum(sides[0], sides[2]), sides[1]
         keep = np.maximum(edges, middle) > -tol
         out, edges, middle = rows[keep], edges[keep], middle[keep]
-        if not len(out):
-            break
         want = np.maximum(edges, middle) + 2.0 * tol
         down = np.minimum(want, room[out])
+        narrow = edges + 2.0 * tol > down
         centre[out] -= down[:, None] * normal[out]
         room[out] -= down
-        half[out] = np.where(edges + 2.0 * tol > down, NARROW * half[out], half[out])
+        half[out] = np.where(narrow, NARROW * half[out], half[out])
+        # a row neither lowered nor narrowed measures the same again
+        out = out[(down > 0.0) | narrow]
+        if not len(out):
+            break
         # a row moved turns its neighbours' tangents: measure them again too
         card_of = np.searchsorted(row_start, out, side="right") - 1
         rows = np.unique(np.concatenate([out, np.maximum(out - 1, row_start[card_of]),
