@@ -21,9 +21,9 @@ from hairgen.mesh import BACK
 from hairgen.shell import constants_of
 from hairgen.strands.checks import OUTSIDE, grid_vertex
 
-# Searches within this many grid intervals of an open edge start at the nearest vertex
-EDGE_RINGS = 48
-EDGE_STRIDE = 4
+# Searches within this many grid intervals of an open edge start at the nearest vertex there,
+# among every EDGE_STRIDE-th of them (the search walks the rest of the way)
+EDGE_RINGS, EDGE_STRIDE = 48, 4
 # Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
 # narrowed by NARROW a round
 FITS, LOWEST, NARROW = 16, 0.5, 0.7
@@ -75,7 +75,6 @@ class Shell:
         edge = np.flatnonzero(near_open_edge(mesh, sampling))
         self.near_edge = np.zeros(len(mesh.vertices), bool)
         self.near_edge[edge] = True
-        # every EDGE_STRIDE-th of them: the search walks the rest of the way
         self.edge = edge[::EDGE_STRIDE]
         self.edge_tree = cKDTree(mesh.vertices[self.edge]) if len(self.edge) else None
         self.tree = None

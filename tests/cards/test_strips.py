@@ -220,3 +220,26 @@ def test_on_a_fitted_head_no_card_point_is_inside_it():
         signed = igl.signed_distance(v, mesh.vertices, mesh.faces,
                                      igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
         assert np.max(signed) <= 0.01 * cfg.strands.thickness
+
+
+def test_the_cards_hide_the_scalp():
+    """SPEC §13: cards wide where the hair is sparse, at their outermost strand's depth and
+    starting behind their roots, so that little scalp shows through the alpha-tested cards over
+    the 13 views (the strands' scalp, §12), and the silhouette matches the shell's."""
+    from hairgen import preview
+    from hairgen.cards import make_cards
+    from hairgen.mesh import Mesh
+    from hairgen.preview.cards import measure_cards
+    from hairgen.strands.roots import scalp_mesh
+
+    cfg, grown, mesh = look()
+    made = make_cards(cfg, grown, mesh, cfg.shape, cfg.seed)
+    scalp = Mesh(*scalp_mesh(cfg.shape, cfg.strands.thickness))
+    try:
+        measured = measure_cards(made.meshes[:1], made.atlas.images["color"],
+                                 cfg.cards.alpha.cutoff, mesh, scalp)
+    except preview.PreviewUnavailable as exc:
+        pytest.skip(f"no GL here: {exc}")
+    if measured is None:
+        pytest.skip("no GL here")
+    assert measured[0]["scalp_exposed"] < 0.07 and measured[0]["iou"] > 0.9
