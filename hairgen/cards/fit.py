@@ -193,16 +193,21 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
     # each search after the first starts where the last one of its point ended
     at = [np.array(start[0], np.int64), np.array(start[0], np.int64),
           np.array(start[1], np.int64)]
+    # the centre too (over a groove across the card its edges are deeper than it), which only
+    # lowering helps and which only lowering moves: measured again where it was out
+    centre_side = np.full(len(centre), np.inf)
     for fit in range(FITS):
         across, normal = frames(centre, normal_in, row_start)
         c, a, h = centre[rows], across[rows], half[rows, None]
-        # the centre too (over a groove across the card its edges are deeper than it), which
-        # only lowering helps
-        sides = []
-        for e, where in zip((-1.0, 0.0, 1.0), at):
+        edges = []
+        for e, where in zip((-1.0, 1.0), at[::2]):
             side, where[rows] = shell.side(c + e * h * a, where[rows], fit > 0, True)
-            sides.append(side)
-        edges, middle = np.maximum(sides[0], sides[2]), sides[1]
+            edges.append(side)
+        edges = np.maximum(*edges)
+        again = rows[centre_side[rows] > -tol]
+        centre_side[again], at[1][again] = shell.side(centre[again], at[1][again], fit > 0,
+                                                      True)
+        middle = centre_side[rows]
         keep = np.maximum(edges, middle) > -tol
         out, edges, middle = rows[keep], edges[keep], middle[keep]
         want = np.maximum(edges, middle) + 2.0 * tol
