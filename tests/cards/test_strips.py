@@ -173,7 +173,9 @@ def test_three_cards_round_each_clump_at_60_degrees():
 def test_widths_cover_the_clumps_strands():
     """At each card's root and tip rows (the strands' first and last points), the members lie
     within the card's half width across it (all of them but where a wide card was narrowed to
-    stay in the hair); and each card is wider than its strands' spread, by half their spacing."""
+    stay in the hair); and each card is wider than its strands' spread, by half their spacing
+    (but where it was narrowed: cards lie at their outermost strand's depth, and a tip row
+    near the shell is narrowed more often)."""
     cfg, grown, _, levels, _ = cards()
     k = cfg.strands.points
     p = grown.strands.points.reshape(-1, k, 3)
@@ -185,7 +187,7 @@ def test_widths_cover_the_clumps_strands():
                 off = np.abs((p[m, i] - level.centre[row]) @ level.across[row])
                 covered.append(np.mean(off <= level.half_width[row]))
                 wider.append(level.half_width[row] > off.max())
-        assert np.mean(covered) > 0.97 and np.mean(wider) > 0.9
+        assert np.mean(covered) > 0.97 and np.mean(wider) > 0.8
 
 
 def test_on_a_fitted_head_no_card_point_is_inside_it():
@@ -218,3 +220,26 @@ def test_on_a_fitted_head_no_card_point_is_inside_it():
         signed = igl.signed_distance(v, mesh.vertices, mesh.faces,
                                      igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
         assert np.max(signed) <= 0.01 * cfg.strands.thickness
+
+
+def test_the_cards_hide_the_scalp():
+    """SPEC §13: cards wide where the hair is sparse, at their outermost strand's depth and
+    starting behind their roots, so that little scalp shows through the alpha-tested cards over
+    the 13 views (the strands' scalp, §12), and the silhouette matches the shell's."""
+    from hairgen import preview
+    from hairgen.cards import make_cards
+    from hairgen.mesh import Mesh
+    from hairgen.preview.cards import measure_cards
+    from hairgen.strands.roots import scalp_mesh
+
+    cfg, grown, mesh = look()
+    made = make_cards(cfg, grown, mesh, cfg.shape, cfg.seed)
+    scalp = Mesh(*scalp_mesh(cfg.shape, cfg.strands.thickness))
+    try:
+        measured = measure_cards(made.meshes[:1], made.atlas.images["color"],
+                                 cfg.cards.alpha.cutoff, mesh, scalp)
+    except preview.PreviewUnavailable as exc:
+        pytest.skip(f"no GL here: {exc}")
+    if measured is None:
+        pytest.skip("no GL here")
+    assert measured[0]["scalp_exposed"] < 0.07 and measured[0]["iou"] > 0.9
