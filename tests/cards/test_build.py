@@ -233,9 +233,9 @@ def test_lod0_s_silhouette_matches_the_shell_s(built):
     assert section["levels"][0]["iou"] >= 0.9
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet on this look (issue 28 open): the scalp "
-                   "shows through on about 7 % of the shell's silhouette at LOD0, and LOD4's 25 "
-                   "cards cover about 0.8 of LOD0's")
+@pytest.mark.xfail(strict=True, reason="not met yet (issue 28 open): the scalp shows through "
+                   "on about 6 % of this look's silhouette at LOD0 (3 % on game-cards.yaml), and "
+                   "LOD4's 25 cards cover less than 0.9 of LOD0's")
 def test_no_pop_across_levels_and_no_scalp_showing(built):
     """SPEC §13 (issue 28's bar): each level's coverage within ±10 % of LOD0's, the scalp
     exposed on at most 2 % of the shell's silhouette."""
