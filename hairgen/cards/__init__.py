@@ -9,8 +9,15 @@ level on one atlas.
                  rows' frames
     atlas.py     the atlas every level shares: similar cards on one texture, rectangles by
                  physical size under one scale, padded, a reserve for later levels
-    textures.py  each card texture rasterised from its clump's strands in card space
+    textures.py  each card texture rasterised from its clump's strands (and their children)
+                 in card space
+    raster.py    its compiled kernels (project, splat, shade, dilate), reference.py their
+                 plain numpy twins
     assemble.py  a level's cards as a mesh on the atlas (`cardset.CardMesh`)
+
+`make_cards(cfg, grown, mesh, shape, seed, head)` is the stage; `Cards` what it hands on, in
+the design frame (`pipeline.cards` places their root UVs and measures them once the shell's UV
+layout is known).
 """
 
 from __future__ import annotations

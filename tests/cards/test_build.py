@@ -7,7 +7,6 @@ hair (libigl's signed distance, as tests/cards/test_strips.py), and no cards wit
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 
 import igl
