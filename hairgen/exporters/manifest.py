@@ -41,6 +41,8 @@ LIBRARIES = ("numpy", "numba", "scipy", "pydantic", "PyYAML", "fast-simplificati
              "pymeshlab", "xatlas", "usd-core", "pyrender2", "PyOpenGL", "OpenEXR")
 # and, in a build fitted to a head (SPEC §11), those that read and measure it
 HEAD_LIBRARIES = ("trimesh", "libigl", "embreex")
+# ... and in a build with hair cards (SPEC §13), the renderer that measures them alpha-tested
+CARDS_LIBRARIES = ("moderngl",)
 
 
 def document(cfg, version: str, stages: dict, reports: dict, preview: dict,
@@ -61,7 +63,8 @@ def document(cfg, version: str, stages: dict, reports: dict, preview: dict,
         "config": resolved_dict(cfg),
         "config_sha256": config_sha256(cfg),
         "libraries": library_versions(
-            LIBRARIES + (HEAD_LIBRARIES if "head" in reports else ())),
+            LIBRARIES + (HEAD_LIBRARIES if "head" in reports else ())
+            + (CARDS_LIBRARIES if "cards" in reports else ())),
         "stages": stages,
         **reports,
         "preview": preview,

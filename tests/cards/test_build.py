@@ -86,6 +86,7 @@ def test_preview_cards_is_written_where_gl_is(built):
         assert manifest(folder)["cards"]["measured"] is False
         pytest.skip(f"no GL here: {exc}")
     assert manifest(folder)["cards"]["measured"] is True
+    assert "moderngl" in manifest(folder)["libraries"]  # what measured them, named
     image = png(folder / "preview_cards.png")
     assert image.size == (cfg.preview.width, cfg.preview.height)
     assert len(np.unique(np.asarray(image).reshape(-1, 3), axis=0)) > 16  # drawn, not blank
