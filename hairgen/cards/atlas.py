@@ -27,12 +27,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hairgen.cardset import CardAtlas, CardLevel
+from hairgen.config.cards import PAD
 from hairgen.errors import ConfigError
 
 __all__ = ["FILES", "FIT", "PAD", "AtlasLayout", "atlas_files", "card_shapes", "layout_atlas"]
 
-# free texels round every rectangle: box-filtered mips keep textures apart down to level log2(PAD)
-PAD = 4
 # a later level's card shares a LOD0 texture whose length and width are within this factor
 FIT = 1.25
 # Lloyd iterations of the shape clustering, and bisection steps of the atlas's scale

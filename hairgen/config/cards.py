@@ -10,7 +10,8 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 from pydantic_core import PydanticCustomError
 
-# Texels of padding round each card texture in the atlas (SPEC §13: "padded")
+# Texels of padding round each card texture in the atlas (SPEC §13: "padded"): box-filtered
+# mips keep the textures apart down to level log2(PAD)
 PAD = 4
 # The least side of a card texture's content, texels: its square cell is this plus 2·PAD
 LEAST_SIDE = 16
