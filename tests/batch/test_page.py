@@ -3,27 +3,17 @@ Playwright, from file:// with the network off: every card, every image loaded, s
 
 from __future__ import annotations
 
-import shutil
 
 import pytest
-from playwright.sync_api import sync_playwright
+
+from tests.helpers.chromium import browser  # noqa: F401 -- the fixture
 
 from tests.helpers.batch_fixtures import LEVEL_COLOURS, batch_doc, levels_batch
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-# As root in a container, with nothing reaching out to the network (the page needs none).
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
-@pytest.fixture(scope="module")
-def browser():
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        yield browser
-        browser.close()
 
 
 def open_page(browser, batch_dir):
