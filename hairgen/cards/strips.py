@@ -1,10 +1,10 @@
 """A card per clump (SPEC §13): a strip along the clump's centre curve, two vertices across.
 
     centre   the mean of the clump's strands point by point (they are evenly spaced by arc
-             length, so point i is the same arc fraction on each), carried to its outermost
-             member's depth under the shell along the shell's normal at its closest point (so
-             the mean of a curved clump does not sink into the head, and the cards'
-             silhouette reaches the shell's), deeper where the card is wide and the shell
+             length, so point i is the same arc fraction on each), carried along the shell's
+             normal at its closest point to its outermost member's depth under the shell less
+             the strands' shallowest, plus `SHALLOW` (so the mean of a curved clump does not
+             sink into the head, and the cards' silhouette reaches the shell's), deeper where the card is wide and the shell
              curves away from its edges; the root row the roots' mean on the scalp's tangent
              plane at the member root nearest it, moved back along the card to its hindmost
              roots (so the crown's scalp is covered)
@@ -27,8 +27,9 @@ import numpy as np
 from hairgen.cards.clumps import clump_levels, flyaway_strands
 from hairgen.cardset import CardLevel
 from hairgen.config.cards import cards_per_clump
-from hairgen.cards.fit import Shell, fit_rows, turned, unit
+from hairgen.cards.fit import Shell, fit_rows, frames, turned, unit
 from hairgen.strands.checks import OUTSIDE
+from hairgen.strands.grow import DEPTH as STRAND_DEPTH
 from hairgen.strands.grow import base_normals
 
 # A segment's weight for rows: its share of the card's length plus BEND times its turning in
@@ -37,9 +38,9 @@ BEND = 2.0
 # Rows are at least this share of the thickness apart: closer, the centre's jitter in depth
 # would turn its tangent
 ROW_STEP = 1.0
-# A card lies at its outermost member's depth under the shell (so that its silhouette reaches
-# the shell's), and at least this share of the thickness deep
-SHALLOW = 0.1
+# A card lies this share of the thickness under the shell where its outermost member is as
+# shallow as strands go (so that its silhouette reaches the shell's), deeper as that member is
+SHALLOW = 0.05
 # A root row is moved back where the card's first segment is within this cosine of the scalp's
 # tangent plane, and keeps its next segment within this cosine of its new first
 STRAIGHT = 0.7
@@ -65,9 +66,9 @@ def _member_at(values, labels, order, starts, reduce) -> np.ndarray:
     return out
 
 
-def _centres(shell, strands, labels, clumps, k, least):
-    """Each clump's centre samples (C, k, 3) at its outermost member's depth (at least
-    `least`, metres; None: the members' mean depth), smoothed shell normals (C, k, 3), the
+def _centres(shell, strands, labels, clumps, k, least, floor=0.0):
+    """Each clump's centre samples (C, k, 3) at `least` (metres) plus its outermost member's
+    depth beyond `floor` (None: the members' mean depth), smoothed shell normals (C, k, 3), the
     members' order and starts, the member counts (C,), the member whose root is nearest the
     roots' mean (C,), whose root UV the card takes, the shell's normals (C, k, 3) the centre
     was carried along, its depth (C, k) and how much deeper it may go (C, k), metres."""
@@ -80,8 +81,11 @@ def _centres(shell, strands, labels, clumps, k, least):
     mean_depth = _per_clump_sum(depths, order, starts) / count[:, None]
     # on a fitted head, the members' mean depth (which keeps off the head: the fit does not
     # lower rows there)
-    depth = mean_depth if least is None else np.maximum(
-        np.minimum.reduceat(depths[order], starts, axis=0), least)
+    # (off a head: the outermost member's depth less the strands' shallowest, `least` below the
+    # shell, since no strand lies in the layer above that and the cards' silhouette must reach
+    # the shell's)
+    depth = mean_depth if least is None else least + np.maximum(
+        np.minimum.reduceat(depths[order], starts, axis=0) - floor, 0.0)
     # how much deeper it may go for its edges' sake: down to the members' mean depth
     room = np.maximum(mean_depth - depth, 0.0)
     near_mean = _member_at(np.sum((points - mean[labels]) ** 2, axis=-1), labels, order, starts,
@@ -182,7 +186,8 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     k = int(strands.counts[0])
     least = SHALLOW * tol / OUTSIDE
     centre_s, normal_s, order, starts, count, rep, raw, depth, room = _centres(
-        shell, strands, labels, clumps, k, least if head is None else None)
+        shell, strands, labels, clumps, k, least if head is None else None,
+        STRAND_DEPTH[0] * tol / OUTSIDE)
     tangent_s = unit(np.gradient(centre_s, axis=1))
     across_s = unit(np.cross(tangent_s, normal_s))
     points = np.asarray(strands.points).reshape(-1, k, 3)
@@ -213,6 +218,12 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     half = _interp(half_s, card, index)
     nearest = np.rint(index).astype(np.int64)
     start = [shell.along(a[card, nearest], index) for a in sides]
+    # a root row's edges are searched from their nearest vertices: they lie farther out than
+    # any member's root, round the crown's needle-thin faces where a walk can stop short
+    roots = row_start[:-1]
+    across = frames(centre, normal, row_start)[0][roots]
+    for e, at in zip((-1.0, 1.0), start):
+        at[roots] = shell.nearest(centre[roots] + e * half[roots, None] * across)
     centre, across, normal, half = fit_rows(shell, centre, normal, half, row_start, tol, head,
                                         start)
     n = len(turns)

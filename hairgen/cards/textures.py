@@ -54,7 +54,7 @@ FILL = 2.5
 MAX_CHILDREN = 64
 SPREAD = 0.6
 EDGE = 0.97
-TIP = 0.25
+TIP = 0.1
 # the id of strand i is frac(o + i·GOLDEN), o from the seed: neighbours in the strands' order
 # far apart in the 8-bit map
 GOLDEN = 0.6180339887498949

@@ -174,7 +174,7 @@ def test_widths_cover_the_clumps_strands():
     """At each card's root and tip rows (the strands' first and last points), the members lie
     within the card's half width across it (all of them but where a wide card was narrowed to
     stay in the hair); and each card is wider than its strands' spread, by half their spacing
-    (but where it was narrowed: cards lie at their outermost strand's depth, and a tip row
+    (but where it was narrowed: cards lie just under the shell, and a tip row
     near the shell is narrowed more often)."""
     cfg, grown, _, levels, _ = cards()
     k = cfg.strands.points
@@ -223,7 +223,7 @@ def test_on_a_fitted_head_no_card_point_is_inside_it():
 
 
 def test_the_cards_hide_the_scalp():
-    """SPEC §13: cards wide where the hair is sparse, at their outermost strand's depth and
+    """SPEC §13: cards wide where the hair is sparse, just under the shell and
     starting behind their roots, so that little scalp shows through the alpha-tested cards over
     the 13 views (the strands' scalp, §12), and the silhouette matches the shell's."""
     from hairgen import preview
