@@ -26,7 +26,7 @@ from hairgen.strands.checks import OUTSIDE, grid_vertex
 EDGE_RINGS, EDGE_STRIDE = 48, 4
 # Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
 # narrowed by NARROW a round
-FITS, LOWEST, NARROW = 16, 0.5, 0.7
+FITS, LOWEST, NARROW = 16, 0.5, 0.9
 # A row lifted out of a fitted head clears it by this much, metres
 HEAD_CLEARANCE = 0.001
 
