@@ -233,16 +233,23 @@ def test_lod0_s_silhouette_matches_the_shell_s(built):
     assert section["levels"][0]["iou"] >= 0.9
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet (issue 28 open): the scalp shows through "
-                   "on about 6 % of this look's silhouette at LOD0 (3 % on game-cards.yaml), and "
-                   "LOD4's 25 cards cover less than 0.9 of LOD0's")
-def test_no_pop_across_levels_and_no_scalp_showing(built):
-    """SPEC §13 (issue 28's bar): each level's coverage within ±10 % of LOD0's, the scalp
-    exposed on at most 2 % of the shell's silhouette."""
+def test_no_pop_across_levels(built):
+    """SPEC §13 (issue 28's bar): each level's coverage within ±10 % of LOD0's."""
     cfg, result, folder = built
     section = manifest(folder)["cards"]
     if not section["measured"]:
         pytest.skip(f"no GL here: {section['unmeasured']}")
     levels = section["levels"]
     assert all(abs(level["coverage_vs_lod0"] - 1) <= 0.1 for level in levels)
-    assert levels[0]["scalp_exposed"] <= 0.02
+
+
+@pytest.mark.xfail(strict=True, reason="not met yet (issue 28 open): the scalp shows through "
+                   "on about 3.5 % of this look's silhouette at LOD0 (1.3 % on game-cards.yaml): "
+                   "a ring round the silhouette and the crown between the cards' roots")
+def test_no_scalp_showing(built):
+    """SPEC §13 (issue 28's bar): the scalp exposed on at most 2 % of the shell's silhouette."""
+    cfg, result, folder = built
+    section = manifest(folder)["cards"]
+    if not section["measured"]:
+        pytest.skip(f"no GL here: {section['unmeasured']}")
+    assert section["levels"][0]["scalp_exposed"] <= 0.02

@@ -242,4 +242,4 @@ def test_the_cards_hide_the_scalp():
         pytest.skip(f"no GL here: {exc}")
     if measured is None:
         pytest.skip("no GL here")
-    assert measured[0]["scalp_exposed"] < 0.07 and measured[0]["iou"] > 0.9
+    assert measured[0]["scalp_exposed"] < 0.045 and measured[0]["iou"] > 0.9
