@@ -247,13 +247,15 @@ def rasterised(level: Mesh, resolution: int) -> Raster:
     return Raster(frames, index, face, time.perf_counter() - start)
 
 
-def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None, read=None) -> Maps:
+def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None, read=None,
+         computed=None) -> Maps:
     """Bake `cfg.maps` (`config.Bake`) of one level: `level` in the export frame with the flow
     chart's uv and its tangents (the mesh its GLB is written from), `texels` the surface on
     that chart at the level's resolution (`texels.resolution`); raster: `rasterised(level,
     texels.resolution)` if made already (let go of here once read, where the caller keeps no
     other reference); read(), where given, is called once the level's texels are read, before
-    its maps are filled and encoded (the caller lets go of what no other level reads).
+    its maps are filled and encoded (the caller lets go of what no other level reads);
+    computed(), where given, once the surface is computed at the level's texels.
     The report's seconds count the raster's."""
     start = time.perf_counter()
     n = texels.resolution
@@ -263,6 +265,8 @@ def maps(level: Mesh, texels: Texels, cfg, raster: Raster | None = None, read=No
     inside = np.zeros((n, n), bool)
     inside.reshape(-1)[index] = True  # a view, which numpy writes through at less cost than .flat
     points_star, normals_star = texels.at(index)
+    if computed is not None:
+        computed()
     report = {"resolution": n, "texels": int(len(index))}
     normal = displacement = None
     if "normal" in cfg.maps:

@@ -67,7 +67,29 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
             else:
                 del texels[n]
 
+    # the texture set waits for every level's triangles marked in `covered` and for LOD0's
+    # texels computed (it reads them); then it runs beside the rest of the levels' bakes. A
+    # level that fails sets its events too, so that the texture set gives up rather than wait
+    marked = [threading.Event() for _ in levels]
+    computed, failed = threading.Event(), threading.Event()
+
+    def shared_set():
+        for event in (*marked, computed):
+            event.wait()
+        return None if failed.is_set() else texture_set(texels[at], covered, cfg.bake.maps)
+
     def one(i: int, level: Mesh, held: list | None = None):
+        try:
+            return level_maps(i, level, held)
+        except BaseException:
+            failed.set()
+            raise
+        finally:
+            marked[i].set()
+            if i == 0:
+                computed.set()
+
+    def level_maps(i: int, level: Mesh, held: list | None):
         lod = i if chain else None
         # the level's raster, made ahead (held: [its future]), let go of once used: a LOD
         # chain's three would otherwise stay till the last level is baked
@@ -76,11 +98,13 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
             # only ever set: the levels' threads agree
             covered[raster.index if sizes[i] == at else
                     covering(raster.frames["uv"], raster.frames["corners"], at)] = True
+        marked[i].set()
         # handed over: maps lets go of the raster, and of the texels no other level reads,
         # before it fills and encodes the maps
         rasters = [raster]
         del raster
-        made = maps(level, texels[sizes[i]], cfg.bake, rasters.pop(), lambda: read(sizes[i]))
+        made = maps(level, texels[sizes[i]], cfg.bake, rasters.pop(), lambda: read(sizes[i]),
+                    computed.set if i == 0 else None)
         # the level's temporaries, freed, go back to the system before the next level's
         heap.trim()
         names = {m: file_name(cfg.name, m, lod) for m in made.files}
@@ -99,10 +123,13 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
     # later levels are rasterised while the first level's texels are located on the chart and
     # the surface is computed there (for every level of its resolution; a level of another
     # resolution computes its own); each then waits only for its own raster,
-    # which was taken up before it (the queue is first in, first out). The bytes do not
+    # which was taken up before it (the queue is first in, first out). The texture set is
+    # taken up last: by then every task it waits for is running or done, and it fills the
+    # core the later levels leave while LOD0's normals are still being made. The bytes do not
     # depend on it.
     if len(levels) == 1:
         done = [one(0, levels[0])]
+        baked_set = shared_set() if covered is not None else None
     else:
         with ThreadPoolExecutor(max_workers=2, thread_name_prefix="hairgen-bake") as pool:
             first = pool.submit(one, 0, levels[0])
@@ -111,12 +138,14 @@ def bake_levels(cfg, levels: list[Mesh], uv_report: dict, plastic, chain: bool,
             rest = [pool.submit(one, i, level, h)
                     for i, (level, h) in enumerate(zip(levels[1:], held), 1)]
             del held
+            later = pool.submit(shared_set) if covered is not None else None
             done = [first.result()] + [f.result() for f in rest]
+            baked_set = None if later is None else later.result()
     files = [d[0] for d in done]
     reports = {(f"LOD{i}" if chain else "level"): d[2] for i, d in enumerate(done)}
     shared = {}  # the texture set's maps every level's material references
-    if covered is not None:
-        made, report = texture_set(texels[at], covered, cfg.bake.maps)
+    if baked_set is not None:
+        made, report = baked_set
         names = {m: file_name(cfg.name, m) for m in made}
         files[0].update({names[m]: data for m, data in made.items()})
         reports["texture_set"] = {"files": sorted(names.values()), **report}

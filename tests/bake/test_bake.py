@@ -703,22 +703,66 @@ def test_maps_are_byte_identical_on_rebuild(baked, tmp_path):
 def test_a_chain_baked_two_levels_at_once_writes_the_bytes_of_one_at_a_time(tmp_path,
                                                                            monkeypatch):
     """A LOD chain's levels are baked on two threads (`bake.levels.bake_levels`), sharing the surface's
-    texels and taking turns at the parallel kernels: every file (maps and what references
-    them) is the same as a rebuild's and as a bake of one level after the other."""
-    import concurrent.futures
+    texels and taking turns at the parallel kernels, the texture set beside the later levels:
+    every file (maps and what references them) is the same as a rebuild's and as a bake of
+    one task after the other."""
+    from concurrent.futures import ThreadPoolExecutor
 
-    cfg = Config.model_validate({**CHAIN, "bake": {"resolution": [256, 128],
-                                                   "maps": ["normal", "displacement"]}},
-                                strict=False)
+    from hairgen.bake import levels
+
+    cfg = Config.model_validate({**CHAIN, "bake": {"resolution": [256, 128], "maps": [
+        "normal", "displacement", "color", "occlusion", "root", "id", "depth"]}}, strict=False)
     first, again = build(cfg, tmp_path / "first"), build(cfg, tmp_path / "again")
-    pool = concurrent.futures.ThreadPoolExecutor
-    monkeypatch.setattr(concurrent.futures, "ThreadPoolExecutor",
-                        lambda max_workers=None, **kw: pool(max_workers=1, **kw))
+    pools = []
+
+    def one_thread(max_workers=None, **kw):
+        pools.append(max_workers)
+        return ThreadPoolExecutor(max_workers=1, **kw)
+
+    monkeypatch.setattr(levels, "ThreadPoolExecutor", one_thread)
     serial = build(cfg, tmp_path / "serial")
+    assert pools == [2]  # the serial build went through the one-thread pool
     names = [n for n in first.files if n != "manifest.json"]
     assert sum(n.endswith("_normal.png") for n in names) == len(cfg.decimate.lods)
+    assert {"baked-chain_color.png", "baked-chain_occlusion.png"} <= set(names)
     for name in names:
         assert again.files[name] == first.files[name] == serial.files[name], name
+
+
+@pytest.mark.slow
+def test_a_level_that_fails_fails_the_bake_with_the_texture_set_waiting_on_it(tmp_path,
+                                                                             monkeypatch):
+    """The texture set waits for the levels' bakes: where LOD0's fails, the build reports
+    that level's error (nothing written) rather than the texture set waiting for ever."""
+    import threading
+
+    from hairgen.bake import levels
+    from hairgen.errors import BuildError
+
+    cfg = Config.model_validate({**CHAIN, "bake": {"resolution": [256, 128], "maps": [
+        "normal", "color", "occlusion"]}}, strict=False)
+    real = levels.maps
+
+    def lod0_fails(level, texels, *args):
+        if texels.resolution == 256:
+            raise BuildError("bake: LOD0 failed")
+        return real(level, texels, *args)
+
+    monkeypatch.setattr(levels, "maps", lod0_fails)
+    raised = []
+
+    def run():
+        try:
+            build(cfg, tmp_path)
+        except BuildError as exc:
+            raised.append(str(exc))
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(timeout=300)  # a bound on a hang, not a timing: the build takes seconds
+    assert not thread.is_alive()
+    assert raised == ["bake: LOD0 failed"]
+    assert not (tmp_path / "baked-chain").exists()
 
 
 def test_directx_flips_green_in_the_file_only(baked, tmp_path):
