@@ -95,8 +95,10 @@ def _fit(points: np.ndarray, areas: np.ndarray, level: float | None
     """(centre (3,), semi-axes (3,)) of the axis-aligned ellipsoid fitted to `points`, trimmed;
     with `level`, its centre's height fixed there."""
     keep = np.ones(len(points), dtype=bool)
-    for _ in range(ROUNDS):
+    for round_ in range(ROUNDS):
         centre, axes = _solve(points[keep], areas[keep], level)
+        if round_ == ROUNDS - 1:
+            break  # the last fit's own trim would choose nothing more
         scaled = np.linalg.norm((points - centre) / axes, axis=1)
         gap = (scaled - 1.0) * np.cbrt(np.prod(axes))
         spread = np.median(np.abs(gap[keep] - np.median(gap[keep])))

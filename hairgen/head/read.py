@@ -125,8 +125,12 @@ def _used(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray
     used vertex is not finite."""
     if len(faces) == 0:
         raise ConfigError("head.mesh: expected a mesh with faces, found none")
-    used, faces = np.unique(faces, return_inverse=True)
-    points = points[used]
+    faces = faces.reshape(-1, 3)
+    counts = np.bincount(faces.ravel()) if faces.min() >= 0 else np.zeros(0)
+    # every vertex used once at least (the usual head): the renumbering is the identity
+    if not (len(counts) == len(points) and counts.all()):
+        used, faces = np.unique(faces, return_inverse=True)
+        points = points[used]
     bad = int((~np.isfinite(points).all(axis=1)).sum())
     if bad:
         raise ConfigError(f"head.mesh: expected finite coordinates, found {bad} vertices "
