@@ -129,5 +129,8 @@ def unique_edges(faces: np.ndarray) -> np.ndarray:
     if len(pairs) == 0:
         return pairs.reshape(0, 2)
     base = int(pairs.max()) + 1
-    keys = np.unique(pairs[:, 0] * base + pairs[:, 1])
+    # a sort and a comparison with the neighbour, not np.unique, which hashes integers first:
+    # slow on the millions of edges of a large head
+    keys = np.sort(pairs[:, 0] * base + pairs[:, 1])
+    keys = keys[np.concatenate(([True], keys[1:] != keys[:-1]))]
     return np.stack([keys // base, keys % base], axis=1)
