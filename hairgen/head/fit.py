@@ -98,12 +98,14 @@ def _fit(points: np.ndarray, areas: np.ndarray, level: float | None
     for round_ in range(ROUNDS):
         centre, axes = _solve(points[keep], areas[keep], level)
         if round_ == ROUNDS - 1:
-            break  # the last fit's own trim would choose nothing more
+            break  # no further fit would use the last one's trim
         scaled = np.linalg.norm((points - centre) / axes, axis=1)
         gap = (scaled - 1.0) * np.cbrt(np.prod(axes))
-        spread = np.median(np.abs(gap[keep] - np.median(gap[keep])))
+        kept = gap[keep]
+        middle = np.median(kept)
+        spread = np.median(np.abs(kept - middle))
         # 1.4826 · the median absolute deviation: the standard deviation of normal residuals
-        keep = np.abs(gap - np.median(gap[keep])) <= TRIM * 1.4826 * max(spread, 1e-12)
+        keep = np.abs(gap - middle) <= TRIM * 1.4826 * max(spread, 1e-12)
     return centre, axes
 
 
