@@ -59,14 +59,27 @@ def _closest_on_triangle(px, py, pz, X, a, b, c):
     return 1.0 - v - w, v, w
 
 
+def _seen(a, b, c, search, s, done, previous) -> bool:
+    """Whether a corner a, b or c of a face is search[:s] or done[:previous], vertices whose
+    faces have all been measured (compiled: a helper of _search_kernel)."""
+    for k in range(s):
+        if a == search[k] or b == search[k] or c == search[k]:
+            return True
+    for k in range(previous):
+        if a == done[k] or b == done[k] or c == done[k]:
+            return True
+    return False
+
+
 def _search_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2):
     """The local search of `closest`, one query at a time: face (n,), bary (n, 3) and dist2
     (n,) are filled in (left as given where the search found no face)."""
     search = np.empty(3, np.int64)
+    done = np.empty(3, np.int64)
     for q in range(queries.shape[0]):
         px, py, pz = queries[q, 0], queries[q, 1], queries[q, 2]
         search[0] = seeds[q]
-        searched = 1
+        searched, previous = 1, 0
         for _ in range(rounds):
             best, found = np.inf, -1
             b0 = b1 = b2 = 0.0
@@ -75,6 +88,12 @@ def _search_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, di
                 for j in range(start[v], start[v + 1]):
                     f = faces_of[j]
                     a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                    # A face round an earlier vertex of this round was seen first there; one
+                    # round the last round's vertices is no nearer than the distance that
+                    # round found, so it cannot be this round's best: skipping either leaves
+                    # the result as it was.
+                    if _seen(a, b, c, search, s, done, previous):
+                        continue
                     w0, w1, w2 = _closest_on_triangle(px, py, pz, X, a, b, c)
                     dx = w0 * X[a, 0] + w1 * X[b, 0] + w2 * X[c, 0] - px
                     dy = w0 * X[a, 1] + w1 * X[b, 1] + w2 * X[c, 1] - py
@@ -96,12 +115,15 @@ def _search_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, di
                         weight = w
             if weight > 0.0:
                 break
+            for k in range(searched):
+                done[k] = search[k]
+            previous = searched
             for k in range(3):
                 search[k] = F[found, k]
             searched = 3
 
 
-_search = Kernel(_search_kernel, helpers=(_closest_on_triangle,))
+_search = Kernel(_search_kernel, helpers=(_closest_on_triangle, _seen), inline=(_seen,))
 
 
 @dataclass
