@@ -177,7 +177,7 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
     """The rows lowered along their normals (at most LOWEST of the thickness, `tol` / OUTSIDE)
     until no vertex lies beyond the shell by more than `tol`, and narrowed where that is not
     deep enough (and, on a head, where a vertex is inside it). start: the searches' start
-    vertices (left edge, right edge) (R,) each."""
+    vertices (left edge, right edge, centre) (R,) each."""
     centre, half = centre.copy(), half.copy()
     # a row goes down at most LOWEST of the thickness and half its distance to the next row
     # (deeper, the centre line would kink and turn the card over); a root row stays on the
@@ -191,7 +191,7 @@ def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):
         room[:] = 0.0  # on a head a row keeps its strands' depth, which keeps off the head
     rows = np.arange(len(centre))  # the rows to measure: all, then those moved
     # each search after the first starts where the last one of its point ended
-    at = [np.array(start[0], np.int64), np.array(start[0], np.int64),
+    at = [np.array(start[0], np.int64), np.array(start[2], np.int64),
           np.array(start[1], np.int64)]
     # the centre too (over a groove across the card its edges are deeper than it), which only
     # lowering helps and which only lowering moves: measured again where it was out

@@ -188,9 +188,11 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     points = np.asarray(strands.points).reshape(-1, k, 3)
     signed = np.einsum("skd,skd->sk", points - centre_s[labels], across_s[labels])
     off = np.abs(signed)
-    # searches for an edge start at the member out farthest on its side
+    # searches for an edge start at the member out farthest on its side, for the centre at
+    # the member nearest it
     sides = [_member_at(signed, labels, order, starts, reduce)
              for reduce in (np.minimum, np.maximum)]
+    sides.append(_member_at(off, labels, order, starts, np.minimum))
     widths = np.asarray(strands.widths).reshape(-1, k)
     spread = np.maximum.reduceat((off + 0.5 * widths)[order], starts, axis=0)
     local = _per_clump_sum(spacing, order, starts) / count
@@ -248,7 +250,7 @@ def _flyaways(shell, strands, chosen, first_clump, rows, tol, head):
     half = 0.5 * FLY_WIDTHS * np.asarray(strands.widths)[pick]
     row_start = np.arange(len(chosen) + 1) * rows
     centre, across, normal, half = fit_rows(shell, centre, normal, half, row_start, tol, head,
-                                        [start] * 2)
+                                        [start] * 3)
     f = len(chosen)
     return dict(centre=centre, across=across, normal=normal, half_width=half,
                 rows=np.full(f, rows), members=chosen.astype(np.int64),
