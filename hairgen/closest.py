@@ -12,8 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hairgen.jit import Kernel, read_only
+from hairgen.jit import Kernel, prange, read_only
 from hairgen.mesh import faces_round
+
+# Queries a thread of the search takes at a time
+CHUNK = 256
 
 
 def _closest_on_triangle(px, py, pz, X, a, b, c):
@@ -72,58 +75,70 @@ def _seen(a, b, c, search, s, done, previous) -> bool:
 
 
 def _search_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2):
-    """The local search of `closest`, one query at a time: face (n,), bary (n, 3) and dist2
-    (n,) are filled in (left as given where the search found no face)."""
-    search = np.empty(3, np.int64)
-    done = np.empty(3, np.int64)
-    for q in range(queries.shape[0]):
-        px, py, pz = queries[q, 0], queries[q, 1], queries[q, 2]
-        search[0] = seeds[q]
-        searched, previous = 1, 0
-        for _ in range(rounds):
-            best, found = np.inf, -1
-            b0 = b1 = b2 = 0.0
+    """The local search of `closest`, one query at a time, CHUNK of them to a thread: face
+    (n,), bary (n, 3) and dist2 (n,) are filled in (left as given where the search found no
+    face)."""
+    n = queries.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        search = np.empty(3, np.int64)
+        done = np.empty(3, np.int64)
+        for q in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _search_one(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2, q,
+                        search, done)
+
+
+def _search_one(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2, q, search,
+                done):
+    """Query q of `_search_kernel`, with its scratch search (3,) and done (3,) (compiled: a
+    helper of _search_kernel)."""
+    px, py, pz = queries[q, 0], queries[q, 1], queries[q, 2]
+    search[0] = seeds[q]
+    searched, previous = 1, 0
+    for _ in range(rounds):
+        best, found = np.inf, -1
+        b0 = b1 = b2 = 0.0
+        for s in range(searched):
+            v = search[s]
+            for j in range(start[v], start[v + 1]):
+                f = faces_of[j]
+                a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                # A face round an earlier vertex of this round was seen first there; one
+                # round the last round's vertices is no nearer than the distance that
+                # round found, so it cannot be this round's best: skipping either leaves
+                # the result as it was.
+                if _seen(a, b, c, search, s, done, previous):
+                    continue
+                w0, w1, w2 = _closest_on_triangle(px, py, pz, X, a, b, c)
+                dx = w0 * X[a, 0] + w1 * X[b, 0] + w2 * X[c, 0] - px
+                dy = w0 * X[a, 1] + w1 * X[b, 1] + w2 * X[c, 1] - py
+                dz = w0 * X[a, 2] + w1 * X[b, 2] + w2 * X[c, 2] - pz
+                d = dx * dx + dy * dy + dz * dz
+                if d < best:  # ties: the first face seen
+                    best, found, b0, b1, b2 = d, f, w0, w1, w2
+        if found < 0 or not best < dist2[q]:
+            break
+        dist2[q], face[q] = best, found
+        bary[q, 0], bary[q, 1], bary[q, 2] = b0, b1, b2
+        # Done where the point has weight at a search vertex (inside the face, or on an
+        # edge or vertex whose faces were all seen: a local minimum); else go round the
+        # best face's corners.
+        weight = 0.0
+        for k, w in ((0, b0), (1, b1), (2, b2)):
             for s in range(searched):
-                v = search[s]
-                for j in range(start[v], start[v + 1]):
-                    f = faces_of[j]
-                    a, b, c = F[f, 0], F[f, 1], F[f, 2]
-                    # A face round an earlier vertex of this round was seen first there; one
-                    # round the last round's vertices is no nearer than the distance that
-                    # round found, so it cannot be this round's best: skipping either leaves
-                    # the result as it was.
-                    if _seen(a, b, c, search, s, done, previous):
-                        continue
-                    w0, w1, w2 = _closest_on_triangle(px, py, pz, X, a, b, c)
-                    dx = w0 * X[a, 0] + w1 * X[b, 0] + w2 * X[c, 0] - px
-                    dy = w0 * X[a, 1] + w1 * X[b, 1] + w2 * X[c, 1] - py
-                    dz = w0 * X[a, 2] + w1 * X[b, 2] + w2 * X[c, 2] - pz
-                    d = dx * dx + dy * dy + dz * dz
-                    if d < best:  # ties: the first face seen
-                        best, found, b0, b1, b2 = d, f, w0, w1, w2
-            if found < 0 or not best < dist2[q]:
-                break
-            dist2[q], face[q] = best, found
-            bary[q, 0], bary[q, 1], bary[q, 2] = b0, b1, b2
-            # Done where the point has weight at a search vertex (inside the face, or on an
-            # edge or vertex whose faces were all seen: a local minimum); else go round the
-            # best face's corners.
-            weight = 0.0
-            for k, w in ((0, b0), (1, b1), (2, b2)):
-                for s in range(searched):
-                    if F[found, k] == search[s] and w > weight:
-                        weight = w
-            if weight > 0.0:
-                break
-            for k in range(searched):
-                done[k] = search[k]
-            previous = searched
-            for k in range(3):
-                search[k] = F[found, k]
-            searched = 3
+                if F[found, k] == search[s] and w > weight:
+                    weight = w
+        if weight > 0.0:
+            break
+        for k in range(searched):
+            done[k] = search[k]
+        previous = searched
+        for k in range(3):
+            search[k] = F[found, k]
+        searched = 3
 
 
-_search = Kernel(_search_kernel, helpers=(_closest_on_triangle, _seen), inline=(_seen,))
+_search = Kernel(_search_kernel, helpers=(_search_one, _closest_on_triangle, _seen),
+                 inline=(_seen,), parallel=True)
 
 
 @dataclass
