@@ -45,12 +45,20 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
         else:
             print(f"  {stage:<10} {seconds:7.3f} s", file=sys.stderr, flush=True)
 
+    def crate_once(layouts):
+        # the asset's one set of layers written, the child's memory is given back before the
+        # previews' renders reach their peak (a second set, rare, starts it again)
+        try:
+            return crate.usdc_files(layouts)
+        finally:
+            crate.close()
+
     # pipeline.build, with a mark between the build in memory and its writing
     # head.mesh is relative to the config file (SPEC §11)
     made = make(cfg, preview=not args.no_preview, progress=progress,
                 worker=lent or first_worker,  # a served build's: the server's, lent
                 folder=config_folder(args.config), source=args.config, origins=origins,
-                crate=None if crate is None else crate.usdc_files)
+                crate=None if crate is None else crate_once)
     marks.mark("made")
     result = write(made, args.out)
     marks.mark("written")
