@@ -54,6 +54,10 @@ def run_stages(cfg, timer: Timer, worker, started: float, parallel: bool, charac
         from hairgen.cards import make_cards
 
         cards = timer.run("cards", make_cards, cfg, grown, mesh, shape, seed, head)
+    if grown is not None:
+        # the strands' and cards' temporaries, freed, go back to the system before the
+        # decimation's helper and the preview worker reach their peaks beside this process
+        heap.trim()
     full_size = {"vertices": len(mesh.vertices), "faces": len(mesh.faces)}
 
     plastic = plastic_of(cfg.material)
@@ -157,6 +161,8 @@ def run_stages(cfg, timer: Timer, worker, started: float, parallel: bool, charac
                   chain=levels is not None, character=character, curves=curves,
                   cards=None if cards is None else (cards.meshes, cards.material))
     files = timer.run("export", encode_files, built, cfg.export.formats, usd_asset)
+    # the encoders' temporaries, freed, go back to the system before the previews' renders
+    heap.trim()
     png = preview.collect()
     if png is None and usd_asset["thumbnail"] is not None and "usd" in cfg.export.formats:
         # the preview was skipped: no thumbnail names a file the folder does not hold
