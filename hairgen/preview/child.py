@@ -33,6 +33,7 @@ def main(argv: list[str]) -> None:
 
 
 def _serve(conn, warm_size) -> None:
+    from hairgen import heap
     from hairgen.errors import PreviewUnavailable
     from hairgen.preview.png import encode_png
     from hairgen.preview.renderer import Renderer
@@ -69,6 +70,7 @@ def _serve(conn, warm_size) -> None:
             continue
         if job[0] == "cards":
             _answer_cards(send, job)
+            heap.trim()
             continue
         try:
             started = time.perf_counter()
@@ -84,6 +86,9 @@ def _serve(conn, warm_size) -> None:
             raise
         except Exception as exc:
             send(("error", f"{type(exc).__name__}: {exc}", tag))
+        # a render's temporaries, freed, go back to the system while the build beside this
+        # process encodes its files
+        heap.trim()
 
 
 def _answer_cards(send, job) -> None:
