@@ -74,17 +74,17 @@ def _seen(a, b, c, search, s, done, previous) -> bool:
     return False
 
 
-def _search_kernel(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2):
-    """The local search of `closest`, one query at a time, CHUNK of them to a thread: face
-    (n,), bary (n, 3) and dist2 (n,) are filled in (left as given where the search found no
-    face)."""
+def _search_kernel(X, F, start, faces_of, queries, seeds, order, rounds, face, bary, dist2):
+    """The local search of `closest`, one query at a time in `order` (n,), CHUNK of them to a
+    thread: face (n,), bary (n, 3) and dist2 (n,) are filled in (left as given where the
+    search found no face)."""
     n = queries.shape[0]
     for chunk in prange((n + CHUNK - 1) // CHUNK):
         search = np.empty(3, np.int64)
         done = np.empty(3, np.int64)
-        for q in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
-            _search_one(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2, q,
-                        search, done)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _search_one(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2,
+                        order[i], search, done)
 
 
 def _search_one(X, F, start, faces_of, queries, seeds, rounds, face, bary, dist2, q, search,
@@ -180,8 +180,11 @@ def closest(surface: Surface, queries: np.ndarray, start: np.ndarray,
     bary = np.zeros((n, 3))
     dist2 = np.full(n, np.inf)
     first, faces = surface.faces_round()
+    start = np.ascontiguousarray(start, np.int64)
+    # by start vertex, so that queries searched one after another read nearby faces
+    order = np.argsort(start, kind="stable")
     _search(surface.X, surface.F, first, faces,
-            read_only(np.ascontiguousarray(queries, np.float64)),
-            np.ascontiguousarray(start, np.int64), int(rounds), face, bary, dist2)
+            read_only(np.ascontiguousarray(queries, np.float64)), start, order, int(rounds),
+            face, bary, dist2)
     return Projection(face, bary, np.sqrt(dist2))
 
