@@ -30,3 +30,25 @@ def test_the_closest_point_search_finds_what_brute_force_finds():
     at = np.einsum("ij,ijk->ik", proj.bary, tri[proj.face])
     assert np.allclose(np.linalg.norm(at - queries, axis=1), proj.dist, rtol=0, atol=1e-12)
     assert np.all(proj.bary >= 0) and np.allclose(proj.bary.sum(axis=1), 1.0)
+
+
+def test_a_query_finds_the_same_whatever_the_others():
+    """The search runs its queries on every core, CHUNK to a thread, in order of their start
+    vertex: each query's face, coordinates and distance are bitwise those it gets searched
+    alone, over more queries than two chunks, started in no order from vertices a few rings
+    away."""
+    from hairgen.closest import CHUNK
+
+    full = welded(small_config(sampling={"segments": 64, "cap_rings": 16, "back_rings": 32},
+                               displacement=WAVY, seam={"blend": 0.05}))[0]
+    surface = Surface(full.vertices, full.faces)
+    rng = np.random.default_rng(11)
+    on = surface_samples(full, 2 * CHUNK + 77, rng)
+    queries = on + 0.003 * rng.normal(size=on.shape)
+    start = full.faces[rng.integers(0, len(full.faces), len(queries)), 0]
+    together = closest(surface, queries, start, rounds=16)
+    alone = [closest(surface, queries[i:i + 1], start[i:i + 1], rounds=16)
+             for i in range(len(queries))]
+    assert np.array_equal(together.face, [a.face[0] for a in alone])
+    assert np.array_equal(together.bary, np.concatenate([a.bary for a in alone]))
+    assert np.array_equal(together.dist, [a.dist[0] for a in alone])
