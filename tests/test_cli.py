@@ -473,3 +473,35 @@ def test_a_reader_that_stops_reading_ends_the_command_quietly(argv):
     finally:
         os.close(write_end)
     assert (writer.returncode, writer.stderr) == (141, "")
+
+
+@pytest.mark.parametrize("bake, warmed", [(None, 1), ("{resolution: 64, maps: [normal]}", 0)])
+def test_a_build_that_bakes_has_its_preview_made_ready_by_its_first_render(bake, warmed,
+                                                                         tmp_path):
+    """`hairgen build` tells its early preview worker the config's size (the renderer made
+    ahead of the first render) unless the config bakes maps: the bake then hides the first
+    render's making of it, and the GL buffers stay out of the decimation's peak. The preview
+    is written either way."""
+    from hairgen.cli.build import build
+    from hairgen.config import load_config
+    from hairgen.preview import PreviewWorker
+
+    class Counting(PreviewWorker):
+        warmed = 0
+
+        def warm(self, preview_cfg):
+            self.warmed += 1
+            super().warm(preview_cfg)
+
+    text = FLOW.replace("preview: {enabled: false}", "preview: {width: 72, height: 40}")
+    config = tmp_path / "flow.yaml"
+    config.write_text(text if bake is None else f"{text}bake: {bake}\n")
+    args = cli.parser().parse_args(["build", str(config), "--out", str(tmp_path / "out"), "-q"])
+    worker = Counting().start()
+    try:
+        assert build(load_config(config), args, first_worker=worker) == 0
+    finally:
+        worker.close()
+    assert worker.warmed == warmed
+    manifest = json.loads((tmp_path / "out" / "cli-hair" / "manifest.json").read_text())
+    assert manifest["preview"]["status"] == "written"

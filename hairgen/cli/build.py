@@ -19,7 +19,10 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     check_out(args.out, "--out")  # before the build's work, not after it
     if first_worker is not None:
         if cfg.preview.enabled and not args.no_preview:
-            first_worker.warm(cfg.preview)
+            # a build that bakes maps has its renderer made by its first render instead, which
+            # the bake then hides, so that its buffers do not add to the decimation's peak
+            if not cfg.bake.maps:
+                first_worker.warm(cfg.preview)
         else:  # the config has no preview: the second core is the build's
             first_worker.close()
             first_worker = None

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgen import heap
 from hairgen.decimate.crown import crown_estimate, thin_crown
 from hairgen.decimate.meshes import Decimated, Full, extent, prepare, sampled_area2
 from hairgen.errors import BuildError
@@ -217,6 +218,9 @@ def _helper_main(conn, fn, args, context):
         task = (fn, args)
         while task is not None:
             conn.send(_outcome(*task))
+            # what the task freed (a library run's working memory) goes back to the system
+            # while this process waits, idle, beside the build's next peaks
+            heap.trim()
             task = conn.recv()
             if task is not None:
                 task = (task[0], (context,) + tuple(task[1]))
