@@ -475,33 +475,52 @@ def test_a_reader_that_stops_reading_ends_the_command_quietly(argv):
     assert (writer.returncode, writer.stderr) == (141, "")
 
 
-@pytest.mark.parametrize("bake, warmed", [(None, 1), ("{resolution: 64, maps: [normal]}", 0)])
-def test_a_build_that_bakes_has_its_preview_made_ready_by_its_first_render(bake, warmed,
-                                                                         tmp_path):
+@pytest.mark.parametrize("bake, warmed, preview_restarts, usd_restarts", [
+    (None, 1, 0, 0), ("{resolution: 64, maps: [normal]}", 0, 0, 1),
+    ("{resolution: 64, maps: [normal, color]}", 0, 1, 1)])
+def test_a_build_that_bakes_keeps_its_workers_out_of_the_decimation(
+        bake, warmed, preview_restarts, usd_restarts, tmp_path):
     """`hairgen build` tells its early preview worker the config's size (the renderer made
-    ahead of the first render) unless the config bakes maps: the bake then hides the first
-    render's making of it, and the GL buffers stay out of the decimation's peak. The preview
-    is written either way."""
+    ahead of the first render) unless the config bakes maps: the first render then makes it,
+    out of the decimation's peak. Where the preview waits for the colour map, the preview
+    worker is stopped and started again once the decimation ends, as the USD worker of any
+    build that bakes is. The preview and the USD are written either way."""
     from hairgen.cli.build import build
     from hairgen.config import load_config
+    from hairgen.exporters.usd.worker import CrateWorker
     from hairgen.preview import PreviewWorker
 
-    class Counting(PreviewWorker):
-        warmed = 0
+    class Preview(PreviewWorker):
+        warmed = starts = 0
 
         def warm(self, preview_cfg):
             self.warmed += 1
             super().warm(preview_cfg)
 
-    text = FLOW.replace("preview: {enabled: false}", "preview: {width: 72, height: 40}")
+        def start(self):
+            self.starts += self._process is None
+            return super().start()
+
+    class Crate(CrateWorker):
+        starts = 0
+
+        def start(self):
+            self.starts += self.pid is None
+            return super().start()
+
+    text = FLOW.replace("preview: {enabled: false}", "preview: {width: 72, height: 40}"
+                        ).replace("formats: [obj]", "formats: [obj, usd]")
     config = tmp_path / "flow.yaml"
     config.write_text(text if bake is None else f"{text}bake: {bake}\n")
     args = cli.parser().parse_args(["build", str(config), "--out", str(tmp_path / "out"), "-q"])
-    worker = Counting().start()
+    worker, crate = Preview().start(), Crate().start()
     try:
-        assert build(load_config(config), args, first_worker=worker) == 0
+        assert build(load_config(config), args, first_worker=worker, crate=crate) == 0
     finally:
         worker.close()
-    assert worker.warmed == warmed
-    manifest = json.loads((tmp_path / "out" / "cli-hair" / "manifest.json").read_text())
-    assert manifest["preview"]["status"] == "written"
+        crate.close()
+    assert (worker.warmed, worker.starts - 1, crate.starts - 1) == (
+        warmed, preview_restarts, usd_restarts)
+    folder = tmp_path / "out" / "cli-hair"
+    assert json.loads((folder / "manifest.json").read_text())["preview"]["status"] == "written"
+    assert any(p.suffix.startswith(".usd") for p in folder.iterdir())

@@ -17,11 +17,18 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     from hairgen.pipeline import config_folder, make, write
 
     check_out(args.out, "--out")  # before the build's work, not after it
+    # A worker with no job before the bake ends (the USD worker of a build that bakes; the
+    # preview worker where the preview waits for the colour map) is stopped now and started
+    # again once the decimation, the build's memory peak, is over: the bake hides its import.
+    # Elsewhere a build that bakes lets its first render make the renderer, not a warm-up
+    # beside the decimation.
+    later = []
     if first_worker is not None:
         if cfg.preview.enabled and not args.no_preview:
-            # a build that bakes maps has its renderer made by its first render instead, which
-            # the bake then hides, so that its buffers do not add to the decimation's peak
-            if not cfg.bake.maps:
+            if "color" in cfg.bake.maps:
+                first_worker.close(wait=False)
+                later.append(first_worker)
+            elif not cfg.bake.maps:
                 first_worker.warm(cfg.preview)
         else:  # the config has no preview: the second core is the build's
             first_worker.close()
@@ -30,6 +37,9 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     if crate is not None and "usd" not in cfg.export.formats:
         crate.close()
         crate = None
+    elif crate is not None and cfg.bake.maps:
+        crate.close()
+        later.append(crate)
 
     marks.mark("build")
     cold = lent is None and jit.kernels_cold()  # a served build's server has warmed them
@@ -41,6 +51,9 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     def progress(stage, seconds):
         # the marks of `hairgen bench`'s breakdown of a cold process (hairgen/marks.py)
         marks.mark(f"stage {stage} {'begin' if seconds is None else 'end'}")
+        if stage == "decimate" and seconds is not None:
+            for worker in later:
+                worker.start()
         if not tty:
             return
         if seconds is None:
