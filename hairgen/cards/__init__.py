@@ -14,6 +14,8 @@ level on one atlas.
     raster.py    its compiled kernels (project, splat, shade, dilate), reference.py their
                  plain numpy twins
     assemble.py  a level's cards as a mesh on the atlas (`cardset.CardMesh`)
+    cap.py       the hair cap under each level's cards (off a fitted head), drawn from an
+                 opaque square of the atlas, its vertices taken from the level's budget
 
 `make_cards(cfg, grown, mesh, shape, seed, head)` is the stage; `Cards` what it hands on, in
 the design frame (`pipeline.cards` places their root UVs and measures them once the shell's UV
@@ -47,15 +49,21 @@ def make_cards(cfg, grown, mesh, shape, seed: int, head=None) -> Cards:
     (vertices (V, 3), faces (F, 3)) or None."""
     from hairgen.cards.assemble import card_mesh
     from hairgen.cards.atlas import layout_atlas
+    from hairgen.cards.cap import cap_vertices, capped
     from hairgen.cards.strips import card_levels
     from hairgen.cards.textures import Palette, card_textures
 
     section = cfg.cards
-    levels, figures = card_levels(cfg, grown, mesh, seed, head, shape)
+    # off a fitted head, a cap under the cards (`cards.cap`), its vertices held from the rows
+    held = None if head is not None else [cap_vertices(b) for b in section.level_budgets()]
+    levels, figures = card_levels(cfg, grown, mesh, seed, head, shape, held)
     layout = layout_atlas(levels, section.atlas.resolution, section.atlas.textures,
                           section.atlas.reserve)
     atlas = card_textures(layout, levels, grown.strands, Palette.of_grown(cfg, grown, shape),
                           section.alpha.cutoff)
     meshes = [card_mesh(level, layout.texture[k], layout.rects)
               for k, level in enumerate(levels)]
+    if held is not None:
+        atlas, meshes, figures = capped(cfg, mesh, cfg.shape if shape is None else shape,
+                                        layout, atlas, meshes, figures)
     return Cards(levels=levels, atlas=atlas, meshes=meshes, figures=figures)

@@ -289,14 +289,15 @@ def _level(parts: list[dict]) -> CardLevel:
                      clump=joined["clump"].astype(np.int64), root_st=joined["root_st"])
 
 
-def card_levels(cfg, grown, mesh, seed: int, head=None, shape=None
+def card_levels(cfg, grown, mesh, seed: int, head=None, shape=None, held=None
                 ) -> tuple[list[CardLevel], list[dict]]:
     """Each level's cards of `cfg.cards` (the whole config: its cards, strands and sampling)
     from `grown` (`strands.Grown`) in `mesh`, the welded full-resolution shell (design frame,
     with normals), from `seed`; head: the fitted head's (vertices (V, 3), faces (F, 3)) in the
     same frame, or None; shape: the one the strands grew on (a fitted head's), else the
-    config's. Returns the levels, LOD0 first, and each level's manifest figures
-    {cards, vertices, triangles, budget}."""
+    config's; held: per level, the vertices of its budget kept for something else (the cap),
+    or None. Returns the levels, LOD0 first, and each level's manifest figures
+    {cards, vertices, triangles, budget} (the strips' vertices and triangles)."""
     from scipy.spatial import cKDTree
 
     section = cfg.cards
@@ -313,14 +314,15 @@ def card_levels(cfg, grown, mesh, seed: int, head=None, shape=None
         clumps = int(section.lods[level])
         parts = []
         fly = section.flyaways if level == 0 else 0
+        kept = budget - (0 if held is None else int(held[level]))
         if fly:
-            room = budget - 4 * clumps * cards_per_clump(per)
+            room = kept - 4 * clumps * cards_per_clump(per)
             rows = int(min(FLY_ROWS, k, room // (2 * fly)))
             parts.append(_flyaways(shell, strands, flyaway_strands(fly, len(roots), seed),
                                    clumps, rows, tol, head))
-            budget_left = budget - 2 * rows * fly
+            budget_left = kept - 2 * rows * fly
         else:
-            budget_left = budget
+            budget_left = kept
         parts.insert(0, _strips(shell, strands, labels, clumps, per, budget_left, spacing,
                                 tol, head))
         cards = _level(parts)

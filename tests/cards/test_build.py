@@ -120,7 +120,10 @@ def test_the_manifest_has_every_levels_measures_and_the_atlas(built):
         assert level["budget"] == budgets[k]
         assert level["cards"] == cfg.cards.lods[k]  # per_clump 1, no flyaways
         assert level["vertices"] <= level["budget"] and 0 < level["triangles"]
-        assert level["triangles"] <= level["vertices"]  # strips: two triangles a row step
+        # strips: two triangles a row step; the hair cap: about two a vertex
+        cap = level.get("cap", {"vertices": 0, "triangles": 0})
+        assert level["triangles"] - cap["triangles"] <= level["vertices"] - cap["vertices"]
+        assert 0 < cap["vertices"] and cap["triangles"] < 2 * cap["vertices"], k
         for key in ("iou", "coverage", "scalp_exposed"):
             assert 0 <= level[key] <= (1 if key != "coverage" else 2), (k, key)
         assert 1 <= level["layers_mean"] <= level["layers_p95"]
@@ -205,6 +208,20 @@ def test_every_card_vertex_is_in_the_hair(built):
         assert np.max(signed) <= 0.01 * cfg.strands.thickness, (k, float(np.max(signed)))
 
 
+def test_every_cards_glb_carries_its_hair_cap(built):
+    """Each level's GLB holds the manifest's vertices, the cap's among them: that many with
+    TEXCOORD_0 (V flipped, glTF's) inside the atlas's opaque cap square."""
+    cfg, result, folder = built
+    section = manifest(folder)["cards"]
+    u0, v0, u1, v1 = section["atlas"]["cap_rect"]
+    for k, level in enumerate(section["levels"]):
+        _, arrays = decode((folder / f"{cfg.name}_cards_LOD{k}.glb").read_bytes())
+        assert len(arrays["POSITION"]) == level["vertices"], k
+        uv = arrays["TEXCOORD_0"].astype(np.float64) * [1, -1] + [0, 1]
+        inside = (uv[:, 0] > u0) & (uv[:, 0] < u1) & (uv[:, 1] > v0) & (uv[:, 1] < v1)
+        assert int(inside.sum()) == level["cap"]["vertices"] > 0, k
+
+
 def test_without_cards_no_cards_files_and_no_section(tmp_path):
     cfg = config("cards=null")
     result = build(cfg, tmp_path)
@@ -243,13 +260,14 @@ def test_no_pop_across_levels(built):
     assert all(abs(level["coverage_vs_lod0"] - 1) <= 0.1 for level in levels)
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet (issue 28 open): the scalp shows through "
-                   "on about 3.5 % of this look's silhouette at LOD0 (1.3 % on game-cards.yaml): "
-                   "a ring round the silhouette and the crown between the cards' roots")
-def test_no_scalp_showing(built):
+@pytest.mark.parametrize("level", [0, 1, 2, 3, pytest.param(4, marks=pytest.mark.xfail(
+    strict=True, reason="not met yet on this small look at LOD4 (2.2 %; 2.0 % on "
+    "game-cards.yaml): a ring at the silhouette's edge where the 25 cards and the hair cap's "
+    "flat faces fall short of the shell"))])
+def test_no_scalp_showing(built, level):
     """SPEC §13 (issue 28's bar): the scalp exposed on at most 2 % of the shell's silhouette."""
     cfg, result, folder = built
     section = manifest(folder)["cards"]
     if not section["measured"]:
         pytest.skip(f"no GL here: {section['unmeasured']}")
-    assert section["levels"][0]["scalp_exposed"] <= 0.02
+    assert section["levels"][level]["scalp_exposed"] <= 0.02
