@@ -5,7 +5,7 @@ the level's `CardMesh` (its vertices appended, its faces first: it is the innerm
 every file of the level carries it and the exporters need nothing of their own.
 
     cap_grid   the pole and `rings` rings of `columns` vertices on the cap's (u, v), each
-               DEPTH of the thickness under the welded shell's grid vertex there
+               `depth` of the thickness under the welded shell's grid vertex there
     back_grid  the same under the back: rings + 1 columns across by 2·rings + 1 rows down
     cap_size   the rings a level's budget affords (about SHARE of it on the cap, within RINGS)
     cap_square a free square of the atlas, outside every texture's padded cell, painted opaque
@@ -25,14 +25,14 @@ from hairgen.mesh import BACK, CAP, Mesh
 __all__ = ["DEPTH", "RINGS", "SHARE", "back_grid", "cap_atlas", "cap_grid", "cap_size",
            "cap_square", "cap_vertices", "capped", "with_cap"]
 
-# The cap lies this share of the hair's thickness under the shell, as near it as the cards lie
-# (`cards.strips.SHALLOW`): deeper, the views' silhouettes show a ring of background between
-# the cap's edge and the shell's where the flat cards do not reach
-DEPTH = 0.05
+# The cap lies this share of the hair's thickness under the shell: deep enough that the cards lie
+# over it (they, not the cap, draw the hair), shallow enough that its flat faces' middles stay in
+# front of the scalp
+DEPTH = 0.3
 # The cap over the scalp takes about this share of a level's vertices (the back's sheet about
-# half as much again), within RINGS rings of 3 · rings columns (its cells about as wide as long
-# half-way down): fewer, its flat faces sag inside the shell's silhouette
-SHARE, RINGS = 0.15, (4, 10)
+# about as much again), within RINGS rings of 3 · rings columns (its cells about as wide as long
+# half-way down): fewer, its flat faces would sag toward the scalp
+SHARE, RINGS = 0.05, (4, 8)
 # The atlas square's side in texels, the largest of these a free place holds
 SIDES = (32, 16, 8, 4)
 
@@ -51,9 +51,9 @@ def cap_vertices(budget: int) -> int:
     return 1 + rings * columns + (rings + 1) * (2 * rings + 1) if rings else 0
 
 
-def back_grid(mesh: Mesh, sampling, thickness: float, rings: int):
+def back_grid(mesh: Mesh, sampling, thickness: float, rings: int, depth: float = DEPTH):
     """(vertices, faces, normals, (u, v)) of the sheet under the back's shell: rings + 1
-    columns across (u in [0, 1/2]) by 2·rings + 1 rows down (v in [0, 1]), DEPTH of the
+    columns across (u in [0, 1/2]) by 2·rings + 1 rows down (v in [0, 1]), `depth` of the
     thickness under the welded shell's grid vertex there."""
     from hairgen.strands.checks import grid_vertex
 
@@ -62,7 +62,7 @@ def back_grid(mesh: Mesh, sampling, thickness: float, rings: int):
     v = np.repeat(np.linspace(0.0, 1.0, rows), cols)
     at = grid_vertex(np.full(len(u), BACK), u, v, sampling)
     x, n = mesh.vertices[at], mesh.normals[at]
-    points = x - DEPTH * thickness * n
+    points = x - depth * thickness * n
     a = (np.arange(rows - 1)[:, None] * cols + np.arange(cols - 1)[None, :]).ravel()
     b, c = a + 1, a + cols
     faces = np.concatenate([np.stack([a, c, b], axis=1), np.stack([b, c, c + 1], axis=1)])
@@ -73,7 +73,8 @@ def back_grid(mesh: Mesh, sampling, thickness: float, rings: int):
     return points, faces.astype(np.int64), n, np.stack([u, v], axis=1)
 
 
-def cap_grid(mesh: Mesh, shape, sampling, thickness: float, rings: int, columns: int):
+def cap_grid(mesh: Mesh, shape, sampling, thickness: float, rings: int, columns: int,
+             depth: float = DEPTH):
     """(vertices (V, 3), faces (F, 3) int64 facing out, normals (V, 3), (u, v) (V, 2)) of the
     cap: the pole (v = 0), then ring j (v = j / rings) of `columns` vertices (u = i / columns),
     on `mesh` (the welded full-resolution shell, with normals) of `sampling`, grown on `shape`
@@ -84,7 +85,7 @@ def cap_grid(mesh: Mesh, shape, sampling, thickness: float, rings: int, columns:
     u = np.concatenate([[0.0], np.tile(np.arange(columns) / columns, rings)])
     v = np.concatenate([[0.0], np.repeat(np.arange(1, rings + 1) / rings, columns)])
     at = grid_vertex(np.full(len(u), CAP), u, v, sampling)
-    points = mesh.vertices[at] - DEPTH * thickness * mesh.normals[at]
+    points = mesh.vertices[at] - depth * thickness * mesh.normals[at]
     up = scalp(shape, thickness, u, v)[1]
     ring = 1 + (np.arange(rings)[:, None] * columns + np.arange(columns)[None, :])
     nxt = 1 + (np.arange(rings)[:, None] * columns + (np.arange(columns)[None, :] + 1) % columns)
