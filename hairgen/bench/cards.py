@@ -1,6 +1,7 @@
 """`hairgen bench --cards` (SPEC §13): a config's hair cards made in-process from its strands, by
-part (the strips, the atlas with its textures, the meshes on it), their alpha-tested measures,
-and the peak of Python's and numpy's allocations while they are made (tracemalloc).
+part (the strips, the atlas with its textures, the meshes on it with their hair cap), their
+alpha-tested measures, and the peak of Python's and numpy's allocations while they are made
+(tracemalloc).
 
 The strands and the welded full-resolution shell they grow in are made once, as the build makes
 them; the cards are made `repeat` times after a warm-up (kernels compiled or loaded) and the
@@ -31,6 +32,7 @@ def cards_rates(config_path: str, overrides=(), repeat: int = 3,
     from hairgen import displace, surfaces, weld
     from hairgen.cards.assemble import card_mesh
     from hairgen.cards.atlas import layout_atlas
+    from hairgen.cards.cap import cap_vertices, capped
     from hairgen.cards.strips import card_levels
     from hairgen.cards.textures import Palette, card_textures
     from hairgen.config import load_config
@@ -54,7 +56,8 @@ def cards_rates(config_path: str, overrides=(), repeat: int = 3,
 
     def once():
         at = [time.perf_counter()]
-        levels, figures = card_levels(cfg, grown, mesh, cfg.seed, None, cfg.shape)
+        held = [cap_vertices(b) for b in section.level_budgets()]
+        levels, figures = card_levels(cfg, grown, mesh, cfg.seed, None, cfg.shape, held)
         at.append(time.perf_counter())
         layout = layout_atlas(levels, section.atlas.resolution, section.atlas.textures,
                               section.atlas.reserve)
@@ -63,6 +66,7 @@ def cards_rates(config_path: str, overrides=(), repeat: int = 3,
         at.append(time.perf_counter())
         meshes = [card_mesh(level, layout.texture[k], layout.rects)
                   for k, level in enumerate(levels)]
+        atlas, meshes, figures = capped(cfg, mesh, cfg.shape, layout, atlas, meshes, figures)
         at.append(time.perf_counter())
         return [b - a for a, b in zip(at, at[1:])], figures, atlas, meshes
 

@@ -102,28 +102,24 @@ def cap_grid(mesh: Mesh, shape, sampling, thickness: float, rings: int, columns:
 
 def cap_square(boxes: np.ndarray, resolution: int, pad: int) -> tuple[int, int, int] | None:
     """(x, y, side) texels of the largest square of SIDES whose cell (pad free texels round it)
-    overlaps no texture's cell (boxes (T, 4) [x0, y0, x1, y1], padding not included), the
-    first such place in row order; None where the atlas has none."""
+    overlaps no texture's cell (boxes (T, 4) [x0, y0, x1, y1], padding not included) and stays
+    in the atlas, the first such place in row order among the cells' corners (a free cell slid
+    up and left stops at the atlas's edge or another cell's, so these are enough); None where
+    the atlas has none."""
     n = int(resolution)
-    used = np.zeros((n + 1, n + 1), np.int64)
-    for x0, y0, x1, y1 in np.asarray(boxes, np.int64):
-        used[max(y0 - pad, 0), max(x0 - pad, 0)] += 1
-        used[min(y1 + pad, n), max(x0 - pad, 0)] -= 1
-        used[max(y0 - pad, 0), min(x1 + pad, n)] -= 1
-        used[min(y1 + pad, n), min(x1 + pad, n)] += 1
-    taken = np.cumsum(np.cumsum(used, axis=0), axis=1)[:n, :n] > 0
-    table = np.zeros((n + 1, n + 1), np.int64)
-    table[1:, 1:] = np.cumsum(np.cumsum(taken, axis=0), axis=1)
+    cells = np.asarray(boxes, np.int64).reshape(-1, 4) + [-pad, -pad, pad, pad]
+    xs = np.unique(np.concatenate([[0], cells[:, 2]]))
+    ys = np.unique(np.concatenate([[0], cells[:, 3]]))
+    y, x = (a.ravel() for a in np.meshgrid(ys, xs, indexing="ij"))  # row order
     for side in SIDES:
         cell = side + 2 * pad
-        if cell > n:
-            continue
-        sums = (table[cell:, cell:] - table[:-cell, cell:] - table[cell:, :-cell]
-                + table[:-cell, :-cell])
-        free = np.argwhere(sums == 0)
-        if len(free):
-            y, x = free[0]
-            return int(x) + pad, int(y) + pad, side
+        x0, y0, x1, y1 = (c[None, :] for c in cells.T)
+        hit = (x[:, None] < x1) & (x[:, None] + cell > x0) & (y[:, None] < y1) & (
+            y[:, None] + cell > y0)
+        clear = ~hit.any(axis=1) & (x + cell <= n) & (y + cell <= n)
+        if clear.any():
+            first = int(np.flatnonzero(clear)[0])
+            return int(x[first]) + pad, int(y[first]) + pad, side
     return None
 
 
@@ -180,9 +176,10 @@ def with_cap(cards: CardMesh, cap, rect: np.ndarray, root_st: np.ndarray) -> Car
 
 def capped(cfg, mesh: Mesh, shape, layout, atlas: CardAtlas, meshes: list, figures: list):
     """(atlas, meshes, figures) of `cards.make_cards` with each level's cap added (its
-    vertices and triangles counted in the figures, and given as their `cap`), on `mesh` (the welded shell) grown on
-    `shape`, the atlas's free square (`layout`, `atlas.AtlasLayout`) painted for it; as they
-    were where the atlas has no free square or the level's budget no cap (`cap_size`)."""
+    vertices and triangles counted in the figures, and given as their `cap`), on `mesh` (the
+    welded shell) grown on `shape`, the atlas's free square (`layout`, `atlas.AtlasLayout`)
+    painted for it; as they were where the atlas has no free square or the level's budget no
+    cap (`cap_size`)."""
     from hairgen.chart import flow_coordinates
 
     material = cfg.material
