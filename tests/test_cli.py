@@ -477,14 +477,14 @@ def test_a_reader_that_stops_reading_ends_the_command_quietly(argv):
 
 @pytest.mark.parametrize("bake, warmed, preview_restarts, usd_restarts", [
     (None, 1, 0, 0), ("{resolution: 64, maps: [normal]}", 0, 0, 1),
-    ("{resolution: 64, maps: [normal, color]}", 0, 1, 1)])
+    ("{resolution: 64, maps: [normal, color]}", 0, 0, 1)])
 def test_a_build_that_bakes_keeps_its_workers_out_of_the_decimation(
         bake, warmed, preview_restarts, usd_restarts, tmp_path):
     """`hairgen build` tells its early preview worker the config's size (the renderer made
     ahead of the first render) unless the config bakes maps: the first render then makes it,
-    out of the decimation's peak. Where the preview waits for the colour map, the preview
-    worker is stopped and started again once the decimation ends, as the USD worker of any
-    build that bakes is. The preview and the USD are written either way."""
+    out of the decimation's and the bake's peaks; the USD worker of a build that bakes is
+    stopped and started again once the decimation ends. The preview and the USD are written
+    either way."""
     from hairgen.cli.build import build
     from hairgen.config import load_config
     from hairgen.exporters.usd.worker import CrateWorker

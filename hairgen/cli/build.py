@@ -17,18 +17,14 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     from hairgen.pipeline import config_folder, make, write
 
     check_out(args.out, "--out")  # before the build's work, not after it
-    # A worker with no job before the bake ends (the USD worker of a build that bakes; the
-    # preview worker where the preview waits for the colour map) is stopped now and started
-    # again once the decimation, the build's memory peak, is over: the bake hides its import.
-    # Elsewhere a build that bakes lets its first render make the renderer, not a warm-up
-    # beside the decimation.
-    later = []
+    # A build that bakes keeps its workers' memory out of the decimation's peak (and the
+    # bake's): its USD worker, with no job before the export, is stopped now and started
+    # again once the decimation ends, and its preview worker's renderer is made by its first
+    # render, not by a warm-up beside them.
+    later = []  # started again when the decimation ends
     if first_worker is not None:
         if cfg.preview.enabled and not args.no_preview:
-            if "color" in cfg.bake.maps:
-                first_worker.close(wait=False)
-                later.append(first_worker)
-            elif not cfg.bake.maps:
+            if not cfg.bake.maps:
                 first_worker.warm(cfg.preview)
         else:  # the config has no preview: the second core is the build's
             first_worker.close()
