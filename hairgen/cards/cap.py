@@ -29,7 +29,7 @@ __all__ = ["DEPTH", "RINGS", "SHARE", "back_grid", "cap_atlas", "cap_grid", "cap
 # over it (they, not the cap, draw the hair), shallow enough that its flat faces' middles stay in
 # front of the scalp
 DEPTH = 0.3
-# The cap over the scalp takes about this share of a level's vertices (the back's sheet about
+# The cap over the scalp takes about this share of a level's vertices (the back's sheet
 # about as much again), within RINGS rings of 3 · rings columns (its cells about as wide as long
 # half-way down): fewer, its flat faces would sag toward the scalp
 SHARE, RINGS = 0.05, (4, 8)
