@@ -30,11 +30,7 @@ def cards_rates(config_path: str, overrides=(), repeat: int = 3,
     peak_mb, figures: [per level], targets} of the config's cards (ConfigError where it has
     none)."""
     from hairgen import displace, surfaces, weld
-    from hairgen.cards.assemble import card_mesh
-    from hairgen.cards.atlas import layout_atlas
-    from hairgen.cards.cap import cap_vertices, capped
-    from hairgen.cards.strips import card_levels
-    from hairgen.cards.textures import Palette, card_textures
+    from hairgen.cards import make_cards
     from hairgen.config import load_config
     from hairgen.pipeline import stage_rng
     from hairgen.strands import grow_strands
@@ -56,19 +52,8 @@ def cards_rates(config_path: str, overrides=(), repeat: int = 3,
 
     def once():
         at = [time.perf_counter()]
-        held = [cap_vertices(b) for b in section.level_budgets()]
-        levels, figures = card_levels(cfg, grown, mesh, cfg.seed, None, cfg.shape, held)
-        at.append(time.perf_counter())
-        layout = layout_atlas(levels, section.atlas.resolution, section.atlas.textures,
-                              section.atlas.reserve)
-        atlas = card_textures(layout, levels, grown.strands,
-                              Palette.of_grown(cfg, grown, cfg.shape), section.alpha.cutoff)
-        at.append(time.perf_counter())
-        meshes = [card_mesh(level, layout.texture[k], layout.rects)
-                  for k, level in enumerate(levels)]
-        atlas, meshes, figures = capped(cfg, mesh, cfg.shape, layout, atlas, meshes, figures)
-        at.append(time.perf_counter())
-        return [b - a for a, b in zip(at, at[1:])], figures, atlas, meshes
+        cards = make_cards(cfg, grown, mesh, cfg.shape, cfg.seed, laps=at)
+        return [b - a for a, b in zip(at, at[1:])], cards.figures, cards.atlas, cards.meshes
 
     say("warm-up")
     once()

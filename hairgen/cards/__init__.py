@@ -43,10 +43,19 @@ class Cards:
     figures: list[dict]
 
 
-def make_cards(cfg, grown, mesh, shape, seed: int, head=None) -> Cards:
+def make_cards(cfg, grown, mesh, shape, seed: int, head=None, laps: list | None = None
+               ) -> Cards:
     """The cards of `cfg.cards` (the whole config) from `grown` (`strands.Grown`, on `shape`)
     in `mesh`, the welded full-resolution shell, from `seed`; head: the fitted head's
-    (vertices (V, 3), faces (F, 3)) or None."""
+    (vertices (V, 3), faces (F, 3)) or None; laps: a list `time.perf_counter()` is appended
+    to after each part (the strips; the atlas and its textures; the meshes with their cap),
+    for `hairgen bench --cards`."""
+    import time
+
+    def lap():
+        if laps is not None:
+            laps.append(time.perf_counter())
+
     from hairgen.cards.assemble import card_mesh
     from hairgen.cards.atlas import layout_atlas
     from hairgen.cards.cap import cap_vertices, capped
@@ -57,13 +66,16 @@ def make_cards(cfg, grown, mesh, shape, seed: int, head=None) -> Cards:
     # off a fitted head, a cap under the cards (`cards.cap`), its vertices held from the rows
     held = None if head is not None else [cap_vertices(b) for b in section.level_budgets()]
     levels, figures = card_levels(cfg, grown, mesh, seed, head, shape, held)
+    lap()
     layout = layout_atlas(levels, section.atlas.resolution, section.atlas.textures,
                           section.atlas.reserve)
     atlas = card_textures(layout, levels, grown.strands, Palette.of_grown(cfg, grown, shape),
                           section.alpha.cutoff)
+    lap()
     meshes = [card_mesh(level, layout.texture[k], layout.rects)
               for k, level in enumerate(levels)]
     if held is not None:
         atlas, meshes, figures = capped(cfg, mesh, cfg.shape if shape is None else shape,
                                         layout, atlas, meshes, figures)
+    lap()
     return Cards(levels=levels, atlas=atlas, meshes=meshes, figures=figures)
