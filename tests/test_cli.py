@@ -475,11 +475,11 @@ def test_a_reader_that_stops_reading_ends_the_command_quietly(argv):
     assert (writer.returncode, writer.stderr) == (141, "")
 
 
-@pytest.mark.parametrize("bake, warmed, preview_restarts, usd_restarts", [
-    (None, 1, 0, 0), ("{resolution: 64, maps: [normal]}", 0, 0, 1),
-    ("{resolution: 64, maps: [normal, color]}", 0, 0, 1)])
-def test_a_build_that_bakes_keeps_its_workers_out_of_the_decimation(
-        bake, warmed, preview_restarts, usd_restarts, tmp_path):
+@pytest.mark.parametrize("bake, warmed, usd_restarts", [
+    (None, 1, 0), ("{resolution: 64, maps: [normal]}", 0, 1),
+    ("{resolution: 64, maps: [normal, color]}", 0, 1)])
+def test_a_build_that_bakes_keeps_its_workers_out_of_the_decimation(bake, warmed, usd_restarts,
+                                                                  tmp_path):
     """`hairgen build` tells its early preview worker the config's size (the renderer made
     ahead of the first render) unless the config bakes maps: the first render then makes it,
     out of the decimation's and the bake's peaks; the USD worker of a build that bakes is
@@ -519,8 +519,8 @@ def test_a_build_that_bakes_keeps_its_workers_out_of_the_decimation(
     finally:
         worker.close()
         crate.close()
-    assert (worker.warmed, worker.starts - 1, crate.starts - 1) == (
-        warmed, preview_restarts, usd_restarts)
+    # the preview worker is never started again; the USD worker of a build that bakes is
+    assert (worker.warmed, worker.starts, crate.starts - 1) == (warmed, 1, usd_restarts)
     folder = tmp_path / "out" / "cli-hair"
     assert json.loads((folder / "manifest.json").read_text())["preview"]["status"] == "written"
     assert any(p.suffix.startswith(".usd") for p in folder.iterdir())

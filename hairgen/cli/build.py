@@ -21,7 +21,6 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     # bake's): its USD worker, with no job before the export, is stopped now and started
     # again once the decimation ends, and its preview worker's renderer is made by its first
     # render, not by a warm-up beside them.
-    later = []  # started again when the decimation ends
     if first_worker is not None:
         if cfg.preview.enabled and not args.no_preview:
             if not cfg.bake.maps:
@@ -34,8 +33,7 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
         crate.close()
         crate = None
     elif crate is not None and cfg.bake.maps:
-        crate.close()
-        later.append(crate)
+        crate.close()  # started again when the decimation ends (`progress`)
 
     marks.mark("build")
     cold = lent is None and jit.kernels_cold()  # a served build's server has warmed them
@@ -47,9 +45,8 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     def progress(stage, seconds):
         # the marks of `hairgen bench`'s breakdown of a cold process (hairgen/marks.py)
         marks.mark(f"stage {stage} {'begin' if seconds is None else 'end'}")
-        if stage == "decimate" and seconds is not None:
-            for worker in later:
-                worker.start()
+        if stage == "decimate" and seconds is not None and crate is not None:
+            crate.start()  # where it runs already, nothing
         if not tty:
             return
         if seconds is None:
