@@ -6,11 +6,14 @@ import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from hairgen import cli
 from hairgen.cli.build import COLD_NOTICE
+
+HEAD_A = Path(__file__).resolve().parents[1] / "configs" / "heads" / "head-a.obj"
 
 SMALL = """\
 name: cli-hair
@@ -475,16 +478,17 @@ def test_a_reader_that_stops_reading_ends_the_command_quietly(argv):
     assert (writer.returncode, writer.stderr) == (141, "")
 
 
-@pytest.mark.parametrize("bake, warmed, usd_restarts", [
-    (None, 1, 0), ("{resolution: 64, maps: [normal]}", 0, 1),
-    ("{resolution: 64, maps: [normal, color]}", 0, 1)])
-def test_a_build_that_bakes_keeps_its_workers_out_of_the_decimation(bake, warmed, usd_restarts,
-                                                                  tmp_path):
+@pytest.mark.parametrize("extra, warmed, usd_restarts", [
+    ("", 1, 0), ("bake: {resolution: 64, maps: [normal]}\n", 0, 1),
+    ("bake: {resolution: 64, maps: [normal, color]}\n", 0, 1),
+    (f"head: {{mesh: {HEAD_A}}}\n", 0, 1)])
+def test_a_build_that_bakes_or_fits_keeps_its_workers_out_of_the_decimation(
+        extra, warmed, usd_restarts, tmp_path):
     """`hairgen build` tells its early preview worker the config's size (the renderer made
-    ahead of the first render) unless the config bakes maps: the first render then makes it,
-    out of the decimation's and the bake's peaks; the USD worker of a build that bakes is
-    stopped and started again once the decimation ends. The preview and the USD are written
-    either way."""
+    ahead of the first render) unless the config bakes maps or fits a head: the first render
+    then makes it, out of the decimation's and the bake's peaks; the USD worker of such a
+    build is stopped and started again once the decimation ends. The preview and the USD are
+    written either way."""
     from hairgen.cli.build import build
     from hairgen.config import load_config
     from hairgen.exporters.usd.worker import CrateWorker
@@ -511,7 +515,7 @@ def test_a_build_that_bakes_keeps_its_workers_out_of_the_decimation(bake, warmed
     text = FLOW.replace("preview: {enabled: false}", "preview: {width: 72, height: 40}"
                         ).replace("formats: [obj]", "formats: [obj, usd]")
     config = tmp_path / "flow.yaml"
-    config.write_text(text if bake is None else f"{text}bake: {bake}\n")
+    config.write_text(text + extra)
     args = cli.parser().parse_args(["build", str(config), "--out", str(tmp_path / "out"), "-q"])
     worker, crate = Preview().start(), Crate().start()
     try:

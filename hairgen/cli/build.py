@@ -17,13 +17,14 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     from hairgen.pipeline import config_folder, make, write
 
     check_out(args.out, "--out")  # before the build's work, not after it
-    # A build that bakes keeps its workers' memory out of the decimation's peak (and the
-    # bake's): its USD worker, with no job before the export, is stopped now and started
-    # again once the decimation ends, and its preview worker's renderer is made by its first
-    # render, not by a warm-up beside them.
+    # A build that bakes or fits a head, whose own memory is larger, keeps its workers' out of
+    # the decimation's peak (and the bake's): its USD worker, with no job before the export,
+    # is stopped now and started again once the decimation ends, and its preview worker's
+    # renderer is made by its first render, not by a warm-up beside them.
+    lean = bool(cfg.bake.maps) or cfg.head is not None
     if first_worker is not None:
         if cfg.preview.enabled and not args.no_preview:
-            if not cfg.bake.maps:
+            if not lean:
                 first_worker.warm(cfg.preview)
         else:  # the config has no preview: the second core is the build's
             first_worker.close()
@@ -32,7 +33,7 @@ def build(cfg, args, first_worker=None, lent=None, origins=None, crate=None) -> 
     if crate is not None and "usd" not in cfg.export.formats:
         crate.close()
         crate = None
-    elif crate is not None and cfg.bake.maps:
+    elif crate is not None and lean:
         crate.close()  # started again when the decimation ends (`progress`)
 
     marks.mark("build")
