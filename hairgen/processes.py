@@ -105,12 +105,24 @@ class Child:
         """Send one message; OSError (BrokenPipeError) where the child has gone."""
         self.conn.send(message)
 
+    def send_bytes(self, buffer) -> None:
+        """Send one message of raw bytes straight from `buffer` (bytes, or a 1-D buffer of
+        bytes such as a numpy array's `view(np.uint8)`: no pickled copy of it is made);
+        OSError where the child has gone."""
+        self.conn.send_bytes(buffer)
+
     def receive(self, timeout: float | None = None):
         """The child's next message, waiting at most `timeout` seconds (None: for ever) for it
         to begin; TimeoutError where none came, EOFError where the child closed its end."""
         if not self.conn.poll(timeout):
             raise TimeoutError(f"no message within {timeout:g} s")
         return self.conn.recv()
+
+    def receive_bytes(self, timeout: float | None = None) -> bytes:
+        """The child's next message of raw bytes (its `send_bytes`), as `receive` waits."""
+        if not self.conn.poll(timeout):
+            raise TimeoutError(f"no message within {timeout:g} s")
+        return self.conn.recv_bytes()
 
     def wait(self, timeout: float | None = None) -> int | None:
         """Its exit status once it has ended, waiting at most `timeout` seconds; None where it

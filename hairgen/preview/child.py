@@ -80,6 +80,9 @@ def _serve(conn, warm_size) -> None:
                                                 height, view, head=head, curves=curves,
                                                 texcoords=texcoords))
             send(("png", (png, time.perf_counter() - started), tag))
+            # its buffers too, once the PNG is on its way (before the cards' GL context is
+            # made, or a later build's render)
+            Renderer.get().release()
         except PreviewUnavailable as exc:
             send(("unavailable", exc.reason, tag))
         except (BrokenPipeError, ConnectionResetError):

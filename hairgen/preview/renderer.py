@@ -160,6 +160,18 @@ class Renderer:
             raise BuildError(f"preview: pyrender failed: {type(exc).__name__}: {exc}") from exc
         return np.ascontiguousarray(color[:, :, :3])
 
+    def release(self) -> None:
+        """Give back the last render's buffers and textures, keeping the context: pyrender
+        frees what the scene it renders no longer holds, so an empty scene is rendered."""
+        if self._offscreen is None:
+            return
+        empty = self.pyrender.Scene()
+        empty.add(self.pyrender.OrthographicCamera(xmag=1.0, ymag=1.0))
+        try:
+            self._offscreen.render(empty, flags=self.pyrender.RenderFlags.DEPTH_ONLY)
+        except Exception:  # noqa: BLE001 -- memory only: the next render reports a failure
+            pass
+
     def warm_up(self, width: int, height: int) -> None:
         """Make the renderer of this size and compile the shader the preview uses."""
         from types import SimpleNamespace

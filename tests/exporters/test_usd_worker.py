@@ -5,13 +5,17 @@ nothing but the import here; a layer USD cannot read fails as it does here."""
 from __future__ import annotations
 
 import os
+import pickle
 import signal
 
+import numpy as np
 import pytest
 
 from hairgen.config import Material
 from hairgen.errors import ExportError
 from hairgen.exporters import usd
+from hairgen.exporters.usd import transfer
+from hairgen.exporters.usd.crate import usdc_files
 from hairgen.exporters.usd.worker import CrateWorker
 from hairgen.material import plastic
 from tests.exporters.test_usd import hair_shell
@@ -47,3 +51,23 @@ def test_a_layer_usd_cannot_read_fails_as_here():
         # the worker still answers afterwards
         files = worker.usdc_files({"ok.usdc": [b"#usda 1.0\ndef Xform \"a\"\n{\n}\n"]})
         assert files["ok.usdc"].startswith(b"PXR-USDC")
+
+
+def test_arrays_cross_to_the_worker_as_raw_bytes_of_their_type_and_shape():
+    """The job's pickled message holds the text and each array's type and shape, not its
+    values (those follow as raw messages); the worker's layer is the one written here, empty
+    and 2-D arrays among them."""
+    rng = np.random.default_rng(3)
+    points = rng.normal(size=(100_000, 3)).astype(np.float32)
+    layouts = {"m.usdc": [b'#usda 1.0\ndef Mesh "m"\n{\n    point3f[] points = [',
+                          ("/m.points", points), b"]\n    int[] faceVertexIndices = [",
+                          ("/m.faceVertexIndices", np.arange(300, dtype=np.int32)),
+                          b"]\n    float[] primvars:empty = [",
+                          ("/m.primvars:empty", np.zeros(0, np.float32)), b"]\n}\n"]}
+    planned, arrays = transfer.plan(layouts)
+    assert len(pickle.dumps(planned)) < 1000 < points.nbytes
+    assert [a.shape for a in arrays] == [(100_000, 3), (300,), (0,)]
+    here = usdc_files(layouts)
+    with CrateWorker() as worker:
+        assert worker.usdc_files(layouts) == here
+        assert worker.inline is None

@@ -105,6 +105,34 @@ def test_png_has_the_requested_size_and_is_deterministic(shell):
     assert preview.render(shell, BROWN, cfg) == png
 
 
+def test_release_gives_back_the_last_renders_buffers_and_keeps_the_renderer():
+    """After `Renderer.release` the buffers of the last render's scene are freed (the process's
+    resident memory falls by at least half of the GL copies of its vertices and indices) and
+    the next render draws the same picture."""
+    from hairgen import heap
+
+    def resident_mib() -> float:
+        return int(Path("/proc/self/status").read_text().split("VmRSS:")[1].split()[0]) / 1024
+
+    n = 400  # a flat grid of 318k triangles: megabytes of vertex and index buffers
+    u, v = np.meshgrid(np.linspace(0.0, 0.2, n), np.linspace(0.0, 0.2, n))
+    vertices = np.stack([u.ravel(), v.ravel(), np.zeros(n * n)], axis=1)
+    faces = _grid_faces(n - 1, n - 1, 0)
+    normals = np.tile([0.0, 0.0, 1.0], (len(vertices), 1))
+    buffers = (len(vertices) * 24 + len(faces) * 12) / 2**20  # float32 positions and normals
+    try:
+        renderer = Renderer.get()
+    except preview.PreviewUnavailable as exc:
+        pytest.skip(str(exc))
+    first = renderer.rgb(vertices, faces, normals, BROWN, 64, 64, "back")
+    heap.trim()
+    before = resident_mib()
+    renderer.release()
+    heap.trim()
+    assert before - resident_mib() >= 0.5 * buffers
+    assert np.array_equal(renderer.rgb(vertices, faces, normals, BROWN, 64, 64, "back"), first)
+
+
 @pytest.mark.parametrize("view", sorted(scene.VIEWS))
 def test_every_view_frames_the_whole_shell(shell, view):
     img = pixels(preview.render(shell, BROWN, Preview(width=192, height=160, view=view)))

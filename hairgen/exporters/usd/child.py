@@ -1,9 +1,10 @@
 """The USD worker's program: `python -m hairgen.exporters.usd.child`.
 
 `CrateWorker` starts it and talks to it over its `hairgen.processes` connection. It imports
-pxr's Sdf at once, then answers each ("crate", tag, layouts) with ("files", {file: bytes}, tag)
-| ("error", message, tag) (`crate.usdc_files`'s ExportError), until None or the end of the
-connection (its parent gone).
+pxr's Sdf at once, then answers each ("crate", tag, plan), followed by the plan's arrays
+(`transfer`), with ("files", [file names], tag) followed by each file's bytes, or ("error",
+message, tag) (`crate.usdc_files`'s ExportError), until None or the end of the connection (its
+parent gone).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ def main() -> None:
     import pxr.Sdf  # noqa: F401 -- the import this process exists to make ahead of the export
 
     from hairgen.errors import ExportError
+    from hairgen.exporters.usd import transfer
     from hairgen.exporters.usd.crate import usdc_files
 
     while True:
@@ -26,9 +28,17 @@ def main() -> None:
             return
         if job is None:
             return
-        _, tag, layouts = job
+        _, tag, planned = job
         try:
-            conn.send(("files", usdc_files(layouts), tag))
+            layouts = transfer.layouts(planned, conn.recv_bytes)
+        except (EOFError, ConnectionResetError):
+            return
+        try:
+            files = usdc_files(layouts)
+            del layouts  # the arrays, copied into the layers, before the files are sent
+            conn.send(("files", list(files), tag))
+            for data in files.values():
+                conn.send_bytes(data)
         except ExportError as exc:
             conn.send(("error", str(exc), tag))
         except (BrokenPipeError, ConnectionResetError):

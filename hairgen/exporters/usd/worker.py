@@ -9,6 +9,7 @@ batch worker, `hairgen serve`) writes them itself (`crate.usdc_files`), paying t
 from __future__ import annotations
 
 from hairgen.errors import ExportError
+from hairgen.exporters.usd import transfer
 from hairgen.exporters.usd.crate import usdc_files
 from hairgen.processes import Child, module_argv
 
@@ -51,9 +52,15 @@ class CrateWorker:
         if self._child is not None:
             self._jobs += 1
             try:
-                self._child.send(("crate", self._jobs, layouts))
+                planned, arrays = transfer.plan(layouts)
+                self._child.send(("crate", self._jobs, planned))
+                for values in arrays:
+                    self._child.send_bytes(transfer.raw(values))
                 while True:
                     kind, payload, tag = self._child.receive(self.timeout)
+                    # a files answer's bytes follow it, one raw message per file
+                    files = {} if kind != "files" else {
+                        name: self._child.receive_bytes(self.timeout) for name in payload}
                     if tag == self._jobs:
                         break
             except (OSError, EOFError, TimeoutError, ValueError) as exc:
@@ -62,7 +69,7 @@ class CrateWorker:
             else:
                 if kind == "error":
                     raise ExportError(payload)
-                return payload
+                return files
         return usdc_files(layouts)
 
     def close(self) -> None:
