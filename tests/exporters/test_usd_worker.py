@@ -71,3 +71,15 @@ def test_arrays_cross_to_the_worker_as_raw_bytes_of_their_type_and_shape():
     with CrateWorker() as worker:
         assert worker.usdc_files(layouts) == here
         assert worker.inline is None
+
+
+def test_a_failed_layer_leaves_its_arrays_read_and_the_worker_in_step():
+    """A layer USD cannot read, before the arrays of a later layer were asked for: the error
+    as here, and the next job's layers are still right (the arrays left were read off)."""
+    good = [b'#usda 1.0\ndef Mesh "m"\n{\n    int[] faceVertexIndices = [',
+            ("/m.faceVertexIndices", np.arange(50_000, dtype=np.int32)), b"]\n}\n"]
+    with CrateWorker() as worker:
+        with pytest.raises(ExportError, match="cannot read"):
+            worker.usdc_files({"bad.usdc": [b"#usda 1.0\ndef Xform \"a\" {\n"], "m.usdc": good})
+        assert worker.usdc_files({"m.usdc": good}) == usdc_files({"m.usdc": good})
+        assert worker.inline is None

@@ -29,19 +29,16 @@ def main() -> None:
         if job is None:
             return
         _, tag, planned = job
+        arrays = transfer.Arrays(planned, conn.recv_bytes)
         try:
-            layouts = transfer.layouts(planned, conn.recv_bytes)
-        except (EOFError, ConnectionResetError):
-            return
-        try:
-            files = usdc_files(layouts)
-            del layouts  # the arrays, copied into the layers, before the files are sent
+            files = usdc_files(transfer.layouts(planned, arrays))
             conn.send(("files", list(files), tag))
             for data in files.values():
                 conn.send_bytes(data)
         except ExportError as exc:
+            arrays.drain()
             conn.send(("error", str(exc), tag))
-        except (BrokenPipeError, ConnectionResetError):
+        except (BrokenPipeError, ConnectionResetError, EOFError):
             return
 
 

@@ -10,7 +10,8 @@ from hairgen.errors import ExportError
 
 def usdc_files(layouts: dict[str, list]) -> dict[str, bytes]:
     """{file name: layout} as {file name: crate bytes}. A layout is USDA text in pieces: bytes,
-    and (attribute path, numpy values) pairs for the arrays between the text's brackets.
+    and (attribute path, numpy values) pairs for the arrays between the text's brackets (the
+    values may be a function giving them, called once, in the layouts' order).
 
     Sdf reads the text with its arrays left empty (parsing the numbers would cost several times
     the rest), then takes the arrays from numpy as the Vt type each attribute's declared type
@@ -33,7 +34,8 @@ def usdc_files(layouts: dict[str, list]) -> dict[str, bytes]:
                 raise ExportError(f"USD export: USD cannot read hairgen's usda text of {name}")
             for path, values in (p for p in layout if not isinstance(p, bytes)):
                 attr = layer.GetAttributeAtPath(path)
-                attr.default = attr.typeName.type.pythonClass.FromNumpy(values)
+                attr.default = attr.typeName.type.pythonClass.FromNumpy(
+                    values() if callable(values) else values)
             path = os.path.join(tmp, name)
             if not layer.Export(path):
                 raise ExportError(f"USD export: writing {name} failed")
