@@ -112,7 +112,9 @@ class Shell:
         from scipy.spatial import cKDTree
 
         if self.tree is None:
-            self.tree = cKDTree(self.mesh.vertices)
+            # split at the middle, not the median: quicker to build on the whole shell's
+            # vertices, the same nearest ones
+            self.tree = cKDTree(self.mesh.vertices, balanced_tree=False)
         return self.tree.query(points)[1]
 
     def starts(self, points: np.ndarray, start: np.ndarray) -> np.ndarray:
