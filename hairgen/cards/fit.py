@@ -27,6 +27,9 @@ EDGE_RINGS, EDGE_STRIDE = 48, 4
 # Rounds of the in-the-hair fit; a row is lowered at most LOWEST of the thickness, then
 # narrowed by NARROW a round
 FITS, LOWEST, NARROW = 16, 0.5, 0.9
+# A row is turned toward the chord under its edges by at most this, radians: the card still
+# faces out along the shell's normal
+TILT = 0.15
 # A row lifted out of a fitted head clears it by this much, metres
 HEAD_CLEARANCE = 0.001
 
@@ -171,6 +174,42 @@ def frames(centre, normal, row_start):
     tangent = along_tangents(centre, row_start)
     across = unit(np.cross(tangent, normal))
     return across, unit(np.cross(across, tangent))
+
+
+def chorded(shell, centre, normal, half, row_start, depth, start, thickness):
+    """(centre, normal, half) (R, 3), (R, 3), (R,) of rows fitted to the chord between the
+    points `depth` (R,) metres under the shell below their two edges: as wide as it, moved
+    along their normals to its depth and turned toward it (by at most TILT, smoothed along the
+    card), so that a wide flat card on the curved hair keeps both edges just under the shell
+    (its silhouette reaching the shell's) instead of one out and the other sunk. Root rows, and
+    rows whose chord would sag more than `thickness` (metres, the hair's) under their edges,
+    are only turned. start: the edges' search vertices (left, right) (R,) each."""
+    across = frames(centre, normal, row_start)[0]
+    ends = []
+    for e, at in zip((-1.0, 1.0), start[:2]):
+        on, n = shell.project(centre + e * half[:, None] * across, at)
+        ends.append(on - depth[:, None] * n)
+    # (a root row stays on the scalp; a chord sagging that far would leave the hair)
+    keep = half ** 2 / (2.0 * shell.radius) > thickness
+    keep[row_start[:-1]] = True
+    # along the normal only: moved across, the centre line would kink between rows
+    drop = np.einsum("rd,rd->r", 0.5 * (ends[0] + ends[1]) - centre, normal)
+    mid = centre + np.where(keep, 0.0, drop)[:, None] * normal
+    tangent = along_tangents(mid, row_start)
+    chord = ends[1] - ends[0]
+    chord -= np.einsum("rd,rd->r", chord, tangent)[:, None] * tangent
+    flat, out = frames(mid, normal, row_start)
+    turn = np.clip(np.arctan2(np.einsum("rd,rd->r", chord, out),
+                              np.einsum("rd,rd->r", chord, flat)), -TILT, TILT)
+    # smoothed with the card's neighbouring rows, so that the turn adds little twist
+    rows = np.diff(row_start)
+    nxt = np.minimum(np.arange(len(turn)) + 1, np.repeat(row_start[1:] - 1, rows))
+    prv = np.maximum(np.arange(len(turn)) - 1, np.repeat(row_start[:-1], rows))
+    for _ in range(2):
+        turn = 0.25 * turn[prv] + 0.5 * turn + 0.25 * turn[nxt]
+    turned_across = np.cos(turn)[:, None] * flat + np.sin(turn)[:, None] * out
+    return (mid, unit(np.cross(turned_across, tangent)),
+            np.where(keep, half, 0.5 * np.linalg.norm(chord, axis=1)))
 
 
 def fit_rows(shell, centre, normal_in, half, row_start, tol, head, start):

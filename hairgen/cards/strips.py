@@ -27,7 +27,7 @@ import numpy as np
 from hairgen.cards.clumps import clump_levels, flyaway_strands
 from hairgen.cardset import CardLevel
 from hairgen.config.cards import cards_per_clump
-from hairgen.cards.fit import Shell, fit_rows, frames, turned, unit
+from hairgen.cards.fit import Shell, chorded, fit_rows, frames, turned, unit
 from hairgen.strands.checks import OUTSIDE
 from hairgen.strands.grow import DEPTH as STRAND_DEPTH
 from hairgen.strands.grow import base_normals
@@ -226,6 +226,9 @@ def _strips(shell, strands, labels, clumps, per, budget, spacing, tol, head):
     across = frames(centre, normal, row_start)[0][roots]
     for e, at in zip((-1.0, 1.0), start):
         at[roots] = shell.nearest(centre[roots] + e * half[roots, None] * across)
+    if head is None:
+        centre, normal, half = chorded(shell, centre, normal, half, row_start,
+                                       _interp(depth, card, index), start, tol / OUTSIDE)
     centre, across, normal, half = fit_rows(shell, centre, normal, half, row_start, tol, head,
                                         start)
     n = len(turns)
