@@ -170,6 +170,22 @@ def test_three_cards_round_each_clump_at_60_degrees():
                 assert np.allclose(np.einsum("rd,rd->r", flat, other), 0.5)
 
 
+def test_wide_cards_keep_both_edges_just_under_the_shell():
+    """SPEC §13 (the cards' silhouette reaching the shell's, no scalp showing): a wide flat card
+    on the curved hair lies on the chord under its edges, not tangent at its centre line with
+    one edge sunk, so that at every level, the lowest's widest cards among them, half of the
+    edges but the root rows' lie within a fifth of the thickness under the shell."""
+    cfg, _, mesh, levels, _ = cards()
+    for k, level in enumerate(levels):
+        free = np.ones(len(level.centre), bool)
+        free[level.row_start[:-1]] = False
+        w = level.half_width[free, None] * level.across[free]
+        edges = np.concatenate([level.centre[free] - w, level.centre[free] + w])
+        under = -igl.signed_distance(np.ascontiguousarray(edges), mesh.vertices, mesh.faces,
+                                     igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+        assert np.median(under) <= 0.2 * cfg.strands.thickness, (k, float(np.median(under)))
+
+
 def test_widths_cover_the_clumps_strands():
     """At each card's root and tip rows (the strands' first and last points), the members lie
     within the card's half width across it (all of them but where a wide card was narrowed to
