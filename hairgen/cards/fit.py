@@ -6,6 +6,9 @@ test), and the frames of a card's rows.
                edge turned up off the shell, at the nearest vertex)
     frames     across = T × N (T the centre line's tangent by its rows, N the shell's normal),
                the card's normal across × T
+    chorded    rows fitted to the chord under their edges: as wide as it, at its depth, turned
+               toward it (a wide flat card on the curved hair keeps both edges just under the
+               shell)
     fit_rows   rows lowered along their normals until no vertex pokes out of the shell by
                more than the tolerance, narrowed where lowering is not enough; on a fitted
                head, narrowed where a vertex is inside it

@@ -16,6 +16,9 @@
              `crossed` is two turned ±45°
     width    half the members' widest spread across at each row, plus half the strands'
              spacing where the clump is (wider where the hair is sparse, so no scalp shows)
+    chord    each row (but the roots') fitted to the chord between the points at its depth
+             under the shell below its edges (`cards.fit.chorded`), so that a wide card on the
+             curved hair has both edges just under the shell and its silhouette reaches the shell's
     in the hair  every vertex and row centre against the welded shell (`cards.fit`): a row
              poking out is lowered along its normal, or narrowed where an edge is out
 """
