@@ -62,6 +62,12 @@ def numba():
     return nb
 
 
+def threads() -> int:
+    """The threads this thread's parallel kernels run on (numba's count: 1 in a batch's
+    worker), for a library's own parallel calls to match."""
+    return int(numba().get_num_threads())
+
+
 class Kernel:
     """A plain function compiled by numba on its first call, once per process (thread-safe).
 

@@ -16,6 +16,8 @@ import zlib
 
 import numpy as np
 
+from hairgen.jit import threads
+
 # Where along each strand (fractions of its points) its description samples it
 FRACTIONS = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
 # The root's weight in the description: a clump's strands should share where they start
@@ -79,7 +81,7 @@ def nearest(x: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     from scipy.spatial import cKDTree
 
     m = min(CANDIDATES, len(centres))
-    near = cKDTree(centres[:, :3]).query(x[:, :3], k=m)[1].reshape(len(x), m)
+    near = cKDTree(centres[:, :3]).query(x[:, :3], k=m, workers=threads())[1].reshape(len(x), m)
     diff = centres[near] - x[:, None]
     d2 = np.einsum("nmd,nmd->nm", diff, diff)
     best = np.argmin(d2, axis=1)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgen.jit import threads
 from hairgen.mesh import BACK
 from hairgen.shell import constants_of
 from hairgen.strands.checks import OUTSIDE, grid_vertex
@@ -121,7 +122,7 @@ class Shell:
             # split at the middle, not the median: quicker to build on the whole shell's
             # vertices, the same nearest ones
             self.tree = cKDTree(self.mesh.vertices, balanced_tree=False)
-        return self.tree.query(points)[1]
+        return self.tree.query(points, workers=threads())[1]
 
     def starts(self, points: np.ndarray, start: np.ndarray) -> np.ndarray:
         """(n,) the vertices to search from for points (n, 3): start (n,), or near an open
@@ -130,7 +131,7 @@ class Shell:
         there = self.near_edge[start]
         if there.any():
             start = start.copy()
-            start[there] = self.edge[self.edge_tree.query(points[there])[1]]
+            start[there] = self.edge[self.edge_tree.query(points[there], workers=threads())[1]]
         return start
 
     def project(self, points: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

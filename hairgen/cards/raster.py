@@ -16,7 +16,7 @@ import numpy as np
 from hairgen import noise
 from hairgen.bake.texset import color
 from hairgen.bake.texset.color import srgb_byte, streak, texel_color
-from hairgen.jit import Kernel, numba, prange
+from hairgen.jit import Kernel, prange, threads
 from hairgen.noise import noise_at
 
 __all__ = ["STEP", "dilate", "lanes", "project", "shade", "splat"]
@@ -271,7 +271,7 @@ def lanes(work: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(order (T,), lane_start (L + 1,)) int64: the T jobs of `work` (T,) dealt to one lane per
     thread, greatest first to the least loaded lane (their boxes are disjoint, so the lanes
     give the same bytes however many there are), a lane's jobs in ascending order."""
-    count = max(1, min(int(numba().get_num_threads()), len(work)))
+    count = max(1, min(threads(), len(work)))
     load, lane = np.zeros(count), np.zeros(len(work), np.int64)
     for t in np.argsort(-np.asarray(work, float), kind="stable"):
         lane[t] = int(np.argmin(load))
