@@ -523,7 +523,8 @@ def test_a_build_that_bakes_or_fits_keeps_its_workers_out_of_the_decimation(
     finally:
         worker.close()
         crate.close()
-    # the preview worker is never started again; the USD worker of a build that bakes is
+    # the preview worker is never started again; the USD worker of a build that bakes or
+    # fits is
     assert (worker.warmed, worker.starts, crate.starts - 1) == (warmed, 1, usd_restarts)
     folder = tmp_path / "out" / "cli-hair"
     assert json.loads((folder / "manifest.json").read_text())["preview"]["status"] == "written"

@@ -52,15 +52,15 @@ def make_cards(cfg, grown, mesh, shape, seed: int, head=None, laps: list | None 
     for `hairgen bench --cards`."""
     import time
 
-    def lap():
-        if laps is not None:
-            laps.append(time.perf_counter())
-
     from hairgen.cards.assemble import card_mesh
     from hairgen.cards.atlas import layout_atlas
     from hairgen.cards.cap import cap_vertices, capped
     from hairgen.cards.strips import card_levels
     from hairgen.cards.textures import Palette, card_textures
+
+    def lap():
+        if laps is not None:
+            laps.append(time.perf_counter())
 
     section = cfg.cards
     # off a fitted head, a cap under the cards (`cards.cap`), its vertices held from the rows
@@ -75,7 +75,6 @@ def make_cards(cfg, grown, mesh, shape, seed: int, head=None, laps: list | None 
     meshes = [card_mesh(level, layout.texture[k], layout.rects)
               for k, level in enumerate(levels)]
     if held is not None:
-        atlas, meshes, figures = capped(cfg, mesh, cfg.shape if shape is None else shape,
-                                        layout, atlas, meshes, figures)
+        atlas, meshes, figures = capped(cfg, mesh, shape, layout, atlas, meshes, figures)
     lap()
     return Cards(levels=levels, atlas=atlas, meshes=meshes, figures=figures)

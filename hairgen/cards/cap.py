@@ -66,11 +66,7 @@ def back_grid(mesh: Mesh, sampling, thickness: float, rings: int, depth: float =
     a = (np.arange(rows - 1)[:, None] * cols + np.arange(cols - 1)[None, :]).ravel()
     b, c = a + 1, a + cols
     faces = np.concatenate([np.stack([a, c, b], axis=1), np.stack([b, c, c + 1], axis=1)])
-    p = points[faces]
-    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    flip = np.einsum("fd,fd->f", normal, n[faces].sum(axis=1)) < 0.0
-    faces[flip] = faces[flip][:, ::-1]
-    return points, faces.astype(np.int64), n, np.stack([u, v], axis=1)
+    return points, _wound_out(points, faces, n), n, np.stack([u, v], axis=1)
 
 
 def cap_grid(mesh: Mesh, shape, sampling, thickness: float, rings: int, columns: int,
@@ -92,12 +88,17 @@ def cap_grid(mesh: Mesh, shape, sampling, thickness: float, rings: int, columns:
     fan = np.stack([np.zeros(columns, np.int64), ring[0], nxt[0]], axis=1)
     a, b, c, d = ring[:-1].ravel(), nxt[:-1].ravel(), ring[1:].ravel(), nxt[1:].ravel()
     faces = np.concatenate([fan, np.stack([a, c, b], axis=1), np.stack([b, c, d], axis=1)])
-    # wound so that each face's normal is out of the head, as the scalp's
+    return points, _wound_out(points, faces, up), up, np.stack([u, v], axis=1)
+
+
+def _wound_out(points: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(F, 3) int64 `faces` each wound so that its normal lies along its corners' `normals`
+    (out of the head, as the scalp's)."""
     p = points[faces]
     normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    flip = np.einsum("fd,fd->f", normal, up[faces].sum(axis=1)) < 0.0
+    flip = np.einsum("fd,fd->f", normal, normals[faces].sum(axis=1)) < 0.0
     faces[flip] = faces[flip][:, ::-1]
-    return points, faces.astype(np.int64), up, np.stack([u, v], axis=1)
+    return faces.astype(np.int64)
 
 
 def cap_square(boxes: np.ndarray, resolution: int, pad: int) -> tuple[int, int, int] | None:

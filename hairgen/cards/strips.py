@@ -4,8 +4,8 @@
              length, so point i is the same arc fraction on each), carried along the shell's
              normal at its closest point to its outermost member's depth under the shell less
              the strands' shallowest, plus `SHALLOW` (so the mean of a curved clump does not
-             sink into the head, and the cards' silhouette reaches the shell's), deeper where the card is wide and the shell
-             curves away from its edges; the root row the roots' mean on the scalp's tangent
+             sink into the head, and the cards' silhouette reaches the shell's), deeper where
+             the card is wide and the shell curves away from its edges; the root row the roots' mean on the scalp's tangent
              plane at the member root nearest it, moved back along the card to its hindmost
              roots (so the crown's scalp is covered)
     rows     the centre's samples resampled by arc length and bending (`BEND`: more rows where
